@@ -1,0 +1,14 @@
+"""trackmpc: terrain-aware, slip-adaptive NMPC trajectory tracking for tracked agricultural vehicles.
+
+After Zeng et al., "Trajectory Tracking Control of an Agricultural Tracked Vehicle Based on
+Nonlinear Model Predictive Control", Agriculture 2026, 16(7), 816.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("trackmpc")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["__version__"]

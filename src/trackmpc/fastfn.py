@@ -1,0 +1,133 @@
+"""Low-overhead evaluation of CasADi functions from Python.
+
+Calling a ``casadi.Function`` with NumPy arguments converts every argument and result to a
+``DM``; on the 2-core target machine that costs about 50 us per call, two orders of magnitude
+more than evaluating the small kinematic expressions themselves.  ``FunctionBuffer`` binds
+preallocated NumPy arrays to the function's inputs and outputs once, so an evaluation is a
+single C call (about 1 us).  The NMPC and the LM estimator evaluate their functions dozens of
+times per control step, so this is where their real-time budget is won.
+
+Arrays are stored column-major (CasADi's layout); :meth:`FastFunction.set` and
+:meth:`FastFunction.out` convert shapes.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+from enum import Enum
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["FastFunction", "JitMode", "compile_function", "jit_available"]
+
+_LOG = logging.getLogger(__name__)
+
+
+class JitMode(str, Enum):
+    """Whether to compile CasADi functions to machine code with the system C compiler."""
+
+    AUTO = "auto"  # compile when a C compiler is found, else fall back to the virtual machine
+    ON = "on"  # compile; fall back (with a warning) if compilation fails
+    OFF = "off"  # always use CasADi's virtual machine
+
+
+def jit_available() -> bool:
+    """True when a C compiler usable by CasADi's ``shell`` JIT is on the PATH.
+
+    The environment variable ``TRACKMPC_JIT=off`` disables JIT everywhere (for example on a
+    vehicle computer without a compiler, or to compare timings).
+    """
+    if os.environ.get("TRACKMPC_JIT", "").lower() in ("0", "off", "false", "no"):
+        return False
+    return shutil.which(os.environ.get("CC", "gcc")) is not None or shutil.which("cc") is not None
+
+
+def compile_function(function: ca.Function, mode: JitMode | str = JitMode.AUTO) -> ca.Function:
+    """Return a JIT-compiled copy of an SX ``function`` (dense I/O), or the function itself.
+
+    Compilation of the NMPC and estimator functions takes a few seconds once per process and
+    makes each evaluation 10-20 times faster (measured: 136 us -> 7 us for the 20-sample LM
+    window with its Jacobian).  Any failure falls back to the uncompiled function.
+    """
+    mode = JitMode(mode)
+    function = _densified(function)
+    if mode is JitMode.OFF or not function.is_a("SXFunction") or not jit_available():
+        return function
+    try:
+        inputs = function.sx_in()
+        return ca.Function(function.name() + "_jit", inputs, function.call(inputs), {
+            "jit": True, "compiler": "shell", "jit_cleanup": True,
+            "jit_options": {"flags": ["-O1"], "verbose": False}})
+    except RuntimeError as exc:  # no usable compiler after all, or a compile error
+        _LOG.warning("JIT compilation of %s failed, using the CasADi VM: %s", function.name(), exc)
+        return function
+
+
+def _densified(function: ca.Function) -> ca.Function:
+    """The same function with dense inputs and outputs (buffers are flat dense arrays)."""
+    dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and all(
+        function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+    if dense:
+        return function
+    inputs = function.sx_in() if function.is_a("SXFunction") else function.mx_in()
+    outputs = function.call(inputs)
+    return ca.Function(function.name() + "_dense", inputs, [ca.densify(o) for o in outputs])
+
+
+class FastFunction:
+    """A CasADi function bound to preallocated input and output buffers.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Any function with dense inputs and outputs.
+
+    Notes
+    -----
+    Not thread-safe: one instance owns one set of buffers.  Results returned by :meth:`out`
+    are views into the buffers and are overwritten by the next :meth:`eval`; copy them to keep.
+    """
+
+    def __init__(self, function: ca.Function) -> None:
+        function = _densified(function)
+        self.function = function
+        self._in = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self._out = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        self._in_shape = [function.size_in(i) for i in range(function.n_in())]
+        self._out_shape = [function.size_out(i) for i in range(function.n_out())]
+        self._buffer, self._eval = function.buffer()
+        for i, arr in enumerate(self._in):
+            self._buffer.set_arg(i, arr)
+        for i, arr in enumerate(self._out):
+            self._buffer.set_res(i, arr)
+
+    def set(self, index: int, value: np.ndarray | float) -> None:
+        """Copy ``value`` (any shape with the input's number of elements) into input ``index``."""
+        arr = np.asarray(value, dtype=float)
+        rows, cols = self._in_shape[index]
+        if arr.ndim == 2 and arr.shape == (rows, cols) and cols > 1:
+            self._in[index][:] = arr.ravel(order="F")
+        else:
+            self._in[index][:] = arr.ravel()
+
+    def eval(self) -> None:
+        """Evaluate with the current inputs; results land in the output buffers."""
+        self._eval()
+
+    def out(self, index: int) -> np.ndarray:
+        """Output ``index`` reshaped to its (rows, cols); a view for vectors."""
+        rows, cols = self._out_shape[index]
+        flat = self._out[index]
+        if cols == 1 or rows == 1:
+            return flat
+        return flat.reshape((rows, cols), order="F")
+
+    def __call__(self, *args: np.ndarray | float) -> tuple[np.ndarray, ...]:
+        """Set all inputs, evaluate and return copies of all outputs."""
+        for i, value in enumerate(args):
+            self.set(i, value)
+        self._eval()
+        return tuple(np.array(self.out(i)) for i in range(len(self._out)))

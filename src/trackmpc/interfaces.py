@@ -1,0 +1,129 @@
+"""What crosses the boundary between the vehicle and the controller: Measurement in, Command out.
+
+These are the only types a vehicle integration needs.  A ``Measurement`` is what the sensors give
+at one 10 Hz control instant (paper Sec. 2.4.1: dual-antenna RTK GNSS, IMU roll/pitch, sprocket
+encoders); a field that is not available is NaN.  A ``Command`` is the controller's answer: the two
+track speed set-points for the motor drives plus everything needed to log and diagnose the step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+__all__ = ["Command", "Measurement", "Status"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Measurement:
+    """Sensor data at one control instant (SI units, world frame X east, Y north).
+
+    Any field may be NaN (or inf) when its sensor has no valid value; the controller then degrades
+    safely rather than raising.
+
+    Parameters
+    ----------
+    t_s : float
+        Timestamp of the measurement (s), monotonic.
+    x_m, y_m : float
+        GNSS antenna-reference position of the vehicle centre (m).
+    theta_rad : float
+        Heading (yaw) from the dual-antenna GNSS (rad), counter-clockwise from X.
+    pitch_rad, roll_rad : float
+        IMU pitch beta and roll gamma (rad), Z-Y-X Euler angles (pitch positive nose-down,
+        roll positive left side up, following the z-up, y-left body frame).
+    v_sl_mps, v_sr_mps : float
+        Track wrapping speeds from the sprocket encoders (m/s).
+    z_m : float
+        GNSS height (m); not used by the planar controller, logged for completeness.
+    """
+
+    t_s: float
+    x_m: float
+    y_m: float
+    theta_rad: float
+    pitch_rad: float = 0.0
+    roll_rad: float = 0.0
+    v_sl_mps: float = math.nan
+    v_sr_mps: float = math.nan
+    z_m: float = math.nan
+
+    @property
+    def pose(self) -> np.ndarray:
+        """``[x, y, theta]``, shape (3,)."""
+        return np.array([self.x_m, self.y_m, self.theta_rad], dtype=float)
+
+    @property
+    def track_speeds(self) -> np.ndarray:
+        """``[v_sl, v_sr]``, shape (2,)."""
+        return np.array([self.v_sl_mps, self.v_sr_mps], dtype=float)
+
+
+class Status(str, Enum):
+    """Outcome of one controller step; anything but ``OK`` names what degraded and how."""
+
+    OK = "ok"
+    SOLVER_SLOW_PLAN = "deadline_overrun_shifted_plan"
+    SOLVER_FAILED_PLAN = "solver_failed_shifted_plan"
+    SOLVER_FAILED_FEEDFORWARD = "solver_failed_feedforward"
+    DEAD_RECKONING = "dead_reckoning"
+    STOPPING = "stopping"
+    STOPPED = "stopped"
+    END_OF_PATH = "end_of_path"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Command:
+    """The controller's answer at one control instant.
+
+    Attributes
+    ----------
+    v_sl_mps, v_sr_mps : float
+        Track speed set-points for the left/right motor velocity loops (m/s); always finite and
+        inside the amplitude limits.
+    status : Status
+        What the step did (``OK``) or how it degraded.
+    faults : tuple of str
+        Sensor or solver faults detected in this step (for example ``"gnss_position_nonfinite"``).
+    solve_time_ms : float
+        Wall time of the OCP solve (ms); 0 when no solve ran.
+    step_time_ms : float
+        Wall time of the whole step (estimation + OCP + bookkeeping) (ms).
+    iterations : int
+        Solver iterations of the OCP.
+    slack : float
+        Value of the increment-constraint slack epsilon (m/s); 0 when the hard problem is feasible.
+    predicted_poses : ndarray, shape (Np + 1, 3)
+        Predicted pose trajectory of the plan, starting at the state used for the solve.
+    planned_inputs : ndarray, shape (Np, 2)
+        The plan's inputs over the prediction horizon (held after Nc).
+    slip_k : ndarray, shape (6,)
+        Slip parameters k1..k6 in use (Eq. 5).
+    icr : ndarray, shape (3,)
+        ICR geometry ``[y_l, y_r, x_c]`` at the applied command.
+    reference_index : float
+        Time along the reference (s) that the step tracked.
+    """
+
+    v_sl_mps: float
+    v_sr_mps: float
+    status: Status = Status.OK
+    faults: tuple[str, ...] = ()
+    solve_time_ms: float = 0.0
+    step_time_ms: float = 0.0
+    iterations: int = 0
+    slack: float = 0.0
+    predicted_poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    planned_inputs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    slip_k: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    icr: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    reference_time_s: float = 0.0
+    deadline_missed: bool = False
+
+    @property
+    def u(self) -> np.ndarray:
+        """``[v_sl, v_sr]``, shape (2,)."""
+        return np.array([self.v_sl_mps, self.v_sr_mps], dtype=float)

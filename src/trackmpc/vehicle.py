@@ -1,0 +1,173 @@
+"""Vehicle parameters of the tracked platform (paper Table 1) and payload mass properties.
+
+Frames follow DESIGN.md: body x forward, y left, z up, origin at the geometric centre of the
+vehicle on the ground plane between the two contact patches.  The left track centre line lies at
+y = +B/2, the right one at y = -B/2.
+
+The bare vehicle is modelled as a homogeneous box of the overall dimensions (Table 1,
+1.30 x 0.82 x 0.53 m) with its centre of gravity at the geometric centre, at height h = 0.25 m.
+A payload is a point mass at ``position_m`` in the body frame.  The combined properties follow
+from the first moment (centre of gravity) and the parallel-axis theorem (yaw inertia about the
+combined centre of gravity)::
+
+    m   = m_v + m_p
+    r_G = (m_v r_v + m_p r_p) / m
+    J_z = m_v (l^2 + w^2) / 12 + m_v |r_v - r_G|_xy^2 + m_p |r_p - r_G|_xy^2
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+__all__ = ["InvalidParameterError", "MassProperties", "Payload", "VehicleParams"]
+
+
+class InvalidParameterError(ValueError):
+    """A parameter value is outside the set the model is defined for."""
+
+
+def _require_positive(owner: str, **values: float) -> None:
+    for name, value in values.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InvalidParameterError(
+                f"{owner}.{name} = {value!r} is not allowed: it must be a finite number > 0"
+            )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Payload:
+    """A point-mass payload carried by the vehicle.
+
+    Parameters
+    ----------
+    mass_kg : float
+        Payload mass (kg), >= 0.  The paper's field tests use 0, 50 and 100 kg (Tables 4-6).
+    position_m : tuple of 3 float
+        Position of the payload's centre of gravity in the body frame (x forward, y left, z up),
+        metres.  The default sits on the deck, centred, 0.45 m above the ground.
+    """
+
+    mass_kg: float = 0.0
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.45)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.mass_kg, (int, float)) and math.isfinite(self.mass_kg)
+                and self.mass_kg >= 0):
+            raise InvalidParameterError(
+                f"Payload.mass_kg = {self.mass_kg!r} is not allowed: it must be a finite number >= 0"
+            )
+        pos = tuple(float(p) for p in self.position_m)
+        if len(pos) != 3 or not all(math.isfinite(p) for p in pos):
+            raise InvalidParameterError(
+                f"Payload.position_m = {self.position_m!r} is not allowed: "
+                "it must be three finite numbers (x, y, z) in metres"
+            )
+        object.__setattr__(self, "position_m", pos)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MassProperties:
+    """Mass properties of vehicle plus payload.
+
+    Attributes
+    ----------
+    mass_kg : float
+        Total mass (kg).
+    yaw_inertia_kgm2 : float
+        Yaw moment of inertia about the vertical axis through the combined CoG (kg m^2).
+    cog_m : ndarray, shape (3,)
+        Combined centre of gravity in the body frame (m); (c1-like x offset, c2-like y offset, h).
+    """
+
+    mass_kg: float
+    yaw_inertia_kgm2: float
+    cog_m: np.ndarray
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleParams:
+    """Geometry, drive and control parameters of the tracked vehicle (paper Table 1).
+
+    All defaults are the values of Table 1 of Zeng et al. (2026).  Lengths in metres, mass in kg,
+    power in W, torque in N m, electrical values in SI units.
+    """
+
+    mass_kg: float = 220.0  # Table 1: weight 220 kg
+    track_gauge_m: float = 0.68  # Table 1: track centre distance B = 680 mm
+    contact_length_m: float = 0.95  # Table 1: track ground-contact length L = 950 mm
+    track_width_m: float = 0.15  # Table 1: track width b = 150 mm
+    cog_height_m: float = 0.25  # Table 1: centre-of-gravity height h = 250 mm
+    sprocket_radius_m: float = 0.11  # Table 1: drive wheel radius r = 110 mm
+    max_power_w: float = 1600.0  # Table 1: maximum motor power P = 1600 W (at the wheel shaft)
+    rated_torque_nm: float = 60.0  # Table 1: rated motor torque 60 N m (at the wheel shaft)
+    length_m: float = 1.30  # Table 1: overall dimensions 1300 x 820 x 530 mm
+    width_m: float = 0.82
+    height_m: float = 0.53
+    control_period_s: float = 0.1  # Table 1: control cycle 100 ms
+    motor_resistance_ohm: float = 0.02  # Table 1: wire resistance
+    motor_inductance_h: float = 0.03e-3  # Table 1: line inductance 0.03 mH
+    motor_inertia_kgm2: float = 48e-4  # Table 1: motor moment of inertia
+    motor_torque_constant_nm_per_a: float = 0.25  # Table 1: torque constant
+    motor_back_emf_v_per_krpm: float = 23.5  # Table 1: back-EMF constant
+    motor_rated_voltage_v: float = 48.0  # Sec. 2.4.1: rated voltage 48 V
+    payload: Payload = field(default_factory=Payload)
+
+    def __post_init__(self) -> None:
+        _require_positive(
+            "VehicleParams",
+            mass_kg=self.mass_kg,
+            track_gauge_m=self.track_gauge_m,
+            contact_length_m=self.contact_length_m,
+            track_width_m=self.track_width_m,
+            cog_height_m=self.cog_height_m,
+            sprocket_radius_m=self.sprocket_radius_m,
+            max_power_w=self.max_power_w,
+            rated_torque_nm=self.rated_torque_nm,
+            length_m=self.length_m,
+            width_m=self.width_m,
+            height_m=self.height_m,
+            control_period_s=self.control_period_s,
+            motor_resistance_ohm=self.motor_resistance_ohm,
+            motor_inductance_h=self.motor_inductance_h,
+            motor_inertia_kgm2=self.motor_inertia_kgm2,
+            motor_torque_constant_nm_per_a=self.motor_torque_constant_nm_per_a,
+            motor_back_emf_v_per_krpm=self.motor_back_emf_v_per_krpm,
+            motor_rated_voltage_v=self.motor_rated_voltage_v,
+        )
+        if self.track_width_m >= self.track_gauge_m:
+            raise InvalidParameterError(
+                f"VehicleParams.track_width_m = {self.track_width_m} is not allowed: the tracks "
+                f"would overlap; it must be < track_gauge_m = {self.track_gauge_m}"
+            )
+        if not isinstance(self.payload, Payload):
+            raise InvalidParameterError(
+                f"VehicleParams.payload = {self.payload!r} is not allowed: it must be a Payload"
+            )
+
+    @property
+    def half_gauge_m(self) -> float:
+        """B/2, the lateral position of the left track centre line (m)."""
+        return 0.5 * self.track_gauge_m
+
+    def with_payload(self, mass_kg: float, position_m: tuple[float, float, float] | None = None
+                     ) -> "VehicleParams":
+        """Return a copy carrying the given payload (the bare vehicle is unchanged)."""
+        payload = Payload(mass_kg=mass_kg) if position_m is None else Payload(
+            mass_kg=mass_kg, position_m=position_m)
+        return replace(self, payload=payload)
+
+    def mass_properties(self) -> MassProperties:
+        """Total mass, yaw inertia about the combined CoG and CoG position (see module docstring)."""
+        m_v = self.mass_kg
+        m_p = self.payload.mass_kg
+        r_v = np.array([0.0, 0.0, self.cog_height_m])
+        r_p = np.asarray(self.payload.position_m, dtype=float)
+        m = m_v + m_p
+        r_g = (m_v * r_v + m_p * r_p) / m
+        j_box = m_v * (self.length_m**2 + self.width_m**2) / 12.0
+        j_z = (j_box + m_v * float(np.sum((r_v - r_g)[:2] ** 2))
+               + m_p * float(np.sum((r_p - r_g)[:2] ** 2)))
+        return MassProperties(mass_kg=m, yaw_inertia_kgm2=j_z, cog_m=r_g)

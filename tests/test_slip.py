@@ -1,0 +1,189 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import least_squares
+
+from trackmpc.kinematics import Integrator, discrete_step
+from trackmpc.slip import (LMConfig, LMSlipEstimator, SlipMap, SlipSample, StopReason, WindowData,
+                           predict_window)
+
+SLIP_MAP = SlipMap()
+K_TRUE = np.array([0.06, 0.05, 0.04, -0.06, 0.03, 0.02])
+POS_SIGMA, HEADING_SIGMA, ATT_SIGMA = 0.01, np.deg2rad(0.2), np.deg2rad(0.5)
+
+
+def synthetic_run(k, duration_s=30.0, seed=0, noise=False, straight=False):
+    """Samples at 10 Hz of a vehicle driven with the Eq. 5 geometry of ``k`` (RK4 at 100 Hz)."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration_s / 0.1)) + 1
+    t = np.arange(n) * 0.1
+    if straight:
+        u = np.full((n, 2), 0.4)
+    else:  # weaving at varying turning ratio, including tighter turns
+        d = 0.12 * np.sin(0.7 * t) + 0.08 * np.sin(1.9 * t + 1.0)
+        u = np.stack([0.35 + d, 0.35 - d], axis=1)
+    pitch = 0.05 * np.sin(0.3 * t)
+    roll = 0.04 * np.cos(0.45 * t)
+    pose = np.zeros(3)
+    poses = [pose.copy()]
+    for i in range(1, n):  # the interval (t_{i-1}, t_i] is driven with u[i]
+        icr = SLIP_MAP.icr(k, u[i, 0], u[i, 1])
+        for _ in range(10):
+            pose = discrete_step(pose, u[i], icr, 0.01, pitch[i], roll[i], Integrator.RK4)
+        poses.append(pose.copy())
+    poses = np.array(poses)
+    att = np.stack([pitch, roll], axis=1)
+    if noise:
+        poses = poses + rng.normal(0.0, [POS_SIGMA, POS_SIGMA, HEADING_SIGMA], poses.shape)
+        att = att + rng.normal(0.0, ATT_SIGMA, att.shape)
+    return [SlipSample(t[i], poses[i], u[i], att[i, 0], att[i, 1]) for i in range(n)], u
+
+
+def geometry_error(k_est, u):
+    a = np.array(SLIP_MAP.raw_geometry(k_est, u[:, 0], u[:, 1]))
+    b = np.array(SLIP_MAP.raw_geometry(K_TRUE, u[:, 0], u[:, 1]))
+    return np.max(np.abs(a - b), axis=1)  # per (y_l, y_r, x_c)
+
+
+def run_online(samples, config=LMConfig()):
+    est = LMSlipEstimator(SLIP_MAP, config)
+    results = []
+    for s in samples:
+        est.add_sample(s)
+        results.append(est.update())
+    return est, results
+
+
+def test_turning_ratio_regularisation_is_finite_at_a_pivot_and_close_to_the_ratio():
+    rho = SLIP_MAP.turning_ratio(np.array([0.3, 0.5, 0.3]), np.array([-0.3, 0.3, 0.3]))
+    assert np.all(np.isfinite(rho))
+    assert rho[0] == pytest.approx(SLIP_MAP.rho_max * np.tanh(0.6 / (SLIP_MAP.rho_max * 0.05)))
+    assert rho[1] == pytest.approx(0.25, rel=5e-3)  # (0.5 - 0.3) / (0.5 + 0.3), see the docstring
+    assert rho[2] == 0.0
+
+
+@settings(max_examples=200)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.floats(-0.6, 0.6), st.floats(-0.6, 0.6))
+def test_slip_map_always_gives_physical_geometry(k, v_l, v_r):
+    icr = SLIP_MAP.icr(np.array(k), v_l, v_r)
+    assert icr.y_l >= SLIP_MAP.y_min_m > 0 > -SLIP_MAP.y_min_m >= icr.y_r
+    assert icr.y_l - icr.y_r >= 2 * SLIP_MAP.y_min_m
+    assert abs(icr.x_c) <= SLIP_MAP.x_c_max_m < 0.5 * SLIP_MAP.contact_length_m
+
+
+def test_zero_k_is_the_ideal_geometry():
+    icr = SLIP_MAP.icr(np.zeros(6), 0.2, 0.5)
+    assert (icr.y_l, icr.y_r, icr.x_c) == (0.34, -0.34, 0.0)
+
+
+def test_noise_free_window_recovers_k_and_matches_scipy_oracle():
+    samples, _ = synthetic_run(K_TRUE, duration_s=1.9)
+    data = WindowData.from_samples(samples)
+    assert data.n == 20
+    est = LMSlipEstimator(SLIP_MAP)
+    result = est.fit(data)
+    assert result.converged and result.cost < 1e-10  # RK4 at 0.1 s vs the 100 Hz data
+    np.testing.assert_allclose(result.k, K_TRUE, atol=2e-3)
+    np.testing.assert_allclose(predict_window(SLIP_MAP, result.k, data), data.poses, atol=1e-5)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_noisy_window_reaches_the_same_cost_as_scipy_least_squares(seed):
+    samples, _ = synthetic_run(K_TRUE, duration_s=1.9, seed=seed, noise=True)
+    data = WindowData.from_samples(samples)
+    est = LMSlipEstimator(SLIP_MAP)
+    result = est.fit(data)
+
+    def fun(k):
+        return est.residual_and_jacobian(k, data)[0]
+
+    def jac(k):
+        return est.residual_and_jacobian(k, data)[1]
+
+    oracle = least_squares(fun, np.zeros(6), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert result.reason in (StopReason.GRADIENT, StopReason.STEP, StopReason.MAX_ITERATIONS)
+    assert result.cost == pytest.approx(oracle.cost, rel=1e-6)
+
+
+def test_jacobian_is_exact_against_finite_differences():
+    samples, _ = synthetic_run(K_TRUE, duration_s=1.9, seed=4, noise=True)
+    data = WindowData.from_samples(samples)
+    est = LMSlipEstimator(SLIP_MAP)
+    k0 = np.array([0.02, 0.01, -0.01, 0.02, 0.01, -0.01])
+    p0, h = est.residual_and_jacobian(k0, data)
+    eps = 1e-6
+    fd = np.column_stack([(est.residual_and_jacobian(k0 + eps * e, data)[0]
+                           - est.residual_and_jacobian(k0 - eps * e, data)[0]) / (2 * eps)
+                          for e in np.eye(6)])
+    np.testing.assert_allclose(h, fd, atol=1e-7)
+
+
+def test_online_estimator_recovers_the_geometry_without_noise():
+    samples, u = synthetic_run(K_TRUE, duration_s=20.0)
+    est, results = run_online(samples)
+    assert results[-1].updated and results[-1].converged
+    assert np.all(geometry_error(est.k, u) < 1e-3)
+
+
+def test_online_estimator_recovers_the_geometry_with_paper_sensor_noise():
+    # RTK 1 cm, dual-antenna heading 0.2 deg, IMU 0.5 deg (Sec. 2.4.1).  Over a 2 s window the six
+    # Eq. 5 parameters are poorly conditioned (rho varies little), so the pure least squares of
+    # the paper over-fits the noise; the random-walk prior (LMConfig.prior_weight) fixes that.
+    samples, u = synthetic_run(K_TRUE, duration_s=40.0, seed=7, noise=True)
+    est = LMSlipEstimator(SLIP_MAP, LMConfig(prior_weight=0.1))
+    errors = []
+    for i, sample in enumerate(samples):
+        est.add_sample(sample)
+        result = est.update()
+        if result.updated and i > 100:  # after 10 s
+            errors.append(geometry_error(result.k, u[i - 19:i + 1]))  # over the window's speeds
+    errors = np.array(errors)
+    assert len(errors) > 250
+    # Stated tolerance: median error of the geometry over the speeds seen below 5 cm.
+    assert np.all(np.median(errors, axis=0) < 0.05)
+
+
+def test_straight_run_does_not_drift():
+    samples, _ = synthetic_run(K_TRUE, duration_s=30.0, seed=3, noise=True, straight=True)
+    est, results = run_online(samples)
+    assert all(r.reason in (StopReason.NOT_EXCITED, StopReason.WINDOW_NOT_FULL) for r in results)
+    np.testing.assert_array_equal(est.k, np.zeros(6))
+
+
+def test_warm_start_and_reporting():
+    samples, _ = synthetic_run(K_TRUE, duration_s=4.0)
+    est, results = run_online(samples)
+    first = next(r for r in results if r.updated)
+    later = [r for r in results if r.updated][-1]
+    assert first.iterations > later.iterations  # warm start from the previous cycle
+    assert later.time_ms > 0 and np.isfinite(later.cost) and later.initial_cost >= later.cost
+
+
+def test_lm_follows_the_paper_damping_schedule_and_rejects_unphysical_steps():
+    # Start far outside the physical set's reach: every accepted step must keep it physical.
+    samples, u = synthetic_run(K_TRUE, duration_s=1.9)
+    data = WindowData.from_samples(samples)
+    est = LMSlipEstimator(SLIP_MAP, LMConfig(max_iterations=50))
+    result = est.fit(data, np.array([0.3, 0.2, -0.3, -0.2, 0.1, 0.1]))
+    assert SLIP_MAP.is_physical(result.k, data.inputs[:, 0], data.inputs[:, 1])
+    assert result.cost <= result.initial_cost
+
+
+def test_bad_samples_are_ignored_and_gaps_restart_the_window():
+    est = LMSlipEstimator(SLIP_MAP)
+    assert est.add_sample(SlipSample(0.0, np.zeros(3), np.array([0.3, 0.3])))
+    assert not est.add_sample(SlipSample(0.1, np.array([np.nan, 0, 0]), np.array([0.3, 0.3])))
+    assert not est.add_sample(SlipSample(0.0, np.zeros(3), np.array([0.3, 0.3])))  # not newer
+    assert est.window_length == 1
+    assert est.add_sample(SlipSample(1.0, np.zeros(3), np.array([0.3, 0.3])))  # 1 s gap
+    assert est.window_length == 1
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match="window_samples"):
+        LMConfig(window_samples=2)
+    with pytest.raises(ValueError, match="damping_decrease"):
+        LMConfig(damping_decrease=2.0)
+    with pytest.raises(ValueError, match="max_xc_fraction"):
+        SlipMap(max_xc_fraction=0.6)
