@@ -1,0 +1,332 @@
+"""Closed-loop velocity drives of the two tracks: lag, transport delay, torque and power limits.
+
+Each track is driven by a DC servo motor through a gearbox, its driver running a closed velocity
+loop (paper Sec. 2.4.1, Table 1).  Two models of that loop are offered, both per track, in
+sprocket (wheel-shaft) quantities, ``omega = v / r``:
+
+``first_order``  an ideal velocity loop with time constant tau whose acceleration is capped by
+the drive's torque::
+
+    v(t + h) = c + (v(t) - c) exp(-h / tau)                  exact, c = delayed command
+    T        = J_eff (dv/dt) / r + T_load                    torque the loop needs
+    |T| <= T_avail = min(T_rated, P_max r / |v|)             rated torque / constant power
+    if violated:  dv/dt = r (clip(T) - T_load) / J_eff
+
+``dc_motor``  the Table 1 motor: PI velocity loop -> current command -> RL armature with back-EMF
+-> gearbox -> inertia::
+
+    T_cmd = clip(K_i int(w_ref - w) dt - K_p w, +-T_avail)   PI with set-point weight 0 (I-P)
+    u     = clip(R i_cmd + e, +-V),  e = n K_e w,  i_cmd = T_cmd / (n K_t)
+    L di/dt = u - R i - e                                    exact ZOH over a sub-step
+    J_eff dw/dt = n K_t i - T_load
+
+Gains place both closed-loop poles at -a with ``a = 2.146 / tau``, so the step response
+``1 - exp(-a t)(1 + a t)`` reaches 63.2 % at t = tau, with no overshoot (no zero):
+``K_p = 2 a J_eff``, ``K_i = a^2 J_eff``.  The integrator stops while the output saturates in
+the direction of the error (anti-windup).  The armature time constant L/R = 1.5 ms is stiff for
+dt = 2-10 ms: the current is advanced by the exact solution of the RL equation for the voltage
+held over a sub-step, and the mechanical state by explicit Euler with sub-steps of at most
+``max_substep_s`` (2 ms << the 9 ms electromechanical time constant J_eff R / (n^2 K_t K_e)).
+
+Inertia.  Each drive accelerates half the vehicle (payload included) and its motor rotor::
+
+    J_eff = (m / 2) r^2 + n^2 J_motor        (wheel shaft, kg m^2)
+
+Gear ratio.  Table 1's 60 N m and 1600 W are at the wheel shaft, K_t and K_e at the motor
+(Sec. 2.4.1).  The rated point is at ``w_rated = P_max / T_rated = 26.7 rad/s``; the ratio n
+that lets the 48 V supply reach it at rated torque solves ``V = R T_rated / (n K_t) +
+K_e n w_rated``, the larger root (:func:`derived_gear_ratio`): n = 7.92 with the Table 1 values
+(K_e = 23.5 V/krpm = 0.2244 V s/rad).  Efficiency is taken as 1 and the current limit is the
+rated torque, ``I_max = T_rated / (n K_t) = 30.3 A``.  (Table 1's K_t = 0.25 N m/A and
+K_e = 0.224 V s/rad differ by 11 %; both are used as given.)
+
+Transport delay.  A command given at time t acts from t + D (RS232 link, D <= 5 ms, Sec. 2.4.1).
+The delayed command is piecewise constant and each step is split at its switching instants, so
+the delay is exact for any dt.
+
+Safety fallback.  Non-finite commands or load torques are treated as 0 (the controller never
+sends them; a simulator bug must not turn into NaN states).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from trackmpc.vehicle import VehicleParams
+
+__all__ = ["ActuatorConfig", "ActuatorModel", "TrackActuators", "back_emf_si", "derived_gear_ratio"]
+
+#: a * tau for which 1 - exp(-x)(1 + x) = 1 - 1/e (critically damped 63.2 % rise at tau).
+_CRITICAL_RISE = 2.1461932206205825
+#: Time below which a step segment is dropped as round-off (s).
+_TIME_EPS_S = 1e-12
+#: Speed floor of the constant-power torque limit (rad/s at the wheel).
+_SPEED_FLOOR_RADPS = 1e-9
+
+
+class ActuatorModel(str, Enum):
+    """Model of the track velocity loop."""
+
+    FIRST_ORDER = "first_order"
+    DC_MOTOR = "dc_motor"
+
+
+def _check(name: str, value: object, ok: bool, allowed: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+        raise ValueError(f"ActuatorConfig.{name} = {value!r} is not allowed: it must be {allowed}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorConfig:
+    """Parameters of the track drives.
+
+    Parameters
+    ----------
+    model : ActuatorModel or str
+        ``"first_order"`` (default) or ``"dc_motor"``.
+    time_constant_s : float
+        Closed-loop time constant of the velocity loop (s), > 0.  Assumption: the paper gives
+        none; 0.15 s is typical of a 48 V servo driver moving half of a 220 kg vehicle.
+    transport_delay_s : float
+        Command transport delay (s), >= 0; Sec. 2.4.1: RS232, <= 5 ms.
+    rated_torque_nm : float or None
+        Torque limit at the wheel shaft (N m); None takes ``VehicleParams.rated_torque_nm``
+        (Table 1: 60 N m).
+    max_power_w : float or None
+        Power limit at the wheel shaft (W); None takes ``VehicleParams.max_power_w``
+        (Table 1: 1600 W).
+    gear_ratio : float or None
+        Motor / wheel speed ratio, > 0; None derives it (:func:`derived_gear_ratio`, 7.92).
+    supply_voltage_v : float or None
+        Drive supply voltage (V); None takes ``VehicleParams.motor_rated_voltage_v`` (48 V).
+    max_substep_s : float
+        Longest internal sub-step of the ``dc_motor`` model (s), > 0.
+    """
+
+    model: ActuatorModel = ActuatorModel.FIRST_ORDER
+    time_constant_s: float = 0.15
+    transport_delay_s: float = 0.005  # Sec. 2.4.1 / Table 1: communication delay <= 5 ms
+    rated_torque_nm: float | None = None
+    max_power_w: float | None = None
+    gear_ratio: float | None = None
+    supply_voltage_v: float | None = None
+    max_substep_s: float = 0.002
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "model", ActuatorModel(self.model))
+        except ValueError:
+            raise ValueError(f"ActuatorConfig.model = {self.model!r} is not allowed: it must be "
+                             f"one of {[m.value for m in ActuatorModel]}") from None
+        _check("time_constant_s", self.time_constant_s, self.time_constant_s > 0, "> 0")
+        _check("transport_delay_s", self.transport_delay_s, self.transport_delay_s >= 0, ">= 0")
+        _check("max_substep_s", self.max_substep_s, self.max_substep_s > 0, "> 0")
+        for name in ("rated_torque_nm", "max_power_w", "gear_ratio", "supply_voltage_v"):
+            value = getattr(self, name)
+            if value is not None:
+                _check(name, value, value > 0, "None or a finite number > 0")
+
+
+def derived_gear_ratio(vehicle: VehicleParams, rated_torque_nm: float | None = None,
+                       max_power_w: float | None = None, supply_voltage_v: float | None = None
+                       ) -> float:
+    """Gear ratio n at which the motor reaches the wheel's rated point on the supply voltage.
+
+    Solves ``V = R T / (n K_t) + K_e n (P / T)`` for the larger root (module docstring).
+
+    Raises
+    ------
+    ValueError
+        When no ratio reaches the rated point (the motor is too weak for the wheel data).
+    """
+    torque = vehicle.rated_torque_nm if rated_torque_nm is None else rated_torque_nm
+    power = vehicle.max_power_w if max_power_w is None else max_power_w
+    volts = vehicle.motor_rated_voltage_v if supply_voltage_v is None else supply_voltage_v
+    k_e = back_emf_si(vehicle)
+    a = k_e * power / torque
+    c = vehicle.motor_resistance_ohm * torque / vehicle.motor_torque_constant_nm_per_a
+    disc = volts * volts - 4.0 * a * c
+    if disc < 0:
+        raise ValueError(
+            f"rated point T = {torque} N m, P = {power} W is not reachable with V = {volts} V: "
+            "no gear ratio exists; lower the torque or power, or raise the voltage")
+    return (volts + math.sqrt(disc)) / (2.0 * a)
+
+
+def back_emf_si(vehicle: VehicleParams) -> float:
+    """Motor back-EMF constant in V s/rad (Table 1 gives V/krpm)."""
+    return vehicle.motor_back_emf_v_per_krpm * 60.0 / (2.0 * math.pi * 1000.0)
+
+
+class TrackActuators:
+    """The two track drives; stateful (speeds, delay line, and for ``dc_motor`` current and PI).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Sprocket radius, mass (for J_eff) and motor data (Table 1).
+    config : ActuatorConfig
+        Drive model and limits.
+
+    Attributes
+    ----------
+    gear_ratio : float
+        n, motor / wheel speed.
+    inertia_kgm2 : float
+        J_eff per track at the wheel shaft (kg m^2).
+    rated_torque_nm, max_power_w, supply_voltage_v : float
+        Resolved limits.
+    """
+
+    def __init__(self, vehicle: VehicleParams, config: ActuatorConfig = ActuatorConfig()) -> None:
+        self.vehicle = vehicle
+        self.config = config
+        self.rated_torque_nm = float(config.rated_torque_nm or vehicle.rated_torque_nm)
+        self.max_power_w = float(config.max_power_w or vehicle.max_power_w)
+        self.supply_voltage_v = float(config.supply_voltage_v or vehicle.motor_rated_voltage_v)
+        self.gear_ratio = float(config.gear_ratio or derived_gear_ratio(
+            vehicle, self.rated_torque_nm, self.max_power_w, self.supply_voltage_v))
+        r = vehicle.sprocket_radius_m
+        self.inertia_kgm2 = (0.5 * vehicle.mass_properties().mass_kg * r * r
+                             + self.gear_ratio**2 * vehicle.motor_inertia_kgm2)
+        pole = _CRITICAL_RISE / config.time_constant_s
+        self._k_p = 2.0 * pole * self.inertia_kgm2
+        self._k_i = pole * pole * self.inertia_kgm2
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, speeds_mps: np.ndarray | tuple[float, float] = (0.0, 0.0)) -> None:
+        """Rest the drives at ``speeds_mps`` (m/s), shape (2,), holding that speed as command."""
+        v = _finite_or_zero(speeds_mps)
+        self._t = 0.0
+        self._omega = v / self.vehicle.sprocket_radius_m
+        self._current = np.zeros(2)
+        # I-P: the integral that holds the initial speed with no load.
+        self._integral = self._k_p * self._omega / self._k_i
+        self._delay: deque[tuple[float, np.ndarray]] = deque([(-math.inf, v)])
+        self._torque = np.zeros(2)
+
+    @property
+    def speeds_mps(self) -> np.ndarray:
+        """Actual track wrapping speeds ``[v_sl, v_sr]`` (m/s), shape (2,)."""
+        return self._omega * self.vehicle.sprocket_radius_m
+
+    @property
+    def torque_nm(self) -> np.ndarray:
+        """Mean wheel-shaft drive torque over the last step (N m), shape (2,)."""
+        return self._torque.copy()
+
+    @property
+    def current_a(self) -> np.ndarray:
+        """Armature currents (A), shape (2,); zeros for the ``first_order`` model."""
+        return self._current.copy()
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, command_mps: np.ndarray, load_torque_nm: np.ndarray, dt_s: float) -> np.ndarray:
+        """Advance the drives by ``dt_s`` seconds.
+
+        Parameters
+        ----------
+        command_mps : ndarray, shape (2,)
+            Track speed set-points ``[v_sl, v_sr]`` (m/s) given now; they act after the delay.
+        load_torque_nm : ndarray, shape (2,)
+            Load torque on each sprocket (N m), positive against forward motion, held over the step.
+        dt_s : float
+            Step (s), > 0.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            Actual track wrapping speeds at the end of the step (m/s).
+        """
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"TrackActuators.step dt_s = {dt_s!r} is not allowed: it must be a "
+                             "finite number > 0")
+        self._delay.append((self._t + self.config.transport_delay_s, _finite_or_zero(command_mps)))
+        load = _finite_or_zero(load_torque_nm)
+        t_end = self._t + dt_s
+        impulse = np.zeros(2)
+        for t0, t1, command in self._segments(t_end):
+            h = t1 - t0
+            impulse += h * self._advance(command / self.vehicle.sprocket_radius_m, load, h)
+        self._torque = impulse / dt_s
+        self._t = t_end
+        return self.speeds_mps
+
+    def _segments(self, t_end: float) -> list[tuple[float, float, np.ndarray]]:
+        """Split [t, t_end] where the delayed command switches; drop commands already replaced."""
+        while len(self._delay) > 1 and self._delay[1][0] <= self._t + _TIME_EPS_S:
+            self._delay.popleft()
+        segments, start = [], self._t
+        entries = list(self._delay)
+        for k, (_, command) in enumerate(entries):
+            stop = entries[k + 1][0] if k + 1 < len(entries) else t_end
+            stop = min(stop, t_end)
+            if stop - start > _TIME_EPS_S:
+                segments.append((start, stop, command))
+                start = stop
+            if stop >= t_end:
+                break
+        return segments
+
+    def _available_torque(self, omega: np.ndarray) -> np.ndarray:
+        """min(T_rated, P_max / |w|) at wheel speed w (rad/s), shape (2,)."""
+        return np.minimum(self.rated_torque_nm,
+                          self.max_power_w / np.maximum(np.abs(omega), _SPEED_FLOOR_RADPS))
+
+    def _advance(self, omega_ref: np.ndarray, load: np.ndarray, h: float) -> np.ndarray:
+        """Advance by h with a constant reference; return the mean drive torque (N m)."""
+        if self.config.model is ActuatorModel.FIRST_ORDER:
+            return self._advance_first_order(omega_ref, load, h)
+        n = max(1, math.ceil(h / self.config.max_substep_s - 1e-9))
+        torque = np.zeros(2)
+        for _ in range(n):
+            torque += self._advance_dc(omega_ref, load, h / n)
+        return torque / n
+
+    def _advance_first_order(self, omega_ref: np.ndarray, load: np.ndarray, h: float
+                             ) -> np.ndarray:
+        lagged = omega_ref + (self._omega - omega_ref) * math.exp(-h / self.config.time_constant_s)
+        needed = self.inertia_kgm2 * (lagged - self._omega) / h + load
+        limit = self._available_torque(self._omega)
+        torque = np.clip(needed, -limit, limit)
+        saturated = torque != needed
+        self._omega = np.where(saturated,
+                               self._omega + h * (torque - load) / self.inertia_kgm2, lagged)
+        return torque
+
+    def _advance_dc(self, omega_ref: np.ndarray, load: np.ndarray, h: float) -> np.ndarray:
+        veh = self.vehicle
+        error = omega_ref - self._omega
+        limit = self._available_torque(self._omega)
+        unsat = self._k_i * self._integral - self._k_p * self._omega
+        torque_cmd = np.clip(unsat, -limit, limit)
+        i_cmd = torque_cmd / (self.gear_ratio * veh.motor_torque_constant_nm_per_a)
+        emf = self.gear_ratio * back_emf_si(veh) * self._omega
+        wanted = veh.motor_resistance_ohm * i_cmd + emf
+        volts = np.clip(wanted, -self.supply_voltage_v, self.supply_voltage_v)
+        # Anti-windup: no integration while the torque or the voltage limit holds the output
+        # back in the direction the error pushes.
+        held = (torque_cmd != unsat) | (volts != wanted)
+        winding = held & (np.sign(error) == np.sign(unsat))
+        self._integral = self._integral + np.where(winding, 0.0, h * error)
+        i_inf = (volts - emf) / veh.motor_resistance_ohm
+        tau_e = veh.motor_inductance_h / veh.motor_resistance_ohm
+        decay = math.exp(-h / tau_e)
+        i_mean = i_inf + (self._current - i_inf) * (tau_e / h) * (1.0 - decay)
+        self._current = i_inf + (self._current - i_inf) * decay
+        torque = self.gear_ratio * veh.motor_torque_constant_nm_per_a * i_mean
+        self._omega = self._omega + h * (torque - load) / self.inertia_kgm2
+        return torque
+
+
+def _finite_or_zero(values: np.ndarray | tuple[float, float]) -> np.ndarray:
+    """A float copy, shape (2,), with non-finite entries replaced by 0 (safety fallback)."""
+    a = np.asarray(values, dtype=float).reshape(2).copy()
+    a[~np.isfinite(a)] = 0.0
+    return a

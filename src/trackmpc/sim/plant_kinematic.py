@@ -1,0 +1,451 @@
+"""Kinematic truth plant: the paper's Eq. 4 kinematics driven by a hidden ground-truth slip law.
+
+This is the plant of the paper's simulation study (Sec. 3.1).  Each sub-step integrates the
+terrain-aware ICR kinematics of Eq. 4 (``trackmpc.kinematics``, classical RK4, at
+``substep_s <= 0.01 s``, i.e. >= 100 Hz) with the ICR geometry and the longitudinal slip ratio
+given by :class:`HiddenSlipLaw` at the current pose, attitude and track speeds::
+
+    u_eff = (1 - i) [v_sl, v_sr]                      longitudinal slip, i = 1 - v_ground / v_track
+    pose_{k+1} = RK4(Eq. 4; pose_k, u_eff, ICR_law, pitch_k, roll_k, h)
+    z, pitch, roll = terrain footprint plane at pose_{k+1}   (Terrain.resting_pose / attitude)
+
+Frames (DESIGN.md): world X east, Y north, Z up; body x forward, y left; positive pitch is nose
+down (uphill travel gives negative pitch), positive roll is left side up.
+
+Hidden slip law (deliberately *not* the paper's Eq. 5 family)
+-------------------------------------------------------------
+With ``s = v_sl + v_sr``, ``dv = v_sl - v_sr``, ``v = s/2``, the turning ratio magnitude and an
+ideal-geometry lateral acceleration estimate::
+
+    |rho| = |dv| / sqrt(s^2 + eps^2)                 (eps = 0.05 m/s: finite at pivot / rest)
+    a_lat = v * (v_sr - v_sl) / B
+
+A common scale ``S`` multiplies every slip effect::
+
+    S = soil(x, y) * (m / m_ref)^q * (1 + k_slope sin(tilt)),   cos(tilt) = cos(pitch) cos(roll)
+
+where ``soil`` is the product of the scales of the :class:`SoilPatch` es containing (x, y)
+(1 elsewhere).  Both track ICRs move *outward* by a saturating, non-linear function of |rho|
+and |a_lat|, more for the outer (faster) track::
+
+    D    = min(S [a0 + a1 tanh(|rho|/rho0)^p + a2 tanh(|a_lat|/a_ref)], D_max)
+    w    = (|v_sr| - |v_sl|) / (|v_sl| + |v_sr| + eps)        (+1: left track inner)
+    y_l  =  B/2 + D (1 - alpha w)
+    y_r  = -B/2 - D (1 + alpha w)
+
+The vehicle ICR moves longitudinally with the payload's CoG offset ``c1`` and, following the
+steady-turning pole shift of the paper's Eq. 2 (``s0 = c1 + L F_Gy / (2 mu m g)``), forward in
+the direction of travel with the centrifugal force::
+
+    x_c = clip(c1 + soil * tanh(v / v0) * L |a_lat| / (2 mu g),  -x_max, x_max),  x_max = 0.4 L
+
+The longitudinal slip ratio grows with load and with the uphill grade of travel::
+
+    i = clip(soil (m/m_ref)^q [i0 + g_i max(0, -sin(pitch) tanh(v / v0))], 0, i_max)
+
+Why this is outside Eq. 5.  Eq. 5 is affine in the *signed* ratio rho with constant coefficients:
+``y_l = B/2 + k1 rho + k2``.  The hidden law is even in rho (V-shaped, saturating, with the
+``tanh(.)^p`` kink at rho = 0), depends on speed through a_lat (Eq. 5 sees only the ratio of the
+track speeds), on load, slope and position (soil patches), and adds a longitudinal slip ratio
+that scales v_x *and* omega at the same rho -- on a straight line (rho = 0) no ICR geometry can
+reproduce ``v_x < v_s``.  An estimator with Eq. 5 therefore has to keep re-fitting k1..k6 as the
+operating point moves, which is exactly the situation the paper's online LM estimation targets.
+
+Load torque.  A steady-state estimate per track (no inertial term: the actuators account for
+the inertia themselves)::
+
+    N      = m g cos(pitch) cos(roll)                         normal load
+    F_roll = f (N/2) tanh(v_s / v0)                           rolling resistance, each track
+    F_grd  = -m g sin(pitch) / 2                              grade (nose down helps)
+    mu_t   = min(mu_max, mu_max |w| B / (0.925 |w| B + 0.15 |v_x| + eps))   Nikitin's
+                                                              mu_max / (0.925 + 0.15 R / B)
+    M_r    = mu_t N L / 4 * sign(omega)                       turning resistance moment
+    T_l    = r (F_roll,l + F_grd - M_r / B),   T_r = r (F_roll,r + F_grd + M_r / B)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from trackmpc.kinematics import ICR, Integrator, body_velocity, discrete_step
+from trackmpc.sim.base import PlantState, PlantStep
+from trackmpc.vehicle import MassProperties, VehicleParams
+
+if TYPE_CHECKING:  # the terrain module is only needed for its interface here
+    from trackmpc.terrain import Terrain
+
+__all__ = ["HiddenSlipLaw", "KinematicSlipPlant", "SlipCondition", "SoilPatch", "TrackResistance"]
+
+GRAVITY_MPS2 = 9.81
+#: Regularisation speed of |rho| and of the track-inner/outer weight (m/s).
+_RHO_EPS_MPS = 0.05
+#: Speed over which direction-dependent terms change sign smoothly (m/s).
+_SIGN_SPEED_MPS = 0.05
+#: Regularisation of Nikitin's turning resistance through omega = 0 (m/s).
+_TURN_EPS_MPS = 0.01
+#: Below this total track speed the vehicle is at rest and the ICR is undefined (m/s).
+_REST_SPEED_MPS = 1e-9
+
+
+def _check(owner: str, name: str, value: float, ok: bool, allowed: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+        raise ValueError(f"{owner}.{name} = {value!r} is not allowed: it must be {allowed}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SoilPatch:
+    """A rectangular patch of soil (world frame) that scales the hidden slip law.
+
+    Parameters
+    ----------
+    x_min_m, x_max_m, y_min_m, y_max_m : float
+        World-frame extent (m); ``x_min < x_max``, ``y_min < y_max``.
+    scale : float
+        Multiplier of all slip effects inside the patch (> 0; 2 = a soft, wet patch).
+    """
+
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+    scale: float
+
+    def __post_init__(self) -> None:
+        for name in ("x_min_m", "x_max_m", "y_min_m", "y_max_m"):
+            _check("SoilPatch", name, getattr(self, name), True, "a finite number")
+        _check("SoilPatch", "x_max_m", self.x_max_m, self.x_max_m > self.x_min_m,
+               f"> x_min_m = {self.x_min_m}")
+        _check("SoilPatch", "y_max_m", self.y_max_m, self.y_max_m > self.y_min_m,
+               f"> y_min_m = {self.y_min_m}")
+        _check("SoilPatch", "scale", self.scale, self.scale > 0, "a finite number > 0")
+
+    def contains(self, x_m: float, y_m: float) -> bool:
+        """True when the world point (x, y) lies inside the patch (edges included)."""
+        return self.x_min_m <= x_m <= self.x_max_m and self.y_min_m <= y_m <= self.y_max_m
+
+
+@dataclass(frozen=True)
+class SlipCondition:
+    """What the hidden slip law gives at one operating point.
+
+    Attributes
+    ----------
+    icr : ICR
+        Track ICR geometry (m), always physical: ``y_l >= B/2 > 0 > -B/2 >= y_r``,
+        ``|x_c| <= 0.4 L``.
+    slip_ratio : float
+        Longitudinal slip ratio i in [0, i_max]; the ground sees ``(1 - i)`` times the track speeds.
+    """
+
+    icr: ICR
+    slip_ratio: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class HiddenSlipLaw:
+    """Ground-truth track slip of the simulated vehicle (equations in the module docstring).
+
+    The values are assumptions chosen to give realistic magnitudes on orchard soil (ICR spread
+    5-40 % wider than B in ordinary turns, up to ~2 B in a loaded pivot turn on a slope; slip
+    ratio 3 % empty on the flat to ~8 % with 100 kg uphill); the paper identifies slip online and
+    publishes no ground-truth law.  Use :meth:`none` for an ideal, slip-free plant.
+
+    Parameters
+    ----------
+    base_shift_m : float
+        a0, outward ICR shift present at any turning ratio (m), >= 0.
+    turning_shift_m : float
+        a1, saturating outward shift with the turning ratio (m), >= 0.
+    turning_ratio_scale : float
+        rho0, |rho| at which the turning term is at tanh(1) of its saturation, > 0.
+    turning_exponent : float
+        p, exponent of the tanh term (> 1 makes the law flat at rho = 0), > 0.
+    lateral_accel_shift_m : float
+        a2, saturating outward shift with the lateral acceleration (m), >= 0.
+    lateral_accel_scale_mps2 : float
+        a_ref (m/s^2), > 0.
+    outer_track_asymmetry : float
+        alpha in [0, 1): the outer track's ICR shifts (1 + alpha) times the mean, the inner's
+        (1 - alpha) times.
+    max_shift_m : float
+        D_max, cap of the outward shift per track (m), > 0; default B/2 of Table 1, so the
+        effective gauge stays below about 2 B.
+    reference_mass_kg : float
+        m_ref, mass at which the load factor is 1 (kg); default the bare vehicle, Table 1.
+    mass_exponent : float
+        q of the load factor (m/m_ref)^q, >= 0.
+    slope_gain : float
+        k_slope, growth of slip with the sine of the terrain tilt under the vehicle, >= 0.
+    cog_pole_gain : float
+        Multiplier of the payload's CoG offset c1 in x_c (Eq. 2: s0 = c1 + ...), >= 0.
+    pole_shift_friction : float
+        mu of the centrifugal pole shift L F_Gy / (2 mu m g) (Eq. 2), > 0; ``math.inf`` disables it.
+    max_pole_fraction : float
+        x_max / L, in (0, 0.5).
+    slip_ratio_base : float
+        i0, slip ratio empty on the flat, in [0, 1).
+    slip_ratio_grade_gain : float
+        g_i, slip ratio per unit sine of the uphill grade, >= 0.
+    max_slip_ratio : float
+        i_max, in [0, 1).
+    patches : tuple of SoilPatch
+        Soil patches scaling the law where the vehicle is; empty = uniform soil.
+    """
+
+    base_shift_m: float = 0.02
+    turning_shift_m: float = 0.10
+    turning_ratio_scale: float = 0.3
+    turning_exponent: float = 1.5
+    lateral_accel_shift_m: float = 0.04
+    lateral_accel_scale_mps2: float = 0.3
+    outer_track_asymmetry: float = 0.3
+    max_shift_m: float = 0.34  # B/2, Table 1
+    reference_mass_kg: float = 220.0  # Table 1: weight 220 kg
+    mass_exponent: float = 1.0
+    slope_gain: float = 3.0
+    cog_pole_gain: float = 1.0
+    pole_shift_friction: float = 0.5
+    max_pole_fraction: float = 0.4
+    slip_ratio_base: float = 0.03
+    slip_ratio_grade_gain: float = 0.15
+    max_slip_ratio: float = 0.15
+    patches: tuple[SoilPatch, ...] = ()
+
+    def __post_init__(self) -> None:
+        owner = "HiddenSlipLaw"
+        for name in ("base_shift_m", "turning_shift_m", "lateral_accel_shift_m", "mass_exponent",
+                     "slope_gain", "cog_pole_gain", "slip_ratio_grade_gain"):
+            _check(owner, name, getattr(self, name), getattr(self, name) >= 0,
+                   "a finite number >= 0")
+        for name in ("turning_ratio_scale", "turning_exponent", "lateral_accel_scale_mps2",
+                     "max_shift_m", "reference_mass_kg"):
+            _check(owner, name, getattr(self, name), getattr(self, name) > 0,
+                   "a finite number > 0")
+        if not (isinstance(self.pole_shift_friction, (int, float))
+                and self.pole_shift_friction > 0 and not math.isnan(self.pole_shift_friction)):
+            raise ValueError(f"{owner}.pole_shift_friction = {self.pole_shift_friction!r} is not "
+                             "allowed: it must be a number > 0 (math.inf disables the pole shift)")
+        for name in ("outer_track_asymmetry", "slip_ratio_base", "max_slip_ratio"):
+            _check(owner, name, getattr(self, name), 0 <= getattr(self, name) < 1, "in [0, 1)")
+        _check(owner, "max_pole_fraction", self.max_pole_fraction,
+               0 < self.max_pole_fraction < 0.5, "in (0, 0.5) so that |x_c| < L/2")
+        patches = tuple(self.patches)
+        if not all(isinstance(p, SoilPatch) for p in patches):
+            raise ValueError(f"{owner}.patches = {self.patches!r} is not allowed: it must be a "
+                             "tuple of SoilPatch")
+        object.__setattr__(self, "patches", patches)
+
+    @classmethod
+    def none(cls) -> "HiddenSlipLaw":
+        """The ideal, slip-free law: ICR ``(B/2, -B/2, 0)`` and slip ratio 0 everywhere."""
+        return cls(base_shift_m=0.0, turning_shift_m=0.0, lateral_accel_shift_m=0.0,
+                   cog_pole_gain=0.0, pole_shift_friction=math.inf, slip_ratio_base=0.0,
+                   slip_ratio_grade_gain=0.0)
+
+    def soil_scale(self, x_m: float, y_m: float) -> float:
+        """Product of the scales of the patches containing (x, y); 1 outside all patches."""
+        scale = 1.0
+        for patch in self.patches:
+            if patch.contains(x_m, y_m):
+                scale *= patch.scale
+        return scale
+
+    def evaluate(self, v_sl: float, v_sr: float, *, pitch_rad: float, roll_rad: float,
+                 x_m: float, y_m: float, vehicle: VehicleParams,
+                 mass: MassProperties | None = None) -> SlipCondition:
+        """ICR geometry and slip ratio at one operating point.
+
+        Parameters
+        ----------
+        v_sl, v_sr : float
+            Track wrapping speeds (m/s).
+        pitch_rad, roll_rad : float
+            Attitude of the vehicle on the terrain (rad).
+        x_m, y_m : float
+            World position (m), for the soil patches.
+        vehicle : VehicleParams
+            Geometry (B, L) and mass.
+        mass : MassProperties, optional
+            Precomputed ``vehicle.mass_properties()`` (the plant caches it).
+
+        Returns
+        -------
+        SlipCondition
+        """
+        mass = vehicle.mass_properties() if mass is None else mass
+        soil = self.soil_scale(x_m, y_m)
+        load = (mass.mass_kg / self.reference_mass_kg) ** self.mass_exponent
+        v_mean = 0.5 * (v_sl + v_sr)
+        a_lat = v_mean * (v_sr - v_sl) / vehicle.track_gauge_m
+        direction = math.tanh(v_mean / _SIGN_SPEED_MPS)
+        icr = ICR(*self._lateral(v_sl, v_sr, a_lat, soil * load * self._slope_factor(
+            pitch_rad, roll_rad), vehicle), self._pole(a_lat, direction, soil, mass, vehicle))
+        uphill = max(0.0, -math.sin(pitch_rad) * direction)
+        ratio = soil * load * (self.slip_ratio_base + self.slip_ratio_grade_gain * uphill)
+        return SlipCondition(icr=icr, slip_ratio=min(max(ratio, 0.0), self.max_slip_ratio))
+
+    def icr(self, v_sl: float, v_sr: float, *, pitch_rad: float, roll_rad: float, x_m: float,
+            y_m: float, vehicle: VehicleParams, mass: MassProperties | None = None) -> ICR:
+        """Only the ICR geometry of :meth:`evaluate`."""
+        return self.evaluate(v_sl, v_sr, pitch_rad=pitch_rad, roll_rad=roll_rad, x_m=x_m,
+                             y_m=y_m, vehicle=vehicle, mass=mass).icr
+
+    def _slope_factor(self, pitch_rad: float, roll_rad: float) -> float:
+        cos_tilt = math.cos(pitch_rad) * math.cos(roll_rad)
+        return 1.0 + self.slope_gain * math.sqrt(max(0.0, 1.0 - cos_tilt * cos_tilt))
+
+    def _lateral(self, v_sl: float, v_sr: float, a_lat: float, scale: float,
+                 vehicle: VehicleParams) -> tuple[float, float]:
+        rho_abs = abs(v_sl - v_sr) / math.hypot(v_sl + v_sr, _RHO_EPS_MPS)
+        shape = (self.base_shift_m
+                 + self.turning_shift_m * math.tanh(rho_abs / self.turning_ratio_scale)
+                 ** self.turning_exponent
+                 + self.lateral_accel_shift_m * math.tanh(abs(a_lat)
+                                                          / self.lateral_accel_scale_mps2))
+        shift = min(scale * shape, self.max_shift_m)
+        # w > 0 when the left track is the slower (inner) one, in either driving direction.
+        w = (abs(v_sr) - abs(v_sl)) / (abs(v_sl) + abs(v_sr) + _RHO_EPS_MPS)
+        half = vehicle.half_gauge_m
+        return (half + shift * (1.0 - self.outer_track_asymmetry * w),
+                -half - shift * (1.0 + self.outer_track_asymmetry * w))
+
+    def _pole(self, a_lat: float, direction: float, soil: float, mass: MassProperties,
+              vehicle: VehicleParams) -> float:
+        length = vehicle.contact_length_m
+        shift = soil * direction * length * abs(a_lat) / (
+            2.0 * self.pole_shift_friction * GRAVITY_MPS2)
+        x_max = self.max_pole_fraction * length
+        return min(max(self.cog_pole_gain * float(mass.cog_m[0]) + shift, -x_max), x_max)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrackResistance:
+    """Coefficients of the steady-state load-torque estimate (module docstring).
+
+    Parameters
+    ----------
+    rolling_resistance : float
+        f, rolling resistance coefficient of a track on compacted orchard soil, >= 0.
+        Assumption (0.05-0.1 is typical for tracks on firm soil); the paper gives none.
+    max_turning_resistance : float
+        mu_max of Nikitin's turning-resistance formula (Sec. 2.1.1 derives mu from mu_max), >= 0.
+        Assumption for firm soil.
+    """
+
+    rolling_resistance: float = 0.08
+    max_turning_resistance: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("rolling_resistance", "max_turning_resistance"):
+            _check("TrackResistance", name, getattr(self, name), getattr(self, name) >= 0,
+                   "a finite number >= 0")
+
+
+class KinematicSlipPlant:
+    """Truth plant: Eq. 4 kinematics (RK4) with the :class:`HiddenSlipLaw` (see module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Geometry and mass (payload included).
+    terrain : Terrain
+        Ground truth under the vehicle; ``resting_pose(x, y, theta, vehicle) -> (z, pitch, roll)``
+        (the footprint plane fit behind ``Terrain.attitude``) gives z, pitch and roll.
+    slip_law : HiddenSlipLaw
+        Ground-truth slip; ``HiddenSlipLaw.none()`` for the ideal vehicle.
+    substep_s : float
+        RK4 step (s), in (0, 0.01] (>= 100 Hz).
+    resistance : TrackResistance
+        Coefficients of the load-torque estimate.
+    """
+
+    def __init__(self, vehicle: VehicleParams, terrain: "Terrain",
+                 slip_law: HiddenSlipLaw = HiddenSlipLaw(), substep_s: float = 0.01,
+                 resistance: TrackResistance = TrackResistance()) -> None:
+        _check("KinematicSlipPlant", "substep_s", substep_s, 0 < substep_s <= 0.01,
+               "in (0, 0.01] s (RK4 at >= 100 Hz)")
+        self.vehicle = vehicle
+        self.terrain = terrain
+        self.slip_law = slip_law
+        self.substep_s = float(substep_s)
+        self.resistance = resistance
+        self._mass = vehicle.mass_properties()
+
+    def initial_state(self, pose: np.ndarray, t_s: float = 0.0) -> PlantState:
+        """A resting state at ``pose = [x, y, theta]`` (m, m, rad) on the terrain."""
+        x, y, theta = (float(p) for p in np.asarray(pose, dtype=float).reshape(3))
+        z, pitch, roll = self._rest(x, y, theta)
+        return PlantState(t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta, pitch_rad=pitch,
+                          roll_rad=roll)
+
+    def _rest(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        """Height under the centre, pitch and roll on the terrain (one footprint plane fit)."""
+        z, pitch, roll = self.terrain.resting_pose(x, y, theta, self.vehicle)
+        return float(z), float(pitch), float(roll)
+
+    def step(self, state: PlantState, track_speeds_mps: np.ndarray, dt_s: float) -> PlantStep:
+        """Advance by ``dt_s`` (s) with actual track speeds ``[v_sl, v_sr]`` (m/s), shape (2,).
+
+        ``dt_s`` is split into equal RK4 sub-steps no longer than ``substep_s``; slip law and
+        attitude are held over a sub-step.  ``state`` must come from :meth:`initial_state` or a
+        previous step (its attitude is the terrain's at its pose).
+
+        Returns
+        -------
+        PlantStep
+            ``state`` with the body velocity ``body_velocity((1 - i) u, icr)`` of the last
+            sub-step; ``icr`` the hidden law's geometry ``[y_l, y_r, x_c]`` of that sub-step (NaN
+            at rest) -- the longitudinal slip ratio i acts on top of it and is not part of it;
+            ``load_torque_nm`` from :meth:`load_torque`.
+        """
+        _check("KinematicSlipPlant.step", "dt_s", dt_s, dt_s > 0, "a finite number > 0")
+        u = np.asarray(track_speeds_mps, dtype=float).reshape(2)
+        n = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
+        h = dt_s / n
+        pose = state.pose
+        z, pitch, roll = state.z_m, state.pitch_rad, state.roll_rad
+        for _ in range(n):
+            cond = self._condition(u, pitch, roll, pose)
+            u_eff = (1.0 - cond.slip_ratio) * u
+            pose = discrete_step(pose, u_eff, cond.icr, h, pitch, roll, integrator=Integrator.RK4)
+            z, pitch, roll = self._rest(float(pose[0]), float(pose[1]), float(pose[2]))
+        v_x, v_y, omega = body_velocity(u_eff[0], u_eff[1], cond.icr)
+        new = PlantState(t_s=state.t_s + dt_s, x_m=float(pose[0]), y_m=float(pose[1]), z_m=z,
+                         theta_rad=float(pose[2]), pitch_rad=pitch, roll_rad=roll,
+                         v_x_mps=float(v_x), v_y_mps=float(v_y), omega_radps=float(omega))
+        at_rest = abs(u[0]) + abs(u[1]) < _REST_SPEED_MPS
+        icr = np.full(3, np.nan) if at_rest else cond.icr.as_array()
+        return PlantStep(state=new, load_torque_nm=self.load_torque(new, u_eff), icr=icr)
+
+    def _condition(self, u: np.ndarray, pitch: float, roll: float, pose: np.ndarray
+                   ) -> SlipCondition:
+        return self.slip_law.evaluate(float(u[0]), float(u[1]), pitch_rad=pitch, roll_rad=roll,
+                                      x_m=float(pose[0]), y_m=float(pose[1]),
+                                      vehicle=self.vehicle, mass=self._mass)
+
+    def load_torque(self, state: PlantState, ground_speeds_mps: np.ndarray) -> np.ndarray:
+        """Steady-state load torque on the left/right sprocket (N m), shape (2,).
+
+        Rolling resistance, grade and Nikitin turning resistance (module docstring), evaluated at
+        the state's attitude and body velocity; ``ground_speeds_mps`` are the slip-reduced track
+        speeds ``(1 - i) [v_sl, v_sr]`` (m/s), which set the direction of rolling resistance.
+        """
+        veh, res = self.vehicle, self.resistance
+        weight = self._mass.mass_kg * GRAVITY_MPS2
+        normal = weight * math.cos(state.pitch_rad) * math.cos(state.roll_rad)
+        roll_force = res.rolling_resistance * 0.5 * normal * np.tanh(
+            np.asarray(ground_speeds_mps, dtype=float) / _SIGN_SPEED_MPS)
+        grade_force = -0.5 * weight * math.sin(state.pitch_rad)
+        yaw_b = state.omega_radps * veh.track_gauge_m
+        # mu_t * sign(omega): Nikitin mu_max / (0.925 + 0.15 R/B) with R = |v_x / omega|, written
+        # without the division so it is continuous through omega = 0 and at rest.
+        mu_signed = res.max_turning_resistance * yaw_b / (
+            0.925 * abs(yaw_b) + 0.15 * abs(state.v_x_mps) + _TURN_EPS_MPS)
+        mu_signed = max(-res.max_turning_resistance, min(res.max_turning_resistance, mu_signed))
+        moment = mu_signed * normal * veh.contact_length_m / 4.0
+        differential = np.array([-1.0, 1.0]) * moment / veh.track_gauge_m
+        return veh.sprocket_radius_m * (roll_force + grade_force + differential)

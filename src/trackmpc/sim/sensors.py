@@ -1,0 +1,344 @@
+"""Sensor models of the vehicle (paper Sec. 2.4.1, Table 1): RTK GNSS, dual-antenna heading, IMU,
+sprocket encoders -- with noise, quantisation and injectable faults -- producing ``Measurement``.
+
+Channels at each sample (nominally 10 Hz), world frame X east, Y north, Z up::
+
+    x, y  = true position + N(0, s_pos^2) per axis            RTK, s_pos = 1 cm
+    z     = true height   + N(0, s_z^2)                       s_z = 2 cm (RTK vertical ~ 2x)
+    theta = wrap(true heading + N(0, s_head^2))               dual antenna, s_head = 0.2 deg
+    pitch, roll = true + N(0, s_imu^2)                        IMU, Table 1
+    s_imu = s_static + (s_dynamic - s_static) * motion,       0.1 deg static, 0.5 deg dynamic
+    motion = min(1, max(|omega| / omega_dyn, |a| / a_dyn)),   a = hypot(dv_x/dt, v_x omega)
+
+so the IMU is at its static accuracy at rest and blends linearly to the dynamic accuracy as the
+yaw rate or the acceleration reach their thresholds.  All angles are radians inside (the config
+takes radians; defaults are written ``math.radians(...)`` of the data-sheet degrees).
+
+Encoders (1024 PPR on the drive sprocket, r = 0.11 m) count pulse edges of the sprocket angle
+``phi = s / r`` where s is the track travel.  The pulse count since the last sample is
+``N = floor(R + dphi PPR / 2 pi)``, with the fractional part R carried to the next sample (true
+pulse counting: the counted distance never drifts from the true one by more than one pulse), and
+``v = N 2 pi r / (PPR T)`` with T the sample period (``dt_since_last_s``).  The quantisation step
+is ``2 pi r / (PPR T)`` = 6.75 mm/s at 10 Hz.  Track travel comes either from
+:meth:`SensorSuite.accumulate` (call it at every plant sub-step with the actual speeds: exact
+integration of the speed history) or, when nothing was accumulated since the last sample, from
+``track_speeds_mps * dt_since_last_s`` (speed held over the period).
+
+Randomness.  Every sample draws, in this order and whatever the configuration, 6 standard
+normals (x, y, z, heading, pitch, roll) and 4 uniforms (outlier gate, outlier direction, spike
+gate, spike sign) from the caller's ``numpy.random.Generator``: the same seed gives the same
+stream, and switching a fault on does not change the noise of the other channels.
+
+Faults (:class:`SensorFault`) act in the window ``t_start_s <= t < t_start_s + duration_s`` of
+the true sample time, deterministically except where a probability is given:
+
+===================== ==========================================================================
+GNSS_DROPOUT          x, y, z, theta are NaN.
+POSITION_OUTLIER      with probability ``probability`` per sample, x and y jump by ``magnitude``
+                      metres in a uniformly random direction.
+HEADING_FLIP          theta + pi (wrapped): the antennas swapped.
+IMU_SPIKE             with probability ``probability``, pitch and roll get ``+-magnitude`` rad
+                      (one random sign for both).
+ENCODER_FREEZE        the encoder speeds repeat the last value reported before the window (pulse
+                      counting continues, so the speeds are right again after the window).
+TIMESTAMP_REPEAT      t_s is the previous sample's reported t_s.
+TIMESTAMP_OUT_OF_ORDER t_s = t - magnitude (an older stamp; > one period makes it go backwards).
+TIMESTAMP_JUMP        t_s = t + magnitude (clock jump forward).
+===================== ==========================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from trackmpc.interfaces import Measurement
+from trackmpc.kinematics import wrap_angle
+from trackmpc.sim.base import PlantState
+from trackmpc.vehicle import VehicleParams
+
+__all__ = ["FaultKind", "SensorConfig", "SensorFault", "SensorSuite"]
+
+_N_NORMAL = 6
+_N_UNIFORM = 4
+
+
+class FaultKind(str, Enum):
+    """Kinds of injectable sensor faults (effects in the module docstring)."""
+
+    GNSS_DROPOUT = "gnss_dropout"
+    POSITION_OUTLIER = "position_outlier"
+    HEADING_FLIP = "heading_flip"
+    IMU_SPIKE = "imu_spike"
+    ENCODER_FREEZE = "encoder_freeze"
+    TIMESTAMP_REPEAT = "timestamp_repeat"
+    TIMESTAMP_OUT_OF_ORDER = "timestamp_out_of_order"
+    TIMESTAMP_JUMP = "timestamp_jump"
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorFault:
+    """One fault window.
+
+    Parameters
+    ----------
+    kind : FaultKind or str
+        What fails.
+    t_start_s : float
+        Start of the window (s), finite.
+    duration_s : float
+        Length of the window (s), >= 0; ``math.inf`` for "until the end".
+    magnitude : float
+        m for POSITION_OUTLIER, rad for IMU_SPIKE, s for the timestamp kinds; >= 0, finite.
+        Unused by the other kinds.
+    probability : float
+        Per-sample probability in [0, 1] for POSITION_OUTLIER and IMU_SPIKE; unused otherwise.
+    """
+
+    kind: FaultKind
+    t_start_s: float
+    duration_s: float
+    magnitude: float = 0.0
+    probability: float = 1.0
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "kind", FaultKind(self.kind))
+        except ValueError:
+            raise ValueError(f"SensorFault.kind = {self.kind!r} is not allowed: it must be one "
+                             f"of {[k.value for k in FaultKind]}") from None
+        _check("SensorFault", "t_start_s", self.t_start_s, math.isfinite(self.t_start_s),
+               "a finite number")
+        _check("SensorFault", "duration_s", self.duration_s,
+               not math.isnan(self.duration_s) and self.duration_s >= 0, ">= 0 (inf allowed)")
+        _check("SensorFault", "magnitude", self.magnitude,
+               math.isfinite(self.magnitude) and self.magnitude >= 0, "a finite number >= 0")
+        _check("SensorFault", "probability", self.probability, 0 <= self.probability <= 1,
+               "in [0, 1]")
+
+    def active(self, t_s: float) -> bool:
+        """True when the true sample time t_s lies in [t_start, t_start + duration)."""
+        return self.t_start_s <= t_s < self.t_start_s + self.duration_s
+
+
+def _check(owner: str, name: str, value: object, ok: bool, allowed: str) -> None:
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and ok):
+        raise ValueError(f"{owner}.{name} = {value!r} is not allowed: it must be {allowed}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """Sensor accuracies and faults (defaults: paper Sec. 2.4.1 / Table 1 unless marked).
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sample rate of GNSS, IMU and the encoder read-out (Hz); Table 1: 10 Hz.  The simulator
+        schedules :meth:`SensorSuite.measure` at this rate.
+    position_sigma_m : float
+        GNSS horizontal noise per axis, 1 sigma (m); Table 1 "RTK cm-level" read as 1 cm.
+    height_sigma_m : float
+        GNSS vertical noise (m); assumption: twice the horizontal, as usual for RTK.
+    heading_sigma_rad : float
+        Dual-antenna heading noise (rad); assumption 0.2 deg, typical for a ~1 m baseline.
+    imu_static_sigma_rad, imu_dynamic_sigma_rad : float
+        IMU roll/pitch noise at rest and in motion (rad); Table 1: 0.1 deg and 0.5 deg.
+    imu_dynamic_yaw_rate_radps, imu_dynamic_accel_mps2 : float
+        Yaw rate and acceleration at which the IMU reaches its dynamic accuracy; assumptions.
+    encoder_ppr : int
+        Encoder pulses per sprocket revolution; Table 1: 1024 PPR.
+    faults : tuple of SensorFault
+        Injected faults.
+    """
+
+    rate_hz: float = 10.0  # Table 1: GNSS update rate / IMU output rate 10 Hz
+    position_sigma_m: float = 0.01  # Table 1: RTK cm-level
+    height_sigma_m: float = 0.02
+    heading_sigma_rad: float = math.radians(0.2)
+    imu_static_sigma_rad: float = math.radians(0.1)  # Table 1: static roll/pitch accuracy 0.1 deg
+    imu_dynamic_sigma_rad: float = math.radians(0.5)  # Table 1: dynamic accuracy 0.5 deg
+    imu_dynamic_yaw_rate_radps: float = 0.2
+    imu_dynamic_accel_mps2: float = 0.5
+    encoder_ppr: int = 1024  # Table 1: encoder resolution 1024 PPR
+    faults: tuple[SensorFault, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("rate_hz", "imu_dynamic_yaw_rate_radps", "imu_dynamic_accel_mps2"):
+            value = getattr(self, name)
+            _check("SensorConfig", name, value, math.isfinite(value) and value > 0,
+                   "a finite number > 0")
+        for name in ("position_sigma_m", "height_sigma_m", "heading_sigma_rad",
+                     "imu_static_sigma_rad", "imu_dynamic_sigma_rad"):
+            value = getattr(self, name)
+            _check("SensorConfig", name, value, math.isfinite(value) and value >= 0,
+                   "a finite number >= 0")
+        if not (isinstance(self.encoder_ppr, int) and self.encoder_ppr > 0):
+            raise ValueError(f"SensorConfig.encoder_ppr = {self.encoder_ppr!r} is not allowed: "
+                             "it must be an integer > 0")
+        faults = tuple(self.faults)
+        if not all(isinstance(f, SensorFault) for f in faults):
+            raise ValueError(f"SensorConfig.faults = {self.faults!r} is not allowed: it must be "
+                             "a tuple of SensorFault")
+        object.__setattr__(self, "faults", faults)
+
+    @property
+    def period_s(self) -> float:
+        """Sample period 1 / rate_hz (s)."""
+        return 1.0 / self.rate_hz
+
+
+class SensorSuite:
+    """GNSS, IMU and encoders of one vehicle (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Sprocket radius (encoders).
+    config : SensorConfig
+        Accuracies and faults.
+    rng : numpy.random.Generator
+        Source of all noise, seeded by the caller.
+    """
+
+    def __init__(self, vehicle: VehicleParams, config: SensorConfig,
+                 rng: np.random.Generator) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"SensorSuite rng = {rng!r} is not allowed: it must be a "
+                             "numpy.random.Generator (seeded by the caller)")
+        self.vehicle = vehicle
+        self.config = config
+        self.rng = rng
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all history: encoder counts, frozen values, last timestamp, last speed."""
+        self._remainder = np.zeros(2)  # fractional pulses carried to the next sample
+        self._pulses = np.zeros(2, dtype=np.int64)  # total signed pulses since reset
+        self._travel = np.zeros(2)  # track travel accumulated since the last sample (m)
+        self._accumulated_s = 0.0
+        self._last_speeds = np.full(2, math.nan)
+        self._last_t_s = math.nan
+        self._last_vx = math.nan
+
+    @property
+    def counted_distance_m(self) -> np.ndarray:
+        """Track travel counted by the encoders since reset (m), shape (2,)."""
+        return self._pulses * (2.0 * math.pi * self.vehicle.sprocket_radius_m
+                               / self.config.encoder_ppr)
+
+    def accumulate(self, track_speeds_mps: np.ndarray, dt_s: float) -> None:
+        """Integrate the actual track speeds (m/s, shape (2,)) over a plant sub-step dt_s (s)."""
+        self._travel += np.asarray(track_speeds_mps, dtype=float).reshape(2) * dt_s
+        self._accumulated_s += dt_s
+
+    def measure(self, t_s: float, state: PlantState, track_speeds_mps: np.ndarray,
+                dt_since_last_s: float) -> Measurement:
+        """One sample of all sensors at true time ``t_s`` (s).
+
+        Parameters
+        ----------
+        t_s : float
+            True sample time (s); faults are windowed on it.
+        state : PlantState
+            True vehicle state.
+        track_speeds_mps : ndarray, shape (2,)
+            Actual track speeds (m/s); used for the encoder travel only when nothing was
+            :meth:`accumulate` d since the last sample.
+        dt_since_last_s : float
+            Time since the previous sample (s): the encoder period T.  ``<= 0`` gives NaN speeds.
+
+        Returns
+        -------
+        Measurement
+        """
+        normal = self.rng.standard_normal(_N_NORMAL)
+        uniform = self.rng.random(_N_UNIFORM)
+        active = [f for f in self.config.faults if f.active(t_s)]
+        kinds = {f.kind for f in active}
+        x, y, z, theta = self._gnss(state, normal, uniform, active)
+        pitch, roll = self._imu(state, normal, uniform, active, dt_since_last_s)
+        speeds = self._encoders(track_speeds_mps, dt_since_last_s,
+                                FaultKind.ENCODER_FREEZE in kinds)
+        stamp = self._timestamp(t_s, active)
+        return Measurement(t_s=stamp, x_m=x, y_m=y, theta_rad=theta, pitch_rad=pitch,
+                           roll_rad=roll, v_sl_mps=float(speeds[0]), v_sr_mps=float(speeds[1]),
+                           z_m=z)
+
+    # ------------------------------------------------------------------ channels
+    def _gnss(self, state: PlantState, normal: np.ndarray, uniform: np.ndarray,
+              active: list[SensorFault]) -> tuple[float, float, float, float]:
+        cfg = self.config
+        x = state.x_m + cfg.position_sigma_m * normal[0]
+        y = state.y_m + cfg.position_sigma_m * normal[1]
+        z = state.z_m + cfg.height_sigma_m * normal[2]
+        theta = state.theta_rad + cfg.heading_sigma_rad * normal[3]
+        for fault in active:
+            if fault.kind is FaultKind.POSITION_OUTLIER and uniform[0] < fault.probability:
+                direction = 2.0 * math.pi * uniform[1]
+                x += fault.magnitude * math.cos(direction)
+                y += fault.magnitude * math.sin(direction)
+            elif fault.kind is FaultKind.HEADING_FLIP:
+                theta += math.pi
+        if any(f.kind is FaultKind.GNSS_DROPOUT for f in active):
+            return math.nan, math.nan, math.nan, math.nan
+        return float(x), float(y), float(z), float(wrap_angle(theta))
+
+    def _imu(self, state: PlantState, normal: np.ndarray, uniform: np.ndarray,
+             active: list[SensorFault], dt_s: float) -> tuple[float, float]:
+        sigma = self._imu_sigma(state, dt_s)
+        pitch = state.pitch_rad + sigma * normal[4]
+        roll = state.roll_rad + sigma * normal[5]
+        for fault in active:
+            if fault.kind is FaultKind.IMU_SPIKE and uniform[2] < fault.probability:
+                spike = fault.magnitude if uniform[3] < 0.5 else -fault.magnitude
+                pitch += spike
+                roll += spike
+        return float(pitch), float(roll)
+
+    def _imu_sigma(self, state: PlantState, dt_s: float) -> float:
+        """Blend of static and dynamic IMU accuracy by yaw rate and acceleration (docstring)."""
+        cfg = self.config
+        accel_long = 0.0
+        if dt_s > 0 and math.isfinite(self._last_vx):
+            accel_long = (state.v_x_mps - self._last_vx) / dt_s
+        self._last_vx = state.v_x_mps
+        accel = math.hypot(accel_long, state.v_x_mps * state.omega_radps)
+        motion = min(1.0, max(abs(state.omega_radps) / cfg.imu_dynamic_yaw_rate_radps,
+                              accel / cfg.imu_dynamic_accel_mps2))
+        return cfg.imu_static_sigma_rad + (cfg.imu_dynamic_sigma_rad
+                                           - cfg.imu_static_sigma_rad) * motion
+
+    def _encoders(self, track_speeds_mps: np.ndarray, period_s: float, frozen: bool
+                  ) -> np.ndarray:
+        if self._accumulated_s > 0:
+            travel = self._travel
+        else:
+            travel = np.asarray(track_speeds_mps, dtype=float).reshape(2) * max(period_s, 0.0)
+        self._travel = np.zeros(2)
+        self._accumulated_s = 0.0
+        ppr, r = self.config.encoder_ppr, self.vehicle.sprocket_radius_m
+        pulses_float = self._remainder + np.nan_to_num(travel) / r * ppr / (2.0 * math.pi)
+        counted = np.floor(pulses_float)
+        self._remainder = pulses_float - counted
+        self._pulses += counted.astype(np.int64)
+        speeds = (counted * (2.0 * math.pi * r / (ppr * period_s)) if period_s > 0
+                  else np.full(2, math.nan))
+        if frozen:
+            return self._last_speeds.copy()
+        self._last_speeds = speeds
+        return speeds
+
+    def _timestamp(self, t_s: float, active: list[SensorFault]) -> float:
+        stamp = t_s
+        for fault in active:
+            if fault.kind is FaultKind.TIMESTAMP_REPEAT and math.isfinite(self._last_t_s):
+                stamp = self._last_t_s
+            elif fault.kind is FaultKind.TIMESTAMP_OUT_OF_ORDER:
+                stamp = t_s - fault.magnitude
+            elif fault.kind is FaultKind.TIMESTAMP_JUMP:
+                stamp = t_s + fault.magnitude
+        self._last_t_s = stamp
+        return float(stamp)

@@ -1,0 +1,349 @@
+"""Tests of trackmpc.terrain against closed forms (planes, quadratics) and finite differences."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from trackmpc.terrain import (
+    AttitudeMethod,
+    CompositeTerrain,
+    FlatTerrain,
+    GridTerrain,
+    InvalidTerrainError,
+    PlaneTerrain,
+    RandomTerrain,
+    SinusoidTerrain,
+    Terrain,
+    footprint_points,
+    terrain_from_spec,
+)
+from trackmpc.vehicle import VehicleParams
+
+VEHICLE = VehicleParams()
+METHODS = list(AttitudeMethod)
+HEADINGS = np.array([0.0, 0.4, math.pi / 2, 2.5, -math.pi, -1.2, 7.0])
+
+
+def rotation_zyx(theta: float, pitch: float, roll: float) -> np.ndarray:
+    """R = Rz(theta) Ry(pitch) Rx(roll), written out independently of the module."""
+    ct, st = math.cos(theta), math.sin(theta)
+    cb, sb = math.cos(pitch), math.sin(pitch)
+    cg, sg = math.cos(roll), math.sin(roll)
+    rz = np.array([[ct, -st, 0], [st, ct, 0], [0, 0, 1]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rx = np.array([[1, 0, 0], [0, cg, -sg], [0, sg, cg]])
+    return rz @ ry @ rx
+
+
+class Paraboloid(Terrain):
+    """z = c x^2 (test oracle for the footprint fit; see test_quadratic_fit_*)."""
+
+    def __init__(self, c: float) -> None:
+        self.c = c
+
+    def height(self, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return self.c * x**2
+
+    def gradient(self, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return 2 * self.c * x, np.zeros_like(y)
+
+
+# ---------------------------------------------------------------- planes
+
+
+def test_plane_height_and_gradient_closed_form():
+    plane = PlaneTerrain(slope_x=0.12, slope_y=-0.07, height_m=1.5)
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(-50, 50, (2, 100))
+    np.testing.assert_allclose(plane.height(x, y), 1.5 + 0.12 * x - 0.07 * y, rtol=0, atol=1e-12)
+    gx, gy = plane.gradient(x, y)
+    assert gx.shape == gy.shape == (100,)
+    np.testing.assert_array_equal(gx, 0.12)
+    np.testing.assert_array_equal(gy, -0.07)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_uphill_heading_gives_negative_pitch(method):
+    pitch, roll = PlaneTerrain(slope_x=0.2).attitude(3.0, -2.0, 0.0, VEHICLE, method)
+    assert pitch == pytest.approx(-math.atan(0.2), abs=1e-12)
+    assert roll == pytest.approx(0.0, abs=1e-12)
+    # driving downhill: nose down, positive pitch
+    pitch, _ = PlaneTerrain(slope_x=0.2).attitude(3.0, -2.0, math.pi, VEHICLE, method)
+    assert pitch == pytest.approx(math.atan(0.2), abs=1e-12)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_side_slope_rising_left_gives_positive_roll(method):
+    pitch, roll = PlaneTerrain(slope_y=0.15).attitude(0.0, 0.0, 0.0, VEHICLE, method)
+    assert roll == pytest.approx(math.atan(0.15), abs=1e-12)
+    assert pitch == pytest.approx(0.0, abs=1e-12)
+    # heading north on a slope rising to the east: the right side is up
+    _, roll = PlaneTerrain(slope_x=0.15).attitude(0.0, 0.0, math.pi / 2, VEHICLE, method)
+    assert roll == pytest.approx(-math.atan(0.15), abs=1e-12)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_plane_attitude_general_heading_matches_rotation_oracle(method):
+    sx, sy = 0.18, -0.11
+    plane = PlaneTerrain(slope_x=sx, slope_y=sy, height_m=0.3)
+    pitch, roll = plane.attitude(np.linspace(-5, 5, HEADINGS.size), 2.0, HEADINGS, VEHICLE,
+                                 method)
+    assert pitch.shape == roll.shape == HEADINGS.shape
+    normal = np.array([-sx, -sy, 1.0]) / math.sqrt(1 + sx * sx + sy * sy)
+    for theta, b, g in zip(HEADINGS, pitch, roll):
+        r = rotation_zyx(theta, b, g)
+        np.testing.assert_allclose(r[:, 2], normal, atol=1e-12)  # body z = ground normal
+        assert math.atan2(r[1, 0], r[0, 0]) == pytest.approx(
+            math.atan2(math.sin(theta), math.cos(theta)), abs=1e-12)  # yaw is the heading
+    # and the closed form of the module docstring
+    u = sx * np.cos(HEADINGS) + sy * np.sin(HEADINGS)
+    w = -sx * np.sin(HEADINGS) + sy * np.cos(HEADINGS)
+    np.testing.assert_allclose(pitch, -np.arctan(u), atol=1e-12)
+    np.testing.assert_allclose(roll, np.arctan(w / np.sqrt(1 + u**2)), atol=1e-12)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_ground_height_under_is_plane_height_at_centre(method):
+    plane = PlaneTerrain(slope_x=0.1, slope_y=0.05, height_m=-0.4)
+    x, y = np.array([0.0, 10.0, -3.0]), np.array([1.0, -2.0, 7.0])
+    z = plane.ground_height_under(x, y, HEADINGS[:3], VEHICLE, method)
+    np.testing.assert_allclose(z, plane.height(x, y), atol=1e-12)
+    z2, pitch, roll = plane.resting_pose(x, y, HEADINGS[:3], VEHICLE, method)
+    np.testing.assert_allclose(z2, z, atol=0)
+    np.testing.assert_allclose((pitch, roll), plane.attitude(x, y, HEADINGS[:3], VEHICLE, method))
+
+
+def test_flat_terrain_is_zero_everywhere():
+    flat = FlatTerrain()
+    x = np.linspace(-3, 3, 7)
+    np.testing.assert_array_equal(flat.height(x, 2.0), np.zeros(7))
+    gx, gy = flat.gradient(x, x)
+    np.testing.assert_array_equal(gx, 0.0)
+    np.testing.assert_array_equal(gy, 0.0)
+    pitch, roll = flat.attitude(x, x, x, VEHICLE)
+    np.testing.assert_array_equal(pitch, 0.0)
+    np.testing.assert_array_equal(roll, 0.0)
+    assert float(flat.height(1.0, 2.0)) == 0.0
+
+
+# ---------------------------------------------------------------- footprint fit, non-planar
+
+
+def test_footprint_points_layout():
+    corners = footprint_points(VEHICLE, "corners")
+    assert corners.shape == (8, 2)
+    np.testing.assert_allclose(np.sort(np.unique(corners[:, 0])), [-0.475, 0.475])
+    np.testing.assert_allclose(np.sort(np.unique(corners[:, 1])),
+                               [-0.34 - 0.075, -0.34 + 0.075, 0.34 - 0.075, 0.34 + 0.075])
+    patch = footprint_points(VEHICLE, AttitudeMethod.PATCH_PLANE)
+    assert patch.shape == (20, 2)
+    assert np.all(np.abs(patch[:, 0]) < 0.475)
+    assert np.all((np.abs(patch[:, 1]) > 0.34 - 0.075) & (np.abs(patch[:, 1]) < 0.34 + 0.075))
+
+
+@pytest.mark.parametrize("method, mean_sq_over_l2", [("corners", 0.25), ("patch_plane", 0.08)])
+def test_quadratic_fit_matches_symmetric_least_squares(method, mean_sq_over_l2):
+    # On z = c x^2 with heading 0 the symmetric footprint gives slope 2 c x0 exactly, no roll,
+    # and a centre height raised by c * mean(bx^2): (L/2)^2 for corners, 0.08 L^2 for the
+    # 5-cell midpoint grid (offsets 0, +-0.2 L, +-0.4 L).
+    c, x0 = 0.3, np.array([-1.0, 0.0, 2.0])
+    z, pitch, roll = Paraboloid(c).resting_pose(x0, 0.5, 0.0, VEHICLE, method)
+    np.testing.assert_allclose(pitch, -np.arctan(2 * c * x0), atol=1e-12)
+    np.testing.assert_allclose(roll, 0.0, atol=1e-12)
+    L = VEHICLE.contact_length_m
+    np.testing.assert_allclose(z, c * x0**2 + c * mean_sq_over_l2 * L**2, atol=1e-12)
+
+
+def test_attitude_broadcasts_like_pointwise_calls():
+    terrain = SinusoidTerrain(components=((0.1, 3.0, 5.0, 0.2), (0.05, math.inf, 2.0, 0.0)))
+    rng = np.random.default_rng(4)
+    x, y, th = rng.uniform(-10, 10, (3, 25))
+    pitch, roll = terrain.attitude(x, y, th, VEHICLE)
+    for k in range(25):
+        b, g = terrain.attitude(float(x[k]), float(y[k]), float(th[k]), VEHICLE)
+        assert (b, g) == pytest.approx((pitch[k], roll[k]), abs=1e-14)
+    pitch2, _ = terrain.attitude(x[:, None], y[:, None], th[None, :4], VEHICLE)
+    assert pitch2.shape == (25, 4)
+
+
+# ---------------------------------------------------------------- sinusoids
+
+
+def test_sinusoid_height_closed_form_and_inf_wavelength():
+    terrain = SinusoidTerrain(components=[(0.2, 4.0, math.inf, 0.5)])
+    x = np.linspace(0, 10, 11)
+    np.testing.assert_allclose(terrain.height(x, 3.0), 0.2 * np.sin(2 * np.pi * x / 4 + 0.5))
+    np.testing.assert_allclose(terrain.height(x, -8.0), terrain.height(x, 3.0))
+    _, gy = terrain.gradient(x, 1.0)
+    np.testing.assert_array_equal(gy, 0.0)
+
+
+def test_sinusoid_gradient_matches_finite_differences():
+    terrain = SinusoidTerrain(components=(
+        (0.1, 3.0, 7.0, 0.3),
+        {"amplitude_m": 0.04, "wavelength_x_m": 1.3, "phase_rad": -1.0},
+        (0.02, math.inf, 0.9, 2.0),
+    ))
+    rng = np.random.default_rng(2)
+    x, y = rng.uniform(-20, 20, (2, 200))
+    h = 1e-6
+    gx, gy = terrain.gradient(x, y)
+    fd_x = (terrain.height(x + h, y) - terrain.height(x - h, y)) / (2 * h)
+    fd_y = (terrain.height(x, y + h) - terrain.height(x, y - h)) / (2 * h)
+    np.testing.assert_allclose(gx, fd_x, atol=1e-8)
+    np.testing.assert_allclose(gy, fd_y, atol=1e-8)
+
+
+# ---------------------------------------------------------------- random field
+
+
+def _random(seed: int) -> RandomTerrain:
+    return RandomTerrain(amplitude_m=0.08, correlation_length_m=2.0, seed=seed, extent_m=160.0)
+
+
+def test_random_terrain_deterministic_per_seed():
+    x, y = np.random.default_rng(0).uniform(-80, 80, (2, 500))
+    a, b, c = _random(5), _random(5), _random(6)
+    np.testing.assert_array_equal(a.height(x, y), b.height(x, y))
+    assert np.max(np.abs(a.height(x, y) - c.height(x, y))) > 0.02
+
+
+def test_random_terrain_statistics():
+    terrain = _random(11)
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-80, 80, (2, 20000))
+    z = terrain.height(x, y)
+    assert np.std(z) == pytest.approx(0.08, rel=0.05)
+    assert abs(np.mean(z)) < 0.01
+    # squared-exponential correlation exp(-r^2 / (2 l^2)) at lag l
+    corr = np.mean(z * terrain.height(x + 2.0, y)) / np.var(z)
+    assert corr == pytest.approx(math.exp(-0.5), abs=0.08)
+
+
+def test_random_terrain_gradient_and_periodicity():
+    terrain = _random(2)
+    x, y = np.random.default_rng(8).uniform(-80, 80, (2, 300))
+    h = 1e-4
+    gx, gy = terrain.gradient(x, y)
+    fd_x = (terrain.height(x + h, y) - terrain.height(x - h, y)) / (2 * h)
+    fd_y = (terrain.height(x, y + h) - terrain.height(x, y - h)) / (2 * h)
+    scale = np.max(np.abs(fd_x))
+    np.testing.assert_allclose(gx, fd_x, atol=5e-3 * scale)
+    np.testing.assert_allclose(gy, fd_y, atol=5e-3 * scale)
+    np.testing.assert_allclose(terrain.height(x + 160.0, y), terrain.height(x, y), atol=1e-12)
+
+
+# ---------------------------------------------------------------- grids
+
+
+def _linear(x, y):
+    return 1.0 + 0.3 * x - 0.2 * y
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npy"])
+def test_grid_bilinear_exact_on_linear_function_from_file(tmp_path, suffix):
+    origin, (dx, dy) = (-2.0, 5.0), (0.5, 0.25)
+    cols, rows = np.arange(9), np.arange(13)
+    gx, gy = np.meshgrid(origin[0] + cols * dx, origin[1] + rows * dy)  # rows north, cols east
+    heights = _linear(gx, gy)
+    path = tmp_path / f"map{suffix}"
+    if suffix == ".csv":
+        np.savetxt(path, heights, delimiter=",")
+    else:
+        np.save(path, heights)
+    grid = GridTerrain.from_file(path, origin_m=origin, spacing_m=(dx, dy))
+    rng = np.random.default_rng(5)
+    x = rng.uniform(origin[0], origin[0] + 8 * dx, 200)
+    y = rng.uniform(origin[1], origin[1] + 12 * dy, 200)
+    np.testing.assert_allclose(grid.height(x, y), _linear(x, y), atol=1e-9)
+    gxs, gys = grid.gradient(x, y)
+    np.testing.assert_allclose(gxs, 0.3, atol=1e-9)
+    np.testing.assert_allclose(gys, -0.2, atol=1e-9)
+    pitch, roll = grid.attitude(0.0, 6.5, 0.0, VEHICLE)
+    assert pitch == pytest.approx(-math.atan(0.3), abs=1e-9)
+    assert roll == pytest.approx(math.atan(-0.2 / math.hypot(1, 0.3)), abs=1e-9)
+
+
+def test_grid_clamps_to_edge_outside():
+    heights = np.array([[0.0, 1.0, 2.0], [10.0, 11.0, 12.0]])  # row 0 south, columns east
+    grid = GridTerrain(heights, (0.0, 0.0), 1.0)
+    assert grid.height(0.5, 0.0) == pytest.approx(0.5)
+    assert grid.height(0.0, 1.0) == pytest.approx(10.0)
+    assert grid.height(-5.0, -5.0) == pytest.approx(0.0)
+    assert grid.height(50.0, 0.5) == pytest.approx(7.0)
+    gx, gy = grid.gradient(50.0, 0.5)
+    assert (gx, gy) == (0.0, pytest.approx(10.0))
+    assert np.isnan(grid.height(np.nan, 0.0))
+
+
+# ---------------------------------------------------------------- composite and factory
+
+
+def test_composite_sums_parts():
+    plane = PlaneTerrain(slope_x=0.1)
+    wave = SinusoidTerrain(components=[(0.05, 2.0, math.inf, 0.0)])
+    both = CompositeTerrain([plane, wave])
+    x = np.linspace(0, 4, 9)
+    np.testing.assert_allclose(both.height(x, 0.0), plane.height(x, 0.0) + wave.height(x, 0.0))
+    np.testing.assert_allclose(both.gradient(x, 0.0)[0],
+                               0.1 + wave.gradient(x, 0.0)[0])
+
+
+def test_terrain_from_spec_builds_each_kind(tmp_path):
+    np.save(tmp_path / "g.npy", np.zeros((3, 3)))
+    assert isinstance(terrain_from_spec("flat"), FlatTerrain)
+    assert terrain_from_spec("plane", slope_x=0.1) == PlaneTerrain(slope_x=0.1)
+    assert isinstance(terrain_from_spec("sinusoid", components=[[0.1, 2.0, "inf", 0.0]]),
+                      SinusoidTerrain)
+    rnd = terrain_from_spec("random", amplitude_m=0.05, correlation_length_m=2.0, seed=1,
+                            extent_m=40.0)
+    assert rnd == RandomTerrain(amplitude_m=0.05, correlation_length_m=2.0, seed=1, extent_m=40.0)
+    grid = terrain_from_spec("grid", path=str(tmp_path / "g.npy"), spacing_m=0.5)
+    assert grid.heights.shape == (3, 3)
+    comp = terrain_from_spec("composite", parts=[
+        {"kind": "plane", "slope_y": 0.2},
+        {"kind": "sinusoid", "components": [[0.1, 3.0, math.inf, 0.0]]},
+    ])
+    assert comp.height(1.0, 2.0) == pytest.approx(0.4 + 0.1 * math.sin(2 * math.pi / 3))
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda: PlaneTerrain(slope_x=math.nan), ["slope_x", "nan", "finite"]),
+    (lambda: SinusoidTerrain(components=[(0.1, 0.0, 1.0, 0.0)]), ["wavelength_x_m", "> 0"]),
+    (lambda: SinusoidTerrain(components=[]), ["components", "non-empty"]),
+    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.0), ["correlation_length_m"]),
+    (lambda: RandomTerrain(amplitude_m=-0.1, correlation_length_m=1.0), ["amplitude_m", ">= 0"]),
+    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=1.0, seed=-3), ["seed"]),
+    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.01, extent_m=1e4),
+     ["nodes", "extent_m"]),
+    (lambda: GridTerrain(np.zeros((1, 5)), (0, 0), 1.0), ["heights", "(1, 5)", "2 rows"]),
+    (lambda: GridTerrain(np.full((3, 3), np.inf), (0, 0), 1.0), ["heights", "finite"]),
+    (lambda: GridTerrain(np.zeros((3, 3)), (0, 0), -1.0), ["spacing_m", "> 0"]),
+    (lambda: GridTerrain(np.zeros((3, 3)), (0, "a"), 1.0), ["origin_m"]),
+    (lambda: GridTerrain.from_file("map.tif", spacing_m=1.0), ["map.tif", ".csv", ".npy"]),
+    (lambda: CompositeTerrain([]), ["parts"]),
+    (lambda: terrain_from_spec("hills"), ["hills", "flat", "plane", "sinusoid", "random", "grid"]),
+    (lambda: terrain_from_spec("plane", slope=0.1), ["slope", "slope_x"]),
+    (lambda: terrain_from_spec("random", amplitude_m=0.1), ["correlation_length_m"]),
+    (lambda: terrain_from_spec("grid", spacing_m=1.0), ["path", "heights"]),
+    (lambda: FlatTerrain().attitude(0, 0, 0, VEHICLE, "tripod"), ["tripod", "corners",
+                                                                   "patch_plane"]),
+])
+def test_invalid_inputs_are_rejected_with_named_fields(make, words):
+    with pytest.raises(InvalidTerrainError) as info:
+        make()
+    assert isinstance(info.value, ValueError)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_bad_csv_names_the_file(tmp_path):
+    path = tmp_path / "broken.csv"
+    path.write_text("1,2,3\n4,five,6\n")
+    with pytest.raises(InvalidTerrainError, match="broken.csv"):
+        GridTerrain.from_file(path, spacing_m=1.0)
