@@ -11,4 +11,19 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+from trackmpc.control.controller import ControllerConfig, TrackingController  # noqa: E402
+from trackmpc.interfaces import Command, Measurement, Status  # noqa: E402
+from trackmpc.reference import Reference  # noqa: E402
+from trackmpc.vehicle import Payload, VehicleParams  # noqa: E402
+
+__all__ = [
+    "Command",
+    "ControllerConfig",
+    "Measurement",
+    "Payload",
+    "Reference",
+    "Status",
+    "TrackingController",
+    "VehicleParams",
+    "__version__",
+]

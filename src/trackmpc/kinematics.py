@@ -78,8 +78,9 @@ class ICR:
 
     Notes
     -----
-    Numeric values are checked (finite, ``y_l > y_r``); CasADi symbols are accepted unchecked so
-    the same type describes the geometry inside the NMPC and the estimator.
+    Numeric values (scalars or arrays of equal shape) are checked (finite, ``y_l > y_r``); CasADi
+    symbols are accepted unchecked so the same type describes the geometry inside the NMPC and
+    the estimator.
     """
 
     y_l: Any
@@ -92,12 +93,12 @@ class ICR:
         values = {"y_l": self.y_l, "y_r": self.y_r, "x_c": self.x_c}
         for name, value in values.items():
             try:
-                finite = math.isfinite(float(value))
+                finite = bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
             except (TypeError, ValueError):
                 finite = False
             if not finite:
                 raise ValueError(f"ICR.{name} = {value!r} is not allowed: it must be a finite number")
-        if not float(self.y_l) > float(self.y_r):
+        if not np.all(np.asarray(self.y_l, dtype=float) > np.asarray(self.y_r, dtype=float)):
             raise ValueError(
                 f"ICR(y_l={self.y_l}, y_r={self.y_r}) is not allowed: y_l must be greater than y_r "
                 "(the left track ICR lies left of the right one)"

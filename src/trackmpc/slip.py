@@ -432,6 +432,8 @@ class LMSlipEstimator:
         self._functions: dict[int, FastFunction] = {}
         self._window: deque[SlipSample] = deque(maxlen=self.config.window_samples)
         self.k = np.zeros(N_PARAMS)  # m0 = 0: ideal, slip-free start (Sec. 2.2.3)
+        # Build (and compile) the window function now, not inside the first real-time step.
+        self._iteration_function(self.config.window_samples)
 
     # -- window handling ------------------------------------------------------------------
     def reset(self, k: np.ndarray | None = None) -> None:

@@ -1,0 +1,633 @@
+"""Dynamic truth plant: Eq. 1 body dynamics driven by distributed track-soil shear forces.
+
+This is the field-like plant (paper Sec. 3.2).  The track speeds are inputs; the body velocity,
+and with it the ICR geometry of the tracks, *emerge* from the shear forces the soil develops under
+each track.  Nothing in this module prescribes y_l, y_r or x_c.
+
+Body dynamics (paper Eq. 1, about the combined centre of gravity G)
+--------------------------------------------------------------------
+Planar motion on the local terrain plane, body frame (x forward, y left), CoG velocity
+``(u, w)`` and yaw rate ``omega``::
+
+    delta m (du/dt) - m omega w = sum F_x + m g_x
+          m (dw/dt) + m omega u = sum F_y + m g_y
+                  J (domega/dt) = sum M_z                   (about G)
+
+with ``g_x = g sin(beta)``, ``g_y = -g cos(beta) sin(gamma)`` the slope gravity in the body frame
+(beta pitch, positive nose down; gamma roll, positive left side up: a side slope rising to the
+left pushes the vehicle to the right, downhill) and ``delta`` Eq. 1's rotational mass
+coefficient (default 1.05; it scales only the longitudinal inertia, as in Eq. 1; the driven
+parts' inertia is the actuators' business since the track speed is an input here, so keep it
+small).  m, J and G = (c1, c2, h) come from :meth:`VehicleParams.mass_properties` and include the
+payload.  :class:`PlantState` velocities refer to the geometric centre o (the point whose pose
+is integrated, as in ``trackmpc.kinematics``): ``v_o = v_G - omega x r_G``.
+
+The pose of o is integrated in the world frame through the terrain attitude with the same
+rotation as the paper's Eq. 4 (``_world_velocity``), ``theta' = omega``.
+
+Track-soil contact (Wong, *Theory of Ground Vehicles*, 4th ed., Ch. 7, "general theory of skid
+steering"; Janosi & Hanamoto 1961)
+------------------------------------------------------------------------------------------------
+Each contact patch (left y = +B/2, right y = -B/2) is cut into N elements of area ``A = b L / N``
+at ``x_i`` (track-centre line, element centres).  A track element moves backwards relative to the
+body at the wrapping speed ``v_s``; its slip (sliding) velocity over the ground is::
+
+    v_jx = v_ox - omega y_s - v_s          (constant along a track)
+    v_jy = v_oy + omega x_i
+
+An element enters the contact at the front ``x = +L/2`` (at the rear when ``v_s < 0``) and has
+travelled ``l_i = L/2 - sign(v_s) x_i`` since, during ``t_i = l_i / v_e``, ``v_e = max(|v_s|,
+v_min)``.  Steady state (constant velocities during the contact time, Wong's assumption), the
+shear displacement is the time integral of the slip velocity along the element's path:
+
+* ``integrated`` (default, Wong Ch. 7)::
+
+      j_x = v_jx l_i / v_e,   j_y = (v_oy l_i + omega q_i) / v_e,
+      q_i = sign(v_s) (L^2/4 - x_i^2) / 2          (the integral of x along the path)
+
+* ``local`` (the simpler form ``j = |v_j| t_i``): the slip velocity at the element times its
+  contact time.
+
+Shear stress (Mohr-Coulomb + Janosi-Hanamoto): ``tau = (c + p tan(phi)) (1 - exp(-j/K))``, with
+the element force ``A tau`` opposing the element's slip velocity.
+
+Regularisations (documented choices, both far below the operating slip velocities)
+
+* the slip direction uses ``v_j / sqrt(|v_j|^2 + eps^2)`` (``slip_velocity_regularisation_mps``,
+  default 1e-5 m/s): finite where the slip velocity crosses zero while the accumulated shear
+  displacement does not (integrated mode);
+* ``v_min`` (``min_contact_speed_mps``, default 0.005 m/s) bounds the contact time when the
+  track is (nearly) stopped: the shear then saturates after a small creep, i.e. the contact acts
+  like Coulomb friction with a small elastic compliance, which is what a stopped track on soil
+  does.  Between ``-v_min`` and ``+v_min`` the entry side blends linearly (``sign(v_s)`` is
+  replaced by ``v_s / v_e``).
+
+Normal pressure.  The normal load ``W = m g cos(beta) cos(gamma)`` is shared between the tracks
+and along them from the roll and pitch moment balance about the contact plane of the d'Alembert
+force ``F_e = m (g_body - a_G)`` at the CoG height h (slope gravity plus the inertial
+longitudinal/centripetal force); because the tangential ground forces act in the contact plane,
+``F_e = -(sum of ground forces)`` exactly::
+
+    N_l = W/2 + (h F_ey + c2 W) / B,   N_r = W - N_l           (clipped to [0, W]: lift-off)
+    e   = c1 + h F_ex / W                                      centre of pressure, both tracks
+    p_i = N_s / (b L) (1 + kappa x_i),  kappa = e / mean(x_i^2)  linear along each track
+
+The algebraic loop (loads depend on the forces that depend on the loads) is solved per sub-step
+by one fixed-point pass: loads from the steady-state estimate ``F_e = m (g_body - omega x v_G)``,
+forces, then loads from ``F_e = -sum F``.  In a steady state the first estimate is already
+exact.  If ``|e|`` exceeds the kern L/6 the linear law would give negative pressure at one end;
+pressure is then kept >= 0 by the triangular distribution over ``3 (L/2 - |e|)`` from the
+loaded end (same resultant; ``|e| <= 0.45 L``).  Both track centres-of-pressure are assumed equal
+(the pitch balance alone does not split them).
+
+Motion (rolling) resistance.  ``R_s = f_r N_s`` per track, opposing the ground speed of the track
+line ``v_ox - omega y_s`` (smooth sign, ``rolling_resistance_regularisation_mps``), acting on the
+vehicle (Wong's external motion resistance).  ``f_r`` comes from the soil (or the config
+override).
+
+Integration.  Sub-steps ``h <= substep_s`` (default 2 ms, 500 Hz).  The contact forces are
+written as ``F_i = -g_i v_j,i`` with the secant conductance ``g_i = A tau_i / |v_j,i|_eps``; the
+velocity update is linearly implicit in the body velocity with ``g_i`` frozen over the
+sub-step (3x3 solve), so the very stiff low-slip contact (``dF/dv ~ 1e5 N s/m``: ``h G / m ~ 1``
+at 500 Hz) is unconditionally damped, and a steady state of the scheme is exactly a steady state
+of the physics.  Gyroscopic terms are explicit; the pose then uses the updated velocity
+(semi-implicit Euler).  The terrain attitude is re-read every ``attitude_update_s`` and at the
+end of every :meth:`DynamicPlant.step` (``Terrain.resting_pose``).  The scheme is first order:
+against 0.25 ms sub-steps, 2 ms sub-steps shift the ~0.1 s saturated-traction transients of an
+abrupt reversal by a few ms and the pose by ~1 mm per manoeuvre (about 4 mm after 20 s of
+weaving), far below the controller's errors.  Calling ``step`` with dt of 10-100 ms is cheaper
+than one sub-step per call (one ``PlantState`` and one terrain read per call).
+
+What emerges (default soil; ``tests/sim/test_plant_dynamic.py`` checks each against an oracle).
+Straight running slips by Wong's thrust-slip relation (0.3 % at 0.4 m/s: the rolling
+resistance); in a turn both track ICRs lie outside the track lines and move out as the turn
+tightens; the pole ``x_c`` moves forward with lateral acceleration by the classical
+``L a_y / (2 mu g)`` (mu the adhesion coefficient) and towards a payload's CoG offset; at low
+lateral acceleration the ICR geometry depends on the turning ratio only (shear displacement is
+a function of slip *ratios*), and the pole sits slightly behind the centre because the shear
+builds up from the front of the track.
+
+Outputs.  Load torque on each sprocket = (net longitudinal ground force of the track + its
+rolling resistance) x r = shear thrust x r, positive when the motor drives forward; averaged
+over the step.  The realised ICR geometry ``y_l = (v_x - v_sl)/omega``, ``y_r = (v_x -
+v_sr)/omega``, ``x_c = -v_y/omega`` at the end of the step (NaN when ``|omega| <
+icr_min_yaw_rate_radps``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from trackmpc.sim.base import PlantState, PlantStep
+from trackmpc.sim.soil import SoilParams, soil_preset
+from trackmpc.terrain import FlatTerrain
+from trackmpc.vehicle import InvalidParameterError, MassProperties, VehicleParams
+
+if TYPE_CHECKING:
+    from trackmpc.terrain import Terrain
+
+__all__ = ["ContactForces", "DynamicPlant", "DynamicPlantConfig", "ShearDisplacement"]
+
+GRAVITY_MPS2 = 9.81
+#: Largest centre-of-pressure offset allowed in the triangular distribution (fraction of L).
+_MAX_ECCENTRICITY = 0.45
+
+
+class ShearDisplacement(str, Enum):
+    """How the shear displacement of a track element is computed (module docstring)."""
+
+    INTEGRATED = "integrated"  # time integral of the slip velocity along the path (Wong Ch. 7)
+    LOCAL = "local"  # |v_j| * contact time
+
+
+def _check(name: str, value: object, ok: bool, allowed: str) -> None:
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and ok):
+        raise InvalidParameterError(
+            f"DynamicPlantConfig.{name} = {value!r} is not allowed: it must be {allowed}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DynamicPlantConfig:
+    """Numerical and modelling options of :class:`DynamicPlant`.
+
+    Parameters
+    ----------
+    substep_s : float
+        Largest integration sub-step (s), in (0, 0.002]: >= 500 Hz.
+    elements_per_track : int
+        Contact elements along each track, in [4, 200] (default 24).
+    rolling_resistance_coefficient : float or None
+        Overrides the soil's motion resistance coefficient f_r when given, in [0, 1).
+    slip_velocity_regularisation_mps : float
+        eps of the slip direction ``v_j / sqrt(|v_j|^2 + eps^2)`` (m/s), > 0.
+    min_contact_speed_mps : float
+        v_min bounding the contact time ``l / max(|v_s|, v_min)`` (m/s), > 0.
+    rolling_resistance_regularisation_mps : float
+        Speed over which the rolling resistance changes sign smoothly (m/s), > 0.
+    rotational_mass_coefficient : float
+        Eq. 1's delta, in [1, 2] (default 1.05).
+    shear_displacement : ShearDisplacement or str
+        ``integrated`` (default) or ``local`` (module docstring).
+    attitude_update_s : float
+        Period at which the terrain attitude is re-read inside a step (s), > 0 (default 0.02:
+        12 mm of travel at 0.6 m/s, far below the 0.95 m footprint the attitude averages over;
+        each read is a ``Terrain.resting_pose`` call, ~50-100 us).  The attitude at the end of
+        every step is always read.
+    icr_min_yaw_rate_radps : float
+        Below this |omega| the reported ICR geometry is NaN (rad/s), > 0.
+    gravity_mps2 : float
+        Gravitational acceleration (m/s^2), > 0.
+    """
+
+    substep_s: float = 0.002
+    elements_per_track: int = 24
+    rolling_resistance_coefficient: float | None = None
+    slip_velocity_regularisation_mps: float = 1e-5
+    min_contact_speed_mps: float = 0.005
+    rolling_resistance_regularisation_mps: float = 0.01
+    rotational_mass_coefficient: float = 1.05
+    shear_displacement: ShearDisplacement = ShearDisplacement.INTEGRATED
+    attitude_update_s: float = 0.02
+    icr_min_yaw_rate_radps: float = 1e-3
+    gravity_mps2: float = GRAVITY_MPS2
+
+    def __post_init__(self) -> None:
+        _check("substep_s", self.substep_s, 0 < self.substep_s <= 0.002,
+               "in (0, 0.002] s (>= 500 Hz)")
+        n = self.elements_per_track
+        if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and 4 <= n <= 200):
+            raise InvalidParameterError(
+                f"DynamicPlantConfig.elements_per_track = {n!r} is not allowed: it must be an "
+                "integer in [4, 200]")
+        f_r = self.rolling_resistance_coefficient
+        if f_r is not None:
+            _check("rolling_resistance_coefficient", f_r, 0 <= f_r < 1, "None or in [0, 1)")
+        for name in ("slip_velocity_regularisation_mps", "min_contact_speed_mps",
+                     "rolling_resistance_regularisation_mps", "attitude_update_s",
+                     "icr_min_yaw_rate_radps", "gravity_mps2"):
+            value = getattr(self, name)
+            _check(name, value, value > 0, "a finite number > 0")
+        _check("rotational_mass_coefficient", self.rotational_mass_coefficient,
+               1 <= self.rotational_mass_coefficient <= 2, "in [1, 2]")
+        try:
+            mode = ShearDisplacement(self.shear_displacement)
+        except ValueError:
+            allowed = ", ".join(m.value for m in ShearDisplacement)
+            raise InvalidParameterError(
+                f"DynamicPlantConfig.shear_displacement = {self.shear_displacement!r} is not "
+                f"allowed: choose one of {allowed}") from None
+        object.__setattr__(self, "shear_displacement", mode)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ContactForces:
+    """Track-soil forces at one state (body frame; index 0 = left track, 1 = right track).
+
+    Attributes
+    ----------
+    normal_load_n : ndarray (2,)
+        Normal load of each track (N).
+    thrust_n : ndarray (2,)
+        Longitudinal shear force of each track (N), forward positive.
+    lateral_force_n : ndarray (2,)
+        Lateral shear force of each track (N), left positive.
+    rolling_resistance_n : ndarray (2,)
+        Signed longitudinal motion resistance of each track (N).
+    force_n : ndarray (2,)
+        Sum of all ground forces ``(F_x, F_y)`` on the vehicle (N).
+    yaw_moment_nm : float
+        Moment of all ground forces about the CoG (N m).
+    gravity_n : ndarray (2,)
+        In-plane slope gravity ``m (g_x, g_y)`` (N).
+    sprocket_torque_nm : ndarray (2,)
+        ``r * thrust``: load torque on each sprocket (N m).
+    pressure_pa : ndarray (2, N)
+        Normal pressure of every element (Pa).
+    shear_displacement_m : ndarray (2, N)
+        Shear displacement of every element (m).
+    element_x_m : ndarray (N,)
+        Element centres along the track, from the front (m).
+    """
+
+    normal_load_n: np.ndarray
+    thrust_n: np.ndarray
+    lateral_force_n: np.ndarray
+    rolling_resistance_n: np.ndarray
+    force_n: np.ndarray
+    yaw_moment_nm: float
+    gravity_n: np.ndarray
+    sprocket_torque_nm: np.ndarray
+    pressure_pa: np.ndarray
+    shear_displacement_m: np.ndarray
+    element_x_m: np.ndarray
+
+
+def _world_velocity(theta: float, pitch: float, roll: float, v_x: float, v_y: float
+                    ) -> tuple[float, float]:
+    """World-frame horizontal velocity of a body velocity ``(v_x, v_y)`` in the tilted body plane.
+
+    The first two rows of ``Rz(theta) Ry(pitch) Rx(roll)`` applied to ``(v_x, v_y, 0)``: the same
+    projection as the paper's Eq. 4 (``trackmpc.kinematics.pose_rate_expr``), for a body velocity
+    that is not produced by an ICR model.
+    """
+    ct, st = math.cos(theta), math.sin(theta)
+    cb, sb = math.cos(pitch), math.sin(pitch)
+    cg, sg = math.cos(roll), math.sin(roll)
+    return (ct * cb * v_x + (ct * sb * sg - st * cg) * v_y,
+            st * cb * v_x + (st * sb * sg + ct * cg) * v_y)
+
+
+class DynamicPlant:
+    """Eq. 1 body dynamics with distributed track-soil shear forces (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Geometry, mass and payload (paper Table 1).
+    terrain : Terrain
+        Ground truth; ``resting_pose(x, y, theta, vehicle) -> (z, pitch, roll)`` (the footprint
+        plane behind ``Terrain.attitude``).
+    soil : SoilParams or str
+        Soil shear parameters or a preset name (:func:`trackmpc.sim.soil.soil_preset`).
+    config : DynamicPlantConfig
+        Numerical and modelling options.
+    """
+
+    def __init__(self, vehicle: VehicleParams, terrain: Terrain,
+                 soil: SoilParams | str = "compacted_orchard",
+                 config: DynamicPlantConfig = DynamicPlantConfig()) -> None:
+        if isinstance(soil, str):
+            soil = soil_preset(soil)
+        if not isinstance(soil, SoilParams):
+            raise InvalidParameterError(
+                f"DynamicPlant soil = {soil!r} is not allowed: it must be a SoilParams or a "
+                "preset name")
+        if not isinstance(config, DynamicPlantConfig):
+            raise InvalidParameterError(
+                f"DynamicPlant config = {config!r} is not allowed: it must be a "
+                "DynamicPlantConfig")
+        if not isinstance(vehicle, VehicleParams):
+            raise InvalidParameterError(
+                f"DynamicPlant vehicle = {vehicle!r} is not allowed: it must be a VehicleParams")
+        self.vehicle = vehicle
+        self.terrain = terrain
+        self.soil = soil
+        self.config = config
+        self.substep_s = float(config.substep_s)
+        self._mass_properties = vehicle.mass_properties()
+        cog = self._mass_properties.cog_m
+        self._cog_xy = (float(cog[0]), float(cog[1]))
+        self._flat = isinstance(terrain, FlatTerrain)
+        n = int(config.elements_per_track)
+        length = float(vehicle.contact_length_m)
+        self._x = length * (0.5 - (np.arange(n) + 0.5) / n)  # element centres, front first
+        self._contact, self._path, self._advance = self._make_kernels()
+
+    # ------------------------------------------------------------------ public interface
+
+    @property
+    def mass_properties(self) -> MassProperties:
+        """Mass, yaw inertia about the CoG and CoG position used by the plant."""
+        return self._mass_properties
+
+    @property
+    def element_x_m(self) -> np.ndarray:
+        """Contact element centres along each track, front first (m), shape (N,)."""
+        return self._x.copy()
+
+    def initial_state(self, pose: np.ndarray, t_s: float = 0.0) -> PlantState:
+        """A resting state at ``pose = [x, y, theta]`` on the terrain."""
+        x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
+        z, pitch, roll = self._resting_pose(x, y, theta)
+        return PlantState(t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta,
+                          pitch_rad=pitch, roll_rad=roll)
+
+    def step(self, state: PlantState, track_speeds_mps: np.ndarray, dt_s: float) -> PlantStep:
+        """Advance by ``dt_s`` with the actual track wrapping speeds ``[v_sl, v_sr]`` (m/s).
+
+        ``dt_s`` is split into equal sub-steps no longer than ``substep_s``; the track speeds are
+        held.  ``state`` must come from :meth:`initial_state` or a previous step (its attitude is
+        the terrain's at its pose).  The load torque is the mean over the step.
+        """
+        dt_s = float(dt_s)
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s = {dt_s!r} is not allowed: it must be a finite number > 0")
+        vs_l, vs_r = float(track_speeds_mps[0]), float(track_speeds_mps[1])
+        if not (math.isfinite(vs_l) and math.isfinite(vs_r)):
+            raise ValueError(
+                f"track_speeds_mps = {track_speeds_mps!r} is not allowed: both must be finite")
+        n_sub = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
+        h = dt_s / n_sub
+        n_att = max(1, round(self.config.attitude_update_s / h))
+        c1, c2 = self._cog_xy
+        om = float(state.omega_radps)
+        (x, y, z, th, beta, gam, u, w, om, torque_l, torque_r) = self._advance(
+            float(state.x_m), float(state.y_m), float(state.z_m), float(state.theta_rad),
+            float(state.pitch_rad), float(state.roll_rad), float(state.v_x_mps) - om * c2,
+            float(state.v_y_mps) + om * c1, om, vs_l, vs_r, h, n_sub, n_att)
+        v_x = u + om * c2
+        v_y = w - om * c1
+        new_state = PlantState(t_s=state.t_s + dt_s, x_m=x, y_m=y, z_m=z, theta_rad=th,
+                               pitch_rad=beta, roll_rad=gam, v_x_mps=v_x, v_y_mps=v_y,
+                               omega_radps=om)
+        scale = float(self.vehicle.sprocket_radius_m) / n_sub
+        torque = np.array([torque_l * scale, torque_r * scale])
+        if abs(om) >= self.config.icr_min_yaw_rate_radps:
+            icr = np.array([(v_x - vs_l) / om, (v_x - vs_r) / om, -v_y / om])
+        else:
+            icr = np.full(3, np.nan)
+        return PlantStep(state=new_state, load_torque_nm=torque, icr=icr)
+
+    def contact_forces(self, state: PlantState, track_speeds_mps: np.ndarray) -> ContactForces:
+        """Track-soil forces at ``state`` with track speeds ``[v_sl, v_sr]`` (diagnostics).
+
+        The contact model of the integrator, evaluated explicitly at the state's velocity and
+        attitude (loads with the same fixed-point pass).
+        """
+        vs_l, vs_r = float(track_speeds_mps[0]), float(track_speeds_mps[1])
+        mp = self._mass_properties
+        m = float(mp.mass_kg)
+        c1, c2, _ = (float(v) for v in mp.cog_m)
+        g = float(self.config.gravity_mps2)
+        om = state.omega_radps
+        u = state.v_x_mps - om * c2
+        w = state.v_y_mps + om * c1
+        cb = math.cos(state.pitch_rad)
+        gx = g * math.sin(state.pitch_rad)
+        gy = -g * cb * math.sin(state.roll_rad)
+        weight = m * g * cb * math.cos(state.roll_rad)
+        (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, n_l, n_r, sx_l, sx_r, vg_l, vg_r, k, shape,
+         j) = self._contact(u, w, om, gx, gy, weight, vs_l, vs_r,
+                            (self._path(vs_l), self._path(vs_r)), True)
+        area = float(self.vehicle.track_width_m) * float(self.vehicle.contact_length_m)
+        pressure = np.array([[n_l], [n_r]]) / area * shape
+        tau = self.soil.cohesion_pa + self.soil.friction_coefficient * pressure
+        cond = (-area / self._x.size) * k * tau  # g_i = A tau_i / |v_j|_eps >= 0
+        sy = (w - om * c1) + om * self._x
+        thrust = np.array([-s_l * sx_l, -s_r * sx_r])
+        lateral = -(cond @ sy)
+        rolling = np.array([-g_rl * vg_l, -g_rr * vg_r])
+        y_l, y_r = 0.5 * self.vehicle.track_gauge_m - c2, -0.5 * self.vehicle.track_gauge_m - c2
+        mz = (y_l * (s_l * sx_l + g_rl * vg_l) + y_r * (s_r * sx_r + g_rr * vg_r)
+              - w * sx_tot - om * sx2_tot)
+        return ContactForces(
+            normal_load_n=np.array([n_l, n_r]), thrust_n=thrust, lateral_force_n=lateral,
+            rolling_resistance_n=rolling,
+            force_n=np.array([float(np.sum(thrust) + np.sum(rolling)), float(np.sum(lateral))]),
+            yaw_moment_nm=float(mz), gravity_n=m * np.array([gx, gy]),
+            sprocket_torque_nm=float(self.vehicle.sprocket_radius_m) * thrust,
+            pressure_pa=pressure, shear_displacement_m=j, element_x_m=self._x.copy())
+
+    # ------------------------------------------------------------------ internals
+
+    def _resting_pose(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        if self._flat:  # z = 0 and level: exact, and skips the generic footprint fit
+            return 0.0, 0.0, 0.0
+        z, pitch, roll = self.terrain.resting_pose(x, y, theta, self.vehicle)
+        return float(z), float(pitch), float(roll)
+
+    def _make_kernels(self):
+        """Build the contact evaluation and the sub-step loop as closures over the constants.
+
+        Speed matters (the plant runs at 500 Hz inside a closed loop that must beat real time
+        20x), so the inner loop uses closure-local constants, Python floats for everything
+        scalar and a handful of NumPy calls on (4, N) / (2, N) arrays per sub-step.
+
+        Shear displacement and slip speed as polynomials in x.  With ``l = (a - s x)/v_e``,
+        ``q = s (a^2 - x^2)/(2 v_e)`` (a = L/2, s the blended sign of v_s) the squared
+        displacement ``j^2 = (v_jx^2 + v_oy^2) l^2 + 2 v_oy omega l q + omega^2 q^2`` and the
+        squared slip speed ``|v_j|^2 = v_jx^2 + v_oy^2 + 2 v_oy omega x + omega^2 x^2`` are
+        polynomials of degree 4 and 2 in x whose coefficients are scalars of the state: one
+        (4, 5) @ (5, N) product gives both for both tracks.
+        """
+        veh, cfg, soil = self.vehicle, self.config, self.soil
+        mp = self._mass_properties
+        m = float(mp.mass_kg)
+        j_z = float(mp.yaw_inertia_kgm2)
+        c1, c2, hgt = (float(v) for v in mp.cog_m)
+        dm = float(cfg.rotational_mass_coefficient) * m
+        x = self._x
+        n = x.size
+        length = float(veh.contact_length_m)
+        width = float(veh.track_width_m)
+        gauge = float(veh.track_gauge_m)
+        inv_gauge = 1.0 / gauge
+        y_l = 0.5 * gauge - c2  # track lines relative to the CoG
+        y_r = -0.5 * gauge - c2
+        area = width * length / n
+        a = 0.5 * length
+        a2, a3, a4 = a * a, a ** 3, a ** 4
+        x_max = float(x[0])
+        inv_x2_mean = 1.0 / float(np.mean(x * x))  # exact discrete second moment
+        e_max = _MAX_ECCENTRICITY * length
+        big_x = x - c1
+        xpow = np.vstack([x ** p for p in range(5)])  # (5, N)
+        # Moment columns, scaled by -A (folds the element area and the sign of expm1):
+        moments = (-area) * np.column_stack(
+            (np.ones(n), x, big_x, x * big_x, big_x * big_x, x * big_x * big_x))
+        moments_general = np.ascontiguousarray(moments[:, [0, 2, 4]])
+        cohesion = float(soil.cohesion_pa)
+        tan_phi = math.tan(float(soil.friction_angle_rad))
+        p_coef = tan_phi / (width * length)
+        inv_k2 = 1.0 / float(soil.shear_deformation_modulus_m) ** 2
+        f_r = float(soil.rolling_resistance_coefficient if cfg.rolling_resistance_coefficient
+                    is None else cfg.rolling_resistance_coefficient)
+        eps2 = float(cfg.slip_velocity_regularisation_mps) ** 2
+        eps_rr2 = float(cfg.rolling_resistance_regularisation_mps) ** 2
+        v_min = float(cfg.min_contact_speed_mps)
+        integrated = cfg.shear_displacement is ShearDisplacement.INTEGRATED
+        g = float(cfg.gravity_mps2)
+        sqrt, sin, cos = math.sqrt, math.sin, math.cos
+        np_dot, np_array, np_abs, np_sqrt = np.dot, np.array, np.abs, np.sqrt
+        np_expm1, np_divide, np_negative = np.expm1, np.divide, np.negative
+        resting_pose = self._resting_pose
+
+        def triangle(ecc: float) -> np.ndarray:
+            """Pressure shape (mean 1): linear inside the kern, triangular beyond it."""
+            ecc = min(max(ecc, -e_max), e_max)
+            base = 3.0 * (a - abs(ecc))
+            shape = np.maximum(1.0 - (a - math.copysign(1.0, ecc) * x) / base, 0.0)
+            return shape * (n / np.sum(shape))
+
+        def path(vs: float) -> tuple[float, float]:
+            v_e = max(abs(vs), v_min)
+            return vs / v_e, inv_k2 / (v_e * v_e)  # blended sign, 1 / (v_e K)^2
+
+        def contact(u, w, om, gx, gy, weight, vs_l, vs_r, paths, detail=False):
+            """Conductance sums, rolling-resistance conductances and loads at (u, w, om).
+
+            ``paths = (path(vs_l), path(vs_r))``, constant while the track speeds are held.
+            """
+            (s_l, ik_l), (s_r, ik_r) = paths
+            sx_l = u - om * y_l - vs_l
+            sx_r = u - om * y_r - vs_r
+            voy = w - om * c1
+            v2 = voy * voy
+            q_l = sx_l * sx_l + v2  # |v_j|^2 = q + b x + c x^2
+            q_r = sx_r * sx_r + v2
+            b = 2.0 * voy * om
+            cc = om * om
+            rows = []
+            for qq, sg, ik in ((q_l, s_l, ik_l), (q_r, s_r, ik_r)):
+                s2 = sg * sg
+                if integrated:
+                    rows += [ik * (qq * a2 + 0.5 * b * sg * a3 + 0.25 * cc * s2 * a4),
+                             ik * (-2.0 * qq * a * sg - 0.5 * b * s2 * a2),
+                             ik * (qq * s2 - 0.5 * b * sg * a - 0.5 * cc * s2 * a2),
+                             ik * (0.5 * b * s2),
+                             ik * (0.25 * cc * s2)]
+                else:  # j^2 = |v_j|^2 l^2, l^2 v_e^2 = a^2 - 2 a s x + s^2 x^2
+                    rows += [ik * (qq * a2),
+                             ik * (-2.0 * a * sg * qq + b * a2),
+                             ik * (qq * s2 - 2.0 * a * sg * b + cc * a2),
+                             ik * (b * s2 - 2.0 * a * sg * cc),
+                             ik * (cc * s2)]
+            coef = np_array(rows + [q_l + eps2, b, cc, 0.0, 0.0,
+                                    q_r + eps2, b, cc, 0.0, 0.0]).reshape(4, 5)
+            r = np_dot(coef, xpow)  # rows: (j/K)^2 left, right; |v_j|^2 + eps^2 left, right
+            np_sqrt(np_abs(r, out=r), out=r)
+            k = r[:2]
+            if detail:
+                j = k * float(soil.shear_deformation_modulus_m)
+            np_negative(k, out=k)
+            np_expm1(k, out=k)
+            np_divide(k, r[2:], out=k)  # -(1 - exp(-j/K)) / |v_j|_eps, (2, N)
+
+            # Loads: steady-state d'Alembert estimate, then one fixed-point pass on the forces.
+            vg_l = u - om * y_l
+            vg_r = u - om * y_r
+            rr_l = f_r / sqrt(vg_l * vg_l + eps_rr2)
+            rr_r = f_r / sqrt(vg_r * vg_r + eps_rr2)
+            fex = m * (gx + om * w)
+            fey = m * (gy - om * u)
+            mom = None
+            for it in (0, 1):
+                n_l = 0.5 * weight + (hgt * fey + c2 * weight) * inv_gauge
+                n_l = min(max(n_l, 0.0), weight)
+                n_r = weight - n_l
+                ecc = c1 + hgt * fex / weight if weight > 0.0 else 0.0
+                kappa = ecc * inv_x2_mean
+                pl = p_coef * n_l
+                pr = p_coef * n_r
+                if abs(kappa) * x_max <= 1.0:  # linear law, every pressure >= 0
+                    if mom is None:
+                        mom = np_dot(k, moments).tolist()
+                    (a0, a1, a2_, a3_, a4_, a5), (b0, b1, b2, b3, b4, b5) = mom
+                    cl = cohesion + pl
+                    cr = cohesion + pr
+                    ql = pl * kappa
+                    qr = pr * kappa
+                    sum_l = cl * a0 + ql * a1
+                    sum_r = cr * b0 + qr * b1
+                    sx_tot = cl * a2_ + ql * a3_ + cr * b2 + qr * b3
+                    sx2_tot = cl * a4_ + ql * a5 + cr * b4 + qr * b5
+                    shape = None
+                else:  # beyond the kern: triangular distribution
+                    shape = triangle(ecc)
+                    tau = cohesion + np_array([[pl], [pr]]) * shape
+                    (sum_l, sxl, sx2l), (sum_r, sxr, sx2r) = np_dot(
+                        k * tau, moments_general).tolist()
+                    sx_tot = sxl + sxr
+                    sx2_tot = sx2l + sx2r
+                g_rl = rr_l * n_l
+                g_rr = rr_r * n_r
+                if it == 0:  # d'Alembert force = -(ground forces at the current velocity)
+                    fex = sum_l * sx_l + sum_r * sx_r + g_rl * vg_l + g_rr * vg_r
+                    fey = (sum_l + sum_r) * w + sx_tot * om
+            out = (sum_l, sum_r, sx_tot, sx2_tot, g_rl, g_rr, n_l, n_r, sx_l, sx_r, vg_l, vg_r)
+            if not detail:
+                return out
+            if shape is None:
+                shape = 1.0 + kappa * x
+            return out + (k.copy(), np.broadcast_to(shape, (2, n)).copy(), j)
+
+        def advance(x_m, y_m, z_m, th, beta, gam, u, w, om, vs_l, vs_r, h, n_sub, n_att):
+            """Sub-step loop: linearly implicit velocity update, semi-implicit pose update."""
+            cb = cos(beta)
+            gx = g * sin(beta)
+            gy = -g * cb * sin(gam)
+            weight = m * g * cb * cos(gam)
+            torque_l = torque_r = 0.0
+            paths = (path(vs_l), path(vs_r))
+            for step_k in range(n_sub):
+                (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, _nl, _nr, _sxl, _sxr, _vgl,
+                 _vgr) = contact(u, w, om, gx, gy, weight, vs_l, vs_r, paths)
+                tl = s_l + g_rl
+                tr = s_r + g_rr
+                a11 = dm + h * (tl + tr)
+                a22 = m + h * (s_l + s_r)  # rolling resistance acts along x only
+                a13 = -h * (y_l * tl + y_r * tr)
+                a23 = h * sx_tot
+                a33 = j_z + h * (sx2_tot + y_l * y_l * tl + y_r * y_r * tr)
+                r1 = dm * u + h * (s_l * vs_l + s_r * vs_r + m * (om * w + gx))
+                r2 = m * w + h * m * (gy - om * u)
+                r3 = j_z * om - h * (y_l * s_l * vs_l + y_r * s_r * vs_r)
+                p1 = a13 / a11
+                p2 = a23 / a22
+                om = (r3 - p1 * r1 - p2 * r2) / (a33 - p1 * a13 - p2 * a23)
+                u = (r1 - a13 * om) / a11
+                w = (r2 - a23 * om) / a22
+                torque_l -= s_l * (u - om * y_l - vs_l)  # shear thrust of each track
+                torque_r -= s_r * (u - om * y_r - vs_r)
+                xd, yd = _world_velocity(th, beta, gam, u + om * c2, w - om * c1)
+                x_m += h * xd
+                y_m += h * yd
+                th += h * om
+                last = step_k == n_sub - 1
+                if last or (step_k + 1) % n_att == 0:
+                    z_new, beta, gam = resting_pose(x_m, y_m, th)
+                    if last:
+                        z_m = z_new
+                    cb = cos(beta)
+                    gx = g * sin(beta)
+                    gy = -g * cb * sin(gam)
+                    weight = m * g * cb * cos(gam)
+            return x_m, y_m, z_m, th, beta, gam, u, w, om, torque_l, torque_r
+
+        return contact, path, advance

@@ -1,0 +1,45 @@
+"""Closed-loop fixture for controller tests: a plant in the Eq. 5 family (known k), RK4 at 100 Hz."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trackmpc import Measurement, TrackingController
+from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.slip import SlipMap
+
+
+def run_closed_loop(controller: TrackingController, k_true=np.zeros(6), steps=None,
+                    start_offset=(0.0, 0.0, 0.0), measurement_hook=None):
+    """Run ``controller`` against an Eq. 5 plant; returns a dict of per-step arrays."""
+    ref = controller.reference
+    slip_map = SlipMap(track_gauge_m=controller.vehicle.track_gauge_m)
+    s0 = ref.sample(ref.start_time_s)
+    pose = np.array([s0.x_m, s0.y_m, s0.theta_rad], float) + np.asarray(start_offset, float)
+    u = np.zeros(2)
+    n = steps if steps is not None else int(ref.duration_s / 0.1)
+    out = {"cte": [], "u": [], "cmd": [], "pose": []}
+    for k in range(n):
+        m = Measurement(t_s=k * 0.1, x_m=pose[0], y_m=pose[1], theta_rad=float(wrap_angle(pose[2])),
+                        v_sl_mps=u[0], v_sr_mps=u[1])
+        if measurement_hook is not None:
+            m = measurement_hook(k, m)
+        cmd = controller.step(m)
+        u = cmd.u
+        icr = slip_map.icr(np.asarray(k_true, float), u[0], u[1])
+        for _ in range(10):
+            pose = discrete_step(pose, u, icr, 0.01, integrator=Integrator.RK4)
+        out["cte"].append(abs(ref.project(pose[0], pose[1])[1]))
+        out["u"].append(u)
+        out["cmd"].append(cmd)
+        out["pose"].append(pose.copy())
+    out["cte"] = np.array(out["cte"])
+    out["u"] = np.array(out["u"])
+    out["pose"] = np.array(out["pose"])
+    return out
+
+
+@pytest.fixture
+def closed_loop():
+    return run_closed_loop

@@ -1,0 +1,123 @@
+import numpy as np
+import pytest
+
+from trackmpc.control.ocp import OcpConfig, OcpParameters, SolverKind, TrackingOcp
+from trackmpc.limits import InputLimits
+
+NP, NC = 12, 3
+
+
+def random_problem(rng):
+    """A state near a curved reference, a last command, terrain attitude and an ICR geometry."""
+    t = np.arange(1, NP + 1) * 0.1
+    v, kappa = rng.uniform(0.2, 0.5), rng.uniform(-0.8, 0.8)
+    th = kappa * v * t
+    ref = np.stack([np.cumsum(v * np.cos(th) * 0.1), np.cumsum(v * np.sin(th) * 0.1), th], 1)
+    params = OcpParameters(
+        pose=rng.normal(0.0, [0.1, 0.1, 0.1]), last_input=rng.uniform(0.0, 0.6, 2),
+        reference_poses=ref, input_reference=np.full((NC, 2), v) * rng.integers(0, 2),
+        attitude=rng.normal(0.0, 0.05, (NP, 2)), slip_k=rng.normal(0.0, 0.03, 6))
+    return params, np.full((NC, 2), v)
+
+
+@pytest.fixture(scope="module")
+def ocp():
+    # The real-time solver with a generous iteration cap: Gauss-Newton converges linearly.
+    return TrackingOcp(OcpConfig(max_iterations=200))
+
+
+def test_real_time_solver_and_ipopt_reach_the_same_optimum(ocp):
+    rng = np.random.default_rng(42)
+    for _ in range(40):
+        params, guess = random_problem(rng)
+        rt = ocp.solve(params, guess, solver=SolverKind.GAUSS_NEWTON)
+        ref = ocp.solve(params, guess, solver=SolverKind.IPOPT)
+        assert rt.success and ref.success
+        assert rt.cost == pytest.approx(ref.cost, rel=1e-6)
+        np.testing.assert_allclose(rt.inputs[0], ref.inputs[0], atol=1e-5)
+
+
+def test_casadi_sqpmethod_agrees_too(ocp):
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        params, guess = random_problem(rng)
+        rt = ocp.solve(params, guess)
+        sqp = ocp.solve(params, guess, solver=SolverKind.SQP)
+        assert sqp.cost == pytest.approx(rt.cost, rel=1e-6)
+
+
+def test_cost_matches_an_independent_numpy_evaluation(ocp):
+    from trackmpc.kinematics import ICR, body_velocity
+
+    rng = np.random.default_rng(3)
+    params, guess = random_problem(rng)
+    sol = ocp.solve(params, guess)
+    # Re-evaluate Eq. 11 by hand with the Euler model (Eq. 13) and the slip map of Eq. 5.
+    c = ocp.config
+    pose, cost, prev = params.pose.copy(), 0.0, params.last_input
+    for i in range(NP):
+        u = sol.inputs[min(i, NC - 1)]
+        icr = ocp.slip_map.icr(params.slip_k, u[0], u[1])
+        v_x, v_y, om = body_velocity(u[0], u[1], icr)
+        b, g = params.attitude[i]
+        th = pose[2]
+        xd = np.cos(th) * np.cos(b) * v_x + (np.cos(th) * np.sin(b) * np.sin(g) - np.sin(th) * np.cos(g)) * v_y
+        yd = np.sin(th) * np.cos(b) * v_x + (np.sin(th) * np.sin(b) * np.sin(g) + np.cos(th) * np.cos(g)) * v_y
+        pose = pose + 0.1 * np.array([xd, yd, om])
+        e = pose - params.reference_poses[i]
+        e[2] = np.arctan2(np.sin(e[2]), np.cos(e[2]))
+        cost += np.dot(c.q_weights, e**2)
+    for i in range(NC):
+        cost += np.dot(c.r_weights, (sol.inputs[i] - params.input_reference[i]) ** 2)
+        cost += np.dot(c.s_weights, (sol.inputs[i] - prev) ** 2)
+        prev = sol.inputs[i]
+    cost += c.slack_weight * sol.slack**2 + c.slack_linear_weight * sol.slack
+    assert sol.cost == pytest.approx(cost, rel=1e-12)
+    np.testing.assert_allclose(sol.predicted_poses[-1], pose, atol=1e-12)
+
+
+def test_slack_is_zero_when_feasible_and_positive_only_when_forced(ocp):
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        params, guess = random_problem(rng)
+        assert ocp.solve(params, guess).slack <= 1e-12  # zero to the QP solver's precision
+    # Forced: the last command lies 0.3 m/s outside the amplitude limit (e.g. after the limits
+    # were tightened): |u0| <= 0.6 and |u0 - 0.9| <= 0.1 cannot both hold, so eps = 0.2.
+    params, guess = random_problem(rng)
+    forced = OcpParameters(pose=params.pose, last_input=np.array([0.9, 0.5]),
+                           reference_poses=params.reference_poses,
+                           input_reference=params.input_reference, attitude=params.attitude,
+                           slip_k=params.slip_k)
+    sol = ocp.solve(forced, guess)
+    ipopt = ocp.solve(forced, guess, solver=SolverKind.IPOPT)
+    assert sol.slack == pytest.approx(0.2, abs=1e-9)
+    assert ipopt.slack == pytest.approx(0.2, abs=1e-6)
+    assert np.all(np.abs(sol.inputs) <= 0.6 + 1e-12)
+
+
+def test_constraints_hold_in_every_solution(ocp):
+    rng = np.random.default_rng(5)
+    lim = InputLimits()
+    for _ in range(30):
+        params, guess = random_problem(rng)
+        sol = ocp.solve(params, guess)
+        u = np.vstack([params.last_input, sol.inputs])
+        assert np.all(np.abs(sol.inputs) <= lim.max_speed_mps + 1e-12)
+        assert np.all(np.abs(np.diff(u, axis=0)) <= lim.max_increment_mps + sol.slack + 1e-9)
+
+
+def test_rti_does_one_iteration_and_improves_the_cost(ocp):
+    rng = np.random.default_rng(9)
+    params, guess = random_problem(rng)
+    start_cost, _ = ocp.evaluate(ocp.feasible_start(guess, params.last_input), params)
+    rti = ocp.solve(params, guess, solver=SolverKind.RTI)
+    assert rti.iterations == 1 and rti.cost <= start_cost
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(ValueError, match="control_steps"):
+        OcpConfig(control_steps=20)
+    with pytest.raises(ValueError, match="q_weights"):
+        OcpConfig(q_weights=(1.0, 2.0))
+    with pytest.raises(ValueError, match="qp_solver"):
+        OcpConfig(qp_solver="gurobi")
