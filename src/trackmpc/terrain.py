@@ -131,7 +131,16 @@ def _pair(owner: str, name: str, value: Any, positive: bool) -> tuple[float, flo
     return pair
 
 
+#: ``_method`` look-up without the Enum call, keyed by the members and by their values.
+_METHODS: dict[Any, AttitudeMethod] = {**{m: m for m in AttitudeMethod},
+                                       **{m.value: m for m in AttitudeMethod}}
+
+
 def _method(method: AttitudeMethod | str) -> AttitudeMethod:
+    try:
+        return _METHODS[method]
+    except (KeyError, TypeError):
+        pass
     try:
         return AttitudeMethod(method)
     except ValueError:
@@ -192,6 +201,49 @@ def _footprint(length_m: float, gauge_m: float, width_m: float,
     return points, operator
 
 
+#: Per-(vehicle, method) data of the scalar fast path; see :func:`_scalar_footprint`.
+_SCALAR_FOOTPRINTS: dict[tuple[int, AttitudeMethod], tuple[Any, np.ndarray, np.ndarray, int]] = {}
+_SCALAR_FOOTPRINTS_MAX = 32
+#: Python types taken by the scalar fast path (np.float64 is a float subclass, bool an int one).
+_REAL = (float, int)
+
+
+def _scalar_footprint(vehicle: VehicleParams, method: AttitudeMethod
+                      ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Data of the one-pose fit: ``rot`` (2K, 4), ``operator`` (3, K) and K.
+
+    ``rot @ (x, y, cos theta, sin theta)`` stacks the world X (first K rows) and Y of the K
+    footprint points of a pose, so the rotation is one small product instead of a handful of
+    array operations.  Keyed by the vehicle's identity (VehicleParams is frozen; the entry keeps
+    the vehicle alive, so the id cannot be reused while cached).
+    """
+    key = (id(vehicle), method)
+    hit = _SCALAR_FOOTPRINTS.get(key)
+    if hit is not None and hit[0] is vehicle:
+        return hit[1], hit[2], hit[3]
+    points, operator = _footprint(float(vehicle.contact_length_m), float(vehicle.track_gauge_m),
+                                  float(vehicle.track_width_m), method)
+    k = len(points)
+    px, py = points[:, 0], points[:, 1]
+    rot = np.zeros((2 * k, 4))
+    rot[:k, 0], rot[:k, 2], rot[:k, 3] = 1.0, px, -py  # X = x + c px - s py
+    rot[k:, 1], rot[k:, 2], rot[k:, 3] = 1.0, py, px  # Y = y + c py + s px
+    rot.setflags(write=False)
+    op = np.ascontiguousarray(operator)
+    op.setflags(write=False)
+    if len(_SCALAR_FOOTPRINTS) >= _SCALAR_FOOTPRINTS_MAX:
+        _SCALAR_FOOTPRINTS.clear()
+    _SCALAR_FOOTPRINTS[key] = (vehicle, rot, op, k)
+    return rot, op, k
+
+
+def _pose_from_plane(a: float, u: float, w: float
+                     ) -> tuple[np.float64, np.float64, np.float64]:
+    """``(z, pitch, roll)`` of a fitted plane ``a + u x + w y`` (module docstring), scalars."""
+    return (np.float64(a), np.float64(0.0 - math.atan(u)),
+            np.float64(math.atan2(w, math.sqrt(1.0 + u * u))))
+
+
 # --------------------------------------------------------------------------------------------
 # base class
 
@@ -201,7 +253,25 @@ class Terrain(ABC):
 
     Subclasses implement :meth:`height` and :meth:`gradient`; both broadcast over array inputs and
     return 0-d results (NumPy float scalars) for scalar inputs.
+
+    Scalar poses (Python or NumPy float/int ``x``, ``y``, ``theta``, all finite) take a fast path
+    (:meth:`_rest_scalar`): the simulator calls :meth:`resting_pose` once or more per plant step.
+    It evaluates the same footprint fit as the vectorised path (equal to round-off); a subclass
+    may speed up its footprint heights (:meth:`_footprint_heights`) or give a closed form.  A
+    subclass that overrides :meth:`height` (or ``_fit_plane``) without overriding these hooks
+    falls back to the generic ones, so an override is never bypassed.
     """
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__
+        if "_fit_plane" in own and "_rest_scalar" not in own:
+            cls._rest_scalar = None  # type: ignore[assignment]  # no fast path: use _fit_plane
+        elif "height" in own:
+            if "_footprint_heights" not in own:
+                cls._footprint_heights = Terrain._footprint_heights  # type: ignore[method-assign]
+            if "_rest_scalar" not in own:
+                cls._rest_scalar = Terrain._rest_scalar  # type: ignore[method-assign]
 
     @abstractmethod
     def height(self, x: Any, y: Any) -> np.ndarray:
@@ -233,10 +303,35 @@ class Terrain(ABC):
             Height of the fitted plane at the centre (m), pitch beta (rad, positive nose down) and
             roll gamma (rad, positive left side up).
         """
-        a, u, w = self._fit_plane(x, y, theta, vehicle, _method(method))
+        method = _method(method)
+        if (isinstance(x, _REAL) and isinstance(y, _REAL) and isinstance(theta, _REAL)
+                and self._rest_scalar is not None):
+            x, y, theta = float(x), float(y), float(theta)
+            if math.isfinite(x + y + theta):  # NaN / inf keep the general path's semantics
+                return self._rest_scalar(x, y, theta, vehicle, method)
+        return self._resting_pose_vectorised(x, y, theta, vehicle, method)
+
+    def _resting_pose_vectorised(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
+                                 method: AttitudeMethod
+                                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The general path of :meth:`resting_pose`: any shapes, one vectorised plane fit."""
+        a, u, w = self._fit_plane(x, y, theta, vehicle, method)
         pitch = 0.0 - np.arctan(u)  # 0.0 - keeps a level pitch +0.0 rather than -0.0
         roll = np.arctan2(w, np.sqrt(1.0 + u * u))
         return _out(a), _out(pitch), _out(roll)
+
+    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
+        """:meth:`resting_pose` of one finite pose: the same fit with Python-float overhead."""
+        rot, op, k = _scalar_footprint(vehicle, method)
+        xy = (rot @ np.array((x, y, math.cos(theta), math.sin(theta)))).reshape(2, k)
+        a, u, w = (op @ self._footprint_heights(xy)).tolist()
+        return _pose_from_plane(a, u, w)
+
+    def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
+        """Heights (K,) at the K finite world points ``xy`` (2, K) (rows X, Y); :meth:`height`
+        unless a subclass has a leaner evaluation for this one shape."""
+        return self.height(xy[0], xy[1])
 
     def attitude(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
                  method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
@@ -284,6 +379,11 @@ class FlatTerrain(Terrain):
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return _out(np.zeros(shape)), _out(np.zeros(shape))
 
+    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
+        """Closed form: level ground at height 0 for every footprint."""
+        return np.float64(0.0), np.float64(0.0), np.float64(0.0)
+
 
 @dataclass(frozen=True, kw_only=True)
 class PlaneTerrain(Terrain):
@@ -312,6 +412,15 @@ class PlaneTerrain(Terrain):
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return _out(np.full(shape, self.slope_x)), _out(np.full(shape, self.slope_y))
+
+    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
+        """Closed form (module docstring): the fit of a plane is the plane, for every footprint:
+        ``a = h(x, y)``, ``u = s_x cos + s_y sin``, ``w = -s_x sin + s_y cos``."""
+        c, s = math.cos(theta), math.sin(theta)
+        sx, sy = self.slope_x, self.slope_y
+        return _pose_from_plane(self.height_m + sx * x + sy * y, sx * c + sy * s,
+                                sy * c - sx * s)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -387,17 +496,28 @@ class SinusoidTerrain(Terrain):
                 "sequence of (amplitude_m, wavelength_x_m, wavelength_y_m, phase_rad)")
         comps = tuple(SinusoidComponent.coerce(c) for c in items)
         object.__setattr__(self, "components", comps)
+        amp = np.array([k.amplitude_m for k in comps])
+        kx = 2.0 * np.pi / np.array([k.wavelength_x_m for k in comps])  # 1/inf = 0: no dependence
+        ky = 2.0 * np.pi / np.array([k.wavelength_y_m for k in comps])
+        phase = np.array([k.phase_rad for k in comps])
+        k_xy = np.ascontiguousarray(np.vstack((kx, ky)))  # (2, J): xy.T @ k_xy = kx X + ky Y
+        for a in (amp, kx, ky, phase, k_xy):
+            a.setflags(write=False)
+        object.__setattr__(self, "_wave_arrays", (amp, kx, ky, phase, k_xy))
 
     def _waves(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Amplitudes, wavenumbers kx, ky (rad/m) with trailing axis per component, and phases."""
-        c = self.components
-        amp = np.array([k.amplitude_m for k in c])
-        kx = 2.0 * np.pi / np.array([k.wavelength_x_m for k in c])  # 1/inf = 0: no dependence
-        ky = 2.0 * np.pi / np.array([k.wavelength_y_m for k in c])
+        amp, kx, ky, phase, _ = self._wave_arrays
         x = np.asarray(x, dtype=float)[..., None]
         y = np.asarray(y, dtype=float)[..., None]
-        arg = kx * x + ky * y + np.array([k.phase_rad for k in c])
+        arg = kx * x + ky * y + phase
         return amp, kx, ky, arg
+
+    def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
+        amp, _, _, phase, k_xy = self._wave_arrays
+        arg = xy.T @ k_xy
+        arg += phase
+        return np.sin(arg, out=arg) @ amp
 
     def height(self, x: Any, y: Any) -> np.ndarray:
         amp, _, _, arg = self._waves(x, y)
@@ -460,6 +580,11 @@ class GridTerrain(Terrain):
         object.__setattr__(self, "origin_m", _pair("GridTerrain", "origin_m", self.origin_m, False))
         object.__setattr__(self, "spacing_m",
                            _pair("GridTerrain", "spacing_m", self.spacing_m, True))
+        ny, nx = z.shape
+        fast = (np.array(self.origin_m)[:, None], np.array(self.spacing_m)[:, None],
+                np.array([[nx - 1.0], [ny - 1.0]]), np.array([[nx - 2], [ny - 2]]),
+                np.array([0, 1, nx, nx + 1])[:, None], z.ravel(), nx)
+        object.__setattr__(self, "_fast", fast)  # constants of _footprint_heights
 
     @classmethod
     def from_file(cls, path: str | Path, origin_m: tuple[float, float] = (0.0, 0.0), *,
@@ -506,6 +631,17 @@ class GridTerrain(Terrain):
         lower = (1 - tx) * z[i, j] + tx * z[i, j + 1]
         upper = (1 - tx) * z[i + 1, j] + tx * z[i + 1, j + 1]
         return _out(np.where(bad, np.nan, (1 - ty) * lower + ty * upper))
+
+    def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
+        """:meth:`height` for finite points (2, K), both coordinates at once (same arithmetic)."""
+        origin, spacing, top, top_cell, corners, z, nx = self._fast
+        f = (xy - origin) / spacing  # rows fx, fy
+        f = np.minimum(np.maximum(f, 0.0), top, out=f)  # clamped to the grid
+        ji = np.minimum(f.astype(int), top_cell)  # rows j, i
+        tx, ty = f - ji
+        zc = z.take(ji[1] * nx + ji[0] + corners)  # rows z[i, j], z[i, j+1], z[i+1, j], z[i+1, j+1]
+        lower_upper = (1 - tx) * zc[0::2] + tx * zc[1::2]
+        return (1 - ty) * lower_upper[0] + ty * lower_upper[1]
 
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         i, j, ty, tx, inside_x, inside_y, bad = self._cells(x, y)
@@ -583,6 +719,8 @@ class RandomTerrain(Terrain):
         object.__setattr__(self, "centre_m", _pair(owner, "centre_m", self.centre_m, False))
         object.__setattr__(self, "_spacing_m", extent / n)
         object.__setattr__(self, "_coeffs", self._build(n))
+        # (row, column) = (Y, X) offsets of _lookup, for _footprint_heights
+        object.__setattr__(self, "_centre_yx", np.array(self.centre_m[::-1])[:, None])
 
     def _build(self, n: int) -> np.ndarray:
         """Periodic spline coefficients of height, dz/dX and dz/dY, shape (3, n, n)."""
@@ -616,6 +754,14 @@ class RandomTerrain(Terrain):
     def height(self, x: Any, y: Any) -> np.ndarray:
         return _out(self._lookup(slice(0, 1), x, y)[0])
 
+    def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
+        """:meth:`height` for finite points (2, K): one spline evaluation, no reshaping."""
+        coords = xy[::-1] - self._centre_yx
+        coords += 0.5 * self.extent_m
+        coords /= self._spacing_m
+        return ndimage.map_coordinates(self._coeffs[0], coords, output=np.empty(xy.shape[1]),
+                                       order=3, mode="grid-wrap", prefilter=False)
+
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         g = self._lookup(slice(1, 3), x, y)
         return _out(g[0]), _out(g[1])
@@ -643,6 +789,9 @@ class CompositeTerrain(Terrain):
 
     def height(self, x: Any, y: Any) -> np.ndarray:
         return _out(np.asarray(sum(np.asarray(p.height(x, y)) for p in self.parts), dtype=float))
+
+    def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
+        return np.asarray(sum(p._footprint_heights(xy) for p in self.parts), dtype=float)
 
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         grads = [p.gradient(x, y) for p in self.parts]

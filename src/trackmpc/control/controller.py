@@ -433,7 +433,10 @@ class TrackingController:
         solution = self._solve(params, self._initial_guess(u_ref, u_ff), budget, faults)
         elapsed = time.perf_counter() - start
         missed = elapsed > self._deadline
-        if solution is not None and solution.success and not missed:
+        # A Gauss-Newton iterate that stopped on the iteration cap is feasible and better than
+        # its start: use it (real-time iteration practice); only failures fall back.
+        usable = solution is not None and (solution.success or solution.status == "max_iterations")
+        if usable and not missed:
             status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
             plan = solution.horizon_inputs(cfg.ocp.horizon_steps)
             st.plan, st.plan_step = plan, st.step_index
@@ -457,7 +460,9 @@ class TrackingController:
         if not np.all(np.isfinite(solution.z)):
             faults.append("solver_nonfinite")
             return None
-        if not solution.success:
+        if solution.status == "max_iterations":
+            faults.append("solver_not_converged")
+        elif not solution.success:
             faults.append(f"solver_{solution.status.replace(' ', '_')}")
         return solution
 

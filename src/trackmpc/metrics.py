@@ -1,0 +1,135 @@
+"""Tracking metrics of a run, in the paper's units (Tables 3-6: cm and rad).
+
+Deviations at each control step k (truth at t_k against the reference at the time the step
+tracked):
+
+* tracking deviation (Table 3): the cross-track distance from the true position to the
+  reference *path* (closest point), ``|d_perp|``;
+* lateral / longitudinal deviation (Tables 4-6): the position error at the *same time*
+  expressed in the reference's frame, ``e = R(theta_ref)^T (p - p_ref)``: longitudinal = |e_x|
+  (along the reference heading), lateral = |e_y|;
+* heading deviation: ``|wrap(theta - theta_ref)|``.
+
+Each is summarised by mean, standard deviation, maximum and RMS of the absolute values (the
+paper reports non-negative means).  Controller statistics: solve time mean/std/p99/max (ms),
+deadline misses, slack activations, constraint violations (must be 0) and command smoothness
+(mean |du| per step, m/s).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from trackmpc.kinematics import wrap_angle
+from trackmpc.reference import Reference
+from trackmpc.sim.runlog import RunLog
+
+__all__ = ["Deviations", "RunMetrics", "Stats", "compute_metrics", "deviations"]
+
+#: Tolerance on the limits when counting constraint violations (m/s).
+VIOLATION_TOL = 1e-9
+#: A slack above this counts as an activation (m/s).
+SLACK_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Deviations:
+    """Per-step signed deviations (m, rad), each shape (n,)."""
+
+    tracking_m: np.ndarray  # signed cross-track distance to the path, + = left of the path
+    lateral_m: np.ndarray  # e_y in the reference frame at the same time
+    longitudinal_m: np.ndarray  # e_x in the reference frame (+ = ahead of the reference)
+    heading_rad: np.ndarray  # wrap(theta - theta_ref)
+
+
+def deviations(log: RunLog, reference: Reference) -> Deviations:
+    """Deviations of every logged step (see the module docstring)."""
+    x, y = log["true_x_m"], log["true_y_m"]
+    dx, dy = x - log["ref_x_m"], y - log["ref_y_m"]
+    th = log["ref_theta_rad"]
+    c, s = np.cos(th), np.sin(th)
+    _, cross, _ = reference.project(x, y)  # global search: robust when far off the path
+    return Deviations(tracking_m=np.asarray(cross, dtype=float),
+                      lateral_m=-s * dx + c * dy, longitudinal_m=c * dx + s * dy,
+                      heading_rad=np.asarray(wrap_angle(log["true_theta_rad"] - th)))
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Mean, standard deviation, maximum and RMS of absolute values."""
+
+    mean: float
+    std: float
+    max: float
+    rms: float
+
+    @classmethod
+    def of(cls, values: np.ndarray, scale: float = 1.0) -> "Stats":
+        a = np.abs(np.asarray(values, dtype=float)) * scale
+        a = a[np.isfinite(a)]
+        if a.size == 0:
+            return cls(np.nan, np.nan, np.nan, np.nan)
+        return cls(float(a.mean()), float(a.std()), float(a.max()), float(np.sqrt(np.mean(a**2))))
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """All indicators of one run (see the module docstring)."""
+
+    tracking_cm: Stats
+    lateral_cm: Stats
+    longitudinal_cm: Stats
+    heading_rad: Stats
+    solve_ms: dict[str, float]
+    step_ms: dict[str, float]
+    deadline_misses: int
+    slack_activations: int
+    constraint_violations: int
+    smoothness_mps: float
+    steps: int
+    end_reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict (JSON-ready)."""
+        return asdict(self)
+
+
+def _timing(values: np.ndarray) -> dict[str, float]:
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return {"mean": np.nan, "std": np.nan, "p99": np.nan, "max": np.nan}
+    return {"mean": float(v.mean()), "std": float(v.std()), "p99": float(np.percentile(v, 99)),
+            "max": float(v.max()), "median": float(np.median(v))}
+
+
+def _violations(log: RunLog) -> tuple[int, float]:
+    u = np.stack([log["cmd_v_sl_mps"], log["cmd_v_sr_mps"]], axis=1)
+    meta = log.metadata
+    vmax = float(meta.get("max_speed_mps", 0.6))
+    dvmax = float(meta.get("max_increment_mps", 0.1))
+    du = np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0)
+    stopping = np.isin(log["status"], ["stopping", "stopped"])
+    amplitude = np.any(np.abs(u) > vmax + VIOLATION_TOL, axis=1)
+    increment = np.any(np.abs(du) > dvmax + log["slack"][:, None] + VIOLATION_TOL, axis=1)
+    bad = amplitude | (increment & ~stopping) | ~np.all(np.isfinite(u), axis=1)
+    return int(np.sum(bad)), float(np.mean(np.abs(du)))
+
+
+def compute_metrics(log: RunLog, reference: Reference, skip_s: float = 0.0) -> RunMetrics:
+    """Indicators of a run; ``skip_s`` leaves out the start (s) for the deviation statistics."""
+    dev = deviations(log, reference)
+    keep = log["t_s"] >= skip_s
+    violations, smooth = _violations(log)
+    return RunMetrics(
+        tracking_cm=Stats.of(dev.tracking_m[keep], 100.0),
+        lateral_cm=Stats.of(dev.lateral_m[keep], 100.0),
+        longitudinal_cm=Stats.of(dev.longitudinal_m[keep], 100.0),
+        heading_rad=Stats.of(dev.heading_rad[keep]),
+        solve_ms=_timing(log["solve_ms"]), step_ms=_timing(log["step_ms"]),
+        deadline_misses=int(np.sum(log["deadline_missed"])),
+        slack_activations=int(np.sum(log["slack"] > SLACK_TOL)),
+        constraint_violations=violations, smoothness_mps=smooth, steps=len(log),
+        end_reason=log.end_reason)

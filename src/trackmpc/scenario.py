@@ -1,0 +1,476 @@
+"""Scenario files: a validated YAML description of one closed-loop experiment.
+
+A scenario says what to drive (``reference``), where (``terrain``), with what (``payload``,
+``plant``, ``sensors``, ``actuators``) and how (``controller``).  It is validated once, at load
+time (pydantic): an unknown key, a wrong type or an out-of-range number is rejected with a
+message naming the field, the value and what is allowed.  Inner code trusts the result.
+
+Schema (every key optional except where noted; units in the names)::
+
+    name: my-run                      # required
+    description: free text
+    extends: paper-sim                # a built-in name or a path; this file overrides it
+    duration_s: 120                   # default: the reference's duration + 3 s
+    seed: 7                           # noise and random terrain (numpy SeedSequence)
+    reference:
+      shape: orchard_rows             # or waypoints: [[x, y], [x, y, z], ...] (metres)
+      params: {n_rows: 3, row_length_m: 12, row_spacing_m: 3}
+      speed_mps: 0.4
+      smoothing: 0.0                  # spline smoothing of waypoints (m^2)
+      max_lateral_accel_mps2: null    # slow down in tight curves
+      origin_m: [0, 0]
+      heading_rad: 0
+    terrain: {kind: sinusoid, components: [[0.1, 8.0, .inf, 0.0]]}
+    payload: {mass_kg: 50, position_m: [0.0, 0.0, 0.45]}
+    plant:
+      model: kinematic | dynamic
+      soil: compacted_orchard         # dynamic plant: a soil preset
+      slip: {turning_shift_m: 0.12}   # kinematic plant: HiddenSlipLaw fields
+      patches: [{x_min_m: 0, x_max_m: 10, y_min_m: -5, y_max_m: 5, scale: 1.5}]
+    sensors: {position_sigma_m: 0.01, heading_sigma_deg: 0.2, noise: true,
+              faults: [{kind: gnss_dropout, t_start_s: 20, duration_s: 5}]}
+    actuators: {model: first_order, time_constant_s: 0.15, transport_delay_s: 0.005}
+    controller:
+      variant: improved               # a preset of trackmpc.control.controller.PRESETS
+      limits: table2 | derived        # Table 2 values or Eqs. 23-25 from the vehicle
+      ...                             # any ControllerConfig / OcpConfig override (see below)
+    start: {offset_m: [0, 0], heading_offset_rad: 0}
+
+Merging with ``extends``: mappings merge key by key, lists and scalars replace; giving
+``waypoints`` drops the base's ``shape``/``params`` and giving ``shape`` drops its ``waypoints``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from trackmpc.control.controller import PRESETS, ControllerConfig
+from trackmpc.control.ocp import OcpConfig
+from trackmpc.limits import InputLimits, derive_limits
+from trackmpc.reference import Reference, ReferenceShape, reference_from_shape
+from trackmpc.sim.actuators import ActuatorConfig
+from trackmpc.sim.plant_dynamic import DynamicPlant
+from trackmpc.sim.plant_kinematic import HiddenSlipLaw, KinematicSlipPlant, SoilPatch
+from trackmpc.sim.sensors import SensorConfig, SensorFault
+from trackmpc.sim.soil import SOIL_PRESETS
+from trackmpc.terrain import Terrain, terrain_from_spec
+from trackmpc.vehicle import Payload, VehicleParams
+
+__all__ = ["Scenario", "ScenarioError", "SimulationSetup", "builtin_scenarios", "load_scenario",
+           "merge_specs"]
+
+
+class ScenarioError(ValueError):
+    """A scenario could not be loaded: the message names the field and what is allowed."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan="strings")
+
+
+class ReferenceSpec(_Strict):
+    shape: ReferenceShape | None = None
+    params: dict[str, Any] = Field(default_factory=dict)
+    waypoints: list[list[float]] | None = None
+    speed_mps: float = Field(0.4, gt=0, le=3.0)
+    smoothing: float = Field(0.0, ge=0)
+    max_lateral_accel_mps2: float | None = Field(None, gt=0)
+    origin_m: tuple[float, float] = (0.0, 0.0)
+    heading_rad: float = 0.0
+
+    @model_validator(mode="after")
+    def _one_geometry(self) -> "ReferenceSpec":
+        if (self.shape is None) == (self.waypoints is None):
+            raise ValueError("give exactly one of 'shape' or 'waypoints'")
+        if self.waypoints is not None and self.params:
+            raise ValueError("'params' belongs to 'shape'; waypoints take none")
+        return self
+
+
+class TerrainSpec(BaseModel):
+    """``kind`` plus that kind's parameters (checked by :func:`trackmpc.terrain.terrain_from_spec`)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True, ser_json_inf_nan="strings")
+    kind: Literal["flat", "plane", "sinusoid", "random", "grid", "composite"] = "flat"
+
+
+class PayloadSpec(_Strict):
+    mass_kg: float = Field(0.0, ge=0, le=1000)
+    position_m: tuple[float, float, float] = (0.0, 0.0, 0.45)
+
+
+class PatchSpec(_Strict):
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+    scale: float = Field(gt=0)
+
+
+class PlantSpec(_Strict):
+    model: Literal["kinematic", "dynamic"] = "kinematic"
+    soil: str = "compacted_orchard"
+    slip: dict[str, float] = Field(default_factory=dict)
+    patches: list[PatchSpec] = Field(default_factory=list)
+
+    @field_validator("soil")
+    @classmethod
+    def _known_soil(cls, value: str) -> str:
+        if value not in SOIL_PRESETS:
+            raise ValueError(f"soil {value!r} is not known: choose one of "
+                             f"{', '.join(sorted(SOIL_PRESETS))}")
+        return value
+
+
+class FaultSpec(_Strict):
+    kind: str
+    t_start_s: float
+    duration_s: float = Field(ge=0)
+    magnitude: float = Field(0.0, ge=0)
+    probability: float = Field(1.0, ge=0, le=1)
+
+
+class SensorsSpec(_Strict):
+    noise: bool = True
+    position_sigma_m: float = Field(0.01, ge=0, le=10)
+    heading_sigma_deg: float = Field(0.2, ge=0, le=90)
+    imu_static_sigma_deg: float = Field(0.1, ge=0, le=90)
+    imu_dynamic_sigma_deg: float = Field(0.5, ge=0, le=90)
+    encoder_ppr: int = Field(1024, gt=0)
+    faults: list[FaultSpec] = Field(default_factory=list)
+
+
+class ActuatorsSpec(_Strict):
+    model: Literal["first_order", "dc_motor"] = "first_order"
+    time_constant_s: float = Field(0.15, gt=0, le=10)
+    transport_delay_s: float = Field(0.005, ge=0, le=1)
+
+
+class ControllerSpec(_Strict):
+    variant: str = "improved"
+    limits: Literal["table2", "derived"] = "table2"
+    max_speed_mps: float | None = Field(None, gt=0)
+    max_increment_mps: float | None = Field(None, gt=0)
+    horizon_steps: int | None = Field(None, ge=1, le=100)
+    control_steps: int | None = Field(None, ge=1, le=100)
+    q_weights: tuple[float, float, float] | None = None
+    r_weights: tuple[float, float] | None = None
+    s_weights: tuple[float, float] | None = None
+    solver: Literal["gauss_newton", "rti", "sqp", "ipopt"] | None = None
+    model: Literal["planar", "terrain"] | None = None
+    attitude: Literal["measured", "preview"] | None = None
+    slip_estimation: bool | None = None
+    input_reference: Literal["zero", "straight", "curvature", "curvature_slip_aware"] | None = None
+    initial_guess: Literal["shifted", "feedforward"] | None = None
+    sideslip_compensation: bool | None = None
+    estimator_prior_weight: float | None = Field(None, ge=0)
+    estimator_window_samples: int | None = Field(None, ge=3, le=500)
+    deadline_s: float | None = Field(None, gt=0)
+    dead_reckoning_limit_s: float | None = Field(None, ge=0)
+
+    @field_validator("variant")
+    @classmethod
+    def _known_variant(cls, value: str) -> str:
+        if value not in PRESETS:
+            raise ValueError(f"variant {value!r} is not known: choose one of "
+                             f"{', '.join(sorted(PRESETS))}")
+        return value
+
+    @field_validator("q_weights", "r_weights", "s_weights")
+    @classmethod
+    def _non_negative(cls, value: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        if value is not None and any(v < 0 or not math.isfinite(v) for v in value):
+            raise ValueError("weights must be finite numbers >= 0")
+        return value
+
+
+class StartSpec(_Strict):
+    offset_m: tuple[float, float] = (0.0, 0.0)
+    heading_offset_rad: float = Field(0.0, ge=-math.pi, le=math.pi)
+
+
+class Scenario(_Strict):
+    """A validated scenario (see the module docstring)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    extends: str | None = None
+    duration_s: float | None = Field(None, gt=0, le=86400)
+    seed: int = Field(0, ge=0)
+    reference: ReferenceSpec
+    terrain: TerrainSpec = Field(default_factory=TerrainSpec)
+    payload: PayloadSpec = Field(default_factory=PayloadSpec)
+    plant: PlantSpec = Field(default_factory=PlantSpec)
+    sensors: SensorsSpec = Field(default_factory=SensorsSpec)
+    actuators: ActuatorsSpec = Field(default_factory=ActuatorsSpec)
+    controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    start: StartSpec = Field(default_factory=StartSpec)
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "Scenario":
+        """A new scenario with ``overrides`` merged in (same rules as ``extends``)."""
+        merged = merge_specs(self.model_dump(exclude_none=True), overrides)
+        return _validate(merged, self.name)
+
+
+# -- loading -------------------------------------------------------------------------------
+def _builtin_dir() -> Any:
+    return resources.files("trackmpc") / "scenarios"
+
+
+def builtin_scenarios() -> dict[str, str]:
+    """Built-in scenario names and their one-line descriptions."""
+    out = {}
+    for entry in sorted(_builtin_dir().iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".yaml"):
+            data = yaml.safe_load(entry.read_text())
+            out[entry.name[:-5]] = str(data.get("description", "")).strip().splitlines()[0] \
+                if data.get("description") else ""
+    return out
+
+
+def _read(source: str | Path, base_dir: Path | None) -> tuple[dict[str, Any], Path | None]:
+    """The raw mapping of a built-in name or a YAML path, and the folder it came from."""
+    text_source = str(source)
+    candidate = Path(text_source)
+    if base_dir is not None and not candidate.is_absolute():
+        relative = base_dir / candidate
+        if relative.exists():
+            candidate = relative
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.exists():
+            raise ScenarioError(f"scenario file {text_source!r} does not exist")
+        text, folder = candidate.read_text(), candidate.resolve().parent
+    else:
+        entry = _builtin_dir() / f"{text_source}.yaml"
+        if not entry.is_file():
+            raise ScenarioError(f"scenario {text_source!r} is not a built-in "
+                                f"({', '.join(builtin_scenarios())}) nor a YAML file")
+        text, folder = entry.read_text(), None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ScenarioError(f"scenario {text_source!r} is not valid YAML{where}: "
+                            f"{getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario {text_source!r} must be a YAML mapping of the top-level "
+                            "keys (name, reference, terrain, ...)")
+    return data, folder
+
+
+def merge_specs(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """Deep merge: mappings key by key, lists and scalars replace (see the module docstring)."""
+    out = copy.deepcopy(base)
+    for key, value in override.items():
+        if key == "reference" and isinstance(value, dict) and isinstance(out.get(key), dict):
+            ref = dict(out[key])
+            if "waypoints" in value:
+                ref.pop("shape", None)
+                ref.pop("params", None)
+            if "shape" in value:
+                ref.pop("waypoints", None)
+                if value.get("shape") != ref.get("shape"):
+                    ref.pop("params", None)  # another shape's parameters do not carry over
+            out[key] = merge_specs(ref, value)
+        elif isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = merge_specs(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _resolve(source: str | Path, base_dir: Path | None, seen: tuple[str, ...]
+             ) -> tuple[dict[str, Any], Path | None]:
+    data, folder = _read(source, base_dir)
+    parent = data.get("extends")
+    if parent is None:
+        return data, folder
+    if not isinstance(parent, str):
+        raise ScenarioError(f"field extends = {parent!r} is not allowed: it must be a scenario "
+                            "name or a path")
+    key = str(parent)
+    if key in seen:
+        raise ScenarioError(f"scenario {source!r}: 'extends' forms a cycle through {key!r}")
+    base, _ = _resolve(parent, folder, seen + (key,))
+    child = dict(data)
+    merged = merge_specs(base, child)
+    merged["extends"] = parent
+    return merged, folder
+
+
+def _format_error(exc: ValidationError, name: str) -> str:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        value = err.get("input")
+        shown = repr(value)
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown field (not in the schema; see trackmpc.scenario)"
+        lines.append(f"field {loc} = {shown}: {msg}")
+    return f"scenario {name!r}: " + "; ".join(lines)
+
+
+def _validate(data: dict[str, Any], name: str) -> Scenario:
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(_format_error(exc, name)) from None
+
+
+def load_scenario(source: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load, merge (``extends``) and validate a scenario by built-in name or YAML path.
+
+    Relative paths inside the file (``extends``, grid terrain ``path``) are resolved against the
+    file's folder.
+    """
+    data, folder = _resolve(source, None, (str(source),))
+    if overrides:
+        data = merge_specs(data, overrides)
+    terrain = data.get("terrain")
+    if folder is not None and isinstance(terrain, dict) and "path" in terrain:
+        path = Path(str(terrain["path"]))
+        if not path.is_absolute():
+            terrain = dict(terrain, path=str(folder / path))
+            data = dict(data, terrain=terrain)
+    return _validate(data, str(data.get("name", source)))
+
+
+# -- building the simulation ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class SimulationSetup:
+    """Objects built from a scenario, ready for :func:`trackmpc.sim.simulate.simulate`."""
+
+    scenario: Scenario
+    vehicle: VehicleParams  # the true vehicle, with its payload
+    controller_vehicle: VehicleParams  # what the controller knows: Table 1, no payload
+    terrain: Terrain
+    reference: Reference
+    plant: Any
+    actuators: ActuatorConfig
+    sensors: SensorConfig
+    controller: ControllerConfig
+    duration_s: float
+    start_pose: tuple[float, float, float]
+
+
+def _build_terrain(spec: TerrainSpec) -> Terrain:
+    params = {k: v for k, v in (spec.model_extra or {}).items()}
+    try:
+        return terrain_from_spec(spec.kind, **params)
+    except ValueError as exc:
+        raise ScenarioError(f"field terrain: {exc}") from None
+
+
+def _build_reference(spec: ReferenceSpec, terrain: Terrain, vehicle: VehicleParams) -> Reference:
+    common = dict(terrain=terrain, vehicle=vehicle,
+                  max_lateral_accel_mps2=spec.max_lateral_accel_mps2)
+    try:
+        if spec.shape is not None:
+            return reference_from_shape(spec.shape, spec.speed_mps, origin_m=spec.origin_m,
+                                        heading_rad=spec.heading_rad, **common, **spec.params)
+        return Reference.from_waypoints(spec.waypoints, spec.speed_mps, smoothing=spec.smoothing,
+                                        **common)
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(f"field reference: {exc}") from None
+
+
+def _build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> Any:
+    try:
+        if spec.model == "dynamic":
+            if spec.slip or spec.patches:
+                raise ScenarioError("field plant: 'slip' and 'patches' belong to the kinematic "
+                                    "plant; the dynamic plant's slip comes from its soil")
+            return DynamicPlant(vehicle, terrain, spec.soil)
+        patches = tuple(SoilPatch(**p.model_dump()) for p in spec.patches)
+        law = HiddenSlipLaw(**spec.slip, patches=patches)
+        return KinematicSlipPlant(vehicle, terrain, law)
+    except TypeError as exc:
+        raise ScenarioError(f"field plant.slip: {exc}") from None
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f"field plant: {exc}") from None
+
+
+def _build_sensors(spec: SensorsSpec) -> SensorConfig:
+    scale = 1.0 if spec.noise else 0.0
+    try:
+        faults = tuple(SensorFault(**f.model_dump()) for f in spec.faults)
+    except ValueError as exc:
+        raise ScenarioError(f"field sensors.faults: {exc}") from None
+    return SensorConfig(position_sigma_m=scale * spec.position_sigma_m,
+                        height_sigma_m=scale * 2.0 * spec.position_sigma_m,
+                        heading_sigma_rad=scale * math.radians(spec.heading_sigma_deg),
+                        imu_static_sigma_rad=scale * math.radians(spec.imu_static_sigma_deg),
+                        imu_dynamic_sigma_rad=scale * math.radians(spec.imu_dynamic_sigma_deg),
+                        encoder_ppr=spec.encoder_ppr, faults=faults)
+
+
+def _limits(spec: ControllerSpec, vehicle: VehicleParams, reference: Reference) -> InputLimits:
+    base = InputLimits()
+    if spec.limits == "derived":
+        kappa = float(abs(reference.curvature_per_m).max())
+        radius = 1.0 / kappa if kappa > 1e-6 else math.inf
+        base = derive_limits(vehicle, float(reference.speed_mps.max()), radius).limits
+    return InputLimits(max_speed_mps=spec.max_speed_mps or base.max_speed_mps,
+                       max_increment_mps=spec.max_increment_mps or base.max_increment_mps)
+
+
+def build_controller_config(spec: ControllerSpec, vehicle: VehicleParams,
+                            reference: Reference) -> ControllerConfig:
+    """The ControllerConfig of a scenario's ``controller`` block."""
+    base = ControllerConfig.preset(spec.variant)
+    ocp_fields = {k: getattr(spec, k) for k in ("horizon_steps", "control_steps", "q_weights",
+                                                "r_weights", "s_weights", "solver")
+                  if getattr(spec, k) is not None}
+    ocp: OcpConfig = replace(base.ocp, limits=_limits(spec, vehicle, reference), **ocp_fields)
+    ctrl_fields = {k: getattr(spec, k) for k in ("model", "attitude", "slip_estimation",
+                                                 "input_reference", "initial_guess",
+                                                 "sideslip_compensation", "deadline_s",
+                                                 "dead_reckoning_limit_s")
+                   if getattr(spec, k) is not None}
+    estimator = base.estimator
+    if spec.estimator_prior_weight is not None:
+        estimator = replace(estimator, prior_weight=spec.estimator_prior_weight)
+    if spec.estimator_window_samples is not None:
+        estimator = replace(estimator, window_samples=spec.estimator_window_samples)
+    try:
+        return replace(base, ocp=ocp, estimator=estimator, **ctrl_fields)
+    except ValueError as exc:
+        raise ScenarioError(f"field controller: {exc}") from None
+
+
+def build(scenario: Scenario) -> SimulationSetup:
+    """Build terrain, reference, plant, sensors, actuators and controller settings."""
+    payload = Payload(mass_kg=scenario.payload.mass_kg, position_m=scenario.payload.position_m)
+    vehicle = VehicleParams(payload=payload)
+    controller_vehicle = VehicleParams()
+    terrain = _build_terrain(scenario.terrain)
+    reference = _build_reference(scenario.reference, terrain, controller_vehicle)
+    plant = _build_plant(scenario.plant, vehicle, terrain)
+    act = scenario.actuators
+    actuators = ActuatorConfig(model=act.model, time_constant_s=act.time_constant_s,
+                               transport_delay_s=act.transport_delay_s)
+    controller = build_controller_config(scenario.controller, vehicle, reference)
+    duration = scenario.duration_s if scenario.duration_s is not None else \
+        reference.duration_s + 3.0
+    s0 = reference.sample(reference.start_time_s)
+    start = (float(s0.x_m) + scenario.start.offset_m[0], float(s0.y_m) + scenario.start.offset_m[1],
+             float(s0.theta_rad) + scenario.start.heading_offset_rad)
+    return SimulationSetup(scenario=scenario, vehicle=vehicle,
+                           controller_vehicle=controller_vehicle, terrain=terrain,
+                           reference=reference, plant=plant, actuators=actuators,
+                           sensors=_build_sensors(scenario.sensors), controller=controller,
+                           duration_s=float(duration), start_pose=start)
