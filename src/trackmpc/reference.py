@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import inspect
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -73,6 +74,9 @@ _PROJECT_NEIGHBOURS = 8
 _COLUMNS = ("t_s", "s_m", "x_m", "y_m", "z_m", "theta_rad", "curvature_per_m", "speed_mps",
             "pitch_rad", "roll_rad")
 _T, _S, _SPEED = 0, 1, 7
+_N_COLS = len(_COLUMNS)
+#: Python types taken by the scalar fast paths (np.float64 is a float subclass, bool an int one).
+_REAL = (float, int)
 
 
 class InvalidReferenceError(InvalidParameterError):
@@ -122,6 +126,16 @@ class ReferenceSample:
         return int(np.size(self.t_s))
 
 
+def _new_sample(columns: Any) -> ReferenceSample:
+    """A :class:`ReferenceSample` of the ``_COLUMNS`` values in order, built without the keyword
+    ``__init__`` of the frozen dataclass (a third of a horizon look-up's time).  Equivalent to
+    ``ReferenceSample(**dict(zip(_COLUMNS, columns)))``: the class has no ``__post_init__`` and no
+    slots (keep it so, or drop this shortcut)."""
+    sample = object.__new__(ReferenceSample)
+    sample.__dict__.update(zip(_COLUMNS, columns))
+    return sample
+
+
 def _number(name: str, value: Any, *, minimum: float | None = None, strict: bool = True,
             optional: bool = False) -> float | None:
     """Validate a finite scalar, optionally bounded below; ``None`` passes when optional."""
@@ -165,6 +179,8 @@ class Reference:
         table.setflags(write=False)
         self._table = table
         self._lookup = {key: self._lookup_table(table, key) for key in (_T, _S)}
+        # the interior key values as Python lists: bisect on them is the scalar searchsorted
+        self._interior = {key: self._lookup[key][2].tolist() for key in (_T, _S)}
         px, py = np.ascontiguousarray(table[:, 2]), np.ascontiguousarray(table[:, 3])
         dx, dy = np.diff(px), np.diff(py)
         self._segments = (px[:-1], py[:-1], dx, dy, 1.0 / (dx * dx + dy * dy), np.hypot(dx, dy))
@@ -362,12 +378,20 @@ class Reference:
         n_cols = len(_COLUMNS)
         return seg[:n_cols] + (qc - seg[key]) * seg[n_cols:], qc
 
+    def _row(self, key: int, q: float) -> tuple[np.ndarray, float]:
+        """:meth:`_rows` for one finite query: the columns (10,) and the clamped query, with a
+        ``bisect`` on a list for the ``searchsorted`` (same segment, same arithmetic)."""
+        first, last, _, stacked = self._lookup[key]
+        qc = first if q < first else last if q > last else q
+        seg = stacked[:, bisect_right(self._interior[key], qc)]
+        return seg[:_N_COLS] + (qc - seg[key]) * seg[_N_COLS:], qc
+
     def _pack(self, cols: np.ndarray, shape: tuple[int, ...]) -> ReferenceSample:
         if not shape:
-            return ReferenceSample(**{name: c[0] for name, c in zip(_COLUMNS, cols)})
+            return _new_sample(c[0] for c in cols)
         if len(shape) != 1:
             cols = cols.reshape((len(_COLUMNS),) + shape)
-        return ReferenceSample(**dict(zip(_COLUMNS, cols)))
+        return _new_sample(cols)
 
     def sample(self, t_s: Any) -> ReferenceSample:
         """Reference at time(s) ``t_s`` (s), scalar or any array shape.
@@ -375,6 +399,14 @@ class Reference:
         Beyond the end the last point is returned with speed 0; before the start, the first
         point with speed 0.  ``t_s`` in the sample is the query time.
         """
+        if isinstance(t_s, _REAL):
+            q = float(t_s)
+            if math.isfinite(q):  # NaN keeps the array path's semantics
+                cols, clamped = self._row(_T, q)
+                cols[_T] = q
+                if q != clamped:
+                    cols[_SPEED] *= 0.0  # outside the time span the reference stands still
+                return _new_sample(cols)  # its items are NumPy float scalars, as below
         q = np.asarray(t_s, dtype=float)
         flat = q.reshape(-1)
         cols, clamped = self._rows(_T, flat)
@@ -394,13 +426,24 @@ class Reference:
         if not 0.0 < period_s < math.inf:
             raise InvalidReferenceError(
                 f"period_s = {period_s!r} is not allowed: it must be a finite number > 0")
-        return self.sample(t0_s + steps * period_s)
+        q = t0_s + steps * period_s
+        first, last, interior, stacked = self._lookup[_T]
+        if q.ndim == 1 and q[0] >= first and q[-1] <= last:
+            # the whole horizon inside the time span (q is increasing): what sample() computes,
+            # without the clamping and the speed zeroing that are identities here
+            seg = stacked.take(np.searchsorted(interior, q, side="right"), axis=1)
+            cols = seg[:_N_COLS] + (q - seg[_T]) * seg[_N_COLS:]
+            cols[_T] = q
+            return _new_sample(cols)
+        return self.sample(q)
 
     def sample_at_s(self, s_m: Any) -> ReferenceSample:
         """Reference at arc length(s) ``s_m`` (m), clamped to ``[0, length_m]``.
 
         The sample's ``t_s`` is the time the reference passes that point; speed is not zeroed.
         """
+        if isinstance(s_m, _REAL) and math.isfinite(float(s_m)):
+            return _new_sample(self._row(_S, float(s_m))[0])
         q = np.asarray(s_m, dtype=float)
         return self._pack(self._rows(_S, q.reshape(-1))[0], q.shape)
 

@@ -237,13 +237,6 @@ def _scalar_footprint(vehicle: VehicleParams, method: AttitudeMethod
     return rot, op, k
 
 
-def _pose_from_plane(a: float, u: float, w: float
-                     ) -> tuple[np.float64, np.float64, np.float64]:
-    """``(z, pitch, roll)`` of a fitted plane ``a + u x + w y`` (module docstring), scalars."""
-    return (np.float64(a), np.float64(0.0 - math.atan(u)),
-            np.float64(math.atan2(w, math.sqrt(1.0 + u * u))))
-
-
 # --------------------------------------------------------------------------------------------
 # base class
 
@@ -255,7 +248,7 @@ class Terrain(ABC):
     return 0-d results (NumPy float scalars) for scalar inputs.
 
     Scalar poses (Python or NumPy float/int ``x``, ``y``, ``theta``, all finite) take a fast path
-    (:meth:`_rest_scalar`): the simulator calls :meth:`resting_pose` once or more per plant step.
+    (:meth:`_plane_scalar`): the simulator calls :meth:`resting_pose` once or more per plant step.
     It evaluates the same footprint fit as the vectorised path (equal to round-off); a subclass
     may speed up its footprint heights (:meth:`_footprint_heights`) or give a closed form.  A
     subclass that overrides :meth:`height` (or ``_fit_plane``) without overriding these hooks
@@ -265,13 +258,13 @@ class Terrain(ABC):
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         own = cls.__dict__
-        if "_fit_plane" in own and "_rest_scalar" not in own:
-            cls._rest_scalar = None  # type: ignore[assignment]  # no fast path: use _fit_plane
+        if "_fit_plane" in own and "_plane_scalar" not in own:
+            cls._plane_scalar = None  # type: ignore[assignment]  # no fast path: use _fit_plane
         elif "height" in own:
             if "_footprint_heights" not in own:
                 cls._footprint_heights = Terrain._footprint_heights  # type: ignore[method-assign]
-            if "_rest_scalar" not in own:
-                cls._rest_scalar = Terrain._rest_scalar  # type: ignore[method-assign]
+            if "_plane_scalar" not in own:
+                cls._plane_scalar = Terrain._plane_scalar  # type: ignore[method-assign]
 
     @abstractmethod
     def height(self, x: Any, y: Any) -> np.ndarray:
@@ -305,10 +298,12 @@ class Terrain(ABC):
         """
         method = _method(method)
         if (isinstance(x, _REAL) and isinstance(y, _REAL) and isinstance(theta, _REAL)
-                and self._rest_scalar is not None):
+                and self._plane_scalar is not None):
             x, y, theta = float(x), float(y), float(theta)
             if math.isfinite(x + y + theta):  # NaN / inf keep the general path's semantics
-                return self._rest_scalar(x, y, theta, vehicle, method)
+                a, u, w = self._plane_scalar(x, y, theta, vehicle, method)
+                return (np.float64(a), np.float64(0.0 - math.atan(u)),
+                        np.float64(math.atan2(w, math.sqrt(1.0 + u * u))))
         return self._resting_pose_vectorised(x, y, theta, vehicle, method)
 
     def _resting_pose_vectorised(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
@@ -320,18 +315,40 @@ class Terrain(ABC):
         roll = np.arctan2(w, np.sqrt(1.0 + u * u))
         return _out(a), _out(pitch), _out(roll)
 
-    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
-        """:meth:`resting_pose` of one finite pose: the same fit with Python-float overhead."""
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        """Plane ``(a, u, w)`` under one finite pose: the same fit as :meth:`_fit_plane`, in
+        Python floats with the fewest NumPy calls (one rotation product, one height evaluation
+        of the K footprint points, one product with the fit operator)."""
         rot, op, k = _scalar_footprint(vehicle, method)
         xy = (rot @ np.array((x, y, math.cos(theta), math.sin(theta)))).reshape(2, k)
-        a, u, w = (op @ self._footprint_heights(xy)).tolist()
-        return _pose_from_plane(a, u, w)
+        return (op @ self._footprint_heights(xy)).tolist()
 
     def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
         """Heights (K,) at the K finite world points ``xy`` (2, K) (rows X, Y); :meth:`height`
         unless a subclass has a leaner evaluation for this one shape."""
         return self.height(xy[0], xy[1])
+
+    def _kernel(self, vehicle: VehicleParams, method: AttitudeMethod) -> Any:
+        """This terrain's constants of the scalar path for a footprint, memoised per instance.
+
+        Built once per (vehicle, method) by ``self._build_kernel(rot, op, k)`` from the
+        :func:`_scalar_footprint` data (for terrains that fold the footprint into their own
+        evaluation).
+        """
+        cache = self.__dict__.setdefault("_kernels", {})
+        key = (id(vehicle), method)
+        hit = cache.get(key)
+        if hit is not None and hit[0] is vehicle:
+            return hit[1]
+        data = self._build_kernel(*_scalar_footprint(vehicle, method))
+        if len(cache) >= _SCALAR_FOOTPRINTS_MAX:
+            cache.clear()
+        cache[key] = (vehicle, data)
+        return data
+
+    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int) -> Any:
+        raise NotImplementedError
 
     def attitude(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
                  method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
@@ -379,10 +396,10 @@ class FlatTerrain(Terrain):
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return _out(np.zeros(shape)), _out(np.zeros(shape))
 
-    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
-        """Closed form: level ground at height 0 for every footprint."""
-        return np.float64(0.0), np.float64(0.0), np.float64(0.0)
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        """Closed form: level ground at height 0 under every footprint."""
+        return 0.0, 0.0, 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -413,14 +430,13 @@ class PlaneTerrain(Terrain):
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return _out(np.full(shape, self.slope_x)), _out(np.full(shape, self.slope_y))
 
-    def _rest_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                     method: AttitudeMethod) -> tuple[np.float64, np.float64, np.float64]:
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
         """Closed form (module docstring): the fit of a plane is the plane, for every footprint:
         ``a = h(x, y)``, ``u = s_x cos + s_y sin``, ``w = -s_x sin + s_y cos``."""
         c, s = math.cos(theta), math.sin(theta)
         sx, sy = self.slope_x, self.slope_y
-        return _pose_from_plane(self.height_m + sx * x + sy * y, sx * c + sy * s,
-                                sy * c - sx * s)
+        return self.height_m + sx * x + sy * y, sx * c + sy * s, sy * c - sx * s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -519,6 +535,31 @@ class SinusoidTerrain(Terrain):
         arg += phase
         return np.sin(arg, out=arg) @ amp
 
+    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Wave phases of every (footprint point, component) as one product with the pose.
+
+        ``arg = W @ (x, y, cos, sin) + phase`` (K J,) and ``(a, u, w) = sin(arg) @ Q`` with
+        ``Q[(k, j)] = A_j op[:, k]``: the footprint rotation, the wave sum and the plane fit
+        folded into two small products.
+        """
+        amp, _, _, phase, k_xy = self._wave_arrays
+        n_waves = len(amp)
+        # arg[k, j] = sum_r rot-row-block[r][k] . v * k_xy[r, j], rows r = X, Y
+        w = np.einsum("rkc,rj->kjc", rot.reshape(2, k, 4), k_xy).reshape(k * n_waves, 4)
+        q = (op.T[:, None, :] * amp[None, :, None]).reshape(k * n_waves, 3)
+        phases = np.tile(phase, k)
+        for a in (w, q, phases):
+            a.setflags(write=False)
+        return w, phases, q
+
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        w, phases, q = self._kernel(vehicle, method)
+        arg = w @ np.array((x, y, math.cos(theta), math.sin(theta)))
+        arg += phases
+        return (np.sin(arg, out=arg) @ q).tolist()
+
     def height(self, x: Any, y: Any) -> np.ndarray:
         amp, _, _, arg = self._waves(x, y)
         return _out(np.sum(amp * np.sin(arg), axis=-1))
@@ -580,11 +621,8 @@ class GridTerrain(Terrain):
         object.__setattr__(self, "origin_m", _pair("GridTerrain", "origin_m", self.origin_m, False))
         object.__setattr__(self, "spacing_m",
                            _pair("GridTerrain", "spacing_m", self.spacing_m, True))
-        ny, nx = z.shape
-        fast = (np.array(self.origin_m)[:, None], np.array(self.spacing_m)[:, None],
-                np.array([[nx - 1.0], [ny - 1.0]]), np.array([[nx - 2], [ny - 2]]),
-                np.array([0, 1, nx, nx + 1])[:, None], z.ravel(), nx)
-        object.__setattr__(self, "_fast", fast)  # constants of _footprint_heights
+        yx = (np.array(self.origin_m[::-1])[:, None], np.array(self.spacing_m[::-1])[:, None])
+        object.__setattr__(self, "_yx", yx)  # (row, column) = (Y, X) of _footprint_heights
 
     @classmethod
     def from_file(cls, path: str | Path, origin_m: tuple[float, float] = (0.0, 0.0), *,
@@ -633,15 +671,30 @@ class GridTerrain(Terrain):
         return _out(np.where(bad, np.nan, (1 - ty) * lower + ty * upper))
 
     def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
-        """:meth:`height` for finite points (2, K), both coordinates at once (same arithmetic)."""
-        origin, spacing, top, top_cell, corners, z, nx = self._fast
-        f = (xy - origin) / spacing  # rows fx, fy
-        f = np.minimum(np.maximum(f, 0.0), top, out=f)  # clamped to the grid
-        ji = np.minimum(f.astype(int), top_cell)  # rows j, i
-        tx, ty = f - ji
-        zc = z.take(ji[1] * nx + ji[0] + corners)  # rows z[i, j], z[i, j+1], z[i+1, j], z[i+1, j+1]
-        lower_upper = (1 - tx) * zc[0::2] + tx * zc[1::2]
-        return (1 - ty) * lower_upper[0] + ty * lower_upper[1]
+        """:meth:`height` at finite points (2, K): ``map_coordinates`` of order 1 is the same
+        bilinear interpolation, and its ``nearest`` mode the same clamping at the edges."""
+        origin_yx, spacing_yx = self._yx
+        return ndimage.map_coordinates(self.heights, (xy[::-1] - origin_yx) / spacing_yx,
+                                       output=np.empty(xy.shape[1]), order=1, mode="nearest")
+
+    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
+                      ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Grid (row, column) coordinates of the footprint points in one product:
+        ``W @ ((y - Y0) / dy, (x - X0) / dx, cos, sin)`` (Y rows first: grid rows are Y)."""
+        dx, dy = self.spacing_m
+        w = np.vstack((rot[k:] / dy, rot[:k] / dx))
+        w[:, :2] = np.repeat([[1.0, 0.0], [0.0, 1.0]], k, axis=0)
+        w.setflags(write=False)
+        return w, op, k
+
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        w, op, k = self._kernel(vehicle, method)
+        (ox, oy), (dx, dy) = self.origin_m, self.spacing_m
+        coords = w @ np.array(((y - oy) / dy, (x - ox) / dx, math.cos(theta), math.sin(theta)))
+        heights = ndimage.map_coordinates(self.heights, coords.reshape(2, k), output=np.empty(k),
+                                          order=1, mode="nearest")
+        return (op @ heights).tolist()
 
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         i, j, ty, tx, inside_x, inside_y, bad = self._cells(x, y)
@@ -762,6 +815,31 @@ class RandomTerrain(Terrain):
         return ndimage.map_coordinates(self._coeffs[0], coords, output=np.empty(xy.shape[1]),
                                        order=3, mode="grid-wrap", prefilter=False)
 
+    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
+                      ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Spline (row, column) coordinates of the footprint points in one product.
+
+        ``coords = W @ ((y - c_y + E/2) / h, (x - c_x + E/2) / h, cos, sin)``: the Y rows of
+        ``rot`` first (spline rows are Y), the rotation columns divided by the spacing h.
+        """
+        w = np.vstack((rot[k:], rot[:k]))
+        w[:, 2:] /= self._spacing_m
+        w[:, :2] = np.repeat([[1.0, 0.0], [0.0, 1.0]], k, axis=0)
+        w.setflags(write=False)
+        return w, op, k
+
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        w, op, k = self._kernel(vehicle, method)
+        half, h = 0.5 * self.extent_m, self._spacing_m
+        cx, cy = self.centre_m
+        coords = w @ np.array(((y - cy + half) / h, (x - cx + half) / h,
+                               math.cos(theta), math.sin(theta)))
+        heights = ndimage.map_coordinates(self._coeffs[0], coords.reshape(2, k),
+                                          output=np.empty(k), order=3, mode="grid-wrap",
+                                          prefilter=False)
+        return (op @ heights).tolist()
+
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         g = self._lookup(slice(1, 3), x, y)
         return _out(g[0]), _out(g[1])
@@ -792,6 +870,20 @@ class CompositeTerrain(Terrain):
 
     def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
         return np.asarray(sum(p._footprint_heights(xy) for p in self.parts), dtype=float)
+
+    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
+                      method: AttitudeMethod) -> tuple[float, float, float]:
+        """The fit is linear in the heights: the fit of the sum is the sum of the parts' fits."""
+        a = u = w = 0.0
+        for part in self.parts:
+            fit = part._plane_scalar
+            if fit is None:  # a part with its own _fit_plane: fit the summed heights instead
+                return Terrain._plane_scalar(self, x, y, theta, vehicle, method)
+            pa, pu, pw = fit(x, y, theta, vehicle, method)
+            a += pa
+            u += pu
+            w += pw
+        return a, u, w
 
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         grads = [p.gradient(x, y) for p in self.parts]

@@ -28,6 +28,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
@@ -234,6 +235,9 @@ class TrackingController:
         Defaults to the ``improved`` preset.
     reference : Reference
         The trajectory to track.
+    solve_observer : callable, optional
+        Called after every OCP solve with (parameters, initial guess, solution); for benchmarks
+        and solver studies (for example re-solving the same problems with IPOPT).
 
     Examples
     --------
@@ -243,7 +247,9 @@ class TrackingController:
     """
 
     def __init__(self, vehicle: VehicleParams, config: ControllerConfig | None = None,
-                 reference: Reference | None = None) -> None:
+                 reference: Reference | None = None,
+                 solve_observer: Callable[[OcpParameters, np.ndarray, OcpSolution], None]
+                 | None = None) -> None:
         if not isinstance(vehicle, VehicleParams):
             raise ValueError(f"vehicle = {vehicle!r} is not allowed: it must be a VehicleParams")
         if not isinstance(reference, Reference):
@@ -267,6 +273,7 @@ class TrackingController:
         self._deadline = (self.config.deadline_s if self.config.deadline_s is not None
                           else self.config.period_s)
         self._state = _State()
+        self._observer = solve_observer
 
     # -- public ---------------------------------------------------------------------------
     def reset(self, last_command: np.ndarray | None = None) -> None:
@@ -457,6 +464,8 @@ class TrackingController:
             _LOG.warning("OCP solver raised %s", exc)
             faults.append("solver_exception")
             return None
+        if self._observer is not None:
+            self._observer(params, guess, solution)
         if not np.all(np.isfinite(solution.z)):
             faults.append("solver_nonfinite")
             return None

@@ -117,9 +117,12 @@ def _metadata(setup: SimulationSetup) -> dict[str, Any]:
     }
 
 
-def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | None = None
-                   ) -> RunLog:
-    """Run a built :class:`~trackmpc.scenario.SimulationSetup` (see :func:`simulate`)."""
+def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | None = None,
+                   solve_observer: Callable[..., None] | None = None) -> RunLog:
+    """Run a built :class:`~trackmpc.scenario.SimulationSetup` (see :func:`simulate`).
+
+    ``solve_observer`` is passed to the controller (see ``TrackingController``).
+    """
     period = setup.controller.period_s
     n_steps = int(math.floor(setup.duration_s / period + 1e-9))
     n_couple = max(1, int(round(period / COUPLING_S)))
@@ -130,7 +133,8 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
     actuators.reset()
     plant = setup.plant
     state = plant.initial_state(np.array(setup.start_pose))
-    controller = TrackingController(setup.controller_vehicle, setup.controller, setup.reference)
+    controller = TrackingController(setup.controller_vehicle, setup.controller, setup.reference,
+                                    solve_observer=solve_observer)
     load = np.zeros(2)
     icr = np.full(3, np.nan)
     rows: list[dict[str, Any]] = []

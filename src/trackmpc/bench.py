@@ -1,0 +1,84 @@
+"""Controller benchmark (``trackmpc bench``): per-step and OCP solve times in closed loop.
+
+A closed-loop run of the ``paper-sim`` scenario (kinematic plant with hidden slip, sensor noise)
+with the improved controller, for at least ``steps`` control steps.  Every OCP the controller
+solves is recorded and re-solved afterwards with IPOPT from the same initial guess, so both
+solvers see exactly the same problems.  Times are wall-clock on this machine (shared and noisy:
+compare ratios within one run, not across machines).
+
+JSON keys (``trackmpc bench --json``): ``ocp_ms``, ``step_ms``, ``ipopt_ocp_ms`` (each with
+``median``, ``p99``, ``max``, ``mean``), ``deadline_misses``, ``iterations`` (mean/max of the real-time
+solver), ``ipopt_iterations``, ``lm_ms``, ``steps``, ``solver``, ``qp_solver``, ``jit``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from trackmpc.control.controller import ControllerConfig
+from trackmpc.control.ocp import OcpParameters, OcpSolution, SolverKind, TrackingOcp
+from trackmpc.fastfn import jit_available
+from trackmpc.scenario import build, load_scenario
+from trackmpc.sim.simulate import simulate_setup
+
+__all__ = ["run_benchmark"]
+
+
+def _stats(values: list[float] | np.ndarray) -> dict[str, float]:
+    v = np.asarray(values, dtype=float)
+    return {"median": float(np.median(v)), "p99": float(np.percentile(v, 99)),
+            "max": float(np.max(v)), "mean": float(np.mean(v))}
+
+
+def run_benchmark(steps: int = 1000, variant: str = "improved", scenario: str = "paper-sim",
+                  ipopt: bool = True, progress: Callable[[float], None] | None = None
+                  ) -> dict[str, Any]:
+    """Run the benchmark and return the JSON-ready result (see the module docstring)."""
+    sc = load_scenario(scenario)
+    setup = build(sc)
+    period = setup.controller.period_s
+    duration = max(setup.duration_s, (steps + 1) * period)
+    config: ControllerConfig = replace(ControllerConfig.preset(variant), ocp=setup.controller.ocp)
+    setup = replace(setup, controller=config, duration_s=duration)
+    recorded: list[tuple[OcpParameters, np.ndarray, OcpSolution]] = []
+
+    def observe(params: OcpParameters, guess: np.ndarray, solution: OcpSolution) -> None:
+        recorded.append((params, np.array(guess), solution))
+
+    log = simulate_setup(setup, progress, solve_observer=observe)
+    ocp_ms = [1e3 * s.solve_time_s for _, _, s in recorded]
+    result: dict[str, Any] = {
+        "scenario": scenario, "variant": variant, "steps": len(log),
+        "solver": config.ocp.solver.value, "qp_solver": config.ocp.qp_solver.value,
+        "jit": jit_available(),
+        "ocp_ms": _stats(ocp_ms), "step_ms": _stats(log["step_ms"]),
+        "deadline_misses": int(np.sum(log["deadline_missed"])),
+        "iterations": {"mean": float(np.mean([s.iterations for _, _, s in recorded])),
+                       "max": int(np.max([s.iterations for _, _, s in recorded]))},
+    }
+    if ipopt:
+        ocp = TrackingOcp(config.ocp, _slip_map(setup))
+        times, its, gaps = [], [], []
+        for params, guess, solution in recorded:
+            start = time.perf_counter()
+            ref = ocp.solve(params, guess, solver=SolverKind.IPOPT)
+            times.append(1e3 * (time.perf_counter() - start))
+            its.append(ref.iterations)
+            gaps.append(abs(solution.cost - ref.cost) / max(abs(ref.cost), 1e-12))
+        result["ipopt_ocp_ms"] = _stats(times)
+        result["ipopt_iterations"] = {"mean": float(np.mean(its)), "max": int(np.max(its))}
+        result["relative_cost_gap_vs_ipopt"] = {"median": float(np.median(gaps)),
+                                                "max": float(np.max(gaps))}
+    return result
+
+
+def _slip_map(setup: Any) -> Any:
+    from trackmpc.slip import SlipMap
+
+    v = setup.controller_vehicle
+    return SlipMap(track_gauge_m=v.track_gauge_m, contact_length_m=v.contact_length_m)
