@@ -13,10 +13,14 @@ Arrays are stored column-major (CasADi's layout); :meth:`FastFunction.set` and
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import shutil
+import subprocess
+import tempfile
 from enum import Enum
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -42,27 +46,71 @@ def jit_available() -> bool:
     """
     if os.environ.get("TRACKMPC_JIT", "").lower() in ("0", "off", "false", "no"):
         return False
-    return shutil.which(os.environ.get("CC", "gcc")) is not None or shutil.which("cc") is not None
+    return _compiler() is not None
+
+
+def _cache_dir() -> Path:
+    """Where compiled functions are kept: ``$TRACKMPC_CACHE_DIR`` or ``~/.cache/trackmpc/jit``."""
+    root = os.environ.get("TRACKMPC_CACHE_DIR")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "trackmpc" / "jit"
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC", ""), "gcc", "cc"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def _build_library(function: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Path:
+    """Generate C code for ``function``, compile it into the cache once, return the library.
+
+    The library's name carries a hash of the generated source and the flags, so a changed model
+    never loads a stale binary; compilation writes to a temporary name and renames (atomic), so
+    concurrent processes (campaign workers) can share the cache safely.
+    """
+    cache = _cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    name = function.name()
+    with tempfile.TemporaryDirectory(prefix="trackmpc-jit-") as tmp:
+        gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        gen.add(function)
+        source = Path(gen.generate(tmp + os.sep))
+        digest = hashlib.sha256(source.read_bytes() + " ".join(flags).encode()).hexdigest()[:16]
+        library = cache / f"{name}_{digest}.so"
+        if library.exists():
+            return library
+        compiler = _compiler()
+        if compiler is None:
+            raise RuntimeError("no C compiler found")
+        partial = Path(tmp) / library.name
+        subprocess.run([compiler, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)],
+                       check=True, capture_output=True, timeout=300)
+        shutil.copyfile(partial, cache / f".{library.name}.{os.getpid()}.tmp")
+        os.replace(cache / f".{library.name}.{os.getpid()}.tmp", library)
+    return library
 
 
 def compile_function(function: ca.Function, mode: JitMode | str = JitMode.AUTO) -> ca.Function:
-    """Return a JIT-compiled copy of an SX ``function`` (dense I/O), or the function itself.
+    """Return a compiled copy of an SX ``function`` (dense I/O), or the function itself.
 
-    Compilation of the NMPC and estimator functions takes a few seconds once per process and
-    makes each evaluation 10-20 times faster (measured: 136 us -> 7 us for the 20-sample LM
-    window with its Jacobian).  Any failure falls back to the uncompiled function.
+    Compilation of the NMPC and estimator functions takes a few seconds once per machine (the
+    shared library is cached, see :func:`_build_library`) and makes each evaluation 10-20 times
+    faster (measured: 136 us -> 7 us for the 20-sample LM window with its Jacobian).  Any
+    failure - no compiler, a compile error, an unwritable cache - falls back to CasADi's
+    virtual machine with a logged warning; results are the same, only slower.
     """
     mode = JitMode(mode)
     function = _densified(function)
     if mode is JitMode.OFF or not function.is_a("SXFunction") or not jit_available():
         return function
     try:
-        inputs = function.sx_in()
-        return ca.Function(function.name() + "_jit", inputs, function.call(inputs), {
-            "jit": True, "compiler": "shell", "jit_cleanup": True,
-            "jit_options": {"flags": ["-O1"], "verbose": False}})
-    except RuntimeError as exc:  # no usable compiler after all, or a compile error
-        _LOG.warning("JIT compilation of %s failed, using the CasADi VM: %s", function.name(), exc)
+        library = _build_library(function)
+        return ca.external(function.name(), str(library))
+    except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+        _LOG.warning("compiling %s failed, using the CasADi VM: %s", function.name(), exc)
         return function
 
 

@@ -5,7 +5,7 @@ Timing (per control period Ts = 0.1 s, Table 1):
 1. at t_k the sensors sample the true state (GNSS/IMU at 10 Hz; encoders count the pulses of
    the last period) and the controller computes a command from that Measurement only;
 2. the command goes to the actuators (motor velocity loops with lag, delay and torque/power
-   limits), which are coupled to the plant every ``coupling_s`` (10 ms): the actuators get the
+   limits), which are coupled to the plant every ``COUPLING_S`` (20 ms): the actuators get the
    plant's load torque and give the actual track speeds; the plant integrates internally at its
    own rate (kinematic: RK4 at 100 Hz; dynamic: 500 Hz).
 
@@ -38,8 +38,9 @@ __all__ = ["simulate", "simulate_setup"]
 
 _LOG = logging.getLogger(__name__)
 
-#: Actuator <-> plant coupling period (s).
-COUPLING_S = 0.01
+#: Actuator <-> plant coupling period (s): 50 Hz, 7x faster than the 0.15 s motor lag; the
+#: plants integrate internally at their own, finer rate.
+COUPLING_S = 0.02
 
 
 def simulate(scenario: Scenario | str, variant: str | None = None, seed: int | None = None,

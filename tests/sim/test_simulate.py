@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from trackmpc.scenario import build, load_scenario
+from trackmpc.sim.runlog import COLUMNS, RunLog
+from trackmpc.sim.simulate import simulate, simulate_setup
+
+
+@pytest.fixture(scope="module")
+def short_logs():
+    return {seed: simulate("paper-sim", seed=seed, duration_s=8.0) for seed in (1, 2)}
+
+
+def test_log_has_every_column_and_the_right_length(short_logs):
+    log = short_logs[1]
+    assert len(log) == 80 and set(COLUMNS) <= set(log.columns)
+    assert log.end_reason == "completed" and log.metadata["scenario"] == "paper-sim"
+    assert np.all(np.diff(log["t_s"]) == pytest.approx(0.1))
+
+
+def test_same_seed_same_log_other_seed_other_noise(short_logs):
+    again = simulate("paper-sim", seed=1, duration_s=8.0)
+    for name in COLUMNS:
+        if name in ("solve_ms", "step_ms"):
+            continue  # wall-clock timings
+        a, b = again[name], short_logs[1][name]
+        if a.dtype == object:
+            assert list(a) == list(b), name
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+    assert not np.allclose(short_logs[1]["meas_x_m"], short_logs[2]["meas_x_m"])
+
+
+def test_controller_sees_noisy_measurements_not_the_truth(short_logs):
+    log = short_logs[1]
+    err = log["meas_x_m"] - log["true_x_m"]
+    assert 0.003 < np.std(err) < 0.03  # RTK sigma 1 cm
+
+
+def test_log_round_trips_through_parquet_and_csv(short_logs, tmp_path):
+    log = short_logs[1]
+    for fmt in ("parquet", "csv"):
+        path = log.save(tmp_path / f"run.{fmt}")
+        back = RunLog.load(path)
+        np.testing.assert_allclose(back["true_x_m"], log["true_x_m"], rtol=0, atol=1e-12)
+        assert list(back["status"]) == list(log["status"])
+        assert back.metadata["seed"] == 1
+        assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_dynamic_plant_run_completes():
+    log = simulate("field-50kg", duration_s=5.0)
+    assert log.end_reason == "completed" and len(log) == 50
+    assert np.all(np.isfinite(log["true_x_m"]))
+
+
+def test_controller_exception_ends_the_run_with_a_reason(monkeypatch):
+    setup = build(load_scenario("paper-sim").with_overrides({"duration_s": 3.0}))
+    import trackmpc.sim.simulate as sim
+
+    calls = {"n": 0}
+    original = sim.TrackingController.step
+
+    def exploding(self, m):
+        calls["n"] += 1
+        if calls["n"] > 10:
+            raise RuntimeError("boom")
+        return original(self, m)
+
+    monkeypatch.setattr(sim.TrackingController, "step", exploding)
+    log = simulate_setup(setup)
+    assert len(log) == 10 and "boom" in log.end_reason

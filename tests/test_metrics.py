@@ -1,0 +1,80 @@
+import numpy as np
+import pytest
+
+from trackmpc.metrics import Stats, compute_metrics, deviations
+from trackmpc.reference import Reference
+from trackmpc.sim.runlog import COLUMNS, RunLog
+
+
+def straight_log(lateral, longitudinal, heading=0.0, u=None):
+    """A log along a straight reference y = 0 at 0.4 m/s with known offsets."""
+    n = len(lateral)
+    t = np.arange(n) * 0.1
+    ref_x = 0.4 * t
+    cols = {c: np.zeros(n) for c in COLUMNS}
+    cols.update(t_s=t, ref_x_m=ref_x, ref_y_m=np.zeros(n), ref_theta_rad=np.zeros(n),
+                ref_s_m=ref_x, true_x_m=ref_x + longitudinal, true_y_m=np.asarray(lateral, float),
+                true_theta_rad=np.full(n, heading))
+    u = np.full((n, 2), 0.4) if u is None else u
+    cols["cmd_v_sl_mps"], cols["cmd_v_sr_mps"] = u[:, 0], u[:, 1]
+    cols["iterations"] = np.zeros(n, dtype=np.int64)
+    cols["deadline_missed"] = np.zeros(n, dtype=bool)
+    cols["status"] = np.array(["ok"] * n, dtype=object)
+    cols["faults"] = np.array([""] * n, dtype=object)
+    cols["solve_ms"] = np.linspace(0.1, 0.3, n)
+    return RunLog(cols, {"max_speed_mps": 0.6, "max_increment_mps": 0.1, "end_reason": "completed"})
+
+
+@pytest.fixture(scope="module")
+def line():
+    return Reference.from_waypoints([[-5.0, 0.0], [50.0, 0.0]], 0.4)
+
+
+def test_known_lateral_and_longitudinal_offsets(line):
+    lateral = np.array([0.05, -0.05, 0.10, 0.0])
+    log = straight_log(lateral, longitudinal=np.array([0.2, -0.1, 0.0, 0.3]), heading=0.1)
+    dev = deviations(log, line)
+    np.testing.assert_allclose(dev.lateral_m, lateral, atol=1e-12)
+    np.testing.assert_allclose(dev.longitudinal_m, [0.2, -0.1, 0.0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(dev.tracking_m, lateral, atol=1e-9)
+    m = compute_metrics(log, line)
+    assert m.lateral_cm.mean == pytest.approx(5.0)
+    assert m.lateral_cm.max == pytest.approx(10.0)
+    assert m.lateral_cm.std == pytest.approx(np.std([5, 5, 10, 0]))
+    assert m.lateral_cm.rms == pytest.approx(np.sqrt(np.mean(np.array([5, 5, 10, 0]) ** 2)))
+    assert m.longitudinal_cm.mean == pytest.approx(15.0)
+    assert m.heading_rad.mean == pytest.approx(0.1)
+
+
+def test_rotated_reference_frame():
+    # A reference heading 90 deg (north): an error of +x is to the right (lateral -1)
+    ref = Reference.from_waypoints([[0.0, -5.0], [0.0, 50.0]], 0.4)
+    log = straight_log(np.zeros(3), np.zeros(3))
+    log.columns["ref_x_m"][:] = 0.0
+    log.columns["ref_y_m"][:] = [0.0, 0.04, 0.08]
+    log.columns["ref_theta_rad"][:] = np.pi / 2
+    log.columns["true_x_m"][:] = 0.3
+    log.columns["true_y_m"][:] = [0.1, 0.04, 0.08]
+    dev = deviations(log, ref)
+    np.testing.assert_allclose(dev.lateral_m, [-0.3, -0.3, -0.3], atol=1e-12)
+    np.testing.assert_allclose(dev.longitudinal_m, [0.1, 0.0, 0.0], atol=1e-12)
+
+
+def test_heading_deviation_is_wrapped(line):
+    log = straight_log(np.zeros(2), np.zeros(2), heading=2 * np.pi + 0.05)
+    assert deviations(log, line).heading_rad == pytest.approx([0.05, 0.05])
+
+
+def test_constraint_violations_slack_and_smoothness(line):
+    u = np.array([[0.05, 0.05], [0.15, 0.15], [0.3, 0.2], [0.7, 0.2]])
+    log = straight_log(np.zeros(4), np.zeros(4), u=u)
+    m = compute_metrics(log, line)
+    assert m.constraint_violations == 2  # 0.15 -> 0.3 (+0.15) and 0.3 -> 0.7 (and 0.7 > 0.6)
+    assert m.smoothness_mps == pytest.approx(np.mean(np.abs(np.diff(np.vstack([[0, 0], u]), axis=0))))
+    assert m.slack_activations == 0 and m.deadline_misses == 0
+    assert m.solve_ms["max"] == pytest.approx(0.3)
+
+
+def test_stats_of_empty_or_nan():
+    s = Stats.of(np.array([np.nan]))
+    assert np.isnan(s.mean)

@@ -1,0 +1,132 @@
+import math
+
+import pytest
+import yaml
+
+from trackmpc.scenario import ScenarioError, build, builtin_scenarios, load_scenario, merge_specs
+
+BUILTINS = ("paper-sim", "field-noload", "field-50kg", "field-100kg")
+
+
+def write(tmp_path, text, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_builtins_load_and_build(name):
+    sc = load_scenario(name)
+    setup = build(sc)
+    assert setup.reference.length_m > 10
+    assert setup.duration_s == pytest.approx(setup.reference.duration_s + 3.0)
+    assert name in builtin_scenarios() and builtin_scenarios()[name]
+
+
+def test_field_scenarios_use_the_dynamic_plant_and_the_paper_payloads():
+    payloads = {n: load_scenario(n).payload.mass_kg for n in BUILTINS[1:]}
+    assert payloads == {"field-noload": 0.0, "field-50kg": 50.0, "field-100kg": 100.0}
+    assert all(load_scenario(n).plant.model == "dynamic" for n in BUILTINS[1:])
+    assert load_scenario("paper-sim").plant.model == "kinematic"
+
+
+def test_extends_merges_mappings_and_replaces_lists(tmp_path):
+    p = write(tmp_path, "name: child\nextends: field-50kg\npayload: {mass_kg: 75}\n"
+                        "terrain: {kind: flat}\n")
+    sc = load_scenario(p)
+    assert sc.payload.mass_kg == 75 and sc.payload.position_m == (0.0, 0.0, 0.45)
+    assert sc.terrain.kind == "flat" and "parts" in (sc.terrain.model_extra or {})  # merged mapping
+    base = load_scenario("field-50kg")
+    assert sc.reference == base.reference and sc.plant == base.plant
+
+
+def test_waypoints_replace_a_base_shape_and_vice_versa(tmp_path):
+    p = write(tmp_path, "name: c\nextends: paper-sim\nreference: {waypoints: [[0, 0], [5, 0], [10, 2]]}\n")
+    sc = load_scenario(p)
+    assert sc.reference.shape is None and sc.reference.waypoints[-1] == [10.0, 2.0]
+    assert sc.reference.speed_mps == 0.4  # other keys of the base stay
+    q = write(tmp_path, f"name: d\nextends: {p}\nreference: {{shape: circle, params: {{radius_m: 2}}}}\n",
+              "d.yaml")
+    sc2 = load_scenario(q)
+    assert sc2.reference.waypoints is None and sc2.reference.params == {"radius_m": 2}
+
+
+def test_merge_specs_rules():
+    base = {"a": {"x": 1, "y": [1, 2]}, "b": 1}
+    out = merge_specs(base, {"a": {"y": [3]}, "c": 2})
+    assert out == {"a": {"x": 1, "y": [3]}, "b": 1, "c": 2} and base["a"]["y"] == [1, 2]
+
+
+@pytest.mark.parametrize("text,field", [
+    ("name: x\nreference: {shape: circle, params: {radius_m: 2}, speed_mps: -1}\n", "reference.speed_mps"),
+    ("name: x\nreference: {shape: circle, params: {radius_m: 2}}\nbogus: 1\n", "bogus"),
+    ("name: x\nreference: {shape: circle, params: {radius_m: 2}}\npayload: {mass_kg: abc}\n", "payload.mass_kg"),
+    ("name: x\nreference: {shape: hexagon}\n", "reference.shape"),
+    ("name: x\nreference: {shape: circle, params: {radius_m: 2}}\nplant: {soil: mud}\n", "plant.soil"),
+    ("name: x\nreference: {shape: circle, params: {radius_m: 2}}\ncontroller: {variant: fancy}\n", "controller.variant"),
+    ("name: x\nreference: {shape: circle, waypoints: [[0, 0], [1, 1]]}\n", "reference"),
+    ("reference: {shape: circle, params: {radius_m: 2}}\n", "name"),
+])
+def test_bad_fields_are_named(tmp_path, text, field):
+    with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
+        load_scenario(write(tmp_path, text))
+
+
+def test_broken_yaml_and_unknown_names(tmp_path):
+    with pytest.raises(ScenarioError, match="not valid YAML at line"):
+        load_scenario(write(tmp_path, "name: x\nreference: {shape: circle\n"))
+    with pytest.raises(ScenarioError, match="not a built-in"):
+        load_scenario("no-such-scenario")
+    with pytest.raises(ScenarioError, match="does not exist"):
+        load_scenario(tmp_path / "missing.yaml")
+    with pytest.raises(ScenarioError, match="mapping"):
+        load_scenario(write(tmp_path, "- 1\n- 2\n"))
+
+
+def test_extends_cycle_is_detected(tmp_path):
+    write(tmp_path, "name: a\nextends: b.yaml\nreference: {shape: circle, params: {radius_m: 2}}\n", "a.yaml")
+    write(tmp_path, "name: b\nextends: a.yaml\n", "b.yaml")
+    with pytest.raises(ScenarioError, match="cycle"):
+        load_scenario(tmp_path / "a.yaml")
+
+
+def test_build_errors_name_the_block(tmp_path):
+    bad_terrain = write(tmp_path, "name: x\nreference: {shape: circle, params: {radius_m: 2}}\n"
+                                  "terrain: {kind: plane, tilt: 3}\n")
+    with pytest.raises(ScenarioError, match="terrain"):
+        build(load_scenario(bad_terrain))
+    bad_ref = write(tmp_path, "name: x\nreference: {shape: circle, params: {radius_m: -2}}\n", "r.yaml")
+    with pytest.raises(ScenarioError, match="reference"):
+        build(load_scenario(bad_ref))
+    bad_slip = write(tmp_path, "name: x\nreference: {shape: circle, params: {radius_m: 2}}\n"
+                               "plant: {slip: {wobble: 1}}\n", "p.yaml")
+    with pytest.raises(ScenarioError, match="plant"):
+        build(load_scenario(bad_slip))
+
+
+def test_grid_terrain_path_is_relative_to_the_file(tmp_path):
+    import numpy as np
+
+    np.save(tmp_path / "h.npy", np.zeros((4, 4)))
+    p = write(tmp_path, "name: g\nreference: {shape: straight, params: {length_m: 2}}\n"
+                        "terrain: {kind: grid, path: h.npy, spacing_m: 1.0}\n")
+    assert float(build(load_scenario(p)).terrain.height(1.0, 1.0)) == 0.0
+
+
+def test_derived_limits_and_overrides(tmp_path):
+    p = write(tmp_path, "name: x\nextends: field-100kg\ncontroller: {limits: derived}\n")
+    lim = build(load_scenario(p)).controller.ocp.limits
+    assert lim.max_speed_mps > 0.6 and lim.max_increment_mps > 0.1  # Table 1 allows more
+    q = write(tmp_path, "name: y\nextends: paper-sim\ncontroller: {variant: conventional, "
+                        "max_speed_mps: 0.5, q_weights: [10, 10, 1]}\n", "q.yaml")
+    c = build(load_scenario(q)).controller
+    assert c.name == "conventional" and c.ocp.limits.max_speed_mps == 0.5
+    assert c.ocp.q_weights == (10, 10, 1)
+
+
+def test_with_overrides_round_trip_keeps_infinite_wavelengths():
+    sc = load_scenario("paper-sim").with_overrides({"seed": 9})
+    assert sc.seed == 9
+    comps = sc.terrain.model_extra["components"]
+    assert any(math.isinf(c[2]) for c in comps)
+    assert yaml.safe_dump(sc.model_dump(mode="json"))  # serialisable for the run metadata
