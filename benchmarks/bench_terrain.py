@@ -65,7 +65,7 @@ def stats_us(samples_s: np.ndarray, scale: float = 1e6) -> dict[str, float]:
 
 
 def row(name: str, st: dict[str, float], unit: str = "us") -> str:
-    return (f"{name:<48s} median {st['median']:9.2f} {unit}  p99 {st['p99']:9.2f} {unit}  "
+    return (f"{name:<52s} median {st['median']:9.2f} {unit}  p99 {st['p99']:9.2f} {unit}  "
             f"max {st['max']:9.2f} {unit}  (n={st['n']})")
 
 
@@ -86,11 +86,12 @@ def main(argv: list[str] | None = None) -> dict:
         for method in ("patch_plane", "corners"):
             label = f"resting_pose {name} [{method}]"
             results[label] = stats_us(time_calls(
-                lambda x, y, t: terrain.resting_pose(x, y, t, vehicle, method), poses))
+                lambda x, y, t, terrain=terrain, method=method:
+                terrain.resting_pose(x, y, t, vehicle, method), poses))
             lines.append(row(label, results[label]))
         label = f"attitude {name}"
         results[label] = stats_us(time_calls(
-            lambda x, y, t: terrain.attitude(x, y, t, vehicle), poses))
+            lambda x, y, t, terrain=terrain: terrain.attitude(x, y, t, vehicle), poses))
         lines.append(row(label, results[label]))
 
     ref = reference_from_shape("orchard_rows", 1.0, n_rows=6, row_length_m=50.0,

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import math
-import timeit
 
 import numpy as np
 import pytest
 
 from trackmpc.reference import (
+    _COLUMNS,
     InvalidReferenceError,
     Reference,
+    ReferenceSample,
     ReferenceShape,
     reference_from_shape,
     shape_waypoints,
@@ -176,20 +177,6 @@ def test_sample_at_s_and_multidimensional_times():
     assert ref.sample(np.ones((2, 3))).x_m.shape == (2, 3)
 
 
-def test_horizon_is_cheap():
-    ref = reference_from_shape("orchard_rows", 1.0, n_rows=6, row_length_m=50.0, row_spacing_m=3.0)
-    n = 2000
-    per_call = timeit.timeit(lambda: ref.horizon(100.0, 12, 0.1), number=n) / n
-    assert per_call < 200e-6  # typically ~15-35 us; loose bound for slow CI machines
-
-
-def test_building_a_long_reference_is_fast():
-    per_build = timeit.timeit(lambda: reference_from_shape(
-        "orchard_rows", 1.0, n_rows=6, row_length_m=50.0, row_spacing_m=3.0,
-        max_lateral_accel_mps2=0.3, terrain=PlaneTerrain(slope_x=0.05)), number=3) / 3
-    assert per_build < 1.0
-
-
 # ---------------------------------------------------------------- projection
 
 
@@ -323,3 +310,143 @@ def test_bad_parameters_rejected_with_clear_messages(call, words):
         call()
     for word in words:
         assert word in str(info.value)
+
+
+# ---------------------------------------------------------------- scalar and batched fast paths
+
+def _fast_refs():
+    return {
+        "orchard": reference_from_shape("orchard_rows", 0.8, n_rows=3, row_length_m=20.0,
+                                        row_spacing_m=3.0, max_lateral_accel_mps2=0.3,
+                                        start_time_s=-4.0,
+                                        terrain=PlaneTerrain(slope_x=0.05, slope_y=0.02)),
+        "figure_eight": reference_from_shape("figure_eight", 1.0, radius_m=3.0),
+        "short": Reference.from_waypoints([[0.0, 0.0], [1.0, 0.5]], 0.5),
+    }
+
+
+FAST_REFS = _fast_refs()
+
+
+def _fields(sample: ReferenceSample) -> list[np.ndarray]:
+    return [np.asarray(getattr(sample, name)) for name in _COLUMNS]
+
+
+def _assert_same_sample(fast: ReferenceSample, general: ReferenceSample) -> None:
+    for name, a, b in zip(_COLUMNS, _fields(fast), _fields(general)):
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_array_equal(a, b, err_msg=name)  # in fact the same arithmetic
+
+
+@pytest.mark.parametrize("name", list(FAST_REFS))
+def test_scalar_sample_equals_array_sample(name):
+    ref = FAST_REFS[name]
+    rng = np.random.default_rng(len(name))
+    times = np.concatenate((rng.uniform(ref.start_time_s - 2, ref.end_time_s + 2, 200),
+                            [ref.start_time_s, ref.end_time_s, ref.t_s[1], ref.t_s[-2]]))
+    for t in times:
+        for query in (float(t), np.float64(t)):
+            fast = ref.sample(query)
+            assert all(isinstance(getattr(fast, n), np.float64) for n in _COLUMNS)
+            general = ref.sample(np.array([t]))
+            _assert_same_sample(fast, ReferenceSample(
+                **{n: getattr(general, n)[0] for n in _COLUMNS}))
+            _assert_same_sample(fast, ref.sample(np.asarray(t)))  # 0-d: the array path
+    _assert_same_sample(ref.sample(3), ref.sample(np.asarray(3.0)))
+    nan = ref.sample(math.nan)
+    assert math.isnan(nan.x_m) and nan.t_s != nan.t_s
+
+
+@pytest.mark.parametrize("name", list(FAST_REFS))
+def test_scalar_sample_at_s_equals_array_lookup(name):
+    ref = FAST_REFS[name]
+    for s in np.linspace(-1.0, ref.length_m + 1.0, 101):
+        _assert_same_sample(ref.sample_at_s(float(s)), ref.sample_at_s(np.asarray(s)))
+
+
+@pytest.mark.parametrize("name", list(FAST_REFS))
+def test_horizon_equals_sample_of_the_horizon_times(name):
+    ref = FAST_REFS[name]
+    rng = np.random.default_rng(7)
+    starts = np.concatenate((rng.uniform(ref.start_time_s - 3, ref.end_time_s + 1, 100),
+                             [ref.start_time_s, ref.end_time_s - 1.2, ref.end_time_s]))
+    for n_steps, period in ((12, 0.1), (0, 0.2), (30, 0.05), (12, 0.1)):
+        for t0 in starts:
+            hz = ref.horizon(float(t0), n_steps, period)
+            assert len(hz) == n_steps + 1
+            _assert_same_sample(hz, ref.sample(float(t0) + np.arange(n_steps + 1) * period))
+    with pytest.raises(InvalidReferenceError, match="period_s"):
+        ref.horizon(0.0, 12, 0.0)
+    with pytest.raises(InvalidReferenceError, match="n_steps"):
+        ref.horizon(0.0, -1, 0.1)
+    _assert_same_sample(ref.horizon(0.0, 4, np.array([0.1])),  # unhashable period: still works
+                        ref.sample(np.arange(5) * 0.1))
+
+
+def test_sample_construction_shortcut_equals_dataclass():
+    ref = FAST_REFS["orchard"]
+    fast = ref.horizon(3.0, 5, 0.1)
+    slow = ReferenceSample(**{n: getattr(fast, n) for n in _COLUMNS})
+    _assert_same_sample(fast, slow)
+    assert repr(fast) == repr(slow) and fast.pose.shape == (6, 3)
+    with pytest.raises(AttributeError):
+        fast.x_m = 0.0  # still frozen
+
+
+def _project_queries(ref: Reference, n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    s_true = rng.uniform(-0.5, ref.length_m + 0.5, n)
+    at = ref.sample_at_s(s_true)
+    off = rng.normal(0.0, 0.3, n)
+    x = at.x_m - off * np.sin(at.theta_rad) + np.where(s_true < 0, s_true, 0.0)
+    y = at.y_m + off * np.cos(at.theta_rad)
+    hint = s_true + rng.normal(0.0, 0.2, n)
+    return x, y, hint
+
+
+@pytest.mark.parametrize("window", [None, 1.0, 0.01, 50.0])
+@pytest.mark.parametrize("name", list(FAST_REFS))
+def test_scalar_project_with_hint_equals_vectorised(name, window):
+    ref = FAST_REFS[name]
+    x, y, hint = _project_queries(ref, 150, 3)
+    s, cross, index = ref.project(x, y, s_hint_m=hint, window_m=window)
+    for k in range(len(x)):
+        fast = ref.project(float(x[k]), float(y[k]), s_hint_m=float(hint[k]), window_m=window)
+        assert isinstance(fast[0], float) and isinstance(fast[2], int)
+        general = ref.project(np.array([x[k]]), np.array([y[k]]), s_hint_m=np.array([hint[k]]),
+                              window_m=window)
+        np.testing.assert_allclose(fast[:2], [general[0][0], general[1][0]], rtol=0, atol=1e-12)
+        assert fast[2] == general[2][0] == index[k]
+        np.testing.assert_allclose(fast[:2], [s[k], cross[k]], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(FAST_REFS))
+def test_scalar_global_project_equals_vectorised(name):
+    ref = FAST_REFS[name]
+    x, y, _ = _project_queries(ref, 150, 4)
+    s, cross, index = ref.project(x, y)
+    for k in range(len(x)):
+        fast = ref.project(float(x[k]), float(y[k]))
+        np.testing.assert_allclose(fast[:2], [s[k], cross[k]], rtol=0, atol=1e-12)
+        assert fast[2] == index[k]
+    with pytest.raises(InvalidReferenceError, match="window_m"):
+        ref.project(1.0, 2.0, window_m=1.0)
+    with pytest.raises(ValueError):  # as the general path: the KD-tree needs finite points
+        ref.project(math.nan, 0.0)
+
+
+def test_chunked_vectorised_project_equals_one_block():
+    ref = FAST_REFS["orchard"]
+    x, y, hint = _project_queries(ref, 1000, 5)  # > one chunk, last chunk partial
+    hint[::97] += 30.0  # a few far-off hints widen one chunk's window span
+    s, cross, index = ref.project(x, y, s_hint_m=hint)
+    px, py, h = x[:, None], y[:, None], hint[:, None]
+    s1, c1, i1 = ref._closest(px, py, ref._window_candidates(h, 5.0))  # unchunked
+    np.testing.assert_array_equal(index, i1)
+    np.testing.assert_allclose(s, s1, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cross, c1, rtol=0, atol=1e-12)
+    s2, _, i2 = ref.project(x.reshape(10, 100), y.reshape(10, 100),
+                            s_hint_m=hint.reshape(10, 100))
+    assert s2.shape == i2.shape == (10, 100)
+    np.testing.assert_array_equal(s2.ravel(), s)

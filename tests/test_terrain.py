@@ -347,3 +347,160 @@ def test_bad_csv_names_the_file(tmp_path):
     path.write_text("1,2,3\n4,five,6\n")
     with pytest.raises(InvalidTerrainError, match="broken.csv"):
         GridTerrain.from_file(path, spacing_m=1.0)
+
+
+# ---------------------------------------------------------------- scalar fast path
+
+
+class WavyFlat(FlatTerrain):
+    """A subclass overriding only ``height``: the scalar path must not use FlatTerrain's
+    closed form (nor any leaner height evaluation of a parent)."""
+
+    def height(self, x, y):
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return _out_like(0.2 * np.sin(x) * np.cos(0.5 * y))
+
+
+class OwnFit(SinusoidTerrain):
+    """A subclass with its own plane fit: scalar poses must go through it too."""
+
+    def _fit_plane(self, x, y, theta, vehicle, method):
+        a, u, w = super()._fit_plane(x, y, theta, vehicle, method)
+        return a + 1.0, u, w
+
+
+def _out_like(a):
+    return a[()]
+
+
+def _fast_path_terrains():
+    rng = np.random.default_rng(12)
+    sinus = SinusoidTerrain(components=((0.1, 3.0, 5.0, 0.2), (0.05, math.inf, 2.0, 0.0),
+                                        (0.03, 1.7, math.inf, -1.0)))
+    grid = GridTerrain(rng.normal(0.0, 0.1, (41, 61)), (-15.0, -10.0), (0.5, 0.5))
+    return {
+        "flat": FlatTerrain(),
+        "plane": PlaneTerrain(slope_x=0.12, slope_y=-0.07, height_m=1.5),
+        "sinusoid": sinus,
+        "random": RandomTerrain(amplitude_m=0.08, correlation_length_m=2.0, seed=3,
+                                extent_m=40.0, centre_m=(3.0, -4.0)),
+        "grid": grid,
+        "grid_anisotropic": GridTerrain(rng.normal(0.0, 0.1, (7, 5)), (1.0, -2.0), (0.8, 0.3)),
+        "grid_2x2": GridTerrain([[0.0, 1.0], [2.0, 0.5]], (0.0, 0.0), 1.0),
+        "composite": CompositeTerrain((PlaneTerrain(slope_x=0.05), sinus, FlatTerrain(), grid)),
+        "paraboloid": Paraboloid(0.3),
+        "subclass_height": WavyFlat(),
+        "subclass_fit": OwnFit(components=((0.1, 3.0, 5.0, 0.2),)),
+        "composite_subclass": CompositeTerrain((OwnFit(components=((0.1, 3.0, 5.0, 0.2),)),
+                                                PlaneTerrain(slope_y=0.1))),
+    }
+
+
+FAST_TERRAINS = _fast_path_terrains()
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("name", list(FAST_TERRAINS))
+def test_scalar_fast_path_equals_vectorised_path(name, method):
+    terrain = FAST_TERRAINS[name]
+    rng = np.random.default_rng(sum(map(ord, name)))
+    # poses inside and well outside the grids (clamping), headings beyond +-pi
+    x, y = rng.uniform(-25, 25, (2, 120))
+    theta = rng.uniform(-8, 8, 120)
+    z, pitch, roll = terrain.resting_pose(x, y, theta, VEHICLE, method)  # vectorised path
+    for k in range(len(x)):
+        for args in ((float(x[k]), float(y[k]), float(theta[k])),
+                     (x[k], y[k], theta[k])):  # Python and NumPy float scalars
+            fast = terrain.resting_pose(*args, VEHICLE, method)
+            assert all(isinstance(v, np.float64) for v in fast)
+            general = terrain._resting_pose_vectorised(*(np.asarray(a) for a in args),
+                                                       VEHICLE, AttitudeMethod(method))
+            np.testing.assert_allclose(fast, general, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(fast, (z[k], pitch[k], roll[k]), rtol=0, atol=1e-12)
+        assert terrain.attitude(float(x[k]), float(y[k]), float(theta[k]), VEHICLE,
+                                method) == (fast[1], fast[2])
+        assert terrain.ground_height_under(float(x[k]), float(y[k]), float(theta[k]), VEHICLE,
+                                           method) == fast[0]
+
+
+@pytest.mark.parametrize("name", list(FAST_TERRAINS))
+def test_scalar_fast_path_on_grid_nodes_edges_and_integer_inputs(name):
+    terrain = FAST_TERRAINS[name]
+    poses = [(0, 0, 0), (1, 2, 3), (True, 0, 0), (-15.0, -10.0, 0.0), (15.0, 10.0, math.pi),
+             (0.5, 0.25, -math.pi / 2), (1.0, 1.0, 0.0), (2.0, 0.0, math.pi / 4),
+             (np.float64(3.5), 1, np.float64(-2.0))]
+    for pose in poses:
+        for method in METHODS:
+            fast = terrain.resting_pose(*pose, VEHICLE, method)
+            general = terrain._resting_pose_vectorised(
+                *(np.asarray(v, dtype=float) for v in pose), VEHICLE, method)
+            np.testing.assert_allclose(fast, general, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(FAST_TERRAINS))
+def test_non_finite_scalar_pose_keeps_general_path_results(name):
+    terrain = FAST_TERRAINS[name]
+    for pose in ((math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (1.0, 2.0, -math.inf)):
+        with np.errstate(invalid="ignore"):
+            fast = terrain.resting_pose(*pose, VEHICLE)
+            general = terrain._resting_pose_vectorised(*(np.asarray(v) for v in pose), VEHICLE,
+                                                       AttitudeMethod.PATCH_PLANE)
+        np.testing.assert_array_equal(fast, general)  # NaN where the general path gives NaN
+
+
+def test_fast_path_respects_subclass_overrides():
+    x, y, th = 0.7, -1.3, 0.4
+    z, pitch, _ = WavyFlat().resting_pose(x, y, th, VEHICLE)
+    assert z != 0.0 and pitch != 0.0  # not FlatTerrain's closed form
+    base = SinusoidTerrain(components=((0.1, 3.0, 5.0, 0.2),))
+    own = OwnFit(components=((0.1, 3.0, 5.0, 0.2),))
+    assert own.resting_pose(x, y, th, VEHICLE)[0] == pytest.approx(
+        base.resting_pose(x, y, th, VEHICLE)[0] + 1.0, abs=1e-12)
+
+
+def test_plane_closed_form_equals_generic_footprint_fit():
+    plane = PlaneTerrain(slope_x=-0.21, slope_y=0.13, height_m=-2.0)
+    rng = np.random.default_rng(9)
+    for x, y, th in rng.uniform(-60, 60, (200, 3)):
+        for method in METHODS:
+            closed = plane.resting_pose(float(x), float(y), float(th), VEHICLE, method)
+            fit = Terrain._plane_scalar(plane, float(x), float(y), float(th), VEHICLE,
+                                        AttitudeMethod(method))  # generic fit, not the override
+            a, u, w = fit
+            generic = (a, -math.atan(u), math.atan2(w, math.sqrt(1 + u * u)))
+            np.testing.assert_allclose(closed, generic, rtol=0, atol=1e-12)
+
+
+def test_scalar_path_caches_per_vehicle_geometry():
+    terrain = FAST_TERRAINS["sinusoid"]
+    other = VehicleParams(contact_length_m=1.4, track_gauge_m=0.9, track_width_m=0.3)
+    for vehicle in (VEHICLE, other, VEHICLE, other):
+        fast = terrain.resting_pose(1.2, -0.4, 0.9, vehicle, "corners")
+        general = terrain.resting_pose(np.array([1.2]), -0.4, 0.9, vehicle, "corners")
+        np.testing.assert_allclose(fast, np.ravel(general), rtol=0, atol=1e-12)
+    with pytest.raises(InvalidTerrainError, match="corners, patch_plane"):
+        terrain.resting_pose(0.0, 0.0, 0.0, VEHICLE, "CORNERS")
+
+
+@pytest.mark.parametrize("name", ["flat", "plane", "sinusoid", "random", "grid", "composite"])
+def test_builtin_terrains_take_the_scalar_fast_path(name, monkeypatch):
+    terrain = FAST_TERRAINS[name]
+
+    def general_path(*args, **kwargs):
+        raise AssertionError("scalar pose went through the vectorised fit")
+
+    monkeypatch.setattr(Terrain, "_fit_plane", general_path)
+    terrain.resting_pose(1.0, 2.0, 0.3, VEHICLE)
+    terrain.attitude(np.float64(1.0), 2, 0.3, VEHICLE, "corners")
+    with pytest.raises(AssertionError):
+        terrain.resting_pose(np.array([1.0]), 2.0, 0.3, VEHICLE)  # arrays: vectorised path
+
+
+@pytest.mark.parametrize("name", list(FAST_TERRAINS))
+def test_footprint_height_hooks_equal_height(name):
+    terrain = FAST_TERRAINS[name]
+    rng = np.random.default_rng(sum(map(ord, name)) + 1)
+    xy = rng.uniform(-30, 30, (2, 40))  # grids: inside, outside and across the edges
+    xy[:, :3] = [[-15.0, 15.0, 0.0], [-10.0, 10.0, 0.0]]  # corners and a node of the grids
+    np.testing.assert_allclose(terrain._footprint_heights(xy), terrain.height(xy[0], xy[1]),
+                               rtol=0, atol=1e-12)

@@ -42,7 +42,7 @@ def run_benchmark(steps: int = 1000, variant: str = "improved", scenario: str = 
     sc = load_scenario(scenario)
     setup = build(sc)
     period = setup.controller.period_s
-    duration = max(setup.duration_s, (steps + 1) * period)
+    duration = steps * period  # past the end of the path the reference holds its last point
     config: ControllerConfig = replace(ControllerConfig.preset(variant), ocp=setup.controller.ocp)
     setup = replace(setup, controller=config, duration_s=duration)
     recorded: list[tuple[OcpParameters, np.ndarray, OcpSolution]] = []

@@ -29,7 +29,9 @@ Look-ups
 --------
 All samples live in one precomputed table; :meth:`Reference.sample` and
 :meth:`Reference.horizon` are a ``searchsorted`` plus one linear interpolation of the table rows
-(a few microseconds).  Outside ``[start_time_s, end_time_s]`` the sample is the first / last
+(a few microseconds; scalar queries use ``bisect`` on a list and one table column, with the same
+arithmetic).  :meth:`Reference.project` of one point with a hint works on slices of the segments
+in the window; many points are processed in cache-sized chunks.  Outside ``[start_time_s, end_time_s]`` the sample is the first / last
 point with speed 0 (the path has not started / has ended).
 """
 
@@ -70,11 +72,15 @@ DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2 = 0.5
 _ARC_OVERSAMPLE = 8
 #: Nearest path points examined per query by the global search of :meth:`Reference.project`.
 _PROJECT_NEIGHBOURS = 8
+#: Query points per chunk of a vectorised windowed :meth:`Reference.project` (cache-sized).
+_PROJECT_CHUNK = 256
 
 _COLUMNS = ("t_s", "s_m", "x_m", "y_m", "z_m", "theta_rad", "curvature_per_m", "speed_mps",
             "pitch_rad", "roll_rad")
 _T, _S, _SPEED = 0, 1, 7
 _N_COLS = len(_COLUMNS)
+#: Distinct (n_steps, period_s) pairs whose horizon time offsets a Reference keeps.
+_MAX_CACHED_HORIZONS = 16
 #: Python types taken by the scalar fast paths (np.float64 is a float subclass, bool an int one).
 _REAL = (float, int)
 
@@ -185,6 +191,7 @@ class Reference:
         dx, dy = np.diff(px), np.diff(py)
         self._segments = (px[:-1], py[:-1], dx, dy, 1.0 / (dx * dx + dy * dy), np.hypot(dx, dy))
         self._steps: dict[int, np.ndarray] = {}
+        self._offsets: dict[tuple[int, float], np.ndarray] = {}
         self._tree: cKDTree | None = None
 
     @staticmethod
@@ -374,7 +381,7 @@ class Reference:
         this every cycle."""
         first, last, interior, stacked = self._lookup[key]
         qc = np.minimum(np.maximum(q, first), last)
-        seg = stacked.take(np.searchsorted(interior, qc, side="right"), axis=1)
+        seg = stacked.take(interior.searchsorted(qc, side="right"), axis=1)
         n_cols = len(_COLUMNS)
         return seg[:n_cols] + (qc - seg[key]) * seg[n_cols:], qc
 
@@ -382,7 +389,7 @@ class Reference:
         """:meth:`_rows` for one finite query: the columns (10,) and the clamped query, with a
         ``bisect`` on a list for the ``searchsorted`` (same segment, same arithmetic)."""
         first, last, _, stacked = self._lookup[key]
-        qc = first if q < first else last if q > last else q
+        qc = min(max(q, first), last)
         seg = stacked[:, bisect_right(self._interior[key], qc)]
         return seg[:_N_COLS] + (qc - seg[key]) * seg[_N_COLS:], qc
 
@@ -416,23 +423,37 @@ class Reference:
 
     def horizon(self, t0_s: float, n_steps: int, period_s: float) -> ReferenceSample:
         """Reference at ``t0_s + i * period_s`` for ``i = 0 .. n_steps`` (n_steps + 1 samples)."""
-        steps = self._steps.get(n_steps)
-        if steps is None:
-            if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) \
-                    or n_steps < 0:
+        try:  # i * period_s for a validated (n_steps, period_s) pair seen before
+            offsets = self._offsets.get((n_steps, period_s))
+        except TypeError:  # an unhashable period_s (e.g. an array)
+            offsets = None
+        if offsets is None:
+            steps = self._steps.get(n_steps)
+            if steps is None:
+                if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) \
+                        or n_steps < 0:
+                    raise InvalidReferenceError(
+                        f"n_steps = {n_steps!r} is not allowed: it must be an integer >= 0")
+                steps = self._steps.setdefault(int(n_steps),
+                                               np.arange(n_steps + 1, dtype=float))
+            if not 0.0 < period_s < math.inf:
                 raise InvalidReferenceError(
-                    f"n_steps = {n_steps!r} is not allowed: it must be an integer >= 0")
-            steps = self._steps.setdefault(int(n_steps), np.arange(n_steps + 1, dtype=float))
-        if not 0.0 < period_s < math.inf:
-            raise InvalidReferenceError(
-                f"period_s = {period_s!r} is not allowed: it must be a finite number > 0")
-        q = t0_s + steps * period_s
+                    f"period_s = {period_s!r} is not allowed: it must be a finite number > 0")
+            offsets = steps * period_s
+            if isinstance(period_s, _REAL):
+                if len(self._offsets) >= _MAX_CACHED_HORIZONS:
+                    self._offsets.clear()
+                offsets.setflags(write=False)
+                self._offsets[(n_steps, period_s)] = offsets
+        q = t0_s + offsets
         first, last, interior, stacked = self._lookup[_T]
         if q.ndim == 1 and q[0] >= first and q[-1] <= last:
             # the whole horizon inside the time span (q is increasing): what sample() computes,
             # without the clamping and the speed zeroing that are identities here
-            seg = stacked.take(np.searchsorted(interior, q, side="right"), axis=1)
-            cols = seg[:_N_COLS] + (q - seg[_T]) * seg[_N_COLS:]
+            seg = stacked.take(interior.searchsorted(q, side="right"), axis=1)
+            cols = seg[_N_COLS:]  # in place: seg[:n] + (q - seg[key]) * seg[n:], no temporaries
+            cols *= q - seg[_T]
+            cols += seg[:_N_COLS]
             cols[_T] = q
             return _new_sample(cols)
         return self.sample(q)
@@ -470,6 +491,19 @@ class Reference:
         index : index ``j`` of the path segment ``points[j] -> points[j + 1]`` holding the point.
         Scalars for scalar inputs, arrays of the broadcast shape otherwise.
         """
+        if s_hint_m is not None:
+            window = _number("window_m", DEFAULT_PROJECT_WINDOW_M if window_m is None
+                             else window_m, minimum=0.0)
+            if isinstance(x, _REAL) and isinstance(y, _REAL) and isinstance(s_hint_m, _REAL):
+                fx, fy, fh = float(x), float(y), float(s_hint_m)
+                if math.isfinite(fx + fy + fh):  # one point: slices instead of gathers
+                    found = self._project_window_scalar(fx, fy, fh, window)
+                    if found is not None:
+                        return found
+        elif window_m is None and isinstance(x, _REAL) and isinstance(y, _REAL):
+            fx, fy = float(x), float(y)
+            if math.isfinite(fx + fy):
+                return self._project_global_scalar(fx, fy)
         hint = np.nan if s_hint_m is None else s_hint_m
         px, py, hint = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, y, hint)))
         shape = px.shape
@@ -480,15 +514,57 @@ class Reference:
                     f"window_m = {window_m!r} is not allowed without s_hint_m: give a hint or "
                     "leave window_m as None for a global search")
             segments = self._global_candidates(px, py)
+            s, cross, index = self._closest(px, py, segments)
         else:
-            window = _number("window_m", DEFAULT_PROJECT_WINDOW_M if window_m is None
-                             else window_m, minimum=0.0)
-            segments = self._window_candidates(hint, window)
-        s, cross, index = self._closest(px, py, segments)
+            s, cross, index = self._closest_in_windows(px, py, hint, window)
         out = (s.reshape(shape), cross.reshape(shape), index.reshape(shape))
         if not shape:
             return float(out[0]), float(out[1]), int(out[2])
         return out
+
+    def _project_window_scalar(self, px: float, py: float, hint: float, window: float
+                               ) -> tuple[float, float, int] | None:
+        """:meth:`project` of one finite point with a hint: the candidate segments of
+        :meth:`_window_candidates` are one contiguous range, so they are slices (no gathers) and
+        the arithmetic of :meth:`_closest` runs on them as is (same result, same tie-break).
+        None when the window holds no segment (left to the general path)."""
+        interior = self._interior[_S]
+        lo = bisect_right(interior, hint - window)
+        hi = bisect_left(interior, hint + window)
+        if hi < lo:
+            return None
+        seg = slice(lo, hi + 1)
+        best, frac, cross = self._closest_one(px, py, *(a[seg] for a in self._segments[:5]))
+        j = lo + best
+        length = self._segments[5][j]
+        return float(self._table[j, _S] + frac * length), float(cross / length), j
+
+    def _project_global_scalar(self, px: float, py: float) -> tuple[float, float, int]:
+        """:meth:`project` of one finite point without a hint: the candidates of
+        :meth:`_global_candidates` for one point, then the arithmetic of :meth:`_closest`."""
+        if self._tree is None:
+            self._tree = cKDTree(self.points)
+        near = np.asarray(self._tree.query((px, py), k=min(_PROJECT_NEIGHBOURS, len(self)))[1])
+        near = near.reshape(-1)
+        seg = np.concatenate((near - 1, near))
+        seg = np.minimum(np.maximum(seg, 0, out=seg), len(self) - 2, out=seg)  # np.clip, faster
+        best, frac, cross = self._closest_one(px, py, *(a.take(seg) for a in self._segments[:5]))
+        j = int(seg[best])
+        length = self._segments[5][j]
+        return float(self._table[j, _S] + frac * length), float(cross / length), j
+
+    @staticmethod
+    def _closest_one(px: float, py: float, x0: np.ndarray, y0: np.ndarray, sx: np.ndarray,
+                     sy: np.ndarray, inv_len2: np.ndarray) -> tuple[int, Any, Any]:
+        """:meth:`_closest` for one point over candidate segments given by their start, step
+        and inverse squared length (C,): position of the best candidate, its fraction along the
+        segment and the cross product (the signed distance times the segment length)."""
+        ex, ey = px - x0, py - y0
+        frac = np.minimum(np.maximum((ex * sx + ey * sy) * inv_len2, 0.0), 1.0)
+        ex -= frac * sx
+        ey -= frac * sy
+        best = int(np.argmin(ex * ex + ey * ey))
+        return best, frac[best], (sx[best] * ey[best] - sy[best] * ex[best])
 
     def _global_candidates(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Segments adjacent to the nearest path points of each query, shape (P, 2k)."""
@@ -499,9 +575,27 @@ class Reference:
         near = np.asarray(near).reshape(len(px), k)
         return np.clip(np.concatenate((near - 1, near), axis=1), 0, len(self) - 2)
 
+    def _closest_in_windows(self, px: np.ndarray, py: np.ndarray, hint: np.ndarray,
+                            window: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_closest` over :meth:`_window_candidates`, in chunks of query points.
+
+        The (P, C) work arrays of a whole run (thousands of points times a few hundred
+        candidates) do not fit in cache; chunks of ``_PROJECT_CHUNK`` points do, which is
+        several times faster.  A chunk's candidate rows may be shorter than the whole call's
+        (the span is the chunk's widest window); the extra entries only repeat the last segment
+        of a window, so the result is the same.
+        """
+        n = len(px)
+        step = _PROJECT_CHUNK
+        if n <= step:
+            return self._closest(px, py, self._window_candidates(hint, window))
+        parts = [self._closest(px[i:i + step], py[i:i + step],
+                               self._window_candidates(hint[i:i + step], window))
+                 for i in range(0, n, step)]
+        return tuple(np.concatenate(p) for p in zip(*parts))  # type: ignore[return-value]
+
     def _window_candidates(self, hint: np.ndarray, window: float) -> np.ndarray:
         """All segments overlapping ``[hint - window, hint + window]``, shape (P, C)."""
-        s = self.s_m
         interior = self._lookup[_S][2]  # searchsorted on it gives segment indices directly
         lo = np.searchsorted(interior, hint[:, 0] - window, side="right")
         hi = np.searchsorted(interior, hint[:, 0] + window, side="left")

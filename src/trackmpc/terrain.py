@@ -17,7 +17,10 @@ positions.  A plane ``z = a + u x + w y`` is fitted by least squares to the heig
   each patch, i.e. a midpoint-rule approximation of the area-weighted fit over both patches.
 
 Because the footprint layout is the same at every pose, the fit is one fixed pseudo-inverse
-applied to the sampled heights; it is vectorised over any number of poses.  ``a`` is the ground
+applied to the sampled heights; it is vectorised over any number of poses.  A single pose given as
+scalars (the plants call this every step) takes a lean path with the same fit: the rotation of the
+footprint and, where the terrain allows, its height evaluation and the fit are folded into a few
+small matrix products, and flat and plane terrains use the closed form below.  ``a`` is the ground
 height under the vehicle centre, ``u`` the slope along the heading and ``w`` the slope to the left.
 
 With body z along the plane normal ``n ~ (-u, -w, 1)`` and body x the heading direction projected

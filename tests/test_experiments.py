@@ -1,0 +1,75 @@
+import json
+import math
+
+import pytest
+
+from trackmpc.cli import main
+from trackmpc.experiments import (OutputExistsError, PAPER_TABLES, ablate, ablation_json, compare,
+                                  prepare_output, table_markdown, table_rows)
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    return compare("paper-sim", duration_s=8.0)
+
+
+def test_compare_uses_the_same_noise_for_every_variant(comparison):
+    a, b = (comparison.results[v].log for v in ("conventional", "improved"))
+    # the first measurement is taken before any command acts: identical noise draws
+    assert a["meas_x_m"][0] == b["meas_x_m"][0] and a["meas_theta_rad"][0] == b["meas_theta_rad"][0]
+
+
+def test_relative_change_is_computed_against_conventional(comparison):
+    conv = comparison.indicator("conventional", "heading_rad")["mean"]
+    imp = comparison.indicator("improved", "heading_rad")["mean"]
+    assert comparison.relative_change("improved", "heading_rad") == pytest.approx(
+        100 * (imp - conv) / conv)
+
+
+def test_table_puts_the_paper_beside_ours(comparison):
+    rows = table_rows(comparison)
+    tracking = [r for r in rows if r["indicator"] == "tracking_cm" and r["variant"] == "improved"][0]
+    assert tracking["paper_mean"] == 0.76 and tracking["paper_change_pct"] == pytest.approx(
+        100 * (0.76 - 1.09) / 1.09)
+    md = table_markdown(comparison)
+    assert "Table 3" in md and "| Tracking deviation (cm) | improved |" in md
+
+
+def test_paper_tables_hold_the_published_values():
+    assert PAPER_TABLES["field-50kg"]["indicators"]["lateral_cm"]["improved"] == (14.86, 10.64, 46.21)
+    assert PAPER_TABLES["paper-sim"]["indicators"]["solve_ms"]["conventional"][2] == 166.14
+
+
+def test_ablation_covers_every_feature_both_ways():
+    bases, rows = ablate("figure-eight-nominal", duration_s=5.0)
+    features = {r.feature for r in rows}
+    assert features == {"terrain_model", "slip_estimation", "feedforward", "slip_aware_feedforward",
+                        "terrain_preview", "sideslip_compensation"}
+    data = ablation_json("figure-eight-nominal", bases, rows)
+    assert json.dumps(data) and all(math.isfinite(v["alone_over_conventional"]["tracking_cm_mean"])
+                                    for v in data["features"].values())
+
+
+def test_output_folder_is_never_silently_overwritten(tmp_path):
+    out = tmp_path / "r"
+    prepare_output(out, overwrite=False)
+    (out / "table.md").write_text("results")
+    with pytest.raises(OutputExistsError):
+        prepare_output(out, overwrite=False)
+    prepare_output(out, overwrite=True)
+    assert not (out / "table.md").exists()
+
+
+def test_reproduce_quick_writes_tables_logs_and_figures(tmp_path, capsys):
+    out = tmp_path / "results"
+    assert main(["reproduce", "--quick", "--out", str(out), "--quiet"]) == 0
+    for name in ("paper-sim", "field-noload", "field-50kg", "field-100kg"):
+        assert (out / f"{name}_table.md").stat().st_size > 0
+        assert (out / f"{name}_table.csv").stat().st_size > 0
+        assert (out / "logs" / f"{name}_improved.parquet").exists()
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figures == ["fig10_field-50kg.png", "fig11_field-100kg.png", "fig6_reference.png",
+                       "fig7_tracking.png", "fig8_commands.png", "fig9_field-noload.png"]
+    assert all((out / "figures" / f).stat().st_size > 10_000 for f in figures)
+    assert "Table 6" in (out / "summary.md").read_text()
+    assert main(["reproduce", "--quick", "--out", str(out), "--quiet"]) == 2  # refuses to overwrite
