@@ -407,6 +407,5 @@ def _figures(comp: Comparison, folder: Path, name: str) -> list[Path]:
         files.append(plots.plot_commands(logs, folder / "fig8_commands.png"))
     else:
         number = {"field-noload": 9, "field-50kg": 10, "field-100kg": 11}[name]
-        files.append(plots.plot_field(logs, ref, folder / f"fig{number}_{name}.png",
-                                      title=PAPER_TABLES[name]["table"]))
+        files.append(plots.plot_field(logs, ref, folder / f"fig{number}_{name}.png"))
     return files

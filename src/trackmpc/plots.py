@@ -1,30 +1,36 @@
 """Figures of the paper (Figs. 6-11) from scenarios and run logs.
 
-Every function draws one figure, writes it to ``path`` and returns the :class:`~pathlib.Path`
-written.  Format: PNG (``dpi`` 150) unless the path ends in ``.svg`` or ``fmt="svg"`` is given;
-a path without a suffix gets one.  Files are rendered into memory first and then written with
+Each ``plot_*`` function draws one figure, writes it to ``path`` and returns the
+:class:`~pathlib.Path` written.  Format: PNG (``dpi`` 150) unless the path ends in ``.svg`` or
+``fmt="svg"`` is given; a path without a suffix gets ``.png`` (or ``.svg``); any other format
+raises :class:`ValueError`.  Files are rendered into memory first and then written with
 :func:`trackmpc.fileio.atomic_write_bytes`, so an interrupted call never leaves a truncated figure.
+Each has a ``*_figure`` twin that returns the :class:`matplotlib.figure.Figure` instead (for
+notebooks, or to adjust before :func:`save_figure`).
 
 The figures use :class:`matplotlib.figure.Figure` with an Agg canvas directly: no pyplot, no
 global backend or rcParams changes, nothing shown or printed.
 
-=========================  ==========================================================================
-function                   figure
-=========================  ==========================================================================
-:func:`plot_reference`     Fig. 6: (a) 3-D reference over the terrain, (b) XY projection,
-                           (c) roll and pitch along the path
-:func:`plot_tracking`      Fig. 7: (a) XY tracking, (b) tracking deviation, (c) heading,
-                           (d) heading deviation, (e) optimisation solve time with the deadline
-:func:`plot_commands`      Fig. 8: left/right track speed commands and their per-step increments
-                           with the amplitude and increment limits
-:func:`plot_field`         Figs. 9-11: (a) XY tracking, (b) lateral, (c) longitudinal and
-                           (d) heading deviation
-:func:`plot_payload_summary` grouped bars of mean deviations per payload and variant
-=========================  ==========================================================================
+============================  ======================================================================
+writer / builder              figure
+============================  ======================================================================
+``plot_reference``            Fig. 6: (a) 3-D reference over the terrain, (b) XY projection,
+``reference_figure``          (c) roll and pitch along the path
+``plot_tracking``             Fig. 7: (a) XY tracking (+ zoom on the largest deviation),
+``tracking_figure``           (b) tracking deviation, (c) heading, (d) heading deviation,
+                              (e) optimisation solve time with the deadline
+``plot_commands``             Fig. 8: left/right track speed commands and their per-step
+``commands_figure``           increments with the amplitude and increment limits
+``plot_field``                Figs. 9-11: (a) XY tracking, (b) lateral, (c) longitudinal and
+``field_figure``              (d) heading deviation
+``plot_payload_summary``      grouped bars of (mean) deviations per payload and variant
+``payload_summary_figure``
+============================  ======================================================================
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
-deviation in rad, solve time in ms.  Each controller variant has one colour in every figure
-(:func:`variant_color`); the reference is always black dashed.
+deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.metrics.deviations` (signed).
+Each controller variant has one colour in every figure (:func:`variant_color`; colour-blind-safe
+Okabe-Ito colours); the reference is always black dashed.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from trackmpc.fileio import atomic_write_bytes
 from trackmpc.metrics import deviations
@@ -52,11 +59,17 @@ __all__ = [
     "DEFAULT_DPI",
     "REFERENCE_STYLE",
     "VARIANT_COLORS",
+    "commands_figure",
+    "field_figure",
+    "payload_summary_figure",
     "plot_commands",
     "plot_field",
     "plot_payload_summary",
     "plot_reference",
     "plot_tracking",
+    "reference_figure",
+    "save_figure",
+    "tracking_figure",
     "variant_color",
     "variant_label",
 ]
@@ -86,6 +99,8 @@ REFERENCE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewid
                                    "label": "Reference"}
 _LIMIT_STYLE: dict[str, Any] = {"color": "0.35", "linestyle": ":", "linewidth": 1.3}
 _LINE_WIDTH = 1.4
+_START_COLOUR = "#009E73"
+_END_COLOUR = "#D55E00"
 _WIDTH_IN = 9.0  # figure width (in): 1350 px at 150 dpi, legible when scaled to ~800 px
 #: A horizontal path whose extents differ by more than this ratio is drawn with unequal axes.
 _MAX_EQUAL_ASPECT_RATIO = 4.0
@@ -169,7 +184,7 @@ def _check_logs(logs: Mapping[str, RunLog]) -> dict[str, RunLog]:
         raise ValueError("logs must be a non-empty mapping of variant name -> RunLog")
     for name, log in logs.items():
         if not isinstance(log, RunLog):
-            raise ValueError(f"logs[{name!r}] is a {type(log).__name__}, not a RunLog")
+            raise TypeError(f"logs[{name!r}] is a {type(log).__name__}, not a RunLog")
     return dict(logs)
 
 
@@ -203,27 +218,34 @@ def _panel(ax: Axes, letter: str, title: str) -> None:
     ax.grid(True, linewidth=0.5, alpha=0.4)
 
 
-def _xy_axes(ax: Axes, xy: np.ndarray) -> None:
+def _xy_axes(ax: Axes, xy: np.ndarray, adjustable: str = "datalim") -> None:
     """Equal axes for a compact path; unequal (and said so) for a long thin one."""
     span = np.ptp(xy, axis=0) if len(xy) else np.zeros(2)
     lo, hi = float(np.min(span)), float(np.max(span))
     ax.set_xlabel("X (m)")
-    ax.set_ylabel("Y (m)")
     if hi > 0 and lo * _MAX_EQUAL_ASPECT_RATIO >= hi:
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable=adjustable)
+        ax.set_ylabel("Y (m)")
     else:
-        ax.annotate("axes not to scale", xy=(0.99, 0.02), xycoords="axes fraction",
-                    ha="right", va="bottom", fontsize=8, color="0.4")
+        ax.set_ylabel("Y (m, not to scale)")
+
+
+def _start_marker(ax: Axes, reference: Reference) -> None:
+    """A black dot at the start of the reference, labelled on its right-hand side."""
+    x0, y0 = reference.points[0]
+    c, s = math.cos(reference.theta_rad[0]), math.sin(reference.theta_rad[0])
+    ox, oy = 7 * s, -7 * c  # right of the initial heading, clear of the path
+    ax.plot(x0, y0, marker="o", color="black", markersize=6, linestyle="none", zorder=4)
+    ax.annotate("start", xy=(x0, y0), xytext=(ox, oy), textcoords="offset points",
+                ha="left" if ox > 3 else "right" if ox < -3 else "left",
+                va="bottom" if oy > 3 else "top" if oy < -3 else "center", fontsize=8)
 
 
 def _draw_xy(ax: Axes, logs: Mapping[str, RunLog], reference: Reference,
              colours: Mapping[str, str]) -> None:
     pts = reference.points
     ax.plot(pts[:, 0], pts[:, 1], **REFERENCE_STYLE, zorder=3)
-    ax.plot(pts[0, 0], pts[0, 1], marker="o", color="black", markersize=6, linestyle="none",
-            zorder=4)
-    ax.annotate("start", xy=(pts[0, 0], pts[0, 1]), xytext=(5, 5), textcoords="offset points",
-                fontsize=8)
+    _start_marker(ax, reference)
     everything = [pts]
     for name, log in logs.items():
         x, y = log["true_x_m"], log["true_y_m"]
@@ -236,10 +258,17 @@ def _draw_xy(ax: Axes, logs: Mapping[str, RunLog], reference: Reference,
     _xy_axes(ax, xy[np.all(np.isfinite(xy), axis=1)])
 
 
+def _line_width(logs: Mapping[str, RunLog]) -> float:
+    """Thinner lines for long runs, so that overlapping variants stay distinguishable."""
+    n = max(len(log) for log in logs.values())
+    return _LINE_WIDTH if n <= 400 else 1.0
+
+
 def _time_series(ax: Axes, logs: Mapping[str, RunLog], values: Mapping[str, np.ndarray],
                  colours: Mapping[str, str], ylabel: str, *, zero_line: bool = True) -> None:
+    width = _line_width(logs)
     for name, log in logs.items():
-        ax.plot(log["t_s"], values[name], color=colours[name], linewidth=_LINE_WIDTH,
+        ax.plot(log["t_s"], values[name], color=colours[name], linewidth=width,
                 label=_run_label(name, log))
     if zero_line:
         ax.axhline(0.0, color="0.6", linewidth=0.8, zorder=0)
@@ -273,7 +302,8 @@ def _deadline_ms(logs: Mapping[str, RunLog]) -> float:
 
 
 def _limit_values(logs: Mapping[str, RunLog], key: str, default: float) -> list[float]:
-    values = sorted({float(log.metadata.get(key, default)) for log in logs.values()})
+    raw = (log.metadata.get(key) for log in logs.values())
+    values = sorted({float(default if v is None else v) for v in raw})
     return [v for v in values if math.isfinite(v)]
 
 
@@ -304,9 +334,8 @@ def _run_handles(logs: Mapping[str, RunLog], colours: Mapping[str, str],
 
 # ------------------------------------------------------------------------------- Fig. 6
 
-def plot_reference(setup: Any, path: str | Path, *, fmt: str | None = None,
-                   dpi: float = DEFAULT_DPI, title: str | None = None,
-                   grid_points: int = 70) -> Path:
+def reference_figure(setup: Any, *, title: str | None = None, grid_points: int = 70
+                     ) -> Figure:
     """Fig. 6 analogue: the reference of a built scenario over its terrain.
 
     (a) 3-D reference on the terrain surface (height sampled on a ``grid_points`` square grid
@@ -318,88 +347,117 @@ def plot_reference(setup: Any, path: str | Path, *, fmt: str | None = None,
     ----------
     setup : trackmpc.scenario.SimulationSetup
         Uses ``setup.reference``, ``setup.terrain`` and ``setup.scenario.name``.
-    path : str or Path
-        Output file; ``.png`` (default) or ``.svg``.
-    fmt : {"png", "svg"}, optional
-        Format when the path has no (or another, non-image) suffix.
     """
+    from matplotlib import colormaps
+    from matplotlib.colors import ListedColormap
     from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3-D projection)
 
-    out, fmt = _resolve_path(path, fmt)
     reference: Reference = setup.reference
     terrain = setup.terrain
     name = getattr(getattr(setup, "scenario", None), "name", "unnamed scenario")
     pts, z = reference.points, reference.z_m
-    span = np.ptp(pts, axis=0)
-    margin = max(1.0, 0.08 * float(np.max(span)))
-    gx = np.linspace(pts[:, 0].min() - margin, pts[:, 0].max() + margin, grid_points)
-    gy = np.linspace(pts[:, 1].min() - margin, pts[:, 1].max() + margin, grid_points)
+    lo_xy, hi_xy = pts.min(axis=0), pts.max(axis=0)
+    extent = (hi_xy - lo_xy) + 2 * max(1.0, 0.08 * float(np.max(hi_xy - lo_xy)))
+    extent = np.maximum(extent, 0.35 * extent.max())  # a long thin path: show more terrain
+    centre = 0.5 * (lo_xy + hi_xy)
+    gx = np.linspace(centre[0] - extent[0] / 2, centre[0] + extent[0] / 2, grid_points)
+    gy = np.linspace(centre[1] - extent[1] / 2, centre[1] + extent[1] / 2, grid_points)
     X, Y = np.meshgrid(gx, gy)
     Z = np.asarray(terrain.height(X, Y), dtype=float)
     zmin, zmax = float(min(Z.min(), z.min())), float(max(Z.max(), z.max()))
-    zpad = max(0.02, 0.05 * (zmax - zmin))
-    cmap = "YlGn"
-    vmin, vmax = zmin - 0.6 * (zmax - zmin + 1e-9), zmax  # keep the surface light
-
-    fig = _new_figure(8.2)
-    grid = fig.add_gridspec(2, 2, height_ratios=(1.35, 1.0), width_ratios=(1.0, 1.0))
-    ax3 = fig.add_subplot(grid[0, 0], projection="3d")
-    ax3.computed_zorder = False
-    ax3.plot_surface(X, Y, Z, cmap=cmap, vmin=vmin, vmax=vmax, alpha=0.75, linewidth=0,
-                     antialiased=False, rcount=grid_points, ccount=grid_points, zorder=1)
-    lift = 0.01 * max(zmax - zmin, 0.1)
-    ax3.plot(pts[:, 0], pts[:, 1], z + lift, color="black", linewidth=1.6, zorder=5,
-             label="Reference")
-    ax3.scatter([pts[0, 0]], [pts[0, 1]], [z[0] + lift], color="#009E73", s=30, zorder=6,
-                depthshade=False)
-    ax3.scatter([pts[-1, 0]], [pts[-1, 1]], [z[-1] + lift], color="#D55E00", marker="s", s=30,
-                zorder=6, depthshade=False)
+    if zmax - zmin < 1e-6:  # flat ground: give the axes and the colour scale some range
+        zmin, zmax = zmin - 0.05, zmax + 0.05
+    zpad = 0.05 * (zmax - zmin)
+    cmap = ListedColormap(colormaps["YlGn"](np.linspace(0.12, 0.7, 256)), name="terrain-light")
     sx, sy = float(np.ptp(gx)), float(np.ptp(gy))
-    ax3.set_box_aspect((sx, sy, 0.3 * max(sx, sy)), zoom=0.92)
+
+    # Manual layout (inches): constrained layout mis-sizes 3-D axes.  Row 1: the 3-D view and a
+    # colour bar; row 2: (b) with the path's own aspect ratio (clipped) and (c) beside it.
+    width = _WIDTH_IN
+    left_b, w_b = 0.75, 3.45
+    h_b = float(np.clip(w_b * sy / sx, 1.7, 3.0))
+    h_a, bottom, gap, top = 3.8, 0.6, 0.8, 0.45
+    height = bottom + h_b + gap + h_a + top
+    fig = Figure(figsize=(width, height), dpi=DEFAULT_DPI)
+    FigureCanvasAgg(fig)
+
+    def rect(x: float, y: float, w: float, h: float) -> list[float]:
+        return [x / width, y / height, w / width, h / height]
+
+    ax3 = fig.add_axes(rect(0.0, bottom + h_b + gap - 0.25, width - 1.0, h_a + 0.25),
+                       projection="3d")
+    ax3.computed_zorder = False
+    surface = ax3.plot_surface(X, Y, Z, cmap=cmap, vmin=zmin, vmax=zmax, alpha=0.8,
+                               linewidth=0, antialiased=False, rcount=grid_points,
+                               ccount=grid_points, zorder=1)
+    surface.set_rasterized(True)  # keeps an SVG small; the path and the text stay vectors
+    lift = 0.01 * (zmax - zmin)
+    ax3.plot(pts[:, 0], pts[:, 1], z + lift, color="black", linewidth=1.6, zorder=5)
+    ax3.scatter([pts[0, 0]], [pts[0, 1]], [z[0] + lift], color=_START_COLOUR, s=40, zorder=6,
+                depthshade=False, edgecolors="black")
+    ax3.scatter([pts[-1, 0]], [pts[-1, 1]], [z[-1] + lift], color=_END_COLOUR, marker="s",
+                s=40, zorder=6, depthshade=False, edgecolors="black")
+    ax3.set_box_aspect((sx, sy, 0.25 * max(sx, sy)), zoom=1.25)
     ax3.set_zlim(zmin - zpad, zmax + zpad)
-    ax3.set_xlabel("X (m)", labelpad=2)
-    ax3.set_ylabel("Y (m)", labelpad=2)
-    ax3.set_zlabel("Z (m)", labelpad=4)
+    ax3.set_xlabel("X (m)", labelpad=4)
+    ax3.set_ylabel("Y (m)", labelpad=4)
+    ax3.set_zlabel("Z (m)", labelpad=3)
     ax3.tick_params(labelsize=8, pad=0)
-    ax3.view_init(elev=32, azim=-58)
-    ax3.set_title("(a) 3-D reference over the terrain\n(vertical scale exaggerated)", loc="left",
-                  fontsize=10.5)
-
-    axy = fig.add_subplot(grid[0, 1])
-    contour = axy.contourf(X, Y, Z, levels=14, cmap=cmap, vmin=vmin, vmax=vmax, alpha=0.75)
-    axy.plot(pts[:, 0], pts[:, 1], color="black", linewidth=1.6, label="Reference")
-    axy.plot(pts[0, 0], pts[0, 1], marker="o", color="#009E73", markersize=8, linestyle="none",
-             markeredgecolor="black", label="Start")
-    axy.plot(pts[-1, 0], pts[-1, 1], marker="s", color="#D55E00", markersize=8, linestyle="none",
-             markeredgecolor="black", label="End")
-    _panel(axy, "b", "XY projection of the reference")
-    _xy_axes(axy, np.vstack([pts, np.column_stack([gx[[0, -1]], gy[[0, -1]]])]))
-    axy.set_xlim(gx[0], gx[-1])
-    axy.set_ylim(gy[0], gy[-1])
-    bar = fig.colorbar(contour, ax=axy, shrink=0.85, pad=0.02)
+    ax3.zaxis.set_major_locator(MaxNLocator(4))
+    ax3.view_init(elev=28, azim=-62)
+    fig.text(0.08 / width * 9, (bottom + h_b + gap + h_a) / height,
+             "(a) 3-D reference over the terrain (vertical scale exaggerated)",
+             fontsize=10.5, va="bottom")
+    cax = fig.add_axes(rect(width - 1.05, bottom + h_b + gap + 0.6, 0.14, h_a - 1.2))
+    bar = fig.colorbar(surface, cax=cax)
     bar.set_label("Terrain height (m)")
-    _legend(axy, loc="best")
+    bar.solids.set_alpha(1.0)
 
-    axa = fig.add_subplot(grid[1, :])
+    axy = fig.add_axes(rect(left_b, bottom, w_b, h_b))
+    axy.contourf(X, Y, Z, levels=14, cmap=cmap, vmin=zmin, vmax=zmax, alpha=0.8)
+    axy.plot(pts[:, 0], pts[:, 1], color="black", linewidth=1.6)
+    closed = float(np.hypot(*(pts[-1] - pts[0]))) < 0.02 * float(max(sx, sy))
+    ends = [(pts[-1], _END_COLOUR, "s", "start / end" if closed else "end")]
+    if not closed:
+        ends.insert(0, (pts[0], _START_COLOUR, "o", "start"))
+    for (px, py), colour, marker, text in ends:
+        axy.plot(px, py, marker=marker, color=colour, markersize=7, linestyle="none",
+                 markeredgecolor="black", zorder=4)
+        axy.annotate(text, xy=(px, py), xytext=(0, 6), textcoords="offset points", ha="center",
+                     va="bottom", fontsize=8, zorder=5,
+                     bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                           "alpha": 0.75})
+    axy.grid(True, linewidth=0.5, alpha=0.4)
+    _xy_axes(axy, np.column_stack([gx[[0, -1]], gy[[0, -1]]]), "datalim")
+
+    left_c = left_b + w_b + 0.95
+    axa = fig.add_axes(rect(left_c, bottom, width - left_c - 0.2, h_b - 0.45))
     t = reference.t_s
     axa.plot(t, np.degrees(reference.roll_rad), color="#0072B2", linewidth=_LINE_WIDTH,
-             label="Roll γ (+ left side up)")
+             label="Roll γ (+ left up)")
     axa.plot(t, np.degrees(reference.pitch_rad), color="#D55E00", linewidth=_LINE_WIDTH,
              label="Pitch β (+ nose down)")
     axa.axhline(0.0, color="0.6", linewidth=0.8, zorder=0)
-    _panel(axa, "c", "Roll and pitch along the reference (terrain preview)")
+    axa.grid(True, linewidth=0.5, alpha=0.4)
     axa.set_xlabel("Time (s)")
     axa.set_ylabel("Angle (deg)")
     axa.set_xlim(float(t[0]), float(t[-1]))
+    angles = np.degrees(np.concatenate([reference.roll_rad, reference.pitch_rad]))
+    lo, hi = float(np.min(angles)), float(np.max(angles))
+    pad = max(0.5, hi - lo)
+    axa.set_ylim(min(lo, 0.0) - 0.05 * pad, max(hi, 0.0) + 0.32 * pad)  # room for the legend
     s = reference.s_m
-    top = axa.secondary_xaxis("top", functions=(_interp_extrap(t, s), _interp_extrap(s, t)))
-    top.set_xlabel("Arc length (m)", fontsize=9)
-    top.tick_params(labelsize=8)
-    _legend(axa, loc="upper right", ncol=2)
+    top_axis = axa.secondary_xaxis("top", functions=(_interp_extrap(t, s), _interp_extrap(s, t)))
+    top_axis.set_xlabel("Arc length (m)", fontsize=9, labelpad=2)
+    top_axis.tick_params(labelsize=8)
+    _legend(axa, loc="upper center", ncol=2, fontsize=8)
+    for x_in, text in ((left_b, "(b) XY projection"),
+                       (left_c, "(c) Roll and pitch along the path")):
+        fig.text(x_in / width, (bottom + h_b + 0.08) / height, text, fontsize=10.5, va="bottom")
 
     fig.suptitle(title or f"{name}: reference trajectory and terrain (Fig. 6 analogue)",
-                 fontsize=12)
-    return _save(fig, out, fmt, dpi)
+                 fontsize=12, y=1.0 - 0.12 / height, va="top")
+    return fig
 
 
 def _interp_extrap(xp: np.ndarray, fp: np.ndarray) -> Any:
@@ -420,16 +478,17 @@ def _interp_extrap(xp: np.ndarray, fp: np.ndarray) -> Any:
 
 # ------------------------------------------------------------------------------- Fig. 7
 
-def plot_tracking(logs: Mapping[str, RunLog], reference: Reference, path: str | Path, *,
-                  fmt: str | None = None, dpi: float = DEFAULT_DPI, title: str | None = None,
-                  ) -> Path:
+def tracking_figure(logs: Mapping[str, RunLog], reference: Reference, *,
+                    title: str | None = None, zoom: bool = True) -> Figure:
     """Fig. 7 analogue: tracking of one reference by several controller variants.
 
     (a) XY tracking (reference + each variant's true path), (b) tracking deviation, the signed
     cross-track distance to the path (cm, + left), (c) heading of the reference and of each
     variant (deg, unwrapped), (d) heading deviation (rad), (e) optimisation solve time per step
-    (ms, log scale) with the step deadline (100 ms unless the run set another); steps that missed
-    it are marked.
+    (ms, log scale, one dot per step) with the step deadline (100 ms unless the run set another)
+    and each variant's median and maximum; steps that missed it are marked.  With ``zoom`` a
+    panel beside (a) magnifies the neighbourhood of the largest tracking deviation (marked by a
+    rectangle in (a)), where centimetre deviations become visible.
 
     Parameters
     ----------
@@ -437,19 +496,22 @@ def plot_tracking(logs: Mapping[str, RunLog], reference: Reference, path: str | 
         Runs of the same scenario; drawn in this order.
     reference : Reference
         The reference the runs tracked (``build(scenario).reference``).
-    path : str or Path
-        Output file; ``.png`` (default) or ``.svg``.
     """
-    out, fmt = _resolve_path(path, fmt)
     logs = _check_logs(logs)
     colours = _colours(list(logs))
     dev = _deviations(logs, reference)
 
     fig = _new_figure(10.5)
     grid = fig.add_gridspec(3, 2, height_ratios=(1.25, 1.0, 1.0))
-    ax_xy = fig.add_subplot(grid[0, :])
+    if zoom:
+        top = grid[0, :].subgridspec(1, 2, width_ratios=(2.3, 1.0))
+        ax_xy = fig.add_subplot(top[0, 0])
+    else:
+        ax_xy = fig.add_subplot(grid[0, :])
     _draw_xy(ax_xy, logs, reference, colours)
     _panel(ax_xy, "a", "Trajectory tracking in the XY plane")
+    if zoom:
+        _zoom_panel(fig.add_subplot(top[0, 1]), ax_xy, logs, reference, colours, dev)
 
     ax_dev = fig.add_subplot(grid[1, 0])
     _time_series(ax_dev, logs, {n: 100.0 * d.tracking_m for n, d in dev.items()}, colours,
@@ -470,42 +532,87 @@ def plot_tracking(logs: Mapping[str, RunLog], reference: Reference, path: str | 
     _panel(ax_hd, "d", "Heading deviation")
 
     ax_t = fig.add_subplot(grid[2, 1])
-    deadline = _deadline_ms(logs)
-    lowest = math.inf
-    for name, log in logs.items():
-        solve = np.asarray(log["solve_ms"], dtype=float)
-        shown = np.where(solve > 0, solve, np.nan)  # 0 = no solve (fallback): not on a log axis
-        if np.any(np.isfinite(shown)):
-            lowest = min(lowest, float(np.nanmin(shown)))
-        ax_t.plot(log["t_s"], shown, color=colours[name], linewidth=1.0,
-                  label=_run_label(name, log))
-        missed = np.asarray(log["deadline_missed"], dtype=bool)
-        if np.any(missed):
-            ax_t.plot(log["t_s"][missed], np.full(int(missed.sum()), deadline), linestyle="none",
-                      marker="v", color=colours[name], markersize=5)
-    ax_t.axhline(deadline, color="#CC0000", linestyle="--", linewidth=1.2)
-    ax_t.annotate(f"deadline {deadline:g} ms", xy=(0.01, deadline), xycoords=("axes fraction",
-                  "data"), xytext=(0, -3), textcoords="offset points", va="top", fontsize=8,
-                  color="#CC0000")
-    ax_t.set_yscale("log")
-    bottom = lowest / 2 if math.isfinite(lowest) else deadline / 1e3
-    ax_t.set_ylim(min(bottom, deadline / 10), deadline * 3)
+    _solve_time_panel(ax_t, logs, colours)
     ax_t.set_xlim(t0, t1)
-    ax_t.set_xlabel("Time (s)")
-    ax_t.set_ylabel("Solve time (ms, log)")
     _panel(ax_t, "e", "Optimisation solve time per step")
 
     handles, labels = _run_handles(logs, colours, reference=True)
     _figure_legend(fig, handles, labels)
     fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: trajectory tracking "
                  "(Fig. 7 analogue)", fontsize=12)
-    return _save(fig, out, fmt, dpi)
+    return fig
+
+
+def _zoom_panel(ax: Axes, ax_xy: Axes, logs: Mapping[str, RunLog], reference: Reference,
+                colours: Mapping[str, str], dev: Mapping[str, Any]) -> None:
+    """Magnify the XY neighbourhood of the largest |tracking deviation| of any run."""
+    from matplotlib.patches import Rectangle
+
+    best = (-1.0, 0.0, 0.0, 0.0)
+    for name, log in logs.items():
+        d = np.abs(np.asarray(dev[name].tracking_m, dtype=float))
+        if np.any(np.isfinite(d)):
+            k = int(np.nanargmax(d))
+            if d[k] > best[0]:
+                best = (float(d[k]), float(log["true_x_m"][k]), float(log["true_y_m"][k]),
+                        float(log["t_s"][k]))
+    worst, cx, cy, tk = best
+    half = max(0.01, 3.0 * worst)  # the deviation spans a sixth of the window
+    pts = reference.points
+    ax.plot(pts[:, 0], pts[:, 1], **REFERENCE_STYLE, zorder=3)
+    width = _line_width(logs) + 0.4
+    for name, log in logs.items():
+        ax.plot(log["true_x_m"], log["true_y_m"], color=colours[name], linewidth=width)
+    ax.set_xlim(cx - half, cx + half)
+    ax.set_ylim(cy - half, cy + half)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    ax.tick_params(labelsize=8)
+    ax.set_title(f"(a\u2032) Zoom: largest deviation\n({100 * worst:.1f} cm at t = {tk:.0f} s)",
+                 loc="left", fontsize=10)
+    ax.grid(True, linewidth=0.5, alpha=0.4)
+    ax_xy.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
+                              edgecolor="0.25", linewidth=1.0, zorder=5))
+
+
+def _solve_time_panel(ax: Axes, logs: Mapping[str, RunLog], colours: Mapping[str, str]) -> None:
+    deadline = _deadline_ms(logs)
+    lowest = math.inf
+    stats = []
+    for name, log in logs.items():
+        solve = np.asarray(log["solve_ms"], dtype=float)
+        shown = np.where(solve > 0, solve, np.nan)  # 0 = no solve (fallback): not on a log axis
+        if np.any(np.isfinite(shown)):
+            lowest = min(lowest, float(np.nanmin(shown)))
+            stats.append((name, float(np.nanmedian(shown)), float(np.nanmax(shown))))
+        ax.plot(log["t_s"], shown, linestyle="none", marker=".", markersize=2.5, alpha=0.6,
+                color=colours[name], label=_run_label(name, log))
+        missed = np.asarray(log["deadline_missed"], dtype=bool)
+        if np.any(missed):
+            ax.plot(log["t_s"][missed], np.full(int(missed.sum()), deadline), linestyle="none",
+                    marker="v", color=colours[name], markersize=5)
+    ax.axhline(deadline, color="#CC0000", linestyle="--", linewidth=1.2)
+    ax.annotate(f"deadline {deadline:g} ms", xy=(0.01, deadline),
+                xycoords=("axes fraction", "data"), xytext=(0, -3), textcoords="offset points",
+                va="top", fontsize=8, color="#CC0000")
+    for i, (name, median, peak) in enumerate(stats):
+        ax.annotate(f"{variant_label(name)}: median {median:.2g}, max {peak:.3g} ms",
+                    xy=(0.99, 0.97 - 0.075 * i), xycoords="axes fraction", ha="right",
+                    va="top", fontsize=7.5, color=colours[name])
+    ax.set_yscale("log")
+    bottom = min(lowest / 2 if math.isfinite(lowest) else deadline / 1e3, deadline / 10)
+    # put the deadline just below the stacked median/max labels (log axis: fractions of decades)
+    frac = max(0.45, 0.97 - 0.075 * len(stats) - 0.06)
+    top = 10 ** (math.log10(bottom) + (math.log10(deadline) - math.log10(bottom)) / frac)
+    ax.set_ylim(bottom, top)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel("Solve time (ms, log)")
 
 
 # ------------------------------------------------------------------------------- Fig. 8
 
-def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | None = None,
-                  dpi: float = DEFAULT_DPI, title: str | None = None) -> Path:
+def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> Figure:
     """Fig. 8 analogue: track speed commands and their increments with the limits.
 
     (a) left and (b) right track speed command (m/s) with ``±max_speed_mps``; (c) left and
@@ -513,7 +620,6 @@ def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | No
     as :mod:`trackmpc.metrics` counts it) with ``±max_increment_mps``.  The limits come from each
     log's metadata (defaults 0.6 and 0.1 m/s, Table 2).
     """
-    out, fmt = _resolve_path(path, fmt)
     logs = _check_logs(logs)
     colours = _colours(list(logs))
     vmax = _limit_values(logs, "max_speed_mps", 0.6)
@@ -521,13 +627,13 @@ def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | No
 
     fig = _new_figure(7.2)
     axes = fig.subplots(2, 2, sharex=True)
-    specs = (("cmd_v_sl_mps", "a", "Left track speed command", "v_sl (m/s)", vmax, False),
-             ("cmd_v_sr_mps", "b", "Right track speed command", "v_sr (m/s)", vmax, False),
-             ("cmd_v_sl_mps", "c", "Left track speed increment", "Δv_sl per step (m/s)", dvmax,
-              True),
-             ("cmd_v_sr_mps", "d", "Right track speed increment", "Δv_sr per step (m/s)", dvmax,
-              True))
-    for ax, (column, letter, text, ylabel, limits, increment) in zip(axes.flat, specs):
+    specs = (("cmd_v_sl_mps", "a", "Left track speed command", r"$v_{sl}$ (m/s)", vmax, False),
+             ("cmd_v_sr_mps", "b", "Right track speed command", r"$v_{sr}$ (m/s)", vmax, False),
+             ("cmd_v_sl_mps", "c", "Left track speed increment", r"$\Delta v_{sl}$ per step (m/s)",
+              dvmax, True),
+             ("cmd_v_sr_mps", "d", "Right track speed increment", r"$\Delta v_{sr}$ per step (m/s)",
+              dvmax, True))
+    for ax, (column, letter, text, ylabel, limits, increment) in zip(axes.flat, specs, strict=True):
         values = {}
         for name, log in logs.items():
             v = np.asarray(log[column], dtype=float)
@@ -540,8 +646,13 @@ def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | No
             top = max(limits)
             data = max((float(np.nanmax(np.abs(v))) for v in values.values()
                         if np.any(np.isfinite(v))), default=0.0)
-            bound = 1.15 * max(top, data)
+            bound = max(top, data) * (1.5 if increment else 1.15)
             ax.set_ylim(-bound, bound)
+        if increment:
+            for i, (name, v) in enumerate(values.items()):
+                ax.annotate(f"{variant_label(name)}: mean |Δv| {np.nanmean(np.abs(v)):.4f} m/s",
+                            xy=(0.99, 0.97 - 0.08 * i), xycoords="axes fraction", ha="right",
+                            va="top", fontsize=7.5, color=colours[name])
         _panel(ax, letter, text)
         if letter in "ab":
             ax.set_xlabel("")
@@ -553,21 +664,19 @@ def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | No
     _figure_legend(fig, handles, labels)
     fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: track speed commands "
                  "(Fig. 8 analogue)", fontsize=12)
-    return _save(fig, out, fmt, dpi)
+    return fig
 
 
 # ------------------------------------------------------------------------------- Figs. 9-11
 
-def plot_field(logs: Mapping[str, RunLog], reference: Reference, path: str | Path,
-               title: str | None = None, *, fmt: str | None = None,
-               dpi: float = DEFAULT_DPI) -> Path:
+def field_figure(logs: Mapping[str, RunLog], reference: Reference, title: str | None = None
+                 ) -> Figure:
     """Figs. 9-11 analogue: a field run's tracking and its deviations.
 
     (a) XY tracking, (b) lateral and (c) longitudinal deviation (cm; the position error at the
     same time in the reference frame, + left / + ahead) and (d) heading deviation (rad), against
     time.  ``title`` defaults to the scenario name and payload.
     """
-    out, fmt = _resolve_path(path, fmt)
     logs = _check_logs(logs)
     colours = _colours(list(logs))
     dev = _deviations(logs, reference)
@@ -594,7 +703,7 @@ def plot_field(logs: Mapping[str, RunLog], reference: Reference, path: str | Pat
     _figure_legend(fig, handles, labels)
     fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: field tracking "
                  "(Figs. 9-11 analogue)", fontsize=12)
-    return _save(fig, out, fmt, dpi)
+    return fig
 
 
 # ------------------------------------------------------------------------------- summary
@@ -614,9 +723,8 @@ def _indicator_text(key: str) -> tuple[str, str]:
     return key.replace("_", " ").capitalize(), ""
 
 
-def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
-                         path: str | Path, *, fmt: str | None = None, dpi: float = DEFAULT_DPI,
-                         title: str | None = None, statistic: str = "Mean") -> Path:
+def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]], *,
+                           title: str | None = None, statistic: str = "Mean") -> Figure:
     """Grouped bar chart of deviations per payload and controller variant.
 
     ``table[payload_label][variant][indicator]`` holds one number; the indicators are
@@ -626,7 +734,6 @@ def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
     to ``conventional`` when that is present.  Missing or non-finite values leave a gap.
     ``statistic`` names what the numbers are (for the axis labels).
     """
-    out, fmt = _resolve_path(path, fmt)
     if not isinstance(table, Mapping) or not table:
         raise ValueError("table must be a non-empty mapping: payload label -> variant -> "
                          "{indicator: value}")
@@ -635,7 +742,7 @@ def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
     keys: list[str] = []
     for per_variant in table.values():
         if not isinstance(per_variant, Mapping):
-            raise ValueError("table values must map variant -> {indicator: value}")
+            raise TypeError("table values must map variant -> {indicator: value}")
         for variant, values in per_variant.items():
             if variant not in variants:
                 variants.append(variant)
@@ -661,7 +768,7 @@ def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
     axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
     width = 0.8 / len(variants)
     centres = np.arange(len(payloads))
-    for i, (ax, key) in enumerate(zip(axes, keys)):
+    for i, (ax, key) in enumerate(zip(axes, keys, strict=False)):
         name, unit = _indicator_text(key)
         top = 0.0
         for j, variant in enumerate(variants):
@@ -673,10 +780,11 @@ def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
                 top = max(top, float(np.nanmax(heights)))
             if variant == "conventional" or "conventional" not in variants:
                 continue
-            for x, h, p in zip(xs, heights, table):
+            for x, h, p in zip(xs, heights, table, strict=True):
                 base = value(p, "conventional", key)
                 if math.isfinite(h) and math.isfinite(base) and base > 0:
-                    ax.annotate(f"{100 * (h - base) / base:+.0f}%", xy=(x, h),
+                    change = 100 * (h - base) / base
+                    ax.annotate(f"{change:+.0f}%".replace("-", "\u2212"), xy=(x, h),
                                 xytext=(0, 2), textcoords="offset points", ha="center",
                                 va="bottom", fontsize=7.5, color=colours[variant])
         ax.set_xticks(centres, payloads)
@@ -689,5 +797,59 @@ def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
         ax.set_visible(False)
     handles = [Line2D([], [], color=colours[v], linewidth=8) for v in variants]
     _figure_legend(fig, handles, [variant_label(v) for v in variants])
-    fig.suptitle(title or f"{statistic} tracking deviations by payload", fontsize=12)
+    note = (" (labels: change vs. Conventional NMPC)"
+            if "conventional" in variants and len(variants) > 1 else "")
+    fig.suptitle(title or f"{statistic} tracking deviations by payload{note}", fontsize=12)
+    return fig
+
+
+# ------------------------------------------------------------------------------- file writers
+
+def save_figure(fig: Figure, path: str | Path, *, fmt: str | None = None,
+                dpi: float = DEFAULT_DPI) -> Path:
+    """Render ``fig`` in memory and write it atomically; returns the path written.
+
+    The format is ``fmt`` or the path's suffix (``.png`` or ``.svg``; none means PNG and the
+    suffix is added).  Any other format raises :class:`ValueError` naming the allowed ones.
+    """
+    out, fmt = _resolve_path(path, fmt)
     return _save(fig, out, fmt, dpi)
+
+
+def plot_reference(setup: Any, path: str | Path, *, fmt: str | None = None,
+                   dpi: float = DEFAULT_DPI, title: str | None = None,
+                   grid_points: int = 70) -> Path:
+    """Write the Fig. 6 analogue of a built scenario (:func:`reference_figure`) to ``path``."""
+    out, fmt = _resolve_path(path, fmt)
+    return _save(reference_figure(setup, title=title, grid_points=grid_points), out, fmt, dpi)
+
+
+def plot_tracking(logs: Mapping[str, RunLog], reference: Reference, path: str | Path, *,
+                  fmt: str | None = None, dpi: float = DEFAULT_DPI, title: str | None = None,
+                  zoom: bool = True) -> Path:
+    """Write the Fig. 7 analogue (:func:`tracking_figure`) to ``path``."""
+    out, fmt = _resolve_path(path, fmt)
+    return _save(tracking_figure(logs, reference, title=title, zoom=zoom), out, fmt, dpi)
+
+
+def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | None = None,
+                  dpi: float = DEFAULT_DPI, title: str | None = None) -> Path:
+    """Write the Fig. 8 analogue (:func:`commands_figure`) to ``path``."""
+    out, fmt = _resolve_path(path, fmt)
+    return _save(commands_figure(logs, title=title), out, fmt, dpi)
+
+
+def plot_field(logs: Mapping[str, RunLog], reference: Reference, path: str | Path,
+               title: str | None = None, *, fmt: str | None = None,
+               dpi: float = DEFAULT_DPI) -> Path:
+    """Write the Figs. 9-11 analogue (:func:`field_figure`) to ``path``."""
+    out, fmt = _resolve_path(path, fmt)
+    return _save(field_figure(logs, reference, title), out, fmt, dpi)
+
+
+def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
+                         path: str | Path, *, fmt: str | None = None, dpi: float = DEFAULT_DPI,
+                         title: str | None = None, statistic: str = "Mean") -> Path:
+    """Write the payload bar chart (:func:`payload_summary_figure`) to ``path``."""
+    out, fmt = _resolve_path(path, fmt)
+    return _save(payload_summary_figure(table, title=title, statistic=statistic), out, fmt, dpi)

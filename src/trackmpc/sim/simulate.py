@@ -114,7 +114,10 @@ def _metadata(setup: SimulationSetup) -> dict[str, Any]:
         "trackmpc_version": __version__, "duration_s": setup.duration_s,
         "plant": sc.plant.model, "payload_kg": sc.payload.mass_kg,
         "max_speed_mps": lim.max_speed_mps, "max_increment_mps": lim.max_increment_mps,
-        "period_s": setup.controller.period_s, "spec": sc.model_dump(mode="json"),
+        "period_s": setup.controller.period_s,
+        "deadline_ms": 1e3 * (setup.controller.deadline_s if setup.controller.deadline_s
+                              is not None else setup.controller.period_s),
+        "spec": sc.model_dump(mode="json"),
     }
 
 
