@@ -341,6 +341,10 @@ class DynamicPlant:
         """Contact element centres along each track, front first (m), shape (N,)."""
         return self._x.copy()
 
+    #: The body equations integrate the vehicle's inertia (the simulator then removes the
+    #: inertial share from the load torque it passes to the actuators, see sim/simulate.py).
+    models_inertia = True
+
     def initial_state(self, pose: np.ndarray, t_s: float = 0.0) -> PlantState:
         """A resting state at ``pose = [x, y, theta]`` on the terrain."""
         x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))

@@ -171,6 +171,31 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
     return RunLog.from_rows(rows, meta)
 
 
+def _track_ground_speeds(state: PlantState, half_gauge_m: float) -> np.ndarray:
+    """Ground speed of the body at the left/right track centre lines (m/s)."""
+    return np.array([state.v_x_mps - state.omega_radps * half_gauge_m,
+                     state.v_x_mps + state.omega_radps * half_gauge_m])
+
+
+def _resistive_load(plant: Any, before: PlantState, after: PlantState, load: np.ndarray,
+                    actuators: TrackActuators, dt: float) -> np.ndarray:
+    """The load torque the actuators must see: the plant's sprocket torque less the inertia share.
+
+    The actuator model carries half the vehicle mass in its inertia (the track is tied to the
+    vehicle through the soil).  A plant that integrates the vehicle's inertia itself (the dynamic
+    plant) returns a sprocket torque that includes that same inertial force; passing it on would
+    count the vehicle mass twice and, on stiff soils (heavy clay: K = 6 mm, c = 69 kPa), makes the
+    explicit 50 Hz coupling drive a saturated track backwards.  So the inertial part
+    ``(m/2) a_track r`` is removed, leaving rolling, grade and turning resistance.
+    """
+    if not getattr(plant, "models_inertia", False):
+        return load
+    half = 0.5 * actuators.vehicle.track_gauge_m
+    accel = (_track_ground_speeds(after, half) - _track_ground_speeds(before, half)) / dt
+    share = 0.5 * actuators.vehicle.mass_properties().mass_kg * actuators.vehicle.sprocket_radius_m
+    return load - share * accel
+
+
 def _advance(plant: Any, state: PlantState, actuators: TrackActuators, sensors: SensorSuite,
              command: Command, load: np.ndarray, icr: np.ndarray, dt: float, n: int
              ) -> tuple[PlantState, np.ndarray, np.ndarray, str | None]:
@@ -182,7 +207,8 @@ def _advance(plant: Any, state: PlantState, actuators: TrackActuators, sensors: 
             result = plant.step(state, speeds, dt)
         except (ValueError, FloatingPointError) as exc:
             return state, load, icr, f"plant failed: {exc}"
-        state, load, icr = result.state, result.load_torque_nm, result.icr
+        load = _resistive_load(plant, state, result.state, result.load_torque_nm, actuators, dt)
+        state, icr = result.state, result.icr
         sensors.accumulate(speeds, dt)
         if not state.is_finite():
             return state, load, icr, "non-finite plant state"
