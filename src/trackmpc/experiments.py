@@ -370,7 +370,7 @@ def reproduce(out_dir: str | Path = "results", quick: bool = False, overwrite: b
     start = time.perf_counter()
     out = prepare_output(out_dir, overwrite)
     result = ReproduceResult(out_dir=out)
-    summary = [f"# trackmpc reproduction of Zeng et al. (2026), Tables 3-6", "",
+    summary = ["# trackmpc reproduction of Zeng et al. (2026), Tables 3-6", "",
                f"trackmpc {__version__}; {'quick mode: ' + str(QUICK_DURATION_S) + ' s runs' if quick else 'full runs'}.",
                ""]
     for name in REPRODUCE_SCENARIOS:

@@ -76,6 +76,10 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, ser_json_inf_nan="strings")
 
 
+#: Largest coordinate or length a scenario may give (m): larger paths would not fit in memory.
+MAX_EXTENT_M = 1e5
+
+
 class ReferenceSpec(_Strict):
     shape: ReferenceShape | None = None
     params: dict[str, Any] = Field(default_factory=dict)
@@ -85,6 +89,24 @@ class ReferenceSpec(_Strict):
     max_lateral_accel_mps2: float | None = Field(None, gt=0)
     origin_m: tuple[float, float] = (0.0, 0.0)
     heading_rad: float = 0.0
+
+    @field_validator("waypoints")
+    @classmethod
+    def _bounded_waypoints(cls, value: list[list[float]] | None) -> list[list[float]] | None:
+        if value is not None and any(not math.isfinite(c) or abs(c) > MAX_EXTENT_M
+                                     for p in value for c in p):
+            raise ValueError(f"waypoint coordinates must be finite and within +-{MAX_EXTENT_M:g} m")
+        return value
+
+    @field_validator("params")
+    @classmethod
+    def _bounded_params(cls, value: dict[str, Any]) -> dict[str, Any]:
+        for key, v in value.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and \
+                    (not math.isfinite(v) or abs(v) > MAX_EXTENT_M):
+                raise ValueError(f"params.{key} = {v!r} must be finite and within "
+                                 f"+-{MAX_EXTENT_M:g}")
+        return value
 
     @model_validator(mode="after")
     def _one_geometry(self) -> "ReferenceSpec":
@@ -105,6 +127,13 @@ class TerrainSpec(BaseModel):
 class PayloadSpec(_Strict):
     mass_kg: float = Field(0.0, ge=0, le=1000)
     position_m: tuple[float, float, float] = (0.0, 0.0, 0.45)
+
+    @field_validator("position_m")
+    @classmethod
+    def _on_the_vehicle(cls, value: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(math.isfinite(v) and abs(v) <= 5.0 for v in value):
+            raise ValueError("payload position must be three finite numbers within +-5 m")
+        return value
 
 
 class PatchSpec(_Strict):
@@ -175,6 +204,8 @@ class ControllerSpec(_Strict):
     estimator_window_samples: int | None = Field(None, ge=3, le=500)
     deadline_s: float | None = Field(None, gt=0)
     dead_reckoning_limit_s: float | None = Field(None, ge=0)
+    fallback_limit_s: float | None = Field(None, ge=0)
+    resync_distance_m: float | None = Field(None, gt=0)
 
     @field_validator("variant")
     @classmethod
@@ -439,7 +470,8 @@ def build_controller_config(spec: ControllerSpec, vehicle: VehicleParams,
     ctrl_fields = {k: getattr(spec, k) for k in ("model", "attitude", "slip_estimation",
                                                  "input_reference", "initial_guess",
                                                  "sideslip_compensation", "deadline_s",
-                                                 "dead_reckoning_limit_s")
+                                                 "dead_reckoning_limit_s", "fallback_limit_s",
+                                                 "resync_distance_m")
                    if getattr(spec, k) is not None}
     estimator = base.estimator
     if spec.estimator_prior_weight is not None:

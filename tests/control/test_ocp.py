@@ -47,7 +47,7 @@ def test_casadi_sqpmethod_agrees_too(ocp):
 
 
 def test_cost_matches_an_independent_numpy_evaluation(ocp):
-    from trackmpc.kinematics import ICR, body_velocity
+    from trackmpc.kinematics import body_velocity
 
     rng = np.random.default_rng(3)
     params, guess = random_problem(rng)

@@ -3,19 +3,54 @@
 One :class:`TrackingController` step (Fig. 3 of the paper):
 
 1. screen the measurement (:mod:`trackmpc.control.safety`); a missing or rejected pose is
-   replaced by dead reckoning with the slip-corrected model, for at most
-   ``dead_reckoning_limit_s``, then the vehicle is brought to a controlled stop;
+   replaced by dead reckoning with the slip-corrected model (a rejected heading alone by the
+   dead-reckoned heading at the measured position), for at most ``dead_reckoning_limit_s``, then
+   the vehicle is brought to a controlled stop;
 2. feed the GNSS/IMU/encoder sample to the Levenberg-Marquardt slip estimator (Sec. 2.2) and
    take its k1..k6;
 3. look up the reference over the horizon (poses, curvature, speed, terrain attitude) and form
    the input reference u_ref: zero (the conventional NMPC), straight, the curvature feed-forward
    of Eqs. 7-10, or its slip-aware form;
 4. solve the OCP of Eq. 11 (:mod:`trackmpc.control.ocp`) within the deadline; on failure or
-   overrun use the shifted previous plan, else the feed-forward, else stop;
-5. shape the command into the amplitude and increment limits and report everything.
+   overrun use the shifted previous plan, else the feed-forward, else stop -- and stop in any
+   case once the controller has run open loop on these fallbacks for ``fallback_limit_s``;
+5. shape the command into the amplitude and increment limits and report everything.  Every
+   command, stops included, is inside both limits relative to the previous command.
 
-The reference is tracked in time: step k tracks the reference at
-``reference.start_time_s + k * Ts`` (the controller runs at a fixed rate, as on the vehicle).
+Reference clock.  As in the paper the reference is tracked in time: normally step k tracks the
+reference at ``t0 + k * Ts`` (the controller runs at a fixed rate, as on the vehicle).  Three
+rules keep that clock meaningful when the vehicle cannot follow it:
+
+* while a controlled stop is in progress (``STOPPING`` / ``STOPPED``) the clock follows the
+  vehicle (the time of the path point closest to the pose estimate) instead of running away, so
+  the vehicle resumes where it stopped when the fault clears;
+* catch-up / re-sync (``ControllerConfig.resync_distance_m``, default 1 m; None = the paper's
+  pure time indexing): when the tracked reference point is further than this from the pose
+  estimate -- a start far off the path, a vehicle held back by a fault -- the clock is set to the
+  time of the closest path point (:meth:`~trackmpc.reference.Reference.project`, searched within
+  ``resync_window_m`` of the current reference point, so a path that passes close to itself, such
+  as the next orchard row, is not jumped to); the NMPC then steers onto the path from its
+  closest point instead of chasing a point that is metres ahead.  In normal tracking the
+  deviation is centimetres and the rule never acts;
+* end of path: once the reference has ended and the vehicle is within
+  ``end_of_path_tolerance_m`` of the last point (or past it), the controller decelerates to rest
+  within the increment limit and holds zero (``END_OF_PATH``) until :meth:`reset`.
+
+Fault names in ``Command.faults`` (the status says what the step did, the faults say why):
+measurement screen (:mod:`trackmpc.control.safety`) -- ``timestamp_nonfinite | _repeated |
+_out_of_order | _jump | _resynced``, ``gnss_position_nonfinite | _implausible | _outlier``,
+``gnss_heading_nonfinite | _outlier``, ``gnss_reacquired``, ``imu_nonfinite | imu_spike |
+imu_reacquired``, ``encoder_nonfinite | _implausible | _frozen``; controller --
+``measurement_invalid`` (not a Measurement), ``no_usable_pose`` (dead-reckoning limit reached:
+stopping), ``estimator_diverged | estimator_failed`` (estimate rejected, last good k kept),
+``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
+``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping), ``recovered``
+(tracking again after a stop), ``reference_resynced``, ``observer_failed``,
+``internal_error:<Exception>`` (the step itself failed: stopping).
+
+The reference must be drivable forwards: a reference whose heading jumps by more than
+``max_reference_heading_step_rad`` between consecutive samples (a cusp: the path reverses) is
+rejected at construction, because the controller only drives forwards.
 
 Variants.  ``conventional``: planar model (Eq. 3), ideal ICR, u_ref = 0, no estimator, warm
 start from the shifted previous solution.  ``improved``: terrain-aware model (Eq. 4) with the
@@ -41,7 +76,7 @@ from trackmpc.control.safety import (MeasurementScreen, ScreenConfig, dead_recko
 from trackmpc.feedforward import feedforward_speeds
 from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.kinematics import body_velocity
-from trackmpc.reference import Reference
+from trackmpc.reference import InvalidReferenceError, Reference
 from trackmpc.slip import LMConfig, LMSlipEstimator, SlipEstimate, SlipMap, SlipSample
 from trackmpc.vehicle import VehicleParams
 
@@ -116,10 +151,27 @@ class ControllerConfig:
         paper's cost asks the body heading to equal the path tangent, which a vehicle that
         side-slips cannot do while staying on the path; Q then trades a lateral offset against
         the heading error.
+    max_slip_parameter : float
+        An LM estimate with any |k_i| above this (m) is treated as diverged and rejected.
     deadline_s : float or None
         Time budget of one step (s); None = the control period (100 ms).
     dead_reckoning_limit_s : float
         How long to keep tracking on dead reckoning without a usable pose before stopping (s).
+    fallback_limit_s : float
+        How long to run open loop on the solver fallbacks (shifted plan, feed-forward) since the
+        last usable solve before stopping (s).
+    resync_distance_m : float or None
+        Re-sync the reference clock to the closest path point when the tracked reference point
+        is further than this from the pose (m); None disables it (module docstring).
+    resync_window_m : float
+        Half-width of the arc-length window around the current reference point searched by
+        the re-sync (m).
+    end_of_path_tolerance_m : float
+        Distance to the last path point within which the vehicle is brought to rest once the
+        reference has ended (m).
+    max_reference_heading_step_rad : float
+        A reference whose heading changes by more than this between consecutive samples is a
+        reversal (cusp) and is rejected.
     """
 
     name: str = "improved"
@@ -132,8 +184,14 @@ class ControllerConfig:
     estimator: LMConfig = field(default_factory=lambda: LMConfig(prior_weight=0.1))
     screen: ScreenConfig = field(default_factory=ScreenConfig)
     sideslip_compensation: bool = False
+    max_slip_parameter: float = 2.0
     deadline_s: float | None = None
     dead_reckoning_limit_s: float = 1.0
+    fallback_limit_s: float = 2.0
+    resync_distance_m: float | None = 1.0
+    resync_window_m: float = 5.0
+    end_of_path_tolerance_m: float = 0.25
+    max_reference_heading_step_rad: float = math.radians(170.0)
 
     def __post_init__(self) -> None:
         for name, enum in (("model", PredictionModel), ("attitude", AttitudeSource),
@@ -153,13 +211,31 @@ class ControllerConfig:
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"ControllerConfig.{name} is not allowed: it must be a "
                                  f"{typ.__name__}")
-        if self.deadline_s is not None and not (math.isfinite(self.deadline_s)
+        if self.deadline_s is not None and not (_is_number(self.deadline_s)
+                                                and math.isfinite(self.deadline_s)
                                                 and self.deadline_s > 0):
             raise ValueError(f"ControllerConfig.deadline_s = {self.deadline_s!r} is not allowed: "
                              "it must be a number > 0 (or null for the control period)")
-        if not (math.isfinite(self.dead_reckoning_limit_s) and self.dead_reckoning_limit_s >= 0):
-            raise ValueError(f"ControllerConfig.dead_reckoning_limit_s = "
-                             f"{self.dead_reckoning_limit_s!r} is not allowed: it must be >= 0")
+        if not (_is_number(self.max_slip_parameter) and math.isfinite(self.max_slip_parameter)
+                and self.max_slip_parameter > 0):
+            raise ValueError(f"ControllerConfig.max_slip_parameter = {self.max_slip_parameter!r} "
+                             "is not allowed: it must be a number > 0")
+        for name in ("dead_reckoning_limit_s", "fallback_limit_s"):
+            value = getattr(self, name)
+            if not (_is_number(value) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"ControllerConfig.{name} = {value!r} is not allowed: it must "
+                                 "be a finite number >= 0")
+        for name in ("resync_window_m", "end_of_path_tolerance_m",
+                     "max_reference_heading_step_rad"):
+            value = getattr(self, name)
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
+                raise ValueError(f"ControllerConfig.{name} = {value!r} is not allowed: it must "
+                                 "be a finite number > 0")
+        if self.resync_distance_m is not None and not (
+                _is_number(self.resync_distance_m) and math.isfinite(self.resync_distance_m)
+                and self.resync_distance_m > 0):
+            raise ValueError(f"ControllerConfig.resync_distance_m = {self.resync_distance_m!r} "
+                             "is not allowed: it must be a number > 0 or null (no re-sync)")
 
     @classmethod
     def conventional(cls, **overrides: Any) -> "ControllerConfig":
@@ -186,6 +262,10 @@ class ControllerConfig:
     @property
     def period_s(self) -> float:
         return self.ocp.period_s
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _presets() -> dict[str, ControllerConfig]:
@@ -215,14 +295,23 @@ class _State:
     """Mutable state of the controller between steps."""
 
     step_index: int = 0
+    tau_base: float = 0.0  # reference clock: tau = tau_base + tau_steps * Ts
+    tau_steps: int = 0
     last_u: np.ndarray = field(default_factory=lambda: np.zeros(2))
     plan: np.ndarray | None = None  # (Np, 2) inputs of the last good plan
     plan_step: int = -1  # step index at which the plan was made
     pose: np.ndarray | None = None  # last pose estimate (measured or dead-reckoned)
     attitude: np.ndarray = field(default_factory=lambda: np.zeros(2))
     time_without_fix_s: float = 0.0
-    stopping: bool = False
+    fallback_s: float = 0.0  # time on solver fallbacks since the last usable solve
+    stop_reason: str | None = None  # why a controlled stop is in progress (None: tracking)
+    finished: bool = False  # end of path reached: hold zero until reset()
+    notes: list[str] = field(default_factory=list)  # faults to report with the next command
     estimate: SlipEstimate | None = None
+
+    @property
+    def stopping(self) -> bool:
+        return self.stop_reason is not None
 
 
 class TrackingController:
@@ -263,6 +352,7 @@ class TrackingController:
                              f"allowed: it must equal the vehicle's control period "
                              f"{vehicle.control_period_s} s")
         self.reference = reference
+        self._check_reference(reference)
         self.slip_map = SlipMap(track_gauge_m=vehicle.track_gauge_m,
                                 contact_length_m=vehicle.contact_length_m)
         self._ocp = TrackingOcp(self.config.ocp, self.slip_map)
@@ -272,18 +362,43 @@ class TrackingController:
         self._limits = self.config.ocp.limits
         self._deadline = (self.config.deadline_s if self.config.deadline_s is not None
                           else self.config.period_s)
-        self._state = _State()
+        self._state = self._new_state()
         self._observer = solve_observer
+
+    def _check_reference(self, reference: Reference) -> None:
+        step = np.abs(np.diff(reference.theta_rad))
+        if step.size and float(np.max(step)) > self.config.max_reference_heading_step_rad:
+            i = int(np.argmax(step))
+            s_m = float(reference.s_m[i])
+            raise InvalidReferenceError(
+                f"reference is not allowed: its heading jumps by {math.degrees(step[i]):.0f} deg "
+                f"at s = {s_m:.2f} m (a cusp: the path reverses there); the controller drives "
+                "forwards only -- split the path at the reversal or add a turning loop")
+
+    def _new_state(self) -> _State:
+        return _State(tau_base=self.reference.start_time_s)
 
     # -- public ---------------------------------------------------------------------------
     def reset(self, last_command: np.ndarray | None = None) -> None:
-        """Restart at the beginning of the reference (estimator and history cleared)."""
-        self._state = _State()
+        """Restart at the beginning of the reference (estimator and history cleared).
+
+        ``last_command`` is the command currently applied (m/s, shape (2,)), from which the next
+        commands are rate-limited; non-finite entries count as 0 and it is clipped to the
+        amplitude limits.
+        """
+        self._state = self._new_state()
         if last_command is not None:
-            self._state.last_u = np.asarray(last_command, dtype=float).copy()
+            last = np.asarray(last_command, dtype=float).reshape(2)
+            vmax = self._limits.max_speed_mps
+            self._state.last_u = np.clip(np.where(np.isfinite(last), last, 0.0), -vmax, vmax)
         self._screen.reset()
         if self._estimator is not None:
             self._estimator.reset()
+
+    @property
+    def estimator(self) -> LMSlipEstimator | None:
+        """The slip estimator (None without slip estimation); for diagnostics, do not mutate."""
+        return self._estimator
 
     @property
     def slip_k(self) -> np.ndarray:
@@ -292,8 +407,9 @@ class TrackingController:
 
     @property
     def reference_time_s(self) -> float:
-        """Reference time the next step will track (s)."""
-        return self.reference.start_time_s + self._state.step_index * self.config.period_s
+        """Reference time the next step will track (s) (module docstring: reference clock)."""
+        st = self._state
+        return st.tau_base + st.tau_steps * self.config.period_s
 
     def step(self, measurement: Measurement) -> Command:
         """One control step.  Never raises for sensor data; always returns a safe command."""
@@ -305,7 +421,40 @@ class TrackingController:
             command = self._emergency(start, f"internal_error:{type(exc).__name__}")
         self._state.last_u = command.u
         self._state.step_index += 1
+        try:
+            self._advance_reference(command.status)
+        except Exception:  # noqa: BLE001 - keep the clock running as in the paper
+            _LOG.exception("reference clock update failed; advancing by one period")
+            self._state.tau_steps += 1
         return command
+
+    # -- the reference clock -------------------------------------------------------------------
+    def _projected_time(self, pose: np.ndarray, tau: float) -> float:
+        """Time of the path point closest to ``pose``, searched around the point at ``tau``."""
+        ref = self.reference
+        s_hint = float(ref.sample(tau).s_m)
+        s_m = ref.project(float(pose[0]), float(pose[1]), s_hint, self.config.resync_window_m)[0]
+        return float(ref.sample_at_s(float(s_m)).t_s)
+
+    def _advance_reference(self, status: Status) -> None:
+        """Set the reference time of the next step (module docstring: reference clock)."""
+        st, cfg = self._state, self.config
+        pose = st.pose
+        if pose is None or not np.all(np.isfinite(pose)):
+            if status not in (Status.STOPPING, Status.STOPPED):
+                st.tau_steps += 1
+            return
+        if status in (Status.STOPPING, Status.STOPPED):
+            st.tau_base, st.tau_steps = self._projected_time(pose, self.reference_time_s), 0
+            return
+        st.tau_steps += 1
+        if cfg.resync_distance_m is None or st.finished:
+            return
+        tau = self.reference_time_s
+        ref = self.reference.sample(tau)
+        if math.hypot(float(ref.x_m) - pose[0], float(ref.y_m) - pose[1]) > cfg.resync_distance_m:
+            st.tau_base, st.tau_steps = self._projected_time(pose, tau), 0
+            st.notes.append("reference_resynced")
 
     # -- the step ---------------------------------------------------------------------------
     def _step(self, m: Measurement, start: float) -> Command:
@@ -315,28 +464,44 @@ class TrackingController:
         if st.pose is not None:
             predicted = dead_reckon(st.pose, st.last_u, self.slip_map, self.slip_k, st.attitude,
                                     cfg.period_s)
-        screen = self._screen.screen(m if isinstance(m, Measurement) else _EMPTY, predicted)
-        faults = list(screen.faults)
+        screen = self._screen.screen(m if isinstance(m, Measurement) else _EMPTY, predicted,
+                                     st.last_u)
+        faults = st.notes + list(screen.faults)
+        st.notes = []
+        if not isinstance(m, Measurement):
+            faults.append("measurement_invalid")
+        if "timestamp_resynced" in screen.faults and self._estimator is not None:
+            self._estimator.reset(self._estimator.k)  # its window holds the old time base
         if screen.attitude is not None:
             st.attitude = screen.attitude
-        if screen.pose is not None:
+        if screen.full_fix:
             pose = screen.pose
             st.time_without_fix_s = 0.0
             self._update_estimator(m, screen, faults)
-            if st.stopping:
-                st.stopping = False  # the fault cleared: resume tracking
-                faults.append("recovered")
-        elif predicted is not None and st.time_without_fix_s < cfg.dead_reckoning_limit_s:
-            pose = predicted
+        elif st.time_without_fix_s < cfg.dead_reckoning_limit_s and (
+                screen.pose is not None or predicted is not None):
+            pose = screen.pose if screen.pose is not None else predicted
             st.time_without_fix_s += cfg.period_s
         else:
-            st.pose = predicted
-            if predicted is not None:
+            st.pose = screen.pose if screen.pose is not None else predicted
+            if st.pose is not None:
                 st.time_without_fix_s += cfg.period_s
-            return self._stop(start, faults + ["no_usable_pose"])
+            if st.finished:
+                return self._finish(start, faults, tau)
+            return self._stop(start, faults + ["no_usable_pose"], "no_usable_pose", tau)
         st.pose = pose
-        dead_reckoning = screen.pose is None
-        return self._track(pose, tau, start, faults, dead_reckoning)
+        if st.finished or (tau >= self.reference.end_time_s and self._at_end(pose)):
+            st.finished = True
+            return self._finish(start, faults, tau)
+        return self._track(pose, tau, start, faults, dead_reckoning=not screen.full_fix)
+
+    def _at_end(self, pose: np.ndarray) -> bool:
+        """Within the end-of-path tolerance of the last path point, or past it."""
+        end = self.reference.sample(self.reference.end_time_s)
+        dx, dy = pose[0] - float(end.x_m), pose[1] - float(end.y_m)
+        th = float(end.theta_rad)
+        along = math.cos(th) * dx + math.sin(th) * dy
+        return math.hypot(dx, dy) <= self.config.end_of_path_tolerance_m or along >= 0.0
 
     def _update_estimator(self, m: Measurement, screen: Any, faults: list[str]) -> None:
         if self._estimator is None:
@@ -355,9 +520,12 @@ class TrackingController:
             self._estimator.reset(k_before)
             faults.append("estimator_failed")
             return
-        if not np.all(np.isfinite(estimate.k)):
+        bound = self.config.max_slip_parameter
+        if not np.all(np.isfinite(estimate.k)) or float(np.max(np.abs(estimate.k))) > bound or \
+                (estimate.updated and not math.isfinite(estimate.cost)):
+            # A diverged estimate is dropped with its window; the last good one stays in use.
             self._estimator.reset(k_before)
-            faults.append("estimator_nonfinite")
+            faults.append("estimator_diverged")
             return
         self._state.estimate = estimate
 
@@ -447,9 +615,19 @@ class TrackingController:
             status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
             plan = solution.horizon_inputs(cfg.ocp.horizon_steps)
             st.plan, st.plan_step = plan, st.step_index
+            st.fallback_s = 0.0
             u = plan[0]
+            if st.stop_reason is not None and not dead_reckoning:
+                st.stop_reason = None  # the fault cleared: resume tracking
+                faults.append("recovered")
         else:
-            u, status = self._fallback(u_ff, missed, faults)
+            if missed:
+                faults.append("deadline_overrun")
+            st.fallback_s += cfg.period_s
+            if st.fallback_s > cfg.fallback_limit_s + 1e-9:
+                return self._stop(start, faults + ["fallback_limit"], "fallback_limit", tau,
+                                  solution)
+            u, status = self._fallback(u_ff, faults)
             plan = self._shifted_plan() if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
         if tau >= self.reference.end_time_s and status is Status.OK:
             status = Status.END_OF_PATH
@@ -465,7 +643,11 @@ class TrackingController:
             faults.append("solver_exception")
             return None
         if self._observer is not None:
-            self._observer(params, guess, solution)
+            try:
+                self._observer(params, guess, solution)
+            except Exception as exc:  # noqa: BLE001 - a diagnostics hook must not stop the vehicle
+                _LOG.warning("solve observer raised %s", exc)
+                faults.append("observer_failed")
         if not np.all(np.isfinite(solution.z)):
             faults.append("solver_nonfinite")
             return None
@@ -475,32 +657,44 @@ class TrackingController:
             faults.append(f"solver_{solution.status.replace(' ', '_')}")
         return solution
 
-    def _fallback(self, u_ff: np.ndarray, missed: bool, faults: list[str]
-                  ) -> tuple[np.ndarray, Status]:
+    def _fallback(self, u_ff: np.ndarray, faults: list[str]) -> tuple[np.ndarray, Status]:
         shifted = self._shifted_plan()
-        if missed:
-            faults.append("deadline_overrun")
+        missed = "deadline_overrun" in faults
         if shifted is not None:
             return shifted[0], (Status.SOLVER_SLOW_PLAN if missed else Status.SOLVER_FAILED_PLAN)
         if np.all(np.isfinite(u_ff)):
             return u_ff[0], Status.SOLVER_FAILED_FEEDFORWARD
         return stop_command(self._state.last_u, self._limits), Status.STOPPING
 
-    def _stop(self, start: float, faults: list[str]) -> Command:
+    def _stop(self, start: float, faults: list[str], reason: str, tau: float,
+              solution: OcpSolution | None = None) -> Command:
+        """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
         st = self._state
-        st.stopping = True
+        st.stop_reason = reason
         st.plan = None
         u = stop_command(st.last_u, self._limits)
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
-        return self._command(u, status, faults, start, None, False, self.reference_time_s,
+        return self._command(u, status, faults, start, solution, False, tau, np.zeros((0, 2)))
+
+    def _finish(self, start: float, faults: list[str], tau: float) -> Command:
+        """End of path: come to rest within the increment limit and stay there."""
+        st = self._state
+        st.plan = None
+        u = stop_command(st.last_u, self._limits)
+        return self._command(u, Status.END_OF_PATH, faults, start, None, False, tau,
                              np.zeros((0, 2)))
 
     def _emergency(self, start: float, fault: str) -> Command:
-        last = self._state.last_u
-        last = last if np.all(np.isfinite(last)) else np.zeros(2)
+        """The step failed internally: one step of a controlled stop, nothing else trusted."""
+        st = self._state
+        last = st.last_u if np.all(np.isfinite(st.last_u)) else np.zeros(2)
         u = stop_command(last, self._limits)
-        return Command(v_sl_mps=float(u[0]), v_sr_mps=float(u[1]), status=Status.STOPPING,
-                       faults=(fault,), step_time_ms=1e3 * (time.perf_counter() - start))
+        st.plan = None
+        st.stop_reason = "internal_error"
+        status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
+        return Command(v_sl_mps=float(u[0]), v_sr_mps=float(u[1]), status=status,
+                       faults=(fault,), step_time_ms=1e3 * (time.perf_counter() - start),
+                       reference_time_s=self.reference_time_s)
 
     def _command(self, u: np.ndarray, status: Status, faults: list[str], start: float,
                  solution: OcpSolution | None, missed: bool, tau: float, plan: np.ndarray

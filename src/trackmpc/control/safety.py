@@ -6,16 +6,40 @@ return a finite command inside the amplitude limits (Eq. 21) and the increment l
 
 * :class:`MeasurementScreen` checks each :class:`~trackmpc.interfaces.Measurement` field by field
   (finite values, timestamps that advance, GNSS innovation gates against the dead-reckoned pose,
-  IMU plausibility) and says which parts are usable and which faults it saw;
+  IMU plausibility, frozen encoders) and says which parts are usable and which faults it saw;
 * :func:`dead_reckon` predicts the pose over one control period with the (slip-corrected)
   kinematic model and the command that was applied;
 * :func:`rate_limit` brings any command inside both limits relative to the last applied command;
 * :func:`stop_command` decelerates towards standstill within the increment limit.
+
+Gates and how they reopen (no fault may lock the controller out for good, and no single bad
+sample may be taken as the truth):
+
+* GNSS position: a fix further than ``position_gate_m`` from the dead-reckoned pose is rejected;
+  after ``gate_reacquire_samples`` consecutive rejected fixes that agree with each other the gate
+  reopens (the vehicle really is there, for example after a long dropout).  A position outside
+  ``max_position_m`` is implausible and never used.
+* GNSS heading: a heading further than ``heading_gate_rad`` from the dead-reckoned heading is
+  rejected while the position may still be used (the pose then carries the dead-reckoned heading
+  and ``ScreenResult.heading_measured`` is False).  Consistent rejected headings reopen the gate
+  only if they differ from the dead-reckoned heading by at most ``heading_reacquire_max_rad``
+  (default 90 deg): a dual-antenna heading that is off by ~pi is an antenna/ambiguity fault, never
+  dead-reckoning drift, so a persistent flip is not adopted; it is bridged by dead reckoning and
+  then a controlled stop, and the gate closes again as soon as the true heading returns.
+* Timestamps: repeated or older stamps mark the sample stale (not used); a forward jump is
+  reported and accepted.  After ``gate_reacquire_samples`` consecutive stale samples whose stamps
+  advance among themselves like a clock (0 < step <= ``timestamp_jump_factor`` periods) the time
+  base is re-synchronised (``timestamp_resynced``), so one bogus far-future stamp or a clock reset
+  costs half a second of dead reckoning, not the rest of the run.
+* IMU: an attitude above ``max_attitude_rad`` is implausible; a jump larger than
+  ``max_attitude_jump_rad`` from the last accepted attitude is a spike; consecutive spikes that
+  agree with each other are re-accepted after ``gate_reacquire_samples`` samples.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +74,16 @@ class ScreenConfig:
         Encoder speeds above this are implausible.
     timestamp_jump_factor : float
         A timestamp more than this many periods after the previous one is a jump.
+    encoder_freeze_samples : int
+        Encoder speeds that repeat bit for bit over this many samples while the commands moved by
+        more than ``encoder_freeze_command_mps`` are a frozen encoder.
+    encoder_freeze_command_mps : float
+        See ``encoder_freeze_samples``.
+    heading_reacquire_max_rad : float
+        Consistent gated headings are re-accepted only within this of the dead-reckoned heading
+        (module docstring).
+    max_position_m : float
+        |x| or |y| above this (m) is implausible (large enough for UTM coordinates).
     """
 
     position_gate_m: float = 0.3
@@ -59,18 +93,25 @@ class ScreenConfig:
     max_attitude_jump_rad: float = math.radians(8.0)
     max_track_speed_mps: float = 3.0
     timestamp_jump_factor: float = 3.0
+    encoder_freeze_samples: int = 5
+    encoder_freeze_command_mps: float = 0.03
+    heading_reacquire_max_rad: float = 0.5 * math.pi
+    max_position_m: float = 2.0e7
 
     def __post_init__(self) -> None:
         for name in ("position_gate_m", "heading_gate_rad", "max_attitude_rad",
-                     "max_attitude_jump_rad", "max_track_speed_mps", "timestamp_jump_factor"):
+                     "max_attitude_jump_rad", "max_track_speed_mps", "timestamp_jump_factor",
+                     "encoder_freeze_command_mps", "heading_reacquire_max_rad",
+                     "max_position_m"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"ScreenConfig.{name} = {value!r} is not allowed: it must be a "
                                  "finite number > 0")
-        if not (isinstance(self.gate_reacquire_samples, int) and self.gate_reacquire_samples >= 1):
-            raise ValueError(f"ScreenConfig.gate_reacquire_samples = "
-                             f"{self.gate_reacquire_samples!r} is not allowed: it must be an "
-                             "integer >= 1")
+        for name in ("gate_reacquire_samples", "encoder_freeze_samples"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"ScreenConfig.{name} = {value!r} is not allowed: it must be an "
+                                 "integer >= 1")
 
 
 @dataclass(frozen=True)
@@ -80,7 +121,9 @@ class ScreenResult:
     Attributes
     ----------
     pose : ndarray, shape (3,) or None
-        The measured pose if usable (heading wrapped), else None.
+        The measured pose if usable (heading wrapped), else None.  When only the heading was
+        rejected, the measured position with the dead-reckoned heading (see
+        ``heading_measured``).
     attitude : ndarray, shape (2,) or None
         ``[pitch, roll]`` if usable.
     track_speeds : ndarray, shape (2,) or None
@@ -89,6 +132,8 @@ class ScreenResult:
         The timestamp advanced, so the sample is new information.
     faults : tuple of str
         Names of what was rejected and why.
+    heading_measured : bool
+        False when ``pose`` carries the dead-reckoned heading (the measured one was rejected).
     """
 
     pose: np.ndarray | None
@@ -96,6 +141,12 @@ class ScreenResult:
     track_speeds: np.ndarray | None
     fresh: bool
     faults: tuple[str, ...]
+    heading_measured: bool = True
+
+    @property
+    def full_fix(self) -> bool:
+        """A measured position and heading."""
+        return self.pose is not None and self.heading_measured
 
 
 def _finite(*values: float) -> bool:
@@ -111,74 +162,130 @@ class MeasurementScreen:
     def __init__(self, config: ScreenConfig | None = None, period_s: float = 0.1) -> None:
         self.config = config if config is not None else ScreenConfig()
         self.period_s = period_s
+        n = self.config.gate_reacquire_samples
         self._last_t: float | None = None
+        self._stale_t: deque[float] = deque(maxlen=n)
         self._last_attitude: np.ndarray | None = None
-        self._gated: list[np.ndarray] = []
+        self._gated_attitude: deque[np.ndarray] = deque(maxlen=n)
+        self._gated: deque[np.ndarray] = deque(maxlen=n)
+        self._encoder_history: deque[tuple[np.ndarray, np.ndarray]] = deque(
+            maxlen=self.config.encoder_freeze_samples)
 
     def reset(self) -> None:
         """Forget all history (the next measurement is accepted without innovation gates)."""
         self._last_t = None
+        self._stale_t.clear()
         self._last_attitude = None
-        self._gated = []
+        self._gated_attitude.clear()
+        self._gated.clear()
+        self._encoder_history.clear()
 
-    def screen(self, m: Measurement, predicted_pose: np.ndarray | None) -> ScreenResult:
-        """Screen ``m`` against the dead-reckoned ``predicted_pose`` (None: no gate)."""
+    def screen(self, m: Measurement, predicted_pose: np.ndarray | None,
+               last_command: np.ndarray | None = None) -> ScreenResult:
+        """Screen ``m`` against the dead-reckoned ``predicted_pose`` (None: no gate).
+
+        ``last_command`` (the command applied since the previous sample) lets the screen tell a
+        frozen encoder from a steady speed.
+        """
         faults: list[str] = []
         fresh = self._check_time(m, faults)
-        pose = self._check_pose(m, predicted_pose, faults) if fresh else None
+        pose, heading_measured = (self._check_pose(m, predicted_pose, faults) if fresh
+                                  else (None, False))
         attitude = self._check_attitude(m, faults)
-        speeds = None
-        if _finite(m.v_sl_mps, m.v_sr_mps):
-            speeds = np.array([m.v_sl_mps, m.v_sr_mps], dtype=float)
-            if np.max(np.abs(speeds)) > self.config.max_track_speed_mps:
-                faults.append("encoder_implausible")
-                speeds = None
-        else:
-            faults.append("encoder_nonfinite")
+        speeds = self._check_encoders(m, last_command, faults)
         return ScreenResult(pose=pose, attitude=attitude, track_speeds=speeds, fresh=fresh,
-                            faults=tuple(faults))
+                            faults=tuple(faults), heading_measured=heading_measured)
+
+    def _check_encoders(self, m: Measurement, last_command: np.ndarray | None,
+                        faults: list[str]) -> np.ndarray | None:
+        if not _finite(m.v_sl_mps, m.v_sr_mps):
+            faults.append("encoder_nonfinite")
+            return None
+        speeds = np.array([m.v_sl_mps, m.v_sr_mps], dtype=float)
+        if np.max(np.abs(speeds)) > self.config.max_track_speed_mps:
+            faults.append("encoder_implausible")
+            return None
+        if last_command is None:
+            return speeds
+        history = self._encoder_history
+        history.append((speeds, np.asarray(last_command, dtype=float).copy()))
+        if len(history) == history.maxlen:
+            same = all(np.array_equal(h[0], speeds) for h in history)
+            commands = np.array([h[1] for h in history])
+            moved = float(np.max(np.ptp(commands, axis=0))) > self.config.encoder_freeze_command_mps
+            if same and moved:
+                faults.append("encoder_frozen")
+                return None
+        return speeds
 
     def _check_time(self, m: Measurement, faults: list[str]) -> bool:
         if not _finite(m.t_s):
             faults.append("timestamp_nonfinite")
             return False
         t = float(m.t_s)
-        if self._last_t is not None:
-            if t == self._last_t:
-                faults.append("timestamp_repeated")
-                return False
-            if t < self._last_t:
-                faults.append("timestamp_out_of_order")
-                return False
-            if t - self._last_t > self.config.timestamp_jump_factor * self.period_s:
+        max_step = self.config.timestamp_jump_factor * self.period_s
+        if self._last_t is None or t > self._last_t:
+            if self._last_t is not None and t - self._last_t > max_step:
                 faults.append("timestamp_jump")
-        self._last_t = t
-        return True
+            self._last_t = t
+            self._stale_t.clear()
+            return True
+        faults.append("timestamp_repeated" if t == self._last_t else "timestamp_out_of_order")
+        # Stale stamps that advance among themselves like a clock: the time base moved back.
+        stale = self._stale_t
+        if stale and not 0.0 < t - stale[-1] <= max_step:
+            stale.clear()
+        stale.append(t)
+        if len(stale) >= self.config.gate_reacquire_samples:
+            faults.append("timestamp_resynced")
+            self._last_t = t
+            stale.clear()
+            return True
+        return False
 
     def _check_pose(self, m: Measurement, predicted: np.ndarray | None, faults: list[str]
-                    ) -> np.ndarray | None:
+                    ) -> tuple[np.ndarray | None, bool]:
+        """The usable pose and whether its heading is the measured one."""
+        cfg = self.config
         if not _finite(m.x_m, m.y_m):
             faults.append("gnss_position_nonfinite")
-            return None
+            return None, False
+        if max(abs(float(m.x_m)), abs(float(m.y_m))) > cfg.max_position_m:
+            faults.append("gnss_position_implausible")
+            return None, False
         if not _finite(m.theta_rad):
             faults.append("gnss_heading_nonfinite")
-            return None
+            if predicted is None:
+                return None, False
+            return np.array([m.x_m, m.y_m, wrap_angle(float(predicted[2]))], dtype=float), False
         pose = np.array([m.x_m, m.y_m, wrap_angle(float(m.theta_rad))], dtype=float)
         if predicted is None:
-            self._gated = []
-            return pose
+            self._gated.clear()
+            return pose, True
         jump = math.hypot(pose[0] - predicted[0], pose[1] - predicted[1])
         turn = abs(wrap_angle(pose[2] - predicted[2]))
-        if jump <= self.config.position_gate_m and turn <= self.config.heading_gate_rad:
-            self._gated = []
-            return pose
-        faults.append("gnss_position_outlier" if jump > self.config.position_gate_m
-                      else "gnss_heading_outlier")
-        if self._consistent_after_gate(pose):
+        position_ok = jump <= cfg.position_gate_m
+        heading_ok = turn <= cfg.heading_gate_rad
+        if position_ok and heading_ok:
+            self._gated.clear()
+            return pose, True
+        if not position_ok:
+            faults.append("gnss_position_outlier")
+        if not heading_ok:
+            faults.append("gnss_heading_outlier")
+        partial = np.array([pose[0], pose[1], wrap_angle(float(predicted[2]))], dtype=float)
+        consistent = self._consistent_after_gate(pose)
+        if consistent:
+            self._gated.clear()
+        position_usable = position_ok or consistent
+        heading_usable = heading_ok or (consistent and turn <= cfg.heading_reacquire_max_rad)
+        if (position_usable and not position_ok) or (heading_usable and not heading_ok):
             faults.append("gnss_reacquired")
-            self._gated = []
-            return pose
-        return None
+        if position_usable and heading_usable:
+            return pose, True
+        if position_usable:
+            return partial, False
+        return None, False
 
     def _consistent_after_gate(self, pose: np.ndarray) -> bool:
         """True once the gated samples have agreed with each other for long enough."""
@@ -187,7 +294,7 @@ class MeasurementScreen:
             step = math.hypot(pose[0] - last[0], pose[1] - last[1])
             if step > self.config.position_gate_m or \
                     abs(wrap_angle(pose[2] - last[2])) > self.config.heading_gate_rad:
-                self._gated = []
+                self._gated.clear()
         self._gated.append(pose)
         return len(self._gated) >= self.config.gate_reacquire_samples
 
@@ -197,13 +304,25 @@ class MeasurementScreen:
             return None
         att = np.array([m.pitch_rad, m.roll_rad], dtype=float)
         cfg = self.config
-        if np.max(np.abs(att)) > cfg.max_attitude_rad or (
-                self._last_attitude is not None
-                and np.max(np.abs(att - self._last_attitude)) > cfg.max_attitude_jump_rad):
+        if np.max(np.abs(att)) > cfg.max_attitude_rad:
             faults.append("imu_spike")
             return None
-        self._last_attitude = att
-        return att
+        last = self._last_attitude
+        if last is None or np.max(np.abs(att - last)) <= cfg.max_attitude_jump_rad:
+            self._gated_attitude.clear()
+            self._last_attitude = att
+            return att
+        faults.append("imu_spike")
+        gated = self._gated_attitude
+        if gated and np.max(np.abs(att - gated[-1])) > cfg.max_attitude_jump_rad:
+            gated.clear()
+        gated.append(att)
+        if len(gated) >= cfg.gate_reacquire_samples:  # it really is tilted that much
+            faults.append("imu_reacquired")
+            gated.clear()
+            self._last_attitude = att
+            return att
+        return None
 
 
 def dead_reckon(pose: np.ndarray, u: np.ndarray, slip_map: SlipMap, slip_k: np.ndarray,

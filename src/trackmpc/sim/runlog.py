@@ -9,8 +9,9 @@ Columns (SI units; every column is a 1-D array of the run's length):
   true_xc_m`` (NaN where undefined).
 * measurement: ``meas_t_s, meas_x_m, meas_y_m, meas_theta_rad, meas_pitch_rad, meas_roll_rad,
   meas_v_sl_mps, meas_v_sr_mps`` (NaN where a sensor gave nothing).
-* reference at the time the step tracked: ``ref_t_s, ref_s_m, ref_x_m, ref_y_m, ref_z_m,
-  ref_theta_rad, ref_curvature_per_m, ref_speed_mps, ref_pitch_rad, ref_roll_rad``.
+* reference at the same time (start + t): ``ref_t_s, ref_s_m, ref_x_m, ref_y_m, ref_z_m,
+  ref_theta_rad, ref_curvature_per_m, ref_speed_mps, ref_pitch_rad, ref_roll_rad``, and the
+  reference time the controller actually tracked, ``ctrl_ref_t_s`` (it differs after a re-sync).
 * command: ``cmd_v_sl_mps, cmd_v_sr_mps``, ``status`` (str), ``faults`` (str, ``;``-joined),
   ``solve_ms, step_ms, iterations, slack, deadline_missed`` (bool).
 * estimate: ``k1 .. k6`` and the ICR in use ``est_yl_m, est_yr_m, est_xc_m``.
@@ -44,7 +45,7 @@ _FLOAT_COLUMNS = (
     "meas_t_s", "meas_x_m", "meas_y_m", "meas_theta_rad", "meas_pitch_rad", "meas_roll_rad",
     "meas_v_sl_mps", "meas_v_sr_mps",
     "ref_t_s", "ref_s_m", "ref_x_m", "ref_y_m", "ref_z_m", "ref_theta_rad",
-    "ref_curvature_per_m", "ref_speed_mps", "ref_pitch_rad", "ref_roll_rad",
+    "ref_curvature_per_m", "ref_speed_mps", "ref_pitch_rad", "ref_roll_rad", "ctrl_ref_t_s",
     "cmd_v_sl_mps", "cmd_v_sr_mps", "solve_ms", "step_ms", "slack",
     "k1", "k2", "k3", "k4", "k5", "k6", "est_yl_m", "est_yr_m", "est_xc_m",
 )

@@ -98,6 +98,7 @@ def _row(t: float, state: PlantState, speeds: np.ndarray, icr: np.ndarray, m: Me
         "ref_theta_rad": float(ref.theta_rad), "ref_curvature_per_m": float(ref.curvature_per_m),
         "ref_speed_mps": float(ref.speed_mps), "ref_pitch_rad": float(ref.pitch_rad),
         "ref_roll_rad": float(ref.roll_rad),
+        "ctrl_ref_t_s": cmd.reference_time_s,
         "cmd_v_sl_mps": cmd.v_sl_mps, "cmd_v_sr_mps": cmd.v_sr_mps, "status": cmd.status.value,
         "faults": ";".join(cmd.faults), "solve_ms": cmd.solve_time_ms, "step_ms": cmd.step_time_ms,
         "iterations": cmd.iterations, "slack": cmd.slack, "deadline_missed": cmd.deadline_missed,
@@ -122,10 +123,14 @@ def _metadata(setup: SimulationSetup) -> dict[str, Any]:
 
 
 def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | None = None,
-                   solve_observer: Callable[..., None] | None = None) -> RunLog:
+                   solve_observer: Callable[..., None] | None = None,
+                   controller_factory: Callable[[SimulationSetup], TrackingController]
+                   | None = None) -> RunLog:
     """Run a built :class:`~trackmpc.scenario.SimulationSetup` (see :func:`simulate`).
 
-    ``solve_observer`` is passed to the controller (see ``TrackingController``).
+    ``solve_observer`` is passed to the controller (see ``TrackingController``);
+    ``controller_factory(setup)`` builds the controller instead (for example one that injects
+    faults, :mod:`trackmpc.reliability`).
     """
     period = setup.controller.period_s
     n_steps = int(math.floor(setup.duration_s / period + 1e-9))
@@ -137,8 +142,11 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
     actuators.reset()
     plant = setup.plant
     state = plant.initial_state(np.array(setup.start_pose))
-    controller = TrackingController(setup.controller_vehicle, setup.controller, setup.reference,
-                                    solve_observer=solve_observer)
+    if controller_factory is not None:
+        controller = controller_factory(setup)
+    else:
+        controller = TrackingController(setup.controller_vehicle, setup.controller,
+                                        setup.reference, solve_observer=solve_observer)
     load = np.zeros(2)
     icr = np.full(3, np.nan)
     rows: list[dict[str, Any]] = []
@@ -148,7 +156,9 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
         t = k * period
         speeds = actuators.speeds_mps
         measurement = sensors.measure(t, state, speeds, period)
-        ref = setup.reference.sample(controller.reference_time_s)
+        # Deviations are measured against the reference at the same time (the paper's metric),
+        # whatever clock the controller tracks internally (it may re-sync after a fault).
+        ref = setup.reference.sample(setup.reference.start_time_s + t)
         try:
             command = controller.step(measurement)
         except Exception as exc:  # noqa: BLE001 - record why the run ended, keep the log

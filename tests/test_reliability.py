@@ -1,0 +1,137 @@
+"""The fault study (trackmpc.reliability) and a 5-minute long run of the controller.
+
+Every fault case runs in the full closed loop (simulator sensors, actuators, kinematic plant of
+``paper-sim``) for 20 s with the fault at 6 s, and must: keep every command finite and inside the
+amplitude and increment limits (stops included), name the fault, stop when the case says so (and
+only then) and recover when the fault clears.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from trackmpc.interfaces import Status
+from trackmpc.reliability import (FAULT_CASES, ControllerFault, FaultInjectingController,
+                                  command_violations, fault_table_markdown, long_run,
+                                  plot_fault_study, run_closed_loop, run_fault_study)
+from trackmpc.scenario import build, load_scenario
+from trackmpc.sim.simulate import simulate
+
+DURATION_S, FAULT_START_S = 20.0, 6.0
+
+
+@pytest.fixture(scope="module")
+def study():
+    return {r.name: r for r in run_fault_study("paper-sim", duration_s=DURATION_S,
+                                               fault_start_s=FAULT_START_S)}
+
+
+def test_the_study_covers_every_fault_of_the_issue():
+    kinds = {f.kind.value for c in FAULT_CASES.values() for f in c.sensor_faults}
+    kinds |= {f.kind for c in FAULT_CASES.values() for f in c.controller_faults}
+    assert kinds >= {"gnss_dropout", "position_outlier", "heading_flip", "imu_spike",
+                     "encoder_freeze", "timestamp_repeat", "timestamp_out_of_order",
+                     "timestamp_jump", "solver_failure", "estimator_divergence",
+                     "nonfinite_fields"}
+    durations = {f.duration_s for f in FAULT_CASES["gnss_dropout_1s"].sensor_faults} | \
+        {f.duration_s for f in FAULT_CASES["gnss_dropout_5s"].sensor_faults} | \
+        {f.duration_s for f in FAULT_CASES["gnss_dropout_permanent"].sensor_faults}
+    assert durations == {1.0, 5.0, math.inf}
+
+
+@pytest.mark.parametrize("name", list(FAULT_CASES))
+def test_fault_case_is_safe_names_the_fault_stops_and_recovers_as_specified(study, name):
+    r = study[name]
+    case = FAULT_CASES[name]
+    assert r.violations == 0
+    assert r.expected_faults_seen, r.faults_seen
+    if case.expect_stop is not None:
+        assert r.stopped == case.expect_stop, r.status_counts
+    assert r.recovered == case.expect_recovery, r.status_counts
+    assert r.passed
+    assert r.max_cm < 5.0  # no excursion: the fault-free maximum is ~0.5 cm here
+    last = r.log["status"][-1]
+    if case.expect_recovery:
+        assert last in ("ok", Status.SOLVER_SLOW_PLAN.value)  # (a late step is timing, not fault)
+    else:
+        assert last == "stopped"
+
+
+def test_dead_reckoning_is_bounded_by_the_configured_limit(study):
+    # 1 s default: 10 dead-reckoned steps (+1 for the rounding of 10 x 0.1 s), then a stop
+    assert study["gnss_dropout_5s"].status_counts["dead_reckoning"] == 11
+    assert study["gnss_dropout_5s_dr5s"].status_counts["dead_reckoning"] == 50
+    assert "stopped" not in study["gnss_dropout_5s_dr5s"].status_counts
+    permanent = study["gnss_dropout_permanent"].log
+    t = permanent["t_s"]
+    stopped = np.asarray(permanent["status"]) == Status.STOPPED.value
+    assert stopped[t > FAULT_START_S + 2.0].all()  # DR 1 s + deceleration, then held at zero
+    u = np.stack([permanent["cmd_v_sl_mps"], permanent["cmd_v_sr_mps"]], axis=1)
+    assert np.all(u[t > FAULT_START_S + 2.0] == 0.0)
+
+
+def test_a_heading_flip_is_bridged_not_adopted(study):
+    r = study["heading_flip"]
+    assert r.max_cm < 3.0  # adopting the flipped heading turned the vehicle around (1.5 m)
+    assert "gnss_heading_outlier" in r.faults_seen and r.recovered
+
+
+def test_a_diverging_estimator_never_reaches_the_model(study):
+    log = study["estimator_divergence"].log
+    k = np.stack([log[f"k{i}"] for i in range(1, 7)], axis=1)
+    assert np.all(np.isfinite(k)) and np.max(np.abs(k)) <= 2.0
+
+
+def test_table_and_figure(study, tmp_path):
+    results = list(study.values())
+    table = fault_table_markdown(results)
+    assert table.count("\n") == len(results) + 3
+    for r in results:
+        assert f"| {r.name} | {r.mean_cm:.2f} | {r.max_cm:.2f} |" in table
+    path = plot_fault_study(results, tmp_path / "faults")
+    assert path.suffix == ".png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["faults.png"]  # atomic: no temp file left
+
+
+def test_closed_loop_helper_reproduces_the_simulator():
+    sc = load_scenario("paper-sim", {"duration_s": 4.0})
+    ours = run_closed_loop(build(sc))
+    theirs = simulate(sc)
+    for column in theirs.columns:
+        if theirs[column].dtype == object or column.endswith("_ms"):
+            continue  # strings compared below; wall times differ
+        np.testing.assert_array_equal(ours[column], theirs[column], err_msg=column)
+    assert list(ours["status"]) == list(theirs["status"])
+
+
+def test_injection_wrapper_without_faults_is_the_plain_controller():
+    setup = build(load_scenario("paper-sim", {"duration_s": 3.0}))
+    plain = run_closed_loop(setup)
+    wrapped = run_closed_loop(setup, lambda s: FaultInjectingController(
+        s.controller_vehicle, s.controller, s.reference,
+        faults=[ControllerFault(kind="solver_failure", t_start_s=100.0, duration_s=1.0)]))
+    np.testing.assert_array_equal(plain["cmd_v_sl_mps"], wrapped["cmd_v_sl_mps"])
+    assert command_violations(plain) == 0
+
+
+def test_command_violations_counts_a_too_large_step():
+    log = run_closed_loop(build(load_scenario("paper-sim", {"duration_s": 1.0})))
+    data = {c: np.array(log[c]) for c in log.columns}
+    data["cmd_v_sl_mps"][5] += 0.2
+    bad = type(log)(data, log.metadata)
+    assert command_violations(bad) == 2  # the jump up and the jump back
+
+
+def test_five_minute_run_has_no_deadline_miss_no_leak_and_bounded_state():
+    r = long_run(300.0, warmup_s=30.0)
+    assert r.steps == 3000
+    assert r.deadline_misses == 0
+    assert r.violations == 0
+    assert r.memory_growth_bytes < 1 * 2**20  # Python heap after warm-up (measured: ~5 kB)
+    assert r.max_window_length <= 20
+    assert r.max_abs_k <= 2.0
+    assert r.max_cte_m < 0.05
+    assert r.status_counts["stopped"] > 0 and r.status_counts["ok"] > 2500  # faults did happen
