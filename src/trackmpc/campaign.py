@@ -103,7 +103,7 @@ from pydantic import (
 
 from trackmpc.control.controller import PRESETS
 from trackmpc.fileio import atomic_write_bytes, atomic_write_text
-from trackmpc.scenario import Scenario, merge_specs
+from trackmpc.scenario import Scenario, merge_specs, parse_yaml
 
 __all__ = [
     "COUNT_COLUMNS",
@@ -436,13 +436,7 @@ def load_campaign(source: str | Path | Mapping[str, Any]) -> CampaignSpec:
                                     f"({', '.join(builtin_campaigns()) or 'none'}) nor a YAML "
                                     "file")
             text = entry.read_text()
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-            raise CampaignError(f"campaign {label!r} is not valid YAML{where}: "
-                                f"{getattr(exc, 'problem', exc)}") from None
+        data = parse_yaml(text, f"campaign {label!r}", CampaignError)
     if not isinstance(data, dict):
         raise CampaignError(f"campaign {label!r} must be a mapping of the keys "
                             f"{', '.join(CampaignSpec.model_fields)}")

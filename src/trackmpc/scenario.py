@@ -267,6 +267,17 @@ def builtin_scenarios() -> dict[str, str]:
     return out
 
 
+def parse_yaml(text: str, label: str, error: type[ValueError]) -> Any:
+    """``yaml.safe_load`` whose failure is one ``error`` naming ``label``, line and column."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise error(f"{label} is not valid YAML{where}: "
+                    f"{getattr(exc, 'problem', exc)}") from None
+
+
 def _read(source: str | Path, base_dir: Path | None) -> tuple[dict[str, Any], Path | None]:
     """The raw mapping of a built-in name or a YAML path, and the folder it came from."""
     text_source = str(source)
@@ -285,13 +296,7 @@ def _read(source: str | Path, base_dir: Path | None) -> tuple[dict[str, Any], Pa
             raise ScenarioError(f"scenario {text_source!r} is not a built-in "
                                 f"({', '.join(builtin_scenarios())}) nor a YAML file")
         text, folder = entry.read_text(), None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ScenarioError(f"scenario {text_source!r} is not valid YAML{where}: "
-                            f"{getattr(exc, 'problem', exc)}") from None
+    data = parse_yaml(text, f"scenario {text_source!r}", ScenarioError)
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario {text_source!r} must be a YAML mapping of the top-level "
                             "keys (name, reference, terrain, ...)")
