@@ -1,4 +1,4 @@
-"""The ``trackmpc`` command: simulate, compare, ablate, reproduce, bench, scenarios, campaign.
+"""The ``trackmpc`` command: simulate, compare, ablate, reproduce, bench, faults, scenarios, campaign.
 
 The CLI owns the console (rich tables and progress bars on stderr, so ``--json`` output on
 stdout stays machine-readable).  Bad input (an unknown scenario, invalid YAML, a wrong field, an
@@ -263,6 +263,24 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_faults(args: argparse.Namespace) -> int:
+    from trackmpc.experiments import prepare_output
+    from trackmpc.fileio import atomic_write_text
+    from trackmpc.reliability import fault_table_markdown, plot_fault_study, run_fault_study
+
+    out = prepare_output(args.out, args.overwrite)
+    with _progress(not args.quiet, "faults") as update:
+        results = run_fault_study(args.scenario, seed=args.seed,
+                                  progress=lambda name: update(name, 1.0))
+    table = fault_table_markdown(results)
+    atomic_write_text(out / "fault_study.md", table)
+    figure = plot_fault_study(results, out / "fault_study.png")
+    console = _console(stderr=False)
+    console.print(table)
+    console.print(f"table and figure written to {out} ({figure.name})")
+    return 0 if all(r.passed for r in results) else 1
+
+
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if getattr(args, "seed", None) is not None:
@@ -316,6 +334,14 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--json", action="store_true")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_bench)
+    c = sub.add_parser("faults", help="closed-loop fault study: each sensor/solver fault vs "
+                                      "the fault-free run")
+    c.add_argument("scenario", metavar="SCENARIO", nargs="?", default="paper-sim")
+    c.add_argument("--seed", type=int)
+    c.add_argument("--out", default="fault-study")
+    c.add_argument("--overwrite", action="store_true")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=cmd_faults)
     c = sub.add_parser("scenarios", help="list the built-in scenarios")
     c.set_defaults(func=cmd_scenarios)
     c = sub.add_parser("campaign", help="run a Monte-Carlo campaign")

@@ -351,7 +351,10 @@ class Terrain(ABC):
         return data
 
     def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int) -> Any:
-        raise NotImplementedError
+        """Hook of the scalar fast path: terrains that offer one override it (and
+        ``_fast_resting_pose``); the others never reach it and take the vectorised path."""
+        raise TypeError(f"{type(self).__name__} has no scalar fast path; "
+                        "resting_pose() uses the vectorised one for it")
 
     def attitude(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
                  method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE

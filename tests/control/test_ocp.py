@@ -121,3 +121,17 @@ def test_config_errors_name_the_field():
         OcpConfig(q_weights=(1.0, 2.0))
     with pytest.raises(ValueError, match="qp_solver"):
         OcpConfig(qp_solver="gurobi")
+
+
+def test_compiled_and_virtual_machine_functions_agree():
+    """JIT is an optimisation only: without a compiler the same problem gives the same answer."""
+    from trackmpc.fastfn import JitMode
+
+    rng = np.random.default_rng(21)
+    vm = TrackingOcp(OcpConfig(jit=JitMode.OFF))
+    jit = TrackingOcp(OcpConfig(jit=JitMode.ON))
+    for _ in range(5):
+        params, guess = random_problem(rng)
+        a, b = vm.solve(params, guess), jit.solve(params, guess)
+        np.testing.assert_allclose(a.z, b.z, atol=1e-12)
+        assert a.cost == pytest.approx(b.cost, rel=1e-12)
