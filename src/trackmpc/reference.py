@@ -5,9 +5,11 @@ Construction (:meth:`Reference.from_waypoints`)
 1. Waypoints ``(N, 2)`` or ``(N, 3)`` (X east, Y north[, Z up], m).  Consecutive waypoints closer
    than ``DUPLICATE_TOLERANCE_M`` in the horizontal plane are dropped (the first is kept).
 2. A curve ``P(u)`` is fitted over the horizontal chord length ``u``: an interpolating cubic
-   B-spline (not-a-knot ends) when ``smoothing == 0``, otherwise a smoothing spline
+   spline (clamped ends, see below) when ``smoothing == 0``, otherwise a smoothing spline
    (``scipy.interpolate.splprep`` with ``s = smoothing``, an upper bound on the sum of squared
-   residuals in m^2).  A third column (Z) is fitted by the same spline.
+   residuals in m^2).  A third column (Z) is fitted by the same spline.  The interpolating
+   spline's end tangents are those of the parabola through the three end points (not-a-knot
+   ends overshoot on sparse waypoints).
 3. The curve is resampled evenly in horizontal arc length ``s`` (spacing ``<= sample_spacing_m``).
 4. Heading ``theta(s) = atan2(y', x')`` from the spline derivative, unwrapped (continuous, not
    wrapped to (-pi, pi]); curvature ``kappa(s)`` by Eq. 6 (:func:`trackmpc.feedforward.curvature`,
@@ -46,7 +48,7 @@ from enum import Enum
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline, splprep
+from scipy.interpolate import BSpline, CubicSpline, make_interp_spline, splprep
 from scipy.spatial import cKDTree
 
 from trackmpc.feedforward import curvature
@@ -645,12 +647,31 @@ def _clean_waypoints(waypoints: Any) -> np.ndarray:
     return w
 
 
+def _end_tangent(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """dP/du at u[0] of the parabola through three points (non-uniform 3-point difference),
+    scaled to unit horizontal speed (u is chord length)."""
+    h1, h2 = u[1] - u[0], u[2] - u[1]
+    d = (-(2 * h1 + h2) / (h1 * (h1 + h2)) * p[0] + (h1 + h2) / (h1 * h2) * p[1]
+         - h1 / (h2 * (h1 + h2)) * p[2])
+    norm = float(np.hypot(d[0], d[1]))
+    return d / norm if norm > 0 else d
+
+
 def _fit_curve(pts: np.ndarray, smoothing: float) -> tuple[Callable[..., np.ndarray], float]:
     """Spline P(u) over cumulative horizontal chord length; returns it and the end parameter."""
     u = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))))
     k = min(3, len(pts) - 1)
     if smoothing == 0.0:
-        return make_interp_spline(u, pts, k=k), float(u[-1])
+        if k < 3:
+            return make_interp_spline(u, pts, k=k), float(u[-1])
+        # Clamped ends with the tangent of the parabola through the three end points: a
+        # not-a-knot spline through sparse waypoints overshoots badly at the ends (measured: a
+        # 45 m U-shaped route of 5 waypoints became 98 m, starting backwards), natural ends bend
+        # the end heading of dense data (3.6 mrad on a 5 cm-sampled circle); this is
+        # second-order accurate on dense data and tame on sparse waypoints.
+        start = _end_tangent(pts[:3], u[:3])
+        end = -_end_tangent(pts[::-1][:3], u[-1] - u[::-1][:3])
+        return CubicSpline(u, pts, bc_type=((1, start), (1, end))), float(u[-1])
     (knots, coeffs, degree), _ = splprep(list(pts.T), u=u, k=k, s=smoothing)
     n_coef = len(knots) - degree - 1
     return BSpline(knots, np.column_stack([c[:n_coef] for c in coeffs]), degree), float(u[-1])

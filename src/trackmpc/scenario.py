@@ -184,6 +184,7 @@ class ActuatorsSpec(_Strict):
 
 
 class ControllerSpec(_Strict):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     variant: str = "improved"
     limits: Literal["table2", "derived"] = "table2"
     max_speed_mps: float | None = Field(None, gt=0)
@@ -460,8 +461,11 @@ def _limits(spec: ControllerSpec, vehicle: VehicleParams, reference: Reference) 
         kappa = float(abs(reference.curvature_per_m).max())
         radius = 1.0 / kappa if kappa > 1e-6 else math.inf
         base = derive_limits(vehicle, float(reference.speed_mps.max()), radius).limits
-    return InputLimits(max_speed_mps=spec.max_speed_mps or base.max_speed_mps,
-                       max_increment_mps=spec.max_increment_mps or base.max_increment_mps)
+    try:
+        return InputLimits(max_speed_mps=spec.max_speed_mps or base.max_speed_mps,
+                           max_increment_mps=spec.max_increment_mps or base.max_increment_mps)
+    except ValueError as exc:
+        raise ScenarioError(f"field controller.limits: {exc}") from None
 
 
 def build_controller_config(spec: ControllerSpec, vehicle: VehicleParams,
@@ -471,7 +475,12 @@ def build_controller_config(spec: ControllerSpec, vehicle: VehicleParams,
     ocp_fields = {k: getattr(spec, k) for k in ("horizon_steps", "control_steps", "q_weights",
                                                 "r_weights", "s_weights", "solver")
                   if getattr(spec, k) is not None}
-    ocp: OcpConfig = replace(base.ocp, limits=_limits(spec, vehicle, reference), **ocp_fields)
+    try:
+        ocp: OcpConfig = replace(base.ocp, limits=_limits(spec, vehicle, reference), **ocp_fields)
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(f"field controller: {exc}") from None
     ctrl_fields = {k: getattr(spec, k) for k in ("model", "attitude", "slip_estimation",
                                                  "input_reference", "initial_guess",
                                                  "sideslip_compensation", "deadline_s",
@@ -479,11 +488,11 @@ def build_controller_config(spec: ControllerSpec, vehicle: VehicleParams,
                                                  "resync_distance_m")
                    if getattr(spec, k) is not None}
     estimator = base.estimator
-    if spec.estimator_prior_weight is not None:
-        estimator = replace(estimator, prior_weight=spec.estimator_prior_weight)
-    if spec.estimator_window_samples is not None:
-        estimator = replace(estimator, window_samples=spec.estimator_window_samples)
     try:
+        if spec.estimator_prior_weight is not None:
+            estimator = replace(estimator, prior_weight=spec.estimator_prior_weight)
+        if spec.estimator_window_samples is not None:
+            estimator = replace(estimator, window_samples=spec.estimator_window_samples)
         return replace(base, ocp=ocp, estimator=estimator, **ctrl_fields)
     except ValueError as exc:
         raise ScenarioError(f"field controller: {exc}") from None
