@@ -77,6 +77,7 @@ import logging
 import math
 import re
 import signal
+import threading
 import time
 import types
 import uuid
@@ -582,12 +583,24 @@ def _failed_row(task: RunTask, exc: BaseException, wall_s: float, cpu_s: float =
     return row
 
 
+#: Runs in one process are serialised: CasADi evaluation in concurrent threads of a process is
+#: not reproducible (found in CI: a Dask worker with two threads changed one run's metrics).
+#: Parallelism comes from processes (the local pool, Dask workers with processes=True).
+_RUN_LOCK = threading.Lock()
+
+
 def run_task(task: RunTask) -> dict[str, Any]:
     """Execute one run and return its table row.
 
     Never raises for a failing run (any ``Exception`` from loading, building, simulating or
     scoring becomes ``status = "failed"`` with the error); KeyboardInterrupt propagates.
+    Thread-safe: runs of one process are serialised (see ``_RUN_LOCK``).
     """
+    with _RUN_LOCK:
+        return _run_task(task)
+
+
+def _run_task(task: RunTask) -> dict[str, Any]:
     from trackmpc.metrics import compute_metrics
     from trackmpc.scenario import build, load_scenario
     from trackmpc.sim.simulate import simulate_setup
