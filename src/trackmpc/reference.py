@@ -24,8 +24,10 @@ Construction (:meth:`Reference.from_waypoints`)
    under the vehicle centre and pitch/roll are :meth:`trackmpc.terrain.Terrain.resting_pose` at the
    path heading (pitch positive nose down, roll positive left side up); without one they are 0.
 
-The path is always driven forwards: reversing (cusps) is not supported, and a waypoint sequence
-that doubles back produces a tight loop in the spline rather than a reversal.
+The path is always driven forwards: reversing is not supported.  A waypoint sequence that doubles
+back gives either a tight loop in the spline or, for collinear waypoints, a cusp (a heading jump
+of ~180 deg); :class:`~trackmpc.control.controller.TrackingController` rejects a reference with a
+cusp at construction, naming its arc length.
 
 Look-ups
 --------
