@@ -313,7 +313,7 @@ def test_stopping_freezes_the_reference_so_the_vehicle_resumes_where_it_stopped(
 def test_an_internal_error_stops_within_the_limits_and_tracking_recovers(closed_loop, monkeypatch):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)
     ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
-    horizon = ctrl._horizon_inputs
+    horizon = ctrl._input_reference
     calls = {"n": 0}
 
     def broken(*args, **kwargs):  # a bug that bites on steps 40-59
@@ -322,7 +322,7 @@ def test_an_internal_error_stops_within_the_limits_and_tracking_recovers(closed_
             raise ZeroDivisionError("injected")
         return horizon(*args, **kwargs)
 
-    monkeypatch.setattr(ctrl, "_horizon_inputs", broken)
+    monkeypatch.setattr(ctrl, "_input_reference", broken)
     out = closed_loop(ctrl, steps=100)
     assert_limits(out["cmd"])
     assert "internal_error:ZeroDivisionError" in out["cmd"][40].faults

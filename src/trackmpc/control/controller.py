@@ -529,33 +529,38 @@ class TrackingController:
             return
         self._state.estimate = estimate
 
-    def _horizon_inputs(self, tau: float, k: np.ndarray) -> tuple[np.ndarray, Any]:
-        """Reference horizon samples (i = 0..Np) and u_ref for i = 0..Nc-1."""
-        cfg = self.config
-        ocp = cfg.ocp
-        ref = self.reference.horizon(tau, ocp.horizon_steps, cfg.period_s)
-        nc = ocp.control_steps
-        speed, kappa = ref.speed_mps[:nc], ref.curvature_per_m[:nc]
-        mode = cfg.input_reference
-        vmax = ocp.limits.max_speed_mps
-        if mode is InputReference.ZERO:
-            u_ref = np.zeros((nc, 2))
-        elif mode is InputReference.STRAIGHT:
-            u_ref = np.clip(np.stack([speed, speed], axis=1), -vmax, vmax)
-        else:
-            u_ref = feedforward_speeds(speed, kappa, self.vehicle.track_gauge_m, vmax)
-            if mode is InputReference.CURVATURE_SLIP_AWARE:
-                icr = self.slip_map.icr(k, u_ref[:, 0], u_ref[:, 1])
-                u_ref = feedforward_speeds(speed, kappa, self.vehicle.track_gauge_m, vmax, icr)
-        return u_ref, ref
+    def _feedforward(self, ref: Any) -> np.ndarray:
+        """The paper's feed-forward (Eqs. 7-10) at every horizon sample, shape (Np + 1, 2).
 
-    def _crab_angle(self, ref: Any, k: np.ndarray) -> np.ndarray:
-        """Side-slip angle atan2(v_y, v_x) of the estimated geometry along the horizon (Np,)."""
-        speed, kappa = ref.speed_mps[1:], ref.curvature_per_m[1:]
-        u = feedforward_speeds(speed, kappa, self.vehicle.track_gauge_m,
-                               self.config.ocp.limits.max_speed_mps)
-        icr = self.slip_map.icr(k, u[:, 0], u[:, 1])
-        v_x, v_y, _ = body_velocity(u[:, 0], u[:, 1], icr)
+        Computed once per step; the input reference, the initial guess and the crab angle all
+        take their slices of it.
+        """
+        return feedforward_speeds(ref.speed_mps, ref.curvature_per_m,
+                                  self.vehicle.track_gauge_m, self.config.ocp.limits.max_speed_mps)
+
+    def _input_reference(self, ref: Any, ff: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """u_ref for i = 0..Nc-1 (the R-weighted term of Eq. 11), shape (Nc, 2)."""
+        cfg = self.config
+        nc = cfg.ocp.control_steps
+        mode = cfg.input_reference
+        if mode is InputReference.ZERO:
+            return np.zeros((nc, 2))
+        speed = ref.speed_mps[:nc]
+        if mode is InputReference.STRAIGHT:
+            vmax = cfg.ocp.limits.max_speed_mps
+            return np.clip(np.stack([speed, speed], axis=1), -vmax, vmax)
+        if mode is InputReference.CURVATURE_SLIP_AWARE:
+            icr = self.slip_map.icr(k, ff[:nc, 0], ff[:nc, 1])
+            return feedforward_speeds(speed, ref.curvature_per_m[:nc],
+                                      self.vehicle.track_gauge_m,
+                                      cfg.ocp.limits.max_speed_mps, icr)
+        return ff[:nc]
+
+    def _crab_angle(self, ff: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Side-slip angle atan2(v_y, v_x) of the estimated geometry at the feed-forward inputs
+        ``ff`` (shape (M, 2)); 0 where the forward speed vanishes."""
+        icr = self.slip_map.icr(k, ff[:, 0], ff[:, 1])
+        v_x, v_y, _ = body_velocity(ff[:, 0], ff[:, 1], icr)
         return np.where(np.abs(v_x) > 1e-3, np.arctan2(v_y, np.abs(v_x)), 0.0)
 
     def _attitude_horizon(self, ref: Any) -> np.ndarray:
@@ -592,14 +597,15 @@ class TrackingController:
                dead_reckoning: bool) -> Command:
         st, cfg = self._state, self.config
         k = self.slip_k
-        u_ref, ref = self._horizon_inputs(tau, k)
-        u_ff = u_ref if cfg.input_reference is not InputReference.ZERO else \
-            feedforward_speeds(ref.speed_mps[:cfg.ocp.control_steps],
-                               ref.curvature_per_m[:cfg.ocp.control_steps],
-                               self.vehicle.track_gauge_m, cfg.ocp.limits.max_speed_mps)
+        ref = self.reference.horizon(tau, cfg.ocp.horizon_steps, cfg.period_s)
+        ff = self._feedforward(ref)
+        u_ref = self._input_reference(ref, ff, k)
+        # the initial guess / fallback: the input reference unless that is zero
+        u_ff = ff[:cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO \
+            else u_ref
         heading = ref.theta_rad[1:]
         if cfg.sideslip_compensation:
-            heading = heading - self._crab_angle(ref, k)
+            heading = heading - self._crab_angle(ff[1:], k)
         params = OcpParameters(
             pose=pose, last_input=st.last_u,
             reference_poses=np.stack([ref.x_m[1:], ref.y_m[1:], heading], axis=1),
