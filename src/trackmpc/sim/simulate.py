@@ -149,6 +149,7 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
                                         setup.reference, solve_observer=solve_observer)
     load = np.zeros(2)
     icr = np.full(3, np.nan)
+    share = _inertia_share(plant, actuators)
     rows: list[dict[str, Any]] = []
     meta = _metadata(setup)
     end_reason = "completed"
@@ -167,7 +168,7 @@ def simulate_setup(setup: SimulationSetup, progress: Callable[[float], None] | N
             break
         rows.append(_row(t, state, speeds, icr, measurement, ref, command))
         state, load, icr, failure = _advance(plant, state, actuators, sensors, command, load, icr,
-                                             dt, n_couple)
+                                             dt, n_couple, share)
         if failure:
             end_reason = failure
             _LOG.error("run %s ended at t = %.1f s: %s", setup.scenario.name, t, failure)
@@ -187,37 +188,46 @@ def _track_ground_speeds(state: PlantState, half_gauge_m: float) -> np.ndarray:
                      state.v_x_mps + state.omega_radps * half_gauge_m])
 
 
-def _resistive_load(plant: Any, before: PlantState, after: PlantState, load: np.ndarray,
-                    actuators: TrackActuators, dt: float) -> np.ndarray:
-    """The load torque the actuators must see: the plant's sprocket torque less the inertia share.
+def _inertia_share(plant: Any, actuators: TrackActuators) -> float:
+    """(m/2) r (kg m) for a plant that integrates the vehicle's inertia itself, else 0.
 
     The actuator model carries half the vehicle mass in its inertia (the track is tied to the
-    vehicle through the soil).  A plant that integrates the vehicle's inertia itself (the dynamic
-    plant) returns a sprocket torque that includes that same inertial force; passing it on would
-    count the vehicle mass twice and, on stiff soils (heavy clay: K = 6 mm, c = 69 kPa), makes the
-    explicit 50 Hz coupling drive a saturated track backwards.  So the inertial part
-    ``(m/2) a_track r`` is removed, leaving rolling, grade and turning resistance.
+    vehicle through the soil).  A plant that integrates the vehicle's inertia (the dynamic plant)
+    returns a sprocket torque that includes that same inertial force; passing it on would count
+    the vehicle mass twice and, on stiff soils (heavy clay: K = 6 mm, c = 69 kPa), makes the
+    explicit 50 Hz coupling drive a saturated track backwards.  :func:`_resistive_load` removes
+    ``(m/2) a_track r``, leaving rolling, grade and turning resistance.
     """
     if not getattr(plant, "models_inertia", False):
+        return 0.0
+    vehicle = actuators.vehicle
+    return 0.5 * vehicle.mass_properties().mass_kg * vehicle.sprocket_radius_m
+
+
+def _resistive_load(before: PlantState, after: PlantState, load: np.ndarray, share: float,
+                    half_gauge_m: float, dt: float) -> np.ndarray:
+    """The load torque the actuators must see: the plant's sprocket torque less the inertia
+    share (see :func:`_inertia_share`)."""
+    if share == 0.0:
         return load
-    half = 0.5 * actuators.vehicle.track_gauge_m
-    accel = (_track_ground_speeds(after, half) - _track_ground_speeds(before, half)) / dt
-    share = 0.5 * actuators.vehicle.mass_properties().mass_kg * actuators.vehicle.sprocket_radius_m
+    accel = (_track_ground_speeds(after, half_gauge_m)
+             - _track_ground_speeds(before, half_gauge_m)) / dt
     return load - share * accel
 
 
 def _advance(plant: Any, state: PlantState, actuators: TrackActuators, sensors: SensorSuite,
-             command: Command, load: np.ndarray, icr: np.ndarray, dt: float, n: int
-             ) -> tuple[PlantState, np.ndarray, np.ndarray, str | None]:
+             command: Command, load: np.ndarray, icr: np.ndarray, dt: float, n: int,
+             share: float) -> tuple[PlantState, np.ndarray, np.ndarray, str | None]:
     """One control period of actuator and plant coupling; returns a failure reason or None."""
     u = command.u
+    half = 0.5 * actuators.vehicle.track_gauge_m
     for _ in range(n):
         speeds = actuators.step(u, load, dt)
         try:
             result = plant.step(state, speeds, dt)
         except (ValueError, FloatingPointError) as exc:
             return state, load, icr, f"plant failed: {exc}"
-        load = _resistive_load(plant, state, result.state, result.load_torque_nm, actuators, dt)
+        load = _resistive_load(state, result.state, result.load_torque_nm, share, half, dt)
         state, icr = result.state, result.icr
         sensors.accumulate(speeds, dt)
         if not state.is_finite():
