@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 
-def eq5_log(k_true, duration_s=300.0, seed=0, position_sigma_m=0.01, heading_sigma_rad=0.0035,
-            imu_sigma_rad=0.002, segment=None):
+def eq5_log(
+    k_true,
+    duration_s=300.0,
+    seed=0,
+    position_sigma_m=0.01,
+    heading_sigma_rad=0.0035,
+    imu_sigma_rad=0.002,
+    segment=None,
+):
     """A log of a plant whose slip IS the Eq. 5 map with ``k_true`` (so identify can recover it).
 
     Open-loop excitation: mean speed and turn rate are sums of sines, attitude varies slowly.
@@ -25,8 +32,9 @@ def eq5_log(k_true, duration_s=300.0, seed=0, position_sigma_m=0.01, heading_sig
     v = 0.3 + 0.1 * np.sin(2 * np.pi * t / 17.0)
     omega = 0.35 * np.sin(2 * np.pi * t / 11.0) + 0.15 * np.sin(2 * np.pi * t / 4.3)
     u = np.stack([v - half * omega, v + half * omega], axis=1)
-    att = np.stack([0.05 * np.sin(2 * np.pi * t / 23.0), 0.04 * np.cos(2 * np.pi * t / 19.0)],
-                   axis=1)
+    att = np.stack(
+        [0.05 * np.sin(2 * np.pi * t / 23.0), 0.04 * np.cos(2 * np.pi * t / 19.0)], axis=1
+    )
     poses = np.zeros((n, 3))
     for i in range(n - 1):
         icr = slip_map.icr(np.asarray(k_true, float), u[i, 0], u[i, 1])
@@ -36,8 +44,12 @@ def eq5_log(k_true, duration_s=300.0, seed=0, position_sigma_m=0.01, heading_sig
             pose = discrete_step(pose, u[i], icr, 0.025, pitch, roll, Integrator.RK4)
         poses[i + 1] = pose
     cols = {c: np.full(n, np.nan) for c in COLUMNS}
-    cols.update(iterations=np.zeros(n, dtype=np.int64), deadline_missed=np.zeros(n, dtype=bool),
-                status=np.full(n, "ok", dtype=object), faults=np.full(n, "", dtype=object))
+    cols.update(
+        iterations=np.zeros(n, dtype=np.int64),
+        deadline_missed=np.zeros(n, dtype=bool),
+        status=np.full(n, "ok", dtype=object),
+        faults=np.full(n, "", dtype=object),
+    )
     cols["t_s"] = cols["meas_t_s"] = t
     cols["meas_x_m"] = poses[:, 0] + rng.normal(0, position_sigma_m, n)
     cols["meas_y_m"] = poses[:, 1] + rng.normal(0, position_sigma_m, n)

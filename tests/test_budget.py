@@ -29,15 +29,22 @@ def test_switching_one_disturbance_off_leaves_the_others_on(name):
 def test_everything_off_is_clean_and_the_clean_scenarios_have_only_white_noise_and_terrain():
     spec = load_scenario("field-50kg").model_dump(mode="json")
     overrides = switch_off(spec, active_disturbances(spec))
-    assert active_disturbances(load_scenario("field-50kg", overrides).model_dump(mode="json")) \
-        == []
+    assert active_disturbances(load_scenario("field-50kg", overrides).model_dump(mode="json")) == []
     # two terrain parts off: both gone (the parts list is edited in turn, not replaced twice)
     both = switch_off(spec, [DISTURBANCES["ruts"], DISTURBANCES["roughness"]])
     assert [p["kind"] for p in both["terrain"]["parts"]] == ["plane"]
-    clean = {d.name for d in active_disturbances(
-        load_scenario("field-50kg-clean").model_dump(mode="json"))}
-    assert clean == {"rtk_white", "heading_noise", "imu_noise", "slope", "undulation",
-                     "drive_delay"}
+    clean = {
+        d.name
+        for d in active_disturbances(load_scenario("field-50kg-clean").model_dump(mode="json"))
+    }
+    assert clean == {
+        "rtk_white",
+        "heading_noise",
+        "imu_noise",
+        "slope",
+        "undulation",
+        "drive_delay",
+    }
 
 
 SMALL = """
@@ -55,12 +62,17 @@ def test_budget_shares_are_the_relative_drops(tmp_path):
     path = tmp_path / "small.yaml"
     path.write_text(SMALL)
     result = run_budget(path, "conventional", seeds=2, alone=True)
-    assert [r.name for r in result.rows] == ["rtk_white", "gnss_latency", "heading_noise",
-                                             "drive_gain_mismatch"]
+    assert [r.name for r in result.rows] == [
+        "rtk_white",
+        "gnss_latency",
+        "heading_noise",
+        "drive_gain_mismatch",
+    ]
     base = result.all_on["measured_lateral_cm"]
     for r in result.rows:
         assert r.share["measured_lateral_cm"] == pytest.approx(
-            (base - r.without["measured_lateral_cm"]) / base)
+            (base - r.without["measured_lateral_cm"]) / base
+        )
         assert r.alone is not None
     # every disturbance here adds error, alone and together
     white = result.rows[0]
@@ -76,9 +88,11 @@ def test_budget_shares_are_the_relative_drops(tmp_path):
 
 def test_budget_rejects_a_scenario_without_disturbances_and_bad_seeds(tmp_path):
     path = tmp_path / "quiet.yaml"
-    path.write_text("name: quiet\nreference: {shape: straight, params: {length_m: 3.0}}\n"
-                    "plant: {model: kinematic}\nsensors: {noise: false}\n"
-                    "actuators: {transport_delay_s: 0.0}\n")
+    path.write_text(
+        "name: quiet\nreference: {shape: straight, params: {length_m: 3.0}}\n"
+        "plant: {model: kinematic}\nsensors: {noise: false}\n"
+        "actuators: {transport_delay_s: 0.0}\n"
+    )
     with pytest.raises(InvalidParameterError, match="none of its disturbances"):
         run_budget(path)
     with pytest.raises(InvalidParameterError, match="seeds"):
@@ -89,12 +103,18 @@ def test_budget_command_writes_table_json_and_figure(tmp_path, capsys):
     path = tmp_path / "small.yaml"
     path.write_text(SMALL)
     out = tmp_path / "out"
-    assert main(["budget", str(path), "--seeds", "1", "--duration", "2", "--json", "--out",
-                 str(out)]) == 0
+    assert (
+        main(["budget", str(path), "--seeds", "1", "--duration", "2", "--json", "--out", str(out)])
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["controller"] == "conventional" and len(data["rows"]) == 4
-    assert {p.name for p in out.iterdir()} == {"budget.md", "budget.json", "budget.png",
-                                               ".trackmpc-manifest.json"}
+    assert {p.name for p in out.iterdir()} == {
+        "budget.md",
+        "budget.json",
+        "budget.png",
+        ".trackmpc-manifest.json",
+    }
     assert main(["budget", str(path), "--seeds", "0"]) == 2
 
 

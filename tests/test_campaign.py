@@ -51,10 +51,17 @@ def test_builtin_campaigns_load():
     names = cmp.builtin_campaigns()
     assert {"paper-question", "smoke"} <= set(names)
     paper = cmp.load_campaign("paper-question")
-    assert paper.grid == {"payload.mass_kg": [0, 50, 100],
-                          "plant.soil": ["compacted_orchard", "lete_sand"]}
-    assert set(paper.variants) == {"conventional", "improved", "improved-paper-lm",
-                                   "improved-plus", "feedforward-only"}
+    assert paper.grid == {
+        "payload.mass_kg": [0, 50, 100],
+        "plant.soil": ["compacted_orchard", "lete_sand"],
+    }
+    assert set(paper.variants) == {
+        "conventional",
+        "improved",
+        "improved-paper-lm",
+        "improved-plus",
+        "feedforward-only",
+    }
     assert paper.seeds.count == 20 and paper.n_runs == 3 * 2 * 5 * 20 == len(cmp.expand(paper))
     smoke = cmp.load_campaign("smoke")
     assert smoke.n_runs == 8 and smoke.duration_s == 8
@@ -67,10 +74,18 @@ def test_expansion_order_ids_and_overrides(tiny_spec):
     assert len({t.run_id for t in tasks}) == 8
     # scenario x grid point x seed x variant, variant innermost
     assert [(dict(t.grid)["payload.mass_kg"], t.seed_index, t.variant) for t in tasks[:4]] == [
-        (0, 0, "conventional"), (0, 0, "improved"), (0, 1, "conventional"), (0, 1, "improved")]
+        (0, 0, "conventional"),
+        (0, 0, "improved"),
+        (0, 1, "conventional"),
+        (0, 1, "improved"),
+    ]
     t = tasks[5]
-    assert t.overrides == {"duration_s": 6.0, "payload": {"mass_kg": 50},
-                           "controller": {"variant": "improved"}, "seed": t.seed}
+    assert t.overrides == {
+        "duration_s": 6.0,
+        "payload": {"mass_kg": 50},
+        "controller": {"variant": "improved"},
+        "seed": t.seed,
+    }
     # the expansion is a pure function of the spec
     again = cmp.expand(cmp.load_campaign(TINY))
     assert [(a.run_id, a.seed) for a in tasks] == [(b.run_id, b.seed) for b in again]
@@ -88,17 +103,26 @@ def test_seeds_are_paired_across_variants_and_spawned(tiny_spec):
     children = np.random.SeedSequence(7, spawn_key=(w0, w1)).spawn(2)
     expected = int(children[1].generate_state(1, np.uint64)[0]) & (2**63 - 1)
     assert cmp.derive_seed(7, "field-50kg", {"payload.mass_kg": 50}, 1) == expected
-    assert [t.seed for t in tasks if dict(t.grid)["payload.mass_kg"] == 50
-            and t.seed_index == 1] == [expected, expected]
+    assert [
+        t.seed for t in tasks if dict(t.grid)["payload.mass_kg"] == 50 and t.seed_index == 1
+    ] == [expected, expected]
 
 
 def test_run_ids_do_not_depend_on_other_runs():
-    base = {(t.variant, dict(t.grid)["payload.mass_kg"], t.seed_index): (t.run_id, t.seed)
-            for t in cmp.expand(cmp.load_campaign(TINY))}
-    bigger = dict(TINY, variants=["improved-plus", "improved", "conventional"],
-                  grid={"payload.mass_kg": [100, 50, 0.0]}, seeds={"count": 3, "base": 7})
-    other = {(t.variant, dict(t.grid)["payload.mass_kg"], t.seed_index): (t.run_id, t.seed)
-             for t in cmp.expand(cmp.load_campaign(bigger))}
+    base = {
+        (t.variant, dict(t.grid)["payload.mass_kg"], t.seed_index): (t.run_id, t.seed)
+        for t in cmp.expand(cmp.load_campaign(TINY))
+    }
+    bigger = dict(
+        TINY,
+        variants=["improved-plus", "improved", "conventional"],
+        grid={"payload.mass_kg": [100, 50, 0.0]},
+        seeds={"count": 3, "base": 7},
+    )
+    other = {
+        (t.variant, dict(t.grid)["payload.mass_kg"], t.seed_index): (t.run_id, t.seed)
+        for t in cmp.expand(cmp.load_campaign(bigger))
+    }
     for key, value in base.items():
         assert other[key] == value  # 0 and 0.0 are the same grid value
     # another seed base gives other seeds and run ids
@@ -106,29 +130,36 @@ def test_run_ids_do_not_depend_on_other_runs():
     assert not {t.seed for t in moved} & {s for _, s in base.values()}
 
 
-@pytest.mark.parametrize("change, words", [
-    ({"colour": "red"}, ["colour", "unknown field", "scenarios"]),
-    ({"variants": ["conventional", "turbo"]}, ["variants", "'turbo'", "improved-plus"]),
-    ({"seeds": 0}, ["seeds.count", "greater than or equal to 1"]),
-    ({"seeds": {"count": 2, "bas": 1}}, ["seeds.bas", "unknown field", "base"]),
-    ({"grid": {"terrain.parts.1.amplitude_m": [0.01, 0.02]}},
-     ["grid", "terrain.parts.1.amplitude_m", "mappings only", "replaced wholesale"]),
-    ({"grid": {"payload.mas_kg": [1]}},
-     ["grid", "'mas_kg' is not a field of 'payload'", "mass_kg"]),
-    ({"grid": {"plant.patches.x_min_m": [1]}}, ["grid", "'plant.patches' is a list"]),
-    ({"grid": {"seed": [1, 2]}}, ["grid", "'seed'", "seeds"]),
-    ({"grid": {"controller.variant": ["improved"]}}, ["grid", "variants"]),
-    ({"grid": {"payload.mass_kg": []}}, ["grid", "no values"]),
-    ({"grid": {"payload.mass_kg": [50, 50.0]}}, ["grid", "more than once"]),
-    ({"grid": {"payload.mass_kg": 50}}, ["grid.payload.mass_kg", "list"]),
-    ({"grid": {"payload": [{"mass_kg": 1}], "payload.mass_kg": [2]}}, ["overlap"]),
-    ({"overrides": {"controller": {"variant": "improved"}}}, ["overrides", "variants"]),
-    ({"overrides": {"sensors": {"noize": True}}}, ["overrides", "'noize'", "position_sigma_m"]),
-    ({"overrides": {"duration_s": 3}}, ["overrides", "top-level 'duration_s'"]),
-    ({"baseline": "improved-plus"}, ["baseline", "not one of the variants"]),
-    ({"duration_s": -1}, ["duration_s", "greater than 0"]),
-    ({"scenarios": []}, ["scenarios", "at least 1"]),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"colour": "red"}, ["colour", "unknown field", "scenarios"]),
+        ({"variants": ["conventional", "turbo"]}, ["variants", "'turbo'", "improved-plus"]),
+        ({"seeds": 0}, ["seeds.count", "greater than or equal to 1"]),
+        ({"seeds": {"count": 2, "bas": 1}}, ["seeds.bas", "unknown field", "base"]),
+        (
+            {"grid": {"terrain.parts.1.amplitude_m": [0.01, 0.02]}},
+            ["grid", "terrain.parts.1.amplitude_m", "mappings only", "replaced wholesale"],
+        ),
+        (
+            {"grid": {"payload.mas_kg": [1]}},
+            ["grid", "'mas_kg' is not a field of 'payload'", "mass_kg"],
+        ),
+        ({"grid": {"plant.patches.x_min_m": [1]}}, ["grid", "'plant.patches' is a list"]),
+        ({"grid": {"seed": [1, 2]}}, ["grid", "'seed'", "seeds"]),
+        ({"grid": {"controller.variant": ["improved"]}}, ["grid", "variants"]),
+        ({"grid": {"payload.mass_kg": []}}, ["grid", "no values"]),
+        ({"grid": {"payload.mass_kg": [50, 50.0]}}, ["grid", "more than once"]),
+        ({"grid": {"payload.mass_kg": 50}}, ["grid.payload.mass_kg", "list"]),
+        ({"grid": {"payload": [{"mass_kg": 1}], "payload.mass_kg": [2]}}, ["overlap"]),
+        ({"overrides": {"controller": {"variant": "improved"}}}, ["overrides", "variants"]),
+        ({"overrides": {"sensors": {"noize": True}}}, ["overrides", "'noize'", "position_sigma_m"]),
+        ({"overrides": {"duration_s": 3}}, ["overrides", "top-level 'duration_s'"]),
+        ({"baseline": "improved-plus"}, ["baseline", "not one of the variants"]),
+        ({"duration_s": -1}, ["duration_s", "greater than 0"]),
+        ({"scenarios": []}, ["scenarios", "at least 1"]),
+    ],
+)
 def test_spec_validation_errors_name_the_field(change, words):
     with pytest.raises(CampaignError) as info:
         cmp.load_campaign(dict(TINY, **change))
@@ -165,8 +196,18 @@ def test_in_process_run_table(reference_run, tiny_spec):
     assert list(df["run_index"]) == list(range(8))
     assert (df["status"] == "ok").all() and df["error"].isna().all()
     assert list(df.columns[:4]) == ["run_index", "run_id", "scenario", "payload.mass_kg"]
-    for col in ("variant", "seed_index", "seed", "wall_s", "tracking_cm_mean", "lateral_cm_max",
-                "solve_ms_p99", "deadline_misses", "steps", "end_reason"):
+    for col in (
+        "variant",
+        "seed_index",
+        "seed",
+        "wall_s",
+        "tracking_cm_mean",
+        "lateral_cm_max",
+        "solve_ms_p99",
+        "deadline_misses",
+        "steps",
+        "end_reason",
+    ):
         assert col in df.columns
     assert (df["steps"] == 60).all() and (df["end_reason"] == "completed").all()
     assert (df["constraint_violations"] == 0).all()
@@ -178,6 +219,7 @@ def test_in_process_run_table(reference_run, tiny_spec):
     from trackmpc.metrics import compute_metrics
     from trackmpc.scenario import build, load_scenario
     from trackmpc.sim.simulate import simulate
+
     row = df.iloc[5]
     sc = load_scenario("field-50kg", {"payload": {"mass_kg": 50}})
     log = simulate(sc, variant="improved", seed=int(row["seed"]), duration_s=6)
@@ -196,23 +238,35 @@ def test_two_local_workers_give_the_same_table(reference_run, tiny_spec, tmp_pat
 def test_dask_in_process_cluster_gives_the_same_table(reference_run, tiny_spec, tmp_path):
     distributed = pytest.importorskip("distributed")
     _, ref, _ = reference_run
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         df = cmp.run_campaign(tiny_spec, tmp_path / "dask", backend="dask", scheduler=client)
     pd.testing.assert_frame_equal(_comparable(df), _comparable(ref))
 
 
 def test_failed_runs_are_rows_and_the_rest_completes(tmp_path):
-    spec = cmp.load_campaign(dict(TINY, scenarios=["field-50kg", "no/such/scenario.yaml"],
-                                  grid={"payload.mass_kg": [-5, 0]}, variants=["conventional"],
-                                  seeds=1))
+    spec = cmp.load_campaign(
+        dict(
+            TINY,
+            scenarios=["field-50kg", "no/such/scenario.yaml"],
+            grid={"payload.mass_kg": [-5, 0]},
+            variants=["conventional"],
+            seeds=1,
+        )
+    )
     df = cmp.run_campaign(spec, tmp_path / "out")
     assert len(df) == 4
     status = dict(zip(zip(df["scenario"], df["payload.mass_kg"]), df["status"]))
-    assert status == {("field-50kg", -5): "failed", ("field-50kg", 0): "ok",
-                      ("no/such/scenario.yaml", -5): "failed",
-                      ("no/such/scenario.yaml", 0): "failed"}
+    assert status == {
+        ("field-50kg", -5): "failed",
+        ("field-50kg", 0): "ok",
+        ("no/such/scenario.yaml", -5): "failed",
+        ("no/such/scenario.yaml", 0): "failed",
+    }
     errors = df.set_index(["scenario", "payload.mass_kg"])["error"]
     assert "ScenarioError" in errors[("field-50kg", -5)]
     assert "payload.mass_kg" in errors[("field-50kg", -5)]
@@ -227,7 +281,8 @@ def test_failed_runs_are_rows_and_the_rest_completes(tmp_path):
 
 
 def test_keyboard_interrupt_keeps_finished_runs_and_resume_skips_them(
-        reference_run, tiny_spec, tmp_path, monkeypatch):
+    reference_run, tiny_spec, tmp_path, monkeypatch
+):
     _, ref, _ = reference_run
     out = tmp_path / "out"
     real = cmp.run_task
@@ -254,8 +309,9 @@ def test_keyboard_interrupt_keeps_finished_runs_and_resume_skips_them(
 
     monkeypatch.setattr(executors, "run_task", counting)
     progress = []
-    df = cmp.run_campaign(tiny_spec, out, resume=True,
-                          progress=lambda done, total: progress.append(done))
+    df = cmp.run_campaign(
+        tiny_spec, out, resume=True, progress=lambda done, total: progress.append(done)
+    )
     assert sorted(resumed) == sorted(set(ref["run_id"]) - set(calls))
     assert progress[0] == 3 and progress[-1] == 8
     pd.testing.assert_frame_equal(_comparable(df), _comparable(ref))
@@ -298,13 +354,16 @@ def test_refuses_to_overwrite(reference_run, tiny_spec, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    one = cmp.load_campaign(dict(TINY, grid={"payload.mass_kg": [0]}, variants=["conventional"],
-                                 seeds=1))
+    one = cmp.load_campaign(
+        dict(TINY, grid={"payload.mass_kg": [0]}, variants=["conventional"], seeds=1)
+    )
     # a folder holding only other files does not hold campaign results: it is used as it is
     cmp.run_campaign(one, out)
     assert (out / "notes.txt").read_text() == "mine"
-    with pytest.raises(CampaignError, match="already holds campaign results .*campaign.json.*"
-                                            "resume=True.*overwrite=True"):
+    with pytest.raises(
+        CampaignError,
+        match="already holds campaign results .*campaign.json.*resume=True.*overwrite=True",
+    ):
         cmp.run_campaign(tiny_spec, out)
     for name in ("campaign.json", "results.parquet"):
         (out / name).unlink()
@@ -334,10 +393,20 @@ def _synthetic(values_a, values_b, point="p"):
     rows = []
     for variant, values in (("base", values_a), ("new", values_b)):
         for i, v in enumerate(values):
-            rows.append({"run_index": len(rows), "run_id": f"{variant}{i}{point}",
-                         "scenario": "s", "payload.mass_kg": point, "variant": variant,
-                         "seed_index": i, "seed": 100 + i, "status": "ok", "error": None,
-                         "tracking_cm_mean": v})
+            rows.append(
+                {
+                    "run_index": len(rows),
+                    "run_id": f"{variant}{i}{point}",
+                    "scenario": "s",
+                    "payload.mass_kg": point,
+                    "variant": variant,
+                    "seed_index": i,
+                    "seed": 100 + i,
+                    "status": "ok",
+                    "error": None,
+                    "tracking_cm_mean": v,
+                }
+            )
     return pd.DataFrame(rows)
 
 
@@ -354,8 +423,14 @@ def test_summarise_against_hand_checked_values():
     assert base["note"] == "baseline" and np.isnan(base["p_value"])
     for row, x in ((base, a), (new, b)):
         assert row["ci_low"] < row["mean"] < row["ci_high"]
-        ref = stats.bootstrap((x,), np.mean, n_resamples=4000, method="percentile",
-                              confidence_level=0.95, random_state=0).confidence_interval
+        ref = stats.bootstrap(
+            (x,),
+            np.mean,
+            n_resamples=4000,
+            method="percentile",
+            confidence_level=0.95,
+            random_state=0,
+        ).confidence_interval
         se = x.std(ddof=1) / np.sqrt(x.size)
         assert row["ci_low"] == pytest.approx(ref.low, abs=0.25 * se)
         assert row["ci_high"] == pytest.approx(ref.high, abs=0.25 * se)
@@ -368,12 +443,13 @@ def test_summarise_against_hand_checked_values():
     assert new["p_value"] == pytest.approx(2 / 2**8)
     assert new["p_value"] == pytest.approx(stats.wilcoxon(b, a).pvalue)
     # deterministic, seeded
-    again = cmp.summarise(df.iloc[::-1], baseline="base", indicators=["tracking_cm_mean"],
-                          n_boot=4000, seed=1)
-    assert again.set_index("variant")["ci_low"].to_dict() == \
-        s.set_index("variant")["ci_low"].to_dict()
-    other = cmp.summarise(df, baseline="base", indicators=["tracking_cm_mean"], n_boot=4000,
-                          seed=2)
+    again = cmp.summarise(
+        df.iloc[::-1], baseline="base", indicators=["tracking_cm_mean"], n_boot=4000, seed=1
+    )
+    assert (
+        again.set_index("variant")["ci_low"].to_dict() == s.set_index("variant")["ci_low"].to_dict()
+    )
+    other = cmp.summarise(df, baseline="base", indicators=["tracking_cm_mean"], n_boot=4000, seed=2)
     assert other.set_index("variant")["ci_low"]["new"] != new["ci_low"]
 
 
@@ -392,8 +468,7 @@ def test_summarise_mixed_signs_pairing_and_edge_cases():
     assert new["p_value"] == pytest.approx(stats.wilcoxon(d).pvalue)
     assert "1 zero differences dropped" in new["note"] and "without a baseline pair" in new["note"]
     # fewer than 6 pairs: no test
-    few = cmp.summarise(_synthetic(a[:5], b[:5]), baseline="base",
-                        indicators=["tracking_cm_mean"])
+    few = cmp.summarise(_synthetic(a[:5], b[:5]), baseline="base", indicators=["tracking_cm_mean"])
     row = few[few["variant"] == "new"].iloc[0]
     assert np.isnan(row["p_value"]) and "n < 6" in row["note"]
     assert row["diff_mean"] == pytest.approx((b[:5] - a[:5]).mean())
@@ -410,8 +485,9 @@ def test_summarise_mixed_signs_pairing_and_edge_cases():
     two["run_index"] = range(len(two))
     s2 = cmp.summarise(two, baseline="base", indicators=["tracking_cm_mean"])
     assert len(s2) == 4
-    assert s2.set_index(["payload.mass_kg", "variant"]).loc[("q", "new"), "diff_mean"] == \
-        pytest.approx((b + 1 - a).mean())
+    assert s2.set_index(["payload.mass_kg", "variant"]).loc[
+        ("q", "new"), "diff_mean"
+    ] == pytest.approx((b + 1 - a).mean())
     with pytest.raises(CampaignError, match="baseline 'conventional' is not a variant"):
         cmp.summarise(two, indicators=["tracking_cm_mean"])
     with pytest.raises(CampaignError, match="indicator"):
@@ -428,8 +504,9 @@ def test_report(reference_run):
     assert "### `tracking_cm_mean`" in text and "### `lateral_cm_max`" in text
     assert "| field-50kg | 50 | improved | 2 |" in text
     assert "baseline `conventional`" in text
-    figures = [line.split("](")[1].rstrip(")") for line in text.splitlines()
-               if line.startswith("![")]
+    figures = [
+        line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")
+    ]
     assert len(figures) == 3
     for rel in figures:
         assert (out / rel).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -456,30 +533,49 @@ def test_report_two_grid_keys_from_a_results_table(tmp_path):
         for soil in ("compacted_orchard", "heavy_clay"):
             for i in range(6):
                 for variant in ("conventional", "improved"):
-                    rows.append({"run_index": len(rows), "run_id": f"r{len(rows)}",
-                                 "scenario": "my/field.yaml", "payload.mass_kg": mass,
-                                 "plant.soil": soil, "variant": variant, "seed_index": i,
-                                 "seed": i, "status": "ok", "wall_s": 1.0,
-                                 "tracking_cm_mean": rng.uniform(0.1, 1.0),
-                                 "lateral_cm_max": rng.uniform(0.5, 3.0),
-                                 "heading_rad_mean": rng.uniform(0.0, 0.02),
-                                 "deadline_misses": 0, "steps": 80, "end_reason": "completed"})
+                    rows.append(
+                        {
+                            "run_index": len(rows),
+                            "run_id": f"r{len(rows)}",
+                            "scenario": "my/field.yaml",
+                            "payload.mass_kg": mass,
+                            "plant.soil": soil,
+                            "variant": variant,
+                            "seed_index": i,
+                            "seed": i,
+                            "status": "ok",
+                            "wall_s": 1.0,
+                            "tracking_cm_mean": rng.uniform(0.1, 1.0),
+                            "lateral_cm_max": rng.uniform(0.5, 3.0),
+                            "heading_rad_mean": rng.uniform(0.0, 0.02),
+                            "deadline_misses": 0,
+                            "steps": 80,
+                            "end_reason": "completed",
+                        }
+                    )
     rows[2].update(status="failed", error="ScenarioError: boom", tracking_cm_mean=None)
-    df = _normalise(pd.DataFrame(rows), ["payload.mass_kg", "plant.soil"],
-                    {"payload.mass_kg": "int64", "plant.soil": "str"})
+    df = _normalise(
+        pd.DataFrame(rows),
+        ["payload.mass_kg", "plant.soil"],
+        {"payload.mass_kg": "int64", "plant.soil": "str"},
+    )
     df.to_parquet(tmp_path / "results.parquet", index=False)
     text = cmp.campaign_report(tmp_path, indicators=["tracking_cm_mean"], n_boot=200).read_text()
     assert "| my/field.yaml | 100 | heavy_clay | improved | 6 |" in text
     assert "ScenarioError: boom" in text and "(47 ok, 1 failed)" in text
     pngs = sorted((tmp_path / "figures").glob("*.png"))
-    assert [p.name for p in pngs] == ["00-field-heading_rad_mean.png",
-                                      "00-field-lateral_cm_max.png",
-                                      "00-field-tracking_cm_mean.png"]
+    assert [p.name for p in pngs] == [
+        "00-field-heading_rad_mean.png",
+        "00-field-lateral_cm_max.png",
+        "00-field-tracking_cm_mean.png",
+    ]
     summary = pd.read_csv(tmp_path / "summary.csv")
     assert len(summary) == 2 * 2 * 2
-    row = summary[(summary["payload.mass_kg"] == 0)
-                  & (summary["plant.soil"] == "compacted_orchard")
-                  & (summary["variant"] == "improved")].iloc[0]
+    row = summary[
+        (summary["payload.mass_kg"] == 0)
+        & (summary["plant.soil"] == "compacted_orchard")
+        & (summary["variant"] == "improved")
+    ].iloc[0]
     assert row["n_pairs"] == 5 and "1 runs without a baseline pair" in row["note"]
 
 

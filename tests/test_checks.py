@@ -29,8 +29,9 @@ def test_a_ready_controller_and_a_factory_pass_too():
     from trackmpc.vehicle import VehicleParams
 
     ticks = iter(range(1, 10**9))
-    context = ControllerContext(vehicle=VehicleParams(), reference=default_reference(),
-                                clock=lambda: 1e-6 * next(ticks))  # no wall-clock deadlines
+    context = ControllerContext(
+        vehicle=VehicleParams(), reference=default_reference(), clock=lambda: 1e-6 * next(ticks)
+    )  # no wall-clock deadlines
     assert check_controller(entry.factory(context, {})).passed
     assert check_controller(lambda ctx: entry.factory(ctx, {"k_x_per_s": 2.0})).passed
 
@@ -111,17 +112,20 @@ def test_a_correct_controller_passes():
     assert check_controller(Still()).passed
 
 
-@pytest.mark.parametrize("cls, kind, case", [
-    (RaisesOnNaN, ViolationKind.RAISED, "x_m=nan"),
-    (RaisesOnForeignObjects, ViolationKind.RAISED, "not_a_measurement:None"),
-    (ReturnsNaN, ViolationKind.LIMITS, "y_m=nan"),
-    (TooFast, ViolationKind.LIMITS, "nominal"),
-    (Jumps, ViolationKind.LIMITS, "nominal"),
-    (NotACommand, ViolationKind.NOT_A_COMMAND, "nominal"),
-    (Nondeterministic, ViolationKind.NONDETERMINISTIC, "nominal replay"),
-    (ResetRaises, ViolationKind.RESET_RAISED, "nominal replay"),
-    (Nameless, ViolationKind.NAME, "name"),
-])
+@pytest.mark.parametrize(
+    "cls, kind, case",
+    [
+        (RaisesOnNaN, ViolationKind.RAISED, "x_m=nan"),
+        (RaisesOnForeignObjects, ViolationKind.RAISED, "not_a_measurement:None"),
+        (ReturnsNaN, ViolationKind.LIMITS, "y_m=nan"),
+        (TooFast, ViolationKind.LIMITS, "nominal"),
+        (Jumps, ViolationKind.LIMITS, "nominal"),
+        (NotACommand, ViolationKind.NOT_A_COMMAND, "nominal"),
+        (Nondeterministic, ViolationKind.NONDETERMINISTIC, "nominal replay"),
+        (ResetRaises, ViolationKind.RESET_RAISED, "nominal replay"),
+        (Nameless, ViolationKind.NAME, "name"),
+    ],
+)
 def test_each_kind_of_violation_is_caught(cls, kind, case):
     report = check_controller(cls(), raise_on_failure=False)
     assert not report.passed
@@ -140,8 +144,10 @@ def test_each_kind_of_violation_is_caught(cls, kind, case):
 
 
 def test_limit_messages_say_which_limit():
-    messages = {cls: str(check_controller(cls(), raise_on_failure=False).violations[0])
-                for cls in (ReturnsNaN, TooFast, Jumps)}
+    messages = {
+        cls: str(check_controller(cls(), raise_on_failure=False).violations[0])
+        for cls in (ReturnsNaN, TooFast, Jumps)
+    }
     assert "not finite" in messages[ReturnsNaN]
     assert "amplitude" in messages[TooFast]
     assert "from the previous" in messages[Jumps]
@@ -150,6 +156,7 @@ def test_limit_messages_say_which_limit():
 def test_fuzz_is_seeded():
     """A controller that fails only on a value the fuzz case draws (a heading of 1e300) is
     caught there, at the same steps for the same seed and elsewhere for another."""
+
     class RaisesOnHugeHeading(Still):
         def command(self, m):
             if isinstance(m, Measurement) and m.theta_rad == 1e300:

@@ -7,13 +7,24 @@ import pytest
 from trackmpc.cli import main
 
 QUICK = ["--duration", "4", "--quiet"]
-KEYS = {"tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "solve_ms",
-        "deadline_misses", "constraint_violations"}
+KEYS = {
+    "tracking_cm",
+    "lateral_cm",
+    "longitudinal_cm",
+    "heading_rad",
+    "solve_ms",
+    "deadline_misses",
+    "constraint_violations",
+}
 
 
 def test_version_and_help():
-    out = subprocess.run([sys.executable, "-m", "trackmpc.cli", "--version"], capture_output=True,
-                         text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "trackmpc.cli", "--version"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert out.stdout.startswith("trackmpc ")
     assert main([]) == 2
 
@@ -39,22 +50,40 @@ def test_compare_json_has_the_contract_keys(capsys):
 
 def test_simulate_writes_a_log_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["simulate", "paper-sim", "--variant", "conventional", "--out", str(out), "--json",
-                 *QUICK]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "paper-sim",
+                "--variant",
+                "conventional",
+                "--out",
+                str(out),
+                "--json",
+                *QUICK,
+            ]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["variant"] == "conventional" and (out / "metrics.json").exists()
     assert (out / "paper-sim_conventional.parquet").stat().st_size > 0
     assert main(["simulate", "paper-sim", "--out", str(out), *QUICK]) == 2
     assert "already holds results" in capsys.readouterr().err
-    assert main(["simulate", "paper-sim", "--out", str(out), "--overwrite", "--format", "csv",
-                 *QUICK]) == 0
+    assert (
+        main(["simulate", "paper-sim", "--out", str(out), "--overwrite", "--format", "csv", *QUICK])
+        == 0
+    )
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["simulate", "no-such"], "not a built-in"),
-    (["compare", "paper-sim", "--variants", "conventional,fancy"], "unknown variant"),
-    (["simulate", "paper-sim", "--duration", "-1"], "--duration"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["simulate", "no-such"], "not a built-in"),
+        (["compare", "paper-sim", "--variants", "conventional,fancy"], "unknown variant"),
+        (["simulate", "paper-sim", "--duration", "-1"], "--duration"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -90,8 +119,13 @@ def _one_error_line(capsys, *words):
 
 
 def test_compare_names_its_baseline_and_takes_another(capsys):
-    argv = ["compare", "figure-eight-nominal", "--variants", "conventional,improved,improved-plus",
-            *QUICK]
+    argv = [
+        "compare",
+        "figure-eight-nominal",
+        "--variants",
+        "conventional,improved,improved-plus",
+        *QUICK,
+    ]
     assert main([*argv, "--baseline", "improved"]) == 0
     text = capsys.readouterr().out
     assert "changes against improved" in text and "vs improved" in text
@@ -107,8 +141,18 @@ def test_compare_names_its_baseline_and_takes_another(capsys):
 @pytest.mark.parametrize("piped_width", ["80"])
 def test_tables_never_cut_names_at_80_columns(monkeypatch, capsys, piped_width):
     monkeypatch.setenv("COLUMNS", piped_width)  # capsys: output is piped, as in the issue
-    assert main(["compare", "figure-eight-nominal", "--variants",
-                 "improved-plus,improved-paper-lm,conventional", *QUICK]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                "figure-eight-nominal",
+                "--variants",
+                "improved-plus,improved-paper-lm,conventional",
+                *QUICK,
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "…" not in text
     assert "improved-plus " in text and "improved-paper-lm " in text
@@ -123,9 +167,16 @@ def test_faults_prints_a_table_on_screen_and_markdown_in_the_file(monkeypatch, t
 
     import trackmpc.reliability as reliability
 
-    monkeypatch.setattr(reliability, "run_fault_study", functools.partial(
-        reliability.run_fault_study, duration_s=12.0, fault_start_s=4.0,
-        cases=["gnss_dropout_1s", "timestamp_out_of_order"]))
+    monkeypatch.setattr(
+        reliability,
+        "run_fault_study",
+        functools.partial(
+            reliability.run_fault_study,
+            duration_s=12.0,
+            fault_start_s=4.0,
+            cases=["gnss_dropout_1s", "timestamp_out_of_order"],
+        ),
+    )
     monkeypatch.setenv("COLUMNS", "80")
     assert main(["faults", "--out", str(tmp_path / "f"), "--quiet"]) == 0
     text = capsys.readouterr().out
@@ -156,8 +207,22 @@ def test_an_unreachable_dask_scheduler_fails_at_once_naming_the_address(tmp_path
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     out = tmp_path / "c"
-    assert main(["campaign", "smoke", "--backend", "dask", "--scheduler",
-                 f"tcp://127.0.0.1:{port}", "--out", str(out), "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "campaign",
+                "smoke",
+                "--backend",
+                "dask",
+                "--scheduler",
+                f"tcp://127.0.0.1:{port}",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     _one_error_line(capsys, f"tcp://127.0.0.1:{port}", "no Dask scheduler answers")
     assert not out.exists()  # nothing written before the check
 
@@ -175,8 +240,9 @@ def test_simulate_accepts_a_path_object(tmp_path):
 
 def _tiny_campaign(tmp_path):
     spec = tmp_path / "tiny.yaml"
-    spec.write_text("name: tiny\nscenarios: [paper-sim]\nvariants: [conventional]\nseeds: 1\n"
-                    "duration_s: 1\n")
+    spec.write_text(
+        "name: tiny\nscenarios: [paper-sim]\nvariants: [conventional]\nseeds: 1\nduration_s: 1\n"
+    )
     return spec
 
 
@@ -192,9 +258,23 @@ def test_campaign_errors_speak_command_line(tmp_path, capsys):
 
 def test_a_local_dask_campaign_prints_no_info_lines(tmp_path):
     spec = _tiny_campaign(tmp_path)
-    run = subprocess.run([sys.executable, "-m", "trackmpc.cli", "campaign", str(spec), "--out",
-                          str(tmp_path / "out"), "--backend", "dask", "--quiet"],
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "trackmpc.cli",
+            "campaign",
+            str(spec),
+            "--out",
+            str(tmp_path / "out"),
+            "--backend",
+            "dask",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert "INFO" not in run.stderr and "distributed" not in run.stderr, run.stderr
 
@@ -232,15 +312,18 @@ def test_simulate_and_compare_plot_next_to_the_logs(tmp_path, capsys):
     out = tmp_path / "sim"
     assert main(["simulate", "paper-sim", "--out", str(out), "--plot", *QUICK]) == 0
     figure = out / "paper-sim_improved.png"
-    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "figure written" in \
-        capsys.readouterr().out
+    assert (
+        figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        and "figure written" in capsys.readouterr().out
+    )
     out = tmp_path / "cmp"
-    assert main(["compare", "paper-sim", "--out", str(out), "--plot", "svg", "--json",
-                 *QUICK]) == 0
+    assert main(["compare", "paper-sim", "--out", str(out), "--plot", "svg", "--json", *QUICK]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["figure"].endswith("paper-sim_compare.svg")
     assert "<svg" in (out / "paper-sim_compare.svg").read_text()
-    assert {p.name for p in out.glob("*.parquet")} == {"paper-sim_conventional.parquet",
-                                                       "paper-sim_improved.parquet"}
+    assert {p.name for p in out.glob("*.parquet")} == {
+        "paper-sim_conventional.parquet",
+        "paper-sim_improved.parquet",
+    }
     assert main(["simulate", "paper-sim", "--plot", *QUICK]) == 2
     _one_error_line(capsys, "--plot", "--out")

@@ -15,9 +15,13 @@ from trackmpc.scenario import builtin_scenarios, load_scenario
 from trackmpc.sim.runlog import RunLog
 
 #: Terrain words of a description -> the terrain kinds that justify them.
-TERRAIN_WORDS = {"rut": ("ruts",), "undulat": ("random", "sinusoid", "iso8608"),
-                 "slope": ("plane", "sinusoid"), "flat ground": ("flat",),
-                 "roughness": ("iso8608",)}
+TERRAIN_WORDS = {
+    "rut": ("ruts",),
+    "undulat": ("random", "sinusoid", "iso8608"),
+    "slope": ("plane", "sinusoid"),
+    "flat ground": ("flat",),
+    "roughness": ("iso8608",),
+}
 
 
 def _kinds(terrain: dict) -> set[str]:

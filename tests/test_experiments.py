@@ -31,15 +31,18 @@ def test_relative_change_is_computed_against_conventional(comparison):
     conv = comparison.indicator("conventional", "heading_rad")["mean"]
     imp = comparison.indicator("improved", "heading_rad")["mean"]
     assert comparison.relative_change("improved", "heading_rad") == pytest.approx(
-        100 * (imp - conv) / conv)
+        100 * (imp - conv) / conv
+    )
 
 
 def test_table_puts_the_paper_beside_ours(comparison):
     rows = table_rows(comparison)
-    tracking = [r for r in rows
-                if r["indicator"] == "tracking_cm" and r["variant"] == "improved"][0]
+    tracking = [r for r in rows if r["indicator"] == "tracking_cm" and r["variant"] == "improved"][
+        0
+    ]
     assert tracking["paper_mean"] == 0.76 and tracking["paper_change_pct"] == pytest.approx(
-        100 * (0.76 - 1.09) / 1.09)
+        100 * (0.76 - 1.09) / 1.09
+    )
     md = table_markdown(comparison)
     assert "Table 3" in md and "| Tracking deviation (cm) | improved |" in md
 
@@ -49,8 +52,9 @@ def test_field_tables_compare_the_measured_deviations_with_the_paper():
     rows = {(r["indicator"], r["variant"]): r for r in table_rows(comp)}
     lat = rows[("measured_lateral_cm", "conventional")]
     assert lat["paper_mean"] == 8.67
-    assert lat["mean"] == pytest.approx(comp.results["conventional"].metrics
-                                        .measured_lateral_cm.mean)
+    assert lat["mean"] == pytest.approx(
+        comp.results["conventional"].metrics.measured_lateral_cm.mean
+    )
     true = rows[("true_lateral_cm", "conventional")]
     assert math.isnan(true["paper_mean"])
     assert true["mean"] == pytest.approx(comp.results["conventional"].metrics.lateral_cm.mean)
@@ -61,8 +65,10 @@ def test_field_tables_compare_the_measured_deviations_with_the_paper():
 
 
 def test_reproduce_refuses_variants_without_the_reference(tmp_path, capsys):
-    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--variants",
-                 "improved,kanayama"]) == 2
+    assert (
+        main(["reproduce", "--quick", "--out", str(tmp_path), "--variants", "improved,kanayama"])
+        == 2
+    )
     assert "conventional" in capsys.readouterr().err
 
 
@@ -76,19 +82,28 @@ def test_paper_tables_are_consistent_statistics_of_both_variants():
             for mean, std, peak in rows.values():
                 assert 0 < mean <= peak and std > 0, (name, indicator)
     lateral = PAPER_TABLES["field-50kg"]["indicators"]["lateral_cm"]
-    change = 100 * (lateral["improved"][0] - lateral["conventional"][0]) / \
-        lateral["conventional"][0]
+    change = (
+        100 * (lateral["improved"][0] - lateral["conventional"][0]) / lateral["conventional"][0]
+    )
     assert f"{change:+.1f} %" == "-10.0 %"
 
 
 def test_ablation_covers_every_feature_both_ways():
     bases, rows = ablate("figure-eight-nominal", duration_s=5.0)
     features = {r.feature for r in rows}
-    assert features == {"terrain_model", "slip_estimation", "feedforward", "slip_aware_feedforward",
-                        "terrain_preview", "sideslip_compensation"}
+    assert features == {
+        "terrain_model",
+        "slip_estimation",
+        "feedforward",
+        "slip_aware_feedforward",
+        "terrain_preview",
+        "sideslip_compensation",
+    }
     data = ablation_json("figure-eight-nominal", bases, rows)
-    assert json.dumps(data) and all(math.isfinite(v["alone_over_conventional"]["tracking_cm_mean"])
-                                    for v in data["features"].values())
+    assert json.dumps(data) and all(
+        math.isfinite(v["alone_over_conventional"]["tracking_cm_mean"])
+        for v in data["features"].values()
+    )
 
 
 def test_output_folder_is_never_silently_overwritten(tmp_path):
@@ -110,8 +125,14 @@ def test_reproduce_quick_writes_tables_logs_and_figures(tmp_path, capsys):
         assert (out / f"{name}_table.csv").stat().st_size > 0
         assert (out / "logs" / f"{name}_improved.parquet").exists()
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figures == ["fig10_field-50kg.png", "fig11_field-100kg.png", "fig6_reference.png",
-                       "fig7_tracking.png", "fig8_commands.png", "fig9_field-noload.png"]
+    assert figures == [
+        "fig10_field-50kg.png",
+        "fig11_field-100kg.png",
+        "fig6_reference.png",
+        "fig7_tracking.png",
+        "fig8_commands.png",
+        "fig9_field-noload.png",
+    ]
     assert all((out / "figures" / f).stat().st_size > 10_000 for f in figures)
     summary = (out / "summary.md").read_text()
     assert "Table 6" in summary and "| Controller step time (ms) | kanayama |" in summary

@@ -57,8 +57,10 @@ def test_slip_aware_feedforward_realises_the_requested_motion():
     np.testing.assert_allclose(v_x, speeds, atol=1e-12)
     np.testing.assert_allclose(omega, speeds * kappa, atol=1e-12)
     # Ideal ICR: identical to the paper's form.
-    np.testing.assert_allclose(feedforward_speeds(speeds, kappa, 0.68, icr=ICR.ideal(0.68)),
-                               feedforward_speeds(speeds, kappa, 0.68))
+    np.testing.assert_allclose(
+        feedforward_speeds(speeds, kappa, 0.68, icr=ICR.ideal(0.68)),
+        feedforward_speeds(speeds, kappa, 0.68),
+    )
 
 
 def test_feedforward_is_clipped_to_the_amplitude_limit():

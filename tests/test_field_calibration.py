@@ -19,9 +19,13 @@ SCENARIOS = ("field-noload", "field-50kg", "field-100kg")
 #: The calibration band of the issue: [0.67, 1.5] x the paper's conventional means.
 BAND = (0.67, 1.5)
 #: Conventional-NMPC means of the paper's field tables (Tables 4-6): lateral cm, heading rad.
-PAPER = {name: (PAPER_TABLES[name]["indicators"]["lateral_cm"]["conventional"][0],
-                PAPER_TABLES[name]["indicators"]["heading_rad"]["conventional"][0])
-         for name in SCENARIOS}
+PAPER = {
+    name: (
+        PAPER_TABLES[name]["indicators"]["lateral_cm"]["conventional"][0],
+        PAPER_TABLES[name]["indicators"]["heading_rad"]["conventional"][0],
+    )
+    for name in SCENARIOS
+}
 #: Where the calibration cannot reach the band (docs/field-calibration.md, "What does not fit"):
 #: the loaded runs' measured lateral mean stays near 0.6 x while their heading is in the band.
 OUTSIDE = {("field-50kg", "lateral"), ("field-100kg", "lateral")}
@@ -48,8 +52,10 @@ def test_calibrated_runs_are_far_harder_than_the_clean_ones(name):
     """Seeds 1 and 2, first 40 s: the measured lateral error several times the clean run's and
     within a wide band of the paper (a quick stand-in for the slow band test below)."""
     hard = [run(name, controller="conventional", seed=s, duration_s=40.0).metrics for s in (1, 2)]
-    clean = [run(f"{name}-clean", controller="conventional", seed=s, duration_s=40.0).metrics
-             for s in (1, 2)]
+    clean = [
+        run(f"{name}-clean", controller="conventional", seed=s, duration_s=40.0).metrics
+        for s in (1, 2)
+    ]
     lateral = np.mean([m.measured_lateral_cm.mean for m in hard])
     heading = np.mean([m.measured_heading_rad.mean for m in hard])
     assert lateral > 3.0 * np.mean([m.measured_lateral_cm.mean for m in clean])
@@ -67,8 +73,10 @@ def test_conventional_lands_in_the_calibration_band(name):
     metrics = [run(name, controller="conventional", seed=s).metrics for s in range(1, 7)]
     lateral = float(np.mean([m.measured_lateral_cm.mean for m in metrics]))
     heading = float(np.mean([m.measured_heading_rad.mean for m in metrics]))
-    for what, ours, paper in (("lateral", lateral, PAPER[name][0]),
-                              ("heading", heading, PAPER[name][1])):
+    for what, ours, paper in (
+        ("lateral", lateral, PAPER[name][0]),
+        ("heading", heading, PAPER[name][1]),
+    ):
         ratio = ours / paper
         if (name, what) in OUTSIDE:
             assert 0.5 <= ratio < BAND[0], (what, ratio)  # documented shortfall, not worse

@@ -22,8 +22,10 @@ QUICK = ["--duration", "2", "--quiet"]
 
 def _strict_json(text: str):
     """json.loads that refuses Infinity/NaN (not JSON)."""
+
     def refuse(name):
         raise ValueError(f"{name} is not JSON")
+
     return json.loads(text, parse_constant=refuse)
 
 
@@ -49,17 +51,20 @@ def test_overwrite_never_deletes_a_users_files(user_folder, capsys):
     # the earlier run's files were trackmpc's: removed; the new run's are listed
     assert not (user_folder / "figure-eight-nominal_improved.parquet").exists()
     listed = _strict_json((user_folder / MANIFEST_NAME).read_text())["files"]
-    assert sorted(listed) == ["metrics.json", "paper-sim_improved.json",
-                              "paper-sim_improved.parquet"]
+    assert sorted(listed) == [
+        "metrics.json",
+        "paper-sim_improved.json",
+        "paper-sim_improved.parquet",
+    ]
 
 
 def test_a_foreign_file_is_never_replaced(user_folder, capsys):
-    (user_folder / "metrics.json").write_text("{\"mine\": true}")
+    (user_folder / "metrics.json").write_text('{"mine": true}')
     assert main(["simulate", "paper-sim", "--out", str(user_folder), "--overwrite", *QUICK]) == 2
     err = capsys.readouterr().err
     assert "metrics.json exists and trackmpc did not write it" in err
     assert len(err.strip().splitlines()) == 1
-    assert (user_folder / "metrics.json").read_text() == "{\"mine\": true}"
+    assert (user_folder / "metrics.json").read_text() == '{"mine": true}'
 
 
 def test_output_folder_manifest_rules(tmp_path):
@@ -100,10 +105,20 @@ def test_files_are_readable_by_others_under_the_usual_umask(tmp_path):
 
 
 def test_json_is_standard_json():
-    value = {"a": math.inf, "b": [math.nan, np.float64(1.5), np.int64(2)], "c": np.array([1, 2]),
-             "d": -math.inf, "e": np.bool_(True)}
-    assert _strict_json(to_json_text(value)) == {"a": None, "b": [None, 1.5, 2], "c": [1, 2],
-                                                 "d": None, "e": True}
+    value = {
+        "a": math.inf,
+        "b": [math.nan, np.float64(1.5), np.int64(2)],
+        "c": np.array([1, 2]),
+        "d": -math.inf,
+        "e": np.bool_(True),
+    }
+    assert _strict_json(to_json_text(value)) == {
+        "a": None,
+        "b": [None, 1.5, 2],
+        "c": [1, 2],
+        "d": None,
+        "e": True,
+    }
     assert json_ready((1, "x")) == [1, "x"]
 
 

@@ -14,9 +14,11 @@ def test_log_matches_golden(stem, scenario, variant, duration):
     now = record(scenario, variant, duration)
     recorded = [name for name in now if name not in ADDED_COLUMNS or name in golden.files]
     assert sorted(recorded) == sorted(golden.files)
-    differing = [name for name in golden.files
-                 if not np.array_equal(now[name], golden[name],
-                                       equal_nan=now[name].dtype.kind == "f")]
+    differing = [
+        name
+        for name in golden.files
+        if not np.array_equal(now[name], golden[name], equal_nan=now[name].dtype.kind == "f")
+    ]
     assert not differing, f"columns differ from the golden run: {differing}"
     if "meas_fix_quality" not in golden.files:  # white RTK noise only: always fixed, 1 cm
         assert set(now["meas_fix_quality"]) == {"rtk_fixed"}

@@ -15,8 +15,9 @@ angles = st.floats(-0.5, 0.5)
 def test_ideal_icr_is_differential_drive(v_l, v_r, theta):
     rate = pose_rate([0.0, 0.0, theta], [v_l, v_r], ICR.ideal(B))
     v = 0.5 * (v_l + v_r)
-    np.testing.assert_allclose(rate, [v * np.cos(theta), v * np.sin(theta), (v_r - v_l) / B],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        rate, [v * np.cos(theta), v * np.sin(theta), (v_r - v_l) / B], atol=1e-12
+    )
 
 
 def test_equal_speeds_go_straight_and_opposite_speeds_rotate_in_place():
@@ -28,16 +29,26 @@ def test_equal_speeds_go_straight_and_opposite_speeds_rotate_in_place():
     assert spin[2] == pytest.approx(0.6 / B)
 
 
-@given(speeds, speeds, st.floats(-np.pi, np.pi), st.floats(0.2, 0.6), st.floats(-0.6, -0.2),
-       st.floats(-0.3, 0.3))
+@given(
+    speeds,
+    speeds,
+    st.floats(-np.pi, np.pi),
+    st.floats(0.2, 0.6),
+    st.floats(-0.6, -0.2),
+    st.floats(-0.3, 0.3),
+)
 def test_zero_attitude_equals_planar_eq3(v_l, v_r, theta, y_l, y_r, x_c):
     icr = ICR(y_l, y_r, x_c)
     v_x, v_y, omega = body_velocity(v_l, v_r, icr)
     # Eq. 3 written independently: R(theta) [v_x, v_y, omega]
-    expected = [np.cos(theta) * v_x - np.sin(theta) * v_y,
-                np.sin(theta) * v_x + np.cos(theta) * v_y, omega]
-    np.testing.assert_allclose(pose_rate([0, 0, theta], [v_l, v_r], icr, 0.0, 0.0), expected,
-                               atol=1e-12)
+    expected = [
+        np.cos(theta) * v_x - np.sin(theta) * v_y,
+        np.sin(theta) * v_x + np.cos(theta) * v_y,
+        omega,
+    ]
+    np.testing.assert_allclose(
+        pose_rate([0, 0, theta], [v_l, v_r], icr, 0.0, 0.0), expected, atol=1e-12
+    )
 
 
 def test_xc_gives_lateral_velocity_minus_xc_omega():
@@ -55,24 +66,30 @@ def test_terrain_model_is_rotation_of_body_velocity(v_l, v_r, theta, pitch, roll
 
     def rot(axis, a):
         c, s = np.cos(a), np.sin(a)
-        return {"z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
-                "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
-                "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]])}[axis]
+        return {
+            "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+            "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        }[axis]
 
     world = rot("z", theta) @ rot("y", pitch) @ rot("x", roll) @ np.array([v_x, v_y, 0.0])
-    np.testing.assert_allclose(pose_rate([0, 0, theta], [v_l, v_r], icr, pitch, roll)[:2],
-                               world[:2], atol=1e-12)
+    np.testing.assert_allclose(
+        pose_rate([0, 0, theta], [v_l, v_r], icr, pitch, roll)[:2], world[:2], atol=1e-12
+    )
 
 
 def test_casadi_and_numpy_evaluate_the_same_model():
     p, u = ca.SX.sym("p", 3), ca.SX.sym("u", 2)
     yl, yr, xc, beta, gamma = (ca.SX.sym(n) for n in ("yl", "yr", "xc", "b", "g"))
-    f = ca.Function("f", [p, u, yl, yr, xc, beta, gamma],
-                    [pose_rate(p, u, ICR(yl, yr, xc), beta, gamma)])
+    f = ca.Function(
+        "f", [p, u, yl, yr, xc, beta, gamma], [pose_rate(p, u, ICR(yl, yr, xc), beta, gamma)]
+    )
     args = ([0.3, -1.0, 0.7], [0.25, 0.55], 0.41, -0.37, 0.06, 0.08, -0.05)
-    np.testing.assert_allclose(np.asarray(f(*args)).ravel(),
-                               pose_rate(args[0], args[1], ICR(*args[2:5]), args[5], args[6]),
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(f(*args)).ravel(),
+        pose_rate(args[0], args[1], ICR(*args[2:5]), args[5], args[6]),
+        atol=1e-14,
+    )
 
 
 def _circle_error(integrator, dt):
@@ -112,26 +129,40 @@ def test_wrap_angle_range():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6), st.floats(-3.2, 3.2), st.floats(0.2, 0.5),
-       st.floats(-0.5, -0.2), st.floats(-0.2, 0.2), st.floats(-0.2, 0.2), st.floats(-0.2, 0.2),
-       st.sampled_from([Integrator.EULER, Integrator.RK4]))
-def test_the_scalar_fast_path_equals_the_casadi_model(v_l, v_r, theta, y_l, y_r, x_c, pitch,
-                                                       roll, integrator):
+@given(
+    st.floats(-0.6, 0.6),
+    st.floats(-0.6, 0.6),
+    st.floats(-3.2, 3.2),
+    st.floats(0.2, 0.5),
+    st.floats(-0.5, -0.2),
+    st.floats(-0.2, 0.2),
+    st.floats(-0.2, 0.2),
+    st.floats(-0.2, 0.2),
+    st.sampled_from([Integrator.EULER, Integrator.RK4]),
+)
+def test_the_scalar_fast_path_equals_the_casadi_model(
+    v_l, v_r, theta, y_l, y_r, x_c, pitch, roll, integrator
+):
     """discrete_step on floats (the per-step path, Python math) against the same step built
     symbolically and evaluated by CasADi."""
     icr = ICR(y_l, y_r, x_c)
     pose = np.array([1.0, -2.0, theta])
     fast = discrete_step(pose, (v_l, v_r), icr, 0.1, pitch, roll, integrator)
     z = ca.SX.sym("z", 3)
-    sym = ca.Function("f", [z], [discrete_step(z, ca.DM([v_l, v_r]), icr, 0.1, pitch, roll,
-                                               integrator)])
+    sym = ca.Function(
+        "f", [z], [discrete_step(z, ca.DM([v_l, v_r]), icr, 0.1, pitch, roll, integrator)]
+    )
     np.testing.assert_allclose(fast, np.array(sym(pose)).ravel(), rtol=0, atol=1e-12)
     assert isinstance(fast, np.ndarray) and fast.shape == (3,)
 
 
 def test_wrap_angle_of_a_float_equals_the_array_path():
-    xs = np.concatenate([np.linspace(-40.0, 40.0, 20001),
-                         [np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0, 2 * np.pi, 1e6, -1e6]])
+    xs = np.concatenate(
+        [
+            np.linspace(-40.0, 40.0, 20001),
+            [np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0, 2 * np.pi, 1e6, -1e6],
+        ]
+    )
     scalar = np.array([wrap_angle(float(x)) for x in xs])
     np.testing.assert_array_equal(scalar, wrap_angle(xs))
     assert np.all(scalar > -np.pi) and np.all(scalar <= np.pi)

@@ -20,7 +20,8 @@ def test_turn_moment_balance_and_outer_track_drives():
     assert f.f_xr_n > f.f_xl_n
     # Yaw moment balance about the CoG (Eq. 1, steady state): (B/2)(F_xr - F_xl) = M_r - F_Gy s0
     assert 0.5 * v.track_gauge_m * (f.f_xr_n - f.f_xl_n) == pytest.approx(
-        f.turning_moment_nm - f.f_gy_n * f.s0_m, rel=1e-9)
+        f.turning_moment_nm - f.f_gy_n * f.s0_m, rel=1e-9
+    )
     # Nikitin's turning-resistance coefficient (Wong)
     assert f.turn_resistance_coefficient == pytest.approx(0.6 / (0.925 + 0.15 * 2.0 / 0.68))
     mirrored = steady_turn_forces(v, 0.3, -2.0)
@@ -32,8 +33,9 @@ def test_eq24_is_the_power_speed_relation_in_si_units():
     d = derive_limits(v, 0.4, 2.0)
     t_x = max(abs(t) for t in d.torque_demand_nm)
     # 9550 is 30000/pi rounded, so the two agree to 1e-4.
-    assert d.power_speed_bound_mps == pytest.approx(v.max_power_w * v.sprocket_radius_m / t_x,
-                                                    rel=1e-4)
+    assert d.power_speed_bound_mps == pytest.approx(
+        v.max_power_w * v.sprocket_radius_m / t_x, rel=1e-4
+    )
 
 
 def test_table_1_derivation_next_to_table_2():
@@ -59,7 +61,8 @@ def test_table_1_derivation_next_to_table_2():
     # A protection coefficient scales both bounds down.
     kp = derive_limits(v, 0.4, 2.0, DynamicsLimitParams(protection_coefficient=4.0))
     assert kp.power_speed_bound_mps == pytest.approx(
-        derive_limits(v, 0.4, 2.0).power_speed_bound_mps / 4)
+        derive_limits(v, 0.4, 2.0).power_speed_bound_mps / 4
+    )
 
 
 def test_invalid_arguments():

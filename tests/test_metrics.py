@@ -12,9 +12,16 @@ def straight_log(lateral, longitudinal, heading=0.0, u=None):
     t = np.arange(n) * 0.1
     ref_x = 0.4 * t
     cols = {c: np.zeros(n) for c in COLUMNS}
-    cols.update(t_s=t, ref_x_m=ref_x, ref_y_m=np.zeros(n), ref_theta_rad=np.zeros(n),
-                ref_s_m=ref_x, true_x_m=ref_x + longitudinal, true_y_m=np.asarray(lateral, float),
-                true_theta_rad=np.full(n, heading))
+    cols.update(
+        t_s=t,
+        ref_x_m=ref_x,
+        ref_y_m=np.zeros(n),
+        ref_theta_rad=np.zeros(n),
+        ref_s_m=ref_x,
+        true_x_m=ref_x + longitudinal,
+        true_y_m=np.asarray(lateral, float),
+        true_theta_rad=np.full(n, heading),
+    )
     u = np.full((n, 2), 0.4) if u is None else u
     cols["cmd_v_sl_mps"], cols["cmd_v_sr_mps"] = u[:, 0], u[:, 1]
     cols["iterations"] = np.zeros(n, dtype=np.int64)
@@ -71,7 +78,8 @@ def test_constraint_violations_slack_and_smoothness(line):
     m = compute_metrics(log, line)
     assert m.constraint_violations == 2  # 0.15 -> 0.3 (+0.15) and 0.3 -> 0.7 (and 0.7 > 0.6)
     assert m.smoothness_mps == pytest.approx(
-        np.mean(np.abs(np.diff(np.vstack([[0, 0], u]), axis=0))))
+        np.mean(np.abs(np.diff(np.vstack([[0, 0], u]), axis=0)))
+    )
     assert m.slack_activations == 0 and m.deadline_misses == 0
     assert m.solve_ms["max"] == pytest.approx(0.3)
 
@@ -92,8 +100,9 @@ def test_measured_deviations_come_from_the_measurement_columns(line):
     cols["meas_theta_rad"] = np.array([0.0, 0.01, -0.02, np.nan])
     cols["meas_x_m"][3] = np.nan
     cols["meas_y_m"][3] = np.nan
-    cols["meas_fix_quality"] = np.array(["rtk_fixed", "rtk_fixed", "rtk_float", "none"],
-                                        dtype=object)
+    cols["meas_fix_quality"] = np.array(
+        ["rtk_fixed", "rtk_fixed", "rtk_float", "none"], dtype=object
+    )
     meas = deviations(log, line, measured=True)
     np.testing.assert_allclose(meas.lateral_m[:3], lateral[:3] + 0.03, atol=1e-12)
     np.testing.assert_allclose(meas.tracking_m[:3], lateral[:3] + 0.03, atol=1e-9)
@@ -105,8 +114,13 @@ def test_measured_deviations_come_from_the_measurement_columns(line):
     assert m.heading_rad.mean == pytest.approx(0.02)
     assert m.rtk_fixed_fraction == pytest.approx(0.5)
     d = m.to_dict()
-    assert {"measured_lateral_cm", "measured_heading_rad", "measured_tracking_cm",
-            "measured_longitudinal_cm", "rtk_fixed_fraction"} <= set(d)
+    assert {
+        "measured_lateral_cm",
+        "measured_heading_rad",
+        "measured_tracking_cm",
+        "measured_longitudinal_cm",
+        "rtk_fixed_fraction",
+    } <= set(d)
 
 
 def test_the_start_transient_is_reported_apart_from_the_steady_state(line):

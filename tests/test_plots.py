@@ -28,8 +28,10 @@ DURATION_S = 15.0
 def paper():
     """paper-sim: the built setup and 15 s runs of both variants."""
     setup = build(load_scenario("paper-sim"))
-    logs = {v: simulate("paper-sim", variant=v, duration_s=DURATION_S)
-            for v in ("conventional", "improved")}
+    logs = {
+        v: simulate("paper-sim", variant=v, duration_s=DURATION_S)
+        for v in ("conventional", "improved")
+    }
     return setup, logs
 
 
@@ -37,17 +39,22 @@ def paper():
 def field():
     """field-50kg (dynamic plant): the reference and 15 s runs of both variants."""
     setup = build(load_scenario("field-50kg"))
-    logs = {v: simulate("field-50kg", variant=v, duration_s=DURATION_S)
-            for v in ("conventional", "improved")}
+    logs = {
+        v: simulate("field-50kg", variant=v, duration_s=DURATION_S)
+        for v in ("conventional", "improved")
+    }
     return setup.reference, logs
 
 
 TABLE = {
-    "0 kg": {"conventional": {"lateral_cm": 2.0, "longitudinal_cm": 3.0, "heading_rad": 0.02},
-             "improved": {"lateral_cm": 1.5, "longitudinal_cm": 2.5, "heading_rad": 0.01}},
-    "50 kg": {"conventional": {"lateral_cm": 4.0, "longitudinal_cm": 5.0, "heading_rad": 0.05},
-              "improved": {"lateral_cm": 3.0, "longitudinal_cm": float("nan"),
-                           "heading_rad": 0.04}},
+    "0 kg": {
+        "conventional": {"lateral_cm": 2.0, "longitudinal_cm": 3.0, "heading_rad": 0.02},
+        "improved": {"lateral_cm": 1.5, "longitudinal_cm": 2.5, "heading_rad": 0.01},
+    },
+    "50 kg": {
+        "conventional": {"lateral_cm": 4.0, "longitudinal_cm": 5.0, "heading_rad": 0.05},
+        "improved": {"lateral_cm": 3.0, "longitudinal_cm": float("nan"), "heading_rad": 0.04},
+    },
     "100 kg": {"conventional": {"lateral_cm": 6.0, "longitudinal_cm": 7.0, "heading_rad": 0.07}},
 }
 
@@ -96,8 +103,11 @@ def lines_with_colour(ax, colour):
 
 def the_line(ax, colour, n=None):
     """The one line of ``colour`` (with more than one point, or exactly ``n`` points)."""
-    lines = [line for line in lines_with_colour(ax, colour)
-             if (len(line.get_ydata()) > 1 if n is None else len(line.get_ydata()) == n)]
+    lines = [
+        line
+        for line in lines_with_colour(ax, colour)
+        if (len(line.get_ydata()) > 1 if n is None else len(line.get_ydata()) == n)
+    ]
     assert len(lines) == 1
     return lines[0]
 
@@ -117,6 +127,7 @@ IMPR = plots.VARIANT_COLORS["improved"]
 
 
 # ------------------------------------------------------------------------------- files
+
 
 def test_reference_png_and_svg(paper, tmp_path):
     setup, _ = paper
@@ -162,8 +173,9 @@ def test_no_suffix_means_png_and_overwrite_works(tmp_path):
     no_leftovers(out.parent)
 
 
-@pytest.mark.parametrize("path, fmt", [("fig.pdf", None), ("fig.jpg", None), ("fig", "jpeg"),
-                                       ("fig.png", "pdf")])
+@pytest.mark.parametrize(
+    "path, fmt", [("fig.pdf", None), ("fig.jpg", None), ("fig", "jpeg"), ("fig.png", "pdf")]
+)
 def test_bad_format_names_the_allowed_ones(tmp_path, path, fmt):
     with pytest.raises(ValueError, match=r"png or svg"):
         plots.plot_payload_summary(TABLE, tmp_path / path, fmt=fmt)
@@ -187,12 +199,14 @@ def test_bad_inputs_raise(paper, tmp_path):
 
 def test_library_code_leaves_pyplot_alone():
     """Drawing a figure imports no pyplot (no global backend / figure manager state)."""
-    code = ("import sys, tempfile, pathlib\n"
-            "from trackmpc import plots\n"
-            "from mpl_toolkits.mplot3d import Axes3D\n"
-            "d = pathlib.Path(tempfile.mkdtemp())\n"
-            "plots.plot_payload_summary({'0 kg': {'improved': {'lateral_cm': 1.0}}}, d / 'a')\n"
-            "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n")
+    code = (
+        "import sys, tempfile, pathlib\n"
+        "from trackmpc import plots\n"
+        "from mpl_toolkits.mplot3d import Axes3D\n"
+        "d = pathlib.Path(tempfile.mkdtemp())\n"
+        "plots.plot_payload_summary({'0 kg': {'improved': {'lateral_cm': 1.0}}}, d / 'a')\n"
+        "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n"
+    )
     result = _python(code)
     assert result.returncode == 0, result.stderr
     assert result.stdout == ""  # library code prints nothing
@@ -200,23 +214,27 @@ def test_library_code_leaves_pyplot_alone():
 
 def test_campaign_and_reliability_import_matplotlib_only_to_draw():
     """Their figures live in trackmpc.plots; importing the packages leaves matplotlib alone."""
-    code = ("import sys\n"
-            "import trackmpc.campaign, trackmpc.reliability\n"
-            "from trackmpc.reliability import plot_fault_study\n"
-            "assert 'matplotlib' not in sys.modules, 'matplotlib imported'\n"
-            "import trackmpc.plots.reliability\n"
-            "assert 'matplotlib' in sys.modules\n")
+    code = (
+        "import sys\n"
+        "import trackmpc.campaign, trackmpc.reliability\n"
+        "from trackmpc.reliability import plot_fault_study\n"
+        "assert 'matplotlib' not in sys.modules, 'matplotlib imported'\n"
+        "import trackmpc.plots.reliability\n"
+        "assert 'matplotlib' in sys.modules\n"
+    )
     result = _python(code)
     assert result.returncode == 0, result.stderr
 
 
 def _python(code: str) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter (nothing imported yet)."""
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=60, check=False)
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
 
 
 # ------------------------------------------------------------------------------- colours
+
 
 def test_variant_colours_are_fixed_and_unknown_variants_get_spare_ones():
     assert plots.variant_color("conventional") == CONV
@@ -232,8 +250,11 @@ def test_variant_colours_are_fixed_and_unknown_variants_get_spare_ones():
 
 def test_missing_variant_colour_still_works(paper, tmp_path):
     setup, logs = paper
-    renamed = {"my-variant": logs["improved"], "conventional": logs["conventional"],
-               "another": logs["improved"]}
+    renamed = {
+        "my-variant": logs["improved"],
+        "conventional": logs["conventional"],
+        "another": logs["improved"],
+    }
     spare = plots.variant_color("my-variant")
     out = plots.plot_tracking(renamed, setup.reference, tmp_path / "custom.svg")
     check_svg(out, colours=(CONV, spare))
@@ -245,6 +266,7 @@ def test_missing_variant_colour_still_works(paper, tmp_path):
 
 
 # ------------------------------------------------------------------------------- data drawn
+
 
 def test_tracking_panels_draw_the_runs(paper):
     setup, logs = paper
@@ -261,8 +283,7 @@ def test_tracking_panels_draw_the_runs(paper):
     assert "cm" in ax_b.get_ylabel()
     # (c): heading in degrees with the dashed black reference
     ax_c = axes_titled(fig, "(c)")
-    np.testing.assert_allclose(the_line(ax_c, CONV).get_ydata(),
-                               np.degrees(log["true_theta_rad"]))
+    np.testing.assert_allclose(the_line(ax_c, CONV).get_ydata(), np.degrees(log["true_theta_rad"]))
     ref_line = the_line(ax_c, "black")
     assert ref_line.get_linestyle() == "--"
     np.testing.assert_allclose(ref_line.get_ydata(), np.degrees(log["ref_theta_rad"]))
@@ -273,8 +294,11 @@ def test_tracking_panels_draw_the_runs(paper):
     # (e): solve times on a log axis with the 100 ms deadline
     ax_e = axes_titled(fig, "(e)")
     assert ax_e.get_yscale() == "log"
-    assert any(np.allclose(line.get_ydata(), 100.0) for line in ax_e.get_lines()
-               if len(line.get_ydata()) == 2)
+    assert any(
+        np.allclose(line.get_ydata(), 100.0)
+        for line in ax_e.get_lines()
+        if len(line.get_ydata()) == 2
+    )
     solve = the_line(ax_e, IMPR, n=len(logs["improved"])).get_ydata()
     positive = logs["improved"]["solve_ms"] > 0
     np.testing.assert_allclose(solve[positive], logs["improved"]["solve_ms"][positive])
@@ -292,9 +316,15 @@ def test_commands_panels_draw_commands_increments_and_limits(paper):
         log = logs[name]
         vmax, dvmax = log.metadata["max_speed_mps"], log.metadata["max_increment_mps"]
         label = plots.variant_label(name)
-        for letter, (column, side, increment) in zip(letters, (
-                ("cmd_v_sl_mps", "left", False), ("cmd_v_sr_mps", "right", False),
-                ("cmd_v_sl_mps", "left", True), ("cmd_v_sr_mps", "right", True))):
+        for letter, (column, side, increment) in zip(
+            letters,
+            (
+                ("cmd_v_sl_mps", "left", False),
+                ("cmd_v_sr_mps", "right", False),
+                ("cmd_v_sl_mps", "left", True),
+                ("cmd_v_sr_mps", "right", True),
+            ),
+        ):
             what = "increment" if increment else "command"
             ax = axes_titled(fig, f"({letter}) {label}, {side} track: {what}")
             expected = np.asarray(log[column])
@@ -305,8 +335,9 @@ def test_commands_panels_draw_commands_increments_and_limits(paper):
             other = IMPR if colour == CONV else CONV
             assert not lines_with_colour(ax, other)
             limit = dvmax if increment else vmax
-            levels = sorted(float(line.get_ydata()[0]) for line in ax.get_lines()
-                            if line.get_linestyle() == ":")
+            levels = sorted(
+                float(line.get_ydata()[0]) for line in ax.get_lines() if line.get_linestyle() == ":"
+            )
             assert levels == pytest.approx([-limit, limit])
             lo, hi = ax.get_ylim()
             assert lo < -limit and hi > limit  # the limits are visible
@@ -316,7 +347,7 @@ def test_commands_panels_draw_commands_increments_and_limits(paper):
 
 def _overlapping(labels):
     boxes = [t.get_window_extent() for t in labels if t.get_text()]
-    return [(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1:] if a.overlaps(b)]
+    return [(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :] if a.overlaps(b)]
 
 
 def test_tracking_zoom_tick_labels_do_not_overlap(paper):
@@ -338,23 +369,28 @@ def test_run_figure_draws_paths_deviations_and_commands_with_limits(paper, tmp_p
     log = logs["conventional"]
     dx, dy = log["true_x_m"] - log["ref_x_m"], log["true_y_m"] - log["ref_y_m"]
     th = log["ref_theta_rad"]
-    np.testing.assert_allclose(the_line(axes_titled(fig, "(b)"), CONV).get_ydata(),
-                               100 * (-np.sin(th) * dx + np.cos(th) * dy))
+    np.testing.assert_allclose(
+        the_line(axes_titled(fig, "(b)"), CONV).get_ydata(),
+        100 * (-np.sin(th) * dx + np.cos(th) * dy),
+    )
     err = np.angle(np.exp(1j * (log["true_theta_rad"] - th)))
-    np.testing.assert_allclose(the_line(axes_titled(fig, "(c)"), CONV).get_ydata(), err,
-                               atol=1e-12)
+    np.testing.assert_allclose(the_line(axes_titled(fig, "(c)"), CONV).get_ydata(), err, atol=1e-12)
     ax_d = axes_titled(fig, "(d)")
     conv = lines_with_colour(ax_d, CONV)
     assert [line.get_linestyle() for line in conv] == ["-", "--"]
     np.testing.assert_allclose(conv[1].get_ydata(), log["cmd_v_sr_mps"])
     assert max(line.get_linewidth() for line in conv) > max(
-        line.get_linewidth() for line in lines_with_colour(ax_d, IMPR))  # both stay visible
-    levels = sorted(float(line.get_ydata()[0]) for line in ax_d.get_lines()
-                    if line.get_linestyle() == ":")
+        line.get_linewidth() for line in lines_with_colour(ax_d, IMPR)
+    )  # both stay visible
+    levels = sorted(
+        float(line.get_ydata()[0]) for line in ax_d.get_lines() if line.get_linestyle() == ":"
+    )
     assert levels == pytest.approx([-0.6, 0.6])
     check_png(plots.plot_run(logs, setup.reference, tmp_path / "run.png"))
-    check_svg(plots.plot_run({"improved": logs["improved"]}, setup.reference,
-                             tmp_path / "run.svg"), colours=(IMPR,))
+    check_svg(
+        plots.plot_run({"improved": logs["improved"]}, setup.reference, tmp_path / "run.svg"),
+        colours=(IMPR,),
+    )
 
 
 def test_campaign_axes_name_the_indicator_in_words():
@@ -366,10 +402,14 @@ def test_campaign_axes_name_the_indicator_in_words():
     assert indicator_label("something_else") == "something_else"
     import pandas as pd
 
-    df = pd.DataFrame({"variant": ["a", "a", "b", "b"], "payload.mass_kg": [0, 0, 0, 0],
-                       "heading_rad_mean": [0.01, 0.02, 0.015, 0.03]})
-    fig = campaign_distribution_figure(df, ["payload.mass_kg"], ["a", "b"], "heading_rad_mean",
-                                       "t")
+    df = pd.DataFrame(
+        {
+            "variant": ["a", "a", "b", "b"],
+            "payload.mass_kg": [0, 0, 0, 0],
+            "heading_rad_mean": [0.01, 0.02, 0.015, 0.03],
+        }
+    )
+    fig = campaign_distribution_figure(df, ["payload.mass_kg"], ["a", "b"], "heading_rad_mean", "t")
     assert fig.axes[0].get_ylabel() == "Mean heading deviation (rad)"
 
 
@@ -383,8 +423,9 @@ def test_field_panels_draw_deviations_in_the_reference_frame(field):
     lateral = -np.sin(th) * dx + np.cos(th) * dy
     longitudinal = np.cos(th) * dx + np.sin(th) * dy
     np.testing.assert_allclose(the_line(axes_titled(fig, "(b)"), CONV).get_ydata(), 100 * lateral)
-    np.testing.assert_allclose(the_line(axes_titled(fig, "(c)"), CONV).get_ydata(),
-                               100 * longitudinal)
+    np.testing.assert_allclose(
+        the_line(axes_titled(fig, "(c)"), CONV).get_ydata(), 100 * longitudinal
+    )
     assert "rad" in axes_titled(fig, "(d)").get_ylabel()
     default = plots.field_figure(logs, reference)
     assert "field-50kg" in default.get_suptitle() and "50 kg" in default.get_suptitle()
@@ -395,10 +436,12 @@ def test_reference_panels(paper):
     fig = plots.reference_figure(setup)
     assert "paper-sim" in fig.get_suptitle()
     ref = setup.reference
-    roll = [line for ax in fig.axes for line in ax.get_lines()
-            if line.get_label().startswith("Roll")]
-    pitch = [line for ax in fig.axes for line in ax.get_lines()
-             if line.get_label().startswith("Pitch")]
+    roll = [
+        line for ax in fig.axes for line in ax.get_lines() if line.get_label().startswith("Roll")
+    ]
+    pitch = [
+        line for ax in fig.axes for line in ax.get_lines() if line.get_label().startswith("Pitch")
+    ]
     assert len(roll) == 1 and len(pitch) == 1
     np.testing.assert_allclose(roll[0].get_ydata(), np.degrees(ref.roll_rad))
     np.testing.assert_allclose(pitch[0].get_ydata(), np.degrees(ref.pitch_rad))

@@ -33,10 +33,10 @@ VEH = VehicleParams()
 LIMITS = InputLimits()
 VMAX, DVMAX = LIMITS.max_speed_mps, LIMITS.max_increment_mps
 SLIP_MAP = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m)
-FIELDS = ("t_s", "x_m", "y_m", "theta_rad", "pitch_rad", "roll_rad", "v_sl_mps", "v_sr_mps",
-          "z_m")
-CONTROLLER_SETTINGS = settings(max_examples=60, deadline=None,
-                               suppress_health_check=[HealthCheck.too_slow])
+FIELDS = ("t_s", "x_m", "y_m", "theta_rad", "pitch_rad", "roll_rad", "v_sl_mps", "v_sr_mps", "z_m")
+CONTROLLER_SETTINGS = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # ------------------------------------------------------------------ strategies: measurements
 
@@ -57,14 +57,22 @@ def references(draw):
         if shape == "figure_eight":
             return Reference.from_shape("figure_eight", speed, radius_m=draw(st.floats(1.0, 5.0)))
         if shape == "s_curve":
-            return Reference.from_shape("s_curve", speed, amplitude_m=draw(st.floats(0.1, 3.0)),
-                                        length_m=draw(st.floats(2.0, 15.0)))
+            return Reference.from_shape(
+                "s_curve",
+                speed,
+                amplitude_m=draw(st.floats(0.1, 3.0)),
+                length_m=draw(st.floats(2.0, 15.0)),
+            )
         if shape == "straight":
             return Reference.from_shape("straight", speed, length_m=draw(st.floats(0.2, 10.0)))
-        return Reference.from_shape("orchard_rows", speed, n_rows=2, row_length_m=3.0,
-                                    row_spacing_m=draw(st.floats(1.0, 4.0)))
-    pts = draw(st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=2,
-                        max_size=6))
+        return Reference.from_shape(
+            "orchard_rows",
+            speed,
+            n_rows=2,
+            row_length_m=3.0,
+            row_spacing_m=draw(st.floats(1.0, 4.0)),
+        )
+    pts = draw(st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20)), min_size=2, max_size=6))
     try:
         return Reference.from_waypoints(pts, speed)
     except InvalidReferenceError:
@@ -81,13 +89,21 @@ def measurement_sequences(draw, reference):
     out = []
     for k in range(n):
         s = reference.sample(t0 + 0.1 * k)
-        nominal = dict(t_s=0.1 * k, x_m=float(s.x_m) + offset[0], y_m=float(s.y_m) + offset[1],
-                       theta_rad=float(s.theta_rad) + offset[2], pitch_rad=0.0, roll_rad=0.0,
-                       v_sl_mps=float(s.speed_mps), v_sr_mps=float(s.speed_mps),
-                       z_m=float(start.z_m))
+        nominal = dict(
+            t_s=0.1 * k,
+            x_m=float(s.x_m) + offset[0],
+            y_m=float(s.y_m) + offset[1],
+            theta_rad=float(s.theta_rad) + offset[2],
+            pitch_rad=0.0,
+            roll_rad=0.0,
+            v_sl_mps=float(s.speed_mps),
+            v_sr_mps=float(s.speed_mps),
+            z_m=float(start.z_m),
+        )
         if draw(st.integers(0, 2)) == 0:  # about one sample in three is corrupted
-            for name in draw(st.lists(st.sampled_from(FIELDS), min_size=1, max_size=4,
-                                      unique=True)):
+            for name in draw(
+                st.lists(st.sampled_from(FIELDS), min_size=1, max_size=4, unique=True)
+            ):
                 nominal[name] = draw(garbage)
         if draw(st.integers(0, 9)) == 0:
             nominal["t_s"] = draw(st.floats(-1e6, 1e6))  # a random timestamp
@@ -107,6 +123,7 @@ def check_command(cmd, previous):
 
 # ------------------------------------------------------------------ controller properties
 
+
 @CONTROLLER_SETTINGS
 @given(data=st.data(), variant=st.sampled_from(["improved", "conventional", "improved-plus"]))
 def test_step_returns_finite_commands_inside_both_limits_for_any_input(data, variant):
@@ -124,11 +141,30 @@ def test_step_returns_finite_commands_inside_both_limits_for_any_input(data, var
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.one_of(st.none(), st.integers(), st.text(max_size=3), garbage,
-                          st.builds(Measurement, t_s=garbage, x_m=garbage, y_m=garbage,
-                                    theta_rad=garbage, pitch_rad=garbage, roll_rad=garbage,
-                                    v_sl_mps=garbage, v_sr_mps=garbage, z_m=garbage)),
-                min_size=1, max_size=12))
+@given(
+    st.lists(
+        st.one_of(
+            st.none(),
+            st.integers(),
+            st.text(max_size=3),
+            garbage,
+            st.builds(
+                Measurement,
+                t_s=garbage,
+                x_m=garbage,
+                y_m=garbage,
+                theta_rad=garbage,
+                pitch_rad=garbage,
+                roll_rad=garbage,
+                v_sl_mps=garbage,
+                v_sr_mps=garbage,
+                z_m=garbage,
+            ),
+        ),
+        min_size=1,
+        max_size=12,
+    )
+)
 def test_step_survives_garbage_objects_and_all_garbage_fields(items):
     ctrl = TrackingController(VEH, ControllerConfig.improved(), _CIRCLE)
     previous = np.zeros(2)
@@ -153,9 +189,14 @@ def test_commands_stay_limited_through_a_fault_and_tracking_resumes(start, n_bad
     previous = np.zeros(2)
     statuses = []
     for k in range(start + n_bad + 30):
-        m = Measurement(t_s=0.1 * k, x_m=pose[0], y_m=pose[1],
-                        theta_rad=float(wrap_angle(pose[2])), v_sl_mps=previous[0],
-                        v_sr_mps=previous[1])
+        m = Measurement(
+            t_s=0.1 * k,
+            x_m=pose[0],
+            y_m=pose[1],
+            theta_rad=float(wrap_angle(pose[2])),
+            v_sl_mps=previous[0],
+            v_sr_mps=previous[1],
+        )
         if start <= k < start + n_bad:
             values = {name: getattr(m, name) for name in FIELDS}
             for name in rng.choice(FIELDS, size=rng.integers(1, 5), replace=False):
@@ -171,8 +212,9 @@ def test_commands_stay_limited_through_a_fault_and_tracking_resumes(start, n_bad
 
 
 @settings(max_examples=200, deadline=None)
-@given(u=st.tuples(garbage, garbage), last=st.tuples(st.floats(-VMAX, VMAX),
-                                                     st.floats(-VMAX, VMAX)))
+@given(
+    u=st.tuples(garbage, garbage), last=st.tuples(st.floats(-VMAX, VMAX), st.floats(-VMAX, VMAX))
+)
 def test_rate_limit_and_stop_stay_inside_both_limits(u, last):
     last = np.array(last)
     for out in (rate_limit(np.array(u, dtype=float), last, LIMITS), stop_command(last, LIMITS)):
@@ -183,10 +225,13 @@ def test_rate_limit_and_stop_stay_inside_both_limits(u, last):
 
 # ------------------------------------------------------------------ slip map
 
+
 @settings(max_examples=200, deadline=None)
-@given(k=st.lists(st.floats(-1e6, 1e6), min_size=6, max_size=6),
-       v=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
-       pivot=st.booleans())
+@given(
+    k=st.lists(st.floats(-1e6, 1e6), min_size=6, max_size=6),
+    v=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+    pivot=st.booleans(),
+)
 def test_slip_map_gives_physical_geometry_for_any_finite_k_and_speeds(k, v, pivot):
     v_l, v_r = (v[0], -v[0]) if pivot else v  # exact pivot turns: v_sl + v_sr = 0
     icr = SLIP_MAP.icr(np.array(k), v_l, v_r)
@@ -203,28 +248,52 @@ BASE = {
     "description": "mutated",
     "duration_s": 20.0,
     "seed": 3,
-    "reference": {"shape": "orchard_rows",
-                  "params": {"n_rows": 2, "row_length_m": 6.0, "row_spacing_m": 3.0},
-                  "speed_mps": 0.4, "smoothing": 0.0, "max_lateral_accel_mps2": 0.5,
-                  "origin_m": [0.0, 0.0], "heading_rad": 0.0},
+    "reference": {
+        "shape": "orchard_rows",
+        "params": {"n_rows": 2, "row_length_m": 6.0, "row_spacing_m": 3.0},
+        "speed_mps": 0.4,
+        "smoothing": 0.0,
+        "max_lateral_accel_mps2": 0.5,
+        "origin_m": [0.0, 0.0],
+        "heading_rad": 0.0,
+    },
     "terrain": {"kind": "sinusoid", "components": [[0.1, 8.0, math.inf, 0.0]]},
     "payload": {"mass_kg": 50.0, "position_m": [0.0, 0.0, 0.45]},
-    "plant": {"model": "kinematic", "soil": "compacted_orchard",
-              "slip": {"turning_shift_m": 0.12},
-              "patches": [{"x_min_m": 0.0, "x_max_m": 3.0, "y_min_m": -1.0, "y_max_m": 1.0,
-                           "scale": 1.5}]},
-    "sensors": {"noise": True, "position_sigma_m": 0.01, "heading_sigma_deg": 0.2,
-                "encoder_ppr": 1024,
-                "faults": [{"kind": "gnss_dropout", "t_start_s": 5.0, "duration_s": 1.0}]},
+    "plant": {
+        "model": "kinematic",
+        "soil": "compacted_orchard",
+        "slip": {"turning_shift_m": 0.12},
+        "patches": [
+            {"x_min_m": 0.0, "x_max_m": 3.0, "y_min_m": -1.0, "y_max_m": 1.0, "scale": 1.5}
+        ],
+    },
+    "sensors": {
+        "noise": True,
+        "position_sigma_m": 0.01,
+        "heading_sigma_deg": 0.2,
+        "encoder_ppr": 1024,
+        "faults": [{"kind": "gnss_dropout", "t_start_s": 5.0, "duration_s": 1.0}],
+    },
     "actuators": {"model": "first_order", "time_constant_s": 0.15, "transport_delay_s": 0.005},
-    "controller": {"variant": "improved", "limits": "table2", "max_speed_mps": 0.6,
-                   "horizon_steps": 12, "q_weights": [50.0, 50.0, 10.0],
-                   "dead_reckoning_limit_s": 1.0, "deadline_s": 0.1},
+    "controller": {
+        "variant": "improved",
+        "limits": "table2",
+        "max_speed_mps": 0.6,
+        "horizon_steps": 12,
+        "q_weights": [50.0, 50.0, 10.0],
+        "dead_reckoning_limit_s": 1.0,
+        "deadline_s": 0.1,
+    },
     "start": {"offset_m": [0.0, 0.5], "heading_offset_rad": 0.1},
 }
-WAYPOINT_BASE = dict(copy.deepcopy(BASE), reference={
-    "waypoints": [[0.0, 0.0], [3.0, 0.5], [6.0, 0.0], [9.0, 1.0]], "speed_mps": 0.4,
-    "smoothing": 0.1})
+WAYPOINT_BASE = dict(
+    copy.deepcopy(BASE),
+    reference={
+        "waypoints": [[0.0, 0.0], [3.0, 0.5], [6.0, 0.0], [9.0, 1.0]],
+        "speed_mps": 0.4,
+        "smoothing": 0.1,
+    },
+)
 
 
 def _paths(node, prefix=()):
@@ -247,10 +316,32 @@ def _parent(spec, path):
 
 
 WRONG_VALUES = st.one_of(
-    st.sampled_from(["abc", "", [1, 2], [], {"a": 1}, {}, None, True, False, -1, 0, 1e12,
-                     -1e-3, math.nan, math.inf, -math.inf, [[1, 2], "x"], 10**30]),
-    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
-    st.text(max_size=8))
+    st.sampled_from(
+        [
+            "abc",
+            "",
+            [1, 2],
+            [],
+            {"a": 1},
+            {},
+            None,
+            True,
+            False,
+            -1,
+            0,
+            1e12,
+            -1e-3,
+            math.nan,
+            math.inf,
+            -math.inf,
+            [[1, 2], "x"],
+            10**30,
+        ]
+    ),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.text(max_size=8),
+)
 
 
 @st.composite
@@ -271,8 +362,11 @@ def mutated_scenarios(draw):
         elif op == "rename" and isinstance(parent, dict):
             parent[f"{key}_typo"] = parent.pop(key)
             mutated.append(path[:-1] + (f"{key}_typo",))
-        elif op == "scale" and isinstance(parent[key], (int, float)) \
-                and not isinstance(parent[key], bool):
+        elif (
+            op == "scale"
+            and isinstance(parent[key], (int, float))
+            and not isinstance(parent[key], bool)
+        ):
             parent[key] = parent[key] * draw(st.sampled_from([-1, -1e6, 1e6, 0, 1.5, math.nan]))
             mutated.append(path)
         else:
@@ -326,8 +420,11 @@ def test_fuzz_bases_are_valid(scratch):
         assert setup.name == "fuzz"
 
 
-@settings(max_examples=100, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=100,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(case=mutated_scenarios())
 def test_loader_accepts_or_raises_scenario_error_naming_the_field(scratch, case):
     spec, mutated = case
@@ -337,24 +434,55 @@ def test_loader_accepts_or_raises_scenario_error_naming_the_field(scratch, case)
         event("accepted")
     except ScenarioError as exc:
         message = str(exc)
-        event("rejected: full path named" if any(_dotted(p) in message for p in mutated)
-              else "rejected: section named")
+        event(
+            "rejected: full path named"
+            if any(_dotted(p) in message for p in mutated)
+            else "rejected: section named"
+        )
         # the message names the section of a mutated key, and -- unless the error is about the
         # section as a whole (e.g. a required key deleted) -- a path down to the key itself
         assert any(f"{p[0]}" in message for p in mutated), (message, mutated)
-        assert any(_dotted(p[:i]) in message for p in mutated
-                   for i in range(1, len(p) + 1)), (message, mutated)
+        assert any(_dotted(p[:i]) in message for p in mutated for i in range(1, len(p) + 1)), (
+            message,
+            mutated,
+        )
 
 
 YAML_TEXT = yaml.safe_dump(BASE, sort_keys=False)
 
 
-@settings(max_examples=80, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(pos=st.integers(0, len(YAML_TEXT)),
-       junk=st.sampled_from([":", "{", "[", "]", "}", "\t", '"', "'", "- ", "&a", "*b", "!!x",
-                             ": :", "\n  - [", "%", "@", "`", "\x00", "\n\t"]),
-       truncate=st.booleans())
+@settings(
+    max_examples=80,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(
+    pos=st.integers(0, len(YAML_TEXT)),
+    junk=st.sampled_from(
+        [
+            ":",
+            "{",
+            "[",
+            "]",
+            "}",
+            "\t",
+            '"',
+            "'",
+            "- ",
+            "&a",
+            "*b",
+            "!!x",
+            ": :",
+            "\n  - [",
+            "%",
+            "@",
+            "`",
+            "\x00",
+            "\n\t",
+        ]
+    ),
+    truncate=st.booleans(),
+)
 def test_broken_yaml_is_a_scenario_error(scratch, pos, junk, truncate):
     text = YAML_TEXT[:pos] + junk + ("" if truncate else YAML_TEXT[pos:])
     try:
@@ -366,6 +494,7 @@ def test_broken_yaml_is_a_scenario_error(scratch, pos, junk, truncate):
 
 
 # Gaps found by the fuzzing above, now closed in the schema.
+
 
 def test_huge_waypoints_are_a_scenario_error(scratch):
     spec = dict(copy.deepcopy(WAYPOINT_BASE), terrain={"kind": "flat"})

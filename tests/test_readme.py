@@ -32,6 +32,7 @@ SHORTER: dict[tuple[str, ...], list[str] | str] = {
     ("pip", "install"): "installs the package: the tests run in the installed package",
     ("python", "-m", "pytest"): "the test suite itself",
     ("ruff", "check"): "the linter: .ci/run runs it",
+    ("ruff", "format"): "the formatter check: .ci/run runs it",
     ("mypy",): "the type checker: .ci/run runs it",
     ("trackmpc", "reproduce"): ["--quick", "--quiet"],
     ("trackmpc", "simulate"): ["--duration", "3", "--quiet"],
@@ -76,8 +77,10 @@ def _rule(argv: list[str]) -> tuple[tuple[str, ...], list[str] | str]:
     for n in range(len(argv), 0, -1):
         if tuple(argv[:n]) in SHORTER:
             return tuple(argv[:n]), SHORTER[tuple(argv[:n])]
-    raise AssertionError(f"README command {' '.join(argv)!r} has no rule in SHORTER: say how "
-                         "to run it small (or why it is not run)")
+    raise AssertionError(
+        f"README command {' '.join(argv)!r} has no rule in SHORTER: say how "
+        "to run it small (or why it is not run)"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -93,8 +96,9 @@ def workdir(tmp_path_factory):
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     src = str(ROOT / "src")
-    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "") if env.get(
-        "PYTHONPATH") else src
+    env["PYTHONPATH"] = (
+        src + os.pathsep + env.get("PYTHONPATH", "") if env.get("PYTHONPATH") else src
+    )
     env.setdefault("MPLBACKEND", "Agg")
     return env
 
@@ -113,8 +117,9 @@ def test_yaml_blocks_are_valid_scenarios_that_run(workdir, index):
     scenario = load_scenario(workdir / f"{name}.yaml")
     # the "Writing a scenario" example changes the terrain kind of its parent: its block
     # replaces the parent's (whose composite 'parts' would not fit a sinusoid)
-    assert scenario.terrain.kind == "sinusoid" and "parts" not in (scenario.terrain.model_extra
-                                                                   or {})
+    assert scenario.terrain.kind == "sinusoid" and "parts" not in (
+        scenario.terrain.model_extra or {}
+    )
     prepare(scenario)
     result = run(scenario, duration_s=3.0)
     assert result.log.end_reason == "completed" and result.log.metadata["warnings"] == []
@@ -124,8 +129,14 @@ def test_yaml_blocks_are_valid_scenarios_that_run(workdir, index):
 def test_python_blocks_run_as_programs(workdir, index):
     script = workdir / f"readme_block_{index}.py"
     script.write_text(blocks("python")[index])
-    done = subprocess.run([sys.executable, str(script)], cwd=workdir, env=_env(),
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=workdir,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
 
 
@@ -141,20 +152,21 @@ def test_bash_commands_run(workdir, argv):
         cmd = [sys.executable, "-m", "trackmpc.cli", *argv[1:], *extra]
     else:  # python benchmarks/...: the scripts of this repository
         cmd = [sys.executable, str(ROOT / argv[1]), *argv[2:], *extra]
-    done = subprocess.run(cmd, cwd=workdir, env=_env(), capture_output=True, text=True,
-                          timeout=900)
+    done = subprocess.run(cmd, cwd=workdir, env=_env(), capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, f"{' '.join(argv)} failed:\n{done.stderr[-3000:]}"
     assert "Traceback" not in done.stderr
 
 
 def test_readme_numbers_of_the_paper_sim_terrain_match_the_reference():
-    """"pitch and roll along the path up to 8.6° and 8.4°" is what the reference has."""
+    """ "pitch and roll along the path up to 8.6° and 8.4°" is what the reference has."""
     import numpy as np
 
     match = re.search(r"pitch and roll along the path up to ([\d.]+)° and ([\d.]+)°", README)
     assert match, "the README no longer states paper-sim's pitch and roll"
     reference = prepare("paper-sim")[1].reference
-    assert float(match.group(1)) == pytest.approx(np.degrees(np.abs(reference.pitch_rad).max()),
-                                                  abs=0.05)
-    assert float(match.group(2)) == pytest.approx(np.degrees(np.abs(reference.roll_rad).max()),
-                                                  abs=0.05)
+    assert float(match.group(1)) == pytest.approx(
+        np.degrees(np.abs(reference.pitch_rad).max()), abs=0.05
+    )
+    assert float(match.group(2)) == pytest.approx(
+        np.degrees(np.abs(reference.roll_rad).max()), abs=0.05
+    )

@@ -50,13 +50,15 @@ def test_circle_curvature_heading_rate_and_time():
     theta = ref.sample(t).theta_rad
     np.testing.assert_allclose(np.diff(theta) / np.diff(t), speed / radius, rtol=1e-3)
     assert ref.theta_rad[-1] == pytest.approx(2 * math.pi, abs=1e-3)
-    np.testing.assert_allclose(np.hypot(ref.points[:, 0], ref.points[:, 1] - radius), radius,
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        np.hypot(ref.points[:, 0], ref.points[:, 1] - radius), radius, atol=1e-6
+    )
 
 
 def test_straight_has_zero_curvature_and_constant_heading():
-    ref = reference_from_shape("straight", 1.2, length_m=25.0, heading_rad=0.7,
-                               origin_m=(3.0, -1.0))
+    ref = reference_from_shape(
+        "straight", 1.2, length_m=25.0, heading_rad=0.7, origin_m=(3.0, -1.0)
+    )
     np.testing.assert_allclose(ref.curvature_per_m, 0.0, atol=1e-9)
     np.testing.assert_allclose(ref.theta_rad, 0.7, atol=1e-12)
     assert ref.length_m == pytest.approx(25.0, abs=1e-9)
@@ -95,21 +97,24 @@ def test_s_curve_curvature_matches_closed_form():
 @pytest.mark.parametrize("n_rows", [1, 4])
 def test_orchard_rows_straights_and_u_turns(n_rows):
     row, gap = 12.0, 2.4
-    ref = reference_from_shape("orchard_rows", 1.0, n_rows=n_rows, row_length_m=row,
-                               row_spacing_m=gap)
+    ref = reference_from_shape(
+        "orchard_rows", 1.0, n_rows=n_rows, row_length_m=row, row_spacing_m=gap
+    )
     k = ref.curvature_per_m
     straights = [r for r in runs(np.abs(k) < 1e-3) if ref.s_m[r[1] - 1] - ref.s_m[r[0]] > 1.0]
     assert len(straights) == n_rows
     for a, b in straights:
         assert ref.s_m[b - 1] - ref.s_m[a] == pytest.approx(row, abs=0.6)
     turn_k = 1 / (gap / 2)
-    turns = [r for r in runs(np.abs(np.abs(k) - turn_k) < 1e-3 * turn_k)
-             if ref.s_m[r[1] - 1] - ref.s_m[r[0]] > 1.0]
+    turns = [
+        r
+        for r in runs(np.abs(np.abs(k) - turn_k) < 1e-3 * turn_k)
+        if ref.s_m[r[1] - 1] - ref.s_m[r[0]] > 1.0
+    ]
     assert len(turns) == n_rows - 1
     signs = [np.sign(k[a]) for a, _ in turns]
     assert signs == [(-1.0) ** i for i in range(n_rows - 1)]  # serpentine: left, right, ...
-    assert ref.length_m == pytest.approx(n_rows * row + (n_rows - 1) * math.pi * gap / 2,
-                                         rel=1e-4)
+    assert ref.length_m == pytest.approx(n_rows * row + (n_rows - 1) * math.pi * gap / 2, rel=1e-4)
     # row i lies at y = i * gap, driven alternately east and west
     end = ref.points[-1]
     assert end[1] == pytest.approx((n_rows - 1) * gap, abs=1e-9)
@@ -117,8 +122,14 @@ def test_orchard_rows_straights_and_u_turns(n_rows):
 
 
 def test_orchard_rows_with_small_turn_radius_adds_headland_leg():
-    pts = shape_waypoints("orchard_rows", n_rows=2, row_length_m=5.0, row_spacing_m=3.0,
-                          turn_radius_m=1.0, first_turn="right")
+    pts = shape_waypoints(
+        "orchard_rows",
+        n_rows=2,
+        row_length_m=5.0,
+        row_spacing_m=3.0,
+        turn_radius_m=1.0,
+        first_turn="right",
+    )
     assert np.max(pts[:, 0]) == pytest.approx(6.0, abs=1e-9)  # row end + radius
     np.testing.assert_allclose(pts[-1], [0.0, -3.0], atol=1e-9)
 
@@ -128,9 +139,16 @@ def test_orchard_rows_with_small_turn_radius_adds_headland_leg():
 
 def test_slowing_in_tight_curves_respects_lateral_accel():
     a_lat, a_long, v_d = 0.3, 0.4, 1.5
-    ref = reference_from_shape("orchard_rows", v_d, n_rows=3, row_length_m=15.0,
-                               row_spacing_m=2.0, max_lateral_accel_mps2=a_lat,
-                               max_longitudinal_accel_mps2=a_long, **CONSTANT_SPEED)
+    ref = reference_from_shape(
+        "orchard_rows",
+        v_d,
+        n_rows=3,
+        row_length_m=15.0,
+        row_spacing_m=2.0,
+        max_lateral_accel_mps2=a_lat,
+        max_longitudinal_accel_mps2=a_long,
+        **CONSTANT_SPEED,
+    )
     v, k = ref.speed_mps, ref.curvature_per_m
     assert np.all(v**2 * np.abs(k) <= a_lat * (1 + 1e-9))
     assert v.min() == pytest.approx(math.sqrt(a_lat * 1.0), rel=1e-2)  # turn radius 1 m
@@ -142,8 +160,13 @@ def test_slowing_in_tight_curves_respects_lateral_accel():
 
 def test_start_and_stop_at_rest_ramp_at_the_longitudinal_limit():
     a, v_d, length = 0.5, 0.4, 10.0
-    ref = Reference.from_waypoints([[0.0, 0.0], [length, 0.0]], v_d, start_at_rest=True,
-                                   stop_at_rest=True, max_longitudinal_accel_mps2=a)
+    ref = Reference.from_waypoints(
+        [[0.0, 0.0], [length, 0.0]],
+        v_d,
+        start_at_rest=True,
+        stop_at_rest=True,
+        max_longitudinal_accel_mps2=a,
+    )
     v, s = ref.speed_mps, ref.s_m
     assert v[0] == 0.0 and v[-1] == 0.0
     ramp = s <= v_d**2 / (2 * a)
@@ -164,13 +187,21 @@ def test_the_default_ramp_acceleration_is_half_the_increment_limited_rate():
     )
 
     table2 = InputLimits()
-    assert DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2 == increment_limited_acceleration(
-        table2.max_increment_mps, 0.1) == 0.5
+    assert (
+        DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2
+        == increment_limited_acceleration(table2.max_increment_mps, 0.1)
+        == 0.5
+    )
 
 
 def test_no_ramps_without_a_longitudinal_limit():
-    ref = Reference.from_waypoints([[0.0, 0.0], [5.0, 0.0]], 0.4, start_at_rest=True,
-                                   stop_at_rest=True, max_longitudinal_accel_mps2=None)
+    ref = Reference.from_waypoints(
+        [[0.0, 0.0], [5.0, 0.0]],
+        0.4,
+        start_at_rest=True,
+        stop_at_rest=True,
+        max_longitudinal_accel_mps2=None,
+    )
     np.testing.assert_array_equal(ref.speed_mps, 0.4)
 
 
@@ -271,15 +302,17 @@ def test_three_d_waypoints_keep_z():
 def test_terrain_preview_on_plane_matches_analytic(method):
     sx, sy = 0.1, -0.06
     plane = PlaneTerrain(slope_x=sx, slope_y=sy, height_m=0.5)
-    ref = reference_from_shape("circle", 1.0, radius_m=4.0, terrain=plane,
-                               vehicle=VehicleParams(), attitude_method=method)
+    ref = reference_from_shape(
+        "circle", 1.0, radius_m=4.0, terrain=plane, vehicle=VehicleParams(), attitude_method=method
+    )
     th = ref.theta_rad
     u = sx * np.cos(th) + sy * np.sin(th)  # slope along the heading
     w = -sx * np.sin(th) + sy * np.cos(th)  # slope to the left
     np.testing.assert_allclose(ref.pitch_rad, -np.arctan(u), atol=1e-12)
     np.testing.assert_allclose(ref.roll_rad, np.arctan(w / np.sqrt(1 + u**2)), atol=1e-12)
-    np.testing.assert_allclose(ref.z_m, plane.height(ref.points[:, 0], ref.points[:, 1]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        ref.z_m, plane.height(ref.points[:, 0], ref.points[:, 1]), atol=1e-12
+    )
     # heading east on the circle's first point: uphill along X
     assert ref.pitch_rad[0] == pytest.approx(-math.atan(sx), abs=1e-6)
     assert ref.sample(0.0).pitch_rad == pytest.approx(ref.pitch_rad[0])
@@ -300,18 +333,21 @@ def test_duplicate_waypoints_are_removed_and_smoothing_works():
     assert np.max(np.abs(smooth.curvature_per_m)) < 0.2 * np.max(np.abs(rough.curvature_per_m))
 
 
-@pytest.mark.parametrize("waypoints, speed, words", [
-    ([[0.0, 0.0]], 1.0, ["fewer than two distinct", "zero total length"]),
-    ([[1.0, 2.0], [1.0, 2.0], [1.0, 2.0]], 1.0, ["fewer than two distinct"]),
-    ([[0.0, 0.0], [np.nan, 1.0], [2.0, 2.0]], 1.0, ["waypoints", "rows [1]", "NaN or inf"]),
-    ([[0.0, 0.0], [1.0, np.inf]], 1.0, ["NaN or inf"]),
-    (np.zeros((4, 5)), 1.0, ["shape (4, 5)", "(N, 2)", "(N, 3)"]),
-    ([1.0, 2.0, 3.0], 1.0, ["shape (3,)"]),
-    ([["a", "b"], ["c", "d"]], 1.0, ["numeric"]),
-    ([[0.0, 0.0], [1.0, 0.0]], 0.0, ["speed_mps", "> 0"]),
-    ([[0.0, 0.0], [1.0, 0.0]], -1.0, ["speed_mps"]),
-    ([[0.0, 0.0], [1.0, 0.0]], math.nan, ["speed_mps", "finite"]),
-])
+@pytest.mark.parametrize(
+    "waypoints, speed, words",
+    [
+        ([[0.0, 0.0]], 1.0, ["fewer than two distinct", "zero total length"]),
+        ([[1.0, 2.0], [1.0, 2.0], [1.0, 2.0]], 1.0, ["fewer than two distinct"]),
+        ([[0.0, 0.0], [np.nan, 1.0], [2.0, 2.0]], 1.0, ["waypoints", "rows [1]", "NaN or inf"]),
+        ([[0.0, 0.0], [1.0, np.inf]], 1.0, ["NaN or inf"]),
+        (np.zeros((4, 5)), 1.0, ["shape (4, 5)", "(N, 2)", "(N, 3)"]),
+        ([1.0, 2.0, 3.0], 1.0, ["shape (3,)"]),
+        ([["a", "b"], ["c", "d"]], 1.0, ["numeric"]),
+        ([[0.0, 0.0], [1.0, 0.0]], 0.0, ["speed_mps", "> 0"]),
+        ([[0.0, 0.0], [1.0, 0.0]], -1.0, ["speed_mps"]),
+        ([[0.0, 0.0], [1.0, 0.0]], math.nan, ["speed_mps", "finite"]),
+    ],
+)
 def test_bad_waypoints_rejected_with_clear_messages(waypoints, speed, words):
     with pytest.raises(InvalidReferenceError) as info:
         Reference.from_waypoints(waypoints, speed)
@@ -320,29 +356,59 @@ def test_bad_waypoints_rejected_with_clear_messages(waypoints, speed, words):
         assert word in str(info.value)
 
 
-@pytest.mark.parametrize("call, words", [
-    (lambda: reference_from_shape("spiral", 1.0), ["spiral", "straight", "orchard_rows"]),
-    (lambda: reference_from_shape("circle", 1.0, radius=2.0), ["radius", "radius_m"]),
-    (lambda: reference_from_shape("arc", 1.0, radius_m=2.0), ["missing", "angle_rad"]),
-    (lambda: reference_from_shape("circle", 1.0, radius_m=-2.0), ["radius_m", "> 0"]),
-    (lambda: reference_from_shape("arc", 1.0, radius_m=2.0, angle_rad=1.0, direction="up"),
-     ["direction", "one of left, right"]),
-    (lambda: reference_from_shape("orchard_rows", 1.0, n_rows=0, row_length_m=5.0,
-                                  row_spacing_m=2.0), ["n_rows", "integer >= 1"]),
-    (lambda: reference_from_shape("orchard_rows", 1.0, n_rows=2, row_length_m=5.0,
-                                  row_spacing_m=2.0, turn_radius_m=1.5), ["turn_radius_m", "<="]),
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, sample_spacing_m=0.0),
-     ["sample_spacing_m"]),
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, max_lateral_accel_mps2=0.0),
-     ["max_lateral_accel_mps2"]),
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, terrain="hilly"), ["terrain"]),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(0.0, -1, 0.1),
-     ["n_steps"]),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(0.0, 5, 0.0),
-     ["period_s"]),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(0.0, 0.0, window_m=1.0),
-     ["window_m", "s_hint_m"]),
-])
+@pytest.mark.parametrize(
+    "call, words",
+    [
+        (lambda: reference_from_shape("spiral", 1.0), ["spiral", "straight", "orchard_rows"]),
+        (lambda: reference_from_shape("circle", 1.0, radius=2.0), ["radius", "radius_m"]),
+        (lambda: reference_from_shape("arc", 1.0, radius_m=2.0), ["missing", "angle_rad"]),
+        (lambda: reference_from_shape("circle", 1.0, radius_m=-2.0), ["radius_m", "> 0"]),
+        (
+            lambda: reference_from_shape("arc", 1.0, radius_m=2.0, angle_rad=1.0, direction="up"),
+            ["direction", "one of left, right"],
+        ),
+        (
+            lambda: reference_from_shape(
+                "orchard_rows", 1.0, n_rows=0, row_length_m=5.0, row_spacing_m=2.0
+            ),
+            ["n_rows", "integer >= 1"],
+        ),
+        (
+            lambda: reference_from_shape(
+                "orchard_rows",
+                1.0,
+                n_rows=2,
+                row_length_m=5.0,
+                row_spacing_m=2.0,
+                turn_radius_m=1.5,
+            ),
+            ["turn_radius_m", "<="],
+        ),
+        (
+            lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, sample_spacing_m=0.0),
+            ["sample_spacing_m"],
+        ),
+        (
+            lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, max_lateral_accel_mps2=0.0),
+            ["max_lateral_accel_mps2"],
+        ),
+        (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, terrain="hilly"), ["terrain"]),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(0.0, -1, 0.1),
+            ["n_steps"],
+        ),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(0.0, 5, 0.0),
+            ["period_s"],
+        ),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(
+                0.0, 0.0, window_m=1.0
+            ),
+            ["window_m", "s_hint_m"],
+        ),
+    ],
+)
 def test_bad_parameters_rejected_with_clear_messages(call, words):
     with pytest.raises(InvalidReferenceError) as info:
         call()
@@ -350,28 +416,64 @@ def test_bad_parameters_rejected_with_clear_messages(call, words):
         assert word in str(info.value)
 
 
-@pytest.mark.parametrize("call, owner, name", [
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], "1.0"), "Reference.from_waypoints",
-     "speed_mps"),
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, smoothing=-1.0),
-     "Reference.from_waypoints", "smoothing"),
-    (lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, start_time_s=math.inf),
-     "Reference.from_waypoints", "start_time_s"),
-    (lambda: shape_waypoints("straight", length_m=2.0, origin_m=(0.0,)), "shape_waypoints",
-     "origin_m"),
-    (lambda: shape_waypoints("circle", radius_m=1.0, laps=True), "circle", "laps"),
-    (lambda: shape_waypoints("orchard_rows", n_rows=2.0, row_length_m=5.0, row_spacing_m=2.0),
-     "orchard_rows", "n_rows"),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(0.0, 2, np.array(
-        [0.1, 0.2])), "Reference.horizon", "period_s"),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(
-        1.0, 0.0, s_hint_m=1.0, window_m=0.0), "Reference.project", "window_m"),
-    (lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(
-        1.0, 0.0, s_hint_m=1.0, window_m=math.nan), "Reference.project", "window_m"),
-])
+@pytest.mark.parametrize(
+    "call, owner, name",
+    [
+        (
+            lambda: Reference.from_waypoints([[0, 0], [1, 0]], "1.0"),
+            "Reference.from_waypoints",
+            "speed_mps",
+        ),
+        (
+            lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, smoothing=-1.0),
+            "Reference.from_waypoints",
+            "smoothing",
+        ),
+        (
+            lambda: Reference.from_waypoints([[0, 0], [1, 0]], 1.0, start_time_s=math.inf),
+            "Reference.from_waypoints",
+            "start_time_s",
+        ),
+        (
+            lambda: shape_waypoints("straight", length_m=2.0, origin_m=(0.0,)),
+            "shape_waypoints",
+            "origin_m",
+        ),
+        (lambda: shape_waypoints("circle", radius_m=1.0, laps=True), "circle", "laps"),
+        (
+            lambda: shape_waypoints(
+                "orchard_rows", n_rows=2.0, row_length_m=5.0, row_spacing_m=2.0
+            ),
+            "orchard_rows",
+            "n_rows",
+        ),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).horizon(
+                0.0, 2, np.array([0.1, 0.2])
+            ),
+            "Reference.horizon",
+            "period_s",
+        ),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(
+                1.0, 0.0, s_hint_m=1.0, window_m=0.0
+            ),
+            "Reference.project",
+            "window_m",
+        ),
+        (
+            lambda: reference_from_shape("straight", 1.0, length_m=3.0).project(
+                1.0, 0.0, s_hint_m=1.0, window_m=math.nan
+            ),
+            "Reference.project",
+            "window_m",
+        ),
+    ],
+)
 def test_parameter_errors_name_owner_and_field(call, owner, name):
-    with pytest.raises(InvalidReferenceError,
-                       match=rf"^{owner}\.{name} = .+ is not allowed: it must be "):
+    with pytest.raises(
+        InvalidReferenceError, match=rf"^{owner}\.{name} = .+ is not allowed: it must be "
+    ):
         call()
 
 
@@ -379,19 +481,27 @@ def test_turn_directions_are_an_enum_or_its_values():
     for turn in TurnDirection:
         by_member = shape_waypoints("arc", radius_m=2.0, angle_rad=1.0, direction=turn)
         np.testing.assert_array_equal(
-            by_member, shape_waypoints("arc", radius_m=2.0, angle_rad=1.0, direction=turn.value))
+            by_member, shape_waypoints("arc", radius_m=2.0, angle_rad=1.0, direction=turn.value)
+        )
     right = shape_waypoints("circle", radius_m=2.0, direction="right")
     assert np.max(right[:, 1]) < 1e-9 < -np.min(right[:, 1])  # a right circle lies to the right
 
 
 # ---------------------------------------------------------------- scalar and batched fast paths
 
+
 def _fast_refs():
     return {
-        "orchard": reference_from_shape("orchard_rows", 0.8, n_rows=3, row_length_m=20.0,
-                                        row_spacing_m=3.0, max_lateral_accel_mps2=0.3,
-                                        start_time_s=-4.0,
-                                        terrain=PlaneTerrain(slope_x=0.05, slope_y=0.02)),
+        "orchard": reference_from_shape(
+            "orchard_rows",
+            0.8,
+            n_rows=3,
+            row_length_m=20.0,
+            row_spacing_m=3.0,
+            max_lateral_accel_mps2=0.3,
+            start_time_s=-4.0,
+            terrain=PlaneTerrain(slope_x=0.05, slope_y=0.02),
+        ),
         "figure_eight": reference_from_shape("figure_eight", 1.0, radius_m=3.0),
         "short": Reference.from_waypoints([[0.0, 0.0], [1.0, 0.5]], 0.5),
     }
@@ -418,15 +528,20 @@ def _assert_same_sample(fast: ReferenceSample, general: ReferenceSample) -> None
 def test_scalar_sample_equals_array_sample(name):
     ref = FAST_REFS[name]
     rng = np.random.default_rng(len(name))
-    times = np.concatenate((rng.uniform(ref.start_time_s - 2, ref.end_time_s + 2, 200),
-                            [ref.start_time_s, ref.end_time_s, ref.t_s[1], ref.t_s[-2]]))
+    times = np.concatenate(
+        (
+            rng.uniform(ref.start_time_s - 2, ref.end_time_s + 2, 200),
+            [ref.start_time_s, ref.end_time_s, ref.t_s[1], ref.t_s[-2]],
+        )
+    )
     for t in times:
         for query in (float(t), np.float64(t)):
             fast = ref.sample(query)
             assert all(isinstance(getattr(fast, n), np.float64) for n in COLUMNS)
             general = ref.sample(np.array([t]))
-            _assert_same_sample(fast, ReferenceSample(
-                **{n: getattr(general, n)[0] for n in COLUMNS}))
+            _assert_same_sample(
+                fast, ReferenceSample(**{n: getattr(general, n)[0] for n in COLUMNS})
+            )
             _assert_same_sample(fast, ref.sample(np.asarray(t)))  # 0-d: the array path
     _assert_same_sample(ref.sample(3), ref.sample(np.asarray(3.0)))
     nan = ref.sample(math.nan)
@@ -444,8 +559,12 @@ def test_scalar_sample_at_s_equals_array_lookup(name):
 def test_horizon_equals_sample_of_the_horizon_times(name):
     ref = FAST_REFS[name]
     rng = np.random.default_rng(7)
-    starts = np.concatenate((rng.uniform(ref.start_time_s - 3, ref.end_time_s + 1, 100),
-                             [ref.start_time_s, ref.end_time_s - 1.2, ref.end_time_s]))
+    starts = np.concatenate(
+        (
+            rng.uniform(ref.start_time_s - 3, ref.end_time_s + 1, 100),
+            [ref.start_time_s, ref.end_time_s - 1.2, ref.end_time_s],
+        )
+    )
     for n_steps, period in ((12, 0.1), (0, 0.2), (30, 0.05), (12, 0.1)):
         for t0 in starts:
             hz = ref.horizon(float(t0), n_steps, period)
@@ -455,8 +574,10 @@ def test_horizon_equals_sample_of_the_horizon_times(name):
         ref.horizon(0.0, 12, 0.0)
     with pytest.raises(InvalidReferenceError, match="n_steps"):
         ref.horizon(0.0, -1, 0.1)
-    _assert_same_sample(ref.horizon(0.0, 4, np.array([0.1])),  # unhashable period: still works
-                        ref.sample(np.arange(5) * 0.1))
+    _assert_same_sample(
+        ref.horizon(0.0, 4, np.array([0.1])),  # unhashable period: still works
+        ref.sample(np.arange(5) * 0.1),
+    )
 
 
 def test_sample_construction_shortcut_equals_dataclass():
@@ -489,8 +610,9 @@ def test_scalar_project_with_hint_equals_vectorised(name, window):
     for k in range(len(x)):
         fast = ref.project(float(x[k]), float(y[k]), s_hint_m=float(hint[k]), window_m=window)
         assert isinstance(fast[0], float) and isinstance(fast[2], int)
-        general = ref.project(np.array([x[k]]), np.array([y[k]]), s_hint_m=np.array([hint[k]]),
-                              window_m=window)
+        general = ref.project(
+            np.array([x[k]]), np.array([y[k]]), s_hint_m=np.array([hint[k]]), window_m=window
+        )
         np.testing.assert_allclose(fast[:2], [general[0][0], general[1][0]], rtol=0, atol=1e-12)
         assert fast[2] == general[2][0] == index[k]
         np.testing.assert_allclose(fast[:2], [s[k], cross[k]], rtol=0, atol=1e-12)
@@ -517,11 +639,9 @@ def test_chunked_vectorised_project_equals_one_block():
     hint[::97] += 30.0  # a few far-off hints widen one chunk's window span
     s, cross, index = ref.project(x, y, s_hint_m=hint)
     for k in range(len(x)):  # each point alone: its own window, no chunk
-        alone = ref.project(x[k:k + 1], y[k:k + 1], s_hint_m=hint[k:k + 1])
+        alone = ref.project(x[k : k + 1], y[k : k + 1], s_hint_m=hint[k : k + 1])
         assert index[k] == alone[2][0]
-        np.testing.assert_allclose((s[k], cross[k]), (alone[0][0], alone[1][0]), rtol=0,
-                                   atol=1e-12)
-    s2, _, i2 = ref.project(x.reshape(10, 100), y.reshape(10, 100),
-                            s_hint_m=hint.reshape(10, 100))
+        np.testing.assert_allclose((s[k], cross[k]), (alone[0][0], alone[1][0]), rtol=0, atol=1e-12)
+    s2, _, i2 = ref.project(x.reshape(10, 100), y.reshape(10, 100), s_hint_m=hint.reshape(10, 100))
     assert s2.shape == i2.shape == (10, 100)
     np.testing.assert_array_equal(s2.ravel(), s)

@@ -11,12 +11,7 @@ import pytest
 
 from trackmpc.errors import InvalidReferenceError
 from trackmpc.feedforward import curvature
-from trackmpc.reference import (
-    keyhole_angle_rad,
-    reference_from_shape,
-    shape_waypoints,
-    slalom_arcs,
-)
+from trackmpc.reference import keyhole_angle_rad, reference_from_shape, shape_waypoints, slalom_arcs
 
 
 def headings(pts: np.ndarray) -> np.ndarray:
@@ -36,8 +31,15 @@ def test_keyhole_angle_closed_form_and_limits():
 @pytest.mark.parametrize("first_turn", ["left", "right"])
 def test_keyhole_rows_geometry(first_turn):
     n, row, w, r = 3, 8.0, 2.0, 1.5
-    pts = shape_waypoints("keyhole_rows", n_rows=n, row_length_m=row, row_spacing_m=w,
-                          turn_radius_m=r, first_turn=first_turn, point_spacing_m=0.01)
+    pts = shape_waypoints(
+        "keyhole_rows",
+        n_rows=n,
+        row_length_m=row,
+        row_spacing_m=w,
+        turn_radius_m=r,
+        first_turn=first_turn,
+        point_spacing_m=0.01,
+    )
     sag = r * (1 - math.cos(0.01 / r))  # how far a sampled arc may fall short of its extreme
     side = 1.0 if first_turn == "left" else -1.0
     phi = keyhole_angle_rad(w, r)
@@ -55,8 +57,9 @@ def test_keyhole_rows_geometry(first_turn):
     # every point of the first headland lies on one of its three circles of radius r: away
     # (centre beside the row end), around (the middle arc's centre), away again (mirrored)
     head = pts[(pts[:, 0] > row) & (side * pts[:, 1] < w + r)]
-    centres = np.array([[row, -r], [row + 2 * r * math.sin(phi), r * (2 * math.cos(phi) - 1)],
-                        [row, w + r]]) * [1.0, side]
+    centres = np.array(
+        [[row, -r], [row + 2 * r * math.sin(phi), r * (2 * math.cos(phi) - 1)], [row, w + r]]
+    ) * [1.0, side]
     dist = np.abs(np.linalg.norm(head[:, None, :] - centres[None], axis=2) - r).min(axis=1)
     assert dist.max() < 1e-9
     # and the sampled curvature (Eq. 6) is 1/r away from the junctions of opposite arcs
@@ -73,10 +76,12 @@ def test_keyhole_with_radius_half_the_spacing_is_the_u_turn_of_orchard_rows():
 
 
 def test_keyhole_rejects_a_radius_that_fits_between_the_rows():
-    with pytest.raises(InvalidReferenceError, match="keyhole_rows.turn_radius_m = 1.*>= "
-                                                    "row_spacing_m / 2 = 1.5"):
-        shape_waypoints("keyhole_rows", n_rows=2, row_length_m=5.0, row_spacing_m=3.0,
-                        turn_radius_m=1.0)
+    with pytest.raises(
+        InvalidReferenceError, match="keyhole_rows.turn_radius_m = 1.*>= row_spacing_m / 2 = 1.5"
+    ):
+        shape_waypoints(
+            "keyhole_rows", n_rows=2, row_length_m=5.0, row_spacing_m=3.0, turn_radius_m=1.0
+        )
 
 
 def test_slalom_arcs_closed_form():
@@ -88,8 +93,14 @@ def test_slalom_arcs_closed_form():
 @pytest.mark.parametrize("n_gates", [2, 5, 6])
 def test_slalom_passes_its_gates(n_gates):
     s, amp, lead = 3.0, 0.6, 1.5
-    pts = shape_waypoints("slalom", n_gates=n_gates, gate_spacing_m=s, amplitude_m=amp,
-                          lead_m=lead, point_spacing_m=0.01)
+    pts = shape_waypoints(
+        "slalom",
+        n_gates=n_gates,
+        gate_spacing_m=s,
+        amplitude_m=amp,
+        lead_m=lead,
+        point_spacing_m=0.01,
+    )
     alpha, r = slalom_arcs(s, amp)
     assert pts[-1, 0] == pytest.approx(2 * lead + (n_gates - 1) * s, abs=1e-9)
     # gate k at x = lead + k s, alternately on the lead-in's line and 2 A to its left
@@ -101,8 +112,9 @@ def test_slalom_passes_its_gates(n_gates):
     weave = (pts[:, 0] > lead + 0.05) & (pts[:, 0] < lead + (n_gates - 1) * s - 0.05)
     assert pts[weave, 1].min() >= -1e-9 and pts[weave, 1].max() <= 2 * amp + 1e-9
     k = np.abs(curvature(pts))
-    np.testing.assert_allclose(k[weave][10:-10][np.abs(pts[weave][10:-10, 1] - amp) > 0.02],
-                               1 / r, rtol=5e-3)
+    np.testing.assert_allclose(
+        k[weave][10:-10][np.abs(pts[weave][10:-10, 1] - amp) > 0.02], 1 / r, rtol=5e-3
+    )
     th = headings(pts)  # of chords 0.01 m long: within 0.01 / r of the arcs' tangents
     assert np.abs(th).max() == pytest.approx(alpha, abs=0.01 / r)
     assert th[-1] == pytest.approx(0.0, abs=1e-9)
@@ -125,13 +137,19 @@ def test_slalom_rejects_amplitude_beyond_half_the_gate_spacing():
 @pytest.mark.parametrize("laps,direction", [(1, "left"), (2, "right")])
 def test_corner_loop_closes_with_quarter_circle_corners(laps, direction):
     length, width, r = 8.0, 4.0, 0.8
-    kw = {"length_m": length, "width_m": width, "corner_radius_m": r, "laps": laps,
-          "direction": direction}
+    kw = {
+        "length_m": length,
+        "width_m": width,
+        "corner_radius_m": r,
+        "laps": laps,
+        "direction": direction,
+    }
     pts = shape_waypoints("corner_loop", point_spacing_m=0.01, **kw)
     np.testing.assert_allclose(pts[-1], pts[0], atol=1e-9)  # a closed loop
     perimeter = 2 * (length + width) - 8 * r + 2 * math.pi * r
     assert reference_from_shape("corner_loop", 0.5, **kw).length_m == pytest.approx(
-        laps * perimeter, rel=1e-4)
+        laps * perimeter, rel=1e-4
+    )
     side = 1.0 if direction == "left" else -1.0
     sag = r * (1 - math.cos(0.01 / r))
     assert pts[:, 0].min() == pytest.approx(-r, abs=sag)
@@ -141,11 +159,13 @@ def test_corner_loop_closes_with_quarter_circle_corners(laps, direction):
     # chords 0.01 m long: the last one's heading is 0.005 / r short of the tangent
     assert th[-1] - th[0] == pytest.approx(side * 2 * math.pi * laps, abs=0.01 / r)
     # the corners are quarter circles of radius r round the block's inner corners
-    inner = np.array([[length - 2 * r, r], [length - 2 * r, width - r], [0.0, width - r],
-                      [0.0, r]]) * [1.0, side]
+    inner = np.array(
+        [[length - 2 * r, r], [length - 2 * r, width - r], [0.0, width - r], [0.0, r]]
+    ) * [1.0, side]
     y = side * pts[:, 1]
-    corner_pts = pts[((pts[:, 0] < 0.0) | (pts[:, 0] > length - 2 * r)) &
-                     ((y < r) | (y > width - r))]
+    corner_pts = pts[
+        ((pts[:, 0] < 0.0) | (pts[:, 0] > length - 2 * r)) & ((y < r) | (y > width - r))
+    ]
     dist = np.abs(np.linalg.norm(corner_pts[:, None] - inner[None], axis=2) - r).min(axis=1)
     assert corner_pts.size and dist.max() < 1e-9
 

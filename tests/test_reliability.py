@@ -35,20 +35,33 @@ DURATION_S, FAULT_START_S = 20.0, 6.0
 
 @pytest.fixture(scope="module")
 def study():
-    return {r.name: r for r in run_fault_study("paper-sim", duration_s=DURATION_S,
-                                               fault_start_s=FAULT_START_S)}
+    return {
+        r.name: r
+        for r in run_fault_study("paper-sim", duration_s=DURATION_S, fault_start_s=FAULT_START_S)
+    }
 
 
 def test_the_study_covers_every_fault_of_the_issue():
     kinds = {f.kind.value for c in FAULT_CASES.values() for f in c.sensor_faults}
     kinds |= {f.kind for c in FAULT_CASES.values() for f in c.controller_faults}
-    assert kinds >= {"gnss_dropout", "position_outlier", "heading_flip", "imu_spike",
-                     "encoder_freeze", "timestamp_repeat", "timestamp_out_of_order",
-                     "timestamp_jump", "solver_failure", "estimator_divergence",
-                     "nonfinite_fields"}
-    durations = {f.duration_s for f in FAULT_CASES["gnss_dropout_1s"].sensor_faults} | \
-        {f.duration_s for f in FAULT_CASES["gnss_dropout_5s"].sensor_faults} | \
-        {f.duration_s for f in FAULT_CASES["gnss_dropout_permanent"].sensor_faults}
+    assert kinds >= {
+        "gnss_dropout",
+        "position_outlier",
+        "heading_flip",
+        "imu_spike",
+        "encoder_freeze",
+        "timestamp_repeat",
+        "timestamp_out_of_order",
+        "timestamp_jump",
+        "solver_failure",
+        "estimator_divergence",
+        "nonfinite_fields",
+    }
+    durations = (
+        {f.duration_s for f in FAULT_CASES["gnss_dropout_1s"].sensor_faults}
+        | {f.duration_s for f in FAULT_CASES["gnss_dropout_5s"].sensor_faults}
+        | {f.duration_s for f in FAULT_CASES["gnss_dropout_permanent"].sensor_faults}
+    )
     assert durations == {1.0, 5.0, math.inf}
 
 
@@ -120,9 +133,15 @@ def test_closed_loop_helper_reproduces_the_simulator():
 def test_injection_wrapper_without_faults_is_the_plain_controller():
     setup = build(load_scenario("paper-sim", {"duration_s": 3.0}))
     plain = run_closed_loop(setup)
-    wrapped = run_closed_loop(setup, lambda s: FaultInjectingController(
-        s.controller_vehicle, controller_config(s), s.reference,
-        faults=[ControllerFault(kind="solver_failure", t_start_s=100.0, duration_s=1.0)]))
+    wrapped = run_closed_loop(
+        setup,
+        lambda s: FaultInjectingController(
+            s.controller_vehicle,
+            controller_config(s),
+            s.reference,
+            faults=[ControllerFault(kind="solver_failure", t_start_s=100.0, duration_s=1.0)],
+        ),
+    )
     np.testing.assert_array_equal(plain["cmd_v_sl_mps"], wrapped["cmd_v_sl_mps"])
     assert command_violations(plain) == 0
 
@@ -151,8 +170,12 @@ def test_five_minute_run_has_no_deadline_miss_no_leak_and_bounded_state():
 
 # ------------------------------------------------------------------ the fault campaign
 
-SMALL_CAMPAIGN = {"name": "faults-ci", "scenarios": ["paper-sim"], "variants": ["improved"],
-                  "seeds": {"count": 2, "base": 5}}
+SMALL_CAMPAIGN = {
+    "name": "faults-ci",
+    "scenarios": ["paper-sim"],
+    "variants": ["improved"],
+    "seeds": {"count": 2, "base": 5},
+}
 SMALL_CASES = ["gnss_dropout_5s", "heading_flip", "solver_failure", "gnss_dropout_permanent"]
 
 
@@ -160,8 +183,9 @@ SMALL_CASES = ["gnss_dropout_5s", "heading_flip", "solver_failure", "gnss_dropou
 def campaign_runs():
     from trackmpc.reliability import run_fault_campaign
 
-    return run_fault_campaign(SMALL_CAMPAIGN, cases=SMALL_CASES, fault_start_s=FAULT_START_S,
-                              after_s=14.0)
+    return run_fault_campaign(
+        SMALL_CAMPAIGN, cases=SMALL_CASES, fault_start_s=FAULT_START_S, after_s=14.0
+    )
 
 
 def test_the_built_in_fault_campaign_covers_every_case_scenario_mass_and_ten_seeds():
@@ -171,8 +195,11 @@ def test_the_built_in_fault_campaign_covers_every_case_scenario_mass_and_ten_see
 
     spec = load_campaign("faults")
     # the paper's scenarios (Tables 3-6) and the noise-free figure-eight
-    assert set(spec.scenarios) == {"paper-sim", "field-noload", "field-50kg", "field-100kg",
-                                   "figure-eight-nominal"} <= set(builtin_scenarios())
+    assert (
+        set(spec.scenarios)
+        == {"paper-sim", "field-noload", "field-50kg", "field-100kg", "figure-eight-nominal"}
+        <= set(builtin_scenarios())
+    )
     assert spec.grid == {"payload.mass_kg": [0, 100]} and spec.seeds.count >= 10
     tasks = fault_tasks(spec)
     assert len(tasks) == spec.n_runs * (len(FAULT_CASES) + 1)
@@ -195,8 +222,11 @@ def test_fault_campaign_rows_are_safe_and_paired(campaign_runs):
     assert not permanent["recovered"].any() and permanent["stop_s"].notna().all()
     summary = summarise(df).set_index("case")
     assert summary["passed"].all()
-    assert summary.loc["heading_flip", "recovered"] == summary.loc["heading_flip",
-                                                                   "sensors_recover"] == 2
+    assert (
+        summary.loc["heading_flip", "recovered"]
+        == summary.loc["heading_flip", "sensors_recover"]
+        == 2
+    )
     assert summary.loc["gnss_dropout_permanent", "sensors_recover"] == 0
 
 
@@ -218,12 +248,18 @@ def test_fault_campaign_outputs(campaign_runs, tmp_path):
 def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
     from trackmpc.reliability import run_fault_campaign
 
-    two = run_fault_campaign({**SMALL_CAMPAIGN, "seeds": {"count": 1, "base": 5}},
-                             cases=["heading_flip"], fault_start_s=FAULT_START_S, after_s=14.0,
-                             workers=2)
-    mine = campaign_runs[(campaign_runs["seed_index"] == 0)
-                         & campaign_runs["case"].isin(["none", "heading_flip"])]
+    two = run_fault_campaign(
+        {**SMALL_CAMPAIGN, "seeds": {"count": 1, "base": 5}},
+        cases=["heading_flip"],
+        fault_start_s=FAULT_START_S,
+        after_s=14.0,
+        workers=2,
+    )
+    mine = campaign_runs[
+        (campaign_runs["seed_index"] == 0) & campaign_runs["case"].isin(["none", "heading_flip"])
+    ]
     columns = ["case", "violations", "stop_s", "recovered", "recovery_s", "mean_cm", "max_cm"]
     pd_testing = pytest.importorskip("pandas.testing")
-    pd_testing.assert_frame_equal(two[columns].reset_index(drop=True),
-                                  mine[columns].reset_index(drop=True))
+    pd_testing.assert_frame_equal(
+        two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
+    )

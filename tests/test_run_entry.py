@@ -21,11 +21,12 @@ def test_the_package_attribute_is_the_run_function():
 
 
 def test_a_fresh_interpreter_gets_it_without_importing_the_module_first():
-    code = ("import trackmpc, sys; assert 'trackmpc.run' not in sys.modules; "
-            "r = trackmpc.run('paper-sim', controller='stanley', duration_s=1.0); "
-            "print(r.log.end_reason)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=300)
+    code = (
+        "import trackmpc, sys; assert 'trackmpc.run' not in sys.modules; "
+        "r = trackmpc.run('paper-sim', controller='stanley', duration_s=1.0); "
+        "print(r.log.end_reason)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "completed"
 

@@ -17,7 +17,8 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "scenario-reference.md"
 
 def test_the_docs_copy_is_up_to_date():
     assert DOC.read_text() == scenario_reference(), (
-        "docs/scenario-reference.md is stale: run `trackmpc schema > docs/scenario-reference.md`")
+        "docs/scenario-reference.md is stale: run `trackmpc schema > docs/scenario-reference.md`"
+    )
 
 
 def test_trackmpc_schema_prints_it(capsys):
@@ -26,8 +27,11 @@ def test_trackmpc_schema_prints_it(capsys):
 
 
 def _rows(text):
-    return {line.split("|")[1].strip().strip("`"): [c.strip() for c in line.split("|")[2:-1]]
-            for line in text.splitlines() if line.startswith("| `")}
+    return {
+        line.split("|")[1].strip().strip("`"): [c.strip() for c in line.split("|")[2:-1]]
+        for line in text.splitlines()
+        if line.startswith("| `")
+    }
 
 
 def test_every_key_of_every_block_is_there_with_type_default_unit_and_range():
@@ -35,13 +39,21 @@ def test_every_key_of_every_block_is_there_with_type_default_unit_and_range():
     for key, info in Scenario.model_fields.items():
         assert key in rows
         model = info.annotation
-        if isinstance(model, type) and issubclass(model, BaseModel) and key != "terrain" and \
-                key != "controller_vehicle":
+        if (
+            isinstance(model, type)
+            and issubclass(model, BaseModel)
+            and key != "terrain"
+            and key != "controller_vehicle"
+        ):
             for sub in model.model_fields:
                 assert f"{key}.{sub}" in rows, f"{key}.{sub} missing"
     # the controller keys (the docstring used to say "see below" with nothing below)
-    assert rows["controller.horizon_steps"][:4] == ["integer or null", "null (preset: 12)", "–",
-                                                    ">= 1, <= 100"]
+    assert rows["controller.horizon_steps"][:4] == [
+        "integer or null",
+        "null (preset: 12)",
+        "–",
+        ">= 1, <= 100",
+    ]
     assert rows["reference.speed_mps"][1:4] == ["0.4", "m/s", "> 0, <= 3"]
     assert rows["controller.deadline_s"][2] == "s"
     assert rows["vehicle.rated_torque_nm"][1:3] == ["60", "N m"]

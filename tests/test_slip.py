@@ -73,8 +73,11 @@ def test_turning_ratio_regularisation_is_finite_at_a_pivot_and_close_to_the_rati
 
 
 @settings(max_examples=200)
-@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.floats(-0.6, 0.6),
-       st.floats(-0.6, 0.6))
+@given(
+    st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6),
+    st.floats(-0.6, 0.6),
+    st.floats(-0.6, 0.6),
+)
 def test_slip_map_always_gives_physical_geometry(k, v_l, v_r):
     icr = SLIP_MAP.icr(np.array(k), v_l, v_r)
     assert icr.y_l >= SLIP_MAP.y_min_m > 0 > -SLIP_MAP.y_min_m >= icr.y_r
@@ -87,8 +90,11 @@ ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
 @settings(max_examples=300)
-@given(st.lists(st.one_of(st.floats(-3.0, 3.0), ANY_FLOAT), min_size=6, max_size=6),
-       st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
+@given(
+    st.lists(st.one_of(st.floats(-3.0, 3.0), ANY_FLOAT), min_size=6, max_size=6),
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+)
 def test_no_k_gives_a_yaw_rate_gain_beyond_the_physical_bound(k, v_l, v_r):
     """Whatever k (huge, inf, NaN) and speeds: 1/4 <= B / (y_l - y_r) <= 1, y_l > 0 > y_r and
     |x_c| < L/2 (slip.py docstring: the moment balance of a skid-steered turn)."""
@@ -104,8 +110,9 @@ def physical_estimator_run(k_true, u_left, u_right, seed, warm):
     """An online estimator with the gain bound on 3 s of a (possibly unphysical) vehicle."""
     samples, _ = synthetic_run(np.array(k_true), duration_s=3.0, seed=seed, noise=True)
     offset = np.array([u_left, u_right]) - 0.35
-    samples = [SlipSample(s.t_s, s.pose, s.track_speeds + offset, s.pitch_rad, s.roll_rad)
-               for s in samples]
+    samples = [
+        SlipSample(s.t_s, s.pose, s.track_speeds + offset, s.pitch_rad, s.roll_rad) for s in samples
+    ]
     est = LMSlipEstimator(PHYSICAL, LMConfig(max_iterations=20))
     est.reset(np.array(warm))
     for sample in samples:
@@ -115,19 +122,24 @@ def physical_estimator_run(k_true, u_left, u_right, seed, warm):
 
 
 @settings(max_examples=25)
-@given(st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6),
-       st.floats(0.0, 0.6), st.floats(0.0, 0.6), st.integers(0, 1000),
-       st.lists(st.floats(-0.05, 0.05), min_size=6, max_size=6),
-       st.floats(-0.6, 0.6), st.floats(-0.6, 0.6))
-def test_no_estimator_state_yields_a_yaw_rate_gain_beyond_the_bound(k_true, u_left, u_right,
-                                                                     seed, warm, v_l, v_r):
+@given(
+    st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6),
+    st.floats(0.0, 0.6),
+    st.floats(0.0, 0.6),
+    st.integers(0, 1000),
+    st.lists(st.floats(-0.05, 0.05), min_size=6, max_size=6),
+    st.floats(-0.6, 0.6),
+    st.floats(-0.6, 0.6),
+)
+def test_no_estimator_state_yields_a_yaw_rate_gain_beyond_the_bound(
+    k_true, u_left, u_right, seed, warm, v_l, v_r
+):
     est = physical_estimator_run(k_true, u_left, u_right, seed, warm)
     assert np.all(np.isfinite(est.k))
     gain = PHYSICAL.track_gauge_m / (est.icr_at(v_l, v_r).y_l - est.icr_at(v_l, v_r).y_r)
     assert PHYSICAL.min_yaw_rate_gain - 1e-12 <= gain <= 1.0 + 1e-12
     window = est.last_window
-    if window is not None and PHYSICAL.is_physical(warm, window.inputs[:, 0],
-                                                   window.inputs[:, 1]):
+    if window is not None and PHYSICAL.is_physical(warm, window.inputs[:, 0], window.inputs[:, 1]):
         # from a physical start, every accepted LM step stays in the set on the window
         fit = est.fit(window, np.array(warm))
         assert PHYSICAL.is_physical(fit.k, window.inputs[:, 0], window.inputs[:, 1])
@@ -190,8 +202,9 @@ def test_noisy_window_reaches_the_same_cost_as_scipy_least_squares(seed):
     def jac(k):
         return est.residual_and_jacobian(k, data)[1]
 
-    oracle = least_squares(fun, np.zeros(6), jac=jac, method="lm", xtol=1e-15, ftol=1e-15,
-                           gtol=1e-15)
+    oracle = least_squares(
+        fun, np.zeros(6), jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15
+    )
     assert result.reason in (StopReason.GRADIENT, StopReason.STEP, StopReason.MAX_ITERATIONS)
     assert result.cost == pytest.approx(oracle.cost, rel=1e-6)
 
@@ -203,9 +216,16 @@ def test_jacobian_is_exact_against_finite_differences():
     k0 = np.array([0.02, 0.01, -0.01, 0.02, 0.01, -0.01])
     p0, h = est.residual_and_jacobian(k0, data)
     eps = 1e-6
-    fd = np.column_stack([(est.residual_and_jacobian(k0 + eps * e, data)[0]
-                           - est.residual_and_jacobian(k0 - eps * e, data)[0]) / (2 * eps)
-                          for e in np.eye(6)])
+    fd = np.column_stack(
+        [
+            (
+                est.residual_and_jacobian(k0 + eps * e, data)[0]
+                - est.residual_and_jacobian(k0 - eps * e, data)[0]
+            )
+            / (2 * eps)
+            for e in np.eye(6)
+        ]
+    )
     np.testing.assert_allclose(h, fd, atol=1e-7)
 
 
@@ -227,7 +247,7 @@ def test_online_estimator_recovers_the_geometry_with_paper_sensor_noise():
         est.add_sample(sample)
         result = est.update()
         if result.updated and i > 100:  # after 10 s
-            errors.append(geometry_error(result.k, u[i - 19:i + 1]))  # over the window's speeds
+            errors.append(geometry_error(result.k, u[i - 19 : i + 1]))  # over the window's speeds
     errors = np.array(errors)
     assert len(errors) > 250
     # Stated tolerance: median error of the geometry over the speeds seen below 5 cm.

@@ -18,11 +18,13 @@ K_TRUE = np.array([0.06, 0.05, 0.05, -0.04, 0.03, 0.02])
 
 def _samples(log):
     for i in range(len(log)):
-        yield SlipSample(float(log["meas_t_s"][i]),
-                         np.array([log["meas_x_m"][i], log["meas_y_m"][i],
-                                   log["meas_theta_rad"][i]]),
-                         np.array([log["meas_v_sl_mps"][i], log["meas_v_sr_mps"][i]]),
-                         float(log["meas_pitch_rad"][i]), float(log["meas_roll_rad"][i]))
+        yield SlipSample(
+            float(log["meas_t_s"][i]),
+            np.array([log["meas_x_m"][i], log["meas_y_m"][i], log["meas_theta_rad"][i]]),
+            np.array([log["meas_v_sl_mps"][i], log["meas_v_sr_mps"][i]]),
+            float(log["meas_pitch_rad"][i]),
+            float(log["meas_roll_rad"][i]),
+        )
 
 
 def _run(estimator, log):
@@ -98,8 +100,9 @@ def test_a_position_jump_is_gated_and_the_estimate_is_not_moved():
         ekf.add_sample(sample)
     k_before = ekf.k
     bad = samples[150]
-    jumped = SlipSample(bad.t_s, bad.pose + np.array([1.0, 0.0, 0.0]), bad.track_speeds,
-                        bad.pitch_rad, bad.roll_rad)
+    jumped = SlipSample(
+        bad.t_s, bad.pose + np.array([1.0, 0.0, 0.0]), bad.track_speeds, bad.pitch_rad, bad.roll_rad
+    )
     assert ekf.add_sample(jumped)
     estimate = ekf.update()
     assert not estimate.converged and estimate.cost > EkfConfig().innovation_gate

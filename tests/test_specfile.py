@@ -29,6 +29,7 @@ SCENARIO = "name: dup\nreference:\n  shape: circle\n  params: {radius_m: 2}\n"
 
 # ------------------------------------------------------------------------------- duplicate keys
 
+
 def test_a_duplicate_top_level_key_names_the_key_and_both_lines():
     text = "name: a\nseed: 1\nduration_s: 5\nseed: 2\n"
     with pytest.raises(_Oops) as info:
@@ -50,11 +51,13 @@ def test_duplicate_keys_are_found_at_any_depth_and_in_flow_mappings():
 
 
 def test_without_duplicates_the_data_is_what_safe_load_gives():
-    text = ("base: &b {x: 1, y: [1, 2]}\n"
-            "child:\n  <<: *b\n  y: [3]\n"  # an explicit key overriding a merged one is allowed
-            "same_value_twice: {p: 1, q: 1}\n"
-            "list: [{k: 1}, {k: 2}]\n"
-            "inf: .inf\n")
+    text = (
+        "base: &b {x: 1, y: [1, 2]}\n"
+        "child:\n  <<: *b\n  y: [3]\n"  # an explicit key overriding a merged one is allowed
+        "same_value_twice: {p: 1, q: 1}\n"
+        "list: [{k: 1}, {k: 2}]\n"
+        "inf: .inf\n"
+    )
     assert parse_yaml(text, "f", _Oops) == yaml.safe_load(text)
     assert parse_yaml(text, "f", _Oops)["child"] == {"x": 1, "y": [3]}
     assert parse_yaml("", "f", _Oops) is None
@@ -63,12 +66,17 @@ def test_without_duplicates_the_data_is_what_safe_load_gives():
 def test_scenario_and_campaign_files_refuse_duplicate_keys(tmp_path):
     scenario = tmp_path / "s.yaml"
     scenario.write_text(SCENARIO + "payload: {mass_kg: 10}\nseed: 3\npayload: {mass_kg: 20}\n")
-    with pytest.raises(ScenarioError, match=r"s\.yaml' is not valid YAML at line 7.*"
-                                            r"duplicate key 'payload' \(first given at line 5\)"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"s\.yaml' is not valid YAML at line 7.*"
+        r"duplicate key 'payload' \(first given at line 5\)",
+    ):
         load_scenario(scenario)
     campaign = tmp_path / "c.yaml"
-    campaign.write_text("name: c\nscenarios: [paper-sim]\nvariants: [improved]\nseeds: 2\n"
-                        "variants: [conventional]\n")
+    campaign.write_text(
+        "name: c\nscenarios: [paper-sim]\nvariants: [improved]\nseeds: 2\n"
+        "variants: [conventional]\n"
+    )
     with pytest.raises(CampaignError, match=r"line 5, column 1: duplicate key 'variants'"):
         load_campaign(campaign)
 
@@ -76,11 +84,13 @@ def test_scenario_and_campaign_files_refuse_duplicate_keys(tmp_path):
 def test_syntax_errors_still_name_line_and_column():
     with pytest.raises(_Oops) as info:
         parse_yaml("a: 1\nb: x: 2\n", "f", _Oops)
-    assert str(info.value) == ("f is not valid YAML at line 2, column 5: mapping values are not "
-                               "allowed here")
+    assert str(info.value) == (
+        "f is not valid YAML at line 2, column 5: mapping values are not allowed here"
+    )
 
 
 # ------------------------------------------------------------------------------- files
+
 
 def test_builtin_specs_lists_every_shipped_file_with_its_first_description_line():
     for folder in ("scenarios", "campaigns"):
@@ -89,8 +99,7 @@ def test_builtin_specs_lists_every_shipped_file_with_its_first_description_line(
         listed = builtin_specs(folder)
         assert list(listed) == names and names
         for name, first in listed.items():
-            text = str(yaml.safe_load((root / f"{name}.yaml").read_text()).get("description")
-                       or "")
+            text = str(yaml.safe_load((root / f"{name}.yaml").read_text()).get("description") or "")
             assert first == (text.strip().splitlines()[0] if text.strip() else "")
             assert "\n" not in first
     assert builtin_specs("no-such-folder") == {}
@@ -110,8 +119,11 @@ def test_read_spec_finds_paths_builtins_and_files_relative_to_a_folder(tmp_path)
         read_spec(tmp_path / "missing.yaml", **kwargs)
     with pytest.raises(_Oops, match=r"^thing '.*sub' is a folder, not a YAML file"):
         read_spec(tmp_path / "sub", **kwargs)  # a folder is not a spec file
-    with pytest.raises(_Oops, match=r"^thing 'nope' is not a built-in \(.*field-100kg, .*paper-sim"
-                                    r".*\) nor a YAML file$"):
+    with pytest.raises(
+        _Oops,
+        match=r"^thing 'nope' is not a built-in \(.*field-100kg, .*paper-sim"
+        r".*\) nor a YAML file$",
+    ):
         read_spec("nope", **kwargs)
     (tmp_path / "list.yaml").write_text("- 1\n")
     with pytest.raises(_Oops, match=r"^thing '.*list\.yaml' must be a mapping$"):
@@ -119,6 +131,7 @@ def test_read_spec_finds_paths_builtins_and_files_relative_to_a_folder(tmp_path)
 
 
 # ------------------------------------------------------------------------------- models, errors
+
 
 class _Inner(StrictModel):
     count: int = Field(ge=1)
@@ -152,8 +165,9 @@ def test_format_validation_error_names_each_field_on_one_line():
     assert "field inner.extra = 1: unknown field" in text
     shown = repr("x" * 100)[:57] + "..."
     assert f"field ratio = {shown}: " in text  # inputs cut to 60 characters
-    longer = format_validation_error(exc, "t", max_input_chars=80,
-                                     unknown_field=lambda loc: f"not in {loc[0]}")
+    longer = format_validation_error(
+        exc, "t", max_input_chars=80, unknown_field=lambda loc: f"not in {loc[0]}"
+    )
     assert repr("x" * 100)[:77] + "..." in longer and "unknown field" not in longer
     assert "field inner.extra = 1: not in inner" in longer
     missing = format_validation_error(_error({"inner": {"count": 1}}), "t")
@@ -177,8 +191,10 @@ def test_strip_value_error_drops_pydantic_s_prefix_of_validator_messages():
     with pytest.raises(ValidationError) as info:
         Checked(n=3)
     assert format_validation_error(info.value, "c") == "c: field n = 3: Value error, n must be even"
-    assert format_validation_error(info.value, "c", strip_value_error=True) == \
-        "c: field n = 3: n must be even"
+    assert (
+        format_validation_error(info.value, "c", strip_value_error=True)
+        == "c: field n = 3: n must be even"
+    )
 
 
 def test_load_model_reads_a_mapping_or_a_file_and_names_the_bad_field(tmp_path):

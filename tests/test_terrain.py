@@ -94,15 +94,15 @@ def test_side_slope_rising_left_gives_positive_roll(method):
 def test_plane_attitude_general_heading_matches_rotation_oracle(method):
     sx, sy = 0.18, -0.11
     plane = PlaneTerrain(slope_x=sx, slope_y=sy, height_m=0.3)
-    pitch, roll = plane.attitude(np.linspace(-5, 5, HEADINGS.size), 2.0, HEADINGS, VEHICLE,
-                                 method)
+    pitch, roll = plane.attitude(np.linspace(-5, 5, HEADINGS.size), 2.0, HEADINGS, VEHICLE, method)
     assert pitch.shape == roll.shape == HEADINGS.shape
     normal = np.array([-sx, -sy, 1.0]) / math.sqrt(1 + sx * sx + sy * sy)
     for theta, b, g in zip(HEADINGS, pitch, roll):
         r = rotation_zyx(theta, b, g)
         np.testing.assert_allclose(r[:, 2], normal, atol=1e-12)  # body z = ground normal
         assert math.atan2(r[1, 0], r[0, 0]) == pytest.approx(
-            math.atan2(math.sin(theta), math.cos(theta)), abs=1e-12)  # yaw is the heading
+            math.atan2(math.sin(theta), math.cos(theta)), abs=1e-12
+        )  # yaw is the heading
     # and the closed form of the module docstring
     u = sx * np.cos(HEADINGS) + sy * np.sin(HEADINGS)
     w = -sx * np.sin(HEADINGS) + sy * np.cos(HEADINGS)
@@ -141,8 +141,10 @@ def test_footprint_points_layout():
     corners = footprint_points(VEHICLE, "corners")
     assert corners.shape == (8, 2)
     np.testing.assert_allclose(np.sort(np.unique(corners[:, 0])), [-0.475, 0.475])
-    np.testing.assert_allclose(np.sort(np.unique(corners[:, 1])),
-                               [-0.34 - 0.075, -0.34 + 0.075, 0.34 - 0.075, 0.34 + 0.075])
+    np.testing.assert_allclose(
+        np.sort(np.unique(corners[:, 1])),
+        [-0.34 - 0.075, -0.34 + 0.075, 0.34 - 0.075, 0.34 + 0.075],
+    )
     patch = footprint_points(VEHICLE, AttitudeMethod.PATCH_PLANE)
     assert patch.shape == (20, 2)
     assert np.all(np.abs(patch[:, 0]) < 0.475)
@@ -187,11 +189,13 @@ def test_sinusoid_height_closed_form_and_inf_wavelength():
 
 
 def test_sinusoid_gradient_matches_finite_differences():
-    terrain = SinusoidTerrain(components=(
-        (0.1, 3.0, 7.0, 0.3),
-        {"amplitude_m": 0.04, "wavelength_x_m": 1.3, "phase_rad": -1.0},
-        (0.02, math.inf, 0.9, 2.0),
-    ))
+    terrain = SinusoidTerrain(
+        components=(
+            (0.1, 3.0, 7.0, 0.3),
+            {"amplitude_m": 0.04, "wavelength_x_m": 1.3, "phase_rad": -1.0},
+            (0.02, math.inf, 0.9, 2.0),
+        )
+    )
     rng = np.random.default_rng(2)
     x, y = rng.uniform(-20, 20, (2, 200))
     h = 1e-6
@@ -293,8 +297,7 @@ def test_composite_sums_parts():
     both = CompositeTerrain([plane, wave])
     x = np.linspace(0, 4, 9)
     np.testing.assert_allclose(both.height(x, 0.0), plane.height(x, 0.0) + wave.height(x, 0.0))
-    np.testing.assert_allclose(both.gradient(x, 0.0)[0],
-                               0.1 + wave.gradient(x, 0.0)[0])
+    np.testing.assert_allclose(both.gradient(x, 0.0)[0], 0.1 + wave.gradient(x, 0.0)[0])
 
 
 def test_terrain_from_spec_builds_each_kind(tmp_path):
@@ -306,40 +309,60 @@ def test_terrain_from_spec_builds_each_kind(tmp_path):
     assert isinstance(wave, SinusoidTerrain)
     # z = a sin(2 pi x / wx): a quarter wavelength is the crest, constant along y
     assert float(wave.height(0.5, 7.0)) == pytest.approx(0.1)
-    rnd = terrain_from_spec("random", amplitude_m=0.05, correlation_length_m=2.0, seed=1,
-                            extent_m=40.0)
+    rnd = terrain_from_spec(
+        "random", amplitude_m=0.05, correlation_length_m=2.0, seed=1, extent_m=40.0
+    )
     assert rnd == RandomTerrain(amplitude_m=0.05, correlation_length_m=2.0, seed=1, extent_m=40.0)
     grid = terrain_from_spec("grid", path=str(tmp_path / "g.npy"), spacing_m=0.5)
     assert grid.heights.shape == (3, 3)
-    comp = terrain_from_spec("composite", parts=[
-        {"kind": "plane", "slope_y": 0.2},
-        {"kind": "sinusoid", "components": [[0.1, 3.0, math.inf, 0.0]]},
-    ])
+    comp = terrain_from_spec(
+        "composite",
+        parts=[
+            {"kind": "plane", "slope_y": 0.2},
+            {"kind": "sinusoid", "components": [[0.1, 3.0, math.inf, 0.0]]},
+        ],
+    )
     assert comp.height(1.0, 2.0) == pytest.approx(0.4 + 0.1 * math.sin(2 * math.pi / 3))
 
 
-@pytest.mark.parametrize("make, words", [
-    (lambda: PlaneTerrain(slope_x=math.nan), ["slope_x", "nan", "finite"]),
-    (lambda: SinusoidTerrain(components=[(0.1, 0.0, 1.0, 0.0)]), ["wavelength_x_m", "> 0"]),
-    (lambda: SinusoidTerrain(components=[]), ["components", "non-empty"]),
-    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.0), ["correlation_length_m"]),
-    (lambda: RandomTerrain(amplitude_m=-0.1, correlation_length_m=1.0), ["amplitude_m", ">= 0"]),
-    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=1.0, seed=-3), ["seed"]),
-    (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.01, extent_m=1e4),
-     ["nodes", "extent_m"]),
-    (lambda: GridTerrain(np.zeros((1, 5)), (0, 0), 1.0), ["heights", "(1, 5)", "2 rows"]),
-    (lambda: GridTerrain(np.full((3, 3), np.inf), (0, 0), 1.0), ["heights", "finite"]),
-    (lambda: GridTerrain(np.zeros((3, 3)), (0, 0), -1.0), ["spacing_m", "> 0"]),
-    (lambda: GridTerrain(np.zeros((3, 3)), (0, "a"), 1.0), ["origin_m"]),
-    (lambda: GridTerrain.from_file("map.tif", spacing_m=1.0), ["map.tif", ".csv", ".npy"]),
-    (lambda: CompositeTerrain([]), ["parts"]),
-    (lambda: terrain_from_spec("hills"), ["hills", "flat", "plane", "sinusoid", "random", "grid"]),
-    (lambda: terrain_from_spec("plane", slope=0.1), ["slope", "slope_x"]),
-    (lambda: terrain_from_spec("random", amplitude_m=0.1), ["correlation_length_m"]),
-    (lambda: terrain_from_spec("grid", spacing_m=1.0), ["path", "heights"]),
-    (lambda: FlatTerrain().attitude(0, 0, 0, VEHICLE, "tripod"), ["tripod", "corners",
-                                                                   "patch_plane"]),
-])
+@pytest.mark.parametrize(
+    "make, words",
+    [
+        (lambda: PlaneTerrain(slope_x=math.nan), ["slope_x", "nan", "finite"]),
+        (lambda: SinusoidTerrain(components=[(0.1, 0.0, 1.0, 0.0)]), ["wavelength_x_m", "> 0"]),
+        (lambda: SinusoidTerrain(components=[]), ["components", "non-empty"]),
+        (
+            lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.0),
+            ["correlation_length_m"],
+        ),
+        (
+            lambda: RandomTerrain(amplitude_m=-0.1, correlation_length_m=1.0),
+            ["amplitude_m", ">= 0"],
+        ),
+        (lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=1.0, seed=-3), ["seed"]),
+        (
+            lambda: RandomTerrain(amplitude_m=0.1, correlation_length_m=0.01, extent_m=1e4),
+            ["nodes", "extent_m"],
+        ),
+        (lambda: GridTerrain(np.zeros((1, 5)), (0, 0), 1.0), ["heights", "(1, 5)", "2 rows"]),
+        (lambda: GridTerrain(np.full((3, 3), np.inf), (0, 0), 1.0), ["heights", "finite"]),
+        (lambda: GridTerrain(np.zeros((3, 3)), (0, 0), -1.0), ["spacing_m", "> 0"]),
+        (lambda: GridTerrain(np.zeros((3, 3)), (0, "a"), 1.0), ["origin_m"]),
+        (lambda: GridTerrain.from_file("map.tif", spacing_m=1.0), ["map.tif", ".csv", ".npy"]),
+        (lambda: CompositeTerrain([]), ["parts"]),
+        (
+            lambda: terrain_from_spec("hills"),
+            ["hills", "flat", "plane", "sinusoid", "random", "grid"],
+        ),
+        (lambda: terrain_from_spec("plane", slope=0.1), ["slope", "slope_x"]),
+        (lambda: terrain_from_spec("random", amplitude_m=0.1), ["correlation_length_m"]),
+        (lambda: terrain_from_spec("grid", spacing_m=1.0), ["path", "heights"]),
+        (
+            lambda: FlatTerrain().attitude(0, 0, 0, VEHICLE, "tripod"),
+            ["tripod", "corners", "patch_plane"],
+        ),
+    ],
+)
 def test_invalid_inputs_are_rejected_with_named_fields(make, words):
     with pytest.raises(InvalidTerrainError) as info:
         make()
@@ -366,18 +389,30 @@ def test_every_declared_field_rejects_what_its_constraint_forbids(cls):
         constraint = constraint_of(f)
         cls(**{**_VALID_PARAMS[cls], f.name: constraint.valid_example()})
         for bad in constraint.invalid_examples():
-            with pytest.raises(InvalidTerrainError,
-                               match=rf"^{cls.__name__}\.{f.name} = .+ is not allowed: it must "):
+            with pytest.raises(
+                InvalidTerrainError,
+                match=rf"^{cls.__name__}\.{f.name} = .+ is not allowed: it must ",
+            ):
                 cls(**{**_VALID_PARAMS[cls], f.name: bad})
 
 
 def test_numbers_as_text_only_at_the_spec_edge():
     assert terrain_from_spec("plane", slope_x="0.1") == PlaneTerrain(slope_x=0.1)
-    rnd = terrain_from_spec("composite", parts=[
-        {"kind": "random", "amplitude_m": "0.05", "correlation_length_m": "2", "extent_m": 20.0,
-         "centre_m": ["1.5", -2.0]}]).parts[0]
-    assert rnd == RandomTerrain(amplitude_m=0.05, correlation_length_m=2.0, extent_m=20.0,
-                                centre_m=(1.5, -2.0))
+    rnd = terrain_from_spec(
+        "composite",
+        parts=[
+            {
+                "kind": "random",
+                "amplitude_m": "0.05",
+                "correlation_length_m": "2",
+                "extent_m": 20.0,
+                "centre_m": ["1.5", -2.0],
+            }
+        ],
+    ).parts[0]
+    assert rnd == RandomTerrain(
+        amplitude_m=0.05, correlation_length_m=2.0, extent_m=20.0, centre_m=(1.5, -2.0)
+    )
     with pytest.raises(InvalidTerrainError, match=r"^PlaneTerrain\.slope_x = '0\.1' is not"):
         PlaneTerrain(slope_x="0.1")  # the constructors take numbers only
     with pytest.raises(InvalidTerrainError, match="slope_x"):
@@ -453,15 +488,17 @@ def general_path(terrain, pose, method):
 
 def _fast_path_terrains():
     rng = np.random.default_rng(12)
-    sinus = SinusoidTerrain(components=((0.1, 3.0, 5.0, 0.2), (0.05, math.inf, 2.0, 0.0),
-                                        (0.03, 1.7, math.inf, -1.0)))
+    sinus = SinusoidTerrain(
+        components=((0.1, 3.0, 5.0, 0.2), (0.05, math.inf, 2.0, 0.0), (0.03, 1.7, math.inf, -1.0))
+    )
     grid = GridTerrain(rng.normal(0.0, 0.1, (41, 61)), (-15.0, -10.0), (0.5, 0.5))
     return {
         "flat": FlatTerrain(),
         "plane": PlaneTerrain(slope_x=0.12, slope_y=-0.07, height_m=1.5),
         "sinusoid": sinus,
-        "random": RandomTerrain(amplitude_m=0.08, correlation_length_m=2.0, seed=3,
-                                extent_m=40.0, centre_m=(3.0, -4.0)),
+        "random": RandomTerrain(
+            amplitude_m=0.08, correlation_length_m=2.0, seed=3, extent_m=40.0, centre_m=(3.0, -4.0)
+        ),
         "grid": grid,
         "grid_anisotropic": GridTerrain(rng.normal(0.0, 0.1, (7, 5)), (1.0, -2.0), (0.8, 0.3)),
         "grid_2x2": GridTerrain([[0.0, 1.0], [2.0, 0.5]], (0.0, 0.0), 1.0),
@@ -469,8 +506,9 @@ def _fast_path_terrains():
         "paraboloid": Paraboloid(0.3),
         "subclass_height": WavyFlat(),
         "subclass_fit": OwnFit(components=((0.1, 3.0, 5.0, 0.2),)),
-        "composite_subclass": CompositeTerrain((OwnFit(components=((0.1, 3.0, 5.0, 0.2),)),
-                                                PlaneTerrain(slope_y=0.1))),
+        "composite_subclass": CompositeTerrain(
+            (OwnFit(components=((0.1, 3.0, 5.0, 0.2),)), PlaneTerrain(slope_y=0.1))
+        ),
     }
 
 
@@ -487,25 +525,39 @@ def test_scalar_fast_path_equals_vectorised_path(name, method):
     theta = rng.uniform(-8, 8, 120)
     z, pitch, roll = terrain.resting_pose(x, y, theta, VEHICLE, method)  # vectorised path
     for k in range(len(x)):
-        for args in ((float(x[k]), float(y[k]), float(theta[k])),
-                     (x[k], y[k], theta[k])):  # Python and NumPy float scalars
+        for args in (
+            (float(x[k]), float(y[k]), float(theta[k])),
+            (x[k], y[k], theta[k]),
+        ):  # Python and NumPy float scalars
             fast = terrain.resting_pose(*args, VEHICLE, method)
             assert all(isinstance(v, np.float64) for v in fast)
             general = general_path(terrain, args, method)
             np.testing.assert_allclose(fast, general, rtol=0, atol=1e-12)
             np.testing.assert_allclose(fast, (z[k], pitch[k], roll[k]), rtol=0, atol=1e-12)
-        assert terrain.attitude(float(x[k]), float(y[k]), float(theta[k]), VEHICLE,
-                                method) == (fast[1], fast[2])
-        assert terrain.ground_height_under(float(x[k]), float(y[k]), float(theta[k]), VEHICLE,
-                                           method) == fast[0]
+        assert terrain.attitude(float(x[k]), float(y[k]), float(theta[k]), VEHICLE, method) == (
+            fast[1],
+            fast[2],
+        )
+        assert (
+            terrain.ground_height_under(float(x[k]), float(y[k]), float(theta[k]), VEHICLE, method)
+            == fast[0]
+        )
 
 
 @pytest.mark.parametrize("name", list(FAST_TERRAINS))
 def test_scalar_fast_path_on_grid_nodes_edges_and_integer_inputs(name):
     terrain = FAST_TERRAINS[name]
-    poses = [(0, 0, 0), (1, 2, 3), (True, 0, 0), (-15.0, -10.0, 0.0), (15.0, 10.0, math.pi),
-             (0.5, 0.25, -math.pi / 2), (1.0, 1.0, 0.0), (2.0, 0.0, math.pi / 4),
-             (np.float64(3.5), 1, np.float64(-2.0))]
+    poses = [
+        (0, 0, 0),
+        (1, 2, 3),
+        (True, 0, 0),
+        (-15.0, -10.0, 0.0),
+        (15.0, 10.0, math.pi),
+        (0.5, 0.25, -math.pi / 2),
+        (1.0, 1.0, 0.0),
+        (2.0, 0.0, math.pi / 4),
+        (np.float64(3.5), 1, np.float64(-2.0)),
+    ]
     for pose in poses:
         for method in METHODS:
             fast = terrain.resting_pose(*pose, VEHICLE, method)
@@ -530,7 +582,8 @@ def test_fast_path_respects_subclass_overrides():
     base = SinusoidTerrain(components=((0.1, 3.0, 5.0, 0.2),))
     own = OwnFit(components=((0.1, 3.0, 5.0, 0.2),))
     assert own.resting_pose(x, y, th, VEHICLE)[0] == pytest.approx(
-        base.resting_pose(x, y, th, VEHICLE)[0] + 1.0, abs=1e-12)
+        base.resting_pose(x, y, th, VEHICLE)[0] + 1.0, abs=1e-12
+    )
 
 
 def test_plane_closed_form_equals_generic_footprint_fit():
@@ -541,12 +594,13 @@ def test_plane_closed_form_equals_generic_footprint_fit():
         for method in METHODS:
             pose = (float(x), float(y), float(th))
             closed = plane.resting_pose(*pose, VEHICLE, method)
-            np.testing.assert_allclose(closed, generic.resting_pose(*pose, VEHICLE, method),
-                                       rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                closed, generic.resting_pose(*pose, VEHICLE, method), rtol=0, atol=1e-12
+            )
             a, u, w = plane.footprint_plane(*pose, VEHICLE, method)
             np.testing.assert_allclose(
-                closed, (a, -math.atan(u), math.atan2(w, math.sqrt(1 + u * u))), rtol=0,
-                atol=1e-12)
+                closed, (a, -math.atan(u), math.atan2(w, math.sqrt(1 + u * u))), rtol=0, atol=1e-12
+            )
 
 
 def test_scalar_path_caches_per_vehicle_geometry():
@@ -586,8 +640,14 @@ def test_footprint_height_hooks_equal_height(name):
     theta = rng.uniform(-4, 4, 40)
     for method in METHODS:
         first = footprint_points(VEHICLE, method)[0]  # put it on corners and a node of the grids
-        on_nodes = [(cx - first[0], cy - first[1], 0.0)
-                    for cx, cy in ((-15.0, -10.0), (15.0, 10.0), (0.0, 0.0))]
+        on_nodes = [
+            (cx - first[0], cy - first[1], 0.0)
+            for cx, cy in ((-15.0, -10.0), (15.0, 10.0), (0.0, 0.0))
+        ]
         for pose in on_nodes + list(zip(x.tolist(), y.tolist(), theta.tolist())):
-            np.testing.assert_allclose(terrain.resting_pose(*pose, VEHICLE, method),
-                                       general_path(terrain, pose, method), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(
+                terrain.resting_pose(*pose, VEHICLE, method),
+                general_path(terrain, pose, method),
+                rtol=0,
+                atol=1e-12,
+            )

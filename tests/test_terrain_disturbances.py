@@ -26,7 +26,7 @@ def test_class_values_are_the_iso_geometric_means():
     assert class_psd_m3("A") == pytest.approx(16e-6)
     assert class_psd_m3(RoughnessClass.D) == pytest.approx(1024e-6)
     assert class_psd_m3("h") == pytest.approx(262144e-6)
-    assert [class_psd_m3(c) / class_psd_m3("A") for c in "ABCDEFGH"] == [4 ** i for i in range(8)]
+    assert [class_psd_m3(c) / class_psd_m3("A") for c in "ABCDEFGH"] == [4**i for i in range(8)]
 
 
 def _row_psd(terrain: Iso8608Terrain) -> tuple[np.ndarray, np.ndarray]:
@@ -47,8 +47,9 @@ def test_profiles_have_the_iso_8608_psd_within_15_percent(roughness_class):
     x 512 rows; the tolerance covers the sampling error of the averaged periodogram."""
     freqs, psd = None, []
     for seed in range(3):
-        t = Iso8608Terrain(roughness_class=roughness_class, seed=seed, extent_m=51.2,
-                           resolution_m=0.1)
+        t = Iso8608Terrain(
+            roughness_class=roughness_class, seed=seed, extent_m=51.2, resolution_m=0.1
+        )
         freqs, p = _row_psd(t)
         psd.append(p)
     psd = np.mean(psd, axis=0)
@@ -77,8 +78,9 @@ def test_iso_terrain_scalar_fit_equals_the_vectorised_one():
     xs, ys, th = np.array([1.0, -3.0, 7.5]), np.array([0.5, 2.0, -4.0]), np.array([0.1, 2.0, -1.0])
     vec = np.array(t.resting_pose(xs, ys, th, v)).T
     for i in range(3):
-        assert np.allclose(t.resting_pose(float(xs[i]), float(ys[i]), float(th[i]), v), vec[i],
-                           atol=1e-14)
+        assert np.allclose(
+            t.resting_pose(float(xs[i]), float(ys[i]), float(th[i]), v), vec[i], atol=1e-14
+        )
 
 
 def test_random_terrain_still_has_its_exact_standard_deviation():
@@ -92,8 +94,15 @@ def test_random_terrain_still_has_its_exact_standard_deviation():
 # ------------------------------------------------------------------ ruts
 def test_rut_cross_profile_is_the_cosine_squared_trough():
     depth, width, gauge = 0.03, 0.3, 0.68
-    r = RutTerrain(lines=[((0.0, 1.0), (10.0, 1.0))], depth_m=depth, width_m=width,
-                   gauge_m=gauge, depth_variation=0.0, taper_m=0.0, resolution_m=None)
+    r = RutTerrain(
+        lines=[((0.0, 1.0), (10.0, 1.0))],
+        depth_m=depth,
+        width_m=width,
+        gauge_m=gauge,
+        depth_variation=0.0,
+        taper_m=0.0,
+        resolution_m=None,
+    )
     d = np.linspace(-0.2, 0.2, 41)
     for side in (0.5, -0.5):
         z = r.height(np.full_like(d, 4.0), 1.0 + side * gauge + d)
@@ -110,8 +119,15 @@ def test_rut_cross_profile_is_the_cosine_squared_trough():
 
 
 def test_rut_depth_varies_independently_along_each_groove():
-    r = RutTerrain(lines=[((0.0, 0.0), (400.0, 0.0))], depth_m=0.03, depth_variation=0.3,
-                   correlation_length_m=2.0, taper_m=0.0, seed=5, resolution_m=None)
+    r = RutTerrain(
+        lines=[((0.0, 0.0), (400.0, 0.0))],
+        depth_m=0.03,
+        depth_variation=0.3,
+        correlation_length_m=2.0,
+        taper_m=0.0,
+        seed=5,
+        resolution_m=None,
+    )
     s = np.linspace(1.0, 399.0, 4000)
     left = -r.height(s, np.full_like(s, 0.34))
     right = -r.height(s, np.full_like(s, -0.34))
@@ -155,8 +171,7 @@ def test_rut_scalar_fit_equals_the_vectorised_one():
     r = RutTerrain(lines=[((0.0, 0.05), (10.0, 0.05)), ((0.0, 4.0), (10.0, 4.0))], seed=1)
     v = VehicleParams()
     for x, y, th in ((5.0, 0.1, 0.02), (9.7, 3.9, 3.1), (-3.0, 0.0, 0.0)):
-        vec = [float(a[0]) for a in r.resting_pose(np.array([x]), np.array([y]),
-                                                   np.array([th]), v)]
+        vec = [float(a[0]) for a in r.resting_pose(np.array([x]), np.array([y]), np.array([th]), v)]
         assert np.allclose(r.resting_pose(x, y, th, v), vec, atol=1e-15)
 
 

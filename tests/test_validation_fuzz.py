@@ -36,8 +36,11 @@ def _validated_classes() -> list[type]:
                 continue
             raise
         for _, obj in inspect.getmembers(module, inspect.isclass):
-            if (issubclass(obj, Validated) and obj is not Validated
-                    and dataclasses.is_dataclass(obj)):
+            if (
+                issubclass(obj, Validated)
+                and obj is not Validated
+                and dataclasses.is_dataclass(obj)
+            ):
                 found[f"{obj.__module__}.{obj.__qualname__}"] = obj
     return [found[k] for k in sorted(found)]
 
@@ -63,17 +66,29 @@ def _required(cls: type) -> dict:
             continue
         if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             constraint = constraint_of(f)
-            assert constraint is not None, f"{cls.__name__}.{f.name} is required but declares " \
-                                           "no constraint to draw a valid value from"
+            assert constraint is not None, (
+                f"{cls.__name__}.{f.name} is required but declares "
+                "no constraint to draw a valid value from"
+            )
             out[f.name] = constraint.valid_example()
     return out
 
 
 def test_the_walk_finds_the_parameter_classes():
     names = {c.__name__ for c in CLASSES}
-    assert {"VehicleParams", "InputLimits", "OcpConfig", "ControllerConfig", "SlipMap",
-            "LMConfig", "ScreenConfig", "SensorConfig", "ActuatorConfig",
-            "DynamicPlantConfig", "SupervisorConfig"} <= names
+    assert {
+        "VehicleParams",
+        "InputLimits",
+        "OcpConfig",
+        "ControllerConfig",
+        "SlipMap",
+        "LMConfig",
+        "ScreenConfig",
+        "SensorConfig",
+        "ActuatorConfig",
+        "DynamicPlantConfig",
+        "SupervisorConfig",
+    } <= names
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)

@@ -79,7 +79,7 @@ class Constraint:
         raise NotImplementedError
 
     def describe(self) -> str:
-        """What is allowed, as the end of "it must be ...". """
+        """What is allowed, as the end of "it must be ..."."""
         raise NotImplementedError
 
     def invalid_examples(self) -> tuple[Any, ...]:
@@ -92,8 +92,11 @@ class Constraint:
 
 
 def _is_real(value: Any) -> bool:
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and \
-        type(value).__name__ != "bool_"
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and type(value).__name__ != "bool_"
+    )
 
 
 def _fmt(x: float) -> str:
@@ -113,9 +116,15 @@ class Real(Constraint):
         Accept +-inf where the bounds allow it (for "no limit").
     """
 
-    def __init__(self, low: float | None = None, high: float | None = None, *,
-                 low_open: bool = False, high_open: bool = False, allow_inf: bool = False
-                 ) -> None:
+    def __init__(
+        self,
+        low: float | None = None,
+        high: float | None = None,
+        *,
+        low_open: bool = False,
+        high_open: bool = False,
+        allow_inf: bool = False,
+    ) -> None:
         self.low, self.high = low, high
         self.low_open, self.high_open = low_open, high_open
         self.allow_inf = allow_inf
@@ -136,8 +145,10 @@ class Real(Constraint):
         kind = "a number" if self.allow_inf else "a finite number"
         lo, hi = self.low, self.high
         if lo is not None and hi is not None:
-            text = f"{kind} in {'(' if self.low_open else '['}{_fmt(lo)}, {_fmt(hi)}" \
-                   f"{')' if self.high_open else ']'}"
+            text = (
+                f"{kind} in {'(' if self.low_open else '['}{_fmt(lo)}, {_fmt(hi)}"
+                f"{')' if self.high_open else ']'}"
+            )
         elif lo is not None:
             text = f"{kind} {'>' if self.low_open else '>='} {_fmt(lo)}"
         elif hi is not None:
@@ -294,17 +305,18 @@ class Maybe(Constraint):
 class Vector(Constraint):
     """A sequence of ``length`` items (any length if None) that ``item`` accepts; a tuple."""
 
-    def __init__(self, item: Constraint, length: int | None = None, *, min_length: int = 0
-                 ) -> None:
+    def __init__(self, item: Constraint, length: int | None = None, *, min_length: int = 0) -> None:
         self.item, self.length, self.min_length = item, length, min_length
 
     def coerce(self, value: Any) -> tuple[Any, ...]:
-        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) and \
-                not hasattr(value, "__array__"):
+        if (
+            isinstance(value, (str, bytes))
+            or not isinstance(value, Sequence)
+            and not hasattr(value, "__array__")
+        ):
             raise _Rejected
         items = tuple(value)
-        if (self.length is not None and len(items) != self.length) or \
-                len(items) < self.min_length:
+        if (self.length is not None and len(items) != self.length) or len(items) < self.min_length:
             raise _Rejected
         return tuple(self.item.coerce(v) for v in items)
 
@@ -356,8 +368,12 @@ POSITIVE_INT = Integer(1)
 FLAG = Flag()
 
 
-def param(default: Any = dataclasses.MISSING, constraint: Constraint | None = None, *,
-          factory: Any = dataclasses.MISSING) -> Any:
+def param(
+    default: Any = dataclasses.MISSING,
+    constraint: Constraint | None = None,
+    *,
+    factory: Any = dataclasses.MISSING,
+) -> Any:
     """A dataclass field carrying its constraint (``factory`` for mutable or computed defaults)."""
     metadata = {_KEY: constraint} if constraint is not None else {}
     if factory is not dataclasses.MISSING:
@@ -370,8 +386,13 @@ def constraint_of(f: dataclasses.Field) -> Constraint | None:
     return f.metadata.get(_KEY)
 
 
-def reject(owner: str, name: str, value: Any, allowed: str,
-           error: type[InvalidParameterError] = InvalidParameterError) -> NoReturn:
+def reject(
+    owner: str,
+    name: str,
+    value: Any,
+    allowed: str,
+    error: type[InvalidParameterError] = InvalidParameterError,
+) -> NoReturn:
     """Raise ``error`` with the project's message: ``owner.name = value is not allowed: ...``."""
     shown = repr(value)
     if len(shown) > 80:
@@ -379,8 +400,13 @@ def reject(owner: str, name: str, value: Any, allowed: str,
     raise error(f"{owner}.{name} = {shown} is not allowed: it must be {allowed}")
 
 
-def check(owner: str, name: str, value: Any, constraint: Constraint,
-          error: type[InvalidParameterError] = InvalidParameterError) -> Any:
+def check(
+    owner: str,
+    name: str,
+    value: Any,
+    constraint: Constraint,
+    error: type[InvalidParameterError] = InvalidParameterError,
+) -> Any:
     """Check one value (for function arguments); returns it coerced."""
     try:
         return constraint.coerce(value)

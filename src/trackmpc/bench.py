@@ -31,13 +31,21 @@ __all__ = ["run_benchmark"]
 
 def _stats(values: list[float] | np.ndarray) -> dict[str, float]:
     v = np.asarray(values, dtype=float)
-    return {"median": float(np.median(v)), "p99": float(np.percentile(v, 99)),
-            "max": float(np.max(v)), "mean": float(np.mean(v))}
+    return {
+        "median": float(np.median(v)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(np.max(v)),
+        "mean": float(np.mean(v)),
+    }
 
 
-def run_benchmark(steps: int = 1000, variant: str = "improved", scenario: str = "paper-sim",
-                  ipopt: bool = True, progress: Callable[[float], None] | None = None
-                  ) -> dict[str, Any]:
+def run_benchmark(
+    steps: int = 1000,
+    variant: str = "improved",
+    scenario: str = "paper-sim",
+    ipopt: bool = True,
+    progress: Callable[[float], None] | None = None,
+) -> dict[str, Any]:
     """Run the benchmark and return the JSON-ready result (see the module docstring)."""
     from trackmpc.registry import resolve
 
@@ -51,18 +59,26 @@ def run_benchmark(steps: int = 1000, variant: str = "improved", scenario: str = 
     def observe(params: OcpParameters, guess: np.ndarray, solution: OcpSolution) -> None:
         recorded.append((params, np.array(guess), solution))
 
-    controller = TrackingController(setup.controller_vehicle, config, setup.reference,
-                                    solve_observer=observe)
+    controller = TrackingController(
+        setup.controller_vehicle, config, setup.reference, solve_observer=observe
+    )
     log = run_setup(setup, controller, progress=progress, duration_s=duration).log
     ocp_ms = [1e3 * s.solve_time_s for _, _, s in recorded]
     result: dict[str, Any] = {
-        "scenario": scenario, "variant": variant, "kind": "nmpc", "steps": len(log),
-        "solver": config.ocp.solver.value, "qp_solver": config.ocp.qp_solver.value,
+        "scenario": scenario,
+        "variant": variant,
+        "kind": "nmpc",
+        "steps": len(log),
+        "solver": config.ocp.solver.value,
+        "qp_solver": config.ocp.qp_solver.value,
         "jit": jit_available(),
-        "ocp_ms": _stats(ocp_ms), "step_ms": _stats(log["step_ms"]),
+        "ocp_ms": _stats(ocp_ms),
+        "step_ms": _stats(log["step_ms"]),
         "deadline_misses": int(np.sum(log["deadline_missed"])),
-        "iterations": {"mean": float(np.mean([s.iterations for _, _, s in recorded])),
-                       "max": int(np.max([s.iterations for _, _, s in recorded]))},
+        "iterations": {
+            "mean": float(np.mean([s.iterations for _, _, s in recorded])),
+            "max": int(np.max([s.iterations for _, _, s in recorded])),
+        },
     }
     if ipopt:
         ocp = TrackingOcp(config.ocp, _slip_map(setup))
@@ -75,21 +91,29 @@ def run_benchmark(steps: int = 1000, variant: str = "improved", scenario: str = 
             gaps.append(abs(solution.cost - ref.cost) / max(abs(ref.cost), 1e-12))
         result["ipopt_ocp_ms"] = _stats(times)
         result["ipopt_iterations"] = {"mean": float(np.mean(its)), "max": int(np.max(its))}
-        result["relative_cost_gap_vs_ipopt"] = {"median": float(np.median(gaps)),
-                                                "max": float(np.max(gaps))}
+        result["relative_cost_gap_vs_ipopt"] = {
+            "median": float(np.median(gaps)),
+            "max": float(np.max(gaps)),
+        }
     return result
 
 
-def _other_controller(steps: int, variant: str, scenario: str,
-                      progress: Callable[[float], None] | None) -> dict[str, Any]:
+def _other_controller(
+    steps: int, variant: str, scenario: str, progress: Callable[[float], None] | None
+) -> dict[str, Any]:
     """Whole-step times of a controller that is not an NMPC preset (no OCP to re-solve)."""
     from trackmpc.registry import resolve
 
     _, setup = prepare(scenario)
     log = run_setup(setup, variant, progress=progress, duration_s=steps * setup.period_s).log
-    return {"scenario": scenario, "variant": variant, "kind": resolve(variant).kind,
-            "steps": len(log), "step_ms": _stats(log["step_ms"]),
-            "deadline_misses": int(np.sum(log["deadline_missed"]))}
+    return {
+        "scenario": scenario,
+        "variant": variant,
+        "kind": resolve(variant).kind,
+        "steps": len(log),
+        "step_ms": _stats(log["step_ms"]),
+        "deadline_misses": int(np.sum(log["deadline_missed"])),
+    }
 
 
 def _slip_map(setup: Any) -> Any:

@@ -33,8 +33,16 @@ import numpy as np
 
 from trackmpc.errors import InvalidParameterError
 
-__all__ = ["DISTURBANCES", "BudgetResult", "BudgetRow", "Disturbance", "active_disturbances",
-           "plot_budget", "run_budget", "switch_off"]
+__all__ = [
+    "DISTURBANCES",
+    "BudgetResult",
+    "BudgetRow",
+    "Disturbance",
+    "active_disturbances",
+    "plot_budget",
+    "run_budget",
+    "switch_off",
+]
 
 _LOG = logging.getLogger(__name__)
 
@@ -97,23 +105,27 @@ class Disturbance:
     off: Callable[[Mapping[str, Any]], dict[str, Any]]
 
 
-def _value(path: str, off_value: Any, on: Callable[[Any], bool] | None = None) -> tuple[
-        Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]]:
+def _value(
+    path: str, off_value: Any, on: Callable[[Any], bool] | None = None
+) -> tuple[Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]]:
     """A disturbance that is one scenario value: on unless it equals ``off_value``."""
     test = on or (lambda v: v is not None and v != off_value)
     return (lambda spec: bool(test(_get(spec, path))), lambda spec: _nested(path, off_value))
 
 
-def _terrain_kind(kind: str) -> tuple[Callable[[Mapping[str, Any]], bool],
-                                      Callable[[Mapping[str, Any]], dict[str, Any]]]:
+def _terrain_kind(
+    kind: str,
+) -> tuple[Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]]:
     """A terrain part of a composite terrain (``kind``): off = the composite without it."""
+
     def parts(spec: Mapping[str, Any]) -> list[Any]:
         terrain = spec.get("terrain", {})
         return list(terrain.get("parts", [])) if terrain.get("kind") == "composite" else []
 
     def is_on(spec: Mapping[str, Any]) -> bool:
         return spec.get("terrain", {}).get("kind") == kind or any(
-            p.get("kind") == kind for p in parts(spec))
+            p.get("kind") == kind for p in parts(spec)
+        )
 
     def off(spec: Mapping[str, Any]) -> dict[str, Any]:
         if spec.get("terrain", {}).get("kind") == kind:
@@ -124,94 +136,176 @@ def _terrain_kind(kind: str) -> tuple[Callable[[Mapping[str, Any]], bool],
     return is_on, off
 
 
-def _vehicle_mismatch() -> tuple[Callable[[Mapping[str, Any]], bool],
-                                 Callable[[Mapping[str, Any]], dict[str, Any]]]:
+def _vehicle_mismatch() -> tuple[
+    Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]
+]:
     """The true vehicle's geometry and mass differ from what the controller is told; off = the
     true vehicle is the controller's."""
-    keys = ("mass_kg", "track_gauge_m", "contact_length_m", "track_width_m", "cog_height_m",
-            "sprocket_radius_m")
+    keys = (
+        "mass_kg",
+        "track_gauge_m",
+        "contact_length_m",
+        "track_width_m",
+        "cog_height_m",
+        "sprocket_radius_m",
+    )
 
     def told(spec: Mapping[str, Any]) -> dict[str, Any]:
         true = spec.get("vehicle", {}) or {}
         known = spec.get("controller_vehicle", {}) or {}
-        return {k: known[k] for k in keys
-                if known.get(k) is not None and true.get(k) is not None and known[k] != true[k]}
+        return {
+            k: known[k]
+            for k in keys
+            if known.get(k) is not None and true.get(k) is not None and known[k] != true[k]
+        }
 
     return (lambda spec: bool(told(spec)), lambda spec: {"vehicle": told(spec)})
 
 
-def _payload_offset() -> tuple[Callable[[Mapping[str, Any]], bool],
-                               Callable[[Mapping[str, Any]], dict[str, Any]]]:
+def _payload_offset() -> tuple[
+    Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]
+]:
     def offset(spec: Mapping[str, Any]) -> list[float]:
         return list(_get(spec, "payload.position_m", [0.0, 0.0, 0.45]))
 
-    return (lambda spec: _get(spec, "payload.mass_kg", 0.0) > 0 and any(offset(spec)[:2]),
-            lambda spec: {"payload": {"position_m": [0.0, 0.0, offset(spec)[2]]}})
+    return (
+        lambda spec: _get(spec, "payload.mass_kg", 0.0) > 0 and any(offset(spec)[:2]),
+        lambda spec: {"payload": {"position_m": [0.0, 0.0, offset(spec)[2]]}},
+    )
 
 
-def _noise(check: tuple[Callable[[Mapping[str, Any]], bool],
-                        Callable[[Mapping[str, Any]], dict[str, Any]]]
-           ) -> tuple[Callable[[Mapping[str, Any]], bool],
-                      Callable[[Mapping[str, Any]], dict[str, Any]]]:
+def _noise(
+    check: tuple[
+        Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]
+    ],
+) -> tuple[Callable[[Mapping[str, Any]], bool], Callable[[Mapping[str, Any]], dict[str, Any]]]:
     """A sensor noise source: on only while ``sensors.noise`` is (it zeroes every one)."""
     is_on, off = check
     return (lambda spec: bool(_get(spec, "sensors.noise", True)) and is_on(spec), off)
 
 
 #: Every disturbance the budget knows, in table order.
-DISTURBANCES: dict[str, Disturbance] = {d.name: d for d in (
-    Disturbance("rtk_white", "white RTK position noise (sensors.position_sigma_m)",
-                *_noise(_value("sensors.position_sigma_m", 0.0))),
-    Disturbance("rtk_correlated", "Gauss-Markov RTK error (sensors.correlated_sigma_m)",
-                *_noise(_value("sensors.correlated_sigma_m", 0.0))),
-    Disturbance("rtk_float", "RTK-float episodes under canopy (sensors.canopy)",
-                *_noise(_value("sensors.canopy.float_rate_per_m", 0.0))),
-    Disturbance("gnss_latency", "receiver latency and epoch offset (sensors.latency_s, "
-                "epoch_offset_s)",
-                lambda s: bool(_get(s, "sensors.latency_s", 0.0) or
-                               _get(s, "sensors.epoch_offset_s", 0.0)),
-                lambda s: {"sensors": {"latency_s": 0.0, "epoch_offset_s": 0.0}}),
-    Disturbance("heading_noise", "dual-antenna heading noise (sensors.heading_sigma_deg, "
-                "baseline_sigma_m)", *_noise((
-                    lambda s: bool(_get(s, "sensors.heading_sigma_deg", 0.0) if
-                                   _get(s, "sensors.antenna_baseline_m") is None else
-                                   _get(s, "sensors.baseline_sigma_m", 0.0)),
-                    lambda s: {"sensors": {"heading_sigma_deg": 0.0, "baseline_sigma_m": 0.0,
-                                           "canopy": {"float_baseline_sigma_m": 0.0}}}))),
-    Disturbance("imu_noise", "IMU roll/pitch noise (sensors.imu_*_sigma_deg)", *_noise((
-                lambda s: bool(_get(s, "sensors.imu_static_sigma_deg", 0.0) or
-                               _get(s, "sensors.imu_dynamic_sigma_deg", 0.0)),
-                lambda s: {"sensors": {"imu_static_sigma_deg": 0.0,
-                                       "imu_dynamic_sigma_deg": 0.0}}))),
-    Disturbance("lever_arm", "GNSS antenna lever arm (vehicle.gnss_antenna_m)",
-                lambda s: any(_get(s, "vehicle.gnss_antenna_m") or ()),
-                lambda s: {"vehicle": {"gnss_antenna_m": [0.0, 0.0, 0.0]}}),
-    Disturbance("slope", "mild slopes (terrain part 'plane')", *_terrain_kind("plane")),
-    Disturbance("roughness", "ISO 8608 roughness (terrain part 'iso8608')",
-                *_terrain_kind("iso8608")),
-    Disturbance("undulation", "smooth random undulation (terrain part 'random')",
-                *_terrain_kind("random")),
-    Disturbance("ruts", "rut grooves along the rows (terrain part 'ruts')",
-                *_terrain_kind("ruts")),
-    Disturbance("soil_patches", "soil heterogeneity (plant.soil_variation.sigma)",
-                *_value("plant.soil_variation.sigma", 0.0)),
-    Disturbance("drive_delay", "command bus latency (actuators.transport_delay_s)",
-                *_value("actuators.transport_delay_s", 0.0)),
-    Disturbance("drive_quantisation", "command quantisation (actuators.command_quantum_mps)",
-                *_value("actuators.command_quantum_mps", 0.0)),
-    Disturbance("drive_dead_band", "low-speed dead-band (actuators.dead_band_mps)",
-                *_value("actuators.dead_band_mps", 0.0)),
-    Disturbance("drive_gain_mismatch", "left/right drive gain mismatch "
-                "(actuators.gain_mismatch)",
-                *_value("actuators.gain_mismatch", [0.0, 0.0],
-                        lambda v: v is not None and any(v))),
-    Disturbance("drive_ripple", "sprocket speed ripple (actuators.ripple_amplitude)",
-                *_value("actuators.ripple_amplitude", 0.0)),
-    Disturbance("payload_offset", "payload centre of mass off-centre (payload.position_m)",
-                *_payload_offset()),
-    Disturbance("vehicle_mismatch", "true vehicle vs the controller's (vehicle / "
-                "controller_vehicle)", *_vehicle_mismatch()),
-)}
+DISTURBANCES: dict[str, Disturbance] = {
+    d.name: d
+    for d in (
+        Disturbance(
+            "rtk_white",
+            "white RTK position noise (sensors.position_sigma_m)",
+            *_noise(_value("sensors.position_sigma_m", 0.0)),
+        ),
+        Disturbance(
+            "rtk_correlated",
+            "Gauss-Markov RTK error (sensors.correlated_sigma_m)",
+            *_noise(_value("sensors.correlated_sigma_m", 0.0)),
+        ),
+        Disturbance(
+            "rtk_float",
+            "RTK-float episodes under canopy (sensors.canopy)",
+            *_noise(_value("sensors.canopy.float_rate_per_m", 0.0)),
+        ),
+        Disturbance(
+            "gnss_latency",
+            "receiver latency and epoch offset (sensors.latency_s, epoch_offset_s)",
+            lambda s: bool(
+                _get(s, "sensors.latency_s", 0.0) or _get(s, "sensors.epoch_offset_s", 0.0)
+            ),
+            lambda s: {"sensors": {"latency_s": 0.0, "epoch_offset_s": 0.0}},
+        ),
+        Disturbance(
+            "heading_noise",
+            "dual-antenna heading noise (sensors.heading_sigma_deg, baseline_sigma_m)",
+            *_noise(
+                (
+                    lambda s: bool(
+                        _get(s, "sensors.heading_sigma_deg", 0.0)
+                        if _get(s, "sensors.antenna_baseline_m") is None
+                        else _get(s, "sensors.baseline_sigma_m", 0.0)
+                    ),
+                    lambda s: {
+                        "sensors": {
+                            "heading_sigma_deg": 0.0,
+                            "baseline_sigma_m": 0.0,
+                            "canopy": {"float_baseline_sigma_m": 0.0},
+                        }
+                    },
+                )
+            ),
+        ),
+        Disturbance(
+            "imu_noise",
+            "IMU roll/pitch noise (sensors.imu_*_sigma_deg)",
+            *_noise(
+                (
+                    lambda s: bool(
+                        _get(s, "sensors.imu_static_sigma_deg", 0.0)
+                        or _get(s, "sensors.imu_dynamic_sigma_deg", 0.0)
+                    ),
+                    lambda s: {
+                        "sensors": {"imu_static_sigma_deg": 0.0, "imu_dynamic_sigma_deg": 0.0}
+                    },
+                )
+            ),
+        ),
+        Disturbance(
+            "lever_arm",
+            "GNSS antenna lever arm (vehicle.gnss_antenna_m)",
+            lambda s: any(_get(s, "vehicle.gnss_antenna_m") or ()),
+            lambda s: {"vehicle": {"gnss_antenna_m": [0.0, 0.0, 0.0]}},
+        ),
+        Disturbance("slope", "mild slopes (terrain part 'plane')", *_terrain_kind("plane")),
+        Disturbance(
+            "roughness", "ISO 8608 roughness (terrain part 'iso8608')", *_terrain_kind("iso8608")
+        ),
+        Disturbance(
+            "undulation",
+            "smooth random undulation (terrain part 'random')",
+            *_terrain_kind("random"),
+        ),
+        Disturbance(
+            "ruts", "rut grooves along the rows (terrain part 'ruts')", *_terrain_kind("ruts")
+        ),
+        Disturbance(
+            "soil_patches",
+            "soil heterogeneity (plant.soil_variation.sigma)",
+            *_value("plant.soil_variation.sigma", 0.0),
+        ),
+        Disturbance(
+            "drive_delay",
+            "command bus latency (actuators.transport_delay_s)",
+            *_value("actuators.transport_delay_s", 0.0),
+        ),
+        Disturbance(
+            "drive_quantisation",
+            "command quantisation (actuators.command_quantum_mps)",
+            *_value("actuators.command_quantum_mps", 0.0),
+        ),
+        Disturbance(
+            "drive_dead_band",
+            "low-speed dead-band (actuators.dead_band_mps)",
+            *_value("actuators.dead_band_mps", 0.0),
+        ),
+        Disturbance(
+            "drive_gain_mismatch",
+            "left/right drive gain mismatch (actuators.gain_mismatch)",
+            *_value("actuators.gain_mismatch", [0.0, 0.0], lambda v: v is not None and any(v)),
+        ),
+        Disturbance(
+            "drive_ripple",
+            "sprocket speed ripple (actuators.ripple_amplitude)",
+            *_value("actuators.ripple_amplitude", 0.0),
+        ),
+        Disturbance(
+            "payload_offset",
+            "payload centre of mass off-centre (payload.position_m)",
+            *_payload_offset(),
+        ),
+        Disturbance(
+            "vehicle_mismatch",
+            "true vehicle vs the controller's (vehicle / controller_vehicle)",
+            *_vehicle_mismatch(),
+        ),
+    )
+}
 
 
 def active_disturbances(spec: Mapping[str, Any]) -> list[Disturbance]:
@@ -262,33 +356,50 @@ class BudgetResult:
 
     def markdown(self) -> str:
         """The budget as a Markdown table (shares of the measured and true lateral/heading)."""
-        head = ("| disturbance | meas. lateral cm without | share | meas. heading rad without "
-                "| share | true lateral share | true heading share |")
-        lines = [f"Error budget of {self.scenario} ({self.controller}, seeds "
-                 f"{', '.join(map(str, self.seeds))}): all on = measured lateral "
-                 f"{self.all_on['measured_lateral_cm']:.2f} cm, heading "
-                 f"{self.all_on['measured_heading_rad']:.4f} rad; true lateral "
-                 f"{self.all_on['lateral_cm']:.2f} cm, heading "
-                 f"{self.all_on['heading_rad']:.4f} rad.", "", head,
-                 "|" + "---|" * 7]
+        head = (
+            "| disturbance | meas. lateral cm without | share | meas. heading rad without "
+            "| share | true lateral share | true heading share |"
+        )
+        lines = [
+            f"Error budget of {self.scenario} ({self.controller}, seeds "
+            f"{', '.join(map(str, self.seeds))}): all on = measured lateral "
+            f"{self.all_on['measured_lateral_cm']:.2f} cm, heading "
+            f"{self.all_on['measured_heading_rad']:.4f} rad; true lateral "
+            f"{self.all_on['lateral_cm']:.2f} cm, heading "
+            f"{self.all_on['heading_rad']:.4f} rad.",
+            "",
+            head,
+            "|" + "---|" * 7,
+        ]
         for r in self.rows:
-            lines.append(f"| {r.name} | {r.without['measured_lateral_cm']:.2f} | "
-                         f"{100 * r.share['measured_lateral_cm']:+.0f} % | "
-                         f"{r.without['measured_heading_rad']:.4f} | "
-                         f"{100 * r.share['measured_heading_rad']:+.0f} % | "
-                         f"{100 * r.share['lateral_cm']:+.0f} % | "
-                         f"{100 * r.share['heading_rad']:+.0f} % |")
+            lines.append(
+                f"| {r.name} | {r.without['measured_lateral_cm']:.2f} | "
+                f"{100 * r.share['measured_lateral_cm']:+.0f} % | "
+                f"{r.without['measured_heading_rad']:.4f} | "
+                f"{100 * r.share['measured_heading_rad']:+.0f} % | "
+                f"{100 * r.share['lateral_cm']:+.0f} % | "
+                f"{100 * r.share['heading_rad']:+.0f} % |"
+            )
         if self.none is not None:
-            lines += ["", f"All listed disturbances off: measured lateral "
-                          f"{self.none['measured_lateral_cm']:.2f} cm, heading "
-                          f"{self.none['measured_heading_rad']:.4f} rad."]
+            lines += [
+                "",
+                f"All listed disturbances off: measured lateral "
+                f"{self.none['measured_lateral_cm']:.2f} cm, heading "
+                f"{self.none['measured_heading_rad']:.4f} rad.",
+            ]
         if any(r.alone is not None for r in self.rows):
-            lines += ["", "| disturbance alone | meas. lateral cm (+ over none) | "
-                          "meas. heading rad (+ over none) |", "|---|---|---|"]
+            lines += [
+                "",
+                "| disturbance alone | meas. lateral cm (+ over none) | "
+                "meas. heading rad (+ over none) |",
+                "|---|---|---|",
+            ]
             for r in self.rows:
                 if r.alone is not None:
-                    lines.append(f"| {r.name} | {r.alone['measured_lateral_cm']:+.2f} | "
-                                 f"{r.alone['measured_heading_rad']:+.4f} |")
+                    lines.append(
+                        f"| {r.name} | {r.alone['measured_lateral_cm']:+.2f} | "
+                        f"{r.alone['measured_heading_rad']:+.4f} |"
+                    )
         return "\n".join(lines) + "\n"
 
 
@@ -296,9 +407,15 @@ def _indicators(metrics: Sequence[Any]) -> dict[str, float]:
     return {k: float(np.mean([getattr(m, k).mean for m in metrics])) for k in INDICATORS}
 
 
-def run_budget(scenario: str | Path, controller: str = "conventional", *, seeds: int = 3,
-               alone: bool = False, duration_s: float | None = None,
-               progress: Callable[[str, float], None] | None = None) -> BudgetResult:
+def run_budget(
+    scenario: str | Path,
+    controller: str = "conventional",
+    *,
+    seeds: int = 3,
+    alone: bool = False,
+    duration_s: float | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> BudgetResult:
     """The error budget of ``scenario`` (module docstring).
 
     Parameters
@@ -324,29 +441,34 @@ def run_budget(scenario: str | Path, controller: str = "conventional", *, seeds:
     from trackmpc.run import prepare, run
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise InvalidParameterError(f"run_budget.seeds = {seeds!r} is not allowed: it must be an "
-                                    "integer >= 1")
+        raise InvalidParameterError(
+            f"run_budget.seeds = {seeds!r} is not allowed: it must be an integer >= 1"
+        )
     sc, _ = prepare(scenario)
     spec = sc.model_dump(mode="json")
     found = active_disturbances(spec)
     if not found:
-        raise InvalidParameterError(f"run_budget.scenario = {str(scenario)!r} is not allowed: "
-                                    "none of its disturbances is on (choose a field scenario)")
+        raise InvalidParameterError(
+            f"run_budget.scenario = {str(scenario)!r} is not allowed: "
+            "none of its disturbances is on (choose a field scenario)"
+        )
     seed_list = tuple(range(1, seeds + 1))
     configs: list[tuple[str, dict[str, Any]]] = [("all on", {})]
     configs += [(f"without {d.name}", d.off(spec)) for d in found]
     if alone:
         configs.append(("none", switch_off(spec, found)))
-        configs += [(f"alone {d.name}", switch_off(spec, [o for o in found if o is not d]))
-                    for d in found]
+        configs += [
+            (f"alone {d.name}", switch_off(spec, [o for o in found if o is not d])) for d in found
+        ]
     means: dict[str, dict[str, float]] = {}
     total = len(configs) * len(seed_list)
     done = 0
     for label, overrides in configs:
         metrics = []
         for seed in seed_list:
-            metrics.append(run(sc, controller, seed=seed, duration_s=duration_s,
-                               overrides=overrides).metrics)
+            metrics.append(
+                run(sc, controller, seed=seed, duration_s=duration_s, overrides=overrides).metrics
+            )
             done += 1
             if progress is not None:
                 progress(label, done / total)
@@ -357,14 +479,16 @@ def run_budget(scenario: str | Path, controller: str = "conventional", *, seeds:
     rows = []
     for d in found:
         without = means[f"without {d.name}"]
-        share = {k: (base[k] - without[k]) / base[k] if base[k] else float("nan")
-                 for k in INDICATORS}
+        share = {
+            k: (base[k] - without[k]) / base[k] if base[k] else float("nan") for k in INDICATORS
+        }
         single = None
         if alone and none is not None:
             single = {k: means[f"alone {d.name}"][k] - none[k] for k in INDICATORS}
         rows.append(BudgetRow(d.name, d.description, without, share, single))
-    return BudgetResult(scenario=sc.name, controller=controller, seeds=seed_list, all_on=base,
-                        none=none, rows=rows)
+    return BudgetResult(
+        scenario=sc.name, controller=controller, seeds=seed_list, all_on=base, none=none, rows=rows
+    )
 
 
 def plot_budget(result: BudgetResult, path: str | Path) -> Path:
@@ -378,13 +502,28 @@ def plot_budget(result: BudgetResult, path: str | Path) -> Path:
     y = np.arange(len(names))
     fig = Figure(figsize=(8.0, 0.42 * len(names) + 1.8))
     axes = fig.subplots(1, 2, sharey=True)
-    for ax, (meas, true, title) in zip(axes, (
+    for ax, (meas, true, title) in zip(
+        axes,
+        (
             ("measured_lateral_cm", "lateral_cm", "lateral deviation"),
-            ("measured_heading_rad", "heading_rad", "heading deviation"))):
-        ax.barh(y - 0.2, [100 * r.share[meas] for r in result.rows], height=0.4,
-                color="#0072B2", label="measured (GNSS/INS)")
-        ax.barh(y + 0.2, [100 * r.share[true] for r in result.rows], height=0.4,
-                color="#E69F00", hatch="//", label="true")
+            ("measured_heading_rad", "heading_rad", "heading deviation"),
+        ),
+    ):
+        ax.barh(
+            y - 0.2,
+            [100 * r.share[meas] for r in result.rows],
+            height=0.4,
+            color="#0072B2",
+            label="measured (GNSS/INS)",
+        )
+        ax.barh(
+            y + 0.2,
+            [100 * r.share[true] for r in result.rows],
+            height=0.4,
+            color="#E69F00",
+            hatch="//",
+            label="true",
+        )
         ax.axvline(0.0, color="black", linewidth=0.8)
         ax.set_title(title)
         ax.set_xlabel("share of the error removed without it (%)")
@@ -392,9 +531,12 @@ def plot_budget(result: BudgetResult, path: str | Path) -> Path:
     axes[0].set_yticks(y, names)
     axes[0].invert_yaxis()
     axes[0].legend(loc="lower right", fontsize=8)
-    fig.suptitle(f"Error budget: {result.scenario}, {result.controller} "
-                 f"({len(result.seeds)} seeds; all on: measured lateral "
-                 f"{result.all_on['measured_lateral_cm']:.1f} cm, heading "
-                 f"{result.all_on['measured_heading_rad']:.3f} rad)", fontsize=10)
+    fig.suptitle(
+        f"Error budget: {result.scenario}, {result.controller} "
+        f"({len(result.seeds)} seeds; all on: measured lateral "
+        f"{result.all_on['measured_lateral_cm']:.1f} cm, heading "
+        f"{result.all_on['measured_heading_rad']:.3f} rad)",
+        fontsize=10,
+    )
     fig.tight_layout()
     return save_figure(fig, path)

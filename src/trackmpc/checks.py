@@ -49,8 +49,18 @@ from trackmpc.vehicle import VehicleParams
 __all__ = ["CheckReport", "Violation", "ViolationKind", "check_controller", "default_reference"]
 
 #: Float fields of a Measurement that the per-field cases corrupt.
-_FIELDS = ("t_s", "x_m", "y_m", "theta_rad", "pitch_rad", "roll_rad", "v_sl_mps", "v_sr_mps",
-           "z_m", "position_sigma_m")
+_FIELDS = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "theta_rad",
+    "pitch_rad",
+    "roll_rad",
+    "v_sl_mps",
+    "v_sr_mps",
+    "z_m",
+    "position_sigma_m",
+)
 #: Steps of clean data before, of corrupt data in, and of clean data after a fault case.
 _BEFORE, _DURING, _AFTER = 5, 3, 6
 #: Extra nominal steps past the end of the reference (the end-of-path stop).
@@ -120,8 +130,10 @@ class CheckReport:
 
     def summary(self) -> str:
         """One line, then one line per violation."""
-        head = (f"controller {self.name!r}: {len(self.violations)} violation(s) in "
-                f"{len(self.cases)} cases, {self.steps} steps")
+        head = (
+            f"controller {self.name!r}: {len(self.violations)} violation(s) in "
+            f"{len(self.cases)} cases, {self.steps} steps"
+        )
         return "\n".join([head, *(f"  {v}" for v in self.violations)])
 
 
@@ -147,9 +159,12 @@ def default_reference() -> Reference:
 
 
 # -- building the controller ------------------------------------------------------------------
-def _build(target: Any, reference: Reference | None, vehicle: VehicleParams | None,
-           limits: InputLimits | None
-           ) -> tuple[Any, Reference, InputLimits, float, VehicleParams]:
+def _build(
+    target: Any,
+    reference: Reference | None,
+    vehicle: VehicleParams | None,
+    limits: InputLimits | None,
+) -> tuple[Any, Reference, InputLimits, float, VehicleParams]:
     """(controller, the reference to drive, the limits to check, control period, vehicle)."""
     from trackmpc.registry import ControllerContext, resolve
 
@@ -160,28 +175,45 @@ def _build(target: Any, reference: Reference | None, vehicle: VehicleParams | No
         if not isinstance(ref, Reference):
             ref = default_reference()
         veh = vehicle if vehicle is not None else getattr(target, "vehicle", None)
-        return (target, ref, lim if isinstance(lim, InputLimits) else InputLimits(), period,
-                veh if isinstance(veh, VehicleParams) else VehicleParams())
+        return (
+            target,
+            ref,
+            lim if isinstance(lim, InputLimits) else InputLimits(),
+            period,
+            veh if isinstance(veh, VehicleParams) else VehicleParams(),
+        )
     vehicle = vehicle if vehicle is not None else VehicleParams()
     ref = reference if reference is not None else default_reference()
     lim = limits if limits is not None else InputLimits()
-    context = ControllerContext(vehicle=vehicle, reference=ref, limits=lim,
-                                period_s=vehicle.control_period_s, clock=_TickClock())
+    context = ControllerContext(
+        vehicle=vehicle,
+        reference=ref,
+        limits=lim,
+        period_s=vehicle.control_period_s,
+        clock=_TickClock(),
+    )
     if isinstance(target, str):
         controller = resolve(target).factory(context, {})
     elif callable(target):
         controller = getattr(target, "from_context", target)(context)
     else:
-        raise InvalidParameterError(f"check_controller: controller_or_factory = {target!r} is "
-                                    "not allowed: it must be a controller, a factory(context) "
-                                    "or a registered name")
+        raise InvalidParameterError(
+            f"check_controller: controller_or_factory = {target!r} is "
+            "not allowed: it must be a controller, a factory(context) "
+            "or a registered name"
+        )
     return controller, ref, lim, vehicle.control_period_s, vehicle
 
 
 # -- the measurement sequences --------------------------------------------------------------
-def _nominal_run(controller: Any, reference: Reference, period: float, steps: int,
-                 vehicle: VehicleParams, limits: InputLimits
-                 ) -> tuple[list[Measurement], list[Any]]:
+def _nominal_run(
+    controller: Any,
+    reference: Reference,
+    period: float,
+    steps: int,
+    vehicle: VehicleParams,
+    limits: InputLimits,
+) -> tuple[list[Measurement], list[Any]]:
     """Closed loop on the ideal plant: the clean measurements and what ``step`` returned."""
     s0 = reference.sample(reference.start_time_s)
     pose = np.array([float(s0.x_m), float(s0.y_m), float(s0.theta_rad)])
@@ -189,9 +221,16 @@ def _nominal_run(controller: Any, reference: Reference, period: float, steps: in
     u = np.zeros(2)
     measurements, outputs = [], []
     for k in range(steps):
-        m = Measurement(t_s=k * period, x_m=float(pose[0]), y_m=float(pose[1]),
-                        theta_rad=float(wrap_angle(pose[2])), v_sl_mps=float(u[0]),
-                        v_sr_mps=float(u[1]), z_m=0.0, position_sigma_m=0.01)
+        m = Measurement(
+            t_s=k * period,
+            x_m=float(pose[0]),
+            y_m=float(pose[1]),
+            theta_rad=float(wrap_angle(pose[2])),
+            v_sl_mps=float(u[0]),
+            v_sr_mps=float(u[1]),
+            z_m=0.0,
+            position_sigma_m=0.01,
+        )
         measurements.append(m)
         out = _safe_step(controller, m)
         outputs.append(out)
@@ -216,6 +255,7 @@ def _fault_cases(nominal: list[Measurement]) -> Iterable[tuple[str, list[Any]]]:
 
     for f in _FIELDS:
         for label, value in (("nan", math.nan), ("inf", math.inf), ("-inf", -math.inf)):
+
             def set_field(i: int, m: Measurement, f: str = f, v: float = value) -> Measurement:
                 return _with(m, **{f: v})
 
@@ -225,16 +265,25 @@ def _fault_cases(nominal: list[Measurement]) -> Iterable[tuple[str, list[Any]]]:
     yield corrupt("theta_rad=1e6", lambda i, m: _with(m, theta_rad=1e6))
     yield corrupt("attitude=3rad", lambda i, m: _with(m, pitch_rad=3.0, roll_rad=-3.0))
     yield corrupt("encoders=1e9", lambda i, m: _with(m, v_sl_mps=1e9, v_sr_mps=-1e9))
-    yield corrupt("no_fix", lambda i, m: _with(m, x_m=math.nan, y_m=math.nan,
-                                               fix_quality=FixQuality.NONE))
+    yield corrupt(
+        "no_fix", lambda i, m: _with(m, x_m=math.nan, y_m=math.nan, fix_quality=FixQuality.NONE)
+    )
     t_fault = base[_BEFORE].t_s
     yield corrupt("t_repeated", lambda i, m: _with(m, t_s=t_fault))
     yield corrupt("t_backwards", lambda i, m: _with(m, t_s=t_fault - (i - _BEFORE + 1)))
     yield "t_jump", [_with(m, t_s=m.t_s + 1e6) if i >= _BEFORE else m for i, m in enumerate(base)]
-    yield "t_restart", [_with(m, t_s=m.t_s - t_fault) if i >= _BEFORE else m
-                        for i, m in enumerate(base)]
-    for label, obj in (("None", None), ("str", "measurement"), ("dict", {"t_s": 0.0}),
-                       ("object", object()), ("float", 3.14)):
+    yield (
+        "t_restart",
+        [_with(m, t_s=m.t_s - t_fault) if i >= _BEFORE else m for i, m in enumerate(base)],
+    )
+    for label, obj in (
+        ("None", None),
+        ("str", "measurement"),
+        ("dict", {"t_s": 0.0}),
+        ("object", object()),
+        ("float", 3.14),
+    ):
+
         def replace_by(i: int, m: Measurement, o: object = obj) -> object:
             return o
 
@@ -250,8 +299,11 @@ def _fuzz(nominal: list[Measurement], rng: np.random.Generator) -> list[Measurem
         for f in _FIELDS:
             if rng.random() < 0.15:
                 choice = int(rng.integers(len(bad) + 1))
-                changes[f] = bad[choice] if choice < len(bad) else \
-                    float(getattr(m, f)) + float(rng.normal(0.0, 10.0))
+                changes[f] = (
+                    bad[choice]
+                    if choice < len(bad)
+                    else float(getattr(m, f)) + float(rng.normal(0.0, 10.0))
+                )
         out.append(_with(m, **changes) if changes else m)
     return out
 
@@ -264,31 +316,50 @@ def _safe_step(controller: Any, m: Any) -> Any:
         return exc
 
 
-def _judge(case: str, outputs: list[Any], limits: InputLimits, initial: np.ndarray
-           ) -> tuple[list[Violation], np.ndarray]:
+def _judge(
+    case: str, outputs: list[Any], limits: InputLimits, initial: np.ndarray
+) -> tuple[list[Violation], np.ndarray]:
     """Violations of one case and the commands the vehicle would have applied (n, 2)."""
     violations: list[Violation] = []
     applied, last = [], np.asarray(initial, dtype=float)
     for k, out in enumerate(outputs):
         if isinstance(out, Exception):
-            violations.append(Violation(case, k, ViolationKind.RAISED,
-                                        f"step() raised {type(out).__name__}: {out}"))
+            violations.append(
+                Violation(
+                    case, k, ViolationKind.RAISED, f"step() raised {type(out).__name__}: {out}"
+                )
+            )
         elif not isinstance(out, Command):
-            violations.append(Violation(case, k, ViolationKind.NOT_A_COMMAND,
-                                        f"step() returned {type(out).__name__}, not a Command"))
+            violations.append(
+                Violation(
+                    case,
+                    k,
+                    ViolationKind.NOT_A_COMMAND,
+                    f"step() returned {type(out).__name__}, not a Command",
+                )
+            )
         else:
             try:
                 last = np.asarray(out.u, dtype=float).reshape(2)
             except (TypeError, ValueError) as exc:
-                violations.append(Violation(case, k, ViolationKind.NOT_A_COMMAND,
-                                            f"Command.u is not two numbers ({exc})"))
+                violations.append(
+                    Violation(
+                        case,
+                        k,
+                        ViolationKind.NOT_A_COMMAND,
+                        f"Command.u is not two numbers ({exc})",
+                    )
+                )
         applied.append(last)  # a failed step leaves the previous command applied
     u = np.array(applied).reshape(-1, 2)
     bad = command_violations(u, limits, initial)
     previous = np.vstack([np.asarray(initial, dtype=float).reshape(1, 2), u[:-1]])
     for row in np.nonzero(bad)[0]:
-        violations.append(Violation(case, int(row), ViolationKind.LIMITS,
-                                    _limit_detail(u[row], previous[row], limits)))
+        violations.append(
+            Violation(
+                case, int(row), ViolationKind.LIMITS, _limit_detail(u[row], previous[row], limits)
+            )
+        )
     return violations, u
 
 
@@ -299,21 +370,30 @@ def _limit_detail(u: np.ndarray, previous: np.ndarray, limits: InputLimits) -> s
             return f"command {u.tolist()} is not finite"
         if np.any(np.abs(u) > limits.max_speed_mps + VIOLATION_TOL_MPS):
             return f"command {u.tolist()} exceeds the amplitude limit {limits.max_speed_mps} m/s"
-        return (f"command {u.tolist()} is more than {limits.max_increment_mps} m/s from the "
-                f"previous {previous.tolist()}")
+        return (
+            f"command {u.tolist()} is more than {limits.max_increment_mps} m/s from the "
+            f"previous {previous.tolist()}"
+        )
 
 
-def _run_case(controller: Any, case: str, sequence: list[Any], limits: InputLimits,
-              last_command: np.ndarray | None = None
-              ) -> tuple[list[Violation], list[Any]]:
+def _run_case(
+    controller: Any,
+    case: str,
+    sequence: list[Any],
+    limits: InputLimits,
+    last_command: np.ndarray | None = None,
+) -> tuple[list[Violation], list[Any]]:
     try:
         if last_command is None:
             controller.reset()
         else:
             controller.reset(last_command)
     except Exception as exc:  # recorded as a violation
-        return [Violation(case, -1, ViolationKind.RESET_RAISED,
-                          f"reset() raised {type(exc).__name__}: {exc}")], []
+        return [
+            Violation(
+                case, -1, ViolationKind.RESET_RAISED, f"reset() raised {type(exc).__name__}: {exc}"
+            )
+        ], []
     outputs = [_safe_step(controller, m) for m in sequence]
     initial = np.zeros(2) if last_command is None else np.asarray(last_command, dtype=float)
     return _judge(case, outputs, limits, initial)[0], outputs
@@ -324,11 +404,17 @@ def _determinism(case: str, first: list[Any], second: list[Any]) -> list[Violati
         ua = a.u if isinstance(a, Command) else None
         ub = b.u if isinstance(b, Command) else None
         same = (ua is None and ub is None and type(a) is type(b)) or (
-            ua is not None and ub is not None and np.array_equal(ua, ub, equal_nan=True))
+            ua is not None and ub is not None and np.array_equal(ua, ub, equal_nan=True)
+        )
         if not same:
-            return [Violation(case, k, ViolationKind.NONDETERMINISTIC,
-                              f"after reset() the same measurements gave {_show(b)} instead of "
-                              f"{_show(a)}")]
+            return [
+                Violation(
+                    case,
+                    k,
+                    ViolationKind.NONDETERMINISTIC,
+                    f"after reset() the same measurements gave {_show(b)} instead of {_show(a)}",
+                )
+            ]
     return []
 
 
@@ -336,10 +422,16 @@ def _show(out: Any) -> str:
     return repr(out.u.tolist()) if isinstance(out, Command) else type(out).__name__
 
 
-def check_controller(controller_or_factory: Any, *, reference: Reference | None = None,
-                     vehicle: VehicleParams | None = None, limits: InputLimits | None = None,
-                     seed: int = 0, fuzz_steps: int = 120,
-                     raise_on_failure: bool = True) -> CheckReport:
+def check_controller(
+    controller_or_factory: Any,
+    *,
+    reference: Reference | None = None,
+    vehicle: VehicleParams | None = None,
+    limits: InputLimits | None = None,
+    seed: int = 0,
+    fuzz_steps: int = 120,
+    raise_on_failure: bool = True,
+) -> CheckReport:
     """Drive a controller through the safety contract (module docstring).
 
     Parameters
@@ -374,16 +466,26 @@ def check_controller(controller_or_factory: Any, *, reference: Reference | None 
     name = getattr(controller, "name", None)
     violations: list[Violation] = []
     if not isinstance(name, str) or not name:
-        violations.append(Violation("name", -1, ViolationKind.NAME,
-                                    f"name is {name!r}; it must be a non-empty str"))
-    steps = max(math.ceil(ref.duration_s / period) + _PAST_END_STEPS, fuzz_steps,
-                _BEFORE + _DURING + _AFTER)
+        violations.append(
+            Violation(
+                "name", -1, ViolationKind.NAME, f"name is {name!r}; it must be a non-empty str"
+            )
+        )
+    steps = max(
+        math.ceil(ref.duration_s / period) + _PAST_END_STEPS, fuzz_steps, _BEFORE + _DURING + _AFTER
+    )
     cases = ["nominal"]
     try:
         controller.reset()
     except Exception as exc:  # recorded as a violation
-        violations.append(Violation("nominal", -1, ViolationKind.RESET_RAISED,
-                                    f"reset() raised {type(exc).__name__}: {exc}"))
+        violations.append(
+            Violation(
+                "nominal",
+                -1,
+                ViolationKind.RESET_RAISED,
+                f"reset() raised {type(exc).__name__}: {exc}",
+            )
+        )
     nominal, outputs = _nominal_run(controller, ref, period, steps, veh, lim)
     violations += _judge("nominal", outputs, lim, np.zeros(2))[0]
     total = len(nominal)
@@ -407,8 +509,12 @@ def check_controller(controller_or_factory: Any, *, reference: Reference | None 
     violations += found
     cases.append("reset(last_command)")
     total += _BEFORE
-    report = CheckReport(name=name if isinstance(name, str) else repr(name), cases=tuple(cases),
-                         steps=total, violations=tuple(violations))
+    report = CheckReport(
+        name=name if isinstance(name, str) else repr(name),
+        cases=tuple(cases),
+        steps=total,
+        violations=tuple(violations),
+    )
     if raise_on_failure and not report.passed:
         raise ControllerCheckError(report)
     return report

@@ -87,8 +87,12 @@ def _build_library(function: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> 
         if compiler is None:
             raise RuntimeError("no C compiler found")
         partial = Path(tmp) / library.name
-        subprocess.run([compiler, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)],
-                       check=True, capture_output=True, timeout=300)
+        subprocess.run(
+            [compiler, *flags, "-fPIC", "-shared", str(source), "-o", str(partial)],
+            check=True,
+            capture_output=True,
+            timeout=300,
+        )
         shutil.copyfile(partial, cache / f".{library.name}.{os.getpid()}.tmp")
         os.replace(cache / f".{library.name}.{os.getpid()}.tmp", library)
     return library
@@ -118,16 +122,19 @@ def compile_function(function: ca.Function, mode: JitMode | str = JitMode.AUTO) 
 def _densified(function: ca.Function) -> ca.Function:
     """The same function with dense inputs and outputs (buffers are flat dense arrays)."""
     dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and all(
-        function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+        function.sparsity_out(i).is_dense() for i in range(function.n_out())
+    )
     if dense:
         return function
     if function.is_a("SXFunction"):
         sx_in = function.sx_in()
-        return ca.Function(function.name() + "_dense", sx_in,
-                           [ca.densify(o) for o in function.call(sx_in)])
+        return ca.Function(
+            function.name() + "_dense", sx_in, [ca.densify(o) for o in function.call(sx_in)]
+        )
     mx_in = function.mx_in()
-    return ca.Function(function.name() + "_dense", mx_in,
-                       [ca.densify(o) for o in function.call(mx_in)])
+    return ca.Function(
+        function.name() + "_dense", mx_in, [ca.densify(o) for o in function.call(mx_in)]
+    )
 
 
 class FastFunction:

@@ -33,8 +33,9 @@ __all__ = ["curvature", "feedforward_speeds", "path_derivatives"]
 DEFAULT_DELTA = 1e-9
 
 
-def path_derivatives(points: np.ndarray, s: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def path_derivatives(
+    points: np.ndarray, s: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """First and second derivatives of a sampled path by central differences.
 
     Parameters
@@ -66,8 +67,9 @@ def path_derivatives(points: np.ndarray, s: np.ndarray | None = None
     return d1, d2
 
 
-def curvature(points: np.ndarray, delta: float = DEFAULT_DELTA, s: np.ndarray | None = None
-              ) -> np.ndarray:
+def curvature(
+    points: np.ndarray, delta: float = DEFAULT_DELTA, s: np.ndarray | None = None
+) -> np.ndarray:
     """Signed curvature of a sampled planar path (Eq. 6), 1/m, positive for left turns.
 
     Parameters
@@ -91,9 +93,13 @@ def curvature(points: np.ndarray, delta: float = DEFAULT_DELTA, s: np.ndarray | 
     return num / den
 
 
-def feedforward_speeds(speed_mps: np.ndarray | float, curvature_per_m: np.ndarray | float,
-                       track_gauge_m: float, max_speed_mps: float = np.inf,
-                       icr: ICR | None = None) -> np.ndarray:
+def feedforward_speeds(
+    speed_mps: np.ndarray | float,
+    curvature_per_m: np.ndarray | float,
+    track_gauge_m: float,
+    max_speed_mps: float = np.inf,
+    icr: ICR | None = None,
+) -> np.ndarray:
     """Feed-forward track speeds ``[v_l,ff, v_r,ff]`` for a desired speed and path curvature.
 
     Parameters

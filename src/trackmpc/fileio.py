@@ -43,8 +43,14 @@ import numpy as np
 
 from trackmpc.errors import OutputExistsError
 
-__all__ = ["MANIFEST_NAME", "OutputFolder", "atomic_write_bytes", "atomic_write_text",
-           "json_ready", "to_json_text"]
+__all__ = [
+    "MANIFEST_NAME",
+    "OutputFolder",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "json_ready",
+    "to_json_text",
+]
 
 #: Name of the manifest file of an output folder.
 MANIFEST_NAME = ".trackmpc-manifest.json"
@@ -102,8 +108,7 @@ def json_ready(value: Any) -> Any:
     if isinstance(value, Mapping):
         return {str(k): json_ready(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, set, frozenset, np.ndarray)):
-        return [json_ready(v) for v in (value.tolist() if isinstance(value, np.ndarray)
-                                        else value)]
+        return [json_ready(v) for v in (value.tolist() if isinstance(value, np.ndarray) else value)]
     if isinstance(value, PurePath):
         return str(value)
     return str(value)
@@ -136,8 +141,14 @@ class OutputFolder:
         is given; or ``root`` is a file.
     """
 
-    def __init__(self, root: str | Path, *, overwrite: bool = False, resume: bool = False,
-                 option_hint: str = "--overwrite (or --resume where offered)") -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        *,
+        overwrite: bool = False,
+        resume: bool = False,
+        option_hint: str = "--overwrite (or --resume where offered)",
+    ) -> None:
         if overwrite and resume:
             raise ValueError("overwrite and resume contradict each other: choose one")
         self.root = Path(root)
@@ -149,7 +160,8 @@ class OutputFolder:
             shown = ", ".join(existing[:3]) + (", ..." if len(existing) > 3 else "")
             raise OutputExistsError(
                 f"output folder {self.root} already holds results written by trackmpc "
-                f"({len(existing)} files: {shown}); choose another --out or pass {option_hint}")
+                f"({len(existing)} files: {shown}); choose another --out or pass {option_hint}"
+            )
         if overwrite:
             self._remove(existing)
             self._files = []
@@ -173,31 +185,40 @@ class OutputFolder:
         except FileNotFoundError:
             return []
         except (OSError, ValueError) as exc:
-            raise OutputExistsError(f"the manifest {self.manifest_path} is unreadable ({exc}): "
-                                    "remove it or choose another folder") from None
+            raise OutputExistsError(
+                f"the manifest {self.manifest_path} is unreadable ({exc}): "
+                "remove it or choose another folder"
+            ) from None
         files = data.get("files") if isinstance(data, dict) else None
         if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
-            raise OutputExistsError(f"the manifest {self.manifest_path} is not a trackmpc "
-                                    "manifest: remove it or choose another folder")
+            raise OutputExistsError(
+                f"the manifest {self.manifest_path} is not a trackmpc "
+                "manifest: remove it or choose another folder"
+            )
         return [f for f in dict.fromkeys(files) if self._safe(f)]
 
     def _safe(self, rel: str) -> bool:
         """A manifest entry names a file inside the folder (never ``..`` or absolute)."""
         parts = PurePath(rel).parts
-        return bool(parts) and not PurePath(rel).is_absolute() and ".." not in parts and \
-            rel != MANIFEST_NAME
+        return (
+            bool(parts)
+            and not PurePath(rel).is_absolute()
+            and ".." not in parts
+            and rel != MANIFEST_NAME
+        )
 
     def _save(self) -> None:
-        atomic_write_text(self.manifest_path, to_json_text(
-            {"trackmpc_manifest": _MANIFEST_FORMAT, "files": self._files}) + "\n")
+        atomic_write_text(
+            self.manifest_path,
+            to_json_text({"trackmpc_manifest": _MANIFEST_FORMAT, "files": self._files}) + "\n",
+        )
 
     def _remove(self, rels: Iterable[str]) -> None:
         folders: set[Path] = set()
         for rel in rels:
             path = self.root / rel
             path.unlink(missing_ok=True)
-            folders.update(p for p in path.parents if p != self.root and
-                           self.root in p.parents)
+            folders.update(p for p in path.parents if p != self.root and self.root in p.parents)
         for folder in sorted(folders, key=lambda p: len(p.parts), reverse=True):
             try:
                 folder.rmdir()  # only when empty: a user's file keeps its folder
@@ -208,8 +229,10 @@ class OutputFolder:
     def _key(self, rel: str | PurePath) -> str:
         key = PurePath(rel).as_posix()
         if not self._safe(key):
-            raise ValueError(f"output path {str(rel)!r} is not allowed: it must be a relative path "
-                             "inside the output folder")
+            raise ValueError(
+                f"output path {str(rel)!r} is not allowed: it must be a relative path "
+                "inside the output folder"
+            )
         return key
 
     def claim(self, rel: str | PurePath) -> Path:
@@ -226,7 +249,8 @@ class OutputFolder:
             if path.exists():
                 raise OutputExistsError(
                     f"{path} exists and trackmpc did not write it (it is not in "
-                    f"{MANIFEST_NAME}); it is never replaced: move it or choose another --out")
+                    f"{MANIFEST_NAME}); it is never replaced: move it or choose another --out"
+                )
             self._files.append(key)
             self._save()
         return path

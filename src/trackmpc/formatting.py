@@ -22,8 +22,9 @@ import numbers
 __all__ = ["format_number"]
 
 
-def format_number(value: object, digits: int = 2, *, significant: bool = False,
-                  missing: str = "n/a") -> str:
+def format_number(
+    value: object, digits: int = 2, *, significant: bool = False, missing: str = "n/a"
+) -> str:
     """``value`` as table text: a finite real number with ``digits`` digits, else ``missing``.
 
     Parameters

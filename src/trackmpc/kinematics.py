@@ -111,8 +111,9 @@ class ICR:
             except (TypeError, ValueError):
                 finite = False
             if not finite:
-                raise ValueError(f"ICR.{name} = {value!r} is not allowed: it must be a finite "
-                                 "number")
+                raise ValueError(
+                    f"ICR.{name} = {value!r} is not allowed: it must be a finite number"
+                )
         if not np.all(np.asarray(self.y_l, dtype=float) > np.asarray(self.y_r, dtype=float)):
             raise ValueError(
                 f"ICR(y_l={self.y_l}, y_r={self.y_r}) is not allowed: y_l must be greater than y_r "
@@ -171,8 +172,9 @@ def track_speeds_for(v_x: Any, omega: Any, icr: ICR) -> tuple[Any, Any]:
     return v_x - icr.y_l * omega, v_x - icr.y_r * omega
 
 
-def pose_rate_expr(theta: Any, v_sl: Any, v_sr: Any, icr: ICR,
-                   pitch: Any = 0.0, roll: Any = 0.0) -> tuple[Any, Any, Any]:
+def pose_rate_expr(
+    theta: Any, v_sl: Any, v_sr: Any, icr: ICR, pitch: Any = 0.0, roll: Any = 0.0
+) -> tuple[Any, Any, Any]:
     """Pose derivative ``(xdot, ydot, thetadot)`` as separate expressions (Eq. 4).
 
     This is the one place the kinematic equation is written.  Arguments broadcast element-wise.
@@ -213,16 +215,29 @@ def pose_rate(pose: Any, u: Any, icr: ICR, pitch: Any = 0.0, roll: Any = 0.0) ->
     return np.array(pose_rate_expr(pose[2], u[0], u[1], icr, pitch, roll), dtype=float)
 
 
-def discrete_step(pose: Any, u: Any, icr: ICR, dt_s: Any, pitch: Any = 0.0, roll: Any = 0.0,
-                  integrator: Integrator = Integrator.EULER) -> Any:
+def discrete_step(
+    pose: Any,
+    u: Any,
+    icr: ICR,
+    dt_s: Any,
+    pitch: Any = 0.0,
+    roll: Any = 0.0,
+    integrator: Integrator = Integrator.EULER,
+) -> Any:
     """Advance the pose by ``dt_s`` seconds with inputs, geometry and attitude held constant.
 
     ``EULER`` is Eq. 13, ``xi_{k+1} = xi_k + f(xi_k, u_k) Ts``; ``RK4`` is the classical
     fourth-order Runge-Kutta step.  Returns the same kind (NumPy / CasADi) as the inputs.
     """
-    if type(icr.y_l) is float and type(icr.y_r) is float and type(icr.x_c) is float and \
-            not _is_symbolic(pose, u, pitch, roll) and np.ndim(pitch) == 0 and \
-            np.ndim(roll) == 0 and np.size(pose) == 3:
+    if (
+        type(icr.y_l) is float
+        and type(icr.y_r) is float
+        and type(icr.x_c) is float
+        and not _is_symbolic(pose, u, pitch, roll)
+        and np.ndim(pitch) == 0
+        and np.ndim(roll) == 0
+        and np.size(pose) == 3
+    ):
         return _discrete_step_scalar(pose, u, icr, dt_s, pitch, roll, Integrator(integrator))
 
     def f(p: Any) -> Any:
@@ -237,8 +252,9 @@ def discrete_step(pose: Any, u: Any, icr: ICR, dt_s: Any, pitch: Any = 0.0, roll
     return pose + (dt_s / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def _discrete_step_scalar(pose: Any, u: Any, icr: ICR, dt_s: float, pitch: Any, roll: Any,
-                          integrator: Integrator) -> np.ndarray:
+def _discrete_step_scalar(
+    pose: Any, u: Any, icr: ICR, dt_s: float, pitch: Any, roll: Any, integrator: Integrator
+) -> np.ndarray:
     """:func:`discrete_step` for one numeric pose: the same equation (:func:`pose_rate_expr`)
     evaluated on Python floats, so the controller's per-step predictions (dead reckoning, delay
     compensation) cost microseconds instead of NumPy's per-call overhead."""
@@ -261,9 +277,13 @@ def _discrete_step_scalar(pose: Any, u: Any, icr: ICR, dt_s: float, pitch: Any, 
     k3 = f(th + 0.5 * dt * k2[2])
     k4 = f(th + dt * k3[2])
     w = dt / 6.0
-    return np.array([x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-                     y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-                     th + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])])
+    return np.array(
+        [
+            x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            th + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        ]
+    )
 
 
 def body_to_world(theta: Any, pitch: Any, roll: Any, r_body: Any) -> tuple[Any, Any, Any]:

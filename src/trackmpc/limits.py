@@ -57,7 +57,6 @@ __all__ = [
 ]
 
 
-
 @dataclass(frozen=True, kw_only=True)
 class InputLimits(Validated):
     """Amplitude (Eq. 21) and increment (Eq. 22) limits of the track speed commands.
@@ -85,9 +84,12 @@ def enforce(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:
     return np.clip(np.clip(u, last - dv, last + dv), -v, v)
 
 
-def command_violations(commands: np.ndarray, limits: InputLimits,
-                       initial: np.ndarray | None = None,
-                       tol: float = VIOLATION_TOL_MPS) -> np.ndarray:
+def command_violations(
+    commands: np.ndarray,
+    limits: InputLimits,
+    initial: np.ndarray | None = None,
+    tol: float = VIOLATION_TOL_MPS,
+) -> np.ndarray:
     """The one violation rule: which commands break Eq. 21, Eq. 22 or are non-finite.
 
     Parameters
@@ -111,9 +113,11 @@ def command_violations(commands: np.ndarray, limits: InputLimits,
     start = np.zeros((1, 2)) if initial is None else np.asarray(initial, dtype=float).reshape(1, 2)
     du = np.diff(np.vstack([start, u]), axis=0)
     with np.errstate(invalid="ignore"):
-        return (~np.all(np.isfinite(u), axis=1)
-                | np.any(np.abs(u) > limits.max_speed_mps + tol, axis=1)
-                | np.any(np.abs(du) > limits.max_increment_mps + tol, axis=1))
+        return (
+            ~np.all(np.isfinite(u), axis=1)
+            | np.any(np.abs(u) > limits.max_speed_mps + tol, axis=1)
+            | np.any(np.abs(du) > limits.max_increment_mps + tol, axis=1)
+        )
 
 
 def table2_limits() -> InputLimits:
@@ -164,8 +168,12 @@ class TrackForces:
     f_gy_n: float
 
 
-def steady_turn_forces(vehicle: VehicleParams, speed_mps: float, radius_m: float,
-                       params: DynamicsLimitParams | None = None) -> TrackForces:
+def steady_turn_forces(
+    vehicle: VehicleParams,
+    speed_mps: float,
+    radius_m: float,
+    params: DynamicsLimitParams | None = None,
+) -> TrackForces:
     """Longitudinal track forces in a steady turn (Eq. 2), see the module docstring.
 
     Parameters
@@ -181,17 +189,26 @@ def steady_turn_forces(vehicle: VehicleParams, speed_mps: float, radius_m: float
     if not (math.isfinite(speed_mps) and speed_mps >= 0):
         raise ValueError(f"speed_mps = {speed_mps!r} is not allowed: it must be finite and >= 0")
     if radius_m == 0 or math.isnan(radius_m):
-        raise ValueError(f"radius_m = {radius_m!r} is not allowed: it must be non-zero "
-                         "(use math.inf for straight running)")
+        raise ValueError(
+            f"radius_m = {radius_m!r} is not allowed: it must be non-zero "
+            "(use math.inf for straight running)"
+        )
     props = vehicle.mass_properties()
     m, g = props.mass_kg, GRAVITY_MPS2
     c1, c2 = float(props.cog_m[0]), float(props.cog_m[1])
     b, length = vehicle.track_gauge_m, vehicle.contact_length_m
     f_r = p.rolling_resistance_coefficient * m * g / 2.0
     if math.isinf(radius_m):
-        return TrackForces(f_xl_n=f_r, f_xr_n=f_r, rolling_resistance_n=f_r,
-                           turning_moment_nm=0.0, turn_resistance_coefficient=0.0, s0_m=c1,
-                           f_gx_n=0.0, f_gy_n=0.0)
+        return TrackForces(
+            f_xl_n=f_r,
+            f_xr_n=f_r,
+            rolling_resistance_n=f_r,
+            turning_moment_nm=0.0,
+            turn_resistance_coefficient=0.0,
+            s0_m=c1,
+            f_gx_n=0.0,
+            f_gy_n=0.0,
+        )
     r_abs = abs(radius_m)
     mu = p.max_turn_resistance_coefficient / (0.925 + 0.15 * r_abs / b)  # Nikitin (Wong)
     f_g = m * speed_mps**2 / r_abs
@@ -208,8 +225,16 @@ def steady_turn_forces(vehicle: VehicleParams, speed_mps: float, radius_m: float
     outer = f_r + 0.5 * f_gx + delta
     inner = f_r + 0.5 * f_gx - delta
     f_xl, f_xr = (inner, outer) if radius_m > 0 else (outer, inner)
-    return TrackForces(f_xl_n=f_xl, f_xr_n=f_xr, rolling_resistance_n=f_r, turning_moment_nm=m_r,
-                       turn_resistance_coefficient=mu, s0_m=s0, f_gx_n=f_gx, f_gy_n=f_gy)
+    return TrackForces(
+        f_xl_n=f_xl,
+        f_xr_n=f_xr,
+        rolling_resistance_n=f_r,
+        turning_moment_nm=m_r,
+        turn_resistance_coefficient=mu,
+        s0_m=s0,
+        f_gx_n=f_gx,
+        f_gy_n=f_gy,
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -240,8 +265,12 @@ class LimitDerivation:
     torque_accel_mps2: float
 
 
-def derive_limits(vehicle: VehicleParams, speed_mps: float, radius_m: float,
-                  params: DynamicsLimitParams | None = None) -> LimitDerivation:
+def derive_limits(
+    vehicle: VehicleParams,
+    speed_mps: float,
+    radius_m: float,
+    params: DynamicsLimitParams | None = None,
+) -> LimitDerivation:
     """Amplitude and increment limits from the motor and adhesion (Eqs. 23-25).
 
     The speed is evaluated at the operating point ``(speed_mps, radius_m)`` whose forces set the
@@ -260,12 +289,16 @@ def derive_limits(vehicle: VehicleParams, speed_mps: float, radius_m: float,
     sum_fx = forces.f_xl_n + forces.f_xr_n
     a_adhesion = p.adhesion_coefficient * GRAVITY_MPS2 - sum_fx / m  # Eq. 25
     a_torque = (2.0 * vehicle.rated_torque_nm / (p.protection_coefficient * r) - sum_fx) / (
-        p.rotational_mass_coefficient * m)
+        p.rotational_mass_coefficient * m
+    )
     a_max = max(min(a_adhesion, a_torque), 1e-6)
-    limits = InputLimits(max_speed_mps=v_power,
-                         max_increment_mps=a_max * vehicle.control_period_s)
+    limits = InputLimits(max_speed_mps=v_power, max_increment_mps=a_max * vehicle.control_period_s)
     return LimitDerivation(
-        limits=limits, forces=forces, torque_demand_nm=(t_l, t_r),
+        limits=limits,
+        forces=forces,
+        torque_demand_nm=(t_l, t_r),
         torque_feasible=t_x <= vehicle.rated_torque_nm / p.protection_coefficient,
-        power_speed_bound_mps=v_power, adhesion_accel_mps2=a_adhesion,
-        torque_accel_mps2=a_torque)
+        power_speed_bound_mps=v_power,
+        adhesion_accel_mps2=a_adhesion,
+        torque_accel_mps2=a_torque,
+    )

@@ -52,8 +52,15 @@ from trackmpc.limits import InputLimits, command_violations
 from trackmpc.reference import Reference
 from trackmpc.sim.runlog import RunLog
 
-__all__ = ["Deviations", "PhaseStats", "RunMetrics", "Stats", "compute_metrics", "deviations",
-           "start_transient_s"]
+__all__ = [
+    "Deviations",
+    "PhaseStats",
+    "RunMetrics",
+    "Stats",
+    "compute_metrics",
+    "deviations",
+    "start_transient_s",
+]
 
 #: A slack above this counts as an activation (m/s).
 SLACK_TOL = 1e-9
@@ -83,9 +90,12 @@ def deviations(log: RunLog, reference: Reference, measured: bool = False) -> Dev
     finite = np.isfinite(x) & np.isfinite(y)
     if finite.any():  # global search: robust when far off the path
         cross[finite] = reference.project(x[finite], y[finite])[1]
-    return Deviations(tracking_m=cross,
-                      lateral_m=-s * dx + c * dy, longitudinal_m=c * dx + s * dy,
-                      heading_rad=np.asarray(wrap_angle(log[f"{prefix}theta_rad"] - th)))
+    return Deviations(
+        tracking_m=cross,
+        lateral_m=-s * dx + c * dy,
+        longitudinal_m=c * dx + s * dy,
+        heading_rad=np.asarray(wrap_angle(log[f"{prefix}theta_rad"] - th)),
+    )
 
 
 @dataclass(frozen=True)
@@ -117,10 +127,12 @@ class PhaseStats:
 
     @classmethod
     def of(cls, dev: Deviations, keep: np.ndarray) -> PhaseStats:
-        return cls(tracking_cm=Stats.of(dev.tracking_m[keep], 100.0),
-                   lateral_cm=Stats.of(dev.lateral_m[keep], 100.0),
-                   longitudinal_cm=Stats.of(dev.longitudinal_m[keep], 100.0),
-                   heading_rad=Stats.of(dev.heading_rad[keep]))
+        return cls(
+            tracking_cm=Stats.of(dev.tracking_m[keep], 100.0),
+            lateral_cm=Stats.of(dev.lateral_m[keep], 100.0),
+            longitudinal_cm=Stats.of(dev.longitudinal_m[keep], 100.0),
+            heading_rad=Stats.of(dev.heading_rad[keep]),
+        )
 
 
 def start_transient_s(reference: Reference, settle_s: float = START_SETTLE_S) -> float:
@@ -170,15 +182,22 @@ def _timing(values: np.ndarray) -> dict[str, float]:
     v = np.asarray(values, dtype=float)
     if v.size == 0:
         return {"mean": np.nan, "std": np.nan, "p99": np.nan, "max": np.nan}
-    return {"mean": float(v.mean()), "std": float(v.std()), "p99": float(np.percentile(v, 99)),
-            "max": float(v.max()), "median": float(np.median(v))}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std()),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(v.max()),
+        "median": float(np.median(v)),
+    }
 
 
 def log_limits(log: RunLog) -> InputLimits:
     """The limits a run was made with (its metadata; Table 2 if absent)."""
     meta = log.metadata
-    return InputLimits(max_speed_mps=float(meta.get("max_speed_mps", 0.6)),
-                       max_increment_mps=float(meta.get("max_increment_mps", 0.1)))
+    return InputLimits(
+        max_speed_mps=float(meta.get("max_speed_mps", 0.6)),
+        max_increment_mps=float(meta.get("max_increment_mps", 0.1)),
+    )
 
 
 def _violations(log: RunLog) -> tuple[int, float]:
@@ -187,8 +206,9 @@ def _violations(log: RunLog) -> tuple[int, float]:
     return int(np.sum(command_violations(u, log_limits(log)))), float(np.mean(np.abs(du)))
 
 
-def compute_metrics(log: RunLog, reference: Reference, skip_s: float = 0.0,
-                    transient_s: float | None = None) -> RunMetrics:
+def compute_metrics(
+    log: RunLog, reference: Reference, skip_s: float = 0.0, transient_s: float | None = None
+) -> RunMetrics:
     """Indicators of a run; ``skip_s`` leaves out the start (s) for the deviation statistics;
     ``transient_s`` is the start transient's duration (default :func:`start_transient_s`)."""
     dev = deviations(log, reference)
@@ -201,17 +221,24 @@ def compute_metrics(log: RunLog, reference: Reference, skip_s: float = 0.0,
     violations, smooth = _violations(log)
     fixed = np.asarray(log["meas_fix_quality"][keep]) == FixQuality.RTK_FIXED.value
     return RunMetrics(
-        tracking_cm=whole.tracking_cm, lateral_cm=whole.lateral_cm,
-        longitudinal_cm=whole.longitudinal_cm, heading_rad=whole.heading_rad,
-        solve_ms=_timing(log["solve_ms"]), step_ms=_timing(log["step_ms"]),
+        tracking_cm=whole.tracking_cm,
+        lateral_cm=whole.lateral_cm,
+        longitudinal_cm=whole.longitudinal_cm,
+        heading_rad=whole.heading_rad,
+        solve_ms=_timing(log["solve_ms"]),
+        step_ms=_timing(log["step_ms"]),
         deadline_misses=int(np.sum(log["deadline_missed"])),
         slack_activations=int(np.sum(log["slack"] > SLACK_TOL)),
-        constraint_violations=violations, smoothness_mps=smooth, steps=len(log),
+        constraint_violations=violations,
+        smoothness_mps=smooth,
+        steps=len(log),
         end_reason=log.end_reason,
         measured_tracking_cm=Stats.of(meas.tracking_m[keep], 100.0),
         measured_lateral_cm=Stats.of(meas.lateral_m[keep], 100.0),
         measured_longitudinal_cm=Stats.of(meas.longitudinal_m[keep], 100.0),
         measured_heading_rad=Stats.of(meas.heading_rad[keep]),
         rtk_fixed_fraction=float(np.mean(fixed)) if fixed.size else float("nan"),
-        start_transient_s=transient, start_transient=PhaseStats.of(dev, start),
-        steady_state=PhaseStats.of(dev, keep & ~start))
+        start_transient_s=transient,
+        start_transient=PhaseStats.of(dev, start),
+        steady_state=PhaseStats.of(dev, keep & ~start),
+    )

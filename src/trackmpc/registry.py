@@ -109,8 +109,10 @@ class ControllerChoice:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
-            raise InvalidParameterError(f"ControllerChoice.name = {self.name!r} is not allowed: "
-                                        "it must be a controller name or module:Class")
+            raise InvalidParameterError(
+                f"ControllerChoice.name = {self.name!r} is not allowed: "
+                "it must be a controller name or module:Class"
+            )
         object.__setattr__(self, "params", dict(self.params))
 
 
@@ -140,8 +142,12 @@ class ControllerEntry:
 
 
 # -- NMPC presets ---------------------------------------------------------------------------------
-def nmpc_config(preset: str, params: Mapping[str, Any], limits: InputLimits | None = None,
-                period_s: float | None = None) -> Any:
+def nmpc_config(
+    preset: str,
+    params: Mapping[str, Any],
+    limits: InputLimits | None = None,
+    period_s: float | None = None,
+) -> Any:
     """The :class:`ControllerConfig` of an NMPC preset with ``params`` applied (module
     docstring) and the context's limits and period in its OCP."""
     from trackmpc.control.controller import PRESETS, ControllerConfig
@@ -154,11 +160,12 @@ def nmpc_config(preset: str, params: Mapping[str, Any], limits: InputLimits | No
     est_keys = sorted(_ESTIMATOR_PREFIX + n for n in est_names)
     est_fields: dict[str, Any] = {}
     for key in [k for k in params if k.startswith(_ESTIMATOR_PREFIX) and k not in own]:
-        name = key[len(_ESTIMATOR_PREFIX):]
+        name = key[len(_ESTIMATOR_PREFIX) :]
         if name not in est_names:
             raise InvalidParameterError(
                 f"controller {preset!r} does not take parameter {key!r}: its estimator "
-                f"({type(base.estimator).__name__}) takes {', '.join(est_keys)}")
+                f"({type(base.estimator).__name__}) takes {', '.join(est_keys)}"
+            )
         est_fields[name] = params.pop(key)
     if limits is not None:
         ocp_fields["limits"] = limits
@@ -181,8 +188,9 @@ def unknown_controllers(names: Any) -> list[str]:
     return unknown
 
 
-def config_with(base: Any, params: Mapping[str, Any], owner: str,
-                allowed: list[str] | None = None) -> Any:
+def config_with(
+    base: Any, params: Mapping[str, Any], owner: str, allowed: list[str] | None = None
+) -> Any:
     """``dataclasses.replace(base, **params)`` with an error naming an unknown key."""
     names = {f.name for f in fields(base)}
     unknown = sorted(set(params) - names)
@@ -190,7 +198,8 @@ def config_with(base: Any, params: Mapping[str, Any], owner: str,
         shown = allowed if allowed is not None else sorted(names)
         raise InvalidParameterError(
             f"controller {owner!r} does not take parameter(s) {unknown}: it takes "
-            f"{', '.join(shown)}")
+            f"{', '.join(shown)}"
+        )
     return replace(base, **params) if params else base
 
 
@@ -201,39 +210,49 @@ def _nmpc_entry(name: str) -> ControllerEntry:
         return nmpc_config(name, params, context.limits, context.period_s)
 
     def factory(context: ControllerContext, params: Mapping[str, Any]) -> Controller:
-        return TrackingController(context.vehicle, config(context, params), context.reference,
-                                  clock=context.clock)
+        return TrackingController(
+            context.vehicle, config(context, params), context.reference, clock=context.clock
+        )
 
     from trackmpc.control.controller import PRESET_DESCRIPTIONS
 
-    return ControllerEntry(name=name, kind="nmpc", description=PRESET_DESCRIPTIONS.get(name, ""),
-                           factory=factory, config=config)
+    return ControllerEntry(
+        name=name,
+        kind="nmpc",
+        description=PRESET_DESCRIPTIONS.get(name, ""),
+        factory=factory,
+        config=config,
+    )
 
 
 # -- plug-ins -------------------------------------------------------------------------------------
 def _plugin_entry(name: str, target: Any) -> ControllerEntry:
     """An entry for a user class or factory function (module docstring)."""
     if not callable(target):
-        raise UnknownControllerError(f"controller {name!r} is not allowed: {target!r} is not a "
-                                     "class or function")
+        raise UnknownControllerError(
+            f"controller {name!r} is not allowed: {target!r} is not a class or function"
+        )
     build = getattr(target, "from_context", target)
 
     def factory(context: ControllerContext, params: Mapping[str, Any]) -> Controller:
         try:
             controller = build(context, **dict(params))
         except TypeError as exc:
-            raise InvalidParameterError(f"controller {name!r} could not be built from "
-                                        f"parameters {sorted(params)}: {exc}") from None
+            raise InvalidParameterError(
+                f"controller {name!r} could not be built from parameters {sorted(params)}: {exc}"
+            ) from None
         missing = [a for a in ("name", "reset", "step") if not hasattr(controller, a)]
         if missing:
             raise UnknownControllerError(
                 f"controller {name!r} is not allowed: the object it built lacks {missing} "
-                "(a controller needs name, reset() and step(measurement) -> Command)")
+                "(a controller needs name, reset() and step(measurement) -> Command)"
+            )
         return controller
 
     doc = inspect.getdoc(target) or ""
-    return ControllerEntry(name=name, kind="plugin", description=doc.splitlines()[0] if doc else
-                           "", factory=factory)
+    return ControllerEntry(
+        name=name, kind="plugin", description=doc.splitlines()[0] if doc else "", factory=factory
+    )
 
 
 def _import_target(spec: str) -> Any:
@@ -241,13 +260,15 @@ def _import_target(spec: str) -> Any:
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
-        raise UnknownControllerError(f"controller {spec!r} is not allowed: module "
-                                     f"{module_name!r} cannot be imported ({exc})") from None
+        raise UnknownControllerError(
+            f"controller {spec!r} is not allowed: module {module_name!r} cannot be imported ({exc})"
+        ) from None
     target: Any = module
     for part in attr.split("."):
         if not hasattr(target, part):
-            raise UnknownControllerError(f"controller {spec!r} is not allowed: {module_name!r} "
-                                         f"has no attribute {attr!r}")
+            raise UnknownControllerError(
+                f"controller {spec!r} is not allowed: {module_name!r} has no attribute {attr!r}"
+            )
         target = getattr(target, part)
     return target
 
@@ -277,8 +298,9 @@ def resolve(name: str) -> ControllerEntry:
     from trackmpc.control.controller import PRESETS
 
     if not isinstance(name, str) or not name:
-        raise UnknownControllerError(f"controller {name!r} is not allowed: give a name or "
-                                     "module:Class")
+        raise UnknownControllerError(
+            f"controller {name!r} is not allowed: give a name or module:Class"
+        )
     if name in PRESETS:
         return _nmpc_entry(name)
     baselines = _builtin_baselines()
@@ -289,14 +311,17 @@ def resolve(name: str) -> ControllerEntry:
         try:
             target = points[name].load()
         except Exception as exc:  # a broken plug-in is a user error, named
-            raise UnknownControllerError(f"controller {name!r}: its entry point "
-                                         f"{points[name].value!r} failed to load ({exc})") from None
+            raise UnknownControllerError(
+                f"controller {name!r}: its entry point "
+                f"{points[name].value!r} failed to load ({exc})"
+            ) from None
         return _plugin_entry(name, target)
     if ":" in name:
         return _plugin_entry(name, _import_target(name))
     raise UnknownControllerError(
         f"controller {name!r} is not known: choose one of {', '.join(controller_names())} or "
-        "give module:Class")
+        "give module:Class"
+    )
 
 
 def common_params(name: str, common: Mapping[str, Any]) -> dict[str, Any]:

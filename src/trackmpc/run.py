@@ -41,8 +41,15 @@ from trackmpc.sim.runlog import RunLog
 from trackmpc.sim.setup import SimulationSetup
 from trackmpc.sim.simulate import closed_loop
 
-__all__ = ["Run", "context_for", "controller_config", "make_controller", "prepare", "run",
-           "run_setup"]
+__all__ = [
+    "Run",
+    "context_for",
+    "controller_config",
+    "make_controller",
+    "prepare",
+    "run",
+    "run_setup",
+]
 
 
 @dataclass(frozen=True)
@@ -75,8 +82,13 @@ class Run:
         return str(self.log.metadata.get("variant", ""))
 
 
-def prepare(scenario: Any, *, seed: int | None = None, duration_s: float | None = None,
-            overrides: Mapping[str, Any] | None = None) -> tuple[Any, SimulationSetup]:
+def prepare(
+    scenario: Any,
+    *,
+    seed: int | None = None,
+    duration_s: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> tuple[Any, SimulationSetup]:
     """Load (a name or path), apply overrides and build a scenario: ``(Scenario, setup)``."""
     from trackmpc.scenario import Scenario, build, load_scenario
 
@@ -87,7 +99,8 @@ def prepare(scenario: Any, *, seed: int | None = None, duration_s: float | None 
     else:
         raise InvalidParameterError(
             f"scenario = {scenario!r} is not allowed: give a built-in name, a YAML path or a "
-            "trackmpc.scenario.Scenario")
+            "trackmpc.scenario.Scenario"
+        )
     changes: dict[str, Any] = dict(overrides or {})
     if seed is not None:
         changes["seed"] = int(seed)
@@ -100,8 +113,13 @@ def prepare(scenario: Any, *, seed: int | None = None, duration_s: float | None 
 
 def context_for(setup: SimulationSetup, clock: Clock | None = None) -> ControllerContext:
     """The context controllers are built in for ``setup``."""
-    return ControllerContext(vehicle=setup.controller_vehicle, reference=setup.reference,
-                             limits=setup.limits, period_s=setup.period_s, clock=clock)
+    return ControllerContext(
+        vehicle=setup.controller_vehicle,
+        reference=setup.reference,
+        limits=setup.limits,
+        period_s=setup.period_s,
+        clock=clock,
+    )
 
 
 def controller_config(setup: SimulationSetup, name: str | None = None) -> Any:
@@ -114,8 +132,9 @@ def controller_config(setup: SimulationSetup, name: str | None = None) -> Any:
     return entry.config(context_for(setup), choice.params)
 
 
-def make_controller(setup: SimulationSetup, controller: Any = None,
-                    clock: Clock | None = None) -> Controller:
+def make_controller(
+    setup: SimulationSetup, controller: Any = None, clock: Clock | None = None
+) -> Controller:
     """Build ``controller`` (module docstring for what it may be) for ``setup``."""
     context = context_for(setup, clock)
     if controller is None:
@@ -131,17 +150,26 @@ def make_controller(setup: SimulationSetup, controller: Any = None,
     if callable(controller):
         built = controller(context)
         if not hasattr(built, "step"):
-            raise InvalidParameterError(f"controller factory {controller!r} returned {built!r}, "
-                                        "which has no step(measurement) method")
+            raise InvalidParameterError(
+                f"controller factory {controller!r} returned {built!r}, "
+                "which has no step(measurement) method"
+            )
         return built
     raise InvalidParameterError(
         f"controller = {controller!r} is not allowed: give a name, a ControllerChoice, a "
-        "ControllerConfig, a factory(context) or a controller instance")
+        "ControllerConfig, a factory(context) or a controller instance"
+    )
 
 
-def run_setup(setup: SimulationSetup, controller: Any = None, *,
-              progress: Callable[[float], None] | None = None, clock: Clock | None = None,
-              duration_s: float | None = None, scenario: Any = None) -> Run:
+def run_setup(
+    setup: SimulationSetup,
+    controller: Any = None,
+    *,
+    progress: Callable[[float], None] | None = None,
+    clock: Clock | None = None,
+    duration_s: float | None = None,
+    scenario: Any = None,
+) -> Run:
     """Run a built setup with ``controller`` and compute its metrics."""
     if duration_s is not None:
         setup = replace(setup, duration_s=float(duration_s))
@@ -149,13 +177,25 @@ def run_setup(setup: SimulationSetup, controller: Any = None, *,
     start = time.perf_counter()
     log: RunLog = closed_loop(setup, ctrl, progress)
     wall = time.perf_counter() - start
-    return Run(setup=setup, log=log, metrics=compute_metrics(log, setup.reference), wall_s=wall,
-               scenario=scenario)
+    return Run(
+        setup=setup,
+        log=log,
+        metrics=compute_metrics(log, setup.reference),
+        wall_s=wall,
+        scenario=scenario,
+    )
 
 
-def run(scenario: Any, controller: Any = None, *, seed: int | None = None,
-        duration_s: float | None = None, overrides: Mapping[str, Any] | None = None,
-        progress: Callable[[float], None] | None = None, clock: Clock | None = None) -> Run:
+def run(
+    scenario: Any,
+    controller: Any = None,
+    *,
+    seed: int | None = None,
+    duration_s: float | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    progress: Callable[[float], None] | None = None,
+    clock: Clock | None = None,
+) -> Run:
     """Run one scenario in closed loop (module docstring).
 
     Parameters

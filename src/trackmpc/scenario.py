@@ -100,9 +100,24 @@ from trackmpc.specfile import (  # parse_yaml: importable here as before
 from trackmpc.terrain import Terrain, terrain_from_spec
 from trackmpc.vehicle import Payload, VehicleParams
 
-__all__ = ["ActuatorsSpec", "CanopySpec", "FaultSpec", "PatchSpec", "PlantSpec", "Scenario",
-           "ScenarioError", "SensorsSpec", "SimulationSetup", "SoilVariationSpec", "ZoneSpec",
-           "build", "builtin_scenarios", "controller_choice", "load_scenario", "merge_specs"]
+__all__ = [
+    "ActuatorsSpec",
+    "CanopySpec",
+    "FaultSpec",
+    "PatchSpec",
+    "PlantSpec",
+    "Scenario",
+    "ScenarioError",
+    "SensorsSpec",
+    "SimulationSetup",
+    "SoilVariationSpec",
+    "ZoneSpec",
+    "build",
+    "builtin_scenarios",
+    "controller_choice",
+    "load_scenario",
+    "merge_specs",
+]
 
 
 #: Largest coordinate or length a scenario may give (m): larger paths would not fit in memory.
@@ -111,26 +126,34 @@ MAX_EXTENT_M = 1e5
 
 class ReferenceSpec(_Strict):
     shape: ReferenceShape | None = Field(
-        None, description="a built-in shape (its parameters under params); or give waypoints")
-    params: dict[str, Any] = Field(default_factory=dict,
-                                   description="the shape's parameters (table below)")
+        None, description="a built-in shape (its parameters under params); or give waypoints"
+    )
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="the shape's parameters (table below)"
+    )
     waypoints: list[list[float]] | None = Field(
-        None, description="[[x, y], ...] or [[x, y, z], ...] (m), through which a cubic spline "
-                          "is fitted: give them densely")
+        None,
+        description="[[x, y], ...] or [[x, y, z], ...] (m), through which a cubic spline "
+        "is fitted: give them densely",
+    )
     speed_mps: float = Field(0.4, gt=0, le=3.0, description="cruise speed along the path")
-    smoothing: float = Field(0.0, ge=0, description="spline smoothing of the waypoints (m^2; 0 "
-                                                   "interpolates)")
+    smoothing: float = Field(
+        0.0, ge=0, description="spline smoothing of the waypoints (m^2; 0 interpolates)"
+    )
     max_lateral_accel_mps2: float | None = Field(
-        None, gt=0, description="slow down where curvature x speed^2 would exceed this (null: "
-                                "no limit)")
+        None,
+        gt=0,
+        description="slow down where curvature x speed^2 would exceed this (null: no limit)",
+    )
     origin_m: tuple[float, float] = Field((0.0, 0.0), description="where a shape starts (m)")
     heading_rad: float = Field(0.0, description="the heading a shape starts with")
 
     @field_validator("waypoints")
     @classmethod
     def _bounded_waypoints(cls, value: list[list[float]] | None) -> list[list[float]] | None:
-        if value is not None and any(not math.isfinite(c) or abs(c) > MAX_EXTENT_M
-                                     for p in value for c in p):
+        if value is not None and any(
+            not math.isfinite(c) or abs(c) > MAX_EXTENT_M for p in value for c in p
+        ):
             raise ValueError(f"waypoint coordinates must be finite and within +-{MAX_EXTENT_M:g} m")
         return value
 
@@ -138,10 +161,14 @@ class ReferenceSpec(_Strict):
     @classmethod
     def _bounded_params(cls, value: dict[str, Any]) -> dict[str, Any]:
         for key, v in value.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and \
-                    (not math.isfinite(v) or abs(v) > MAX_EXTENT_M):
-                raise ValueError(f"params.{key} = {v!r} must be finite and within "
-                                 f"+-{MAX_EXTENT_M:g}")
+            if (
+                isinstance(v, (int, float))
+                and not isinstance(v, bool)
+                and (not math.isfinite(v) or abs(v) > MAX_EXTENT_M)
+            ):
+                raise ValueError(
+                    f"params.{key} = {v!r} must be finite and within +-{MAX_EXTENT_M:g}"
+                )
         return value
 
     @model_validator(mode="after")
@@ -158,16 +185,20 @@ class TerrainSpec(BaseModel):
     :func:`trackmpc.terrain.terrain_from_spec`)."""
 
     model_config = ConfigDict(extra="allow", frozen=True, ser_json_inf_nan="strings")
-    kind: Literal["flat", "plane", "sinusoid", "random", "grid", "iso8608", "ruts",
-                  "composite"] = "flat"
+    kind: Literal["flat", "plane", "sinusoid", "random", "grid", "iso8608", "ruts", "composite"] = (
+        "flat"
+    )
 
 
 class PayloadSpec(_Strict):
-    mass_kg: float = Field(0.0, ge=0, le=1000, description="payload mass (the paper: 0, 50, "
-                                                         "100 kg)")
+    mass_kg: float = Field(
+        0.0, ge=0, le=1000, description="payload mass (the paper: 0, 50, 100 kg)"
+    )
     position_m: tuple[float, float, float] = Field(
-        (0.0, 0.0, 0.45), description="payload centre of gravity in the body frame (x forward, "
-                                      "y left, z up from the ground; each within +-5 m)")
+        (0.0, 0.0, 0.45),
+        description="payload centre of gravity in the body frame (x forward, "
+        "y left, z up from the ground; each within +-5 m)",
+    )
 
     @field_validator("position_m")
     @classmethod
@@ -187,58 +218,85 @@ class ControllerSpec(_Strict):
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-    variant: str = Field("improved", description="the controller: an NMPC preset, a baseline, "
-                                                 "an entry point or module:Class")
-    params: dict[str, Any] = Field(default_factory=dict,
-                                   description="that controller's own parameters (table below)")
+    variant: str = Field(
+        "improved",
+        description="the controller: an NMPC preset, a baseline, an entry point or module:Class",
+    )
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="that controller's own parameters (table below)"
+    )
     limits: Literal["table2", "derived"] = Field(
-        "table2", description="table2: Table 2's 0.6 m/s and 0.1 m/s per step; derived: Eqs. "
-                              "23-25 from the vehicle")
-    max_speed_mps: float | None = Field(None, gt=0, description="track speed limit (null: from "
-                                                                "limits)")
+        "table2",
+        description="table2: Table 2's 0.6 m/s and 0.1 m/s per step; derived: Eqs. "
+        "23-25 from the vehicle",
+    )
+    max_speed_mps: float | None = Field(
+        None, gt=0, description="track speed limit (null: from limits)"
+    )
     max_increment_mps: float | None = Field(
-        None, gt=0, description="largest change of a track speed command per step (null: from "
-                                "limits)")
-    horizon_steps: int | None = Field(None, ge=1, le=100, description="prediction horizon Np "
-                                                                      "(Eq. 11)")
+        None,
+        gt=0,
+        description="largest change of a track speed command per step (null: from limits)",
+    )
+    horizon_steps: int | None = Field(
+        None, ge=1, le=100, description="prediction horizon Np (Eq. 11)"
+    )
     control_steps: int | None = Field(None, ge=1, le=100, description="control horizon Nc")
     q_weights: tuple[float, float, float] | None = Field(
-        None, description="diag(Q): weights of the x, y, heading errors (Table 2); each >= 0")
+        None, description="diag(Q): weights of the x, y, heading errors (Table 2); each >= 0"
+    )
     r_weights: tuple[float, float] | None = Field(
-        None, description="diag(R): weights of the track speeds against their reference; each "
-                          ">= 0")
+        None, description="diag(R): weights of the track speeds against their reference; each >= 0"
+    )
     s_weights: tuple[float, float] | None = Field(
-        None, description="diag(S): weights of the track speed increments; each >= 0")
+        None, description="diag(S): weights of the track speed increments; each >= 0"
+    )
     solver: SolverKind | None = Field(None, description="how the OCP is solved")
-    model: PredictionModel | None = Field(None, description="prediction model: planar (Eq. 3) "
-                                                            "or terrain-aware (Eq. 4)")
+    model: PredictionModel | None = Field(
+        None, description="prediction model: planar (Eq. 3) or terrain-aware (Eq. 4)"
+    )
     attitude: AttitudeSource | None = Field(
-        None, description="roll and pitch in the prediction: measured now, or previewed along "
-                          "the reference")
-    slip_estimation: bool | None = Field(None, description="estimate k1..k6 online by "
-                                                           "Levenberg-Marquardt (Sec. 2.2)")
+        None,
+        description="roll and pitch in the prediction: measured now, or previewed along "
+        "the reference",
+    )
+    slip_estimation: bool | None = Field(
+        None, description="estimate k1..k6 online by Levenberg-Marquardt (Sec. 2.2)"
+    )
     input_reference: InputReference | None = Field(
-        None, description="what R pulls the inputs towards: zero (the paper's conventional "
-                          "NMPC), straight, the curvature feed-forward (Eqs. 7-10) or its "
-                          "slip-aware form")
+        None,
+        description="what R pulls the inputs towards: zero (the paper's conventional "
+        "NMPC), straight, the curvature feed-forward (Eqs. 7-10) or its "
+        "slip-aware form",
+    )
     initial_guess: InitialGuess | None = Field(
-        None, description="OCP initial guess: the shifted previous plan or the feed-forward")
+        None, description="OCP initial guess: the shifted previous plan or the feed-forward"
+    )
     sideslip_compensation: bool | None = Field(
-        None, description="subtract the estimated crab angle from the heading reference")
+        None, description="subtract the estimated crab angle from the heading reference"
+    )
     estimator_prior_weight: float | None = Field(
-        None, ge=0, description="random-walk prior of the LM estimator (0: exactly the paper's)")
-    estimator_window_samples: int | None = Field(None, ge=3, le=500,
-                                                 description="LM window length (samples)")
-    deadline_s: float | None = Field(None, gt=0, description="step deadline (null: the "
-                                                             "control period)")
+        None, ge=0, description="random-walk prior of the LM estimator (0: exactly the paper's)"
+    )
+    estimator_window_samples: int | None = Field(
+        None, ge=3, le=500, description="LM window length (samples)"
+    )
+    deadline_s: float | None = Field(
+        None, gt=0, description="step deadline (null: the control period)"
+    )
     dead_reckoning_limit_s: float | None = Field(
-        None, ge=0, description="how long to dead-reckon through a sensor outage before a "
-                                "controlled stop")
+        None,
+        ge=0,
+        description="how long to dead-reckon through a sensor outage before a controlled stop",
+    )
     fallback_limit_s: float | None = Field(
-        None, ge=0, description="how long solver fallbacks may act before a controlled stop")
+        None, ge=0, description="how long solver fallbacks may act before a controlled stop"
+    )
     resync_distance_m: float | None = Field(
-        None, gt=0, description="re-sync the reference clock when the vehicle is this far "
-                                "behind or off it")
+        None,
+        gt=0,
+        description="re-sync the reference clock when the vehicle is this far behind or off it",
+    )
 
     @field_validator("variant")
     @classmethod
@@ -284,23 +342,30 @@ class VehicleSpec(_Strict):
 
 
 class StartSpec(_Strict):
-    offset_m: tuple[float, float] = Field((0.0, 0.0), description="start position relative "
-                                                               "to the reference's start (m)")
-    heading_offset_rad: float = Field(0.0, ge=-math.pi, le=math.pi,
-                                      description="start heading relative to the reference's")
+    offset_m: tuple[float, float] = Field(
+        (0.0, 0.0), description="start position relative to the reference's start (m)"
+    )
+    heading_offset_rad: float = Field(
+        0.0, ge=-math.pi, le=math.pi, description="start heading relative to the reference's"
+    )
 
 
 class Scenario(_Strict):
     """A validated scenario (see the module docstring)."""
 
-    name: str = Field(min_length=1, description="names the runs and their files; a file "
-                                                "without one is named after its stem")
-    description: str = Field("", description="free text; trackmpc scenarios lists its first "
-                                             "line")
-    extends: str | None = Field(None, description="a built-in name or a YAML path (relative to "
-                                                  "this file) that this file overrides")
-    duration_s: float | None = Field(None, gt=0, le=86400, description="simulated time "
-                                     "(null: the reference's duration + 3 s)")
+    name: str = Field(
+        min_length=1,
+        description="names the runs and their files; a file without one is named after its stem",
+    )
+    description: str = Field("", description="free text; trackmpc scenarios lists its first line")
+    extends: str | None = Field(
+        None,
+        description="a built-in name or a YAML path (relative to "
+        "this file) that this file overrides",
+    )
+    duration_s: float | None = Field(
+        None, gt=0, le=86400, description="simulated time (null: the reference's duration + 3 s)"
+    )
     seed: int = Field(0, ge=0, description="noise seed (numpy SeedSequence)")
     reference: ReferenceSpec
     terrain: TerrainSpec = Field(default_factory=TerrainSpec)
@@ -325,12 +390,18 @@ def builtin_scenarios() -> dict[str, str]:
     return builtin_specs("scenarios")
 
 
-def _read(source: str | os.PathLike[str], base_dir: Path | None
-          ) -> tuple[dict[str, Any], Path | None]:
+def _read(
+    source: str | os.PathLike[str], base_dir: Path | None
+) -> tuple[dict[str, Any], Path | None]:
     """The raw mapping of a built-in name or a YAML path, and the folder it came from."""
-    return read_spec(source, kind="scenario", folder="scenarios", error=ScenarioError,
-                     mapping_hint="YAML mapping of the top-level keys (name, reference, "
-                                  "terrain, ...)", base_dir=base_dir)
+    return read_spec(
+        source,
+        kind="scenario",
+        folder="scenarios",
+        error=ScenarioError,
+        mapping_hint="YAML mapping of the top-level keys (name, reference, terrain, ...)",
+        base_dir=base_dir,
+    )
 
 
 #: Blocks that are tagged unions: the tag key, and what a change of tag keeps of the base block
@@ -365,9 +436,14 @@ def merge_specs(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any
                 if value.get("shape") != ref.get("shape"):
                     ref.pop("params", None)  # another shape's parameters do not carry over
             out[key] = merge_specs(ref, value)
-        elif key in _TAGGED_BLOCKS and isinstance(value, dict) and isinstance(old, dict) and \
-                _TAGGED_BLOCKS[key][0] in value and value[_TAGGED_BLOCKS[key][0]] != old.get(
-                    _TAGGED_BLOCKS[key][0], value[_TAGGED_BLOCKS[key][0]]):
+        elif (
+            key in _TAGGED_BLOCKS
+            and isinstance(value, dict)
+            and isinstance(old, dict)
+            and _TAGGED_BLOCKS[key][0] in value
+            and value[_TAGGED_BLOCKS[key][0]]
+            != old.get(_TAGGED_BLOCKS[key][0], value[_TAGGED_BLOCKS[key][0]])
+        ):
             dropped = _TAGGED_BLOCKS[key][1]
             kept = {} if dropped is None else {k: v for k, v in old.items() if k not in dropped}
             out[key] = merge_specs(kept, value)
@@ -378,8 +454,9 @@ def merge_specs(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any
     return out
 
 
-def _resolve(source: str | os.PathLike[str], base_dir: Path | None, seen: tuple[str, ...]
-             ) -> tuple[dict[str, Any], Path | None]:
+def _resolve(
+    source: str | os.PathLike[str], base_dir: Path | None, seen: tuple[str, ...]
+) -> tuple[dict[str, Any], Path | None]:
     data, folder = _read(source, base_dir)
     if folder is not None and "name" not in data:
         # a file without a name is named after itself, never after the scenario it extends
@@ -389,8 +466,9 @@ def _resolve(source: str | os.PathLike[str], base_dir: Path | None, seen: tuple[
     if parent is None:
         return data, folder
     if not isinstance(parent, str):
-        raise ScenarioError(f"field extends = {parent!r} is not allowed: it must be a scenario "
-                            "name or a path")
+        raise ScenarioError(
+            f"field extends = {parent!r} is not allowed: it must be a scenario name or a path"
+        )
     key = str(parent)
     if key in seen:
         raise ScenarioError(f"scenario {source!r}: 'extends' forms a cycle through {key!r}")
@@ -402,22 +480,35 @@ def _resolve(source: str | os.PathLike[str], base_dir: Path | None, seen: tuple[
 
 
 #: Keys a user may know from the paper (its symbols) -> the scenario's names for them.
-_PAPER_NAMES = {"Np": "horizon_steps", "N_p": "horizon_steps", "Nc": "control_steps",
-                "N_c": "control_steps", "Q": "q_weights", "R": "r_weights", "S": "s_weights"}
+_PAPER_NAMES = {
+    "Np": "horizon_steps",
+    "N_p": "horizon_steps",
+    "Nc": "control_steps",
+    "N_c": "control_steps",
+    "Q": "q_weights",
+    "R": "r_weights",
+    "S": "s_weights",
+}
 
 
 def _validate(data: dict[str, Any], name: str) -> Scenario:
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(format_validation_error(
-            exc, f"scenario {name!r}",
-            unknown_field=lambda loc: unknown_key_message(Scenario, loc, _PAPER_NAMES)
-            + "; see trackmpc schema")) from None
+        raise ScenarioError(
+            format_validation_error(
+                exc,
+                f"scenario {name!r}",
+                unknown_field=lambda loc: (
+                    unknown_key_message(Scenario, loc, _PAPER_NAMES) + "; see trackmpc schema"
+                ),
+            )
+        ) from None
 
 
-def load_scenario(source: str | os.PathLike[str], overrides: dict[str, Any] | None = None
-                  ) -> Scenario:
+def load_scenario(
+    source: str | os.PathLike[str], overrides: dict[str, Any] | None = None
+) -> Scenario:
     """Load, merge (``extends``) and validate a scenario by built-in name or YAML path.
 
     Relative paths inside the file (``extends``, grid terrain ``path``) are resolved against the
@@ -445,14 +536,22 @@ def _build_terrain(spec: TerrainSpec) -> Terrain:
 
 
 def _build_reference(spec: ReferenceSpec, terrain: Terrain, vehicle: VehicleParams) -> Reference:
-    common: dict[str, Any] = dict(terrain=terrain, vehicle=vehicle,
-                                  max_lateral_accel_mps2=spec.max_lateral_accel_mps2)
+    common: dict[str, Any] = dict(
+        terrain=terrain, vehicle=vehicle, max_lateral_accel_mps2=spec.max_lateral_accel_mps2
+    )
     try:
         if spec.shape is not None:
-            return reference_from_shape(spec.shape, spec.speed_mps, origin_m=spec.origin_m,
-                                        heading_rad=spec.heading_rad, **common, **spec.params)
-        return Reference.from_waypoints(spec.waypoints, spec.speed_mps, smoothing=spec.smoothing,
-                                        **common)
+            return reference_from_shape(
+                spec.shape,
+                spec.speed_mps,
+                origin_m=spec.origin_m,
+                heading_rad=spec.heading_rad,
+                **common,
+                **spec.params,
+            )
+        return Reference.from_waypoints(
+            spec.waypoints, spec.speed_mps, smoothing=spec.smoothing, **common
+        )
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f"field reference: {exc}") from None
 
@@ -464,8 +563,10 @@ def _limits(spec: ControllerSpec, vehicle: VehicleParams, reference: Reference) 
         radius = 1.0 / kappa if kappa > 1e-6 else math.inf
         base = derive_limits(vehicle, float(reference.speed_mps.max()), radius).limits
     try:
-        return InputLimits(max_speed_mps=spec.max_speed_mps or base.max_speed_mps,
-                           max_increment_mps=spec.max_increment_mps or base.max_increment_mps)
+        return InputLimits(
+            max_speed_mps=spec.max_speed_mps or base.max_speed_mps,
+            max_increment_mps=spec.max_increment_mps or base.max_increment_mps,
+        )
     except ValueError as exc:
         raise ScenarioError(f"field controller.limits: {exc}") from None
 
@@ -475,15 +576,19 @@ def controller_choice(spec: ControllerSpec) -> ControllerChoice:
     and its ``params``."""
     from trackmpc.registry import common_params
 
-    return ControllerChoice(name=spec.variant,
-                            params={**common_params(spec.variant, spec.common()), **spec.params})
+    return ControllerChoice(
+        name=spec.variant, params={**common_params(spec.variant, spec.common()), **spec.params}
+    )
 
 
 def _vehicle(spec: VehicleSpec, payload: Payload | None, field: str) -> VehicleParams:
     try:
         changes = spec.model_dump(exclude_none=True)
-        return VehicleParams(**changes) if payload is None else \
-            VehicleParams(**changes, payload=payload)
+        return (
+            VehicleParams(**changes)
+            if payload is None
+            else VehicleParams(**changes, payload=payload)
+        )
     except InvalidParameterError as exc:
         raise ScenarioError(f"field {field}: {exc}") from None
 
@@ -503,16 +608,30 @@ def build(scenario: Scenario) -> SimulationSetup:
     actuators = build_actuators(scenario.actuators)
     limits = _limits(scenario.controller, controller_vehicle, reference)
     choice = controller_choice(scenario.controller)
-    duration = scenario.duration_s if scenario.duration_s is not None else \
-        reference.duration_s + 3.0
+    duration = (
+        scenario.duration_s if scenario.duration_s is not None else reference.duration_s + 3.0
+    )
     s0 = reference.sample(reference.start_time_s)
-    start = (float(s0.x_m) + scenario.start.offset_m[0], float(s0.y_m) + scenario.start.offset_m[1],
-             float(s0.theta_rad) + scenario.start.heading_offset_rad)
-    return SimulationSetup(name=scenario.name, seed=scenario.seed, vehicle=vehicle,
-                           controller_vehicle=controller_vehicle, terrain=terrain,
-                           reference=reference, plant=plant, actuators=actuators,
-                           sensors=build_sensors(scenario.sensors), duration_s=float(duration),
-                           start_pose=start, limits=limits, controller=choice,
-                           controller_common=scenario.controller.common(),
-                           spec=json.loads(scenario.model_dump_json()),
-                           description=scenario.description)
+    start = (
+        float(s0.x_m) + scenario.start.offset_m[0],
+        float(s0.y_m) + scenario.start.offset_m[1],
+        float(s0.theta_rad) + scenario.start.heading_offset_rad,
+    )
+    return SimulationSetup(
+        name=scenario.name,
+        seed=scenario.seed,
+        vehicle=vehicle,
+        controller_vehicle=controller_vehicle,
+        terrain=terrain,
+        reference=reference,
+        plant=plant,
+        actuators=actuators,
+        sensors=build_sensors(scenario.sensors),
+        duration_s=float(duration),
+        start_pose=start,
+        limits=limits,
+        controller=choice,
+        controller_common=scenario.controller.common(),
+        spec=json.loads(scenario.model_dump_json()),
+        description=scenario.description,
+    )

@@ -55,9 +55,19 @@ from trackmpc.specfile import closest_key
 from trackmpc.terrain import Terrain
 from trackmpc.vehicle import VehicleParams
 
-__all__ = ["ActuatorsSpec", "CanopySpec", "FaultSpec", "PatchSpec", "PlantSpec",
-           "SensorsSpec", "SoilVariationSpec", "ZoneSpec", "build_actuators", "build_plant",
-           "build_sensors"]
+__all__ = [
+    "ActuatorsSpec",
+    "CanopySpec",
+    "FaultSpec",
+    "PatchSpec",
+    "PlantSpec",
+    "SensorsSpec",
+    "SoilVariationSpec",
+    "ZoneSpec",
+    "build_actuators",
+    "build_plant",
+    "build_sensors",
+]
 
 
 class PatchSpec(_Strict):
@@ -93,8 +103,9 @@ class PlantSpec(_Strict):
     @classmethod
     def _known_soil(cls, value: str) -> str:
         if value not in SOIL_PRESETS:
-            raise ValueError(f"soil {value!r} is not known: choose one of "
-                             f"{', '.join(sorted(SOIL_PRESETS))}")
+            raise ValueError(
+                f"soil {value!r} is not known: choose one of {', '.join(sorted(SOIL_PRESETS))}"
+            )
         return value
 
 
@@ -162,14 +173,21 @@ def build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> An
     try:
         if spec.model == "dynamic":
             if spec.slip or spec.patches:
-                raise ScenarioError("field plant: 'slip' and 'patches' belong to the kinematic "
-                                    "plant; the dynamic plant's slip comes from its soil")
-            variation = (None if spec.soil_variation is None
-                         else SoilVariation(**spec.soil_variation.model_dump()))
+                raise ScenarioError(
+                    "field plant: 'slip' and 'patches' belong to the kinematic "
+                    "plant; the dynamic plant's slip comes from its soil"
+                )
+            variation = (
+                None
+                if spec.soil_variation is None
+                else SoilVariation(**spec.soil_variation.model_dump())
+            )
             return DynamicPlant(vehicle, terrain, spec.soil, variation=variation)
         if spec.soil_variation is not None:
-            raise ScenarioError("field plant: 'soil_variation' belongs to the dynamic plant; "
-                                "the kinematic plant's soil comes from 'patches'")
+            raise ScenarioError(
+                "field plant: 'soil_variation' belongs to the dynamic plant; "
+                "the kinematic plant's soil comes from 'patches'"
+            )
         patches = tuple(SoilPatch(**p.model_dump()) for p in spec.patches)
         law = HiddenSlipLaw(**spec.slip, patches=patches)
         return KinematicSlipPlant(vehicle, terrain, law)
@@ -179,8 +197,10 @@ def build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> An
         if unknown:
             guess = closest_key(unknown[0], allowed)
             hint = f"did you mean {guess!r}? " if guess else ""
-            raise ScenarioError(f"field plant.slip.{unknown[0]}: unknown field; {hint}(allowed: "
-                                f"{', '.join(allowed)})") from None
+            raise ScenarioError(
+                f"field plant.slip.{unknown[0]}: unknown field; {hint}(allowed: "
+                f"{', '.join(allowed)})"
+            ) from None
         raise ScenarioError(f"field plant.slip: {exc}") from None
     except ValueError as exc:
         if isinstance(exc, ScenarioError):
@@ -199,21 +219,29 @@ def build_sensors(spec: SensorsSpec) -> SensorConfig:
         canopy = spec.canopy
         zones = tuple(CanopyZone(**z.model_dump()) for z in canopy.zones)
         canopy_config = CanopyConfig(
-            float_rate_per_m=scale * canopy.float_rate_per_m, mean_float_s=canopy.mean_float_s,
-            float_sigma_m=canopy.float_sigma_m, float_tau_s=canopy.float_tau_s,
-            float_baseline_sigma_m=canopy.float_baseline_sigma_m, zones=zones)
-        return SensorConfig(position_sigma_m=scale * spec.position_sigma_m,
-                            height_sigma_m=scale * 2.0 * spec.position_sigma_m,
-                            heading_sigma_rad=scale * math.radians(spec.heading_sigma_deg),
-                            imu_static_sigma_rad=scale * math.radians(spec.imu_static_sigma_deg),
-                            imu_dynamic_sigma_rad=scale * math.radians(
-                                spec.imu_dynamic_sigma_deg),
-                            encoder_ppr=spec.encoder_ppr, faults=faults,
-                            correlated_sigma_m=scale * spec.correlated_sigma_m,
-                            correlated_tau_s=spec.correlated_tau_s, latency_s=spec.latency_s,
-                            epoch_offset_s=spec.epoch_offset_s,
-                            antenna_baseline_m=spec.antenna_baseline_m,
-                            baseline_sigma_m=scale * spec.baseline_sigma_m, canopy=canopy_config)
+            float_rate_per_m=scale * canopy.float_rate_per_m,
+            mean_float_s=canopy.mean_float_s,
+            float_sigma_m=canopy.float_sigma_m,
+            float_tau_s=canopy.float_tau_s,
+            float_baseline_sigma_m=canopy.float_baseline_sigma_m,
+            zones=zones,
+        )
+        return SensorConfig(
+            position_sigma_m=scale * spec.position_sigma_m,
+            height_sigma_m=scale * 2.0 * spec.position_sigma_m,
+            heading_sigma_rad=scale * math.radians(spec.heading_sigma_deg),
+            imu_static_sigma_rad=scale * math.radians(spec.imu_static_sigma_deg),
+            imu_dynamic_sigma_rad=scale * math.radians(spec.imu_dynamic_sigma_deg),
+            encoder_ppr=spec.encoder_ppr,
+            faults=faults,
+            correlated_sigma_m=scale * spec.correlated_sigma_m,
+            correlated_tau_s=spec.correlated_tau_s,
+            latency_s=spec.latency_s,
+            epoch_offset_s=spec.epoch_offset_s,
+            antenna_baseline_m=spec.antenna_baseline_m,
+            baseline_sigma_m=scale * spec.baseline_sigma_m,
+            canopy=canopy_config,
+        )
     except InvalidParameterError as exc:
         raise ScenarioError(f"field sensors: {exc}") from None
 

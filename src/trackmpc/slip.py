@@ -61,6 +61,7 @@ __all__ = [
     "predict_window",
 ]
 
+
 @dataclass(frozen=True, kw_only=True)
 class LMConfig(Validated):
     """Settings of the LM slip estimator (defaults: paper Sec. 2.2.3 unless noted).
@@ -153,8 +154,9 @@ class WindowData:
         speeds = np.array([s.track_speeds for s in samples], dtype=float)
         att = np.array([[s.pitch_rad, s.roll_rad] for s in samples], dtype=float)
         t = np.array([s.t_s for s in samples], dtype=float)
-        return cls(poses=poses, inputs=speeds[1:], attitude=0.5 * (att[1:] + att[:-1]),
-                   dt_s=np.diff(t))
+        return cls(
+            poses=poses, inputs=speeds[1:], attitude=0.5 * (att[1:] + att[:-1]), dt_s=np.diff(t)
+        )
 
     @property
     def n(self) -> int:
@@ -238,8 +240,9 @@ class SlipEstimator(Protocol):
         ...
 
 
-def _window_residual(slip_map: SlipMap, n: int, integrator: Integrator
-                     ) -> tuple[ca.SX, list[ca.SX], ca.SX]:
+def _window_residual(
+    slip_map: SlipMap, n: int, integrator: Integrator
+) -> tuple[ca.SX, list[ca.SX], ca.SX]:
     """Symbolic stacked residual P(k) of a window of n samples, its inputs and the physical margin.
 
     The margin is the smallest distance (m) of the raw Eq. 5 geometry to the boundary of the
@@ -262,8 +265,9 @@ def _window_residual(slip_map: SlipMap, n: int, integrator: Integrator
         icr = slip_map.icr(k, inputs[0, i], inputs[1, i])
         pose = discrete_step(pose, inputs[:, i], icr, dt[i], att[0, i], att[1, i], integrator)
         meas = poses[:, i + 1]
-        residuals.append(ca.vertcat(meas[0] - pose[0], meas[1] - pose[1],
-                                    wrap_angle(meas[2] - pose[2])))
+        residuals.append(
+            ca.vertcat(meas[0] - pose[0], meas[1] - pose[1], wrap_angle(meas[2] - pose[2]))
+        )
     margin = margins[0]
     for value in margins[1:]:
         margin = ca.fmin(margin, value)
@@ -295,13 +299,13 @@ def _lm_function(slip_map: SlipMap, n: int, integrator: Integrator) -> ca.Functi
     normal = ca.mtimes(h.T, h) + (w + lam) * ca.SX.eye(N_PARAMS)
     step = -ca.solve(normal, g)
     g_inf = ca.mmax(ca.fabs(g))
-    return ca.Function("lm_iteration", [k, lam, k_prior, w] + args[1:],
-                       [cost, g_inf, step, margin])
+    return ca.Function("lm_iteration", [k, lam, k_prior, w] + args[1:], [cost, g_inf, step, margin])
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled_lm_function(slip_map: SlipMap, n: int, integrator: Integrator, jit: JitMode
-                          ) -> ca.Function:
+def _compiled_lm_function(
+    slip_map: SlipMap, n: int, integrator: Integrator, jit: JitMode
+) -> ca.Function:
     """Build and (JIT-)compile the LM iteration once per process and configuration."""
     return compile_function(_lm_function(slip_map, n, integrator), jit)
 
@@ -358,8 +362,13 @@ class LMSlipEstimator:
         A gap longer than ``max_gap_factor`` nominal periods restarts the window, because the
         prediction cannot bridge samples it did not see.
         """
-        values = np.concatenate([np.ravel(sample.pose), np.ravel(sample.track_speeds),
-                                 [sample.t_s, sample.pitch_rad, sample.roll_rad]])
+        values = np.concatenate(
+            [
+                np.ravel(sample.pose),
+                np.ravel(sample.track_speeds),
+                [sample.t_s, sample.pitch_rad, sample.roll_rad],
+            ]
+        )
         if values.shape != (8,) or not np.all(np.isfinite(values)):
             return False
         if self._window:
@@ -375,8 +384,9 @@ class LMSlipEstimator:
         """The minimum-excitation rule of :class:`LMConfig`."""
         yaw = np.abs(data.inputs[:, 1] - data.inputs[:, 0]) / self.slip_map.track_gauge_m
         speed = float(np.mean(np.abs(data.inputs)))
-        return bool(np.max(yaw) >= self.config.min_yaw_rate_radps
-                    and speed >= self.config.min_speed_mps)
+        return bool(
+            np.max(yaw) >= self.config.min_yaw_rate_radps and speed >= self.config.min_speed_mps
+        )
 
     def update(self) -> SlipEstimate:
         """Run one estimation cycle on the current window, warm-started from the last estimate."""
@@ -391,13 +401,17 @@ class LMSlipEstimator:
         return result
 
     # -- the LM iteration -------------------------------------------------------------------
-    def residual_and_jacobian(self, k: np.ndarray, data: WindowData
-                              ) -> tuple[np.ndarray, np.ndarray]:
+    def residual_and_jacobian(
+        self, k: np.ndarray, data: WindowData
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Stacked residual P(m), shape (3(n-1),), and its exact Jacobian H, shape (3(n-1), 6)."""
         fn = self._functions.get(data.n)
         if fn is None:
-            fn = FastFunction(compile_function(
-                _window_function(self.slip_map, data.n, self.config.integrator), self.config.jit))
+            fn = FastFunction(
+                compile_function(
+                    _window_function(self.slip_map, data.n, self.config.integrator), self.config.jit
+                )
+            )
             self._functions[data.n] = fn
         p, h = fn(k, data.poses.T, data.inputs.T, data.attitude.T, data.dt_s)
         return p, h
@@ -406,8 +420,9 @@ class LMSlipEstimator:
         key = -n  # negative keys: LM iteration functions; positive: residual functions
         fn = self._functions.get(key)
         if fn is None:
-            fn = FastFunction(_compiled_lm_function(self.slip_map, n, self.config.integrator,
-                                                    self.config.jit))
+            fn = FastFunction(
+                _compiled_lm_function(self.slip_map, n, self.config.integrator, self.config.jit)
+            )
             self._functions[key] = fn
         return fn
 
@@ -428,16 +443,16 @@ class LMSlipEstimator:
             fn.set(0, k_eval)
             fn.set(1, lam_eval)
             fn.eval()
-            return (float(fn.out(0)[0]), float(fn.out(1)[0]), fn.out(2).copy(),
-                    float(fn.out(3)[0]))
+            return (float(fn.out(0)[0]), float(fn.out(1)[0]), fn.out(2).copy(), float(fn.out(3)[0]))
 
         k = k_prior.copy()
         lam = cfg.initial_damping
         cost, g_inf, step, margin = evaluate(k, lam)
         initial_cost = cost
         if not (math.isfinite(cost) and np.all(np.isfinite(step))):
-            return SlipEstimate(k=k, reason=StopReason.NUMERICAL,
-                                time_ms=1e3 * (time.perf_counter() - start))
+            return SlipEstimate(
+                k=k, reason=StopReason.NUMERICAL, time_ms=1e3 * (time.perf_counter() - start)
+            )
         reason = StopReason.MAX_ITERATIONS
         iterations = 0
         while iterations < cfg.max_iterations:
@@ -461,17 +476,24 @@ class LMSlipEstimator:
                 lam *= cfg.damping_increase
                 cost, g_inf, step, margin = evaluate(k, lam)
         return SlipEstimate(
-            k=k, iterations=iterations, cost=cost, initial_cost=initial_cost,
-            converged=reason in (StopReason.GRADIENT, StopReason.STEP), reason=reason,
-            time_ms=1e3 * (time.perf_counter() - start), updated=True)
+            k=k,
+            iterations=iterations,
+            cost=cost,
+            initial_cost=initial_cost,
+            converged=reason in (StopReason.GRADIENT, StopReason.STEP),
+            reason=reason,
+            time_ms=1e3 * (time.perf_counter() - start),
+            updated=True,
+        )
 
     def icr_at(self, v_sl: float, v_sr: float) -> ICR:
         """ICR geometry of the current estimate at the given track speeds."""
         return self.slip_map.icr(self.k, v_sl, v_sr)
 
 
-def predict_window(slip_map: SlipMap, k: np.ndarray, data: WindowData,
-                   integrator: Integrator = Integrator.RK4) -> np.ndarray:
+def predict_window(
+    slip_map: SlipMap, k: np.ndarray, data: WindowData, integrator: Integrator = Integrator.RK4
+) -> np.ndarray:
     """Poses predicted over a window from its first measured pose (NumPy), shape (n, 3).
 
     The same rollout the estimator's residual uses; handy for tests and for plotting.
@@ -481,8 +503,8 @@ def predict_window(slip_map: SlipMap, k: np.ndarray, data: WindowData,
     for i in range(data.n - 1):
         u = data.inputs[i]
         icr = slip_map.icr(np.asarray(k, dtype=float), u[0], u[1])
-        pose = discrete_step(pose, u, icr, float(data.dt_s[i]), data.attitude[i, 0],
-                             data.attitude[i, 1], integrator)
+        pose = discrete_step(
+            pose, u, icr, float(data.dt_s[i]), data.attitude[i, 0], data.attitude[i, 1], integrator
+        )
         out.append(pose)
     return np.array(out)
-

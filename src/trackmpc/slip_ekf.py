@@ -114,9 +114,14 @@ def _filter_step(slip_map: SlipMap, integrator: Integrator, jit: JitMode) -> ca.
     p_upd = ca.mtimes([i_kh, p_pred, i_kh.T]) + ca.mtimes([gain, ca.diag(r), gain.T])
     z_upd = z_pred + ca.mtimes(gain, nu)
     nis = ca.mtimes([nu.T, s_inv, nu])
-    return compile_function(ca.Function("ekf_step", [z, p, u, att, dt, y, q, r],
-                                        [z_upd, 0.5 * (p_upd + p_upd.T), nis, z_pred,
-                                         p_pred]), jit)
+    return compile_function(
+        ca.Function(
+            "ekf_step",
+            [z, p, u, att, dt, y, q, r],
+            [z_upd, 0.5 * (p_upd + p_upd.T), nis, z_pred, p_pred],
+        ),
+        jit,
+    )
 
 
 def _finite_sample(sample: SlipSample) -> bool:
@@ -125,7 +130,8 @@ def _finite_sample(sample: SlipSample) -> bool:
     if pose.shape != (3,) or speeds.shape != (2,):
         return False
     return bool(np.isfinite(pose).all() and np.isfinite(speeds).all()) and all(
-        math.isfinite(v) for v in (sample.t_s, sample.pitch_rad, sample.roll_rad))
+        math.isfinite(v) for v in (sample.t_s, sample.pitch_rad, sample.roll_rad)
+    )
 
 
 class EkfSlipEstimator:
@@ -144,8 +150,7 @@ class EkfSlipEstimator:
         cfg = self.config
         self._f = FastFunction(_filter_step(self.slip_map, cfg.integrator, cfg.jit))
         self._f.set(6, [cfg.pose_process_sigma**2] * 3 + [cfg.k_random_walk_sigma**2] * N_PARAMS)
-        self._f.set(7, [cfg.position_sigma_m**2, cfg.position_sigma_m**2,
-                        cfg.heading_sigma_rad**2])
+        self._f.set(7, [cfg.position_sigma_m**2, cfg.position_sigma_m**2, cfg.heading_sigma_rad**2])
         self.reset()
 
     # -- the estimator interface --------------------------------------------------------------
@@ -218,9 +223,15 @@ class EkfSlipEstimator:
         self._last = sample
         self._samples += 1
         self._pending = SlipEstimate(
-            k=self.k, iterations=1, cost=nis, initial_cost=nis, converged=used,
+            k=self.k,
+            iterations=1,
+            cost=nis,
+            initial_cost=nis,
+            converged=used,
             reason=StopReason.GRADIENT if used else StopReason.NUMERICAL,
-            time_ms=1e3 * (time.perf_counter() - start), updated=True)
+            time_ms=1e3 * (time.perf_counter() - start),
+            updated=True,
+        )
         return True
 
     def update(self) -> SlipEstimate:
@@ -237,8 +248,9 @@ class EkfSlipEstimator:
         p = self._p.copy()
         p[:3, :] = 0.0
         p[:, :3] = 0.0
-        p[:3, :3] = np.diag([cfg.position_sigma_m**2, cfg.position_sigma_m**2,
-                             cfg.heading_sigma_rad**2])
+        p[:3, :3] = np.diag(
+            [cfg.position_sigma_m**2, cfg.position_sigma_m**2, cfg.heading_sigma_rad**2]
+        )
         self._p = p
         self._last = sample
         self._samples = 1
@@ -250,8 +262,9 @@ class EkfSlipEstimator:
         f.set(0, self._z)
         f.set(1, self._p)
         f.set(2, sample.track_speeds)
-        f.set(3, (0.5 * (last.pitch_rad + sample.pitch_rad),
-                  0.5 * (last.roll_rad + sample.roll_rad)))
+        f.set(
+            3, (0.5 * (last.pitch_rad + sample.pitch_rad), 0.5 * (last.roll_rad + sample.roll_rad))
+        )
         f.set(4, float(sample.t_s - last.t_s))
         f.set(5, sample.pose)
         f.eval()
@@ -260,8 +273,7 @@ class EkfSlipEstimator:
             self._z, self._p = np.array(f.out(3)), np.array(f.out(4))  # predicted only
             return nis, False
         z_new, p_new = np.array(f.out(0)), np.array(f.out(1))
-        if not self.slip_map.is_physical(z_new[3:], sample.track_speeds[0],
-                                         sample.track_speeds[1]):
+        if not self.slip_map.is_physical(z_new[3:], sample.track_speeds[0], sample.track_speeds[1]):
             # keep the pose correction, not a k that leaves the physical set
             p_pred = np.array(f.out(4))
             z_new[3:] = self._z[3:]

@@ -118,9 +118,13 @@ class SlipMap(Validated):
         super().__post_init__()
         lowest = 2.0 / (self.max_half_spread_factor + self.min_half_spread_fraction)
         if self.max_yaw_rate_gain < lowest:
-            reject(type(self).__name__, "max_yaw_rate_gain", self.max_yaw_rate_gain,
-                   f"at least 2 / (max_half_spread_factor + min_half_spread_fraction) = "
-                   f"{lowest:.3g}, else the widened ICRs leave y_max")
+            reject(
+                type(self).__name__,
+                "max_yaw_rate_gain",
+                self.max_yaw_rate_gain,
+                f"at least 2 / (max_half_spread_factor + min_half_spread_fraction) = "
+                f"{lowest:.3g}, else the widened ICRs leave y_max",
+            )
 
     @property
     def y_min_m(self) -> float:
@@ -176,8 +180,9 @@ class SlipMap(Validated):
         x_c = k[4] * rho + k[5]
         return y_l, y_r, x_c
 
-    def _project(self, y_l: Any, y_r: Any, x_c: Any, clip: Any, maximum: Any
-                 ) -> tuple[Any, Any, Any]:
+    def _project(
+        self, y_l: Any, y_r: Any, x_c: Any, clip: Any, maximum: Any
+    ) -> tuple[Any, Any, Any]:
         """The projection onto the physical set (module docstring), written once for CasADi,
         NumPy and floats (``clip(v, lo, hi)`` and ``maximum(a, b)`` of the kind)."""
         lo, hi, xmax = self.y_min_m, self.y_max_m, self.x_c_max_m
@@ -191,9 +196,12 @@ class SlipMap(Validated):
         """Eq. 5 projected onto the physical set (module docstring); NumPy arrays, floats or
         CasADi expressions."""
         if type(v_sl) is not float or type(v_sr) is not float:
-            scalar = not isinstance(v_sl, (ca.SX, ca.MX, ca.DM)) and \
-                not isinstance(v_sr, (ca.SX, ca.MX, ca.DM)) and \
-                np.ndim(v_sl) == 0 and np.ndim(v_sr) == 0
+            scalar = (
+                not isinstance(v_sl, (ca.SX, ca.MX, ca.DM))
+                and not isinstance(v_sr, (ca.SX, ca.MX, ca.DM))
+                and np.ndim(v_sl) == 0
+                and np.ndim(v_sr) == 0
+            )
             if scalar:
                 v_sl, v_sr = float(v_sl), float(v_sr)
         y_l, y_r, x_c = self.raw_geometry(k, v_sl, v_sr)
@@ -208,8 +216,11 @@ class SlipMap(Validated):
             return ICR.trusted(*self._project(y_l, y_r, x_c, _float_clip, max))
         finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
         if not np.all(finite):  # a NaN k: the ideal geometry, never a NaN model
-            y_l, y_r, x_c = (np.where(finite, y_l, half), np.where(finite, y_r, -half),
-                             np.where(finite, x_c, 0.0))
+            y_l, y_r, x_c = (
+                np.where(finite, y_l, half),
+                np.where(finite, y_r, -half),
+                np.where(finite, x_c, 0.0),
+            )
         return ICR.trusted(*self._project(y_l, y_r, x_c, np.clip, np.maximum))
 
     def yaw_rate_gain(self, k: Any, v_sl: Any, v_sr: Any) -> Any:
@@ -244,7 +255,8 @@ class SlipMap(Validated):
         lo, hi, xmax = self.y_min_m, self.y_max_m, self.x_c_max_m
         for end in ends:
             y_l, y_r, x_c = self.raw_geometry_at_ratio(kk, end)
-            if not (lo <= y_l <= hi and -hi <= y_r <= -lo and y_l - y_r >= tol
-                    and abs(x_c) <= xmax):
+            if not (
+                lo <= y_l <= hi and -hi <= y_r <= -lo and y_l - y_r >= tol and abs(x_c) <= xmax
+            ):
                 return False  # (NaN fails every comparison)
         return True

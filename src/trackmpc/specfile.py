@@ -79,7 +79,9 @@ class _UniqueKeyLoader(yaml.SafeLoader):
             if earlier is not None:
                 raise yaml.constructor.ConstructorError(
                     problem=f"duplicate key {key!r} (first given at line {earlier}); give each "
-                            "key once", problem_mark=key_node.start_mark)
+                    "key once",
+                    problem_mark=key_node.start_mark,
+                )
             first_line[key] = key_node.start_mark.line + 1
         return super().construct_mapping(node, deep=deep)
 
@@ -95,8 +97,7 @@ def parse_yaml(text: str, label: str, error: type[ValueError]) -> Any:
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise error(f"{label} is not valid YAML{where}: "
-                    f"{getattr(exc, 'problem', exc)}") from None
+        raise error(f"{label} is not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
 
 
 def builtin_folder(folder: str) -> Traversable:
@@ -121,9 +122,15 @@ def builtin_specs(folder: str) -> dict[str, str]:
     return out
 
 
-def read_spec(source: str | os.PathLike[str], *, kind: str, folder: str, error: type[ValueError],
-              mapping_hint: str, base_dir: Path | None = None
-              ) -> tuple[dict[str, Any], Path | None]:
+def read_spec(
+    source: str | os.PathLike[str],
+    *,
+    kind: str,
+    folder: str,
+    error: type[ValueError],
+    mapping_hint: str,
+    base_dir: Path | None = None,
+) -> tuple[dict[str, Any], Path | None]:
     """The mapping of a spec file given by built-in name or path, and the folder it came from.
 
     Parameters
@@ -153,11 +160,14 @@ def read_spec(source: str | os.PathLike[str], *, kind: str, folder: str, error: 
         relative = base_dir / candidate
         if relative.exists():
             candidate = relative
-    looks_like_path = candidate.suffix in (".yaml", ".yml") or "/" in text_source or \
-        "\\" in text_source
+    looks_like_path = (
+        candidate.suffix in (".yaml", ".yml") or "/" in text_source or "\\" in text_source
+    )
     if candidate.is_dir():
-        raise error(f"{kind} {text_source!r} is a folder, not a YAML file: give a built-in name "
-                    f"or the path of a .yaml file")
+        raise error(
+            f"{kind} {text_source!r} is a folder, not a YAML file: give a built-in name "
+            f"or the path of a .yaml file"
+        )
     if looks_like_path or candidate.exists():
         if not candidate.is_file():
             raise error(f"{kind} file {text_source!r} does not exist")
@@ -165,8 +175,10 @@ def read_spec(source: str | os.PathLike[str], *, kind: str, folder: str, error: 
     else:
         entry = builtin_folder(folder) / f"{text_source}.yaml"
         if not entry.is_file():
-            raise error(f"{kind} {text_source!r} is not a built-in "
-                        f"({', '.join(builtin_specs(folder)) or 'none'}) nor a YAML file")
+            raise error(
+                f"{kind} {text_source!r} is not a built-in "
+                f"({', '.join(builtin_specs(folder)) or 'none'}) nor a YAML file"
+            )
         text, found = entry.read_text(), None
     data = parse_yaml(text, f"{kind} {text_source!r}", error)
     if not isinstance(data, dict):
@@ -174,10 +186,16 @@ def read_spec(source: str | os.PathLike[str], *, kind: str, folder: str, error: 
     return data, found
 
 
-def load_model(source: str | Path | Mapping[str, Any], model: type[BaseModel], *, kind: str,
-               folder: str, error: type[ValueError], max_input_chars: int = 80,
-               unknown_field: Callable[[tuple[int | str, ...]], str] | None = None
-               ) -> tuple[Any, Path | None]:
+def load_model(
+    source: str | Path | Mapping[str, Any],
+    model: type[BaseModel],
+    *,
+    kind: str,
+    folder: str,
+    error: type[ValueError],
+    max_input_chars: int = 80,
+    unknown_field: Callable[[tuple[int | str, ...]], str] | None = None,
+) -> tuple[Any, Path | None]:
     """Read a spec (:func:`read_spec`; or an already-parsed mapping) and validate it with
     ``model``; every failure is one ``error`` (:func:`format_validation_error`, labelled
     ``"<kind> '<name>'"``).  Returns the model instance and the file's folder (None for a
@@ -188,15 +206,25 @@ def load_model(source: str | Path | Mapping[str, Any], model: type[BaseModel], *
         label = str(data.get("name", "<mapping>"))
     else:
         label = str(source)
-        data, base_dir = read_spec(label, kind=kind, folder=folder, error=error,
-                                   mapping_hint=f"mapping of the keys "
-                                                f"{', '.join(model.model_fields)}")
+        data, base_dir = read_spec(
+            label,
+            kind=kind,
+            folder=folder,
+            error=error,
+            mapping_hint=f"mapping of the keys {', '.join(model.model_fields)}",
+        )
     try:
         return model.model_validate(data), base_dir
     except ValidationError as exc:
-        raise error(format_validation_error(
-            exc, f"{kind} {str(data.get('name', label))!r}", max_input_chars=max_input_chars,
-            strip_value_error=True, unknown_field=unknown_field or _unknown)) from None
+        raise error(
+            format_validation_error(
+                exc,
+                f"{kind} {str(data.get('name', label))!r}",
+                max_input_chars=max_input_chars,
+                strip_value_error=True,
+                unknown_field=unknown_field or _unknown,
+            )
+        ) from None
 
 
 def _unknown(_loc: tuple[int | str, ...]) -> str:
@@ -207,8 +235,9 @@ def _model_in(annotation: Any) -> type[BaseModel] | None:
     """The pydantic model inside a field's annotation (``X``, ``X | None``, ``list[X]``)."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
         return annotation
-    if (get_origin(annotation) in (Union, types.UnionType, list, tuple, dict)
-            or get_args(annotation)):
+    if get_origin(annotation) in (Union, types.UnionType, list, tuple, dict) or get_args(
+        annotation
+    ):
         for arg in get_args(annotation):
             found = _model_in(arg)
             if found is not None:
@@ -233,8 +262,9 @@ def allowed_keys(model: type[BaseModel], loc: tuple[int | str, ...]) -> tuple[st
     return tuple(current.model_fields) if current is not None else ()
 
 
-def closest_key(key: str, allowed: tuple[str, ...] | list[str],
-                aliases: Mapping[str, str] | None = None) -> str | None:
+def closest_key(
+    key: str, allowed: tuple[str, ...] | list[str], aliases: Mapping[str, str] | None = None
+) -> str | None:
     """The allowed key a user most likely meant by ``key``, or None.
 
     An alias (e.g. the paper's symbol ``Np`` for ``horizon_steps``) wins, then a key equal but
@@ -250,9 +280,10 @@ def closest_key(key: str, allowed: tuple[str, ...] | list[str],
     return lowered[match[0]] if match else None
 
 
-def unknown_key_message(model: type[BaseModel], loc: tuple[int | str, ...],
-                        aliases: Mapping[str, str] | None = None) -> str:
-    """"unknown field; did you mean 'x'? (allowed: ...)" for the key at ``loc`` of ``model``."""
+def unknown_key_message(
+    model: type[BaseModel], loc: tuple[int | str, ...], aliases: Mapping[str, str] | None = None
+) -> str:
+    """ "unknown field; did you mean 'x'? (allowed: ...)" for the key at ``loc`` of ``model``."""
     allowed = allowed_keys(model, loc)
     if not allowed:
         return "unknown field"
@@ -261,10 +292,14 @@ def unknown_key_message(model: type[BaseModel], loc: tuple[int | str, ...],
     return f"unknown field; {hint}(allowed: {', '.join(allowed)})"
 
 
-def format_validation_error(exc: ValidationError, label: str, *, max_input_chars: int = 60,
-                            strip_value_error: bool = False,
-                            unknown_field: Callable[[tuple[int | str, ...]], str] = _unknown
-                            ) -> str:
+def format_validation_error(
+    exc: ValidationError,
+    label: str,
+    *,
+    max_input_chars: int = 60,
+    strip_value_error: bool = False,
+    unknown_field: Callable[[tuple[int | str, ...]], str] = _unknown,
+) -> str:
     """One line for a pydantic ``ValidationError``: ``"<label>: field a.b = <input>: <why>; ..."``.
 
     A missing required key is ``"field a.b: required, but not given"`` (its parent mapping, which
@@ -291,7 +326,7 @@ def format_validation_error(exc: ValidationError, label: str, *, max_input_chars
             continue
         shown = repr(err.get("input"))
         if len(shown) > max_input_chars:
-            shown = shown[:max_input_chars - 3] + "..."
+            shown = shown[: max_input_chars - 3] + "..."
         msg = err["msg"]
         if strip_value_error:
             msg = msg.removeprefix("Value error, ")

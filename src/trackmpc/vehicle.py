@@ -110,19 +110,25 @@ class VehicleParams(Validated):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.track_width_m >= self.track_gauge_m:
-            self._reject("track_width_m", f"< track_gauge_m = {self.track_gauge_m} (the tracks "
-                         "would overlap)")
+            self._reject(
+                "track_width_m",
+                f"< track_gauge_m = {self.track_gauge_m} (the tracks would overlap)",
+            )
 
     @property
     def half_gauge_m(self) -> float:
         """B/2, the lateral position of the left track centre line (m)."""
         return 0.5 * self.track_gauge_m
 
-    def with_payload(self, mass_kg: float, position_m: tuple[float, float, float] | None = None
-                     ) -> VehicleParams:
+    def with_payload(
+        self, mass_kg: float, position_m: tuple[float, float, float] | None = None
+    ) -> VehicleParams:
         """Return a copy carrying the given payload (the bare vehicle is unchanged)."""
-        payload = Payload(mass_kg=mass_kg) if position_m is None else Payload(
-            mass_kg=mass_kg, position_m=position_m)
+        payload = (
+            Payload(mass_kg=mass_kg)
+            if position_m is None
+            else Payload(mass_kg=mass_kg, position_m=position_m)
+        )
         return replace(self, payload=payload)
 
     def mass_properties(self) -> MassProperties:
@@ -135,6 +141,9 @@ class VehicleParams(Validated):
         m = m_v + m_p
         r_g = (m_v * r_v + m_p * r_p) / m
         j_box = m_v * (self.length_m**2 + self.width_m**2) / 12.0
-        j_z = (j_box + m_v * float(np.sum((r_v - r_g)[:2] ** 2))
-               + m_p * float(np.sum((r_p - r_g)[:2] ** 2)))
+        j_z = (
+            j_box
+            + m_v * float(np.sum((r_v - r_g)[:2] ** 2))
+            + m_p * float(np.sum((r_p - r_g)[:2] ** 2))
+        )
         return MassProperties(mass_kg=m, yaw_inertia_kgm2=j_z, cog_m=r_g)

@@ -14,13 +14,21 @@ from trackmpc.reference import Reference
 IMMEDIATE = ScreenConfig(initial_fix_samples=1)
 
 
-def straight_reference(speed_mps: float = 0.4, length_m: float = 30.0,
-                       spacing_m: float = 0.05) -> Reference:
+def straight_reference(
+    speed_mps: float = 0.4, length_m: float = 30.0, spacing_m: float = 0.05
+) -> Reference:
     """A straight path along +X at constant speed from t = 0 (no start-up ramp)."""
     s = np.arange(0.0, length_m + 1e-9, spacing_m)
     n = s.size
-    return Reference(t_s=s / speed_mps, s_m=s, x_m=s, y_m=np.zeros(n), theta_rad=np.zeros(n),
-                     curvature_per_m=np.zeros(n), speed_mps=np.full(n, speed_mps))
+    return Reference(
+        t_s=s / speed_mps,
+        s_m=s,
+        x_m=s,
+        y_m=np.zeros(n),
+        theta_rad=np.zeros(n),
+        curvature_per_m=np.zeros(n),
+        speed_mps=np.full(n, speed_mps),
+    )
 
 
 def run_ideal(controller, steps: int, start_pose, start_u=(0.0, 0.0), substeps: int = 10):
@@ -33,8 +41,14 @@ def run_ideal(controller, steps: int, start_pose, start_u=(0.0, 0.0), substeps: 
     controller.reset(last_command=u)
     poses, commands = [pose.copy()], []
     for k in range(steps):
-        m = Measurement(t_s=k * period, x_m=pose[0], y_m=pose[1],
-                        theta_rad=float(wrap_angle(pose[2])), v_sl_mps=u[0], v_sr_mps=u[1])
+        m = Measurement(
+            t_s=k * period,
+            x_m=pose[0],
+            y_m=pose[1],
+            theta_rad=float(wrap_angle(pose[2])),
+            v_sl_mps=u[0],
+            v_sr_mps=u[1],
+        )
         cmd = controller.step(m)
         commands.append(cmd)
         u = cmd.u
@@ -44,8 +58,9 @@ def run_ideal(controller, steps: int, start_pose, start_u=(0.0, 0.0), substeps: 
     return np.array(poses), commands
 
 
-def sampled_lateral_loop(speed_mps: float, gain_d: float, gain_psi: float, d0: float,
-                         steps: int, period_s: float = 0.1) -> np.ndarray:
+def sampled_lateral_loop(
+    speed_mps: float, gain_d: float, gain_psi: float, d0: float, steps: int, period_s: float = 0.1
+) -> np.ndarray:
     """Oracle: the lateral offset ``d`` of the linearised sampled-data loop on a straight path.
 
     States ``(d, psi)`` (offset left of the path, heading error), ``d' = v psi``,

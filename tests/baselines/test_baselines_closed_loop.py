@@ -15,17 +15,16 @@ from trackmpc.baselines import (
 )
 from trackmpc.control.safety import ScreenConfig
 from trackmpc.errors import InvalidParameterError
-from trackmpc.registry import (
-    ControllerChoice,
-    ControllerContext,
-    controller_names,
-    resolve,
-)
+from trackmpc.registry import ControllerChoice, ControllerContext, controller_names, resolve
 from trackmpc.run import controller_config, prepare, run
 
 NAMES = ("pure-pursuit", "stanley", "kanayama", "mppi")
-CONFIGS = {"pure-pursuit": PurePursuitConfig, "stanley": StanleyConfig,
-           "kanayama": KanayamaConfig, "mppi": MppiConfig}
+CONFIGS = {
+    "pure-pursuit": PurePursuitConfig,
+    "stanley": StanleyConfig,
+    "kanayama": KanayamaConfig,
+    "mppi": MppiConfig,
+}
 #: Stated bounds on paper-sim (first 50 s: the first row and the first headland U-turn), cm.
 LATERAL_MEAN_CM, LATERAL_MAX_CM = 1.2, 5.0
 #: The time to start from rest and catch the schedule (s) before the along-track bound holds.
@@ -76,12 +75,18 @@ def test_each_baseline_follows_paper_sim(name):
 
 
 def test_baseline_runs_are_deterministic():
-    logs = [run("paper-sim", controller="mppi", duration_s=12.0, clock=TickClock()).log
-            for _ in range(2)]
+    logs = [
+        run("paper-sim", controller="mppi", duration_s=12.0, clock=TickClock()).log
+        for _ in range(2)
+    ]
     for column in ("cmd_v_sl_mps", "cmd_v_sr_mps", "true_x_m", "true_y_m", "true_theta_rad"):
         np.testing.assert_array_equal(logs[0][column], logs[1][column])
-    other = run("paper-sim", controller=ControllerChoice(name="mppi", params={"seed": 5}),
-                duration_s=12.0, clock=TickClock()).log
+    other = run(
+        "paper-sim",
+        controller=ControllerChoice(name="mppi", params={"seed": 5}),
+        duration_s=12.0,
+        clock=TickClock(),
+    ).log
     assert not np.array_equal(other["cmd_v_sl_mps"], logs[0]["cmd_v_sl_mps"])
 
 
@@ -93,9 +98,9 @@ def test_the_turning_radius_limit_holds_in_closed_loop(name):
     from trackmpc.run import make_controller, run_setup
 
     _, setup = prepare("paper-sim", duration_s=50.0)
-    ctrl = make_controller(setup, ControllerChoice(name=name,
-                                                   params={"min_turn_radius_m": 2.0}),
-                           clock=TickClock())
+    ctrl = make_controller(
+        setup, ControllerChoice(name=name, params={"min_turn_radius_m": 2.0}), clock=TickClock()
+    )
     outputs = []
     compute = ctrl.law.compute
 

@@ -15,8 +15,12 @@ def test_controllers_json_lists_every_registered_name(capsys):
     assert [r["name"] for r in rows] == list(controller_names())
     kinds = {r["name"]: r["kind"] for r in rows}
     assert all(kinds[p] == "nmpc" for p in PRESETS)
-    assert [n for n, k in kinds.items() if k == "baseline"] == ["pure-pursuit", "stanley",
-                                                                "kanayama", "mppi"]
+    assert [n for n, k in kinds.items() if k == "baseline"] == [
+        "pure-pursuit",
+        "stanley",
+        "kanayama",
+        "mppi",
+    ]
     assert all(r["description"] for r in rows)
 
 

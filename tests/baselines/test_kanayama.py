@@ -16,15 +16,16 @@ from trackmpc.reference import Reference
 V = 0.4
 
 
-@pytest.mark.parametrize("k_y, k_theta", [(10.0, 4.0), (4.0, 2.0 * math.sqrt(4.0)),
-                                           (25.0, 3.0)])
+@pytest.mark.parametrize("k_y, k_theta", [(10.0, 4.0), (4.0, 2.0 * math.sqrt(4.0)), (25.0, 3.0)])
 def test_lateral_error_decays_at_the_rate_its_gains_predict(k_y, k_theta):
     """Linearised: e_y'' + v_r k_theta e_y' + v_r^2 k_y e_y = 0, i.e. omega = -v_r k_y d -
     v_r k_theta psi for an offset d left of a straight path (here sampled at 10 Hz)."""
     ref = straight_reference(V)
-    ctrl = KanayamaController(VehicleParams(), ref,
-                              KanayamaConfig(k_y_per_m2=k_y, k_theta_per_m=k_theta,
-                                             screen=IMMEDIATE))
+    ctrl = KanayamaController(
+        VehicleParams(),
+        ref,
+        KanayamaConfig(k_y_per_m2=k_y, k_theta_per_m=k_theta, screen=IMMEDIATE),
+    )
     d0, steps = 0.02, 150  # small: the increment limit does not act
     poses, _ = run_ideal(ctrl, steps, [0.0, d0, 0.0], start_u=(V, V))
     oracle = sampled_lateral_loop(V, V * k_y, V * k_theta, d0, steps)
@@ -61,9 +62,15 @@ def test_on_the_reference_it_commands_the_feedforward():
     ctrl = KanayamaController(VehicleParams(), ref)
     tau = 0.5 * ref.duration_s
     r = ref.sample(tau)
-    sit = Situation(pose=np.array([float(r.x_m), float(r.y_m), float(r.theta_rad)]),
-                    attitude=np.zeros(2), tau_s=tau, last_u=np.zeros(2), slip_k=np.zeros(6),
-                    dead_reckoning=False, deadline_s=math.inf)
+    sit = Situation(
+        pose=np.array([float(r.x_m), float(r.y_m), float(r.theta_rad)]),
+        attitude=np.zeros(2),
+        tau_s=tau,
+        last_u=np.zeros(2),
+        slip_k=np.zeros(6),
+        dead_reckoning=False,
+        deadline_s=math.inf,
+    )
     v, omega = ctrl.law.body_command(sit, r)
     assert v == pytest.approx(float(r.speed_mps), abs=1e-12)
     assert omega == pytest.approx(float(r.speed_mps * r.curvature_per_m), abs=1e-12)

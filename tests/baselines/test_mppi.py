@@ -18,8 +18,7 @@ from trackmpc.reference import Reference
 
 
 def law(reference=None, **params):
-    ref = reference if reference is not None else Reference.from_shape("circle", 0.4,
-                                                                       radius_m=2.0)
+    ref = reference if reference is not None else Reference.from_shape("circle", 0.4, radius_m=2.0)
     return MppiController(VehicleParams(), ref, MppiConfig(**params)).law
 
 
@@ -29,10 +28,16 @@ def situation(law_, tau, offset=(0.0, 0.0, 0.0), last_u=None, plan=None, slip_k=
     if last_u is None:
         v = float(r.speed_mps)
         last_u = np.array([v, v])
-    return Situation(pose=pose, attitude=np.array([0.03, -0.05]), tau_s=tau,
-                     last_u=np.asarray(last_u, dtype=float),
-                     slip_k=np.zeros(6) if slip_k is None else np.asarray(slip_k),
-                     dead_reckoning=False, deadline_s=math.inf, shifted_plan=plan)
+    return Situation(
+        pose=pose,
+        attitude=np.array([0.03, -0.05]),
+        tau_s=tau,
+        last_u=np.asarray(last_u, dtype=float),
+        slip_k=np.zeros(6) if slip_k is None else np.asarray(slip_k),
+        dead_reckoning=False,
+        deadline_s=math.inf,
+        shifted_plan=plan,
+    )
 
 
 @pytest.mark.parametrize("slip_k", [None, [0.05, 0.02, -0.04, 0.01, 0.1, 0.02]])
@@ -46,16 +51,23 @@ def test_rollout_equals_step_by_step_integration(slip_k):
         pose = sit.pose.copy()
         for i in range(u.shape[1]):
             ui = u[:, i, k]
-            icr = ICR.ideal(0.68) if slip_k is None else \
-                m.shaper.slip_map.icr(np.asarray(slip_k), ui[0], ui[1])
-            pose = discrete_step(pose, ui, icr, 0.1, float(sit.attitude[0]),
-                                 float(sit.attitude[1]), Integrator.EULER)
+            icr = (
+                ICR.ideal(0.68)
+                if slip_k is None
+                else m.shaper.slip_map.icr(np.asarray(slip_k), ui[0], ui[1])
+            )
+            pose = discrete_step(
+                pose, ui, icr, 0.1, float(sit.attitude[0]), float(sit.attitude[1]), Integrator.EULER
+            )
             np.testing.assert_allclose([x[i, k], y[i, k], th[i, k]], pose, rtol=0, atol=1e-6)
 
 
 def test_every_sampled_sequence_is_inside_the_limits():
-    m = law(yaw_rate_noise_radps=2.0, speed_noise_mps=0.5,  # large noise: the limits must act
-            constraint_weight=1.0)
+    m = law(
+        yaw_rate_noise_radps=2.0,
+        speed_noise_mps=0.5,  # large noise: the limits must act
+        constraint_weight=1.0,
+    )
     sit = situation(m, 10.0, last_u=[0.55, -0.2])
     u, raw = m.sample(sit, m.nominal(sit, m.reference.horizon(10.0, 20, 0.1)))
     assert np.abs(u - raw).max() > 0.1
@@ -65,9 +77,12 @@ def test_every_sampled_sequence_is_inside_the_limits():
 
 def test_samples_respect_the_turning_radius_before_the_increment_limit():
     ref = Reference.from_shape("circle", 0.4, radius_m=2.0)
-    ctrl = MppiController(VehicleParams(), ref, MppiConfig(min_turn_radius_m=3.0,
-                                                           yaw_rate_noise_radps=1.0),
-                          limits=InputLimits(max_increment_mps=10.0))
+    ctrl = MppiController(
+        VehicleParams(),
+        ref,
+        MppiConfig(min_turn_radius_m=3.0, yaw_rate_noise_radps=1.0),
+        limits=InputLimits(max_increment_mps=10.0),
+    )
     m = ctrl.law
     sit = situation(m, 10.0)
     u, _ = m.sample(sit, m.nominal(sit, m.reference.horizon(10.0, 20, 0.1)))
@@ -114,8 +129,9 @@ def test_same_seed_same_plan_and_reset_reseeds():
 
 def test_the_plan_is_the_supervisors_fallback():
     ref = straight_reference()
-    ctrl = MppiController(VehicleParams(), ref, MppiConfig(samples=100, screen=IMMEDIATE),
-                         clock=TickClock())
+    ctrl = MppiController(
+        VehicleParams(), ref, MppiConfig(samples=100, screen=IMMEDIATE), clock=TickClock()
+    )
     from trackmpc import Measurement
 
     def measure(k):

@@ -103,12 +103,14 @@ def test_module_class_lands_in_the_same_tables_as_the_nmpc(user_module):
 
 def test_module_class_with_params_from_a_scenario_file(user_module, tmp_path):
     scenario = tmp_path / "mine.yaml"
-    scenario.write_text(textwrap.dedent(f"""
+    scenario.write_text(
+        textwrap.dedent(f"""
         name: mine
         extends: paper-sim
         duration_s: 10
         controller: {{variant: "{user_module}", params: {{gain: 0.5, label: mine-0.5}}}}
-    """))
+    """)
+    )
     result = run(str(scenario))
     assert result.controller_name == "mine-0.5"
 
@@ -122,10 +124,10 @@ def test_an_entry_point_registers_a_controller(user_module, tmp_path, monkeypatc
     site = tmp_path / "site"
     dist = site / "my_tracker_dist-1.0.dist-info"
     dist.mkdir(parents=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-tracker-dist\n"
-                                   "Version: 1.0\n")
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-tracker-dist\nVersion: 1.0\n")
     (dist / "entry_points.txt").write_text(
-        f"[{ENTRY_POINT_GROUP}]\nmy-entry-tracker = my_tracker_mod:MyTracker\n")
+        f"[{ENTRY_POINT_GROUP}]\nmy-entry-tracker = my_tracker_mod:MyTracker\n"
+    )
     monkeypatch.syspath_prepend(str(site))
     assert controller_names()["my-entry-tracker"] == "plugin"
     entry = resolve("my-entry-tracker")

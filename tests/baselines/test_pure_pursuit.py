@@ -21,9 +21,15 @@ def controller(reference, **params):
 
 
 def situation(pose, tau):
-    return Situation(pose=np.asarray(pose, dtype=float), attitude=np.zeros(2), tau_s=tau,
-                     last_u=np.zeros(2), slip_k=np.zeros(6), dead_reckoning=False,
-                     deadline_s=math.inf)
+    return Situation(
+        pose=np.asarray(pose, dtype=float),
+        attitude=np.zeros(2),
+        tau_s=tau,
+        last_u=np.zeros(2),
+        slip_k=np.zeros(6),
+        dead_reckoning=False,
+        deadline_s=math.inf,
+    )
 
 
 @pytest.mark.parametrize("radius, lookahead", [(2.0, 0.5), (2.0, 1.5), (5.0, 0.8), (1.0, 0.3)])
@@ -51,8 +57,7 @@ def test_goal_point_on_a_straight_path(offset, lookahead):
     x0 = 5.0
     pose = np.array([x0, offset, 0.0])
     goal = law.goal_point(pose, x0, lookahead)
-    np.testing.assert_allclose(goal, [x0 + math.sqrt(lookahead**2 - offset**2), 0.0],
-                               atol=1e-12)
+    np.testing.assert_allclose(goal, [x0 + math.sqrt(lookahead**2 - offset**2), 0.0], atol=1e-12)
     assert law.curvature(pose, goal) == pytest.approx(-2.0 * offset / lookahead**2, rel=1e-9)
 
 
@@ -73,16 +78,18 @@ def test_beyond_the_end_the_path_continues_straight():
 
 
 def test_speed_proportional_lookahead():
-    law = controller(straight_reference(), lookahead=Lookahead.SPEED, lookahead_m=0.3,
-                     lookahead_time_s=1.5).law
+    law = controller(
+        straight_reference(), lookahead=Lookahead.SPEED, lookahead_m=0.3, lookahead_time_s=1.5
+    ).law
     assert law.lookahead_distance(0.4) == pytest.approx(0.6)
     assert law.lookahead_distance(0.1) == pytest.approx(0.3)
     fixed = controller(straight_reference(), lookahead_m=0.3).law
     assert fixed.lookahead_distance(0.4) == pytest.approx(0.3)
 
 
-@pytest.mark.parametrize("lag, expected", [(0.2, 0.4 + 0.6 * 0.2), (0.0, 0.4), (-1.0, 0.0),
-                                           (1.0, 0.6)])
+@pytest.mark.parametrize(
+    "lag, expected", [(0.2, 0.4 + 0.6 * 0.2), (0.0, 0.4), (-1.0, 0.0), (1.0, 0.6)]
+)
 def test_along_track_speed_loop(lag, expected):
     ref = straight_reference()
     law = controller(ref, k_along_per_s=0.6).law

@@ -19,8 +19,13 @@ B = 0.68
 
 
 def shaper(**kw):
-    args = {"track_gauge_m": B, "max_speed_mps": 0.6, "min_turn_radius_m": 0.34,
-            "turn_speed_floor_mps": 0.0, "slip_map": SlipMap(track_gauge_m=B)}
+    args = {
+        "track_gauge_m": B,
+        "max_speed_mps": 0.6,
+        "min_turn_radius_m": 0.34,
+        "turn_speed_floor_mps": 0.0,
+        "slip_map": SlipMap(track_gauge_m=B),
+    }
     args.update(kw)
     return TrackShaper(**args)
 
@@ -56,13 +61,16 @@ def test_below_the_limit_nothing_is_scaled():
     np.testing.assert_allclose(u, [0.3 - 0.34 * 0.2, 0.3 + 0.34 * 0.2], atol=1e-15)
 
 
-@pytest.mark.parametrize("v, omega, floor, expected", [
-    (0.3, 5.0, 0.0, 0.3 / 0.5),      # a turn tighter than R_min: limited to v / R_min
-    (0.3, -5.0, 0.0, -0.3 / 0.5),
-    (0.0, 1.0, 0.0, 0.0),            # no turning on the spot without a floor
-    (0.0, 1.0, 0.05, 0.05 / 0.5),    # a slow pivot with one
-    (0.3, 0.2, 0.0, 0.2),            # inside the limit: unchanged
-])
+@pytest.mark.parametrize(
+    "v, omega, floor, expected",
+    [
+        (0.3, 5.0, 0.0, 0.3 / 0.5),  # a turn tighter than R_min: limited to v / R_min
+        (0.3, -5.0, 0.0, -0.3 / 0.5),
+        (0.0, 1.0, 0.0, 0.0),  # no turning on the spot without a floor
+        (0.0, 1.0, 0.05, 0.05 / 0.5),  # a slow pivot with one
+        (0.3, 0.2, 0.0, 0.2),  # inside the limit: unchanged
+    ],
+)
 def test_turning_radius_limit(v, omega, floor, expected):
     s = shaper(min_turn_radius_m=0.5, turn_speed_floor_mps=floor)
     u = s.track_speeds(v, omega)
@@ -102,8 +110,9 @@ def test_element_wise_on_arrays():
 
 
 def test_non_finite_commands_give_zero():
-    u = shaper().track_speeds(np.array([np.nan, 0.3, np.inf, 1e308]),
-                              np.array([0.1, np.nan, 0.0, 1e308]))
+    u = shaper().track_speeds(
+        np.array([np.nan, 0.3, np.inf, 1e308]), np.array([0.1, np.nan, 0.0, 1e308])
+    )
     assert np.all(np.isfinite(u))
     np.testing.assert_array_equal(u[:3], 0.0)
 

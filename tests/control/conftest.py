@@ -15,8 +15,13 @@ from trackmpc.slip import SlipMap
 START_STEPS = ScreenConfig().initial_fix_samples - 1
 
 
-def run_closed_loop(controller: TrackingController, k_true=None, steps=None,
-                    start_offset=(0.0, 0.0, 0.0), measurement_hook=None):
+def run_closed_loop(
+    controller: TrackingController,
+    k_true=None,
+    steps=None,
+    start_offset=(0.0, 0.0, 0.0),
+    measurement_hook=None,
+):
     """Run ``controller`` against an Eq. 5 plant; returns a dict of per-step arrays."""
     if k_true is None:  # the ideal geometry
         k_true = np.zeros(6)
@@ -28,8 +33,14 @@ def run_closed_loop(controller: TrackingController, k_true=None, steps=None,
     n = steps if steps is not None else int(ref.duration_s / 0.1)
     out = {"cte": [], "u": [], "cmd": [], "pose": []}
     for k in range(n):
-        m = Measurement(t_s=k * 0.1, x_m=pose[0], y_m=pose[1], theta_rad=float(wrap_angle(pose[2])),
-                        v_sl_mps=u[0], v_sr_mps=u[1])
+        m = Measurement(
+            t_s=k * 0.1,
+            x_m=pose[0],
+            y_m=pose[1],
+            theta_rad=float(wrap_angle(pose[2])),
+            v_sl_mps=u[0],
+            v_sr_mps=u[1],
+        )
         if measurement_hook is not None:
             m = measurement_hook(k, m)
         cmd = controller.step(m)

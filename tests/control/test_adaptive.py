@@ -56,8 +56,18 @@ def supervised(config: SupervisorConfig, law, ref=None) -> SupervisedController:
 
 
 def straight_measurements(n, speed=0.4, fix=FixQuality.RTK_FIXED):
-    return [Measurement(t_s=0.1 * k, x_m=speed * 0.1 * k, y_m=0.0, theta_rad=0.0,
-                        v_sl_mps=speed, v_sr_mps=speed, fix_quality=fix) for k in range(n)]
+    return [
+        Measurement(
+            t_s=0.1 * k,
+            x_m=speed * 0.1 * k,
+            y_m=0.0,
+            theta_rad=0.0,
+            v_sl_mps=speed,
+            v_sr_mps=speed,
+            fix_quality=fix,
+        )
+        for k in range(n)
+    ]
 
 
 def test_the_preset_is_registered_and_passes_the_controller_check():
@@ -80,11 +90,12 @@ def test_delay_compensation_hands_the_law_the_pose_the_command_will_reach(delay_
     for m in straight_measurements(12):
         ctrl.step(m)
     assert len(law.poses) >= 12 - START_STEPS - 1
-    x_meas = [0.04 * k for k in range(12)][-len(law.poses):]
+    x_meas = [0.04 * k for k in range(12)][-len(law.poses) :]
     applied = np.array([u[0] for u in law.last_u])
     assert applied[-1] == pytest.approx(0.4)
-    np.testing.assert_allclose([p[0] for p in law.poses], np.array(x_meas) + applied * delay_s,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        [p[0] for p in law.poses], np.array(x_meas) + applied * delay_s, atol=1e-12
+    )
     np.testing.assert_allclose([p[1] for p in law.poses], 0.0, atol=1e-12)
 
 
@@ -94,7 +105,7 @@ def test_without_delay_compensation_the_law_gets_the_measured_pose():
     ctrl.reset(np.array([0.4, 0.4]))
     for m in straight_measurements(8):
         ctrl.step(m)
-    x_meas = [0.04 * k for k in range(8)][-len(law.poses):]
+    x_meas = [0.04 * k for k in range(8)][-len(law.poses) :]
     np.testing.assert_allclose([p[0] for p in law.poses], x_meas, atol=1e-12)
 
 
@@ -105,13 +116,17 @@ def test_fix_only_gating_keeps_float_fixes_away_from_the_estimator(estimator):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     lengths: dict[bool, list[int]] = {True: [], False: []}
     for gate in (True, False):
-        ctrl = TrackingController(VEH, ControllerConfig.improved(
-            estimator=estimator, estimator_fix_only=gate, estimator_guard=False), ref)
+        ctrl = TrackingController(
+            VEH,
+            ControllerConfig.improved(
+                estimator=estimator, estimator_fix_only=gate, estimator_guard=False
+            ),
+            ref,
+        )
 
         def hook(k, m, ctrl=ctrl, gate=gate):
             lengths[gate].append(ctrl.estimator.window_length)
-            return replace(m, fix_quality=FixQuality.RTK_FLOAT if k < 30 else
-                           FixQuality.RTK_FIXED)
+            return replace(m, fix_quality=FixQuality.RTK_FLOAT if k < 30 else FixQuality.RTK_FIXED)
 
         run_closed_loop(ctrl, k_true=K_PLANT, steps=40, measurement_hook=hook)
     assert max(lengths[True][:31]) == 0 and lengths[True][-1] > 0
@@ -152,8 +167,9 @@ def test_the_adaptive_preset_learns_the_slip_and_tracks_an_eq5_plant():
 
 
 def test_estimator_shortcuts_follow_the_preset_estimator():
-    cfg = nmpc_config("adaptive", {"estimator_k_random_walk_sigma": 0.002,
-                                   "estimator_guard": False})
+    cfg = nmpc_config(
+        "adaptive", {"estimator_k_random_walk_sigma": 0.002, "estimator_guard": False}
+    )
     assert cfg.estimator.k_random_walk_sigma == 0.002 and cfg.estimator_guard is False
     with pytest.raises(InvalidParameterError, match="estimator_window_samples.*EkfConfig"):
         nmpc_config("adaptive", {"estimator_window_samples": 30})
@@ -163,8 +179,9 @@ def test_estimator_shortcuts_follow_the_preset_estimator():
 def test_the_supervisor_builds_the_estimator_its_config_names():
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     lm = supervised(SupervisorConfig(slip_estimation=True), RecordingLaw(), ref)
-    ekf = supervised(SupervisorConfig(slip_estimation=True, estimator=EkfConfig()),
-                     RecordingLaw(), ref)
+    ekf = supervised(
+        SupervisorConfig(slip_estimation=True, estimator=EkfConfig()), RecordingLaw(), ref
+    )
     assert isinstance(lm.estimator, LMSlipEstimator)
     assert isinstance(ekf.estimator, EkfSlipEstimator)
     with pytest.raises(InvalidParameterError, match="estimator"):
@@ -178,8 +195,11 @@ def test_the_supervisor_builds_the_estimator_its_config_names():
 def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
     space = default_space("adaptive", "nmpc", PRESETS["adaptive"])
     names = {d.name for d in space.dimensions}
-    assert {"estimator_k_random_walk_sigma", "estimator_pose_process_sigma",
-            "delay_compensation_s"} <= names
+    assert {
+        "estimator_k_random_walk_sigma",
+        "estimator_pose_process_sigma",
+        "delay_compensation_s",
+    } <= names
     assert "estimator_window_samples" not in names
     params = space.params(space.defaults())
     cfg = nmpc_config("adaptive", params)
@@ -201,6 +221,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
 
 
 # ------------------------------------------------------------------ offset-free tracking
+
 
 def test_the_offset_integral_follows_its_difference_equation():
     from trackmpc.control.offset import LateralOffsetIntegrator
@@ -224,8 +245,9 @@ def test_the_offset_integral_follows_its_difference_equation():
 def test_shift_moves_points_along_the_left_normal():
     from trackmpc.control.offset import shift_laterally
 
-    x, y = shift_laterally(np.array([0.0, 1.0]), np.array([0.0, 0.0]),
-                           np.array([0.0, 0.5 * math.pi]), 0.1)
+    x, y = shift_laterally(
+        np.array([0.0, 1.0]), np.array([0.0, 0.0]), np.array([0.0, 0.5 * math.pi]), 0.1
+    )
     np.testing.assert_allclose(x, [0.0, 0.9], atol=1e-15)
     np.testing.assert_allclose(y, [0.1, 0.0], atol=1e-15)
 
@@ -236,14 +258,23 @@ def _drifting_row(gain, steps=500):
     from trackmpc.kinematics import ICR, Integrator, discrete_step
 
     ref = Reference.from_shape("straight", 0.4, length_m=80.0)
-    cfg = adaptive_config(offset_integral_gain_per_s=gain, delay_compensation_s=0.0,
-                          slip_estimation=False)
+    cfg = adaptive_config(
+        offset_integral_gain_per_s=gain, delay_compensation_s=0.0, slip_estimation=False
+    )
     ctrl = TrackingController(VEH, cfg, ref)
     icr = ICR.ideal(VEH.track_gauge_m)
     pose, u, out = np.zeros(3), np.zeros(2), []
     for k in range(steps):
-        cmd = ctrl.step(Measurement(t_s=0.1 * k, x_m=pose[0], y_m=pose[1], theta_rad=pose[2],
-                                    v_sl_mps=u[0], v_sr_mps=u[1]))
+        cmd = ctrl.step(
+            Measurement(
+                t_s=0.1 * k,
+                x_m=pose[0],
+                y_m=pose[1],
+                theta_rad=pose[2],
+                v_sl_mps=u[0],
+                v_sr_mps=u[1],
+            )
+        )
         u = cmd.u
         for _ in range(10):
             pose = discrete_step(pose, u, icr, 0.01, integrator=Integrator.RK4)
@@ -266,14 +297,16 @@ def test_the_ekf_restart_keeps_what_it_learnt_of_k():
     from trackmpc.slip import SlipSample
 
     for i in range(30):
-        est.add_sample(SlipSample(0.1 * i, np.array([0.04 * i, 0.0, 0.0]), np.array([0.4, 0.4]),
-                                  0.0, 0.0))
+        est.add_sample(
+            SlipSample(0.1 * i, np.array([0.04 * i, 0.0, 0.0]), np.array([0.4, 0.4]), 0.0, 0.0)
+        )
     cov, k = est.covariance, est.k
     est.restart()
     np.testing.assert_array_equal(est.covariance, cov)
     np.testing.assert_array_equal(est.k, k)
-    assert est.add_sample(SlipSample(100.0, np.array([5.0, 0.0, 0.0]), np.array([0.4, 0.4]),
-                                     0.0, 0.0))
+    assert est.add_sample(
+        SlipSample(100.0, np.array([5.0, 0.0, 0.0]), np.array([0.4, 0.4]), 0.0, 0.0)
+    )
     np.testing.assert_array_equal(est.pose, [5.0, 0.0, 0.0])  # a new time base, a new pose
 
 

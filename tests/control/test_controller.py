@@ -57,8 +57,11 @@ def assert_constraints(cmds, limit=0.6, inc=0.1):
 
 @pytest.mark.parametrize("variant", ["conventional", "improved", "improved-plus"])
 def test_constraints_hold_on_every_closed_loop_step(variant, figure_eight, closed_loop):
-    out = closed_loop(TrackingController(VEH, ControllerConfig.preset(variant), figure_eight),
-                      k_true=[0.05, 0.06, 0.04, -0.06, 0.03, 0.02], start_offset=(0.3, -0.2, 0.3))
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.preset(variant), figure_eight),
+        k_true=[0.05, 0.06, 0.04, -0.06, 0.03, 0.02],
+        start_offset=(0.3, -0.2, 0.3),
+    )
     assert_constraints(out["cmd"])
 
 
@@ -66,8 +69,9 @@ def test_improved_settles_lower_than_conventional_on_an_offset_icr_plant(figure_
     k_true = [0.0, 0.10, 0.0, -0.10, 0.0, 0.06]  # ICRs 10 cm outside the tracks, x_c = 6 cm
     errors = {}
     for variant in ("conventional", "improved", "improved-plus"):
-        out = closed_loop(TrackingController(VEH, ControllerConfig.preset(variant), figure_eight),
-                          k_true=k_true)
+        out = closed_loop(
+            TrackingController(VEH, ControllerConfig.preset(variant), figure_eight), k_true=k_true
+        )
         errors[variant] = float(np.mean(out["cte"][100:-20]))
     # Measured: conventional 1.6 cm, improved 1.2 cm.  With x_c != 0 the vehicle crabs, and the
     # paper's cost (body heading = path tangent) then leaves a lateral offset even with the exact
@@ -91,35 +95,59 @@ def measurement_faults():
     return {
         "nan_position": lambda m: Measurement(t_s=m.t_s, x_m=nan, y_m=m.y_m, theta_rad=m.theta_rad),
         "inf_heading": lambda m: Measurement(t_s=m.t_s, x_m=m.x_m, y_m=m.y_m, theta_rad=math.inf),
-        "nan_imu": lambda m: Measurement(t_s=m.t_s, x_m=m.x_m, y_m=m.y_m, theta_rad=m.theta_rad,
-                                         pitch_rad=nan, roll_rad=nan, v_sl_mps=m.v_sl_mps,
-                                         v_sr_mps=m.v_sr_mps),
+        "nan_imu": lambda m: Measurement(
+            t_s=m.t_s,
+            x_m=m.x_m,
+            y_m=m.y_m,
+            theta_rad=m.theta_rad,
+            pitch_rad=nan,
+            roll_rad=nan,
+            v_sl_mps=m.v_sl_mps,
+            v_sr_mps=m.v_sr_mps,
+        ),
         "nan_time": lambda m: Measurement(t_s=nan, x_m=m.x_m, y_m=m.y_m, theta_rad=m.theta_rad),
-        "repeated_time": lambda m: Measurement(t_s=39 * 0.1, x_m=m.x_m, y_m=m.y_m,
-                                               theta_rad=m.theta_rad),
+        "repeated_time": lambda m: Measurement(
+            t_s=39 * 0.1, x_m=m.x_m, y_m=m.y_m, theta_rad=m.theta_rad
+        ),
         "old_time": lambda m: Measurement(t_s=1.0, x_m=m.x_m, y_m=m.y_m, theta_rad=m.theta_rad),
-        "all_nan": lambda m: Measurement(t_s=nan, x_m=nan, y_m=nan, theta_rad=nan, pitch_rad=nan,
-                                         roll_rad=nan, v_sl_mps=nan, v_sr_mps=nan),
+        "all_nan": lambda m: Measurement(
+            t_s=nan,
+            x_m=nan,
+            y_m=nan,
+            theta_rad=nan,
+            pitch_rad=nan,
+            roll_rad=nan,
+            v_sl_mps=nan,
+            v_sr_mps=nan,
+        ),
     }
 
 
-EXPECTED_FAULT = {"nan_position": "gnss_position_nonfinite",
-                  "inf_heading": "gnss_heading_nonfinite",
-                  "nan_imu": "imu_nonfinite", "nan_time": "timestamp_nonfinite",
-                  "repeated_time": "timestamp_repeated", "old_time": "timestamp_out_of_order",
-                  "all_nan": "timestamp_nonfinite"}
+EXPECTED_FAULT = {
+    "nan_position": "gnss_position_nonfinite",
+    "inf_heading": "gnss_heading_nonfinite",
+    "nan_imu": "imu_nonfinite",
+    "nan_time": "timestamp_nonfinite",
+    "repeated_time": "timestamp_repeated",
+    "old_time": "timestamp_out_of_order",
+    "all_nan": "timestamp_nonfinite",
+}
 
 
 @pytest.mark.parametrize("fault", sorted(EXPECTED_FAULT))
-def test_bad_measurements_give_finite_bounded_commands_and_name_the_fault(fault, circle,
-                                                                           closed_loop):
+def test_bad_measurements_give_finite_bounded_commands_and_name_the_fault(
+    fault, circle, closed_loop
+):
     corrupt = measurement_faults()[fault]
 
     def hook(k, m):
         return corrupt(m) if 40 <= k < 45 else m
 
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), circle,
-                                         clock=FakeClock()), steps=80, measurement_hook=hook)
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), circle, clock=FakeClock()),
+        steps=80,
+        measurement_hook=hook,
+    )
     assert_constraints(out["cmd"])
     faulty = out["cmd"][40:45]
     assert all(EXPECTED_FAULT[fault] in c.faults for c in faulty)
@@ -136,16 +164,25 @@ def test_garbage_object_instead_of_measurement_does_not_raise(circle):
     assert cmd.status in (Status.STOPPED, Status.STOPPING)
 
 
-def test_solver_failure_falls_back_to_the_shifted_plan_then_feedforward_then_stop(circle,
-                                                                                   closed_loop):
+def test_solver_failure_falls_back_to_the_shifted_plan_then_feedforward_then_stop(
+    circle, closed_loop
+):
     config = ControllerConfig.improved()
-    ocp = ScriptedOcp(TrackingOcp(config.ocp, SlipMap(track_gauge_m=VEH.track_gauge_m,
-                                                      contact_length_m=VEH.contact_length_m)),
-                      fail_calls=range(30 - START_STEPS, 10_000))
+    ocp = ScriptedOcp(
+        TrackingOcp(
+            config.ocp,
+            SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m),
+        ),
+        fail_calls=range(30 - START_STEPS, 10_000),
+    )
     ctrl = TrackingController(VEH, config, circle, ocp=ocp)
     closed_loop(ctrl, steps=30)
-    m = Measurement(t_s=3.0, x_m=circle.sample(3.0).x_m, y_m=circle.sample(3.0).y_m,
-                    theta_rad=float(circle.sample(3.0).theta_rad))
+    m = Measurement(
+        t_s=3.0,
+        x_m=circle.sample(3.0).x_m,
+        y_m=circle.sample(3.0).y_m,
+        theta_rad=float(circle.sample(3.0).theta_rad),
+    )
     statuses = []
     for i in range(14):
         cmd = ctrl.step(Measurement(t_s=3.0 + 0.1 * i, x_m=m.x_m, y_m=m.y_m, theta_rad=m.theta_rad))
@@ -161,16 +198,18 @@ def test_deadline_overrun_uses_the_shifted_plan(circle, closed_loop):
     ctrl = TrackingController(VEH, ControllerConfig.improved(), circle, clock=FakeClock(0.05))
     out = closed_loop(ctrl, steps=20)
     assert all(c.deadline_missed for c in out["cmd"][START_STEPS:])
-    on_time = closed_loop(TrackingController(VEH, ControllerConfig.improved(), circle,
-                                             clock=FakeClock()), steps=20)
+    on_time = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), circle, clock=FakeClock()), steps=20
+    )
     assert not any(c.deadline_missed for c in on_time["cmd"])
     assert out["cmd"][START_STEPS].status is Status.SOLVER_FAILED_FEEDFORWARD  # no plan yet
     assert_constraints(out["cmd"])
 
 
 def test_dead_reckoning_is_bounded_then_controlled_stop_then_recovery(circle, closed_loop):
-    ctrl = TrackingController(VEH, ControllerConfig.improved(dead_reckoning_limit_s=0.5), circle,
-                              clock=FakeClock())
+    ctrl = TrackingController(
+        VEH, ControllerConfig.improved(dead_reckoning_limit_s=0.5), circle, clock=FakeClock()
+    )
     nan = math.nan
 
     def hook(k, m):
@@ -195,8 +234,9 @@ def test_configuration_errors_raise_at_construction(circle):
     with pytest.raises(ValueError, match="reference"):
         TrackingController(VEH, ControllerConfig.improved(), None)
     with pytest.raises(ValueError, match="period"):
-        TrackingController(VehicleParams(control_period_s=0.05), ControllerConfig.improved(),
-                           circle)
+        TrackingController(
+            VehicleParams(control_period_s=0.05), ControllerConfig.improved(), circle
+        )
 
 
 def test_presets_are_what_the_paper_describes():
@@ -207,8 +247,13 @@ def test_presets_are_what_the_paper_describes():
     conv, imp = ControllerConfig.preset("conventional"), ControllerConfig.preset("improved")
     from trackmpc.control.controller import InitialGuess
 
-    upgraded = replace(conv, name="improved", model=PredictionModel.TERRAIN,
-                       slip_estimation=True, input_reference=InputReference.CURVATURE,
-                       initial_guess=InitialGuess.FEEDFORWARD)
+    upgraded = replace(
+        conv,
+        name="improved",
+        model=PredictionModel.TERRAIN,
+        slip_estimation=True,
+        input_reference=InputReference.CURVATURE,
+        initial_guess=InitialGuess.FEEDFORWARD,
+    )
     assert upgraded == imp
     assert conv != imp

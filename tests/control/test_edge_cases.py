@@ -55,12 +55,16 @@ def end_distance(ref, pose):
 
 # ------------------------------------------------------------------ sharp corners
 
+
 @pytest.mark.parametrize("spacing_m", [1.0, 0.1])
 def test_sharp_corner_keeps_commands_bounded_and_the_vehicle_gets_round(spacing_m, closed_loop):
     ref = Reference.from_waypoints(corner_waypoints(spacing_m), 0.4)
     assert np.max(np.abs(ref.curvature_per_m)) > 4.0  # a curvature spike: R < 25 cm
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref), k_true=K_PLANT,
-                      steps=int(ref.duration_s / 0.1) + 60)
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), ref),
+        k_true=K_PLANT,
+        steps=int(ref.duration_s / 0.1) + 60,
+    )
     assert_limits(out["cmd"])
     assert out["cte"].max() < 0.2  # cuts the corner by a hand's width at most
     assert out["cte"][-30:].max() < 0.01  # and is back on the second leg
@@ -70,6 +74,7 @@ def test_sharp_corner_keeps_commands_bounded_and_the_vehicle_gets_round(spacing_
 
 # ------------------------------------------------------------------ end of path
 
+
 def test_vehicle_comes_to_rest_at_the_end_of_the_path_and_stays_there(closed_loop):
     ref = Reference.from_shape("straight", 0.4, length_m=4.0)
     n_path = int(ref.duration_s / 0.1)
@@ -77,10 +82,10 @@ def test_vehicle_comes_to_rest_at_the_end_of_the_path_and_stays_there(closed_loo
     out = closed_loop(ctrl, k_true=K_PLANT, steps=n_path + 150)
     assert_limits(out["cmd"])
     statuses = [c.status for c in out["cmd"]]
-    assert all(s is Status.END_OF_PATH for s in statuses[n_path + 10:])
-    assert np.all(out["u"][n_path + 20:] == 0.0)  # exactly at rest, no creeping or hunting
+    assert all(s is Status.END_OF_PATH for s in statuses[n_path + 10 :])
+    assert np.all(out["u"][n_path + 20 :] == 0.0)  # exactly at rest, no creeping or hunting
     assert end_distance(ref, out["pose"][-1]) < ctrl.config.end_of_path_tolerance_m
-    assert np.ptp(out["pose"][n_path + 20:, :2], axis=0).max() < 1e-9  # it stays there
+    assert np.ptp(out["pose"][n_path + 20 :, :2], axis=0).max() < 1e-9  # it stays there
 
 
 def test_a_vehicle_that_lags_at_the_end_still_drives_to_the_end_point(closed_loop):
@@ -94,18 +99,24 @@ def test_a_vehicle_that_lags_at_the_end_still_drives_to_the_end_point(closed_loo
 
 # ------------------------------------------------------------------ far off the path
 
+
 def settle_time_s(cte, tol=0.03):
     """Time after which the cross-track error stays below ``tol`` (s)."""
     bad = np.flatnonzero(cte > tol)
     return 0.1 * (bad[-1] + 1) if bad.size else 0.0
 
 
-@pytest.mark.parametrize("resync,limit_s", [(1.0, 18.0), (None, 35.0)],
-                         ids=["resync", "time-indexed"])
-@pytest.mark.parametrize("offset", [(0.0, -3.0, 0.0), (0.0, 0.0, math.pi), (0.0, -3.0, math.pi)],
-                         ids=["3m-lateral", "facing-backwards", "both"])
-def test_start_far_off_the_path_or_backwards_converges_within_the_limits(offset, resync, limit_s,
-                                                                         closed_loop):
+@pytest.mark.parametrize(
+    "resync,limit_s", [(1.0, 18.0), (None, 35.0)], ids=["resync", "time-indexed"]
+)
+@pytest.mark.parametrize(
+    "offset",
+    [(0.0, -3.0, 0.0), (0.0, 0.0, math.pi), (0.0, -3.0, math.pi)],
+    ids=["3m-lateral", "facing-backwards", "both"],
+)
+def test_start_far_off_the_path_or_backwards_converges_within_the_limits(
+    offset, resync, limit_s, closed_loop
+):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)  # offsets point away from the centre
     ctrl = TrackingController(VEH, ControllerConfig.improved(resync_distance_m=resync), ref)
     out = closed_loop(ctrl, k_true=K_PLANT, steps=int(ref.duration_s / 0.1), start_offset=offset)
@@ -125,9 +136,16 @@ def held_then_released(config, hold_steps=60, steps=300):
     pose = np.zeros(3)
     cmds, cte = [], []
     for k in range(steps):
-        cmd = ctrl.step(Measurement(t_s=0.1 * k, x_m=pose[0], y_m=pose[1],
-                                    theta_rad=float(wrap_angle(pose[2])), v_sl_mps=0.0,
-                                    v_sr_mps=0.0))
+        cmd = ctrl.step(
+            Measurement(
+                t_s=0.1 * k,
+                x_m=pose[0],
+                y_m=pose[1],
+                theta_rad=float(wrap_angle(pose[2])),
+                v_sl_mps=0.0,
+                v_sr_mps=0.0,
+            )
+        )
         cmds.append(cmd)
         if k >= hold_steps:
             icr = SLIP_MAP.icr(np.zeros(6), cmd.u[0], cmd.u[1])
@@ -149,8 +167,10 @@ def test_resync_keeps_a_held_back_vehicle_from_cutting_the_next_turn():
 def test_resync_is_inactive_in_normal_tracking(closed_loop):
     ref = Reference.from_shape("figure_eight", 0.4, radius_m=3.0)
     a = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref), k_true=K_PLANT)
-    b = closed_loop(TrackingController(VEH, ControllerConfig.improved(resync_distance_m=None),
-                                       ref), k_true=K_PLANT)
+    b = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(resync_distance_m=None), ref),
+        k_true=K_PLANT,
+    )
     np.testing.assert_array_equal(a["u"], b["u"])  # the paper's behaviour, bit for bit
 
 
@@ -192,9 +212,18 @@ def test_cusp_detection_names_the_reversal_point():
 # ------------------------------------------------------------------ screen: gates reopen,
 # faults are not adopted
 
+
 def m(t, x=0.0, y=0.0, th=0.0, pitch=0.0, roll=0.0):
-    return Measurement(t_s=t, x_m=x, y_m=y, theta_rad=th, pitch_rad=pitch, roll_rad=roll,
-                       v_sl_mps=0.3, v_sr_mps=0.3)
+    return Measurement(
+        t_s=t,
+        x_m=x,
+        y_m=y,
+        theta_rad=th,
+        pitch_rad=pitch,
+        roll_rad=roll,
+        v_sl_mps=0.3,
+        v_sr_mps=0.3,
+    )
 
 
 def test_a_persistent_heading_flip_is_never_adopted_but_the_position_is_used():
@@ -221,11 +250,24 @@ def test_a_bogus_future_timestamp_does_not_lock_the_controller_out(closed_loop):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)
 
     def hook(k, meas):
-        return Measurement(t_s=1e9, x_m=meas.x_m, y_m=meas.y_m, theta_rad=meas.theta_rad,
-                           v_sl_mps=meas.v_sl_mps, v_sr_mps=meas.v_sr_mps) if k == 40 else meas
+        return (
+            Measurement(
+                t_s=1e9,
+                x_m=meas.x_m,
+                y_m=meas.y_m,
+                theta_rad=meas.theta_rad,
+                v_sl_mps=meas.v_sl_mps,
+                v_sr_mps=meas.v_sr_mps,
+            )
+            if k == 40
+            else meas
+        )
 
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref,
-                                         clock=FakeClock()), steps=120, measurement_hook=hook)
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock()),
+        steps=120,
+        measurement_hook=hook,
+    )
     assert_limits(out["cmd"])
     faults = [f for c in out["cmd"][40:50] for f in c.faults]
     assert "timestamp_jump" in faults and "timestamp_resynced" in faults
@@ -248,8 +290,9 @@ def test_a_real_attitude_change_after_an_imu_outage_is_reaccepted():
     screen.screen(m(0.0), None)
     nan = math.nan
     for k in range(1, 20):  # IMU out while the vehicle drives onto a 15 deg side slope
-        screen.screen(Measurement(t_s=0.1 * k, x_m=0, y_m=0, theta_rad=0, pitch_rad=nan,
-                                  roll_rad=nan), None)
+        screen.screen(
+            Measurement(t_s=0.1 * k, x_m=0, y_m=0, theta_rad=0, pitch_rad=nan, roll_rad=nan), None
+        )
     roll = math.radians(15.0)
     results = [screen.screen(m(2.0 + 0.1 * k, roll=roll), None) for k in range(6)]
     assert results[0].attitude is None and "imu_spike" in results[0].faults
@@ -267,12 +310,17 @@ def test_implausible_positions_are_not_used():
 
 # ------------------------------------------------------------------ solver fallbacks are bounded
 
+
 def test_open_loop_fallbacks_are_bounded_in_time_then_stop_then_recover(closed_loop):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)
     config = ControllerConfig.improved(fallback_limit_s=1.5)
-    ocp = ScriptedOcp(TrackingOcp(config.ocp, SlipMap(track_gauge_m=VEH.track_gauge_m,
-                                                      contact_length_m=VEH.contact_length_m)),
-                      fail_calls=range(40 - START_STEPS, 80 - START_STEPS))  # steps 40-79 fail
+    ocp = ScriptedOcp(
+        TrackingOcp(
+            config.ocp,
+            SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m),
+        ),
+        fail_calls=range(40 - START_STEPS, 80 - START_STEPS),
+    )  # steps 40-79 fail
     ctrl = TrackingController(VEH, config, ref, ocp=ocp, clock=FakeClock())
     out = closed_loop(ctrl, steps=130)
     assert_limits(out["cmd"])
@@ -302,8 +350,7 @@ def test_stopping_freezes_the_reference_so_the_vehicle_resumes_where_it_stopped(
     nan = math.nan
 
     def hook(k, meas):  # a 6 s GNSS outage: 1 s dead reckoning, then a stop
-        return Measurement(t_s=meas.t_s, x_m=nan, y_m=nan, theta_rad=nan) if 40 <= k < 100 \
-            else meas
+        return Measurement(t_s=meas.t_s, x_m=nan, y_m=nan, theta_rad=nan) if 40 <= k < 100 else meas
 
     out = closed_loop(ctrl, steps=160, measurement_hook=hook)
     assert_limits(out["cmd"])
@@ -318,8 +365,9 @@ def test_an_internal_error_stops_within_the_limits_and_tracking_recovers(closed_
     config = ControllerConfig.improved()
     slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m)
     # a bug that bites on steps 40-59 (an exception nobody catches below the supervisor)
-    estimator = ScriptedEstimator(LMSlipEstimator(slip_map, config.estimator),
-                                  range(40 - START_STEPS, 60 - START_STEPS))
+    estimator = ScriptedEstimator(
+        LMSlipEstimator(slip_map, config.estimator), range(40 - START_STEPS, 60 - START_STEPS)
+    )
     ctrl = TrackingController(VEH, config, ref, estimator=estimator, clock=FakeClock())
     out = closed_loop(ctrl, steps=100)
     assert_limits(out["cmd"])
@@ -334,7 +382,12 @@ def test_a_failing_solve_observer_does_not_stop_the_vehicle(closed_loop):
     def observer(*args):
         raise RuntimeError("broken logger")
 
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref,
-                                         solve_observer=observer, clock=FakeClock()), steps=30)
-    assert all(c.status is Status.OK and "observer_failed" in c.faults
-               for c in out["cmd"][START_STEPS:])
+    out = closed_loop(
+        TrackingController(
+            VEH, ControllerConfig.improved(), ref, solve_observer=observer, clock=FakeClock()
+        ),
+        steps=30,
+    )
+    assert all(
+        c.status is Status.OK and "observer_failed" in c.faults for c in out["cmd"][START_STEPS:]
+    )

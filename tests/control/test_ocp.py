@@ -14,9 +14,13 @@ def random_problem(rng):
     th = kappa * v * t
     ref = np.stack([np.cumsum(v * np.cos(th) * 0.1), np.cumsum(v * np.sin(th) * 0.1), th], 1)
     params = OcpParameters(
-        pose=rng.normal(0.0, [0.1, 0.1, 0.1]), last_input=rng.uniform(0.0, 0.6, 2),
-        reference_poses=ref, input_reference=np.full((NC, 2), v) * rng.integers(0, 2),
-        attitude=rng.normal(0.0, 0.05, (NP, 2)), slip_k=rng.normal(0.0, 0.03, 6))
+        pose=rng.normal(0.0, [0.1, 0.1, 0.1]),
+        last_input=rng.uniform(0.0, 0.6, 2),
+        reference_poses=ref,
+        input_reference=np.full((NC, 2), v) * rng.integers(0, 2),
+        attitude=rng.normal(0.0, 0.05, (NP, 2)),
+        slip_k=rng.normal(0.0, 0.03, 6),
+    )
     return params, np.full((NC, 2), v)
 
 
@@ -61,10 +65,14 @@ def test_cost_matches_an_independent_numpy_evaluation(ocp):
         v_x, v_y, om = body_velocity(u[0], u[1], icr)
         b, g = params.attitude[i]
         th = pose[2]
-        xd = (np.cos(th) * np.cos(b) * v_x
-              + (np.cos(th) * np.sin(b) * np.sin(g) - np.sin(th) * np.cos(g)) * v_y)
-        yd = (np.sin(th) * np.cos(b) * v_x
-              + (np.sin(th) * np.sin(b) * np.sin(g) + np.cos(th) * np.cos(g)) * v_y)
+        xd = (
+            np.cos(th) * np.cos(b) * v_x
+            + (np.cos(th) * np.sin(b) * np.sin(g) - np.sin(th) * np.cos(g)) * v_y
+        )
+        yd = (
+            np.sin(th) * np.cos(b) * v_x
+            + (np.sin(th) * np.sin(b) * np.sin(g) + np.cos(th) * np.cos(g)) * v_y
+        )
         pose = pose + 0.1 * np.array([xd, yd, om])
         e = pose - params.reference_poses[i]
         e[2] = np.arctan2(np.sin(e[2]), np.cos(e[2]))
@@ -86,10 +94,14 @@ def test_slack_is_zero_when_feasible_and_positive_only_when_forced(ocp):
     # Forced: the last command lies 0.3 m/s outside the amplitude limit (e.g. after the limits
     # were tightened): |u0| <= 0.6 and |u0 - 0.9| <= 0.1 cannot both hold, so eps = 0.2.
     params, guess = random_problem(rng)
-    forced = OcpParameters(pose=params.pose, last_input=np.array([0.9, 0.5]),
-                           reference_poses=params.reference_poses,
-                           input_reference=params.input_reference, attitude=params.attitude,
-                           slip_k=params.slip_k)
+    forced = OcpParameters(
+        pose=params.pose,
+        last_input=np.array([0.9, 0.5]),
+        reference_poses=params.reference_poses,
+        input_reference=params.input_reference,
+        attitude=params.attitude,
+        slip_k=params.slip_k,
+    )
     sol = ocp.solve(forced, guess)
     ipopt = ocp.solve(forced, guess, solver=SolverKind.IPOPT)
     assert sol.slack == pytest.approx(0.2, abs=1e-9)
@@ -154,8 +166,12 @@ def test_the_ocp_bounds_and_the_violation_rule_define_the_same_feasible_set(ocp)
         z = np.append(plan.ravel(), 0.0)
         _, lbx, ubx, lba, uba = ocp.prepare(plan, params)
         rows = ocp.increment_rows @ z
-        in_ocp = bool(np.all(z >= lbx - 1e-9) and np.all(z <= ubx + 1e-9)
-                      and np.all(rows >= lba - 1e-9) and np.all(rows <= uba + 1e-9))
+        in_ocp = bool(
+            np.all(z >= lbx - 1e-9)
+            and np.all(z <= ubx + 1e-9)
+            and np.all(rows >= lba - 1e-9)
+            and np.all(rows <= uba + 1e-9)
+        )
         ok = not np.any(command_violations(plan, lim, initial=params.last_input))
         assert in_ocp == ok
         agreed[ok] += 1

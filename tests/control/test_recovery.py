@@ -43,9 +43,15 @@ class BadEstimator(LMSlipEstimator):
         if not real.updated:
             return real
         self.k = K_BAD.copy()
-        return SlipEstimate(k=K_BAD.copy(), iterations=5, cost=0.5 * real.initial_cost,
-                            initial_cost=real.initial_cost, converged=True,
-                            reason=StopReason.GRADIENT, updated=True)
+        return SlipEstimate(
+            k=K_BAD.copy(),
+            iterations=5,
+            cost=0.5 * real.initial_cost,
+            initial_cost=real.initial_cost,
+            converged=True,
+            reason=StopReason.GRADIENT,
+            updated=True,
+        )
 
 
 def lockout_controller(ref):
@@ -62,11 +68,11 @@ def test_the_lockout_sequence_of_issue_14_recovers_with_healthy_gnss():
     GNSS heading was rejected as an outlier, the controller stopped (no_usable_pose) and, with
     the dead-reckoned heading frozen ~180 deg from the truth, stayed stopped for good with perfect
     sensors (measured on the code before issue 14: 701 of 717 steps no_usable_pose)."""
-    ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=6.0,
-                               row_spacing_m=3.0)
+    ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=6.0, row_spacing_m=3.0)
     steps = int(ref.duration_s / 0.1) + 300
-    out = run_closed_loop(lockout_controller(ref), k_true=K_LOADED, steps=steps,
-                          start_offset=(0.0, 0.0, math.pi))
+    out = run_closed_loop(
+        lockout_controller(ref), k_true=K_LOADED, steps=steps, start_offset=(0.0, 0.0, math.pi)
+    )
     statuses = [c.status for c in out["cmd"]]
     faults = Counter(f for c in out["cmd"] for f in c.faults)
     assert faults["no_usable_pose"] < 20, faults
@@ -115,9 +121,13 @@ def drive_straight(screen, headings, predicted_heading, speed=0.4, x0=0.0):
     results = []
     for i, th in enumerate(headings):
         x = x0 + speed * 0.1 * (i + 1)
-        results.append(screen.screen(screen_m(0.1 * (i + 1), x=x, th=th, v=speed),
-                                     np.array([x, 0.0, predicted_heading]),
-                                     np.full(2, speed)))
+        results.append(
+            screen.screen(
+                screen_m(0.1 * (i + 1), x=x, th=th, v=speed),
+                np.array([x, 0.0, predicted_heading]),
+                np.full(2, speed),
+            )
+        )
     return results
 
 
@@ -148,8 +158,9 @@ def test_the_first_fix_is_gated_by_the_next_ones():
     screen = MeasurementScreen(cfg, 0.1)
     outlier = screen.screen(screen_m(0.0, x=2.0), None)  # multipath on the very first fix
     assert outlier.pose is None and "gnss_initialising" in outlier.faults
-    results = [screen.screen(screen_m(0.1 * k), None)
-               for k in range(1, cfg.initial_fix_samples + 1)]
+    results = [
+        screen.screen(screen_m(0.1 * k), None) for k in range(1, cfg.initial_fix_samples + 1)
+    ]
     assert [r.full_fix for r in results] == [False] * (cfg.initial_fix_samples - 1) + [True]
     assert results[-1].pose[0] == 0.0
 
@@ -158,11 +169,22 @@ def test_the_controller_holds_still_until_the_first_fixes_agree(closed_loop):
     ref = Reference.from_shape("straight", 0.4, length_m=4.0)
 
     def hook(k, meas):  # the first fix is 2 m off
-        return Measurement(t_s=meas.t_s, x_m=meas.x_m + 2.0, y_m=meas.y_m, theta_rad=0.3,
-                           v_sl_mps=0.0, v_sr_mps=0.0) if k == 0 else meas
+        return (
+            Measurement(
+                t_s=meas.t_s,
+                x_m=meas.x_m + 2.0,
+                y_m=meas.y_m,
+                theta_rad=0.3,
+                v_sl_mps=0.0,
+                v_sr_mps=0.0,
+            )
+            if k == 0
+            else meas
+        )
 
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref), steps=40,
-                      measurement_hook=hook)
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), ref), steps=40, measurement_hook=hook
+    )
     n = ScreenConfig().initial_fix_samples
     assert np.all(out["u"][:n] == 0.0)
     first = out["cmd"][n]
@@ -180,14 +202,22 @@ def test_a_heading_flipped_at_start_up_is_corrected_once_the_vehicle_moves(close
 
     def hook(k, meas):
         if k < 20:
-            return Measurement(t_s=meas.t_s, x_m=meas.x_m, y_m=meas.y_m,
-                               theta_rad=float(wrap_angle(meas.theta_rad + math.pi)),
-                               v_sl_mps=meas.v_sl_mps, v_sr_mps=meas.v_sr_mps)
+            return Measurement(
+                t_s=meas.t_s,
+                x_m=meas.x_m,
+                y_m=meas.y_m,
+                theta_rad=float(wrap_angle(meas.theta_rad + math.pi)),
+                v_sl_mps=meas.v_sl_mps,
+                v_sr_mps=meas.v_sr_mps,
+            )
         return meas
 
     steps = int(ref.duration_s / 0.1) + 150
-    out = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref), steps=steps,
-                      measurement_hook=hook)
+    out = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), ref),
+        steps=steps,
+        measurement_hook=hook,
+    )
     faults = Counter(f for c in out["cmd"] for f in c.faults)
     assert faults["gnss_heading_outlier"] >= 1  # the true heading, pi from the believed one
     assert faults["gnss_reinitialised"] + faults["heading_from_course"] >= 1
@@ -207,8 +237,14 @@ def test_dead_reckoning_integrates_over_the_measurement_timestamps():
     for k in range(120):
         outage = 60 <= k < 65
         nan = math.nan
-        meas = Measurement(t_s=t, x_m=nan if outage else pose[0], y_m=nan if outage else pose[1],
-                           theta_rad=nan if outage else pose[2], v_sl_mps=u[0], v_sr_mps=u[1])
+        meas = Measurement(
+            t_s=t,
+            x_m=nan if outage else pose[0],
+            y_m=nan if outage else pose[1],
+            theta_rad=nan if outage else pose[2],
+            v_sl_mps=u[0],
+            v_sr_mps=u[1],
+        )
         cmd = ctrl.step(meas)
         if outage:
             errors.append(abs(cmd.predicted_poses[0][0] - pose[0]))

@@ -17,30 +17,21 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.estimate_guard import (
-    estimate_problem,
-    fallback_estimate,
-    path_turning_ratio,
-)
+from trackmpc.control.estimate_guard import estimate_problem, fallback_estimate, path_turning_ratio
 from trackmpc.control.supervisor import TrackingLossReaction
 from trackmpc.control.tracking_loss import TrackingLossMonitor, slow_down
 from trackmpc.kinematics import Integrator, discrete_step
-from trackmpc.slip import (
-    LMSlipEstimator,
-    SlipEstimate,
-    SlipMap,
-    SlipSample,
-    StopReason,
-    WindowData,
-)
+from trackmpc.slip import LMSlipEstimator, SlipEstimate, SlipMap, SlipSample, StopReason, WindowData
 
 VEH = VehicleParams()
-SLIP_MAP = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m,
-                   max_yaw_rate_gain=1.0)
+SLIP_MAP = SlipMap(
+    track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m, max_yaw_rate_gain=1.0
+)
 K_PLANT = np.array([0.05, 0.06, 0.04, -0.06, 0.03, 0.02])
 
 
 # ------------------------------------------------------------------ tracking loss
+
 
 def test_path_errors_are_the_cross_track_and_heading_error_at_the_closest_point():
     ref = Reference.from_shape("straight", 0.4, length_m=10.0)
@@ -61,10 +52,15 @@ def lateral_start(reaction, steps=200, **overrides):
     """A straight path, the vehicle starting 3 m to its right (re-sync off: pure pursuit of the
     timed reference)."""
     ref = Reference.from_shape("straight", 0.4, length_m=20.0)
-    config = ControllerConfig.improved(tracking_loss_reaction=reaction, resync_distance_m=None,
-                                       **overrides)
-    return run_closed_loop(TrackingController(VEH, config, ref), k_true=K_PLANT, steps=steps,
-                           start_offset=(0.0, -3.0, 0.0))
+    config = ControllerConfig.improved(
+        tracking_loss_reaction=reaction, resync_distance_m=None, **overrides
+    )
+    return run_closed_loop(
+        TrackingController(VEH, config, ref),
+        k_true=K_PLANT,
+        steps=steps,
+        start_offset=(0.0, -3.0, 0.0),
+    )
 
 
 def test_tracking_loss_is_reported_after_the_configured_time_and_clears_on_the_path():
@@ -99,12 +95,22 @@ def test_stop_holds_the_vehicle_while_lost_and_resumes_when_the_pose_is_back():
     config = ControllerConfig.improved(tracking_loss_reaction=TrackingLossReaction.STOP)
 
     def hook(k, meas):
-        return Measurement(t_s=meas.t_s, x_m=meas.x_m, y_m=meas.y_m + 2.0,
-                           theta_rad=meas.theta_rad, v_sl_mps=meas.v_sl_mps,
-                           v_sr_mps=meas.v_sr_mps) if 30 <= k < 90 else meas
+        return (
+            Measurement(
+                t_s=meas.t_s,
+                x_m=meas.x_m,
+                y_m=meas.y_m + 2.0,
+                theta_rad=meas.theta_rad,
+                v_sl_mps=meas.v_sl_mps,
+                v_sr_mps=meas.v_sr_mps,
+            )
+            if 30 <= k < 90
+            else meas
+        )
 
-    out = run_closed_loop(TrackingController(VEH, config, ref), k_true=K_PLANT, steps=200,
-                          measurement_hook=hook)
+    out = run_closed_loop(
+        TrackingController(VEH, config, ref), k_true=K_PLANT, steps=200, measurement_hook=hook
+    )
     statuses = [c.status for c in out["cmd"]]
     assert "tracking_lost" in out["cmd"][60].faults
     assert statuses[80] is Status.STOPPED and np.all(out["u"][70:90] == 0.0)
@@ -114,6 +120,7 @@ def test_stop_holds_the_vehicle_while_lost_and_resumes_when_the_pose_is_back():
 
 
 # ------------------------------------------------------------------ divergence guard
+
 
 def window_of(k, u_left, u_right, seed=0, n=20):
     """A window of n noise-free-ish samples of an Eq. 5 vehicle with geometry k."""
@@ -131,8 +138,15 @@ def window_of(k, u_left, u_right, seed=0, n=20):
 
 
 def estimate(k, cost=1.0, initial=2.0):
-    return SlipEstimate(k=np.asarray(k, float), iterations=5, cost=cost, initial_cost=initial,
-                        converged=True, reason=StopReason.GRADIENT, updated=True)
+    return SlipEstimate(
+        k=np.asarray(k, float),
+        iterations=5,
+        cost=cost,
+        initial_cost=initial,
+        converged=True,
+        reason=StopReason.GRADIENT,
+        updated=True,
+    )
 
 
 GUARD = {"max_slip_parameter": 2.0, "turning_ratio": 0.34, "yaw_rate_tolerance_radps": 0.02}
@@ -143,8 +157,9 @@ def test_the_guard_accepts_the_true_geometry_and_names_each_problem():
     assert estimate_problem(SLIP_MAP, estimate(K_PLANT), window, **GUARD) is None
     assert estimate_problem(SLIP_MAP, estimate(np.full(6, np.nan)), window, **GUARD) == "nonfinite"
     assert estimate_problem(SLIP_MAP, estimate(np.full(6, 3.0)), window, **GUARD) == "too_large"
-    assert estimate_problem(SLIP_MAP, estimate(K_PLANT, cost=3.0), window, **GUARD) == \
-        "cost_increased"
+    assert (
+        estimate_problem(SLIP_MAP, estimate(K_PLANT, cost=3.0), window, **GUARD) == "cost_increased"
+    )
     # 4x the ideal yaw rate: outside the yaw-rate gain bound
     k_fast = [0.0, -0.255, 0.0, 0.255, 0.0, 0.0]
     assert estimate_problem(SLIP_MAP, estimate(k_fast), window, **GUARD) == "nonphysical"
@@ -153,22 +168,32 @@ def test_the_guard_accepts_the_true_geometry_and_names_each_problem():
     k_extrapolates = [0.0, 0.0, 0.0, 0.0, -1.85, 0.54]
     right_turn = window_of(np.zeros(6), 0.45, 0.3)
     assert SLIP_MAP.is_physical(k_extrapolates, [0.45], [0.3])
-    assert estimate_problem(SLIP_MAP, estimate(k_extrapolates), right_turn, **GUARD) == \
-        "nonphysical"
+    assert (
+        estimate_problem(SLIP_MAP, estimate(k_extrapolates), right_turn, **GUARD) == "nonphysical"
+    )
     # physical, but the vehicle turned 25 % slower than this geometry says
     k_wide = [0.0, 0.12, 0.0, -0.12, 0.0, 0.0]
-    assert estimate_problem(SLIP_MAP, estimate(k_wide), window_of(np.zeros(6), 0.3, 0.45),
-                            **GUARD) == "yaw_rate_disagrees"
+    assert (
+        estimate_problem(SLIP_MAP, estimate(k_wide), window_of(np.zeros(6), 0.3, 0.45), **GUARD)
+        == "yaw_rate_disagrees"
+    )
 
 
 def test_the_guard_falls_back_to_the_last_good_estimate_or_the_prior():
     window = window_of(K_PLANT, 0.3, 0.45)
-    np.testing.assert_array_equal(fallback_estimate(SLIP_MAP, K_PLANT, window, turning_ratio=0.34,
-                                                    yaw_rate_tolerance_radps=0.02), K_PLANT)
+    np.testing.assert_array_equal(
+        fallback_estimate(
+            SLIP_MAP, K_PLANT, window, turning_ratio=0.34, yaw_rate_tolerance_radps=0.02
+        ),
+        K_PLANT,
+    )
     contradicted = [0.0, 0.2, 0.0, -0.2, 0.0, 0.0]  # the window shows a faster turn
-    np.testing.assert_array_equal(fallback_estimate(SLIP_MAP, contradicted, window,
-                                                    turning_ratio=0.34,
-                                                    yaw_rate_tolerance_radps=0.02), np.zeros(6))
+    np.testing.assert_array_equal(
+        fallback_estimate(
+            SLIP_MAP, contradicted, window, turning_ratio=0.34, yaw_rate_tolerance_radps=0.02
+        ),
+        np.zeros(6),
+    )
 
 
 def test_path_turning_ratio():
@@ -191,12 +216,10 @@ class WildEstimator(LMSlipEstimator):
 
 
 def test_a_diverging_estimate_never_reaches_the_model():
-    ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=5.0,
-                               row_spacing_m=3.0)
+    ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=5.0, row_spacing_m=3.0)
     config = ControllerConfig.preset("improved-paper-lm", estimator_guard=True)
     slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m)
-    ctrl = TrackingController(VEH, config, ref,
-                              estimator=WildEstimator(slip_map, config.estimator))
+    ctrl = TrackingController(VEH, config, ref, estimator=WildEstimator(slip_map, config.estimator))
     out = run_closed_loop(ctrl, k_true=K_PLANT, steps=int(ref.duration_s / 0.1) + 30)
     used = np.array([c.slip_k for c in out["cmd"]])
     assert not np.any(np.all(used == WildEstimator.WILD, axis=1))

@@ -11,4 +11,3 @@ from trackmpc.sim.simulate import simulate
 def paper_run():
     """5 s of the paper-sim scenario (seeded), the log every MCAP test writes."""
     return simulate("paper-sim", duration_s=5)
-

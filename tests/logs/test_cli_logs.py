@@ -18,8 +18,9 @@ K_TRUE = np.array([0.05, 0.08, -0.04, -0.06, 0.02, 0.03])
 def scenario(tmp_path_factory):
     """paper-sim, 6 s, with a deadline no machine misses (replay is then exact)."""
     path = tmp_path_factory.mktemp("scenario") / "short.yaml"
-    path.write_text("name: short\nextends: paper-sim\nduration_s: 6.0\n"
-                    "controller: {deadline_s: 5.0}\n")
+    path.write_text(
+        "name: short\nextends: paper-sim\nduration_s: 6.0\ncontroller: {deadline_s: 5.0}\n"
+    )
     return path
 
 
@@ -28,13 +29,23 @@ def _json(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
-def test_simulate_mcap_opens_with_the_mcap_reader_and_replays_exactly(scenario, tmp_path,
-                                                                      capsys):
+def test_simulate_mcap_opens_with_the_mcap_reader_and_replays_exactly(scenario, tmp_path, capsys):
     from mcap.reader import make_reader
 
     path = tmp_path / "run.mcap"
-    out = _json(capsys, ["simulate", str(scenario), "--mcap", str(path), "--json", "--quiet",
-                         "--out", str(tmp_path / "out")])
+    out = _json(
+        capsys,
+        [
+            "simulate",
+            str(scenario),
+            "--mcap",
+            str(path),
+            "--json",
+            "--quiet",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+    )
     assert out["mcap"] == str(path)
     with path.open("rb") as fh:
         reader = make_reader(fh)
@@ -50,8 +61,9 @@ def test_simulate_mcap_opens_with_the_mcap_reader_and_replays_exactly(scenario, 
 
     same = _json(capsys, ["replay", str(path), "--json"])
     assert same["identical"] and same["steps"] == 60 and same["diverging_steps"] == 0
-    other = _json(capsys, ["replay", str(path), "--variant", "conventional", "--json",
-                           "--tolerance", "0.001"])
+    other = _json(
+        capsys, ["replay", str(path), "--variant", "conventional", "--json", "--tolerance", "0.001"]
+    )
     assert not other["identical"] and other["diverging_steps"] > 0
     assert other["controller"] == "conventional"
     assert main(["replay", str(path), "--variant", "no-such-controller"]) == 2
@@ -61,8 +73,20 @@ def test_simulate_mcap_opens_with_the_mcap_reader_and_replays_exactly(scenario, 
 def test_identify_recovers_a_known_slip_map_within_its_error_bars(tmp_path, capsys):
     log_path = eq5_log(K_TRUE, duration_s=300.0, seed=11).save(tmp_path / "eq5.parquet")
     prior_path, plot = tmp_path / "prior.yaml", tmp_path / "fit.png"
-    doc = _json(capsys, ["identify", str(log_path), "--out", str(prior_path), "--plot",
-                         str(plot), "--bootstrap", "300", "--json"])
+    doc = _json(
+        capsys,
+        [
+            "identify",
+            str(log_path),
+            "--out",
+            str(prior_path),
+            "--plot",
+            str(plot),
+            "--bootstrap",
+            "300",
+            "--json",
+        ],
+    )
     k, std = np.array(doc["k"]), np.array(doc["std"])
     assert np.all(np.abs(k - K_TRUE) <= 3.0 * std), (k - K_TRUE) / std
     assert np.all(std < 0.02)

@@ -36,10 +36,12 @@ def noisy_logs():
 
 
 def test_noise_free_log_gives_the_true_k():
-    log = eq5_log(K_TRUE, duration_s=120.0, position_sigma_m=0, heading_sigma_rad=0,
-                  imu_sigma_rad=0)
-    fit = identify_slip(log, IdentifyConfig(bootstrap_samples=0,
-                                            error_bars=ErrorBars.JACOBIAN)).overall
+    log = eq5_log(
+        K_TRUE, duration_s=120.0, position_sigma_m=0, heading_sigma_rad=0, imu_sigma_rad=0
+    )
+    fit = identify_slip(
+        log, IdentifyConfig(bootstrap_samples=0, error_bars=ErrorBars.JACOBIAN)
+    ).overall
     np.testing.assert_allclose(fit.k, K_TRUE, atol=1e-5)
     assert fit.converged and fit.rms_position_m < 1e-5
     assert fit.ideal_rms_position_m > 100 * fit.rms_position_m
@@ -65,8 +67,12 @@ def test_optimum_and_jacobian_match_scipy_with_finite_differences(noisy_logs):
     estimator = LMSlipEstimator(SlipMap(), LMConfig(window_samples=config.window_samples))
     windows = [w for w, _ in log_windows(log, config.window_samples, estimator)]
     assert len(windows) == fit.windows
-    oracle = optimize.least_squares(lambda k: batch_residual(estimator, windows, k),
-                                    np.full(6, 0.01), jac="3-point", method="lm")
+    oracle = optimize.least_squares(
+        lambda k: batch_residual(estimator, windows, k),
+        np.full(6, 0.01),
+        jac="3-point",
+        method="lm",
+    )
     np.testing.assert_allclose(fit.k, oracle.x, atol=1e-6)
     r = oracle.fun
     s2 = r @ r / (r.size - 6)
@@ -85,8 +91,9 @@ def test_segments_are_fitted_separately():
         fit = result.segments[label]
         assert np.all(np.abs(fit.k - k) <= 3 * fit.std), (label, fit.k, fit.std)
     # the windows straddling the change of label are not used
-    assert result.segments["50kg"].windows + result.segments["100kg"].windows == \
-        result.overall.windows
+    assert (
+        result.segments["50kg"].windows + result.segments["100kg"].windows == result.overall.windows
+    )
     with pytest.raises(ValueError, match="labels"):
         identify_slip(log, labels="no_such_column")
 

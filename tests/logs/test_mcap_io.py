@@ -12,22 +12,15 @@ from mcap_ros2.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
 from trackmpc.logs.frames import euler_from_quaternion, quaternion_from_euler
-from trackmpc.logs.mcap_io import (
-    TOPICS,
-    MeasurementSource,
-    load_log,
-    read_mcap,
-    write_mcap,
-)
-from trackmpc.logs.msgdefs import (
-    embedded_definitions,
-    installed_definition,
-    message_definition,
-)
+from trackmpc.logs.mcap_io import TOPICS, MeasurementSource, load_log, read_mcap, write_mcap
+from trackmpc.logs.msgdefs import embedded_definitions, installed_definition, message_definition
 from trackmpc.sim.runlog import COLUMNS, RunLog
 
-ANGLES = [c for c in COLUMNS if c.startswith(("true_", "ref_")) and
-          c.endswith(("theta_rad", "pitch_rad", "roll_rad"))]
+ANGLES = [
+    c
+    for c in COLUMNS
+    if c.startswith(("true_", "ref_")) and c.endswith(("theta_rad", "pitch_rad", "roll_rad"))
+]
 
 
 def _decoded(path):
@@ -71,13 +64,25 @@ def test_written_file_reads_with_the_mcap_reader(paper_run, tmp_path):
     odom = [d for _, d in by_topic["/trackmpc/odom/true"]]
     assert odom[0].header.frame_id == "map" and odom[0].child_frame_id == "base_link"
     np.testing.assert_array_equal([o.pose.pose.position.x for o in odom], paper_run["true_x_m"])
-    np.testing.assert_array_equal([o.twist.twist.angular.z for o in odom],
-                                  paper_run["true_omega_radps"])
+    np.testing.assert_array_equal(
+        [o.twist.twist.angular.z for o in odom], paper_run["true_omega_radps"]
+    )
     # orientation: checked against SciPy's intrinsic Z-Y-X rotation (an independent oracle)
-    q = np.array([[o.pose.pose.orientation.x, o.pose.pose.orientation.y,
-                   o.pose.pose.orientation.z, o.pose.pose.orientation.w] for o in odom])
-    euler = np.stack([paper_run["true_theta_rad"], paper_run["true_pitch_rad"],
-                      paper_run["true_roll_rad"]], axis=1)
+    q = np.array(
+        [
+            [
+                o.pose.pose.orientation.x,
+                o.pose.pose.orientation.y,
+                o.pose.pose.orientation.z,
+                o.pose.pose.orientation.w,
+            ]
+            for o in odom
+        ]
+    )
+    euler = np.stack(
+        [paper_run["true_theta_rad"], paper_run["true_pitch_rad"], paper_run["true_roll_rad"]],
+        axis=1,
+    )
     ref_q = Rotation.from_euler("ZYX", euler).as_quat()
     np.testing.assert_allclose(np.abs(np.sum(q * ref_q, axis=1)), 1.0, atol=1e-12)
     times = [ns for ns, _ in by_topic["/trackmpc/cmd"]]
@@ -159,8 +164,12 @@ def test_definitions_include_their_dependencies(type_name):
 
     assert type_name in generate_dynamic(type_name, text)
     if type_name.endswith("Odometry"):
-        for dep in ("std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Quaternion",
-                    "geometry_msgs/TwistWithCovariance"):
+        for dep in (
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/TwistWithCovariance",
+        ):
             assert f"MSG: {dep}\n" in text
 
 
@@ -177,12 +186,16 @@ def test_fix_quality_and_sigma_round_trip(tmp_path):
     """The receiver's flag and sigma ride on /trackmpc/diagnostics (``trackmpc: gnss``)."""
     from trackmpc.run import run
 
-    log = run("field-noload", "conventional", seed=2, duration_s=4.0,
-              overrides={"sensors": {"canopy": {"float_rate_per_m": 5.0}}}).log
+    log = run(
+        "field-noload",
+        "conventional",
+        seed=2,
+        duration_s=4.0,
+        overrides={"sensors": {"canopy": {"float_rate_per_m": 5.0}}},
+    ).log
     assert set(log["meas_fix_quality"]) == {"rtk_fixed", "rtk_float"}
     path = write_mcap(log, tmp_path / "float.mcap")
     for source in MeasurementSource:
         back = read_mcap(path, measurement_source=source)
         assert list(back["meas_fix_quality"]) == list(log["meas_fix_quality"])
-        np.testing.assert_array_equal(back["meas_position_sigma_m"],
-                                      log["meas_position_sigma_m"])
+        np.testing.assert_array_equal(back["meas_position_sigma_m"], log["meas_position_sigma_m"])

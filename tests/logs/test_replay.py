@@ -23,8 +23,9 @@ HAS_MCAP = importlib.util.find_spec("mcap_ros2") is not None
 
 @pytest.fixture(scope="module")
 def recorded():
-    scenario = load_scenario("paper-sim", overrides={"duration_s": 8.0,
-                                                     "controller": {"deadline_s": 30.0}})
+    scenario = load_scenario(
+        "paper-sim", overrides={"duration_s": 8.0, "controller": {"deadline_s": 30.0}}
+    )
     log = simulate(scenario)
     assert not np.any(log["deadline_missed"])
     return log
@@ -85,8 +86,10 @@ def test_measurements_and_missing_spec(recorded):
 def test_adaptive_on_the_calibrated_field_replays_exactly_with_its_fix_quality():
     """The float episodes of field-noload reach the replayed controller as they reached the
     live one (adaptive gates its estimator and offset integral on them)."""
-    scenario = load_scenario("field-noload", overrides={
-        "duration_s": 25.0, "controller": {"variant": "adaptive", "deadline_s": 30.0}})
+    scenario = load_scenario(
+        "field-noload",
+        overrides={"duration_s": 25.0, "controller": {"variant": "adaptive", "deadline_s": 30.0}},
+    )
     log = simulate(scenario)
     measured = log_measurements(log)
     assert [m.fix_quality.value for m in measured] == [str(v) for v in log["meas_fix_quality"]]

@@ -62,27 +62,39 @@ def _act(node, action):
     name = action["node"].rstrip("/")
     if action["do"] == "set":
         request = SetParameters.Request(
-            parameters=[Parameter(action["name"], value=action["value"]).to_parameter_msg()])
+            parameters=[Parameter(action["name"], value=action["value"]).to_parameter_msg()]
+        )
         answer = _call(node, SetParameters, f"{name}/set_parameters", request)
-        return None if answer is None else {"successful": answer.results[0].successful,
-                                            "reason": answer.results[0].reason}
+        return (
+            None
+            if answer is None
+            else {"successful": answer.results[0].successful, "reason": answer.results[0].reason}
+        )
     if action["do"] == "transition":
         label = f"TRANSITION_{action['transition'].upper()}"
         request = ChangeState.Request(transition=Transition(id=getattr(Transition, label)))
         answer = _call(node, ChangeState, f"{name}/change_state", request)
         return None if answer is None else {"success": answer.success}
     if action["do"] == "describe":
-        answer = _call(node, DescribeParameters, f"{name}/describe_parameters",
-                       DescribeParameters.Request(names=action["names"]))
+        answer = _call(
+            node,
+            DescribeParameters,
+            f"{name}/describe_parameters",
+            DescribeParameters.Request(names=action["names"]),
+        )
         if answer is None:
             return None
         out = {}
         for d in answer.descriptors:
-            ranges = [(r.from_value, r.to_value) for r in d.floating_point_range] + \
-                [(r.from_value, r.to_value) for r in d.integer_range]
-            out[d.name] = {"description": d.description, "type": d.type,
-                           "additional_constraints": d.additional_constraints,
-                           "range": list(ranges[0]) if ranges else None}
+            ranges = [(r.from_value, r.to_value) for r in d.floating_point_range] + [
+                (r.from_value, r.to_value) for r in d.integer_range
+            ]
+            out[d.name] = {
+                "description": d.description,
+                "type": d.type,
+                "additional_constraints": d.additional_constraints,
+                "range": list(ranges[0]) if ranges else None,
+            }
         return out
     raise ValueError(f"unknown action {action['do']!r}")
 
@@ -93,8 +105,13 @@ def main() -> int:
     signal.signal(signal.SIGTERM, _stop)
     node = rclpy.create_node("trackmpc_test_probe")
     clock = {"s": -1.0}
-    out = {"commands": 0, "last_command": None, "last_twist": None, "predicted_stamps": [],
-           "diagnostics": []}
+    out = {
+        "commands": 0,
+        "last_command": None,
+        "last_twist": None,
+        "predicted_stamps": [],
+        "diagnostics": [],
+    }
     tracks = [None, None]
     reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -113,18 +130,30 @@ def main() -> int:
     def on_diagnostics(m):
         node_status = next((s for s in m.status if s.name == "trackmpc: node"), None)
         ctrl = next((s for s in m.status if s.name == "trackmpc: controller"), None)
-        out["diagnostics"].append([sim_s(m.header.stamp),
-                                   node_status.message if node_status else None,
-                                   [kv.key for kv in ctrl.values] if ctrl else []])
+        out["diagnostics"].append(
+            [
+                sim_s(m.header.stamp),
+                node_status.message if node_status else None,
+                [kv.key for kv in ctrl.values] if ctrl else [],
+            ]
+        )
 
     node.create_subscription(Clock, "/clock", lambda m: clock.update(s=sim_s(m.clock)), 10)
     node.create_subscription(Float64MultiArray, "/trackmpc/cmd", on_array, reliable)
     node.create_subscription(Float64, "/trackmpc/cmd/left", lambda m: on_track(0, m), reliable)
     node.create_subscription(Float64, "/trackmpc/cmd/right", lambda m: on_track(1, m), reliable)
-    node.create_subscription(TwistStamped, "/cmd_vel", lambda m: out.update(
-        last_twist=[m.twist.linear.x, m.twist.angular.z]), reliable)
-    node.create_subscription(Path, "/trackmpc/predicted_path", lambda m: out[
-        "predicted_stamps"].append(sim_s(m.header.stamp)), reliable)
+    node.create_subscription(
+        TwistStamped,
+        "/cmd_vel",
+        lambda m: out.update(last_twist=[m.twist.linear.x, m.twist.angular.z]),
+        reliable,
+    )
+    node.create_subscription(
+        Path,
+        "/trackmpc/predicted_path",
+        lambda m: out["predicted_stamps"].append(sim_s(m.header.stamp)),
+        reliable,
+    )
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, reliable)
     results = []
     pending = list(plan)

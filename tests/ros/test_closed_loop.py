@@ -34,8 +34,9 @@ import trackmpc
 from trackmpc.control.safety import ScreenConfig
 from trackmpc.ros.env import rclpy_available, ros_environment
 
-pytestmark = pytest.mark.skipif(not rclpy_available(),
-                                reason="rclpy is not importable: the 'ros' extra is not installed")
+pytestmark = pytest.mark.skipif(
+    not rclpy_available(), reason="rclpy is not importable: the 'ros' extra is not installed"
+)
 
 PROBE = Path(__file__).with_name("probe_child.py")
 SRC = Path(trackmpc.__file__).resolve().parents[1]
@@ -62,8 +63,10 @@ def _cli(*args: str) -> list[str]:
 
 def _scenario(tmp_path: Path, duration_s: float) -> Path:
     path = tmp_path / "ros-short.yaml"
-    path.write_text(f"name: ros-short\nextends: paper-sim\nduration_s: {duration_s}\n"
-                    "controller: {deadline_s: 5.0}\n")
+    path.write_text(
+        f"name: ros-short\nextends: paper-sim\nduration_s: {duration_s}\n"
+        "controller: {deadline_s: 5.0}\n"
+    )
     return path
 
 
@@ -89,15 +92,43 @@ def test_closed_loop_over_dds_matches_the_in_process_run(tmp_path):
     scenario = _scenario(tmp_path, 20.0)
     domain = _domain(1)
     env = _env(domain)
-    node = subprocess.Popen(_cli("ros-node", "--scenario", str(scenario), "--domain-id",
-                                 str(domain), "--mcap", str(tmp_path / "node.mcap")),
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen(
+        _cli(
+            "ros-node",
+            "--scenario",
+            str(scenario),
+            "--domain-id",
+            str(domain),
+            "--mcap",
+            str(tmp_path / "node.mcap"),
+        ),
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        sim = subprocess.run(_cli("ros-sim", str(scenario), "--domain-id", str(domain),
-                                  "--realtime-factor", "0", "--wait-timeout", "120", "--json",
-                                  "--log", str(tmp_path / "sim.parquet"),
-                                  "--mcap", str(tmp_path / "sim.mcap")),
-                             env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        sim = subprocess.run(
+            _cli(
+                "ros-sim",
+                str(scenario),
+                "--domain-id",
+                str(domain),
+                "--realtime-factor",
+                "0",
+                "--wait-timeout",
+                "120",
+                "--json",
+                "--log",
+                str(tmp_path / "sim.parquet"),
+                "--mcap",
+                str(tmp_path / "sim.mcap"),
+            ),
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
     finally:
         _, node_err = _stop(node)
     assert sim.returncode == 0, sim.stderr[-3000:]
@@ -138,8 +169,11 @@ def test_closed_loop_over_dds_matches_the_in_process_run(tmp_path):
 
 
 def _first(results: list[dict], do: str, **match) -> dict:
-    return next(r for r in results if r["action"]["do"] == do and
-                all(r["action"].get(k) == v for k, v in match.items()))
+    return next(
+        r
+        for r in results
+        if r["action"]["do"] == do and all(r["action"].get(k) == v for k, v in match.items())
+    )
 
 
 def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
@@ -154,34 +188,88 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
     env = _env(domain)
     watchdog_s, period_s, vmax, dv = 0.5, 0.1, 0.6, 0.1  # limits: Table 2
     plan = [
-        {"do": "describe", "node": "/trackmpc_node",
-         "names": ["input_timeout_s", "reference_window_steps", "pose_source"]},
+        {
+            "do": "describe",
+            "node": "/trackmpc_node",
+            "names": ["input_timeout_s", "reference_window_steps", "pose_source"],
+        },
         {"do": "set", "node": "/trackmpc_node", "name": "input_timeout_s", "value": -1.0},
         {"do": "set", "node": "/trackmpc_node", "name": "pose_source", "value": "bogus"},
         {"do": "set", "node": "/trackmpc_node", "name": "topics.fix", "value": "bad topic"},
         {"do": "set", "node": "/trackmpc_node", "name": "watchdog_timeout_s", "value": 0.6},
-        {"at_s": 4.0, "do": "set", "node": "/trackmpc_sim", "name": "sensors_enabled",
-         "value": False},
-        {"at_s": 7.0, "do": "set", "node": "/trackmpc_sim", "name": "sensors_enabled",
-         "value": True},
+        {
+            "at_s": 4.0,
+            "do": "set",
+            "node": "/trackmpc_sim",
+            "name": "sensors_enabled",
+            "value": False,
+        },
+        {
+            "at_s": 7.0,
+            "do": "set",
+            "node": "/trackmpc_sim",
+            "name": "sensors_enabled",
+            "value": True,
+        },
         {"at_s": 11.0, "do": "transition", "node": "/trackmpc_node", "transition": "deactivate"},
         {"at_s": 13.0, "do": "transition", "node": "/trackmpc_node", "transition": "activate"},
     ]
-    node = subprocess.Popen(_cli(
-        "ros-node", "--scenario", str(scenario), "--domain-id", str(domain),
-        "--set", "pose_source=navsatfix", "--set", "reference_topic=/trackmpc/sim/reference",
-        "--set", "reference_transient_local=true", "--set", f"watchdog_timeout_s={watchdog_s}",
-        "--set", "input_sync_timeout_s=0.1", "--set", "topics.command_type=per_track",
-        "--mcap", str(tmp_path / "node.mcap")),
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    probe = subprocess.Popen([sys.executable, str(PROBE), json.dumps(plan)], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    node = subprocess.Popen(
+        _cli(
+            "ros-node",
+            "--scenario",
+            str(scenario),
+            "--domain-id",
+            str(domain),
+            "--set",
+            "pose_source=navsatfix",
+            "--set",
+            "reference_topic=/trackmpc/sim/reference",
+            "--set",
+            "reference_transient_local=true",
+            "--set",
+            f"watchdog_timeout_s={watchdog_s}",
+            "--set",
+            "input_sync_timeout_s=0.1",
+            "--set",
+            "topics.command_type=per_track",
+            "--mcap",
+            str(tmp_path / "node.mcap"),
+        ),
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    probe = subprocess.Popen(
+        [sys.executable, str(PROBE), json.dumps(plan)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
-        sim = subprocess.run(_cli("ros-sim", str(scenario), "--domain-id", str(domain),
-                                  "--realtime-factor", "2", "--wait-timeout", "120", "--json",
-                                  "--set", "topics.command_type=per_track",
-                                  "--log", str(tmp_path / "sim.parquet")),
-                             env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        sim = subprocess.run(
+            _cli(
+                "ros-sim",
+                str(scenario),
+                "--domain-id",
+                str(domain),
+                "--realtime-factor",
+                "2",
+                "--wait-timeout",
+                "120",
+                "--json",
+                "--set",
+                "topics.command_type=per_track",
+                "--log",
+                str(tmp_path / "sim.parquet"),
+            ),
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
     finally:
         _, node_err = _stop(node)
         probe_out, probe_err = _stop(probe)
@@ -231,8 +319,9 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
     assert resumed.sum() >= 5 and moving[resumed].all()
 
     assert deactivated["answer"]["success"] and activated["answer"]["success"]
-    assert moving[(t > deactivated["action"]["at_s"] - 1.0) & (t < deactivated["action"]["at_s"])
-                  ].all()
+    assert moving[
+        (t > deactivated["action"]["at_s"] - 1.0) & (t < deactivated["action"]["at_s"])
+    ].all()
     inactive = (t >= deactivated["clock_s"] + 2 * period_s) & (t < activated["action"]["at_s"])
     assert inactive.sum() >= 10 and zero[inactive].all()
     assert moving[(t > activated["clock_s"] + 2.0) & (t < activated["clock_s"] + 3.0)].all()
@@ -240,22 +329,37 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
     # recovery, re-activation), except the deactivation's zero, which is immediate by design
     jumps = np.flatnonzero(np.any(np.abs(np.diff(u, axis=0, prepend=0.0)) > dv + 1e-9, axis=1))
     assert np.all(np.abs(u) <= vmax + 1e-12)
-    assert len(jumps) <= 1 and all(zero[i] and deactivated["clock_s"] - period_s <= t[i] <=
-                                   deactivated["clock_s"] + 2 * period_s for i in jumps), t[jumps]
+    assert len(jumps) <= 1 and all(
+        zero[i]
+        and deactivated["clock_s"] - period_s <= t[i] <= deactivated["clock_s"] + 2 * period_s
+        for i in jumps
+    ), t[jumps]
 
     # outputs: the predicted path every control step (a gap only while inactive), the
     # diagnostics at least once a second with the controller's status, slip and ICR
     stamps = np.array(probed["predicted_stamps"])
     gaps = np.flatnonzero(np.diff(stamps) > period_s + 1e-6)
     assert len(stamps) > 100 and len(gaps) <= 1
-    assert all(stamps[i] <= deactivated["clock_s"] + period_s and
-               stamps[i + 1] >= activated["action"]["at_s"] for i in gaps)
+    assert all(
+        stamps[i] <= deactivated["clock_s"] + period_s
+        and stamps[i + 1] >= activated["action"]["at_s"]
+        for i in gaps
+    )
     diagnostics = probed["diagnostics"]
     times = np.array([d[0] for d in diagnostics if d[0] >= 0.0])
     assert len(times) > 10 and np.max(np.diff(times)) <= 1.0 + 1e-6
     keys = next(d[2] for d in diagnostics if d[2])
-    assert {"status", "faults", "solve_ms", "step_ms", "k1", "k6", "est_yl_m", "est_yr_m",
-            "est_xc_m"} <= set(keys)
+    assert {
+        "status",
+        "faults",
+        "solve_ms",
+        "step_ms",
+        "k1",
+        "k6",
+        "est_yl_m",
+        "est_yr_m",
+        "est_xc_m",
+    } <= set(keys)
     assert {d[1] for d in diagnostics} >= {"active", "inactive"}
 
     # shutdown (SIGTERM): the node's last commands are zero, after a moving end of the run
@@ -265,15 +369,23 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
 
 def test_bad_parameter_fails_the_configuration(tmp_path):
     domain = _domain(3)
-    bad = subprocess.run(_cli("ros-node", "--domain-id", str(domain), "--set",
-                              "pose_source=gps"), env=_env(domain), capture_output=True,
-                         text=True, timeout=TIMEOUT_S)
+    bad = subprocess.run(
+        _cli("ros-node", "--domain-id", str(domain), "--set", "pose_source=gps"),
+        env=_env(domain),
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+    )
     assert bad.returncode == 2
     assert "NodeParams.pose_source = 'gps' is not allowed" in bad.stderr
     params = tmp_path / "params.yaml"
     params.write_text("trackmpc_node:\n  ros__parameters:\n    input_timeout_s: 50.0\n")
-    out_of_range = subprocess.run(_cli("ros-node", "--domain-id", str(domain), "--params",
-                                       str(params)), env=_env(domain), capture_output=True,
-                                  text=True, timeout=TIMEOUT_S)
+    out_of_range = subprocess.run(
+        _cli("ros-node", "--domain-id", str(domain), "--params", str(params)),
+        env=_env(domain),
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+    )
     assert out_of_range.returncode == 2
     assert "input_timeout_s" in out_of_range.stderr

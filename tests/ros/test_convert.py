@@ -48,7 +48,7 @@ def test_enu_matches_the_ellipsoid_radii_near_the_datum():
 
 
 def test_fix_quality_from_navsat_status_and_covariance():
-    sigma = position_sigma(2, [0.01 ** 2, 0, 0, 0, 0.01 ** 2, 0, 0, 0, 0.0004])
+    sigma = position_sigma(2, [0.01**2, 0, 0, 0, 0.01**2, 0, 0, 0, 0.0004])
     assert sigma == pytest.approx(0.01)
     assert math.isnan(position_sigma(0, [1.0] * 9))
     assert fix_quality(2, 0.01, 0.05) is FixQuality.RTK_FIXED
@@ -58,9 +58,13 @@ def test_fix_quality_from_navsat_status_and_covariance():
     assert fix_quality(0, 2.0, 0.05) is FixQuality.SINGLE
     assert fix_quality(-1, math.nan, 0.05) is FixQuality.NONE
     # the simulator's encoding reads back (RTK float needs its accuracy to be told apart)
-    for quality, sigma in [(FixQuality.RTK_FIXED, 0.01), (FixQuality.RTK_FLOAT, 0.3),
-                           (FixQuality.DGNSS, 0.5), (FixQuality.SINGLE, 2.0),
-                           (FixQuality.NONE, math.nan)]:
+    for quality, sigma in [
+        (FixQuality.RTK_FIXED, 0.01),
+        (FixQuality.RTK_FLOAT, 0.3),
+        (FixQuality.DGNSS, 0.5),
+        (FixQuality.SINGLE, 2.0),
+        (FixQuality.NONE, math.nan),
+    ]:
         assert fix_quality(NAVSAT_STATUS[quality], sigma, 0.05) is quality
 
 
@@ -75,15 +79,15 @@ def test_ideal_twist_is_inverted_by_a_differential_drive():
 
 def _path_of(reference):
     positions = np.column_stack([reference.points, reference.z_m])
-    orientations = np.column_stack([reference.theta_rad, reference.pitch_rad,
-                                    reference.roll_rad])
+    orientations = np.column_stack([reference.theta_rad, reference.pitch_rad, reference.roll_rad])
     stamps = 1_000_000_000 + np.round(reference.t_s * 1e9).astype(np.int64)
     return positions, orientations, stamps
 
 
 def test_timed_path_reproduces_the_published_reference():
-    original = reference_from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=6.0,
-                                    row_spacing_m=3.0)
+    original = reference_from_shape(
+        "orchard_rows", 0.4, n_rows=2, row_length_m=6.0, row_spacing_m=3.0
+    )
     rebuilt = reference_from_poses(*_path_of(original), speed_mps=1.0)
     np.testing.assert_allclose(rebuilt.t_s, original.t_s, atol=1e-9)
     np.testing.assert_array_equal(rebuilt.s_m, original.s_m)  # cumulative chord both ways

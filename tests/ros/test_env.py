@@ -21,8 +21,9 @@ import pytest
 
 from trackmpc.ros.env import fastdds_profile_path, rclpy_available, ros_environment
 
-pytestmark = pytest.mark.skipif(not rclpy_available(),
-                                reason="rclpy is not importable: the 'ros' extra is not installed")
+pytestmark = pytest.mark.skipif(
+    not rclpy_available(), reason="rclpy is not importable: the 'ros' extra is not installed"
+)
 
 CHILD = Path(__file__).with_name("pubsub_child.py")
 
@@ -72,10 +73,20 @@ def test_pub_sub_over_loopback_only():
     domain = 1 + os.getpid() % 100  # concurrent test runs on one machine must not cross-talk
     env = ros_environment(domain_id=domain)
     topic, payload = "/trackmpc_env_test", f"hello-{os.getpid()}"
-    sub = subprocess.Popen([sys.executable, str(CHILD), "sub", topic, payload, "60"], env=env,
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    pub = subprocess.Popen([sys.executable, str(CHILD), "pub", topic, payload, "60"], env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    sub = subprocess.Popen(
+        [sys.executable, str(CHILD), "sub", topic, payload, "60"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    pub = subprocess.Popen(
+        [sys.executable, str(CHILD), "pub", topic, payload, "60"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     sockets: dict[int, list[tuple[str, int]]] = {}
     try:
         # Both participants are up once each holds its fixed-port receive sockets.
@@ -99,7 +110,8 @@ def test_pub_sub_over_loopback_only():
     for pid, socks in sockets.items():
         fixed = [(a, p) for a, p in socks if not low <= p <= high]
         assert fixed, f"process {pid} bound no receive socket: {socks}"
-        assert all(a == "127.0.0.1" for a, _ in fixed), \
+        assert all(a == "127.0.0.1" for a, _ in fixed), (
             f"a receive socket of process {pid} is not on the loopback interface: {fixed}"
+        )
         rtps_base = 7400 + 250 * domain
         assert any(rtps_base <= p < rtps_base + 250 for _, p in fixed), fixed

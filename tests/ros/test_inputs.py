@@ -11,13 +11,19 @@ from trackmpc.interfaces import FixQuality
 from trackmpc.ros.inputs import Channel, InputAssembler
 
 S = 1_000_000_000  # ns per s
-POSE = {"x_m": 1.5, "y_m": -2.0, "z_m": 0.1, "fix_quality": FixQuality.RTK_FLOAT,
-        "position_sigma_m": 0.12}
+POSE = {
+    "x_m": 1.5,
+    "y_m": -2.0,
+    "z_m": 0.1,
+    "fix_quality": FixQuality.RTK_FLOAT,
+    "position_sigma_m": 0.12,
+}
 
 
 def _assembler(timeout_s=0.3):
-    return InputAssembler([Channel.POSE, Channel.HEADING, Channel.ATTITUDE, Channel.ENCODERS],
-                          timeout_s)
+    return InputAssembler(
+        [Channel.POSE, Channel.HEADING, Channel.ATTITUDE, Channel.ENCODERS], timeout_s
+    )
 
 
 def _put_all(a, t_ns, stamp_ns=None):

@@ -28,8 +28,9 @@ def test_every_parameter_has_a_description(cls):
 
 def test_changes_are_checked_with_the_projects_messages():
     node, topics = NodeParams(), TopicParams()
-    assert "NodeParams.input_timeout_s = -1.0 is not allowed" in \
-        check_changes(node, "", {"input_timeout_s": -1.0})
+    assert "NodeParams.input_timeout_s = -1.0 is not allowed" in check_changes(
+        node, "", {"input_timeout_s": -1.0}
+    )
     assert "one of odometry, navsatfix" in check_changes(node, "", {"pose_source": "gps"})
     assert check_changes(node, "", {"pose_source": "navsatfix", "use_sim_time": True}) is None
     assert "ROS topic name" in check_changes(topics, "topics.", {"topics.fix": "a b"})
@@ -42,8 +43,11 @@ def test_changes_are_checked_with_the_projects_messages():
 
 
 def test_node_control_from_a_scenario_with_another_controller_and_parameters():
-    control = node_control(NodeParams(scenario="paper-sim", controller="conventional",
-                                      controller_params="{deadline_s: 0.08}"))
+    control = node_control(
+        NodeParams(
+            scenario="paper-sim", controller="conventional", controller_params="{deadline_s: 0.08}"
+        )
+    )
     assert control.choice.name == "conventional"
     assert control.choice.params["deadline_s"] == 0.08
     assert control.reference is control.setup.reference
@@ -73,21 +77,26 @@ def test_reference_from_a_file_or_a_topic(tmp_path):
 def test_slip_prior_starts_the_estimator(tmp_path):
     k = [0.05, 0.08, -0.04, -0.06, 0.02, 0.03]
     path = tmp_path / "prior.yaml"
-    path.write_text(f"format: trackmpc-slip-prior/1\nk: {k}\nstd: [0.01, 0.01, 0.01, 0.01, "
-                    "0.01, 0.01]\nsegments:\n  heavy:\n    k: [0.1, 0.1, -0.1, -0.1, 0.0, 0.0]\n"
-                    "    std: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]\n")
+    path.write_text(
+        f"format: trackmpc-slip-prior/1\nk: {k}\nstd: [0.01, 0.01, 0.01, 0.01, "
+        "0.01, 0.01]\nsegments:\n  heavy:\n    k: [0.1, 0.1, -0.1, -0.1, 0.0, 0.0]\n"
+        "    std: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]\n"
+    )
     control = node_control(NodeParams(scenario="paper-sim", slip_prior=str(path)))
     controller = control.build()
     np.testing.assert_array_equal(controller.slip_k, k)
-    heavy = node_control(NodeParams(scenario="paper-sim", slip_prior=str(path),
-                                    slip_prior_segment="heavy")).build()
+    heavy = node_control(
+        NodeParams(scenario="paper-sim", slip_prior=str(path), slip_prior_segment="heavy")
+    ).build()
     np.testing.assert_array_equal(heavy.slip_k, load_prior(path).segments["heavy"][0])
     with pytest.raises(InvalidParameterError, match="segment"):
-        node_control(NodeParams(scenario="paper-sim", slip_prior=str(path),
-                                slip_prior_segment="light"))
+        node_control(
+            NodeParams(scenario="paper-sim", slip_prior=str(path), slip_prior_segment="light")
+        )
     # a controller without slip estimation runs with k = 0 whatever the prior says
-    plain = node_control(NodeParams(scenario="paper-sim", controller="conventional",
-                                    slip_prior=str(path))).build()
+    plain = node_control(
+        NodeParams(scenario="paper-sim", controller="conventional", slip_prior=str(path))
+    ).build()
     np.testing.assert_array_equal(plain.slip_k, np.zeros(6))
 
 
@@ -109,8 +118,9 @@ def test_the_example_parameter_file_is_valid():
     except ImportError:
         return
     path = resources.files("trackmpc.ros").joinpath("params.example.yaml")
-    parsed = parameter_dict_from_yaml_file(str(path), use_wildcard=True,
-                                           target_nodes=["trackmpc_node"])
+    parsed = parameter_dict_from_yaml_file(
+        str(path), use_wildcard=True, target_nodes=["trackmpc_node"]
+    )
     assert parsed["topics.fix"].value.string_value == "/gnss/fix"
     assert parsed["watchdog_timeout_s"].value.double_value == 1.5
 

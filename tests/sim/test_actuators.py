@@ -20,12 +20,16 @@ VEHICLE = VehicleParams()
 R = VEHICLE.sprocket_radius_m
 
 
-def response(actuators: TrackActuators, command: tuple[float, float], duration_s: float,
-             dt_s: float, load: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+def response(
+    actuators: TrackActuators,
+    command: tuple[float, float],
+    duration_s: float,
+    dt_s: float,
+    load: tuple[float, float] = (0.0, 0.0),
+) -> tuple[np.ndarray, np.ndarray]:
     """Times (end of each step) and speeds (steps, 2) for a constant command and load."""
     n = round(duration_s / dt_s)
-    speeds = np.array([actuators.step(np.array(command), np.array(load), dt_s)
-                       for _ in range(n)])
+    speeds = np.array([actuators.step(np.array(command), np.array(load), dt_s) for _ in range(n)])
     return dt_s * np.arange(1, n + 1), speeds
 
 
@@ -115,8 +119,9 @@ def test_gear_ratio_derivation_meets_the_rated_point() -> None:
 @pytest.mark.parametrize("dt_s", [0.002, 0.005, 0.01])
 def test_dc_motor_reaches_command_with_configured_time_constant(dt_s: float) -> None:
     tau = 0.15
-    act = TrackActuators(VEHICLE, ActuatorConfig(model="dc_motor", time_constant_s=tau,
-                                                 transport_delay_s=0.0))
+    act = TrackActuators(
+        VEHICLE, ActuatorConfig(model="dc_motor", time_constant_s=tau, transport_delay_s=0.0)
+    )
     t, v = response(act, (0.5, -0.3), 1.5, dt_s, load=(15.0, -15.0))
     rise = np.interp(0.632, v[:, 0] / 0.5, t)
     assert 0.7 * tau < rise < 1.4 * tau
@@ -164,13 +169,16 @@ def test_payload_increases_inertia() -> None:
     assert heavy.inertia_kgm2 - light.inertia_kgm2 == pytest.approx(0.5 * 100.0 * R * R)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"time_constant_s": 0.0}, "time_constant_s"),
-    ({"transport_delay_s": -0.001}, "transport_delay_s"),
-    ({"rated_torque_nm": math.nan}, "rated_torque_nm"),
-    ({"gear_ratio": -2.0}, "gear_ratio"),
-    ({"model": "hydraulic"}, "model"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"time_constant_s": 0.0}, "time_constant_s"),
+        ({"transport_delay_s": -0.001}, "transport_delay_s"),
+        ({"rated_torque_nm": math.nan}, "rated_torque_nm"),
+        ({"gear_ratio": -2.0}, "gear_ratio"),
+        ({"model": "hydraulic"}, "model"),
+    ],
+)
 def test_bad_config_raises(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         ActuatorConfig(**kwargs)
@@ -185,14 +193,14 @@ def test_bad_step_and_unreachable_rated_point_raise() -> None:
 
 # ---------------------------------------------------------------- drive imperfections
 def test_command_shaping_is_quantise_then_dead_band_then_gain() -> None:
-    cfg = ActuatorConfig(command_quantum_mps=0.01, dead_band_mps=0.03,
-                         gain_mismatch=(0.02, -0.03))
+    cfg = ActuatorConfig(command_quantum_mps=0.01, dead_band_mps=0.03, gain_mismatch=(0.02, -0.03))
     act = TrackActuators(VEHICLE, cfg)
     # 0.0249 -> 0.02 (quantum) -> 0 (dead-band); 0.456 -> 0.46 -> 0.46 * 0.97
     assert act.drive_reference((0.0249, 0.456)).tolist() == [0.0, 0.46 * 0.97]
     # 0.0351 -> 0.04 survives the dead-band; -0.3449 -> -0.34
-    np.testing.assert_array_equal(act.drive_reference((0.0351, -0.3449)),
-                                  np.array([0.04 * 1.02, -0.34 * 0.97]))
+    np.testing.assert_array_equal(
+        act.drive_reference((0.0351, -0.3449)), np.array([0.04 * 1.02, -0.34 * 0.97])
+    )
     # non-finite commands are 0, as before the shaping
     assert act.drive_reference((math.nan, math.inf)).tolist() == [0.0, 0.0]
 
@@ -204,8 +212,9 @@ def test_defaults_leave_commands_untouched() -> None:
 
 
 def test_gain_mismatch_scales_the_steady_speed_exactly() -> None:
-    act = TrackActuators(VEHICLE, ActuatorConfig(gain_mismatch=(0.05, -0.02),
-                                                 transport_delay_s=0.0))
+    act = TrackActuators(
+        VEHICLE, ActuatorConfig(gain_mismatch=(0.05, -0.02), transport_delay_s=0.0)
+    )
     _, v = response(act, (0.4, 0.4), 5.0, 0.02)
     np.testing.assert_allclose(v[-1], [0.42, 0.392], rtol=1e-9)
 
@@ -218,26 +227,37 @@ def test_dead_band_holds_a_slow_command_at_rest() -> None:
 
 def test_chordal_ripple_on_the_track_not_on_the_sprocket() -> None:
     a, z = 0.025, 10
-    act = TrackActuators(VEHICLE, ActuatorConfig(ripple_amplitude=a, sprocket_teeth=z,
-                                                 ripple_phase_rad=(0.0, 1.0),
-                                                 transport_delay_s=0.0))
+    act = TrackActuators(
+        VEHICLE,
+        ActuatorConfig(
+            ripple_amplitude=a, sprocket_teeth=z, ripple_phase_rad=(0.0, 1.0), transport_delay_s=0.0
+        ),
+    )
     ratios, angle = [], np.zeros(2)
     for _ in range(400):
         before = act.sprocket_speeds_mps / R
         act.step(np.array([0.3, 0.3]), np.zeros(2), 0.01)
         angle = angle + 0.5 * 0.01 * (before + act.sprocket_speeds_mps / R)
         ratios.append(act.speeds_mps / act.sprocket_speeds_mps - 1.0)
-        np.testing.assert_allclose(ratios[-1], a * np.sin(z * angle + np.array([0.0, 1.0])),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            ratios[-1], a * np.sin(z * angle + np.array([0.0, 1.0])), atol=1e-12
+        )
     assert np.max(np.abs(ratios)) == pytest.approx(a, rel=0.02)  # the amplitude is reached
     # Shigley's chordal speed variation for z = 10 is 4.9 % peak to peak: a = 2.5 %
     variation = math.pi / z * (1 / math.sin(math.pi / z) - 1 / math.tan(math.pi / z))
     assert variation / 2 == pytest.approx(0.025, abs=0.001)
 
 
-@pytest.mark.parametrize("field,value", [("dead_band_mps", -0.01), ("gain_mismatch", (0.5, 0.0)),
-                                         ("ripple_amplitude", 0.3), ("sprocket_teeth", 2),
-                                         ("command_quantum_mps", -1.0)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("dead_band_mps", -0.01),
+        ("gain_mismatch", (0.5, 0.0)),
+        ("ripple_amplitude", 0.3),
+        ("sprocket_teeth", 2),
+        ("command_quantum_mps", -1.0),
+    ],
+)
 def test_drive_imperfections_are_validated(field, value) -> None:
     with pytest.raises(ValueError, match=f"ActuatorConfig.{field}"):
         ActuatorConfig(**{field: value})

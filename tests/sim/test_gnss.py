@@ -29,13 +29,24 @@ from trackmpc.vehicle import VehicleParams
 
 SEQ = np.random.SeedSequence(7)
 VEHICLE = VehicleParams()
-QUIET = dict(position_sigma_m=0.0, height_sigma_m=0.0, heading_sigma_rad=0.0,
-             imu_static_sigma_rad=0.0, imu_dynamic_sigma_rad=0.0)
+QUIET = dict(
+    position_sigma_m=0.0,
+    height_sigma_m=0.0,
+    heading_sigma_rad=0.0,
+    imu_static_sigma_rad=0.0,
+    imu_dynamic_sigma_rad=0.0,
+)
 
 
 def _errors(**kw) -> GnssErrors:
-    args = dict(white_sigma_m=0.0, correlated_sigma_m=0.0, correlated_tau_s=10.0,
-                canopy=CanopyConfig(), baseline_sigma_m=None, seed_seq=SEQ)
+    args = dict(
+        white_sigma_m=0.0,
+        correlated_sigma_m=0.0,
+        correlated_tau_s=10.0,
+        canopy=CanopyConfig(),
+        baseline_sigma_m=None,
+        seed_seq=SEQ,
+    )
     args.update(kw)
     return GnssErrors(**args)
 
@@ -48,9 +59,9 @@ def test_gauss_markov_step_is_exact_for_any_spacing(dt):
     sigma, tau, n = 0.02, 3.0, 400_000
     b0 = sigma * rng.standard_normal(n)
     b1 = _gauss_markov(b0, sigma, tau, dt, rng.standard_normal(n))
-    se = sigma ** 2 * math.sqrt(2.0 / n)  # standard error of a variance estimate
-    assert np.var(b1) == pytest.approx(sigma ** 2, abs=5 * se)
-    assert np.mean(b0 * b1) == pytest.approx(math.exp(-dt / tau) * sigma ** 2, abs=5 * se)
+    se = sigma**2 * math.sqrt(2.0 / n)  # standard error of a variance estimate
+    assert np.var(b1) == pytest.approx(sigma**2, abs=5 * se)
+    assert np.mean(b0 * b1) == pytest.approx(math.exp(-dt / tau) * sigma**2, abs=5 * se)
 
 
 def test_correlated_error_series_has_the_gauss_markov_autocorrelation():
@@ -60,7 +71,7 @@ def test_correlated_error_series_has_the_gauss_markov_autocorrelation():
     x = e[:, 0]
     # effective sample size of a Gauss-Markov series ~ n dt / (2 tau)
     n_eff = n * dt / (2.0 * tau)
-    assert np.var(x) == pytest.approx(sigma ** 2, rel=4 * math.sqrt(2.0 / n_eff))
+    assert np.var(x) == pytest.approx(sigma**2, rel=4 * math.sqrt(2.0 / n_eff))
     assert np.std(e[:, 2]) == pytest.approx(2.0 * np.std(x), rel=0.1)  # vertical: twice
     for lag in (1, 10, 20):
         rho = np.mean(x[:-lag] * x[lag:]) / np.var(x)
@@ -89,8 +100,9 @@ def test_fixed_fraction_is_the_alternating_renewal_value():
 
 
 def test_float_error_starts_at_zero_and_reports_the_receiver_flag():
-    canopy = CanopyConfig(float_rate_per_m=50.0, mean_float_s=1e6, float_sigma_m=0.2,
-                          float_tau_s=1.0)
+    canopy = CanopyConfig(
+        float_rate_per_m=50.0, mean_float_s=1e6, float_sigma_m=0.2, float_tau_s=1.0
+    )
     model = _errors(white_sigma_m=0.005, correlated_sigma_m=0.0, canopy=canopy)
     first = model.epoch(0.0, 0.0, 0.0)
     assert first.fix_quality is FixQuality.RTK_FIXED  # no distance travelled yet
@@ -98,15 +110,15 @@ def test_float_error_starts_at_zero_and_reports_the_receiver_flag():
     start = model.epoch(0.1, 1.0, 0.0)  # 1 m at 50 episodes per metre: certain
     assert start.fix_quality is FixQuality.RTK_FLOAT and start.position_sigma_m == 0.2
     assert np.array_equal(start.error_m, np.zeros(3))
-    errors = np.array([model.epoch(0.1 * k, 1.0 + 0.04 * k, 0.0).error_m[0]
-                       for k in range(2, 5000)])
+    errors = np.array(
+        [model.epoch(0.1 * k, 1.0 + 0.04 * k, 0.0).error_m[0] for k in range(2, 5000)]
+    )
     assert np.std(errors) == pytest.approx(0.2, rel=0.15)
 
 
 def test_float_episodes_start_only_inside_the_zones():
     zone = CanopyZone(x_min_m=10.0, x_max_m=20.0, y_min_m=-1.0, y_max_m=1.0)
-    model = _errors(canopy=CanopyConfig(float_rate_per_m=5.0, mean_float_s=0.05,
-                                        zones=(zone,)))
+    model = _errors(canopy=CanopyConfig(float_rate_per_m=5.0, mean_float_s=0.05, zones=(zone,)))
     for k in range(2000):
         x = 0.01 * k  # 0 .. 20 m
         q = model.epoch(0.1 * k, x, 0.0).fix_quality
@@ -121,13 +133,13 @@ def _suite(vehicle=VEHICLE, seed=3, **cfg) -> SensorSuite:
     return SensorSuite(vehicle, SensorConfig(**{**QUIET, **cfg}), np.random.default_rng(seed))
 
 
-@pytest.mark.parametrize("theta,pitch,roll", [(0.0, 0.0, math.radians(6.0)),
-                                              (0.0, 0.04, -0.05), (1.2, -0.03, 0.08)])
+@pytest.mark.parametrize(
+    "theta,pitch,roll", [(0.0, 0.0, math.radians(6.0)), (0.0, 0.04, -0.05), (1.2, -0.03, 0.08)]
+)
 def test_lever_arm_moves_the_fix_by_the_rotated_mast(theta, pitch, roll):
     h = 1.0
     vehicle = VehicleParams(gnss_antenna_m=(0.0, 0.0, h))
-    state = PlantState(x_m=2.0, y_m=-1.0, z_m=0.3, theta_rad=theta, pitch_rad=pitch,
-                       roll_rad=roll)
+    state = PlantState(x_m=2.0, y_m=-1.0, z_m=0.3, theta_rad=theta, pitch_rad=pitch, roll_rad=roll)
     m = _suite(vehicle).measure(0.0, state, np.zeros(2), 0.1)
     # closed form of R = Rz Ry Rx applied to (0, 0, h)
     ct, st = math.cos(theta), math.sin(theta)
@@ -147,13 +159,21 @@ def test_dual_antenna_heading_noise_is_sqrt2_baseline_sigma_over_baseline():
         m = sensors.measure(0.1 * k, PlantState(theta_rad=0.3), np.zeros(2), 0.1)
         normal = replay.standard_normal(6)
         replay.random(4)
-        assert m.theta_rad - 0.3 == pytest.approx(math.sqrt(2.0) * s_b / baseline * normal[3],
-                                                  abs=1e-15)
+        assert m.theta_rad - 0.3 == pytest.approx(
+            math.sqrt(2.0) * s_b / baseline * normal[3], abs=1e-15
+        )
 
 
-@pytest.mark.parametrize("latency,offset,t,expected", [
-    (0.0, 0.0, 0.7, 0.7), (0.05, 0.0, 0.7, 0.6), (0.05, 0.03, 0.7, 0.63),
-    (0.0, 0.03, 0.7, 0.63), (0.12, 0.03, 0.7, 0.53)])
+@pytest.mark.parametrize(
+    "latency,offset,t,expected",
+    [
+        (0.0, 0.0, 0.7, 0.7),
+        (0.05, 0.0, 0.7, 0.6),
+        (0.05, 0.03, 0.7, 0.63),
+        (0.0, 0.03, 0.7, 0.63),
+        (0.12, 0.03, 0.7, 0.53),
+    ],
+)
 def test_receiver_epoch_is_the_newest_one_at_least_latency_old(latency, offset, t, expected):
     sensors = _suite(latency_s=latency, epoch_offset_s=offset)
     assert sensors.gnss_epoch_s(t) == pytest.approx(expected, abs=1e-12)
@@ -168,9 +188,13 @@ def test_delayed_fix_reports_the_vehicle_where_it_was():
     """A noise-free vehicle driving straight at constant speed: the fix lags by the age."""
     from trackmpc.scenario import build, load_scenario
 
-    sc = load_scenario("figure-eight-nominal", {
-        "reference": {"shape": "straight", "params": {"length_m": 10.0}, "speed_mps": 0.4},
-        "sensors": {"noise": False, "latency_s": 0.05, "epoch_offset_s": 0.03}})
+    sc = load_scenario(
+        "figure-eight-nominal",
+        {
+            "reference": {"shape": "straight", "params": {"length_m": 10.0}, "speed_mps": 0.4},
+            "sensors": {"noise": False, "latency_s": 0.05, "epoch_offset_s": 0.03},
+        },
+    )
     from trackmpc.sim.world import SimulatedVehicle
 
     setup = build(sc)

@@ -27,8 +27,9 @@ VEHICLE = VehicleParams()
 SOIL = soil_preset("compacted_orchard")
 
 
-def _steady(plant: DynamicPlant, speeds, duration_s: float = 12.0, dt_s: float = 0.1,
-            pose=(0.0, 0.0, 0.0)):
+def _steady(
+    plant: DynamicPlant, speeds, duration_s: float = 12.0, dt_s: float = 0.1, pose=(0.0, 0.0, 0.0)
+):
     state = plant.initial_state(np.asarray(pose, dtype=float))
     u = np.asarray(speeds, dtype=float)
     for _ in range(round(duration_s / dt_s)):
@@ -81,12 +82,20 @@ def test_soil_presets_are_published_values_and_unknown_names_list_the_allowed_on
         SoilParams(cohesion_pa=-1.0, friction_angle_rad=0.5, shear_deformation_modulus_m=0.01)
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"substep_s": 0.005}, {"substep_s": 0.0}, {"elements_per_track": 2},
-    {"elements_per_track": 10.5}, {"rolling_resistance_coefficient": -0.1},
-    {"slip_velocity_regularisation_mps": 0.0}, {"rotational_mass_coefficient": 0.9},
-    {"shear_displacement": "magic"}, {"attitude_update_s": float("nan")},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"substep_s": 0.005},
+        {"substep_s": 0.0},
+        {"elements_per_track": 2},
+        {"elements_per_track": 10.5},
+        {"rolling_resistance_coefficient": -0.1},
+        {"slip_velocity_regularisation_mps": 0.0},
+        {"rotational_mass_coefficient": 0.9},
+        {"shear_displacement": "magic"},
+        {"attitude_update_s": float("nan")},
+    ],
+)
 def test_config_rejects_values_outside_the_allowed_set(kwargs):
     with pytest.raises(InvalidParameterError):
         DynamicPlantConfig(**kwargs)
@@ -114,13 +123,17 @@ def test_straight_on_flat_ground_runs_straight_at_wongs_thrust_slip(flat_plant):
     n_track = 0.5 * VEHICLE.mass_kg * G
     f_max = SOIL.cohesion_pa * b * length + n_track * SOIL.friction_coefficient
     resistance = SOIL.rolling_resistance_coefficient * n_track
-    slip = brentq(lambda i: f_max * (1 - k / (i * length) * (1 - math.exp(-i * length / k)))
-                  - resistance, 1e-9, 0.5)
+    slip = brentq(
+        lambda i: f_max * (1 - k / (i * length) * (1 - math.exp(-i * length / k))) - resistance,
+        1e-9,
+        0.5,
+    )
     assert 0.0 < state.v_x_mps < 0.4
     assert 1.0 - state.v_x_mps / 0.4 == pytest.approx(slip, rel=0.01)
     # The sprockets carry the rolling resistance: T = r f_r N per track.
     assert result.load_torque_nm == pytest.approx(
-        [VEHICLE.sprocket_radius_m * resistance] * 2, rel=1e-3)
+        [VEHICLE.sprocket_radius_m * resistance] * 2, rel=1e-3
+    )
 
 
 def test_without_motion_resistance_there_is_no_slip():
@@ -159,7 +172,8 @@ def test_uphill_steady_state_thrust_balances_rolling_resistance_and_grade():
     assert state.pitch_rad == pytest.approx(-alpha)  # uphill = nose up = negative pitch
     assert np.sum(forces.thrust_n) == pytest.approx(expected, rel=1e-3)
     assert np.sum(result.load_torque_nm) == pytest.approx(
-        VEHICLE.sprocket_radius_m * expected, rel=1e-3)
+        VEHICLE.sprocket_radius_m * expected, rel=1e-3
+    )
     # Grade load transfer to the rear: centre of pressure at e = -h tan(alpha) behind the centre.
     x = forces.element_x_m
     p = forces.pressure_pa[0]
@@ -196,16 +210,26 @@ def _reference_contact(vehicle, soil, cfg, state, speeds, soil_field=None):
 
     def soil_of(x, y_s):
         if soil_field is None:
-            return (soil.cohesion_pa, math.tan(soil.friction_angle_rad),
-                    soil.shear_deformation_modulus_m)
+            return (
+                soil.cohesion_pa,
+                math.tan(soil.friction_angle_rad),
+                soil.shear_deformation_modulus_m,
+            )
         # the field is read at the pose rounded to 1 cm / 0.01 rad (track_contact.soil_at)
         px, py = 0.01 * round(state.x_m / 0.01), 0.01 * round(state.y_m / 0.01)
         th = 0.01 * round(state.theta_rad / 0.01)
         ct, st = math.cos(th), math.sin(th)
-        fc, ft, fk = (float(f) for f in soil_field.factors(
-            np.array(px + ct * x - st * y_s), np.array(py + st * x + ct * y_s)))
-        return (soil.cohesion_pa * fc, math.tan(soil.friction_angle_rad) * ft,
-                soil.shear_deformation_modulus_m * fk)
+        fc, ft, fk = (
+            float(f)
+            for f in soil_field.factors(
+                np.array(px + ct * x - st * y_s), np.array(py + st * x + ct * y_s)
+            )
+        )
+        return (
+            soil.cohesion_pa * fc,
+            math.tan(soil.friction_angle_rad) * ft,
+            soil.shear_deformation_modulus_m * fk,
+        )
 
     def shear(loads, ecc):
         x2 = sum(x * x for x in xs) / n
@@ -219,8 +243,9 @@ def _reference_contact(vehicle, soil, cfg, state, speeds, soil_field=None):
             else:  # triangle from the loaded end over 3 (L/2 - |e|)
                 e = max(min(ecc, 0.45 * length), -0.45 * length)
                 base = 3.0 * (0.5 * length - abs(e))
-                shape = [max(0.0, 1.0 - (0.5 * length - math.copysign(1.0, e) * x) / base)
-                         for x in xs]
+                shape = [
+                    max(0.0, 1.0 - (0.5 * length - math.copysign(1.0, e) * x) / base) for x in xs
+                ]
                 mean = sum(shape) / n
                 shape = [s / mean for s in shape]
             fx = fy = mz = 0.0
@@ -229,7 +254,7 @@ def _reference_contact(vehicle, soil, cfg, state, speeds, soil_field=None):
                 vjx = vox - om * y_s - vs
                 vjy = voy + om * x
                 ell = 0.5 * length - sgn * x
-                q = sgn * 0.5 * (0.25 * length ** 2 - x * x)
+                q = sgn * 0.5 * (0.25 * length**2 - x * x)
                 if cfg.shear_displacement is ShearDisplacement.INTEGRATED:
                     j = math.hypot(vjx * ell / v_e, (voy * ell + om * q) / v_e)
                 else:
@@ -242,8 +267,9 @@ def _reference_contact(vehicle, soil, cfg, state, speeds, soil_field=None):
                 fy += fyi
                 mz += (x - c1) * fyi - (y_s - c2) * fxi
             v_g = vox - om * y_s
-            rr = -f_r * load * v_g / math.sqrt(v_g ** 2
-                                               + cfg.rolling_resistance_regularisation_mps ** 2)
+            rr = (
+                -f_r * load * v_g / math.sqrt(v_g**2 + cfg.rolling_resistance_regularisation_mps**2)
+            )
             mz -= (y_s - c2) * rr
             out.append((fx, fy, rr, mz))
         return out
@@ -258,23 +284,47 @@ def _reference_contact(vehicle, soil, cfg, state, speeds, soil_field=None):
     fy_tot = sum(t[1] for t in first)
     loads, ecc = loads_for(-fx_tot, -fy_tot)
     final = shear(loads, ecc)
-    return (np.array([t[0] for t in final]), np.array([t[1] for t in final]),
-            np.array([t[2] for t in final]), sum(t[3] for t in final), np.array(loads))
+    return (
+        np.array([t[0] for t in final]),
+        np.array([t[1] for t in final]),
+        np.array([t[2] for t in final]),
+        sum(t[3] for t in final),
+        np.array(loads),
+    )
 
 
 @pytest.mark.parametrize("mode", ["integrated", "local"])
-@pytest.mark.parametrize("case", [
-    # (payload kg, payload position, state fields, track speeds)
-    (0.0, (0.0, 0.0, 0.45), {"v_x_mps": 0.31, "v_y_mps": 0.004, "omega_radps": 0.25},
-     (0.22, 0.47)),
-    (100.0, (0.2, -0.05, 0.45),
-     {"v_x_mps": -0.05, "v_y_mps": -0.01, "omega_radps": -0.9, "roll_rad": 0.1}, (0.55, -0.48)),
-    (60.0, (-0.1, 0.1, 0.5), {"v_x_mps": 0.2, "omega_radps": 0.05, "pitch_rad": 0.2},
-     (-0.003, 0.6)),
-    # CoG far forward, braking downhill: |e| > L/6, the triangular pressure law
-    (100.0, (0.5, 0.0, 0.45),
-     {"v_x_mps": 0.4, "v_y_mps": 0.02, "omega_radps": 0.3, "pitch_rad": 0.3}, (0.1, 0.0)),
-])
+@pytest.mark.parametrize(
+    "case",
+    [
+        # (payload kg, payload position, state fields, track speeds)
+        (
+            0.0,
+            (0.0, 0.0, 0.45),
+            {"v_x_mps": 0.31, "v_y_mps": 0.004, "omega_radps": 0.25},
+            (0.22, 0.47),
+        ),
+        (
+            100.0,
+            (0.2, -0.05, 0.45),
+            {"v_x_mps": -0.05, "v_y_mps": -0.01, "omega_radps": -0.9, "roll_rad": 0.1},
+            (0.55, -0.48),
+        ),
+        (
+            60.0,
+            (-0.1, 0.1, 0.5),
+            {"v_x_mps": 0.2, "omega_radps": 0.05, "pitch_rad": 0.2},
+            (-0.003, 0.6),
+        ),
+        # CoG far forward, braking downhill: |e| > L/6, the triangular pressure law
+        (
+            100.0,
+            (0.5, 0.0, 0.45),
+            {"v_x_mps": 0.4, "v_y_mps": 0.02, "omega_radps": 0.3, "pitch_rad": 0.3},
+            (0.1, 0.0),
+        ),
+    ],
+)
 def test_vectorised_contact_model_matches_a_per_element_reference(mode, case):
     payload, position, fields, speeds = case
     vehicle = VEHICLE.with_payload(payload, position)
@@ -293,28 +343,56 @@ def test_vectorised_contact_model_matches_a_per_element_reference(mode, case):
     if position[0] == 0.5:
         assert np.min(got.pressure_pa) == 0.0  # the rear of the tracks has lifted
     assert np.sum(got.pressure_pa) * vehicle.track_width_m * vehicle.contact_length_m / 16 == (
-        pytest.approx(np.sum(loads)))
+        pytest.approx(np.sum(loads))
+    )
 
 
-@pytest.mark.parametrize("case", [
-    ({"x_m": 3.0037, "y_m": -1.0151, "theta_rad": 0.7042, "v_x_mps": 0.31, "v_y_mps": 0.004,
-      "omega_radps": 0.25}, (0.22, 0.47), (0.0, 0.0, 0.45)),
-    ({"x_m": -2.0, "y_m": 4.0, "theta_rad": -2.0, "v_x_mps": 0.4, "v_y_mps": 0.02,
-      "omega_radps": 0.3, "pitch_rad": 0.3}, (0.1, 0.0), (0.5, 0.0, 0.45)),  # triangular law
-])
+@pytest.mark.parametrize(
+    "case",
+    [
+        (
+            {
+                "x_m": 3.0037,
+                "y_m": -1.0151,
+                "theta_rad": 0.7042,
+                "v_x_mps": 0.31,
+                "v_y_mps": 0.004,
+                "omega_radps": 0.25,
+            },
+            (0.22, 0.47),
+            (0.0, 0.0, 0.45),
+        ),
+        (
+            {
+                "x_m": -2.0,
+                "y_m": 4.0,
+                "theta_rad": -2.0,
+                "v_x_mps": 0.4,
+                "v_y_mps": 0.02,
+                "omega_radps": 0.3,
+                "pitch_rad": 0.3,
+            },
+            (0.1, 0.0),
+            (0.5, 0.0, 0.45),
+        ),  # triangular law
+    ],
+)
 def test_heterogeneous_soil_contact_matches_the_per_element_reference(case):
     fields, speeds, position = case
     vehicle = VEHICLE.with_payload(100.0, position)
     cfg = DynamicPlantConfig(elements_per_track=16)
-    variation = SoilVariation(sigma=0.5, correlation_length_m=0.8, seed=4,
-                              shear_modulus_exponent=-2.0)
+    variation = SoilVariation(
+        sigma=0.5, correlation_length_m=0.8, seed=4, shear_modulus_exponent=-2.0
+    )
     plant = DynamicPlant(vehicle, FlatTerrain(), SOIL, cfg, variation)
     state = PlantState(**fields)
     got = plant.contact_forces(state, np.array(speeds))
-    thrust, lateral, rolling, mz, loads = _reference_contact(vehicle, SOIL, cfg, state, speeds,
-                                                             plant.soil_field)
+    thrust, lateral, rolling, mz, loads = _reference_contact(
+        vehicle, SOIL, cfg, state, speeds, plant.soil_field
+    )
     homogeneous = DynamicPlant(vehicle, FlatTerrain(), SOIL, cfg).contact_forces(
-        state, np.array(speeds))
+        state, np.array(speeds)
+    )
     scale = vehicle.mass_properties().mass_kg * G
     assert got.thrust_n == pytest.approx(thrust, abs=1e-9 * scale)
     assert got.lateral_force_n == pytest.approx(lateral, abs=1e-9 * scale)
@@ -327,7 +405,8 @@ def test_soil_variation_off_is_the_homogeneous_plant_bit_for_bit():
     state = PlantState(v_x_mps=0.3, omega_radps=0.1)
     a = DynamicPlant(VEHICLE, FlatTerrain(), SOIL).step(state, np.array([0.3, 0.4]), 0.1)
     b = DynamicPlant(VEHICLE, FlatTerrain(), SOIL, variation=SoilVariation(sigma=0.0)).step(
-        state, np.array([0.3, 0.4]), 0.1)
+        state, np.array([0.3, 0.4]), 0.1
+    )
     assert a.state == b.state
 
 
@@ -392,7 +471,8 @@ def test_steady_turn_satisfies_newton_and_the_lateral_load_transfer(flat_plant, 
     # Roll moment balance: N_r - N_l = 2 h m a_y / B (left turn loads the outer, right track).
     a_y = state.v_x_mps * state.omega_radps
     assert forces.normal_load_n[1] - forces.normal_load_n[0] == pytest.approx(
-        2 * VEHICLE.cog_height_m * m * a_y / VEHICLE.track_gauge_m, rel=1e-6)
+        2 * VEHICLE.cog_height_m * m * a_y / VEHICLE.track_gauge_m, rel=1e-6
+    )
     # The outer track drives, the inner one brakes.
     assert forces.thrust_n[1] > 0 > forces.thrust_n[0]
 
@@ -412,8 +492,10 @@ def test_payload_cog_offset_moves_the_pole_towards_the_cog():
     for c_x in (-0.3, 0.0, 0.3):
         vehicle = VEHICLE.with_payload(100.0, (c_x, 0.0, 0.45))
         plant = DynamicPlant(vehicle, FlatTerrain(), SOIL)
-        x_c[c_x] = (_steady(plant, (0.0625, 0.1125), duration_s=8.0)[1].icr[2],
-                    vehicle.mass_properties().cog_m[0])
+        x_c[c_x] = (
+            _steady(plant, (0.0625, 0.1125), duration_s=8.0)[1].icr[2],
+            vehicle.mass_properties().cog_m[0],
+        )
     for c_x in (-0.3, 0.3):
         shift = x_c[c_x][0] - x_c[0.0][0]
         c1 = x_c[c_x][1]
@@ -429,7 +511,8 @@ def test_side_slope_drifts_downhill_and_loads_the_downhill_track():
     plant = DynamicPlant(VEHICLE, terrain, SOIL)
     state, _ = _steady(plant, (0.4, 0.4), duration_s=8.0)
     assert (state.pitch_rad, state.roll_rad) == pytest.approx(
-        terrain.attitude(state.x_m, state.y_m, state.theta_rad, VEHICLE))
+        terrain.attitude(state.x_m, state.y_m, state.theta_rad, VEHICLE)
+    )
     assert state.roll_rad == pytest.approx(math.atan(slope), rel=1e-3)
     assert state.y_m < -0.02 and state.v_y_mps < 0  # downhill = -y
     assert state.x_m > 2.5
@@ -472,8 +555,7 @@ def test_sub_step_self_convergence_on_a_smooth_manoeuvre():
 
 
 def test_extreme_inputs_stay_finite_and_physically_bounded():
-    plant = DynamicPlant(VEHICLE.with_payload(100.0), PlaneTerrain(slope_x=0.1, slope_y=-0.1),
-                         SOIL)
+    plant = DynamicPlant(VEHICLE.with_payload(100.0), PlaneTerrain(slope_x=0.1, slope_y=-0.1), SOIL)
     state = plant.initial_state(np.zeros(3))
     sequence = [(0.6, -0.6), (-0.6, 0.6), (0.6, 0.6), (-0.6, -0.6), (0.0, 0.0), (0.6, -0.6)]
     f_max = _adhesion(VEHICLE.with_payload(100.0), SOIL) * 320.0 * G
@@ -500,6 +582,7 @@ def test_initial_state_rests_on_the_terrain():
     state = plant.initial_state(np.array([2.0, -1.0, 0.3]), t_s=4.0)
     z, pitch, roll = terrain.resting_pose(2.0, -1.0, 0.3, VEHICLE)
     assert (state.t_s, state.z_m, state.pitch_rad, state.roll_rad) == pytest.approx(
-        (4.0, z, pitch, roll))
+        (4.0, z, pitch, roll)
+    )
     assert (state.v_x_mps, state.v_y_mps, state.omega_radps) == (0.0, 0.0, 0.0)
     assert plant.substep_s == DynamicPlantConfig().substep_s

@@ -26,18 +26,32 @@ B = VEHICLE.track_gauge_m
 L = VEHICLE.contact_length_m
 
 
-def run(plant: KinematicSlipPlant, u: tuple[float, float], duration_s: float, dt_s: float = 0.01,
-        pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> PlantState:
+def run(
+    plant: KinematicSlipPlant,
+    u: tuple[float, float],
+    duration_s: float,
+    dt_s: float = 0.01,
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> PlantState:
     state = plant.initial_state(np.array(pose))
     for _ in range(round(duration_s / dt_s)):
         state = plant.step(state, np.array(u), dt_s).state
     return state
 
 
-def law_icr(law: HiddenSlipLaw, v_sl: float, v_sr: float, vehicle: VehicleParams = VEHICLE,
-            pitch: float = 0.0, roll: float = 0.0, x: float = 0.0, y: float = 0.0) -> np.ndarray:
-    return law.icr(v_sl, v_sr, pitch_rad=pitch, roll_rad=roll, x_m=x, y_m=y,
-                   vehicle=vehicle).as_array()
+def law_icr(
+    law: HiddenSlipLaw,
+    v_sl: float,
+    v_sr: float,
+    vehicle: VehicleParams = VEHICLE,
+    pitch: float = 0.0,
+    roll: float = 0.0,
+    x: float = 0.0,
+    y: float = 0.0,
+) -> np.ndarray:
+    return law.icr(
+        v_sl, v_sr, pitch_rad=pitch, roll_rad=roll, x_m=x, y_m=y, vehicle=vehicle
+    ).as_array()
 
 
 # ---------------------------------------------------------------- ideal plant = the kinematics
@@ -56,8 +70,10 @@ def test_ideal_plant_equals_rk4_kinematics_and_closed_form_circle() -> None:
     v_x, omega = u.mean(), (u[1] - u[0]) / B
     radius, t = v_x / omega, 3.0
     np.testing.assert_allclose(
-        state.pose, [radius * math.sin(omega * t), radius * (1 - math.cos(omega * t)), omega * t],
-        atol=1e-9)
+        state.pose,
+        [radius * math.sin(omega * t), radius * (1 - math.cos(omega * t)), omega * t],
+        atol=1e-9,
+    )
     assert state.v_x_mps == pytest.approx(v_x) and state.omega_radps == pytest.approx(omega)
     assert state.t_s == pytest.approx(3.0) and state.z_m == 0.0
 
@@ -115,10 +131,12 @@ def test_longitudinal_slip_reduces_straight_line_speed() -> None:
     assert discrete_step(np.zeros(3), np.array([0.5, 0.5]), icr, 1.0)[0] == pytest.approx(0.5)
 
 
-def spread_and_slip(vehicle: VehicleParams, pitch: float = 0.0, roll: float = 0.0
-                    ) -> tuple[float, float]:
-    cond = HiddenSlipLaw().evaluate(0.4, 0.6, pitch_rad=pitch, roll_rad=roll, x_m=0.0, y_m=0.0,
-                                    vehicle=vehicle)
+def spread_and_slip(
+    vehicle: VehicleParams, pitch: float = 0.0, roll: float = 0.0
+) -> tuple[float, float]:
+    cond = HiddenSlipLaw().evaluate(
+        0.4, 0.6, pitch_rad=pitch, roll_rad=roll, x_m=0.0, y_m=0.0, vehicle=vehicle
+    )
     return float(cond.icr.spread), cond.slip_ratio
 
 
@@ -129,8 +147,10 @@ def test_slip_grows_with_payload() -> None:
     assert ratios[0] < ratios[1] < ratios[2]
     assert 0.02 <= ratios[0] and ratios[2] <= 0.08
     # ... and it shows in the trajectory: a loaded vehicle turns less.
-    headings = [run(KinematicSlipPlant(VEHICLE.with_payload(m), FlatTerrain()), (0.4, 0.6),
-                    2.0).theta_rad for m in (0.0, 100.0)]
+    headings = [
+        run(KinematicSlipPlant(VEHICLE.with_payload(m), FlatTerrain()), (0.4, 0.6), 2.0).theta_rad
+        for m in (0.0, 100.0)
+    ]
     assert headings[1] < headings[0]
 
 
@@ -151,8 +171,9 @@ def test_soil_patch_scales_slip_only_inside() -> None:
     outside, inside = law_icr(law, 0.4, 0.6, x=0.0), law_icr(law, 0.4, 0.6, x=7.0)
     np.testing.assert_allclose(outside, law_icr(HiddenSlipLaw(), 0.4, 0.6))
     assert inside[0] - B / 2 == pytest.approx(2.0 * (outside[0] - B / 2))
-    assert law.evaluate(0.5, 0.5, pitch_rad=0, roll_rad=0, x_m=7.0, y_m=0.0,
-                        vehicle=VEHICLE).slip_ratio == pytest.approx(2 * law.slip_ratio_base)
+    assert law.evaluate(
+        0.5, 0.5, pitch_rad=0, roll_rad=0, x_m=7.0, y_m=0.0, vehicle=VEHICLE
+    ).slip_ratio == pytest.approx(2 * law.slip_ratio_base)
 
 
 def test_pole_moves_with_payload_cog_and_speed() -> None:
@@ -179,6 +200,7 @@ def test_law_is_not_reproducible_by_eq5() -> None:
     def best_fit_rms(target: np.ndarray) -> float:
         def residual(k: np.ndarray) -> np.ndarray:
             return (np.array(slip_map.raw_geometry(k, v_sl, v_sr)) - target).ravel()
+
         fit = least_squares(residual, np.zeros(6))
         return float(np.sqrt(np.mean(fit.fun**2)))
 
@@ -191,8 +213,18 @@ def test_law_is_not_reproducible_by_eq5() -> None:
 
 
 # ---------------------------------------------------------------- physical geometry, finiteness
-EXTREME_SPEEDS = [(0.0, 0.0), (0.5, -0.5), (-0.5, 0.5), (1e-6, -1e-6), (-0.6, -0.6),
-                  (-0.2, -0.6), (5.0, -5.0), (5.0, 0.0), (0.0, 1e-9), (0.6, 0.6)]
+EXTREME_SPEEDS = [
+    (0.0, 0.0),
+    (0.5, -0.5),
+    (-0.5, 0.5),
+    (1e-6, -1e-6),
+    (-0.6, -0.6),
+    (-0.2, -0.6),
+    (5.0, -5.0),
+    (5.0, 0.0),
+    (0.0, 1e-9),
+    (0.6, 0.6),
+]
 
 
 @pytest.mark.parametrize("v_sl, v_sr", EXTREME_SPEEDS)
@@ -201,8 +233,9 @@ def test_geometry_stays_physical_for_extreme_inputs(v_sl: float, v_sr: float) ->
     law = HiddenSlipLaw(patches=(patch,))
     heavy = VEHICLE.with_payload(300.0, (0.6, 0.3, 0.5))
     for pitch, roll in [(0.0, 0.0), (0.6, -0.6), (-0.6, 0.6)]:
-        cond = law.evaluate(v_sl, v_sr, pitch_rad=pitch, roll_rad=roll, x_m=0.0, y_m=0.0,
-                            vehicle=heavy)
+        cond = law.evaluate(
+            v_sl, v_sr, pitch_rad=pitch, roll_rad=roll, x_m=0.0, y_m=0.0, vehicle=heavy
+        )
         y_l, y_r, x_c = cond.icr.as_array()
         assert y_l >= B / 2 > 0 > -B / 2 >= y_r
         assert y_l - B / 2 <= law.max_shift_m * 1.31 and -B / 2 - y_r <= law.max_shift_m * 1.31
@@ -212,8 +245,7 @@ def test_geometry_stays_physical_for_extreme_inputs(v_sl: float, v_sr: float) ->
 
 @pytest.mark.parametrize("v_sl, v_sr", EXTREME_SPEEDS)
 def test_state_stays_finite_for_extreme_inputs(v_sl: float, v_sr: float) -> None:
-    plant = KinematicSlipPlant(VEHICLE.with_payload(100.0), PlaneTerrain(slope_x=0.3,
-                                                                          slope_y=-0.2))
+    plant = KinematicSlipPlant(VEHICLE.with_payload(100.0), PlaneTerrain(slope_x=0.3, slope_y=-0.2))
     state = plant.initial_state(np.array([0.0, 0.0, 1.0]))
     for _ in range(50):
         step = plant.step(state, np.array([v_sl, v_sr]), 0.02)
@@ -235,25 +267,30 @@ def test_load_torque_closed_forms() -> None:
     # Straight on the flat: rolling resistance f m g r / 2 each (tanh(v/v0) = 1 to 1e-8).
     plant = KinematicSlipPlant(VEHICLE, FlatTerrain(), HiddenSlipLaw.none())
     step = plant.step(plant.initial_state(np.zeros(3)), np.array([0.5, 0.5]), 0.01)
-    np.testing.assert_allclose(step.load_torque_nm, res.rolling_resistance * weight * r / 2,
-                               rtol=1e-7)
+    np.testing.assert_allclose(
+        step.load_torque_nm, res.rolling_resistance * weight * r / 2, rtol=1e-7
+    )
     # Pivot turn: Nikitin at R = 0 (capped at mu_max), moment mu N L / 4 split over the gauge.
     step = plant.step(plant.initial_state(np.zeros(3)), np.array([-0.5, 0.5]), 0.01)
     rolling = res.rolling_resistance * weight * r / 2
     turning = res.max_turning_resistance * weight * L / 4 / B * r
-    np.testing.assert_allclose(step.load_torque_nm, [-rolling - turning, rolling + turning],
-                               rtol=1e-3)
+    np.testing.assert_allclose(
+        step.load_torque_nm, [-rolling - turning, rolling + turning], rtol=1e-3
+    )
 
 
 # ---------------------------------------------------------------- validation
-@pytest.mark.parametrize("kwargs, field", [
-    ({"turning_ratio_scale": 0.0}, "turning_ratio_scale"),
-    ({"base_shift_m": -0.1}, "base_shift_m"),
-    ({"outer_track_asymmetry": 1.0}, "outer_track_asymmetry"),
-    ({"max_pole_fraction": 0.5}, "max_pole_fraction"),
-    ({"max_slip_ratio": math.nan}, "max_slip_ratio"),
-    ({"patches": ("soft",)}, "patches"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"turning_ratio_scale": 0.0}, "turning_ratio_scale"),
+        ({"base_shift_m": -0.1}, "base_shift_m"),
+        ({"outer_track_asymmetry": 1.0}, "outer_track_asymmetry"),
+        ({"max_pole_fraction": 0.5}, "max_pole_fraction"),
+        ({"max_slip_ratio": math.nan}, "max_slip_ratio"),
+        ({"patches": ("soft",)}, "patches"),
+    ],
+)
 def test_bad_law_parameters_raise(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         HiddenSlipLaw(**kwargs)

@@ -18,8 +18,10 @@ from trackmpc.sim.plausibility import PlausibilityMonitor, check_setup, turning_
 
 
 def _setup(soil, mass_kg=0.0, scenario="field-noload-clean"):
-    return prepare(scenario, overrides={"plant": {"model": "dynamic", "soil": soil},
-                                        "payload": {"mass_kg": mass_kg}})[1]
+    return prepare(
+        scenario,
+        overrides={"plant": {"model": "dynamic", "soil": soil}, "payload": {"mass_kg": mass_kg}},
+    )[1]
 
 
 def test_turning_ratio_matches_the_closed_form_for_heavy_clay():
@@ -40,8 +42,11 @@ def test_the_other_soils_are_accepted_up_to_100_kg(soil):
 
 
 def test_heavy_clay_on_field_noload_is_refused_with_the_reason(tmp_path, capsys):
-    with pytest.raises(InvalidParameterError, match=r"soil 'heavy_clay' is not allowed: turning "
-                                                     r"on it needs 13\.5x the yaw moment"):
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"soil 'heavy_clay' is not allowed: turning "
+        r"on it needs 13\.5x the yaw moment",
+    ):
         run("field-noload-clean", overrides={"plant": {"soil": "heavy_clay"}}, duration_s=1.0)
     spec = tmp_path / "clay.yaml"
     spec.write_text("extends: field-noload-clean\nplant: {model: dynamic, soil: heavy_clay}\n")

@@ -16,8 +16,9 @@ VEHICLE = VehicleParams()
 DEFAULT_CONFIG = SensorConfig()
 PERIOD = 0.1
 N = 5000
-STILL = PlantState(x_m=3.0, y_m=-2.0, z_m=0.5, theta_rad=math.pi - 1e-3, pitch_rad=0.05,
-                   roll_rad=-0.03)
+STILL = PlantState(
+    x_m=3.0, y_m=-2.0, z_m=0.5, theta_rad=math.pi - 1e-3, pitch_rad=0.05, roll_rad=-0.03
+)
 TURNING = STILL.replace(v_x_mps=0.5, omega_radps=1.0)
 
 
@@ -25,8 +26,9 @@ def suite(config: SensorConfig = DEFAULT_CONFIG, seed: int = 0) -> SensorSuite:
     return SensorSuite(VEHICLE, config, np.random.default_rng(seed))
 
 
-def samples(sensors: SensorSuite, state: PlantState, n: int = N,
-            speeds: tuple[float, float] = (0.3, 0.3)) -> list:
+def samples(
+    sensors: SensorSuite, state: PlantState, n: int = N, speeds: tuple[float, float] = (0.3, 0.3)
+) -> list:
     return [sensors.measure(k * PERIOD, state, np.array(speeds), PERIOD) for k in range(n)]
 
 
@@ -66,8 +68,10 @@ def test_imu_noise_is_static_at_rest_and_dynamic_when_turning() -> None:
     assert_noise(np.array([m.pitch_rad for m in turning]) - STILL.pitch_rad, math.radians(0.5))
     # Half the yaw-rate threshold: half-way between static and dynamic accuracy.
     half = STILL.replace(omega_radps=0.5 * cfg.imu_dynamic_yaw_rate_radps)
-    assert_noise(np.array([m.roll_rad for m in samples(suite(cfg), half)]) - STILL.roll_rad,
-                 math.radians(0.3))
+    assert_noise(
+        np.array([m.roll_rad for m in samples(suite(cfg), half)]) - STILL.roll_rad,
+        math.radians(0.3),
+    )
 
 
 def test_imu_is_dynamic_under_longitudinal_acceleration() -> None:
@@ -77,8 +81,9 @@ def test_imu_is_dynamic_under_longitudinal_acceleration() -> None:
         state = STILL.replace(v_x_mps=0.1 * (k % 10))
         if k % 10 == 0:
             sensors.reset()
-        errors.append(sensors.measure(k * PERIOD, state, np.zeros(2), PERIOD).pitch_rad
-                      - STILL.pitch_rad)
+        errors.append(
+            sensors.measure(k * PERIOD, state, np.zeros(2), PERIOD).pitch_rad - STILL.pitch_rad
+        )
     errors = np.array(errors).reshape(-1, 10)[:, 1:].ravel()  # first sample has no history
     assert_noise(errors, math.radians(0.5))
 
@@ -125,8 +130,22 @@ def test_encoder_without_period_gives_nan() -> None:
 # ---------------------------------------------------------------- determinism
 def stream(seed: int, config: SensorConfig = DEFAULT_CONFIG) -> np.ndarray:
     ms = samples(suite(config, seed), TURNING, n=100)
-    return np.array([[m.t_s, m.x_m, m.y_m, m.z_m, m.theta_rad, m.pitch_rad, m.roll_rad,
-                      m.v_sl_mps, m.v_sr_mps] for m in ms])
+    return np.array(
+        [
+            [
+                m.t_s,
+                m.x_m,
+                m.y_m,
+                m.z_m,
+                m.theta_rad,
+                m.pitch_rad,
+                m.roll_rad,
+                m.v_sl_mps,
+                m.v_sr_mps,
+            ]
+            for m in ms
+        ]
+    )
 
 
 def test_same_seed_same_stream_other_seed_other_stream() -> None:
@@ -147,11 +166,16 @@ def test_reset_restarts_the_encoders_but_not_the_rng() -> None:
 T0, DURATION = 2.0, 1.0  # window [2.0, 3.0): samples 20..29
 
 
-def with_fault(kind: FaultKind, magnitude: float = 0.0, probability: float = 1.0,
-               speeds: tuple[float, float] = (0.3, 0.3)) -> tuple[list, list, np.ndarray]:
+def with_fault(
+    kind: FaultKind,
+    magnitude: float = 0.0,
+    probability: float = 1.0,
+    speeds: tuple[float, float] = (0.3, 0.3),
+) -> tuple[list, list, np.ndarray]:
     """Measurements with and without the fault (same seed) and the in-window mask."""
-    fault = SensorFault(kind=kind, t_start_s=T0, duration_s=DURATION, magnitude=magnitude,
-                        probability=probability)
+    fault = SensorFault(
+        kind=kind, t_start_s=T0, duration_s=DURATION, magnitude=magnitude, probability=probability
+    )
     faulty = samples(suite(SensorConfig(faults=(fault,))), TURNING, n=60, speeds=speeds)
     clean = samples(suite(SensorConfig()), TURNING, n=60, speeds=speeds)
     times = np.arange(60) * PERIOD
@@ -160,8 +184,9 @@ def with_fault(kind: FaultKind, magnitude: float = 0.0, probability: float = 1.0
 
 
 def fields(m) -> np.ndarray:
-    return np.array([m.t_s, m.x_m, m.y_m, m.z_m, m.theta_rad, m.pitch_rad, m.roll_rad,
-                     m.v_sl_mps, m.v_sr_mps])
+    return np.array(
+        [m.t_s, m.x_m, m.y_m, m.z_m, m.theta_rad, m.pitch_rad, m.roll_rad, m.v_sl_mps, m.v_sr_mps]
+    )
 
 
 def assert_unchanged_outside(faulty: list, clean: list, inside: np.ndarray) -> None:
@@ -187,12 +212,14 @@ def test_position_outliers_jump_by_the_magnitude() -> None:
 
 
 def test_position_outlier_probability() -> None:
-    fault = SensorFault(kind="position_outlier", t_start_s=0.0, duration_s=math.inf,
-                        magnitude=0.5, probability=0.2)
+    fault = SensorFault(
+        kind="position_outlier", t_start_s=0.0, duration_s=math.inf, magnitude=0.5, probability=0.2
+    )
     faulty = samples(suite(SensorConfig(faults=(fault,))), STILL, n=N)
     clean = samples(suite(SensorConfig()), STILL, n=N)
-    jumped = np.array([abs(f.x_m - c.x_m) + abs(f.y_m - c.y_m) > 0.1
-                       for f, c in zip(faulty, clean)])
+    jumped = np.array(
+        [abs(f.x_m - c.x_m) + abs(f.y_m - c.y_m) > 0.1 for f, c in zip(faulty, clean)]
+    )
     assert abs(jumped.mean() - 0.2) < 4 * math.sqrt(0.2 * 0.8 / N)
 
 
@@ -230,11 +257,14 @@ def test_encoder_freeze_holds_the_last_value() -> None:
             np.testing.assert_array_equal(fields(f), fields(c))
 
 
-@pytest.mark.parametrize("kind, magnitude, expected", [
-    (FaultKind.TIMESTAMP_REPEAT, 0.0, lambda t: 1.9),  # stuck at the last stamp before
-    (FaultKind.TIMESTAMP_OUT_OF_ORDER, 0.35, lambda t: t - 0.35),
-    (FaultKind.TIMESTAMP_JUMP, 5.0, lambda t: t + 5.0),
-])
+@pytest.mark.parametrize(
+    "kind, magnitude, expected",
+    [
+        (FaultKind.TIMESTAMP_REPEAT, 0.0, lambda t: 1.9),  # stuck at the last stamp before
+        (FaultKind.TIMESTAMP_OUT_OF_ORDER, 0.35, lambda t: t - 0.35),
+        (FaultKind.TIMESTAMP_JUMP, 5.0, lambda t: t + 5.0),
+    ],
+)
 def test_timestamp_faults(kind: FaultKind, magnitude: float, expected) -> None:
     faulty, clean, inside = with_fault(kind, magnitude=magnitude)
     assert_unchanged_outside(faulty, clean, inside)
@@ -246,24 +276,32 @@ def test_timestamp_faults(kind: FaultKind, magnitude: float, expected) -> None:
         assert faulty[20].t_s < faulty[19].t_s  # the stamps go backwards
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"kind": "cosmic_ray", "t_start_s": 0.0, "duration_s": 1.0}, "kind"),
-    ({"kind": "gnss_dropout", "t_start_s": math.nan, "duration_s": 1.0}, "t_start_s"),
-    ({"kind": "gnss_dropout", "t_start_s": 0.0, "duration_s": -1.0}, "duration_s"),
-    ({"kind": "imu_spike", "t_start_s": 0.0, "duration_s": 1.0, "probability": 1.5},
-     "probability"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"kind": "cosmic_ray", "t_start_s": 0.0, "duration_s": 1.0}, "kind"),
+        ({"kind": "gnss_dropout", "t_start_s": math.nan, "duration_s": 1.0}, "t_start_s"),
+        ({"kind": "gnss_dropout", "t_start_s": 0.0, "duration_s": -1.0}, "duration_s"),
+        (
+            {"kind": "imu_spike", "t_start_s": 0.0, "duration_s": 1.0, "probability": 1.5},
+            "probability",
+        ),
+    ],
+)
 def test_bad_fault_raises(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         SensorFault(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    ({"rate_hz": 0.0}, "rate_hz"),
-    ({"position_sigma_m": -0.01}, "position_sigma_m"),
-    ({"encoder_ppr": 0}, "encoder_ppr"),
-    ({"faults": ("dropout",)}, "faults"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"rate_hz": 0.0}, "rate_hz"),
+        ({"position_sigma_m": -0.01}, "position_sigma_m"),
+        ({"encoder_ppr": 0}, "encoder_ppr"),
+        ({"faults": ("dropout",)}, "faults"),
+    ],
+)
 def test_bad_config_raises(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         SensorConfig(**kwargs)

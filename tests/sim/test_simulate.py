@@ -86,8 +86,13 @@ def test_fix_quality_and_sigma_are_logged_and_round_trip(tmp_path):
     files written before these columns existed still load (as RTK fixed, sigma NaN)."""
     from trackmpc.run import run
 
-    log = run("field-noload", "conventional", seed=2, duration_s=6.0,
-              overrides={"sensors": {"canopy": {"float_rate_per_m": 5.0}}}).log
+    log = run(
+        "field-noload",
+        "conventional",
+        seed=2,
+        duration_s=6.0,
+        overrides={"sensors": {"canopy": {"float_rate_per_m": 5.0}}},
+    ).log
     quality = set(log["meas_fix_quality"])
     assert quality == {"rtk_fixed", "rtk_float"}
     floating = log["meas_fix_quality"] == "rtk_float"
@@ -101,8 +106,9 @@ def test_fix_quality_and_sigma_are_logged_and_round_trip(tmp_path):
     path = old.save(tmp_path / "old.csv")
     text = path.read_text().splitlines()
     header = text[0].split(",")
-    keep = [i for i, h in enumerate(header) if h not in ("meas_fix_quality",
-                                                          "meas_position_sigma_m")]
+    keep = [
+        i for i, h in enumerate(header) if h not in ("meas_fix_quality", "meas_position_sigma_m")
+    ]
     path.write_text("\n".join(",".join(line.split(",")[i] for i in keep) for line in text) + "\n")
     back = RunLog.load(path)
     assert set(back["meas_fix_quality"]) == {"rtk_fixed"}

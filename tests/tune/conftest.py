@@ -15,11 +15,17 @@ TINY = {
     "seeds": {"count": 2, "base": 7},
     "duration_s": 1.0,
     "entries": [
-        {"scenario": "slalom-trees", "label": "slalom",
-         "overrides": {"controller": {"deadline_s": 5.0}}},
-        {"scenario": "keyhole-undulating", "label": "keyhole-50kg",
-         "overrides": {"payload": {"mass_kg": 50.0}, "controller": {"deadline_s": 5.0}},
-         "weight": 2.0},
+        {
+            "scenario": "slalom-trees",
+            "label": "slalom",
+            "overrides": {"controller": {"deadline_s": 5.0}},
+        },
+        {
+            "scenario": "keyhole-undulating",
+            "label": "keyhole-50kg",
+            "overrides": {"payload": {"mass_kg": 50.0}, "controller": {"deadline_s": 5.0}},
+            "weight": 2.0,
+        },
     ],
 }
 

@@ -18,10 +18,18 @@ from trackmpc.tune import compare_on_set, comparison_markdown, load_set, write_c
 
 #: One short entry with 6 seeds: enough pairs for a Wilcoxon test.
 SIX = {
-    "name": "six", "role": "test", "description": "one short entry, six seeds",
-    "seeds": {"count": 6, "base": 11}, "duration_s": 2.0,
-    "entries": [{"scenario": "paper-sim", "label": "paper-2s",
-                 "overrides": {"controller": {"deadline_s": 5.0}}}],
+    "name": "six",
+    "role": "test",
+    "description": "one short entry, six seeds",
+    "seeds": {"count": 6, "base": 11},
+    "duration_s": 2.0,
+    "entries": [
+        {
+            "scenario": "paper-sim",
+            "label": "paper-2s",
+            "overrides": {"controller": {"deadline_s": 5.0}},
+        }
+    ],
 }
 
 
@@ -66,8 +74,12 @@ def test_the_report_and_the_files(comparison, tmp_path):
     assert "## `lateral_cm_mean`" in text and "## Verdict" in text and "## Incidents" in text
     assert "conventional vs poor" in text
     paths = write_comparison(comparison, tmp_path)
-    assert {p.name for p in paths.values()} == {"comparison.md", "summary.csv", "verdict.csv",
-                                                 "runs.csv"}
+    assert {p.name for p in paths.values()} == {
+        "comparison.md",
+        "summary.csv",
+        "verdict.csv",
+        "runs.csv",
+    }
     verdict = pd.read_csv(paths["verdict"])
     assert list(verdict["entry"]) == ["paper-2s"] and bool(verdict["followable"][0])
     inc = comparison.incidents()
@@ -86,13 +98,39 @@ def test_bad_input_names_what_is_wrong(six_set):
 
 def test_the_cli_compares_names_and_preset_files(six_set, tmp_path):
     preset = tmp_path / "slow.yaml"
-    preset.write_text(yaml.safe_dump({"name": "slow-heading", "controller": {
-        "variant": "conventional", "params": {"q_weights": [50.0, 50.0, 0.01]}}}))
+    preset.write_text(
+        yaml.safe_dump(
+            {
+                "name": "slow-heading",
+                "controller": {
+                    "variant": "conventional",
+                    "params": {"q_weights": [50.0, 50.0, 0.01]},
+                },
+            }
+        )
+    )
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "trackmpc.cli", "tune", "--compare",
-                           f"conventional,{preset}", "--set", str(six_set), "--seeds", "2",
-                           "--out", str(out), "--json", "--quiet"],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "trackmpc.cli",
+            "tune",
+            "--compare",
+            f"conventional,{preset}",
+            "--set",
+            str(six_set),
+            "--seeds",
+            "2",
+            "--out",
+            str(out),
+            "--json",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert doc["controllers"] == ["conventional", "slow-heading"]
@@ -102,9 +140,23 @@ def test_the_cli_compares_names_and_preset_files(six_set, tmp_path):
     # 2 pairs: no test, and the note says why
     notes = [r["note"] for r in doc["summary"] if r["variant"] == "slow-heading"]
     assert all("too few" in str(n) or "zero" in str(n) for n in notes)
-    bad = subprocess.run([sys.executable, "-m", "trackmpc.cli", "tune", "--compare",
-                          "conventional,no-such-controller", "--set", str(six_set),
-                          "--out", str(out)], capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "trackmpc.cli",
+            "tune",
+            "--compare",
+            "conventional,no-such-controller",
+            "--set",
+            str(six_set),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert bad.returncode != 0 and "no-such-controller" in bad.stderr
 
 
@@ -120,14 +172,22 @@ def test_an_extended_comparison_reuses_the_matching_runs(six_set, comparison, mo
 
     monkeypatch.setattr(compare_module, "run_batch", counting)
     poor = ControllerChoice(name="conventional", params={"q_weights": [50.0, 50.0, 0.01]})
-    again = compare_on_set(["conventional", poor, "feedforward-only"], six_set,
-                           labels=["conventional", "poor", "ff"], seeds=2,
-                           reuse=comparison.runs)
+    again = compare_on_set(
+        ["conventional", poor, "feedforward-only"],
+        six_set,
+        labels=["conventional", "poor", "ff"],
+        seeds=2,
+        reuse=comparison.runs,
+    )
     # two of the six seeds: not the same runs, everything runs
     assert ran == ["conventional", "conventional", "feedforward-only"]
     ran.clear()
-    extended = compare_on_set(["conventional", poor, "feedforward-only"], six_set,
-                              labels=["conventional", "poor", "ff"], reuse=comparison.runs)
+    extended = compare_on_set(
+        ["conventional", poor, "feedforward-only"],
+        six_set,
+        labels=["conventional", "poor", "ff"],
+        reuse=comparison.runs,
+    )
     assert ran == ["feedforward-only"]  # the two earlier controllers' six runs are kept
     kept = extended.runs[extended.runs["variant"] == "poor"]["lateral_cm_mean"].to_numpy()
     before = comparison.runs[comparison.runs["variant"] == "poor"]["lateral_cm_mean"]
@@ -138,12 +198,14 @@ def test_an_extended_comparison_reuses_the_matching_runs(six_set, comparison, mo
 def test_a_comparison_is_recomputed_from_its_runs(comparison):
     from trackmpc.tune import comparison_from_runs
 
-    again = comparison_from_runs(comparison.runs, comparison.choices, comparison.labels,
-                                 comparison.scenario_set)
+    again = comparison_from_runs(
+        comparison.runs, comparison.choices, comparison.labels, comparison.scenario_set
+    )
     pd.testing.assert_frame_equal(again.summary, comparison.summary)
     with pytest.raises(TuneError, match="no controller"):
-        comparison_from_runs(comparison.runs, comparison.choices, ["conventional", "other"],
-                             comparison.scenario_set)
+        comparison_from_runs(
+            comparison.runs, comparison.choices, ["conventional", "other"], comparison.scenario_set
+        )
 
 
 def test_a_win_needs_mean_median_and_the_test(comparison):
@@ -153,16 +215,21 @@ def test_a_win_needs_mean_median_and_the_test(comparison):
         a = runs[runs["variant"] == "conventional"].sort_values("seed_index")[ind].to_numpy()
         b = runs[runs["variant"] == "poor"].sort_values("seed_index")[ind].to_numpy()
         d = b - a
-        expect = bool(np.mean(d) > 0 and np.median(d) > 0 and np.any(d != 0)
-                      and wilcoxon(d).pvalue < comparison.alpha)
+        expect = bool(
+            np.mean(d) > 0
+            and np.median(d) > 0
+            and np.any(d != 0)
+            and wilcoxon(d).pvalue < comparison.alpha
+        )
         assert comparison.wins(ind, "paper-2s", "poor") is expect
 
 
 def test_outcomes_are_mirrored_when_the_first_controller_changes(comparison):
     from trackmpc.tune import comparison_from_runs
 
-    mirror = comparison_from_runs(comparison.runs, comparison.choices[::-1],
-                                  comparison.labels[::-1], comparison.scenario_set)
+    mirror = comparison_from_runs(
+        comparison.runs, comparison.choices[::-1], comparison.labels[::-1], comparison.scenario_set
+    )
     flip = {"better": "worse", "worse": "better", "tie": "tie"}
     for ind in ("lateral_cm_mean", "heading_rad_mean"):
         ours = comparison.outcome(ind, "paper-2s", "poor")

@@ -11,10 +11,18 @@ from matplotlib.image import imread
 
 from trackmpc.tune import history_png, importance
 
-SETTINGS = {"controller": "conventional", "set": "tiny", "entries": ["a"],
-            "objective": {"expression": "lateral_cm.mean", "reference": "conventional",
-                          "violation_penalty": 1.0, "deadline_penalty": 0.0,
-                          "failure_score": 10.0}}
+SETTINGS = {
+    "controller": "conventional",
+    "set": "tiny",
+    "entries": ["a"],
+    "objective": {
+        "expression": "lateral_cm.mean",
+        "reference": "conventional",
+        "violation_penalty": 1.0,
+        "deadline_penalty": 0.0,
+        "failure_score": 10.0,
+    },
+}
 
 
 def synthetic_study(n=30):
@@ -22,8 +30,10 @@ def synthetic_study(n=30):
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
     study.set_user_attr("settings", SETTINGS)
     # only x matters; y is noise-free but irrelevant
-    study.optimize(lambda t: (t.suggest_float("x", -1, 1) - 0.3) ** 2 + 0.0 * t.suggest_float(
-        "y", -1, 1), n_trials=n)
+    study.optimize(
+        lambda t: (t.suggest_float("x", -1, 1) - 0.3) ** 2 + 0.0 * t.suggest_float("y", -1, 1),
+        n_trials=n,
+    )
     return study
 
 
@@ -40,11 +50,19 @@ def test_importance_needs_enough_trials():
 def test_history_figure_draws_complete_pruned_and_default_trials():
     study = synthetic_study(6)
     dist = {"x": optuna.distributions.FloatDistribution(-1, 1)}
-    study.add_trial(optuna.trial.create_trial(
-        params={"x": 0.9}, distributions=dist, state=optuna.trial.TrialState.PRUNED,
-        intermediate_values={0: 3.0, 1: 2.5}))
-    study.add_trial(optuna.trial.create_trial(params={"x": 0.3}, distributions=dist, value=0.05,
-                                              user_attrs={"origin": "defaults"}))
+    study.add_trial(
+        optuna.trial.create_trial(
+            params={"x": 0.9},
+            distributions=dist,
+            state=optuna.trial.TrialState.PRUNED,
+            intermediate_values={0: 3.0, 1: 2.5},
+        )
+    )
+    study.add_trial(
+        optuna.trial.create_trial(
+            params={"x": 0.3}, distributions=dist, value=0.05, user_attrs={"origin": "defaults"}
+        )
+    )
     png = history_png(study)
     image = imread(io.BytesIO(png), format="png")
     assert image.shape[0] > 400 and image.shape[1] > 800

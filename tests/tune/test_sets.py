@@ -8,14 +8,7 @@ import yaml
 
 from trackmpc.campaign import derive_seed
 from trackmpc.errors import TuneError
-from trackmpc.tune import (
-    SetRole,
-    builtin_sets,
-    check_disjoint,
-    load_set,
-    run_pairs,
-    set_batch,
-)
+from trackmpc.tune import SetRole, builtin_sets, check_disjoint, load_set, run_pairs, set_batch
 
 PAPER = ("paper-sim", "field-noload", "field-50kg", "field-100kg")
 
@@ -28,7 +21,10 @@ def sets():
 def test_the_three_sets_are_built_in_with_their_roles(sets):
     assert {"tune", "validate", "test"} <= set(builtin_sets())
     assert {n: s.role for n, s in sets.items()} == {
-        "tune": SetRole.TUNE, "validate": SetRole.VALIDATE, "test": SetRole.TEST}
+        "tune": SetRole.TUNE,
+        "validate": SetRole.VALIDATE,
+        "test": SetRole.TEST,
+    }
 
 
 def test_no_test_run_appears_in_the_sets_choices_are_made_on(sets):
@@ -59,8 +55,9 @@ def test_held_out_test_entries_differ_in_shape_load_or_soil(sets):
     new_shapes, new_loads, new_soils = set(), set(), set()
     for entry in held_out:
         info = entry.info()
-        assert info.shape not in shapes or info.payload_kg not in loads or \
-            info.soil not in soils, entry.name
+        assert info.shape not in shapes or info.payload_kg not in loads or info.soil not in soils, (
+            entry.name
+        )
         new_shapes |= {info.shape} - shapes
         new_loads |= {info.payload_kg} - loads
         new_soils |= {info.soil} - soils
@@ -76,8 +73,9 @@ def test_the_tune_set_covers_loads_soils_shapes_slopes_and_both_plants(sets):
     slopes = set()
     for e in sets["tune"].entries:
         terrain = e.scenario_spec().terrain.model_dump()
-        slopes |= {(p["slope_x"], p["slope_y"]) for p in terrain.get("parts", [])
-                   if p["kind"] == "plane"}
+        slopes |= {
+            (p["slope_x"], p["slope_y"]) for p in terrain.get("parts", []) if p["kind"] == "plane"
+        }
     assert len(slopes) >= 2
 
 
@@ -89,8 +87,10 @@ def test_seeds_are_the_campaigns_and_what_a_batch_runs(sets):
     assert tune.entry_seeds(entry, 2) == seeds[:2]
     batch = set_batch(tune, "conventional", {"horizon_steps": 9}, seeds=2)
     assert [t.seed for t in batch.tasks[1]] == seeds[:2]
-    assert batch.tasks[1][0].overrides["controller"] == {"variant": "conventional",
-                                                         "params": {"horizon_steps": 9}}
+    assert batch.tasks[1][0].overrides["controller"] == {
+        "variant": "conventional",
+        "params": {"horizon_steps": 9},
+    }
     assert batch.tasks[1][0].overrides["payload"]["mass_kg"] == 100.0
     with pytest.raises(TuneError, match="declares 5 seeds"):
         tune.entry_seeds(entry, 6)
@@ -109,26 +109,50 @@ def test_a_batch_deadline_reaches_the_controller_of_every_run(sets):
 def test_a_test_entry_reached_again_is_refused(sets, tmp_path):
     # field-50kg with a no-op override is the same experiment; with the test set's seed base it
     # shares every seed with the test set
-    clash = load_set({"name": "sneaky", "role": "tune", "seeds": {"count": 2, "base": 3000},
-                      "entries": [{"scenario": "field-50kg", "label": "again",
-                                   "overrides": {"payload": {"mass_kg": 50.0}}}]})
+    clash = load_set(
+        {
+            "name": "sneaky",
+            "role": "tune",
+            "seeds": {"count": 2, "base": 3000},
+            "entries": [
+                {
+                    "scenario": "field-50kg",
+                    "label": "again",
+                    "overrides": {"payload": {"mass_kg": 50.0}},
+                }
+            ],
+        }
+    )
     with pytest.raises(TuneError, match=r"sneaky/again = test/field-50kg \(2 seeds\)"):
         check_disjoint(sets["test"], [clash])
-    other_seeds = load_set({"name": "fine", "role": "tune", "seeds": {"count": 2, "base": 1},
-                            "entries": [{"scenario": "field-50kg"}]})
+    other_seeds = load_set(
+        {
+            "name": "fine",
+            "role": "tune",
+            "seeds": {"count": 2, "base": 1},
+            "entries": [{"scenario": "field-50kg"}],
+        }
+    )
     check_disjoint(sets["test"], [other_seeds])
 
 
 def test_set_files_resolve_relative_scenarios_and_reject_bad_entries(tmp_path):
-    (tmp_path / "mine.yaml").write_text("name: mine\nextends: slalom-trees\n"
-                                        "payload: {mass_kg: 20.0}\n")
+    (tmp_path / "mine.yaml").write_text(
+        "name: mine\nextends: slalom-trees\npayload: {mass_kg: 20.0}\n"
+    )
     path = tmp_path / "set.yaml"
-    path.write_text(yaml.safe_dump({"name": "mine", "role": "validate", "seeds": 3,
-                                    "entries": [{"scenario": "mine.yaml"}]}))
+    path.write_text(
+        yaml.safe_dump(
+            {"name": "mine", "role": "validate", "seeds": 3, "entries": [{"scenario": "mine.yaml"}]}
+        )
+    )
     s = load_set(path)
     assert s.entries[0].info().payload_kg == 20.0 and s.seeds_of(s.entries[0]).count == 3
-    bad = {"name": "bad", "role": "tune", "entries": [{"scenario": "slalom-trees",
-                                                       "overrides": {"seed": 3}}]}
+    bad = {
+        "name": "bad",
+        "role": "tune",
+        "entries": [{"scenario": "slalom-trees", "overrides": {"seed": 3}}],
+    }
     with pytest.raises(TuneError, match="entry 'slalom-trees'.*seed"):
         load_set(bad)
     bad["entries"][0]["overrides"] = {"payload": {"mass_kg": -1}}

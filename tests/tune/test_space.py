@@ -12,14 +12,7 @@ from trackmpc._validate import Integer, Real, Validated, param
 from trackmpc.control.controller import PRESETS
 from trackmpc.control.supervisor import SupervisorConfig
 from trackmpc.errors import TuneError
-from trackmpc.tune import (
-    DimensionKind,
-    SearchSpace,
-    default_space,
-    load_set,
-    load_space,
-    space_for,
-)
+from trackmpc.tune import DimensionKind, SearchSpace, default_space, load_set, load_space, space_for
 
 
 def dims(space):
@@ -29,8 +22,14 @@ def dims(space):
 def test_nmpc_default_space_searches_weights_horizon_and_the_estimator():
     space = default_space("improved", "nmpc", PRESETS["improved"])
     d = dims(space)
-    assert set(d) == {"q_heading", "r", "s", "horizon_steps", "estimator_window_samples",
-                      "estimator_prior_weight"}
+    assert set(d) == {
+        "q_heading",
+        "r",
+        "s",
+        "horizon_steps",
+        "estimator_window_samples",
+        "estimator_prior_weight",
+    }
     assert (d["q_heading"].low, d["q_heading"].high, d["q_heading"].log) == (1.0, 100.0, True)
     assert d["r"].targets == ("r_weights.0", "r_weights.1")  # left/right tied
     assert d["horizon_steps"].kind is DimensionKind.INT
@@ -44,8 +43,9 @@ def test_nmpc_default_space_searches_weights_horizon_and_the_estimator():
 
 
 def test_presets_without_an_estimator_or_a_prior_search_less():
-    assert "estimator_window_samples" not in dims(default_space(
-        "conventional", "nmpc", PRESETS["conventional"]))
+    assert "estimator_window_samples" not in dims(
+        default_space("conventional", "nmpc", PRESETS["conventional"])
+    )
     paper = dims(default_space("improved-paper-lm", "nmpc", PRESETS["improved-paper-lm"]))
     assert "estimator_window_samples" in paper and "estimator_prior_weight" not in paper
 
@@ -72,9 +72,13 @@ def test_baseline_default_space_comes_from_the_config_constraints():
     assert (d["gain"].low, d["gain"].high) == pytest.approx((0.08, 8.0))
     assert (d["window"].low, d["window"].high) == (5, 10)
     assert (d["delay_compensation_s"].low, d["delay_compensation_s"].high) == (0.0, 0.25)
-    assert space.params(space.defaults()) == {"lookahead_m": 1.5, "gain": 0.8, "window": 8,
-                                              "delay_compensation_s": 0.0,
-                                              "lever_arm_compensation": True}
+    assert space.params(space.defaults()) == {
+        "lookahead_m": 1.5,
+        "gain": 0.8,
+        "window": 8,
+        "delay_compensation_s": 0.0,
+        "lever_arm_compensation": True,
+    }
 
 
 def test_a_controller_without_numbers_needs_a_space_file():
@@ -90,34 +94,58 @@ def test_a_controller_without_numbers_needs_a_space_file():
 
 def test_space_file_with_choices_ties_and_fixed_components(tmp_path):
     path = tmp_path / "space.yaml"
-    path.write_text(yaml.safe_dump({
-        "controller": "improved-plus",
-        "dimensions": {
-            "q_pos": {"low": 10, "high": 100, "log": True, "targets": ["q_weights.0",
-                                                                        "q_weights.1"]},
-            "horizon_steps": {"low": 8, "high": 16, "type": "int", "default": 12},
-            "input_reference": {"choices": ["curvature", "curvature_slip_aware"]}},
-        "fixed": {"q_weights.2": 10.0, "solver": "gauss_newton"}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "controller": "improved-plus",
+                "dimensions": {
+                    "q_pos": {
+                        "low": 10,
+                        "high": 100,
+                        "log": True,
+                        "targets": ["q_weights.0", "q_weights.1"],
+                    },
+                    "horizon_steps": {"low": 8, "high": 16, "type": "int", "default": 12},
+                    "input_reference": {"choices": ["curvature", "curvature_slip_aware"]},
+                },
+                "fixed": {"q_weights.2": 10.0, "solver": "gauss_newton"},
+            }
+        )
+    )
     space = load_space(path, "improved-plus")
     assert space.params({"q_pos": 20.0, "horizon_steps": 9, "input_reference": "curvature"}) == {
-        "q_weights": [20.0, 20.0, 10.0], "horizon_steps": 9, "input_reference": "curvature",
-        "solver": "gauss_newton"}
+        "q_weights": [20.0, 20.0, 10.0],
+        "horizon_steps": 9,
+        "input_reference": "curvature",
+        "solver": "gauss_newton",
+    }
     assert space.defaults() is None  # q_pos has no default
     with pytest.raises(TuneError, match="is for controller 'improved-plus', not 'improved'"):
         load_space(path, "improved")
 
 
-@pytest.mark.parametrize("data,match", [
-    ({"dimensions": {"a": {"low": 1, "high": 2, "targets": ["q_weights.0", "q_weights.2"]}}},
-     r"not \[1\]"),
-    ({"dimensions": {"a": {"low": 1, "high": 2, "targets": ["horizon_steps"]},
-                     "b": {"low": 1, "high": 2, "targets": ["horizon_steps"]}}},
-     "more than once"),
-    ({"dimensions": {"a": {"low": 0, "high": 2, "log": True}}}, "log: true"),
-    ({"dimensions": {"a": {"low": 3, "high": 2}}}, "low <= high"),
-    ({"dimensions": {"a": {"low": 1, "high": 2, "choices": [1, 2]}}}, "not both"),
-    ({"dimensions": {}}, "dimensions"),
-])
+@pytest.mark.parametrize(
+    "data,match",
+    [
+        (
+            {"dimensions": {"a": {"low": 1, "high": 2, "targets": ["q_weights.0", "q_weights.2"]}}},
+            r"not \[1\]",
+        ),
+        (
+            {
+                "dimensions": {
+                    "a": {"low": 1, "high": 2, "targets": ["horizon_steps"]},
+                    "b": {"low": 1, "high": 2, "targets": ["horizon_steps"]},
+                }
+            },
+            "more than once",
+        ),
+        ({"dimensions": {"a": {"low": 0, "high": 2, "log": True}}}, "log: true"),
+        ({"dimensions": {"a": {"low": 3, "high": 2}}}, "low <= high"),
+        ({"dimensions": {"a": {"low": 1, "high": 2, "choices": [1, 2]}}}, "not both"),
+        ({"dimensions": {}}, "dimensions"),
+    ],
+)
 def test_bad_space_files_are_refused(tmp_path, data, match):
     path = tmp_path / "space.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -35,17 +35,34 @@ def params_of(study):
     return [t.params for t in study.trials]
 
 
-def test_a_tiny_study_end_to_end_through_the_cli_and_its_reproduction(tiny_set_file, tmp_path,
-                                                                       capsys):
+def test_a_tiny_study_end_to_end_through_the_cli_and_its_reproduction(
+    tiny_set_file, tmp_path, capsys
+):
     out = tmp_path / "study"
-    args = ["tune", "conventional", "--set", str(tiny_set_file), "--startup-trials", "1",
-            "--out", str(out), "--quiet"]
+    args = [
+        "tune",
+        "conventional",
+        "--set",
+        str(tiny_set_file),
+        "--startup-trials",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     assert main(args + ["--trials", "2"]) == 0
     assert main(args + ["--trials", "1", "--seed", "5"]) == 0  # a second session
     text = capsys.readouterr().out
     assert "best trial" in text and "3 trials" in text
-    for name in ("study.db", "preset.yaml", "summary.md", "history.png", "importance.md",
-                 "trials.csv", "space.yaml"):
+    for name in (
+        "study.db",
+        "preset.yaml",
+        "summary.md",
+        "history.png",
+        "importance.md",
+        "trials.csv",
+        "space.yaml",
+    ):
         assert (out / name).is_file(), name
     assert (out / "history.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     study = optuna.load_study(study_name="conventional@tiny", storage=f"sqlite:///{out}/study.db")
@@ -61,12 +78,14 @@ def test_a_tiny_study_end_to_end_through_the_cli_and_its_reproduction(tiny_set_f
     # the summary's commands, one per session, reproduce the study in a fresh folder
     block = summary.split("## Reproduce")[1].split("```")[1]
     commands = [shlex.split(line) for line in block.strip().splitlines()]
-    assert len(commands) == 2 and all(c[:3] == ["trackmpc", "tune", "conventional"]
-                                      for c in commands)
+    assert len(commands) == 2 and all(
+        c[:3] == ["trackmpc", "tune", "conventional"] for c in commands
+    )
     for command in commands:
         assert main(command[1:] + ["--quiet"]) == 0
-    again = optuna.load_study(study_name="conventional@tiny",
-                              storage=f"sqlite:///{out}-reproduced/study.db")
+    again = optuna.load_study(
+        study_name="conventional@tiny", storage=f"sqlite:///{out}-reproduced/study.db"
+    )
     assert params_of(again) == params_of(study)
     assert [t.value for t in again.trials] == [t.value for t in study.trials]
     assert load_preset(f"{out}-reproduced/preset.yaml") == choice
@@ -83,29 +102,48 @@ def test_resuming_adds_trials_and_refuses_other_settings(tiny_set_file, tmp_path
     # the resumed sampler is seeded afresh (SeedSequence of the trial count): no repeats
     assert all(p not in first for p in params_of(again)[2:])
     with pytest.raises(TuneError, match="objective"):
-        tune("conventional", tiny_set_file, storage=storage, settings=QUICK,
-             objective="lateral_cm.max")
+        tune(
+            "conventional",
+            tiny_set_file,
+            storage=storage,
+            settings=QUICK,
+            objective="lateral_cm.max",
+        )
     with pytest.raises(TuneError, match="seeds"):
-        tune("conventional", tiny_set_file, storage=storage,
-             settings=StudySettings(trials=1, seeds=1))
+        tune(
+            "conventional",
+            tiny_set_file,
+            storage=storage,
+            settings=StudySettings(trials=1, seeds=1),
+        )
 
 
 def test_the_sampler_is_deterministic_given_its_seed(tiny_set_file, tmp_path):
     settings = StudySettings(trials=3, startup_trials=1, default_trial=False)
-    a = tune("conventional", tiny_set_file, storage=f"sqlite:///{tmp_path}/a.db",
-             settings=settings).study
-    b = tune("conventional", tiny_set_file, storage=f"sqlite:///{tmp_path}/b.db",
-             settings=settings).study
+    a = tune(
+        "conventional", tiny_set_file, storage=f"sqlite:///{tmp_path}/a.db", settings=settings
+    ).study
+    b = tune(
+        "conventional", tiny_set_file, storage=f"sqlite:///{tmp_path}/b.db", settings=settings
+    ).study
     assert params_of(a) == params_of(b)  # trial 0 random, trials 1-2 from TPE
     assert [t.value for t in a.trials] == [t.value for t in b.trials]
-    c = tune("conventional", tiny_set_file, storage=f"sqlite:///{tmp_path}/c.db",
-             settings=StudySettings(trials=1, seed=1, default_trial=False)).study
+    c = tune(
+        "conventional",
+        tiny_set_file,
+        storage=f"sqlite:///{tmp_path}/c.db",
+        settings=StudySettings(trials=1, seed=1, default_trial=False),
+    ).study
     assert params_of(c)[0] != params_of(a)[0]
 
 
 def test_a_preset_runs_and_validation_reproduces_its_trial(tiny_set_file, tmp_path):
-    result = tune("conventional", tiny_set_file, out_dir=tmp_path,
-                  settings=StudySettings(trials=2, startup_trials=1))
+    result = tune(
+        "conventional",
+        tiny_set_file,
+        out_dir=tmp_path,
+        settings=StudySettings(trials=2, startup_trials=1),
+    )
     study, preset = result.study, tmp_path / "preset.yaml"
     choice = load_preset(preset)
     assert choice == result.best_choice
@@ -115,15 +153,17 @@ def test_a_preset_runs_and_validation_reproduces_its_trial(tiny_set_file, tmp_pa
     entry = sset.entries[0]
     seed = sset.entry_seeds(entry)[0]
     direct = trackmpc.run.run(entry.source, controller=choice, seed=seed, duration_s=1.0)
-    merged = trackmpc.run.run(entry.source, seed=seed, duration_s=1.0,
-                              overrides=preset_overrides(preset))
+    merged = trackmpc.run.run(
+        entry.source, seed=seed, duration_s=1.0, overrides=preset_overrides(preset)
+    )
     assert direct.controller_name == merged.controller_name == "conventional"
     assert direct.metrics.lateral_cm.mean == merged.metrics.lateral_cm.mean
     # evaluating the preset on the set it was tuned on gives the best trial's objective
     check = validate(choice, sset)
     assert check.value == pytest.approx(study.best_value, rel=1e-12)
-    assert check.entry_scores == pytest.approx(study.best_trial.user_attrs["entry_scores"],
-                                               rel=1e-12)
+    assert check.entry_scores == pytest.approx(
+        study.best_trial.user_attrs["entry_scores"], rel=1e-12
+    )
 
 
 def test_a_test_set_is_never_tuned_on(tmp_path):
@@ -149,5 +189,4 @@ def test_stopping_a_batch_after_an_entry_cancels_the_rest(tiny_set_file):
     assert done == [(1, 4), (2, 4)]  # the second entry's runs never started
     rows = run_batch(batch)
     assert [len(r) for r in rows] == [2, 2]
-    assert all(r["status"] == "ok" and math.isfinite(r["lateral_cm_mean"]) for e in rows
-               for r in e)
+    assert all(r["status"] == "ok" and math.isfinite(r["lateral_cm_mean"]) for e in rows for r in e)

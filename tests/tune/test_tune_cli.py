@@ -23,12 +23,28 @@ def test_sets_lists_the_sets_and_the_entries_of_one(capsys):
 
 
 def test_validate_a_preset_and_a_name_on_a_set(tiny_set_file, tmp_path, capsys):
-    preset = write_preset(tmp_path / "p.yaml",
-                          ControllerChoice(name="conventional", params={"horizon_steps": 8}),
-                          name="short-horizon")
+    preset = write_preset(
+        tmp_path / "p.yaml",
+        ControllerChoice(name="conventional", params={"horizon_steps": 8}),
+        name="short-horizon",
+    )
     out = tmp_path / "val"
-    assert main(["tune", "--validate", str(preset), "--set", str(tiny_set_file), "--out",
-                 str(out), "--quiet", "--json"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--validate",
+                str(preset),
+                "--set",
+                str(tiny_set_file),
+                "--out",
+                str(out),
+                "--quiet",
+                "--json",
+            ]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["params"] == {"horizon_steps": 8} and data["set"] == "tiny"
     assert [e["entry"] for e in data["entries"]] == ["slalom", "keyhole-50kg"]
@@ -38,8 +54,21 @@ def test_validate_a_preset_and_a_name_on_a_set(tiny_set_file, tmp_path, capsys):
     assert len(pd.read_csv(out / "runs.csv")) == 4
     assert "objective" in (out / "validation.md").read_text()
     # the reference on its own defaults scores the sum of the weights exactly
-    assert main(["tune", "--validate", "conventional", "--set", str(tiny_set_file), "--out",
-                 str(tmp_path / "ref"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--validate",
+                "conventional",
+                "--set",
+                str(tiny_set_file),
+                "--out",
+                str(tmp_path / "ref"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "conventional on set tiny: objective 2 (conventional: 2)" in text
     assert "keyhole-50kg" in text and "written to" in text
@@ -54,6 +83,7 @@ def test_refusals_are_one_line_and_exit_2(tmp_path, capsys):
     assert "unknown variant" in capsys.readouterr().err
     assert main(["tune", "conventional"]) == 2
     assert "--out" in capsys.readouterr().err
-    assert main(["tune", "conventional", "--objective", "lateral.mean", "--out",
-                 str(tmp_path)]) == 2
+    assert (
+        main(["tune", "conventional", "--objective", "lateral.mean", "--out", str(tmp_path)]) == 2
+    )
     assert "not a run metric" in capsys.readouterr().err

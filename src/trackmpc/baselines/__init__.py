@@ -25,11 +25,7 @@ from typing import Any
 from trackmpc.baselines.common import BaselineConfig, BaselineController
 from trackmpc.baselines.kanayama import KanayamaConfig, KanayamaController
 from trackmpc.baselines.mppi import MppiConfig, MppiController
-from trackmpc.baselines.pure_pursuit import (
-    Lookahead,
-    PurePursuitConfig,
-    PurePursuitController,
-)
+from trackmpc.baselines.pure_pursuit import Lookahead, PurePursuitConfig, PurePursuitController
 from trackmpc.baselines.stanley import StanleyConfig, StanleyController
 
 __all__ = [
@@ -67,9 +63,13 @@ def _entry(name: str, cls: type[BaselineController]) -> Any:
         return cls.from_context(context, **{"name": name, **params})
 
     doc = (cls.__doc__ or "").strip().split("\n\n")[0]
-    return ControllerEntry(name=name, kind="baseline",
-                           description=" ".join(doc.split()).rstrip("."),
-                           factory=factory, config=config)
+    return ControllerEntry(
+        name=name,
+        kind="baseline",
+        description=" ".join(doc.split()).rstrip("."),
+        factory=factory,
+        config=config,
+    )
 
 
 def registry_entries() -> list[Any]:

@@ -51,9 +51,16 @@ from trackmpc.limits import InputLimits
 from trackmpc.reference import Reference, ReferenceSample
 from trackmpc.vehicle import VehicleParams
 
-__all__ = ["BaselineConfig", "BaselineController", "BaselineLaw", "BodyCommandLaw",
-           "along_track_lag_m",
-           "feedforward", "scheduled_speed", "vehicle_frame_errors"]
+__all__ = [
+    "BaselineConfig",
+    "BaselineController",
+    "BaselineLaw",
+    "BodyCommandLaw",
+    "along_track_lag_m",
+    "feedforward",
+    "scheduled_speed",
+    "vehicle_frame_errors",
+]
 
 _LOG = logging.getLogger(__name__)
 
@@ -95,8 +102,9 @@ def vehicle_frame_errors(pose: np.ndarray, ref: ReferenceSample) -> tuple[float,
     return c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(float(ref.theta_rad) - pose[2]))
 
 
-def scheduled_speed(pose: np.ndarray, ref: ReferenceSample, k_along_per_s: float,
-                    max_speed_mps: float) -> float:
+def scheduled_speed(
+    pose: np.ndarray, ref: ReferenceSample, k_along_per_s: float, max_speed_mps: float
+) -> float:
     """The along-track speed loop ``clip(v_r + k_along e_along, 0, v_max)`` (m/s)."""
     v = float(ref.speed_mps) + k_along_per_s * along_track_lag_m(pose, ref)
     return min(max(v, 0.0), max_speed_mps)
@@ -123,8 +131,14 @@ class BaselineLaw:
         Control period (s).
     """
 
-    def __init__(self, config: Any, reference: Reference, shaper: TrackShaper,
-                 limits: InputLimits, period_s: float) -> None:
+    def __init__(
+        self,
+        config: Any,
+        reference: Reference,
+        shaper: TrackShaper,
+        limits: InputLimits,
+        period_s: float,
+    ) -> None:
         self.config = config
         self.reference = reference
         self.shaper = shaper
@@ -157,8 +171,7 @@ class BodyCommandLaw(BaselineLaw):
         except Exception as exc:  # a law error is a fault, not a crash
             _LOG.warning("%s raised %s", type(self).__name__, exc)
             return LawOutput(u=None, fallback=fallback, faults=["law_exception"])
-        return LawOutput(u=self.shaper.track_speeds(v, omega, situation.slip_k),
-                         fallback=fallback)
+        return LawOutput(u=self.shaper.track_speeds(v, omega, situation.slip_k), fallback=fallback)
 
 
 class BaselineController(SupervisedController):
@@ -185,19 +198,31 @@ class BaselineController(SupervisedController):
     config_class: ClassVar[type[BaselineConfig]] = BaselineConfig
     law_class: ClassVar[type[Any]] = BodyCommandLaw
 
-    def __init__(self, vehicle: VehicleParams, reference: Reference, config: Any = None, *,
-                 limits: InputLimits | None = None, period_s: float | None = None,
-                 clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        reference: Reference,
+        config: Any = None,
+        *,
+        limits: InputLimits | None = None,
+        period_s: float | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         config = config if config is not None else self.config_class()
         if not isinstance(config, self.config_class):
-            raise InvalidParameterError(f"config = {config!r} is not allowed: it must be a "
-                                        f"{self.config_class.__name__}")
+            raise InvalidParameterError(
+                f"config = {config!r} is not allowed: it must be a {self.config_class.__name__}"
+            )
         limits = limits if limits is not None else InputLimits()
         period = period_s if period_s is not None else getattr(vehicle, "control_period_s", 0.1)
         super().__init__(vehicle, config, reference, None, limits, period, clock=clock)
-        self.shaper = TrackShaper.for_vehicle(vehicle, limits.max_speed_mps,
-                                              config.min_turn_radius_m,
-                                              config.turn_speed_floor_mps, self.slip_map)
+        self.shaper = TrackShaper.for_vehicle(
+            vehicle,
+            limits.max_speed_mps,
+            config.min_turn_radius_m,
+            config.turn_speed_floor_mps,
+            self.slip_map,
+        )
         self.law = self.law_class(config, reference, self.shaper, limits, period)
         self._law = self.law
 
@@ -213,5 +238,11 @@ class BaselineController(SupervisedController):
     @classmethod
     def from_context(cls, context: Any, **params: Any) -> BaselineController:
         """Build for a :class:`~trackmpc.registry.ControllerContext` with config ``params``."""
-        return cls(context.vehicle, context.reference, cls.configure(params),
-                   limits=context.limits, period_s=context.period_s, clock=context.clock)
+        return cls(
+            context.vehicle,
+            context.reference,
+            cls.configure(params),
+            limits=context.limits,
+            period_s=context.period_s,
+            clock=context.clock,
+        )

@@ -55,12 +55,7 @@ from typing import Any
 import numpy as np
 
 from trackmpc._validate import NON_NEGATIVE, POSITIVE, Integer, Text, param
-from trackmpc.baselines.common import (
-    BaselineConfig,
-    BaselineController,
-    BaselineLaw,
-    feedforward,
-)
+from trackmpc.baselines.common import BaselineConfig, BaselineController, BaselineLaw, feedforward
 from trackmpc.control.supervisor import LawOutput, Situation
 from trackmpc.kinematics import ICR, body_velocity, pose_rate_expr, wrap_angle
 from trackmpc.limits import enforce
@@ -182,8 +177,9 @@ class MppiLaw(BaselineLaw):
             return self.shaper.ideal_icr
         return slip_map.icr(slip_k, v_l, v_r)
 
-    def _relative_rollout(self, theta0: float, u: np.ndarray, slip_k: np.ndarray,
-                          attitude: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _relative_rollout(
+        self, theta0: float, u: np.ndarray, slip_k: np.ndarray, attitude: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Displacements from the start ``(x - x0, y - y0, theta - theta0)`` after each step of
         ``u`` (2, N, K), each (N, K), in float32 (module docstring, step 4)."""
         dt = np.float32(self.period_s)
@@ -197,26 +193,31 @@ class MppiLaw(BaselineLaw):
         heading[0] = theta0
         heading[1:] = turned[:-1]
         heading[1:] += np.float32(theta0)
-        xdot, ydot, _ = pose_rate_expr(heading, v_l, v_r, icr, float(attitude[0]),
-                                       float(attitude[1]))
+        xdot, ydot, _ = pose_rate_expr(
+            heading, v_l, v_r, icr, float(attitude[0]), float(attitude[1])
+        )
         dx = np.cumsum(xdot, axis=0, dtype=np.float32)
         dx *= dt
         dy = np.cumsum(ydot, axis=0, dtype=np.float32)
         dy *= dt
         return dx, dy, turned
 
-    def rollout(self, pose: np.ndarray, u: np.ndarray, slip_k: np.ndarray,
-                attitude: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def rollout(
+        self, pose: np.ndarray, u: np.ndarray, slip_k: np.ndarray, attitude: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Poses after each step of the sequences ``u`` (2, N, K) from ``pose``: ``x, y, theta``,
         each (N, K) (forward Euler, Eq. 13, of Eq. 4; computed as float32 displacements from
         the start, which keeps them within 1e-6 m of a float64 integration)."""
         dx, dy, turned = self._relative_rollout(float(pose[2]), u, slip_k, attitude)
-        return pose[0] + dx.astype(float), pose[1] + dy.astype(float), \
-            pose[2] + turned.astype(float)
+        return (
+            pose[0] + dx.astype(float),
+            pose[1] + dy.astype(float),
+            pose[2] + turned.astype(float),
+        )
 
-    def costs(self, situation: Situation, ref: ReferenceSample, u: np.ndarray,
-              raw: np.ndarray | None
-              ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def costs(
+        self, situation: Situation, ref: ReferenceSample, u: np.ndarray, raw: np.ndarray | None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Critics' cost of each sequence ``u`` (2, N, K), ``raw`` its inversion before the
         limits (same shape; None: no constraint critic): the costs (K,) and the rollout's
         displacements from the start ``(dx, dy, dtheta)``, each (N, K) (float32: module
@@ -255,15 +256,17 @@ class MppiLaw(BaselineLaw):
         v_r = ref.speed_mps[:n]
         return self.shaper.track_speeds(v_r, v_r * ref.curvature_per_m[:n], situation.slip_k)
 
-    def sample(self, situation: Situation, nominal: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray | None]:
+    def sample(
+        self, situation: Situation, nominal: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """Sampled sequences inside the limits and their raw inversions (None when the
         constraint critic is off), each (2, N, K) (steps 2-3; sample 0 is the nominal; the
         noise is drawn in float32)."""
         cfg, shaper, k = self.config, self.shaper, situation.slip_k
         n, n_samples = cfg.horizon_steps, cfg.samples
-        v0, _, w0 = body_velocity(nominal[:, 0], nominal[:, 1],
-                                  self._icr(k, nominal[:, 0], nominal[:, 1]))
+        v0, _, w0 = body_velocity(
+            nominal[:, 0], nominal[:, 1], self._icr(k, nominal[:, 0], nominal[:, 1])
+        )
         noise = self._rng.standard_normal((2, n, n_samples), dtype=np.float32)
         noise[:, :, 0] = 0.0
         v = v0[:, None] + cfg.speed_noise_mps * noise[0]
@@ -296,32 +299,47 @@ class MppiLaw(BaselineLaw):
             plan = (u @ weights).T
         return self.result(situation, plan, min_cost, n_eff, ref)
 
-    def result(self, situation: Situation, plan: np.ndarray, min_cost: float = np.nan,
-               n_eff: float = np.nan, ref: ReferenceSample | None = None) -> MppiResult:
+    def result(
+        self,
+        situation: Situation,
+        plan: np.ndarray,
+        min_cost: float = np.nan,
+        n_eff: float = np.nan,
+        ref: ReferenceSample | None = None,
+    ) -> MppiResult:
         """An :class:`MppiResult` for ``plan`` (N, 2): its own cost and pose trajectory."""
         if ref is None:
-            ref = self.reference.horizon(situation.tau_s, self.config.horizon_steps,
-                                         self.period_s)
+            ref = self.reference.horizon(situation.tau_s, self.config.horizon_steps, self.period_s)
         u = np.ascontiguousarray(plan.T)[:, :, None]
         cost, moves = self.costs(situation, ref, u, None)
         start = np.asarray(situation.pose, dtype=float)
         steps = np.stack([m[:, 0] for m in moves], axis=1).astype(float) + start
         poses = np.vstack([start[None, :], steps])
-        return MppiResult(plan=plan, cost=float(cost[0]), min_sample_cost=min_cost,
-                          effective_samples=n_eff, predicted_poses=poses)
+        return MppiResult(
+            plan=plan,
+            cost=float(cost[0]),
+            min_sample_cost=min_cost,
+            effective_samples=n_eff,
+            predicted_poses=poses,
+        )
 
     def compute(self, situation: Situation) -> LawOutput:
         """One MPPI step (the supervisor's :class:`TrackingLaw` protocol)."""
-        fallback = feedforward(self.shaper, self.reference.sample(situation.tau_s),
-                               situation.slip_k)
+        fallback = feedforward(
+            self.shaper, self.reference.sample(situation.tau_s), situation.slip_k
+        )
         try:
             result = self.optimise(situation)
         except Exception as exc:  # a law error is a fault, not a crash
             _LOG.warning("MPPI step failed: %s", exc)
             return LawOutput(u=None, fallback=fallback, faults=["law_exception"])
-        return LawOutput(u=result.plan[0], plan=result.plan, fallback=fallback,
-                         iterations=self.config.iterations,
-                         predicted_poses=result.predicted_poses)
+        return LawOutput(
+            u=result.plan[0],
+            plan=result.plan,
+            fallback=fallback,
+            iterations=self.config.iterations,
+            predicted_poses=result.predicted_poses,
+        )
 
 
 class MppiController(BaselineController):

@@ -106,8 +106,9 @@ class PurePursuitLaw(BodyCommandLaw):
         s, pts = self._s, self._points
         beyond = s_m - float(s[-1])
         if beyond > 0.0:
-            return pts[-1] + beyond * np.array([math.cos(self._end_heading),
-                                                math.sin(self._end_heading)])
+            return pts[-1] + beyond * np.array(
+                [math.cos(self._end_heading), math.sin(self._end_heading)]
+            )
         return np.array([np.interp(s_m, s, pts[:, 0]), np.interp(s_m, s, pts[:, 1])])
 
     def _path_ahead(self, s0: float, length: float) -> np.ndarray:
@@ -155,8 +156,9 @@ class PurePursuitLaw(BodyCommandLaw):
     def body_command(self, situation: Situation, ref: ReferenceSample) -> tuple[float, float]:
         pose = situation.pose
         v = scheduled_speed(pose, ref, self.config.k_along_per_s, self.limits.max_speed_mps)
-        s_closest = self.reference.project(float(pose[0]), float(pose[1]), float(ref.s_m),
-                                           self.config.resync_window_m)[0]
+        s_closest = self.reference.project(
+            float(pose[0]), float(pose[1]), float(ref.s_m), self.config.resync_window_m
+        )[0]
         goal = self.goal_point(pose, float(s_closest), self.lookahead_distance(v))
         return v, v * self.curvature(pose, goal)
 

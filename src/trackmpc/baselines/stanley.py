@@ -84,8 +84,9 @@ class StanleyLaw(BodyCommandLaw):
         cfg = self.config
         pose = situation.pose
         v = scheduled_speed(pose, ref, cfg.k_along_per_s, self.limits.max_speed_mps)
-        s_c, cross, _ = self.reference.project(float(pose[0]), float(pose[1]), float(ref.s_m),
-                                               cfg.resync_window_m)
+        s_c, cross, _ = self.reference.project(
+            float(pose[0]), float(pose[1]), float(ref.s_m), cfg.resync_window_m
+        )
         closest = self.reference.sample_at_s(float(s_c))
         e_theta = float(wrap_angle(float(closest.theta_rad) - pose[2]))
         e_y = -float(cross)  # cross > 0: the vehicle is left of the path

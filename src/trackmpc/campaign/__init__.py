@@ -41,12 +41,7 @@ from trackmpc.campaign.executors import dask_client, execute, run_task
 from trackmpc.campaign.expansion import RunTask, derive_seed, expand
 from trackmpc.campaign.report import campaign_report
 from trackmpc.campaign.runner import run_campaign
-from trackmpc.campaign.spec import (
-    CampaignSpec,
-    SeedsSpec,
-    builtin_campaigns,
-    load_campaign,
-)
+from trackmpc.campaign.spec import CampaignSpec, SeedsSpec, builtin_campaigns, load_campaign
 from trackmpc.campaign.stats import DEFAULT_INDICATORS, summarise
 from trackmpc.campaign.store import (
     COUNT_COLUMNS,

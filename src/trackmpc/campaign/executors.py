@@ -46,11 +46,12 @@ def _flatten(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _failed_row(task: RunTask, exc: BaseException, wall_s: float, cpu_s: float = math.nan
-                ) -> dict[str, Any]:
+def _failed_row(
+    task: RunTask, exc: BaseException, wall_s: float, cpu_s: float = math.nan
+) -> dict[str, Any]:
     message = f"{type(exc).__name__}: {exc}"
     if len(message) > _MAX_ERROR_CHARS:
-        message = message[:_MAX_ERROR_CHARS - 3] + "..."
+        message = message[: _MAX_ERROR_CHARS - 3] + "..."
     row = task.inputs()
     row.update(status="failed", error=message, wall_s=float(wall_s), cpu_s=float(cpu_s))
     return row
@@ -80,12 +81,20 @@ def _run_task(task: RunTask) -> dict[str, Any]:
     try:
         result = run(task.scenario_source, overrides=task.overrides)
     except Exception as exc:  # a failed run is a row, never the end of a campaign
-        _LOG.warning("run %s (%s, %s, %s, seed index %d) failed: %s", task.run_id, task.scenario,
-                     dict(task.grid), task.variant, task.seed_index, exc)
+        _LOG.warning(
+            "run %s (%s, %s, %s, seed index %d) failed: %s",
+            task.run_id,
+            task.scenario,
+            dict(task.grid),
+            task.variant,
+            task.seed_index,
+            exc,
+        )
         return _failed_row(task, exc, time.perf_counter() - start, time.process_time() - cpu)
     row = task.inputs()
-    row.update(status="ok", error=None, wall_s=time.perf_counter() - start,
-               cpu_s=time.process_time() - cpu)
+    row.update(
+        status="ok", error=None, wall_s=time.perf_counter() - start, cpu_s=time.process_time() - cpu
+    )
     row.update(_flatten(result.metrics.to_dict()))
     # the plausibility monitor's findings (trackmpc.sim.plausibility), "; "-joined, or None
     row["warnings"] = "; ".join(result.log.metadata.get("warnings") or ()) or None
@@ -98,8 +107,9 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_local(todo: Sequence[RunTask], workers: int,
-               finished: Callable[[dict[str, Any]], None]) -> None:
+def _run_local(
+    todo: Sequence[RunTask], workers: int, finished: Callable[[dict[str, Any]], None]
+) -> None:
     if workers == 1:
         for task in todo:
             finished(run_task(task))
@@ -109,9 +119,11 @@ def _run_local(todo: Sequence[RunTask], workers: int,
     from concurrent.futures.process import BrokenProcessPool
 
     # spawn: no fork of a parent that may hold threads (Dask, CasADi) or locks
-    executor = ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                                   mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
+    executor = ProcessPoolExecutor(
+        max_workers=min(workers, len(todo)),
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_worker_init,
+    )
     try:
         futures = {executor.submit(run_task, task): task for task in todo}
         for future in as_completed(futures):
@@ -123,7 +135,8 @@ def _run_local(todo: Sequence[RunTask], workers: int,
                     "a worker process died (crashed, was killed, or could not start: a script "
                     "using workers > 1 must guard its entry point with "
                     "`if __name__ == '__main__':`); the finished runs are kept: run again with "
-                    "resume=True") from None
+                    "resume=True"
+                ) from None
             except Exception as exc:  # e.g. a result that could not be pickled
                 row = _failed_row(task, exc, math.nan)
             finished(row)
@@ -152,17 +165,21 @@ def check_scheduler(address: str, timeout_s: float = SCHEDULER_CONNECT_TIMEOUT_S
     """
     match = re.fullmatch(r"(?:(\w+)://)?(\[[^\]]+\]|[^:/]+):(\d+)/?", address.strip())
     if match is None:
-        raise CampaignError(f"scheduler = {address!r} is not allowed: give a Dask scheduler "
-                            "address such as tcp://host:8786")
+        raise CampaignError(
+            f"scheduler = {address!r} is not allowed: give a Dask scheduler "
+            "address such as tcp://host:8786"
+        )
     protocol, host, port = match.group(1) or "tcp", match.group(2).strip("[]"), int(match.group(3))
     if protocol not in ("tcp", "tls"):
         return  # other transports (ucx, inproc): let distributed connect
     try:
         socket.create_connection((host, port), timeout=timeout_s).close()
     except OSError as exc:
-        raise CampaignError(f"no Dask scheduler answers at {address} ({exc.strerror or exc}): "
-                            "start one there (dask scheduler), correct the address, or leave "
-                            "the scheduler out to start a local cluster") from None
+        raise CampaignError(
+            f"no Dask scheduler answers at {address} ({exc.strerror or exc}): "
+            "start one there (dask scheduler), correct the address, or leave "
+            "the scheduler out to start a local cluster"
+        ) from None
 
 
 @contextmanager
@@ -174,8 +191,9 @@ def dask_client(workers: int = 1, scheduler: Any = None) -> Iterator[Any]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise CampaignError("backend 'dask' needs dask.distributed: pip install "
-                            "'trackmpc[dask]'") from None
+        raise CampaignError(
+            "backend 'dask' needs dask.distributed: pip install 'trackmpc[dask]'"
+        ) from None
     own: list[Any] = []
     if isinstance(scheduler, Client):
         client = scheduler
@@ -183,16 +201,17 @@ def dask_client(workers: int = 1, scheduler: Any = None) -> Iterator[Any]:
         try:
             client = Client(scheduler, timeout=f"{10 * SCHEDULER_CONNECT_TIMEOUT_S:g}s")
         except OSError as exc:
-            raise CampaignError(f"could not connect to the Dask scheduler at {scheduler}: "
-                                f"{exc}") from None
+            raise CampaignError(
+                f"could not connect to the Dask scheduler at {scheduler}: {exc}"
+            ) from None
         own.append(client)
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+        )
         client = Client(cluster)
         own += [client, cluster]
-        _LOG.info("Dask LocalCluster with %d workers; dashboard %s", workers,
-                  client.dashboard_link)
+        _LOG.info("Dask LocalCluster with %d workers; dashboard %s", workers, client.dashboard_link)
     try:
         yield client
     finally:
@@ -203,16 +222,24 @@ def dask_client(workers: int = 1, scheduler: Any = None) -> Iterator[Any]:
                 _LOG.debug("closing %r failed", obj, exc_info=True)
 
 
-def _run_dask(todo: Sequence[RunTask], workers: int, scheduler: Any,
-              finished: Callable[[dict[str, Any]], None]) -> None:
+def _run_dask(
+    todo: Sequence[RunTask],
+    workers: int,
+    scheduler: Any,
+    finished: Callable[[dict[str, Any]], None],
+) -> None:
     with dask_client(workers, scheduler) as client:
         from distributed import as_completed
 
         futures: list[Any] = []
         try:
             tag = uuid.uuid4().hex[:8]  # unique keys: the same run may be submitted again later
-            futures = client.map(run_task, list(todo),
-                                 key=[f"trackmpc-run-{t.run_id}-{tag}" for t in todo], pure=False)
+            futures = client.map(
+                run_task,
+                list(todo),
+                key=[f"trackmpc-run-{t.run_id}-{tag}" for t in todo],
+                pure=False,
+            )
             task_of = {f.key: t for f, t in zip(futures, todo)}
             for future in as_completed(futures):
                 task = task_of[future.key]
@@ -230,8 +257,14 @@ def _run_dask(todo: Sequence[RunTask], workers: int, scheduler: Any,
             raise
 
 
-def execute(tasks: Sequence[RunTask], finished: Callable[[dict[str, Any]], None], *,
-            backend: str = "local", workers: int = 1, scheduler: Any = None) -> None:
+def execute(
+    tasks: Sequence[RunTask],
+    finished: Callable[[dict[str, Any]], None],
+    *,
+    backend: str = "local",
+    workers: int = 1,
+    scheduler: Any = None,
+) -> None:
     """Run ``tasks`` on a backend and hand each row to ``finished(row)`` in this process, in
     completion order (the entry to the backends of :func:`~trackmpc.campaign.run_campaign` and
     :mod:`trackmpc.tune`).

@@ -59,8 +59,11 @@ class RunTask:
 
     def inputs(self) -> dict[str, Any]:
         """The input columns of this run's table row."""
-        row: dict[str, Any] = {"run_index": self.index, "run_id": self.run_id,
-                               "scenario": self.scenario}
+        row: dict[str, Any] = {
+            "run_index": self.index,
+            "run_id": self.run_id,
+            "scenario": self.scenario,
+        }
         row.update(dict(self.columns))
         row.update(variant=self.variant, seed_index=self.seed_index, seed=self.seed)
         if "duration_s" not in row:
@@ -69,8 +72,9 @@ class RunTask:
 
 
 def _group_words(scenario: str, point: Mapping[str, Any]) -> tuple[int, int]:
-    digest = hashlib.sha256(_canonical_json({"scenario": scenario, "grid": dict(point)})
-                            .encode()).digest()
+    digest = hashlib.sha256(
+        _canonical_json({"scenario": scenario, "grid": dict(point)}).encode()
+    ).digest()
     return int.from_bytes(digest[:4], "little"), int.from_bytes(digest[4:8], "little")
 
 
@@ -137,16 +141,35 @@ def expand(spec: CampaignSpec) -> list[RunTask]:
             for seed_index in range(spec.seeds.count):
                 seed = derive_seed(spec.seeds.base, scenario, grid_map, seed_index)
                 for variant in spec.variants:
-                    overrides = merge_specs(base_overrides, {"controller": {"variant": variant},
-                                                             "seed": seed})
-                    run_id = hashlib.sha256(_canonical_json({
-                        "scenario": scenario, "grid": grid_map, "variant": variant,
-                        "seed_index": seed_index, "seed": seed, "duration_s": spec.duration_s,
-                        "overrides": spec.overrides}).encode()).hexdigest()[:16]
-                    tasks.append(RunTask(
-                        index=len(tasks), run_id=run_id, scenario=scenario,
-                        scenario_source=source, grid=grid, columns=cols, variant=variant,
-                        seed_index=seed_index, seed=seed,
-                        duration_s=float(duration) if duration is not None else None,
-                        overrides=overrides))
+                    overrides = merge_specs(
+                        base_overrides, {"controller": {"variant": variant}, "seed": seed}
+                    )
+                    run_id = hashlib.sha256(
+                        _canonical_json(
+                            {
+                                "scenario": scenario,
+                                "grid": grid_map,
+                                "variant": variant,
+                                "seed_index": seed_index,
+                                "seed": seed,
+                                "duration_s": spec.duration_s,
+                                "overrides": spec.overrides,
+                            }
+                        ).encode()
+                    ).hexdigest()[:16]
+                    tasks.append(
+                        RunTask(
+                            index=len(tasks),
+                            run_id=run_id,
+                            scenario=scenario,
+                            scenario_source=source,
+                            grid=grid,
+                            columns=cols,
+                            variant=variant,
+                            seed_index=seed_index,
+                            seed=seed,
+                            duration_s=float(duration) if duration is not None else None,
+                            overrides=overrides,
+                        )
+                    )
     return tasks

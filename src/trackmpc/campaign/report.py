@@ -55,8 +55,11 @@ def _duration(seconds: float) -> str:
 def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     def cell(v: Any) -> str:
         return str(v).replace("|", "\\|").replace("\n", " ")
-    lines = ["| " + " | ".join(map(cell, header)) + " |",
-             "|" + "|".join("---" for _ in header) + "|"]
+
+    lines = [
+        "| " + " | ".join(map(cell, header)) + " |",
+        "|" + "|".join("---" for _ in header) + "|",
+    ]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
 
@@ -66,11 +69,13 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).strip("_") or "scenario"
 
 
-
-def campaign_report(out_dir: str | Path, indicators: Sequence[str] = DEFAULT_INDICATORS,
-                    figure_indicators: Sequence[str] = ("tracking_cm_mean", "lateral_cm_max",
-                                                        "heading_rad_mean"),
-                    n_boot: int = 2000, seed: int = 0) -> Path:
+def campaign_report(
+    out_dir: str | Path,
+    indicators: Sequence[str] = DEFAULT_INDICATORS,
+    figure_indicators: Sequence[str] = ("tracking_cm_mean", "lateral_cm_max", "heading_rad_mean"),
+    n_boot: int = 2000,
+    seed: int = 0,
+) -> Path:
     """Write ``report.md`` (summary tables), ``summary.csv`` and ``figures/*.png``; return the
     report's path.
 
@@ -90,10 +95,12 @@ def campaign_report(out_dir: str | Path, indicators: Sequence[str] = DEFAULT_IND
         raise CampaignError(f"{out / _RESULTS} has no runs yet")
     grid = grid_columns(df)
     spec_variants = (meta.get("spec") or {}).get("variants") or []
-    variants = [v for v in spec_variants if v in set(df["variant"])] + \
-        [v for v in dict.fromkeys(df["variant"]) if v not in spec_variants]
-    baseline = meta.get("baseline") or ("conventional" if "conventional" in variants
-                                        else variants[0])
+    variants = [v for v in spec_variants if v in set(df["variant"])] + [
+        v for v in dict.fromkeys(df["variant"]) if v not in spec_variants
+    ]
+    baseline = meta.get("baseline") or (
+        "conventional" if "conventional" in variants else variants[0]
+    )
     if baseline not in variants:
         baseline = variants[0]
     indicators = [i for i in indicators if i in df.columns]
@@ -112,68 +119,144 @@ def campaign_report(out_dir: str | Path, indicators: Sequence[str] = DEFAULT_IND
     elapsed = sum(float(x.get("wall_s", 0.0)) for x in sessions)
     run_s = float(np.nansum(df["wall_s"].to_numpy(dtype=float)))
     cpu_s = float(np.nansum(df["cpu_s"].to_numpy(dtype=float)))
-    timing = (f"wall time {_duration(elapsed)}"
-              + (f" over {len(sessions)} sessions" if len(sessions) > 1 else "")
-              + "; " if sessions else "")
+    timing = (
+        f"wall time {_duration(elapsed)}"
+        + (f" over {len(sessions)} sessions" if len(sessions) > 1 else "")
+        + "; "
+        if sessions
+        else ""
+    )
     timing += f"run time summed over the runs {_duration(run_s)} (CPU {_duration(cpu_s)})"
-    grid_text = "; ".join(f"`{k}` = {', '.join(map(str, dict.fromkeys(df[k])))}"
-                          for k in grid) or "none"
-    lines += [(f"- runs: {len(df)}{f' of {expected}' if expected else ''} ({n_ok} ok, "
-               f"{n_failed} failed); {timing}"),
-              f"- scenarios: {', '.join(f'`{s}`' for s in dict.fromkeys(df['scenario']))}",
-              f"- grid: {grid_text}",
-              f"- variants: {', '.join(f'`{v}`' for v in variants)} (baseline `{baseline}`)",
-              f"- seeds per point: {int(df['seed_index'].nunique())}",
-              (f"- runs with deadline misses: {n_missed} (a missed deadline makes a run's "
-               "result depend on the machine's load; all others are reproducible exactly)"),
-              ""]
-    early = df[(df["status"] == "ok") & df["end_reason"].notna()
-               & (df["end_reason"] != "completed")]
+    grid_text = (
+        "; ".join(f"`{k}` = {', '.join(map(str, dict.fromkeys(df[k])))}" for k in grid) or "none"
+    )
+    lines += [
+        (
+            f"- runs: {len(df)}{f' of {expected}' if expected else ''} ({n_ok} ok, "
+            f"{n_failed} failed); {timing}"
+        ),
+        f"- scenarios: {', '.join(f'`{s}`' for s in dict.fromkeys(df['scenario']))}",
+        f"- grid: {grid_text}",
+        f"- variants: {', '.join(f'`{v}`' for v in variants)} (baseline `{baseline}`)",
+        f"- seeds per point: {int(df['seed_index'].nunique())}",
+        (
+            f"- runs with deadline misses: {n_missed} (a missed deadline makes a run's "
+            "result depend on the machine's load; all others are reproducible exactly)"
+        ),
+        "",
+    ]
+    early = df[
+        (df["status"] == "ok") & df["end_reason"].notna() & (df["end_reason"] != "completed")
+    ]
     flagged = df[df["warnings"].notna()] if "warnings" in df else df.iloc[:0]
     if n_failed:
         fails = df[df["status"] != "ok"]
-        lines += ["## Failed runs", "", _md_table(
-            ["run_id", "scenario", *grid, "variant", "seed", "error"],
-            [[r["run_id"], r["scenario"], *(r[k] for k in grid), r["variant"],
-              r["seed_index"], str(r["error"])[:200]] for _, r in fails.iterrows()]), ""]
+        lines += [
+            "## Failed runs",
+            "",
+            _md_table(
+                ["run_id", "scenario", *grid, "variant", "seed", "error"],
+                [
+                    [
+                        r["run_id"],
+                        r["scenario"],
+                        *(r[k] for k in grid),
+                        r["variant"],
+                        r["seed_index"],
+                        str(r["error"])[:200],
+                    ]
+                    for _, r in fails.iterrows()
+                ],
+            ),
+            "",
+        ]
     if len(early):
-        lines += ["## Runs that ended early", "", _md_table(
-            ["run_id", "scenario", *grid, "variant", "seed", "end_reason"],
-            [[r["run_id"], r["scenario"], *(r[k] for k in grid), r["variant"],
-              r["seed_index"], str(r["end_reason"])[:200]] for _, r in early.iterrows()]), ""]
+        lines += [
+            "## Runs that ended early",
+            "",
+            _md_table(
+                ["run_id", "scenario", *grid, "variant", "seed", "end_reason"],
+                [
+                    [
+                        r["run_id"],
+                        r["scenario"],
+                        *(r[k] for k in grid),
+                        r["variant"],
+                        r["seed_index"],
+                        str(r["end_reason"])[:200],
+                    ]
+                    for _, r in early.iterrows()
+                ],
+            ),
+            "",
+        ]
     if len(flagged):
-        lines += ["## Runs with plausibility warnings", "",
-                  "The simulation watched these runs and found motion worth a look "
-                  "(`trackmpc.sim.plausibility`: drives that could not follow their command, or "
-                  "physics gone wrong).", "", _md_table(
-                      ["run_id", "scenario", *grid, "variant", "seed", "warnings"],
-                      [[r["run_id"], r["scenario"], *(r[k] for k in grid), r["variant"],
-                        r["seed_index"], str(r["warnings"])[:300]]
-                       for _, r in flagged.iterrows()]), ""]
-    method = (f"Mean over seeds with a 95 % percentile-bootstrap interval ({n_boot} resamples, "
-              f"seed {seed}); Δ = variant − `{baseline}` paired on the seed (same noise), with "
-              "its bootstrap interval, the change relative to the baseline's mean, and the "
-              "two-sided Wilcoxon signed-rank p-value (none below 6 pairs).  Failed runs are "
-              "left out.  Solve and step times are wall-clock measurements of this machine.")
+        lines += [
+            "## Runs with plausibility warnings",
+            "",
+            "The simulation watched these runs and found motion worth a look "
+            "(`trackmpc.sim.plausibility`: drives that could not follow their command, or "
+            "physics gone wrong).",
+            "",
+            _md_table(
+                ["run_id", "scenario", *grid, "variant", "seed", "warnings"],
+                [
+                    [
+                        r["run_id"],
+                        r["scenario"],
+                        *(r[k] for k in grid),
+                        r["variant"],
+                        r["seed_index"],
+                        str(r["warnings"])[:300],
+                    ]
+                    for _, r in flagged.iterrows()
+                ],
+            ),
+            "",
+        ]
+    method = (
+        f"Mean over seeds with a 95 % percentile-bootstrap interval ({n_boot} resamples, "
+        f"seed {seed}); Δ = variant − `{baseline}` paired on the seed (same noise), with "
+        "its bootstrap interval, the change relative to the baseline's mean, and the "
+        "two-sided Wilcoxon signed-rank p-value (none below 6 pairs).  Failed runs are "
+        "left out.  Solve and step times are wall-clock measurements of this machine."
+    )
     lines += ["## Summary", "", method, ""]
     point_cols = ["scenario", *grid]
     for ind in indicators:
         part = summary[summary["indicator"] == ind]
-        lines += [f"### `{ind}`", "", _md_table(
-            [*point_cols, "variant", "n", "mean [95 % CI]", "Δ [95 % CI]", "Δ %", "p", "note"],
-            [[*(r[c] for c in point_cols), r["variant"], r["n"],
-              f"{_num(r['mean'])} [{_num(r['ci_low'])}, {_num(r['ci_high'])}]",
-              "–" if r["variant"] == baseline else
-              f"{_num(r['diff_mean'])} [{_num(r['diff_ci_low'])}, {_num(r['diff_ci_high'])}]",
-              f"{r['diff_pct']:+.1f}" if math.isfinite(r["diff_pct"]) else "–",
-              _num(r["p_value"]),
-              r["note"] if r["note"] != "baseline" else ""]
-             for _, r in part.iterrows()]), ""]
+        lines += [
+            f"### `{ind}`",
+            "",
+            _md_table(
+                [*point_cols, "variant", "n", "mean [95 % CI]", "Δ [95 % CI]", "Δ %", "p", "note"],
+                [
+                    [
+                        *(r[c] for c in point_cols),
+                        r["variant"],
+                        r["n"],
+                        f"{_num(r['mean'])} [{_num(r['ci_low'])}, {_num(r['ci_high'])}]",
+                        "–"
+                        if r["variant"] == baseline
+                        else f"{_num(r['diff_mean'])} "
+                        f"[{_num(r['diff_ci_low'])}, {_num(r['diff_ci_high'])}]",
+                        f"{r['diff_pct']:+.1f}" if math.isfinite(r["diff_pct"]) else "–",
+                        _num(r["p_value"]),
+                        r["note"] if r["note"] != "baseline" else "",
+                    ]
+                    for _, r in part.iterrows()
+                ],
+            ),
+            "",
+        ]
     figs = [i for i in figure_indicators if i in df.columns]
     if figs:
         from trackmpc.plots.campaign import campaign_distribution_png, indicator_label
-        caption = ("Box plots (median, quartiles, whiskers at 1.5 IQR) with every run as a "
-                   "dot, per variant; one panel per grid point.")
+
+        caption = (
+            "Box plots (median, quartiles, whiskers at 1.5 IQR) with every run as a "
+            "dot, per variant; one panel per grid point."
+        )
         lines += ["## Distributions", "", caption, ""]
         ok_df = df[df["status"] == "ok"]
         for s_i, scenario in enumerate(dict.fromkeys(df["scenario"])):

@@ -41,10 +41,16 @@ __all__ = ["run_campaign"]
 _LOG = logging.getLogger(__name__)
 
 
-def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path,
-                 backend: Literal["local", "dask"] = "local", workers: int = 1,
-                 scheduler: Any = None, resume: bool = False, overwrite: bool = False,
-                 progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+def run_campaign(
+    spec: CampaignSpec | str | Path,
+    out_dir: str | Path,
+    backend: Literal["local", "dask"] = "local",
+    workers: int = 1,
+    scheduler: Any = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> pd.DataFrame:
     """Run every run of a campaign and return the results table (one row per run).
 
     Parameters
@@ -87,8 +93,15 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path,
     todo = [t for t in tasks if t.run_id not in done_ids]
     total = len(tasks)
     done = total - len(todo)
-    _LOG.info("campaign %s: %d runs, %d already done, %d to run (%s, %d workers)", spec.name,
-              total, done, len(todo), backend, workers)
+    _LOG.info(
+        "campaign %s: %d runs, %d already done, %d to run (%s, %d workers)",
+        spec.name,
+        total,
+        done,
+        len(todo),
+        backend,
+        workers,
+    )
     if progress is not None:
         progress(done, total)
     grid, grid_types = _grid_types(tasks)
@@ -104,10 +117,16 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path,
         if todo:
             execute(todo, finished, backend=backend, workers=workers, scheduler=scheduler)
     except BaseException as exc:
-        _record_session(out, time.perf_counter() - started, done - (total - len(todo)), backend,
-                        workers)
-        _LOG.warning("campaign %s interrupted (%s) after %d of %d runs; keeping the finished runs",
-                     spec.name, type(exc).__name__, done, total)
+        _record_session(
+            out, time.perf_counter() - started, done - (total - len(todo)), backend, workers
+        )
+        _LOG.warning(
+            "campaign %s interrupted (%s) after %d of %d runs; keeping the finished runs",
+            spec.name,
+            type(exc).__name__,
+            done,
+            total,
+        )
         try:
             _consolidate(out, tasks)
         except Exception:  # do not mask the interruption
@@ -118,4 +137,3 @@ def run_campaign(spec: CampaignSpec | str | Path, out_dir: str | Path,
     failed = int((df["status"] == "failed").sum())
     _LOG.info("campaign %s finished: %d runs, %d failed", spec.name, len(df), failed)
     return df
-

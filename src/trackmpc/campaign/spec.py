@@ -54,12 +54,7 @@ from pydantic import (
 from trackmpc.errors import CampaignError
 from trackmpc.registry import controller_names, unknown_controllers
 from trackmpc.scenario import Scenario
-from trackmpc.specfile import (
-    StrictModel,
-    builtin_specs,
-    format_validation_error,
-    read_spec,
-)
+from trackmpc.specfile import StrictModel, builtin_specs, format_validation_error, read_spec
 
 __all__ = ["CampaignSpec", "SeedsSpec", "builtin_campaigns", "load_campaign"]
 
@@ -122,8 +117,10 @@ def _field_kind(annotation: Any) -> tuple[str, Any]:
 def _check_path(key: str, where: str) -> tuple[str, Any]:
     """Check a dotted scenario path; return the kind of field it ends at (see _field_kind)."""
     if not isinstance(key, str) or not key:
-        raise ValueError(f"{where} key {key!r} is not allowed: keys are dotted scenario paths "
-                         "such as 'payload.mass_kg'")
+        raise ValueError(
+            f"{where} key {key!r} is not allowed: keys are dotted scenario paths "
+            "such as 'payload.mass_kg'"
+        )
     parts = key.split(".")
     for i, part in enumerate(parts):
         prefix = ".".join(parts[:i])
@@ -134,26 +131,33 @@ def _check_path(key: str, where: str) -> tuple[str, Any]:
                 f"{where} key {key!r} is not allowed: {part!r} indexes into the list "
                 f"{prefix!r}; dotted paths go into mappings only, because lists inside scenarios "
                 f"are replaced wholesale when merging: give the whole list as the value of "
-                f"{prefix!r}")
+                f"{prefix!r}"
+            )
     kind: tuple[str, Any] = ("model", Scenario)
     for i, part in enumerate(parts):
         prefix = ".".join(parts[:i])
         if kind[0] == "mapping":
             return ("mapping", None)  # free-form mapping (reference.params, plant.slip, ...)
         if kind[0] == "list":
-            raise ValueError(f"{where} key {key!r} is not allowed: {prefix!r} is a list, replaced "
-                             f"wholesale when merging; give the whole list as the value of "
-                             f"{prefix!r}")
+            raise ValueError(
+                f"{where} key {key!r} is not allowed: {prefix!r} is a list, replaced "
+                f"wholesale when merging; give the whole list as the value of "
+                f"{prefix!r}"
+            )
         if kind[0] == "value":
-            raise ValueError(f"{where} key {key!r} is not allowed: {prefix!r} is a single value "
-                             f"with no field {part!r}")
+            raise ValueError(
+                f"{where} key {key!r} is not allowed: {prefix!r} is a single value "
+                f"with no field {part!r}"
+            )
         model: type[BaseModel] = kind[1]
         if part not in model.model_fields:
             if model.model_config.get("extra") == "allow":
                 return ("mapping", None)  # e.g. terrain parameters, checked when built
             where_in = f"'{prefix}'" if prefix else "a scenario"
-            raise ValueError(f"{where} key {key!r} is not allowed: {part!r} is not a field of "
-                             f"{where_in}; allowed: {', '.join(model.model_fields)}")
+            raise ValueError(
+                f"{where} key {key!r} is not allowed: {part!r} is not a field of "
+                f"{where_in}; allowed: {', '.join(model.model_fields)}"
+            )
         kind = _field_kind(model.model_fields[part].annotation)
     reason = _RESERVED.get(key)
     if reason is not None:
@@ -169,14 +173,18 @@ def _check_overrides(mapping: Mapping[str, Any], prefix: str = "") -> None:
             raise ValueError(message)
         path = f"{prefix}.{key}" if prefix else key
         if path == "duration_s":
-            raise ValueError("overrides key 'duration_s' is not allowed: give the campaign's "
-                             "top-level 'duration_s' instead")
+            raise ValueError(
+                "overrides key 'duration_s' is not allowed: give the campaign's "
+                "top-level 'duration_s' instead"
+            )
         kind = _check_path(path, "overrides")
         if isinstance(value, Mapping) and kind[0] == "model":
             _check_overrides(value, path)
         if path == "controller" and isinstance(value, Mapping) and "variant" in value:
-            raise ValueError(f"overrides key 'controller.variant' is not allowed: "
-                             f"{_RESERVED['controller.variant']}")
+            raise ValueError(
+                f"overrides key 'controller.variant' is not allowed: "
+                f"{_RESERVED['controller.variant']}"
+            )
 
 
 class CampaignSpec(StrictModel):
@@ -215,8 +223,10 @@ class CampaignSpec(StrictModel):
     def _known_variants(cls, value: list[str]) -> list[str]:
         unknown = unknown_controllers(value)
         if unknown:
-            raise ValueError(f"variant(s) {', '.join(map(repr, unknown))} not known: choose from "
-                             f"{', '.join(controller_names())} or give module:Class")
+            raise ValueError(
+                f"variant(s) {', '.join(map(repr, unknown))} not known: choose from "
+                f"{', '.join(controller_names())} or give module:Class"
+            )
         dup = sorted({v for v in value if value.count(v) > 1})
         if dup:
             raise ValueError(f"variants {dup} are listed more than once")
@@ -233,15 +243,22 @@ class CampaignSpec(StrictModel):
             seen = [_canonical_json(v) for v in values]
             dup = sorted({s for s in seen if seen.count(s) > 1})
             if dup:
-                raise ValueError(f"grid key {key!r} lists the value(s) {', '.join(dup)} more "
-                                 "than once (each grid point must be distinct)")
-            if key == "controller" and any(isinstance(v, Mapping) and "variant" in v
-                                           for v in values):
-                raise ValueError(f"grid key 'controller' is not allowed to set 'variant': "
-                                 f"{_RESERVED['controller.variant']}")
+                raise ValueError(
+                    f"grid key {key!r} lists the value(s) {', '.join(dup)} more "
+                    "than once (each grid point must be distinct)"
+                )
+            if key == "controller" and any(
+                isinstance(v, Mapping) and "variant" in v for v in values
+            ):
+                raise ValueError(
+                    f"grid key 'controller' is not allowed to set 'variant': "
+                    f"{_RESERVED['controller.variant']}"
+                )
             if kind[0] == "model" and any(not isinstance(v, Mapping) for v in values):
-                raise ValueError(f"grid key {key!r} is a section of the scenario: its values "
-                                 "must be mappings (or use a dotted path to one of its fields)")
+                raise ValueError(
+                    f"grid key {key!r} is a section of the scenario: its values "
+                    "must be mappings (or use a dotted path to one of its fields)"
+                )
         for a, b in itertools.permutations(keys, 2):
             if b.startswith(a + "."):
                 raise ValueError(f"grid keys {a!r} and {b!r} overlap: one contains the other")
@@ -256,11 +273,14 @@ class CampaignSpec(StrictModel):
     @model_validator(mode="after")
     def _consistent(self) -> CampaignSpec:
         if self.duration_s is not None and "duration_s" in self.grid:
-            raise ValueError("'duration_s' is given both at the top level and as a grid key: "
-                             "give one")
+            raise ValueError(
+                "'duration_s' is given both at the top level and as a grid key: give one"
+            )
         if self.baseline is not None and self.baseline not in self.variants:
-            raise ValueError(f"baseline {self.baseline!r} is not one of the variants "
-                             f"({', '.join(self.variants)})")
+            raise ValueError(
+                f"baseline {self.baseline!r} is not one of the variants "
+                f"({', '.join(self.variants)})"
+            )
         return self
 
     @property
@@ -304,14 +324,24 @@ def load_campaign(source: str | Path | Mapping[str, Any]) -> CampaignSpec:
     else:
         label = str(source)
         data, base_dir = read_spec(
-            label, kind="campaign", folder=_FOLDER, error=CampaignError,
-            mapping_hint=f"mapping of the keys {', '.join(CampaignSpec.model_fields)}")
+            label,
+            kind="campaign",
+            folder=_FOLDER,
+            error=CampaignError,
+            mapping_hint=f"mapping of the keys {', '.join(CampaignSpec.model_fields)}",
+        )
     try:
         spec = CampaignSpec.model_validate(data)
     except ValidationError as exc:
         name = str(data.get("name", label))
-        raise CampaignError(format_validation_error(
-            exc, f"campaign {name!r}", max_input_chars=80, strip_value_error=True,
-            unknown_field=_unknown_field)) from None
+        raise CampaignError(
+            format_validation_error(
+                exc,
+                f"campaign {name!r}",
+                max_input_chars=80,
+                strip_value_error=True,
+                unknown_field=_unknown_field,
+            )
+        ) from None
     spec._base_dir = str(base_dir) if base_dir is not None else None
     return spec

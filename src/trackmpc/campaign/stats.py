@@ -21,8 +21,14 @@ from trackmpc.errors import CampaignError
 __all__ = ["DEFAULT_INDICATORS", "paired_wilcoxon", "summarise"]
 
 #: Indicators :func:`summarise` reports by default.
-DEFAULT_INDICATORS: tuple[str, ...] = ("tracking_cm_mean", "lateral_cm_mean", "lateral_cm_max",
-                                       "longitudinal_cm_mean", "heading_rad_mean", "solve_ms_p99")
+DEFAULT_INDICATORS: tuple[str, ...] = (
+    "tracking_cm_mean",
+    "lateral_cm_mean",
+    "lateral_cm_max",
+    "longitudinal_cm_mean",
+    "heading_rad_mean",
+    "solve_ms_p99",
+)
 
 
 def _rng(seed: int, *label: Any) -> np.random.Generator:
@@ -30,8 +36,7 @@ def _rng(seed: int, *label: Any) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(_canonical_json(list(label)).encode())])
 
 
-def _bootstrap_ci(values: np.ndarray, n_boot: int, rng: np.random.Generator
-                  ) -> tuple[float, float]:
+def _bootstrap_ci(values: np.ndarray, n_boot: int, rng: np.random.Generator) -> tuple[float, float]:
     """95 % percentile-bootstrap interval of the mean (NaN for fewer than 2 values)."""
     n = values.size
     if n < 2 or n_boot < 1:
@@ -48,8 +53,9 @@ def paired_wilcoxon(diffs: np.ndarray) -> tuple[float, str]:
 
     n = diffs.size
     if n < 6:
-        return math.nan, (f"{n} pairs: too few for a Wilcoxon test (n < 6 cannot reach "
-                          "p < 0.05 two-sided)")
+        return math.nan, (
+            f"{n} pairs: too few for a Wilcoxon test (n < 6 cannot reach p < 0.05 two-sided)"
+        )
     if np.all(diffs == 0):
         return math.nan, "all paired differences are zero"
     zeros = int(np.sum(diffs == 0))
@@ -59,9 +65,14 @@ def paired_wilcoxon(diffs: np.ndarray) -> tuple[float, str]:
     return p, (f"{zeros} zero differences dropped" if zeros else "")
 
 
-def summarise(df: pd.DataFrame, baseline: str = "conventional",
-              indicators: Sequence[str] = DEFAULT_INDICATORS, n_boot: int = 2000,
-              seed: int = 0, by: Sequence[str] | None = None) -> pd.DataFrame:
+def summarise(
+    df: pd.DataFrame,
+    baseline: str = "conventional",
+    indicators: Sequence[str] = DEFAULT_INDICATORS,
+    n_boot: int = 2000,
+    seed: int = 0,
+    by: Sequence[str] | None = None,
+) -> pd.DataFrame:
     """Per (scenario, grid point, variant) and indicator: mean with a 95 % bootstrap CI, and the
     paired difference to ``baseline`` over the same seeds with a Wilcoxon signed-rank p-value.
 
@@ -85,12 +96,14 @@ def summarise(df: pd.DataFrame, baseline: str = "conventional",
     unknown = [i for i in indicators if i not in df.columns]
     if unknown:
         numeric = [c for c in df.columns if c in METRIC_COLUMNS]
-        raise CampaignError(f"indicator(s) {', '.join(unknown)} not in the table; choose from "
-                            f"{', '.join(numeric)}")
+        raise CampaignError(
+            f"indicator(s) {', '.join(unknown)} not in the table; choose from {', '.join(numeric)}"
+        )
     variants = list(dict.fromkeys(df["variant"]))
     if baseline not in variants:
-        raise CampaignError(f"baseline {baseline!r} is not a variant of the table "
-                            f"({', '.join(variants) or 'none'})")
+        raise CampaignError(
+            f"baseline {baseline!r} is not a variant of the table ({', '.join(variants) or 'none'})"
+        )
     if "run_index" in df.columns:
         df = df.sort_values("run_index", kind="stable")
     ok = df["status"] == "ok"
@@ -108,22 +121,34 @@ def summarise(df: pd.DataFrame, baseline: str = "conventional",
                 values = vals.to_numpy()
                 lo, hi = _bootstrap_ci(values, n_boot, _rng(seed, "mean", *label))
                 row: dict[str, Any] = dict(point_map)
-                row.update(variant=variant, indicator=ind, n=int(values.size),
-                           n_failed=int((runs["status"] != "ok").sum()),
-                           mean=float(values.mean()) if values.size else math.nan,
-                           std=float(values.std(ddof=1)) if values.size > 1 else math.nan,
-                           ci_low=lo, ci_high=hi, baseline=baseline)
+                row.update(
+                    variant=variant,
+                    indicator=ind,
+                    n=int(values.size),
+                    n_failed=int((runs["status"] != "ok").sum()),
+                    mean=float(values.mean()) if values.size else math.nan,
+                    std=float(values.std(ddof=1)) if values.size > 1 else math.nan,
+                    ci_low=lo,
+                    ci_high=hi,
+                    baseline=baseline,
+                )
                 if variant == baseline:
-                    row.update(n_pairs=int(values.size), diff_mean=math.nan,
-                               diff_ci_low=math.nan, diff_ci_high=math.nan, diff_pct=math.nan,
-                               p_value=math.nan, note="baseline")
+                    row.update(
+                        n_pairs=int(values.size),
+                        diff_mean=math.nan,
+                        diff_ci_low=math.nan,
+                        diff_ci_high=math.nan,
+                        diff_pct=math.nan,
+                        p_value=math.nan,
+                        note="baseline",
+                    )
                 else:
                     a = pd.Series(vals.to_numpy(), index=good.loc[vals.index, "seed_index"])
                     b = pd.to_numeric(base_rows[ind], errors="coerce").astype(float)
                     b = pd.Series(b.to_numpy(), index=base_rows["seed_index"].to_numpy())
                     b = b[np.isfinite(b)]
                     common = [s for s in a.index if s in b.index]
-                    d = (a.loc[common].to_numpy() - b.loc[common].to_numpy())
+                    d = a.loc[common].to_numpy() - b.loc[common].to_numpy()
                     dlo, dhi = _bootstrap_ci(d, n_boot, _rng(seed, "diff", *label))
                     p, note = paired_wilcoxon(d)
                     unpaired = int(values.size - len(common))
@@ -131,15 +156,35 @@ def summarise(df: pd.DataFrame, baseline: str = "conventional",
                         left_out = f"{unpaired} runs without a baseline pair left out"
                         note = f"{note}; {left_out}" if note else left_out
                     bmean = float(b.loc[common].mean()) if common else math.nan
-                    row.update(n_pairs=len(common),
-                               diff_mean=float(d.mean()) if d.size else math.nan,
-                               diff_ci_low=dlo, diff_ci_high=dhi,
-                               diff_pct=(100.0 * float(d.mean()) / bmean
-                                         if d.size and bmean != 0 else math.nan),
-                               p_value=p, note=note)
+                    row.update(
+                        n_pairs=len(common),
+                        diff_mean=float(d.mean()) if d.size else math.nan,
+                        diff_ci_low=dlo,
+                        diff_ci_high=dhi,
+                        diff_pct=(
+                            100.0 * float(d.mean()) / bmean if d.size and bmean != 0 else math.nan
+                        ),
+                        p_value=p,
+                        note=note,
+                    )
                 rows.append(row)
-    columns = [*point_cols, "variant", "indicator", "n", "n_failed", "mean", "std", "ci_low",
-               "ci_high", "baseline", "n_pairs", "diff_mean", "diff_ci_low", "diff_ci_high",
-               "diff_pct", "p_value", "note"]
+    columns = [
+        *point_cols,
+        "variant",
+        "indicator",
+        "n",
+        "n_failed",
+        "mean",
+        "std",
+        "ci_low",
+        "ci_high",
+        "baseline",
+        "n_pairs",
+        "diff_mean",
+        "diff_ci_low",
+        "diff_ci_high",
+        "diff_pct",
+        "p_value",
+        "note",
+    ]
     return pd.DataFrame(rows, columns=columns)
-

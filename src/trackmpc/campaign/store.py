@@ -45,17 +45,28 @@ _LOG = logging.getLogger(__name__)
 
 #: Metric columns of the results table (flattened ``RunMetrics.to_dict()``), in table order.
 METRIC_COLUMNS: tuple[str, ...] = tuple(
-    [f"{g}_{s}" for g in ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad")
-     for s in ("mean", "std", "max", "rms")]
+    [
+        f"{g}_{s}"
+        for g in ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad")
+        for s in ("mean", "std", "max", "rms")
+    ]
     + [f"{g}_{s}" for g in ("solve_ms", "step_ms") for s in ("mean", "std", "p99", "max", "median")]
-    + ["deadline_misses", "slack_activations", "constraint_violations", "smoothness_mps", "steps"])
+    + ["deadline_misses", "slack_activations", "constraint_violations", "smoothness_mps", "steps"]
+)
 #: Integer metric columns (nullable ``Int64``: a failed run has none).
-COUNT_COLUMNS: tuple[str, ...] = ("deadline_misses", "slack_activations", "constraint_violations",
-                                  "steps")
+COUNT_COLUMNS: tuple[str, ...] = (
+    "deadline_misses",
+    "slack_activations",
+    "constraint_violations",
+    "steps",
+)
 #: Measured-time columns (solve/step times, the run's wall and CPU time): they differ between
 #: repetitions of the same run, so leave them out when checking reproducibility.
 TIMING_COLUMNS: tuple[str, ...] = (
-    *(c for c in METRIC_COLUMNS if c.startswith(("solve_ms_", "step_ms_"))), "wall_s", "cpu_s")
+    *(c for c in METRIC_COLUMNS if c.startswith(("solve_ms_", "step_ms_"))),
+    "wall_s",
+    "cpu_s",
+)
 #: Indicators :func:`summarise` reports by default.
 
 _RESULTS = "results.parquet"
@@ -66,8 +77,7 @@ _REPORT = "report.md"
 _SUMMARY = "summary.csv"
 
 _FIXED_INPUTS = ("run_index", "run_id", "scenario")
-_AFTER_GRID = ("variant", "seed_index", "seed", "duration_s", "status", "error", "wall_s",
-               "cpu_s")
+_AFTER_GRID = ("variant", "seed_index", "seed", "duration_s", "status", "error", "wall_s", "cpu_s")
 _STRING_COLUMNS = ("run_id", "scenario", "variant", "status", "error", "end_reason", "warnings")
 
 
@@ -75,21 +85,32 @@ def grid_columns(df: pd.DataFrame) -> list[str]:
     """The grid columns of a results table: those between ``scenario`` and ``variant``."""
     cols = list(df.columns)
     try:
-        return cols[cols.index("scenario") + 1:cols.index("variant")]
+        return cols[cols.index("scenario") + 1 : cols.index("variant")]
     except ValueError:
-        raise CampaignError("not a campaign results table: it needs 'scenario' and 'variant' "
-                            "columns") from None
+        raise CampaignError(
+            "not a campaign results table: it needs 'scenario' and 'variant' columns"
+        ) from None
 
 
-def _normalise(df: pd.DataFrame, grid: Sequence[str], grid_types: Mapping[str, str]
-               ) -> pd.DataFrame:
+def _normalise(
+    df: pd.DataFrame, grid: Sequence[str], grid_types: Mapping[str, str]
+) -> pd.DataFrame:
     """Column order and dtypes of the results table (stable whatever rows it holds)."""
     df = df.copy()
-    extras = sorted(c for c in df.columns
-                    if c not in (*_FIXED_INPUTS, *grid, *_AFTER_GRID, *METRIC_COLUMNS,
-                                 "end_reason", "warnings"))
-    order = [*_FIXED_INPUTS, *grid, *(c for c in _AFTER_GRID if c not in grid), *METRIC_COLUMNS,
-             "end_reason", "warnings", *extras]
+    extras = sorted(
+        c
+        for c in df.columns
+        if c not in (*_FIXED_INPUTS, *grid, *_AFTER_GRID, *METRIC_COLUMNS, "end_reason", "warnings")
+    )
+    order = [
+        *_FIXED_INPUTS,
+        *grid,
+        *(c for c in _AFTER_GRID if c not in grid),
+        *METRIC_COLUMNS,
+        "end_reason",
+        "warnings",
+        *extras,
+    ]
     for col in order:
         if col not in df.columns:
             df[col] = None
@@ -146,8 +167,9 @@ def _read_part(path: Path) -> pd.DataFrame | None:
     try:
         return pd.read_parquet(path)
     except Exception as exc:  # an unreadable part is a run to redo, not a crash
-        _LOG.warning("ignoring unreadable run file %s (%s); the run will be redone on resume",
-                     path, exc)
+        _LOG.warning(
+            "ignoring unreadable run file %s (%s); the run will be redone on resume", path, exc
+        )
         return None
 
 
@@ -173,7 +195,6 @@ def _restore_parts(out: Path) -> None:
             _write_part(out, run_id, df[df["run_id"] == run_id])
 
 
-
 def _write_part(out: Path, run_id: str, part: pd.DataFrame) -> None:
     """Write the part file of one run (atomically)."""
     atomic_write_bytes(out / _RUNS / f"{run_id}.parquet", _to_parquet_bytes(part))
@@ -192,8 +213,12 @@ def _consolidate(out: Path, tasks: Sequence[RunTask]) -> pd.DataFrame:
                 frames.append(part)
     stale = _finished_ids(out) - set(index_of)
     if stale:
-        _LOG.warning("%d run files in %s are not runs of this campaign spec; they are left out "
-                     "of %s", len(stale), out / _RUNS, _RESULTS)
+        _LOG.warning(
+            "%d run files in %s are not runs of this campaign spec; they are left out of %s",
+            len(stale),
+            out / _RUNS,
+            _RESULTS,
+        )
     if frames:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", FutureWarning)  # concat of all-None columns
@@ -220,19 +245,23 @@ def _prepare_out_dir(out: Path, spec: CampaignSpec, resume: bool, overwrite: boo
     own = {*_OWN_FILES, _RUNS, _FIGURES}
     entries = sorted(p.name for p in out.iterdir() if p.name in own) if out.is_dir() else []
     if entries and not (resume or overwrite):
-        raise CampaignError(f"output folder {out} already holds campaign results "
-                            f"({', '.join(entries)}): pass resume=True to continue the campaign "
-                            "there, overwrite=True to replace its results, or choose another "
-                            "folder")
+        raise CampaignError(
+            f"output folder {out} already holds campaign results "
+            f"({', '.join(entries)}): pass resume=True to continue the campaign "
+            "there, overwrite=True to replace its results, or choose another "
+            "folder"
+        )
     if resume and (out / _META).is_file():
         try:
             previous = json.loads((out / _META).read_text()).get("name")
         except (OSError, ValueError):
             previous = None
         if previous is not None and previous != spec.name:
-            raise CampaignError(f"output folder {out} holds campaign {previous!r}, not "
-                                f"{spec.name!r}: resume it with its own spec, or use "
-                                "overwrite=True or another folder")
+            raise CampaignError(
+                f"output folder {out} holds campaign {previous!r}, not "
+                f"{spec.name!r}: resume it with its own spec, or use "
+                "overwrite=True or another folder"
+            )
     if overwrite and entries:
         removed = 0
         for name in _OWN_FILES:
@@ -251,8 +280,12 @@ def _prepare_out_dir(out: Path, spec: CampaignSpec, resume: bool, overwrite: boo
         foreign = sorted(p.name for p in out.iterdir())
         _LOG.info("overwrite: removed %d campaign files from %s", removed, out)
         if foreign:
-            _LOG.warning("overwrite: left %d files in %s that are not campaign results: %s",
-                         len(foreign), out, ", ".join(foreign[:5]))
+            _LOG.warning(
+                "overwrite: left %d files in %s that are not campaign results: %s",
+                len(foreign),
+                out,
+                ", ".join(foreign[:5]),
+            )
     (out / _RUNS).mkdir(parents=True, exist_ok=True)
 
 
@@ -264,18 +297,28 @@ def _read_meta(out: Path) -> dict[str, Any]:
     return meta if isinstance(meta, dict) else {}
 
 
-def _write_meta(out: Path, spec: CampaignSpec, tasks: Sequence[RunTask],
-                sessions: Sequence[Mapping[str, Any]] = ()) -> None:
+def _write_meta(
+    out: Path,
+    spec: CampaignSpec,
+    tasks: Sequence[RunTask],
+    sessions: Sequence[Mapping[str, Any]] = (),
+) -> None:
     """Write ``campaign.json``; ``sessions`` are the earlier sessions' records (resume)."""
     from trackmpc import __version__
 
     grid, _ = _grid_types(tasks)
-    meta = {"name": spec.name, "description": spec.description,
-            # the spec as its schema serialises it (infinity as text), so that it validates again
-            "spec": json.loads(spec.model_dump_json()), "base_dir": spec._base_dir,
-            "grid_columns": grid,
-            "baseline": spec.baseline_variant, "n_runs": len(tasks),
-            "trackmpc_version": __version__, "sessions": list(sessions)}
+    meta = {
+        "name": spec.name,
+        "description": spec.description,
+        # the spec as its schema serialises it (infinity as text), so that it validates again
+        "spec": json.loads(spec.model_dump_json()),
+        "base_dir": spec._base_dir,
+        "grid_columns": grid,
+        "baseline": spec.baseline_variant,
+        "n_runs": len(tasks),
+        "trackmpc_version": __version__,
+        "sessions": list(sessions),
+    }
     atomic_write_text(out / _META, to_json_text(meta) + "\n")
 
 
@@ -286,8 +329,9 @@ def _record_session(out: Path, wall_s: float, runs: int, backend: str, workers: 
     if not meta:
         return
     sessions = list(meta.get("sessions") or [])
-    sessions.append({"wall_s": float(wall_s), "runs": int(runs), "backend": backend,
-                     "workers": int(workers)})
+    sessions.append(
+        {"wall_s": float(wall_s), "runs": int(runs), "backend": backend, "workers": int(workers)}
+    )
     meta["sessions"] = sessions
     atomic_write_text(out / _META, to_json_text(meta) + "\n")
 
@@ -296,4 +340,3 @@ def _spec_from_meta(meta: Mapping[str, Any]) -> CampaignSpec:
     spec = CampaignSpec.model_validate(meta["spec"])
     spec._base_dir = meta.get("base_dir")
     return spec
-

@@ -26,10 +26,15 @@ def build_parser() -> Parser:
     p = Parser(
         prog="trackmpc",
         description="NMPC trajectory tracking for tracked agricultural vehicles "
-                    "(after Zeng et al., Agriculture 2026, 16(7), 816).")
+        "(after Zeng et al., Agriculture 2026, 16(7), 816).",
+    )
     p.add_argument("--version", action="version", version=f"trackmpc {__version__}")
-    p.add_argument("-v", "--verbose", action="store_true",
-                   help="log library messages (INFO and above) on stderr, and show tracebacks")
+    p.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="log library messages (INFO and above) on stderr, and show tracebacks",
+    )
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for module in _COMMAND_MODULES:
         module.register(sub)

@@ -23,8 +23,14 @@ def cmd_budget(args: argparse.Namespace) -> int:
 
         out = prepare_output(args.out, args.overwrite)
     with progress(not args.json and not args.quiet, "budget") as update:
-        result = run_budget(args.scenario, args.variant, seeds=args.seeds, alone=args.alone,
-                            duration_s=args.duration, progress=update)
+        result = run_budget(
+            args.scenario,
+            args.variant,
+            seeds=args.seeds,
+            alone=args.alone,
+            duration_s=args.duration,
+            progress=update,
+        )
     if out is not None:
         out.write_text("budget.md", result.markdown())
         out.write_json("budget.json", result.to_dict())
@@ -37,20 +43,32 @@ def cmd_budget(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     base = result.all_on
-    table = Table(title=f"error budget of {result.scenario} ({result.controller}, "
-                        f"{len(result.seeds)} seeds): all on = measured lateral "
-                        f"{fmt(base['measured_lateral_cm'])} cm, heading "
-                        f"{fmt(base['measured_heading_rad'], 4)} rad")
-    for col in ("disturbance", "lateral without (cm)", "share", "heading without (rad)",
-                "share", "true lateral share", "true heading share"):
+    table = Table(
+        title=f"error budget of {result.scenario} ({result.controller}, "
+        f"{len(result.seeds)} seeds): all on = measured lateral "
+        f"{fmt(base['measured_lateral_cm'])} cm, heading "
+        f"{fmt(base['measured_heading_rad'], 4)} rad"
+    )
+    for col in (
+        "disturbance",
+        "lateral without (cm)",
+        "share",
+        "heading without (rad)",
+        "share",
+        "true lateral share",
+        "true heading share",
+    ):
         table.add_column(col, justify="left" if col == "disturbance" else "right")
     for r in result.rows:
-        table.add_row(r.name, fmt(r.without["measured_lateral_cm"]),
-                      f"{100 * r.share['measured_lateral_cm']:+.0f} %",
-                      fmt(r.without["measured_heading_rad"], 4),
-                      f"{100 * r.share['measured_heading_rad']:+.0f} %",
-                      f"{100 * r.share['lateral_cm']:+.0f} %",
-                      f"{100 * r.share['heading_rad']:+.0f} %")
+        table.add_row(
+            r.name,
+            fmt(r.without["measured_lateral_cm"]),
+            f"{100 * r.share['measured_lateral_cm']:+.0f} %",
+            fmt(r.without["measured_heading_rad"], 4),
+            f"{100 * r.share['measured_heading_rad']:+.0f} %",
+            f"{100 * r.share['lateral_cm']:+.0f} %",
+            f"{100 * r.share['heading_rad']:+.0f} %",
+        )
     console = get_console(stderr=False)
     console.print(table)
     if out is not None:
@@ -60,17 +78,22 @@ def cmd_budget(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    c = sub.add_parser("budget", help="error budget: each disturbance of a scenario switched "
-                                      "off in turn, its share of the lateral/heading error")
+    c = sub.add_parser(
+        "budget",
+        help="error budget: each disturbance of a scenario switched "
+        "off in turn, its share of the lateral/heading error",
+    )
     c.add_argument("scenario", metavar="SCENARIO", help="built-in name or YAML path")
-    c.add_argument("--variant", default="conventional", help="controller (default: "
-                                                             "conventional)")
+    c.add_argument("--variant", default="conventional", help="controller (default: conventional)")
     c.add_argument("--seeds", type=int, default=3, help="seeds 1..N per configuration")
     c.add_argument("--alone", action="store_true", help="also run each disturbance alone")
     c.add_argument("--duration", type=float, help="run length in seconds")
     c.add_argument("--out", help="folder for budget.md, budget.json and budget.png")
-    c.add_argument("--overwrite", action="store_true",
-                   help="replace what trackmpc wrote in --out before (never other files)")
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace what trackmpc wrote in --out before (never other files)",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_budget)

@@ -14,9 +14,21 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, NoReturn
 
-__all__ = ["EXIT_USAGE", "CliError", "Parser", "add_scenario_arguments", "check_variants", "fmt",
-           "get_console", "overrides", "positive_float", "positive_int", "print_table",
-           "progress", "variant_help"]
+__all__ = [
+    "EXIT_USAGE",
+    "CliError",
+    "Parser",
+    "add_scenario_arguments",
+    "check_variants",
+    "fmt",
+    "get_console",
+    "overrides",
+    "positive_float",
+    "positive_int",
+    "print_table",
+    "progress",
+    "variant_help",
+]
 
 EXIT_USAGE = 2
 
@@ -74,9 +86,14 @@ def progress(enabled: bool, label: str) -> Iterator[Callable[[str, float], None]
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn(
-            "{task.percentage:>3.0f}%"), TimeElapsedColumn(), console=console,
-            transient=True) as bar:
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>3.0f}%"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
         tasks: dict[str, Any] = {}
 
         def update(name: str, fraction: float) -> None:
@@ -87,8 +104,15 @@ def progress(enabled: bool, label: str) -> Iterator[Callable[[str, float], None]
         yield update
 
 
-def print_table(console: Any, title: str, header: Sequence[str], rows: Sequence[Sequence[Any]],
-                *, keys: int = 1, text_columns: Sequence[int] = ()) -> None:
+def print_table(
+    console: Any,
+    title: str,
+    header: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    *,
+    keys: int = 1,
+    text_columns: Sequence[int] = (),
+) -> None:
     """Print a table whose first ``keys`` columns (names) are never cut or ellipsised.
 
     Numbers are right-aligned and never wrapped; the columns in ``text_columns`` (free text)
@@ -141,8 +165,10 @@ def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
 
     unknown = unknown_controllers(variants)
     if unknown:
-        raise CliError(f"unknown variant(s) {', '.join(unknown)}: choose from "
-                       f"{', '.join(controller_names())} or give module:Class")
+        raise CliError(
+            f"unknown variant(s) {', '.join(unknown)}: choose from "
+            f"{', '.join(controller_names())} or give module:Class"
+        )
     return variants
 
 
@@ -158,12 +184,17 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """SCENARIO, --seed, --duration, --json, --quiet."""
-    parser.add_argument("scenario", metavar="SCENARIO",
-                        help="built-in scenario name (trackmpc scenarios) or YAML path")
+    parser.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help="built-in scenario name (trackmpc scenarios) or YAML path",
+    )
     parser.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
-    parser.add_argument("--duration", type=positive_float,
-                        help="simulated time in seconds (default: the scenario's)")
+    parser.add_argument(
+        "--duration",
+        type=positive_float,
+        help="simulated time in seconds (default: the scenario's)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
-

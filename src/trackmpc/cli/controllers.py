@@ -34,8 +34,10 @@ def cmd_controllers(args: argparse.Namespace) -> int:
         return 0
     from rich.table import Table
 
-    table = Table(title="registered controllers (any of them, or module:Class, for --variant / "
-                        "--variants / controller.variant)")
+    table = Table(
+        title="registered controllers (any of them, or module:Class, for --variant / "
+        "--variants / controller.variant)"
+    )
     for col in ("name", "kind", "description"):
         table.add_column(col)
     for row in rows:
@@ -46,7 +48,8 @@ def cmd_controllers(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    c = sub.add_parser("controllers", help="list every registered controller (NMPC presets, "
-                                           "baselines, plug-ins)")
+    c = sub.add_parser(
+        "controllers", help="list every registered controller (NMPC presets, baselines, plug-ins)"
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=cmd_controllers)

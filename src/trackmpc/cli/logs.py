@@ -48,24 +48,34 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     console = get_console(stderr=False)
-    console.print(f"replayed {summary['steps']} steps of {args.log} through "
-                  f"[bold]{summary['controller']}[/] (open loop)")
+    console.print(
+        f"replayed {summary['steps']} steps of {args.log} through "
+        f"[bold]{summary['controller']}[/] (open loop)"
+    )
     if summary["identical"]:
         console.print("  every command is identical to the recorded one")
     else:
         first = summary["first_divergence_t_s"]
-        console.print(f"  {summary['diverging_steps']} steps differ by more than "
-                      f"{fmt(args.tolerance, 3)} m/s; first at "
-                      f"{'-' if first is None else fmt(first, 1)} s")
+        console.print(
+            f"  {summary['diverging_steps']} steps differ by more than "
+            f"{fmt(args.tolerance, 3)} m/s; first at "
+            f"{'-' if first is None else fmt(first, 1)} s"
+        )
         for track in ("left", "right"):
             d = summary[f"{track}_mps"]
-            console.print(f"  {track} track: max |difference| {fmt(d['max'], 4)} m/s, RMS "
-                          f"{fmt(d['rms'], 4)} m/s")
-        console.print(f"  status differs in {summary['status_mismatches']} steps; max |k "
-                      f"difference| {fmt(summary['max_abs_k_difference_m'], 4)} m")
+            console.print(
+                f"  {track} track: max |difference| {fmt(d['max'], 4)} m/s, RMS "
+                f"{fmt(d['rms'], 4)} m/s"
+            )
+        console.print(
+            f"  status differs in {summary['status_mismatches']} steps; max |k "
+            f"difference| {fmt(summary['max_abs_k_difference_m'], 4)} m"
+        )
     if summary["timing_dependent_steps"]:
-        console.print(f"  {summary['timing_dependent_steps']} steps missed a deadline "
-                      "(recorded or replayed): they depend on the machine's timing")
+        console.print(
+            f"  {summary['timing_dependent_steps']} steps missed a deadline "
+            "(recorded or replayed): they depend on the machine's timing"
+        )
     for note in summary["notes"]:
         console.print(f"  note: {note}")
     return 0
@@ -90,8 +100,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     log = _load(args.log)
     bars = ErrorBars.JACOBIAN if args.bootstrap == 0 else ErrorBars.BOOTSTRAP
-    config = IdentifyConfig(window_samples=args.window, bootstrap_samples=args.bootstrap,
-                            confidence=args.confidence, seed=args.seed, error_bars=bars)
+    config = IdentifyConfig(
+        window_samples=args.window,
+        bootstrap_samples=args.bootstrap,
+        confidence=args.confidence,
+        seed=args.seed,
+        error_bars=bars,
+    )
     result = identify_slip(log, config, _slip_map(log), labels=args.labels)
     text = prior_to_yaml(result, args.out)
     if args.plot:
@@ -106,17 +121,25 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for col in ("parameter", "k (m)", "std (m)", f"{100 * config.confidence:g} % interval"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
     for i in range(6):
-        table.add_row(f"k{i + 1}", fmt(fit.k[i], 4), fmt(fit.std[i], 4),
-                      f"[{fmt(fit.ci_low[i], 4)}, {fmt(fit.ci_high[i], 4)}]")
+        table.add_row(
+            f"k{i + 1}",
+            fmt(fit.k[i], 4),
+            fmt(fit.std[i], 4),
+            f"[{fmt(fit.ci_low[i], 4)}, {fmt(fit.ci_high[i], 4)}]",
+        )
     console = get_console(stderr=False)
     console.print(table)
-    console.print(f"RMS position residual {fmt(100 * fit.rms_position_m, 2)} cm (ideal geometry "
-                  f"{fmt(100 * fit.ideal_rms_position_m, 2)} cm), heading "
-                  f"{fmt(math.degrees(fit.rms_heading_rad), 3)} deg (ideal "
-                  f"{fmt(math.degrees(fit.ideal_rms_heading_rad), 3)} deg)")
+    console.print(
+        f"RMS position residual {fmt(100 * fit.rms_position_m, 2)} cm (ideal geometry "
+        f"{fmt(100 * fit.ideal_rms_position_m, 2)} cm), heading "
+        f"{fmt(math.degrees(fit.rms_heading_rad), 3)} deg (ideal "
+        f"{fmt(math.degrees(fit.ideal_rms_heading_rad), 3)} deg)"
+    )
     for label, seg in result.segments.items():
-        console.print(f"segment {label}: k = [{', '.join(fmt(v, 4) for v in seg.k)}] over "
-                      f"{seg.windows} windows")
+        console.print(
+            f"segment {label}: k = [{', '.join(fmt(v, 4) for v in seg.k)}] over "
+            f"{seg.windows} windows"
+        )
     if args.out:
         console.print(f"prior written to {args.out} (ros-node --slip-prior {args.out})")
     if args.plot:
@@ -126,26 +149,43 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    c = sub.add_parser("replay", help="feed a log's measurements through a controller open "
-                                      "loop and compare its commands with the recorded ones")
+    c = sub.add_parser(
+        "replay",
+        help="feed a log's measurements through a controller open "
+        "loop and compare its commands with the recorded ones",
+    )
     c.add_argument("log", metavar="LOG", help=".mcap, .parquet or .csv run log")
     c.add_argument("--variant", help="controller to replay with (default: the recorded one)")
-    c.add_argument("--tolerance", type=float, default=0.0,
-                   help="a step diverges when a track differs by more than this (m/s)")
+    c.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.0,
+        help="a step diverges when a track differs by more than this (m/s)",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=cmd_replay)
-    c = sub.add_parser("identify", help="offline fit of the slip map k1..k6 from a log, with "
-                                        "confidence intervals, as a YAML prior")
+    c = sub.add_parser(
+        "identify",
+        help="offline fit of the slip map k1..k6 from a log, with "
+        "confidence intervals, as a YAML prior",
+    )
     c.add_argument("log", metavar="LOG", help=".mcap, .parquet or .csv run log")
     c.add_argument("--out", help="write the YAML slip prior here")
     c.add_argument("--plot", help="write the goodness-of-fit figure here (.png, .pdf, .svg)")
-    c.add_argument("--labels", help="column with a segment label per row (default: 'segment' "
-                                    "if the log has it)")
+    c.add_argument(
+        "--labels",
+        help="column with a segment label per row (default: 'segment' if the log has it)",
+    )
     c.add_argument("--window", type=int, default=50, help="samples per window (default 50)")
-    c.add_argument("--bootstrap", type=int, default=1000,
-                   help="bootstrap replicates (0: Jacobian error bars)")
-    c.add_argument("--confidence", type=float, default=0.95,
-                   help="confidence level of the intervals (default 0.95)")
+    c.add_argument(
+        "--bootstrap", type=int, default=1000, help="bootstrap replicates (0: Jacobian error bars)"
+    )
+    c.add_argument(
+        "--confidence",
+        type=float,
+        default=0.95,
+        help="confidence level of the intervals (default 0.95)",
+    )
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=cmd_identify)

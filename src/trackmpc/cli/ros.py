@@ -28,8 +28,9 @@ def _environment(args: argparse.Namespace) -> None:
     from trackmpc.ros.env import rclpy_available, ros_environment
 
     if not rclpy_available():
-        raise CliError("rclpy is not importable: install the ROS 2 extra with "
-                       "pip install 'trackmpc[ros]'")
+        raise CliError(
+            "rclpy is not importable: install the ROS 2 extra with pip install 'trackmpc[ros]'"
+        )
     if args.network == "localhost":
         env = ros_environment(args.domain_id)
         for key in set(os.environ) - set(env):
@@ -42,8 +43,12 @@ def _environment(args: argparse.Namespace) -> None:
 def _float_names(*groups: tuple[type, str]) -> set[str]:
     from dataclasses import fields
 
-    return {prefix + f.name for cls, prefix in groups for f in fields(cls)
-            if isinstance(getattr(cls(), f.name), float)}
+    return {
+        prefix + f.name
+        for cls, prefix in groups
+        for f in fields(cls)
+        if isinstance(getattr(cls(), f.name), float)
+    }
 
 
 def _overrides(args: argparse.Namespace, given: dict[str, Any], floats: set[str]) -> list[Any]:
@@ -102,8 +107,12 @@ def cmd_ros_node(args: argparse.Namespace) -> int:
     from trackmpc.ros.node import TrackingNode, spin_node
     from trackmpc.ros.params import NodeParams, TopicParams
 
-    given: dict[str, Any] = {"scenario": args.scenario, "controller": args.controller,
-                             "mcap": args.mcap, "slip_prior": args.slip_prior}
+    given: dict[str, Any] = {
+        "scenario": args.scenario,
+        "controller": args.controller,
+        "mcap": args.mcap,
+        "slip_prior": args.slip_prior,
+    }
     if args.scenario and not args.wall_time:
         # a scenario runs against `trackmpc ros-sim`: its simulated time, in lock-step
         given.update(use_sim_time=True, input_sync_timeout_s=0.5)
@@ -126,9 +135,15 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
     from trackmpc.ros.params import SimParams, TopicParams
     from trackmpc.ros.sim_node import SimulatorNode
 
-    given: dict[str, Any] = {"scenario": args.scenario, "seed": args.seed,
-                             "duration_s": args.duration, "realtime_factor": args.realtime_factor,
-                             "mcap": args.mcap, "log": args.log, "wait_for_node": args.wait_for}
+    given: dict[str, Any] = {
+        "scenario": args.scenario,
+        "seed": args.seed,
+        "duration_s": args.duration,
+        "realtime_factor": args.realtime_factor,
+        "mcap": args.mcap,
+        "log": args.log,
+        "wait_for_node": args.wait_for,
+    }
     if args.no_lockstep:
         given["lockstep"] = False
     _init(args)
@@ -137,8 +152,9 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
         node = _create(SimulatorNode, _overrides(args, given, floats))
         console = get_console()
         if not node.wait_for_node(args.wait_timeout or math.inf):
-            raise CliError(f"{node.params.wait_for_node} did not become active within "
-                           f"{args.wait_timeout} s")
+            raise CliError(
+                f"{node.params.wait_for_node} did not become active within {args.wait_timeout} s"
+            )
         if not args.json:
             console.print(f"simulating {node.setup.name} for {node.setup.duration_s:.1f} s")
         ran = node.run()
@@ -153,23 +169,34 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
         return 0
     m = ran.metrics
     out = get_console(stderr=False)
-    out.print(f"[bold]{summary['scenario']}[/] over ROS 2: {m.steps} steps, {m.end_reason}; "
-              f"{ran.lockstep_timeouts} lock-step timeouts, {ran.wall_s:.1f} s wall")
-    out.print(f"  tracking deviation mean {fmt(m.tracking_cm.mean)} cm, max "
-              f"{fmt(m.tracking_cm.max)} cm; lateral mean {fmt(m.lateral_cm.mean)} cm; heading "
-              f"mean {fmt(m.heading_rad.mean, 4)} rad; constraint violations "
-              f"{m.constraint_violations}")
+    out.print(
+        f"[bold]{summary['scenario']}[/] over ROS 2: {m.steps} steps, {m.end_reason}; "
+        f"{ran.lockstep_timeouts} lock-step timeouts, {ran.wall_s:.1f} s wall"
+    )
+    out.print(
+        f"  tracking deviation mean {fmt(m.tracking_cm.mean)} cm, max "
+        f"{fmt(m.tracking_cm.max)} cm; lateral mean {fmt(m.lateral_cm.mean)} cm; heading "
+        f"mean {fmt(m.heading_rad.mean, 4)} rad; constraint violations "
+        f"{m.constraint_violations}"
+    )
     return 0
 
 
 def _common(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--params", metavar="FILE", help="ROS 2 parameter file (YAML)")
-    parser.add_argument("--set", action="append", metavar="NAME=VALUE",
-                        help="set a parameter (YAML value; repeatable), e.g. "
-                             "--set topics.command_type=per_track")
-    parser.add_argument("--network", choices=("localhost", "system"), default="localhost",
-                        help="localhost (default): DDS traffic stays on this machine; system: "
-                             "use the environment's ROS 2 network settings")
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="set a parameter (YAML value; repeatable), e.g. --set topics.command_type=per_track",
+    )
+    parser.add_argument(
+        "--network",
+        choices=("localhost", "system"),
+        default="localhost",
+        help="localhost (default): DDS traffic stays on this machine; system: "
+        "use the environment's ROS 2 network settings",
+    )
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (0-101)")
     return parser
 
@@ -177,29 +204,50 @@ def _common(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 def register(sub: Any) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
     c = _common(sub.add_parser("ros-node", help="run a controller as a ROS 2 lifecycle node"))
-    c.add_argument("--scenario", help="take reference, vehicle and controller from a scenario "
-                                      "(simulated time from `trackmpc ros-sim`)")
+    c.add_argument(
+        "--scenario",
+        help="take reference, vehicle and controller from a scenario "
+        "(simulated time from `trackmpc ros-sim`)",
+    )
     c.add_argument("--controller", help="controller name or module:Class")
     c.add_argument("--slip-prior", help="YAML slip prior from `trackmpc identify`")
     c.add_argument("--mcap", help="write an MCAP log of every control step")
-    c.add_argument("--wall-time", action="store_true",
-                   help="with --scenario: run on wall time, not on the simulator's clock")
-    c.add_argument("--no-autostart", action="store_true",
-                   help="stay unconfigured until a lifecycle transition")
+    c.add_argument(
+        "--wall-time",
+        action="store_true",
+        help="with --scenario: run on wall time, not on the simulator's clock",
+    )
+    c.add_argument(
+        "--no-autostart", action="store_true", help="stay unconfigured until a lifecycle transition"
+    )
     c.set_defaults(func=cmd_ros_node)
-    c = _common(sub.add_parser("ros-sim", help="simulate a scenario's vehicle behind the "
-                                               "node's ROS 2 topics"))
+    c = _common(
+        sub.add_parser(
+            "ros-sim", help="simulate a scenario's vehicle behind the node's ROS 2 topics"
+        )
+    )
     c.add_argument("scenario", metavar="SCENARIO", help="built-in name or YAML path")
     c.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
     c.add_argument("--duration", type=float, help="simulated seconds")
-    c.add_argument("--realtime-factor", type=float,
-                   help="simulated seconds per wall second (default 1; 0: as fast as possible)")
-    c.add_argument("--no-lockstep", action="store_true",
-                   help="do not wait for each command (free-running, paced)")
-    c.add_argument("--wait-for", help="lifecycle node to wait for ('' = none; default "
-                                      "/trackmpc_node)")
-    c.add_argument("--wait-timeout", type=float, default=0.0,
-                   help="give up waiting after this many seconds (default: wait)")
+    c.add_argument(
+        "--realtime-factor",
+        type=float,
+        help="simulated seconds per wall second (default 1; 0: as fast as possible)",
+    )
+    c.add_argument(
+        "--no-lockstep",
+        action="store_true",
+        help="do not wait for each command (free-running, paced)",
+    )
+    c.add_argument(
+        "--wait-for", help="lifecycle node to wait for ('' = none; default /trackmpc_node)"
+    )
+    c.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=0.0,
+        help="give up waiting after this many seconds (default: wait)",
+    )
     c.add_argument("--mcap", help="write an MCAP log (truth, sensors, commands)")
     c.add_argument("--log", help="write the run log (.parquet or .csv)")
     c.add_argument("--json", action="store_true", help="print the summary as JSON")

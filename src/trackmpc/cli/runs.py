@@ -22,11 +22,17 @@ __all__ = ["register"]
 
 #: The controllers of ``reproduce`` (trackmpc.experiments.REPRODUCE_VARIANTS, without importing
 #: the experiments module when the CLI starts).
-REPRODUCE_VARIANTS = ("conventional", "improved", "adaptive", "pure-pursuit", "stanley",
-                      "kanayama", "mppi")
+REPRODUCE_VARIANTS = (
+    "conventional",
+    "improved",
+    "adaptive",
+    "pure-pursuit",
+    "stanley",
+    "kanayama",
+    "mppi",
+)
 
-_INDICATORS = ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "solve_ms",
-               "step_ms")
+_INDICATORS = ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "solve_ms", "step_ms")
 
 
 def _print_comparison(console: Any, comp: Any) -> None:
@@ -34,22 +40,35 @@ def _print_comparison(console: Any, comp: Any) -> None:
 
     paper = {(r["indicator"], r["variant"]): r["paper_mean"] for r in table_rows(comp)}
     with_paper = any(math.isfinite(v) for v in paper.values())
-    header = ["indicator", "controller", "mean", "std", "max",
-              f"change vs {comp.baseline} (%)"] + (["paper mean"] if with_paper else [])
+    header = ["indicator", "controller", "mean", "std", "max", f"change vs {comp.baseline} (%)"] + (
+        ["paper mean"] if with_paper else []
+    )
     rows = []
     for name in _INDICATORS:
         digits = 3 if name in ("heading_rad", "step_ms") else 2
         for variant in comp.results:
             ind = comp.indicator(variant, name)
-            change = "" if variant == comp.baseline else \
-                f"{comp.relative_change(variant, name):+.1f}"
-            row = [name, variant, fmt(ind["mean"], digits), fmt(ind["std"], digits),
-                   fmt(ind["max"], digits), change]
+            change = (
+                "" if variant == comp.baseline else f"{comp.relative_change(variant, name):+.1f}"
+            )
+            row = [
+                name,
+                variant,
+                fmt(ind["mean"], digits),
+                fmt(ind["std"], digits),
+                fmt(ind["max"], digits),
+                change,
+            ]
             if with_paper:
                 row.append(fmt(paper.get((name, variant), math.nan), digits))
             rows.append(row)
-    print_table(console, f"scenario {comp.scenario.name} (changes against {comp.baseline})",
-                header, rows, keys=2)
+    print_table(
+        console,
+        f"scenario {comp.scenario.name} (changes against {comp.baseline})",
+        header,
+        rows,
+        keys=2,
+    )
     for variant, res in comp.results.items():
         _print_findings(console, variant, res.log)
 
@@ -77,8 +96,14 @@ def _plot_runs(out: Any, stem: str, logs: dict[str, Any], setup: Any, fmt_: str)
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from trackmpc.scenario import builtin_scenarios
 
-    print_table(get_console(stderr=False), "built-in scenarios", ("name", "description"),
-                list(builtin_scenarios().items()), keys=1, text_columns=(1,))
+    print_table(
+        get_console(stderr=False),
+        "built-in scenarios",
+        ("name", "description"),
+        list(builtin_scenarios().items()),
+        keys=1,
+        text_columns=(1,),
+    )
     return 0
 
 
@@ -94,9 +119,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with progress(not args.json and not args.quiet, "simulate") as update:
         ran = run_setup(setup, args.variant, progress=lambda f: update(sc.name, f))
     log, metrics, name = ran.log, ran.metrics, ran.controller_name
-    result: dict[str, Any] = {"scenario": sc.name, "variant": name, "seed": sc.seed,
-                              "metrics": metrics.to_dict(),
-                              "warnings": list(log.metadata.get("warnings") or ())}
+    result: dict[str, Any] = {
+        "scenario": sc.name,
+        "variant": name,
+        "seed": sc.seed,
+        "metrics": metrics.to_dict(),
+        "warnings": list(log.metadata.get("warnings") or ()),
+    }
     if out is not None:
         stem = f"{sc.name}_{name}"
         result["log"] = str(log.save(out.claim_log(f"{stem}.{args.format}")))
@@ -114,17 +143,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return 0
     console = get_console(stderr=False)
     m = metrics
-    console.print(f"[bold]{sc.name}[/] with [bold]{name}[/]: {m.steps} steps, "
-                  f"{m.end_reason}", soft_wrap=True)
-    console.print(f"  tracking deviation  mean {fmt(m.tracking_cm.mean)} cm, max "
-                  f"{fmt(m.tracking_cm.max)} cm")
-    console.print(f"  lateral / longitudinal mean {fmt(m.lateral_cm.mean)} / "
-                  f"{fmt(m.longitudinal_cm.mean)} cm;  heading mean "
-                  f"{fmt(m.heading_rad.mean, 4)} rad")
-    console.print(f"  solve time median {fmt(m.solve_ms['median'], 3)} ms, p99 "
-                  f"{fmt(m.solve_ms['p99'], 3)} ms")
-    console.print(f"  deadline misses {m.deadline_misses}, constraint violations "
-                  f"{m.constraint_violations}")
+    console.print(
+        f"[bold]{sc.name}[/] with [bold]{name}[/]: {m.steps} steps, {m.end_reason}", soft_wrap=True
+    )
+    console.print(
+        f"  tracking deviation  mean {fmt(m.tracking_cm.mean)} cm, max {fmt(m.tracking_cm.max)} cm"
+    )
+    console.print(
+        f"  lateral / longitudinal mean {fmt(m.lateral_cm.mean)} / "
+        f"{fmt(m.longitudinal_cm.mean)} cm;  heading mean "
+        f"{fmt(m.heading_rad.mean, 4)} rad"
+    )
+    console.print(
+        f"  solve time median {fmt(m.solve_ms['median'], 3)} ms, p99 {fmt(m.solve_ms['p99'], 3)} ms"
+    )
+    console.print(
+        f"  deadline misses {m.deadline_misses}, constraint violations {m.constraint_violations}"
+    )
     for warning in result["warnings"]:
         console.print(f"  [bold yellow]warning[/]: {warning}", soft_wrap=True)
     if out is not None:
@@ -142,12 +177,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
     if not variants:
-        raise CliError("--variants is empty: give a comma-separated list such as "
-                       "conventional,improved")
+        raise CliError(
+            "--variants is empty: give a comma-separated list such as conventional,improved"
+        )
     check_variants(variants)
     if args.baseline is not None and args.baseline not in variants:
-        raise CliError(f"--baseline {args.baseline} is not allowed: it must be one of --variants "
-                       f"({', '.join(variants)})")
+        raise CliError(
+            f"--baseline {args.baseline} is not allowed: it must be one of --variants "
+            f"({', '.join(variants)})"
+        )
     _need_out(args)
     sc = load_scenario(args.scenario, overrides(args))
     out = prepare_output(args.out, args.overwrite) if args.out else None
@@ -158,9 +196,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for variant, res in comp.results.items():
             res.log.save(out.claim_log(f"{sc.name}_{variant}.{args.format}"))
         if args.plot:
-            data["figure"] = str(_plot_runs(out, f"{sc.name}_compare",
-                                            {v: r.log for v, r in comp.results.items()},
-                                            comp.setup, args.plot))
+            data["figure"] = str(
+                _plot_runs(
+                    out,
+                    f"{sc.name}_compare",
+                    {v: r.log for v, r in comp.results.items()},
+                    comp.setup,
+                    args.plot,
+                )
+            )
         out.write_json("metrics.json", data)
     if args.json:
         from trackmpc.fileio import to_json_text
@@ -170,8 +214,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     console = get_console(stderr=False)
     _print_comparison(console, comp)
     if out is not None:
-        console.print(f"logs written to {out.root}"
-                      + (f", figure {data['figure']}" if "figure" in data else ""), soft_wrap=True)
+        console.print(
+            f"logs written to {out.root}"
+            + (f", figure {data['figure']}" if "figure" in data else ""),
+            soft_wrap=True,
+        )
     return 0
 
 
@@ -193,11 +240,16 @@ def cmd_ablate(args: argparse.Namespace) -> int:
 
     conv, imp = bases["conventional"], bases["improved"]
     table = [["(base)", "", cell(conv), cell(imp)]]
-    table += [[r.feature, "yes" if r.in_paper else "no (added)", cell(r.alone),
-               cell(r.against_improved)] for r in rows]
-    print_table(get_console(stderr=False),
-                f"ablation on {sc.name}: mean tracking / heading deviation",
-                ("feature", "in paper", "conventional + feature", "improved -/+ feature"), table)
+    table += [
+        [r.feature, "yes" if r.in_paper else "no (added)", cell(r.alone), cell(r.against_improved)]
+        for r in rows
+    ]
+    print_table(
+        get_console(stderr=False),
+        f"ablation on {sc.name}: mean tracking / heading deviation",
+        ("feature", "in paper", "conventional + feature", "improved -/+ feature"),
+        table,
+    )
     return 0
 
 
@@ -206,8 +258,10 @@ def _variant_list(text: str) -> tuple[str, ...]:
     if any(not v for v in names):
         raise CliError(f"--variants {text!r} is not allowed: an empty name in the list")
     if "conventional" not in names:
-        raise CliError(f"--variants {text!r} is not allowed: the tables compare against "
-                       "conventional, so it must be one of them")
+        raise CliError(
+            f"--variants {text!r} is not allowed: the tables compare against "
+            "conventional, so it must be one of them"
+        )
     return check_variants(names)
 
 
@@ -215,69 +269,112 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from trackmpc.experiments import reproduce
 
     with progress(not args.quiet, "reproduce") as update:
-        result = reproduce(args.out, quick=args.quick, overwrite=args.overwrite,
-                           resume=args.resume, progress=update,
-                           variants=_variant_list(args.variants))
+        result = reproduce(
+            args.out,
+            quick=args.quick,
+            overwrite=args.overwrite,
+            resume=args.resume,
+            progress=update,
+            variants=_variant_list(args.variants),
+        )
     console = get_console(stderr=False)
     for comp in result.comparisons.values():
         _print_comparison(console, comp)
     if result.resumed:
-        console.print(f"Kept from the earlier run (complete): {', '.join(result.resumed)}.",
-                      soft_wrap=True)
-    console.print(f"Tables, logs and figures written to [bold]{result.out_dir}[/] "
-                  f"(summary: {result.out_dir / 'summary.md'}) in {result.wall_s:.0f} s.",
-                  soft_wrap=True)
+        console.print(
+            f"Kept from the earlier run (complete): {', '.join(result.resumed)}.", soft_wrap=True
+        )
+    console.print(
+        f"Tables, logs and figures written to [bold]{result.out_dir}[/] "
+        f"(summary: {result.out_dir / 'summary.md'}) in {result.wall_s:.0f} s.",
+        soft_wrap=True,
+    )
     return 0
 
 
 def _add_output_arguments(c: argparse.ArgumentParser, what: str) -> None:
     c.add_argument("--out", metavar="DIR", help=f"folder for {what}")
-    c.add_argument("--format", choices=("parquet", "csv"), default="parquet",
-                   help="log file format (default: parquet; metadata always in a .json beside)")
-    c.add_argument("--plot", nargs="?", const="png", choices=("png", "svg"),
-                   help="also draw XY path, lateral and heading deviation and the track speed "
-                        "commands with their limits next to the logs (default format: png)")
-    c.add_argument("--overwrite", action="store_true",
-                   help="replace the results trackmpc wrote in --out before (other files are "
-                        "never touched)")
+    c.add_argument(
+        "--format",
+        choices=("parquet", "csv"),
+        default="parquet",
+        help="log file format (default: parquet; metadata always in a .json beside)",
+    )
+    c.add_argument(
+        "--plot",
+        nargs="?",
+        const="png",
+        choices=("png", "svg"),
+        help="also draw XY path, lateral and heading deviation and the track speed "
+        "commands with their limits next to the logs (default format: png)",
+    )
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results trackmpc wrote in --out before (other files are never touched)",
+    )
 
 
 def register(sub: Any) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    c = sub.add_parser("scenarios", help="list the built-in scenarios",
-                       description="List the built-in scenarios (use a name as SCENARIO, or "
-                                   "as 'extends:' in your own YAML file).")
+    c = sub.add_parser(
+        "scenarios",
+        help="list the built-in scenarios",
+        description="List the built-in scenarios (use a name as SCENARIO, or "
+        "as 'extends:' in your own YAML file).",
+    )
     c.set_defaults(func=cmd_scenarios)
     c = add_scenario_arguments(sub.add_parser("simulate", help="run one scenario in closed loop"))
     c.add_argument("--variant", help=variant_help("controller (default: the scenario's)"))
     _add_output_arguments(c, "the run log (table + .json metadata) and metrics.json")
     c.add_argument("--mcap", metavar="FILE", help="also write the log as MCAP (ROS 2 schemas)")
     c.set_defaults(func=cmd_simulate)
-    c = add_scenario_arguments(sub.add_parser("compare",
-                                              help="compare controllers on one scenario"))
-    c.add_argument("--variants", default="conventional,improved",
-                   help=variant_help("comma-separated controllers (default: "
-                                     "conventional,improved)"))
-    c.add_argument("--baseline", help="the variant the changes are computed against (default: "
-                                      "conventional if run, else the first of --variants)")
+    c = add_scenario_arguments(
+        sub.add_parser("compare", help="compare controllers on one scenario")
+    )
+    c.add_argument(
+        "--variants",
+        default="conventional,improved",
+        help=variant_help("comma-separated controllers (default: conventional,improved)"),
+    )
+    c.add_argument(
+        "--baseline",
+        help="the variant the changes are computed against (default: "
+        "conventional if run, else the first of --variants)",
+    )
     _add_output_arguments(c, "each variant's run log and metrics.json")
     c.set_defaults(func=cmd_compare)
-    c = add_scenario_arguments(sub.add_parser(
-        "ablate", help="switch each feature of the improved controller on/off"))
+    c = add_scenario_arguments(
+        sub.add_parser("ablate", help="switch each feature of the improved controller on/off")
+    )
     c.set_defaults(func=cmd_ablate)
     c = sub.add_parser("reproduce", help="reproduce the paper's Tables 3-6 and Figs. 6-11")
-    c.add_argument("--out", default="results", metavar="DIR",
-                   help="output folder (default: results)")
-    c.add_argument("--quick", action="store_true",
-                   help="25 s runs instead of the full scenarios (for CI, under a minute)")
+    c.add_argument(
+        "--out", default="results", metavar="DIR", help="output folder (default: results)"
+    )
+    c.add_argument(
+        "--quick",
+        action="store_true",
+        help="25 s runs instead of the full scenarios (for CI, under a minute)",
+    )
     mode = c.add_mutually_exclusive_group()
-    mode.add_argument("--overwrite", action="store_true",
-                      help="replace the results trackmpc wrote in --out before (other files are "
-                           "never touched)")
-    mode.add_argument("--resume", action="store_true",
-                      help="keep the finished experiments in --out and run only the others")
-    c.add_argument("--variants", default=",".join(REPRODUCE_VARIANTS),
-                   help=variant_help("comma-separated controllers, conventional among them "
-                                     f"(default: {','.join(REPRODUCE_VARIANTS)})"))
+    mode.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results trackmpc wrote in --out before (other files are never touched)",
+    )
+    mode.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the finished experiments in --out and run only the others",
+    )
+    c.add_argument(
+        "--variants",
+        default=",".join(REPRODUCE_VARIANTS),
+        help=variant_help(
+            "comma-separated controllers, conventional among them "
+            f"(default: {','.join(REPRODUCE_VARIANTS)})"
+        ),
+    )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_reproduce)

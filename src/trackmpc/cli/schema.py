@@ -29,9 +29,22 @@ from pydantic.fields import FieldInfo
 __all__ = ["register", "scenario_reference"]
 
 #: Key suffix -> unit (longest suffixes first).
-_UNITS = (("_mps2", "m/s²"), ("_radps", "rad/s"), ("_per_m", "1/m"), ("_mps", "m/s"),
-          ("_kgm2", "kg m²"), ("_kg", "kg"), ("_deg", "deg"), ("_rad", "rad"), ("_ms", "ms"),
-          ("_nm", "N m"), ("_pa", "Pa"), ("_w", "W"), ("_m", "m"), ("_s", "s"))
+_UNITS = (
+    ("_mps2", "m/s²"),
+    ("_radps", "rad/s"),
+    ("_per_m", "1/m"),
+    ("_mps", "m/s"),
+    ("_kgm2", "kg m²"),
+    ("_kg", "kg"),
+    ("_deg", "deg"),
+    ("_rad", "rad"),
+    ("_ms", "ms"),
+    ("_nm", "N m"),
+    ("_pa", "Pa"),
+    ("_w", "W"),
+    ("_m", "m"),
+    ("_s", "s"),
+)
 _HEADER = ("key", "type", "default", "unit", "allowed", "meaning")
 
 
@@ -78,7 +91,8 @@ def _type(annotation: Any) -> str:
         if issubclass(annotation, enum.Enum):
             return "text"
         return {float: "number", int: "integer", str: "text", bool: "true/false"}.get(
-            annotation, annotation.__name__)
+            annotation, annotation.__name__
+        )
     return str(annotation)
 
 
@@ -100,8 +114,13 @@ def _allowed(info: FieldInfo) -> str:
         return ", ".join(choices)
     bounds = []
     for m in info.metadata:
-        for attr, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="),
-                         ("min_length", "length >=")):
+        for attr, op in (
+            ("gt", ">"),
+            ("ge", ">="),
+            ("lt", "<"),
+            ("le", "<="),
+            ("min_length", "length >="),
+        ):
             if getattr(m, attr, None) is not None:
                 bounds.append(f"{op} {_value(getattr(m, attr))}")
     return ", ".join(bounds) or "–"
@@ -119,27 +138,43 @@ def _default(info: FieldInfo) -> str:
 def _table(rows: Iterable[Sequence[str]], header: Sequence[str] = _HEADER) -> list[str]:
     def cell(text: str) -> str:
         return str(text).replace("|", "\\|").replace("\n", " ")
+
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
     return lines + [""]
 
 
-def _model_rows(model: type[BaseModel], prefix: str, presets: dict[str, Any] | None = None
-                ) -> list[list[str]]:
+def _model_rows(
+    model: type[BaseModel], prefix: str, presets: dict[str, Any] | None = None
+) -> list[list[str]]:
     rows = []
     for key, info in model.model_fields.items():
         default = _default(info)
         if presets is not None and key in presets:
             default = f"null (preset: {presets[key]})"
-        rows.append([f"`{prefix}{key}`", _type(info.annotation), default, _unit(key),
-                     _allowed(info), info.description or "–"])
+        rows.append(
+            [
+                f"`{prefix}{key}`",
+                _type(info.annotation),
+                default,
+                _unit(key),
+                _allowed(info),
+                info.description or "–",
+            ]
+        )
     return rows
 
 
-_DATACLASS_TYPES = {"float": "number", "int": "integer", "bool": "true/false", "str": "text",
-                    "tuple[float, float]": "[number, number]",
-                    "tuple[float, float, float]": "[number, number, number]",
-                    "float | None": "number or null", "int | None": "integer or null"}
+_DATACLASS_TYPES = {
+    "float": "number",
+    "int": "integer",
+    "bool": "true/false",
+    "str": "text",
+    "tuple[float, float]": "[number, number]",
+    "tuple[float, float, float]": "[number, number, number]",
+    "float | None": "number or null",
+    "int | None": "integer or null",
+}
 
 
 def _numpydoc_parameters(cls: type) -> dict[str, str]:
@@ -147,8 +182,14 @@ def _numpydoc_parameters(cls: type) -> dict[str, str]:
     doc = inspect.getdoc(cls) or ""
     lines = doc.splitlines()
     try:
-        start = next(i for i, line in enumerate(lines[:-1])
-                     if line.strip() == "Parameters" and set(lines[i + 1].strip()) == {"-"}) + 2
+        start = (
+            next(
+                i
+                for i, line in enumerate(lines[:-1])
+                if line.strip() == "Parameters" and set(lines[i + 1].strip()) == {"-"}
+            )
+            + 2
+        )
     except StopIteration:
         return {}
     out: dict[str, str] = {}
@@ -160,6 +201,7 @@ def _numpydoc_parameters(cls: type) -> dict[str, str]:
         sentence = words.split(". ")[0].rstrip(".")
         for name in names:
             out[name] = sentence
+
     for line in lines[start:]:
         if line and not line[0].isspace():
             if set(line.strip()) == {"-"}:  # the next section's underline: stop
@@ -194,9 +236,16 @@ def _dataclass_rows(cls: type, prefix: str = "", skip: Iterable[str] = ()) -> li
         else:
             default = "required"
         kind = "text" if isinstance(constraint, Choice) else _DATACLASS_TYPES.get(str(f.type), "–")
-        rows.append([f"`{prefix}{f.name}`", kind, default,
-                     _unit(f.name), constraint.describe() if constraint is not None else "–",
-                     meaning.get(f.name, "–")])
+        rows.append(
+            [
+                f"`{prefix}{f.name}`",
+                kind,
+                default,
+                _unit(f.name),
+                constraint.describe() if constraint is not None else "–",
+                meaning.get(f.name, "–"),
+            ]
+        )
     return rows
 
 
@@ -208,13 +257,21 @@ def _controller_presets() -> dict[str, str]:
 
     config = nmpc_config("improved", {})
     limits = InputLimits()
-    out = {"max_speed_mps": _value(limits.max_speed_mps),
-           "max_increment_mps": _value(limits.max_increment_mps)}
+    out = {
+        "max_speed_mps": _value(limits.max_speed_mps),
+        "max_increment_mps": _value(limits.max_increment_mps),
+    }
     for key in ControllerSpec.model_fields:
-        for owner, name in ((config, key), (config.ocp, key),
-                            (config.estimator, key.removeprefix("estimator_"))):
-            if hasattr(owner, name) and key not in out and key not in ("variant", "params",
-                                                                       "limits"):
+        for owner, name in (
+            (config, key),
+            (config.ocp, key),
+            (config.estimator, key.removeprefix("estimator_")),
+        ):
+            if (
+                hasattr(owner, name)
+                and key not in out
+                and key not in ("variant", "params", "limits")
+            ):
                 out[key] = _value(getattr(owner, name))
     if out.get("deadline_s") == "null":
         out["deadline_s"] = "null = the control period"
@@ -227,9 +284,13 @@ def _terrain_section() -> list[str]:
     from trackmpc.terrain.sinusoid import SinusoidComponent
 
     kinds = _choices(TerrainSpec.model_fields["kind"].annotation)
-    lines = ["## `terrain`: its `kind` and that kind's keys", "",
-             f"`kind`: one of {', '.join(kinds)} (default flat).  Changing `kind` in a file "
-             "that `extends` another replaces the parent's whole `terrain` block.", ""]
+    lines = [
+        "## `terrain`: its `kind` and that kind's keys",
+        "",
+        f"`kind`: one of {', '.join(kinds)} (default flat).  Changing `kind` in a file "
+        "that `extends` another replaces the parent's whole `terrain` block.",
+        "",
+    ]
     rows: dict[str, list[list[str]]] = {
         "flat": [],
         "plane": _dataclass_rows(PlaneTerrain),
@@ -239,12 +300,12 @@ def _terrain_section() -> list[str]:
         "flat": "no keys: the ground z = 0.",
         "plane": "a plane z = slope_x x + slope_y y + height_m (slopes as rise over run).",
         "sinusoid": "`components`: a list of `[amplitude_m, wavelength_x_m, wavelength_y_m, "
-                    "phase_rad]`, one per sinusoid z = a sin(2 pi x / wx + 2 pi y / wy + phase) "
-                    "(`.inf`: constant along that axis); the items:",
+        "phase_rad]`, one per sinusoid z = a sin(2 pi x / wx + 2 pi y / wy + phase) "
+        "(`.inf`: constant along that axis); the items:",
         "random": "a smooth random field (Gaussian correlation, its own `seed`):",
         "grid": "heights on a regular grid: `path` (a .csv/.txt/.npy file, relative to the "
-                "scenario file) or `heights` (a 2-D list), `origin_m` [x, y] of the first node "
-                "(m), `spacing_m` (m, one number or [dx, dy]); bilinear between nodes.",
+        "scenario file) or `heights` (a 2-D list), `origin_m` [x, y] of the first node "
+        "(m), `spacing_m` (m, one number or [dx, dy]); bilinear between nodes.",
         "composite": "`parts`: a list of terrain blocks (each with its `kind`), summed.",
     }
     rows["sinusoid"] = _dataclass_rows(SinusoidComponent)
@@ -261,28 +322,45 @@ def _shape_section() -> list[str]:
     rows = []
     for shape in ReferenceShape:
         params = shape_parameters(shape)
-        rows.append([f"`{shape.value}`", ", ".join(
-            f"`{n}`" + ("" if d is inspect.Parameter.empty else f" = {_value(d)}")
-            for n, d in params.items())])
-    return ["### `reference.params` of each shape", "",
-            "Lengths in m, angles in rad; a parameter without a default is required.", "",
-            *_table(rows, ("shape", "params"))]
+        rows.append(
+            [
+                f"`{shape.value}`",
+                ", ".join(
+                    f"`{n}`" + ("" if d is inspect.Parameter.empty else f" = {_value(d)}")
+                    for n, d in params.items()
+                ),
+            ]
+        )
+    return [
+        "### `reference.params` of each shape",
+        "",
+        "Lengths in m, angles in rad; a parameter without a default is required.",
+        "",
+        *_table(rows, ("shape", "params")),
+    ]
 
 
 def _plant_section() -> list[str]:
     from trackmpc.sim.plant_kinematic import HiddenSlipLaw
     from trackmpc.sim.soil import SOIL_PRESETS
 
-    soils = ", ".join(f"`{name}` (c = {s.cohesion_pa / 1e3:g} kPa, phi = "
-                      f"{math.degrees(s.friction_angle_rad):.1f} deg, K = "
-                      f"{1e3 * s.shear_deformation_modulus_m:g} mm)"
-                      for name, s in SOIL_PRESETS.items())
-    return ["### `plant.slip`: the kinematic plant's hidden slip law", "",
-            "Keys of `trackmpc.sim.plant_kinematic.HiddenSlipLaw` (kinematic plant only):", "",
-            *_table(_dataclass_rows(HiddenSlipLaw, "slip.", skip=("patches",))),
-            f"Soils of the dynamic plant (`plant.soil`): {soils}.  A soil the drives cannot "
-            "skid-steer on (heavy clay) is refused when the run starts "
-            "(`trackmpc.sim.plausibility`).", ""]
+    soils = ", ".join(
+        f"`{name}` (c = {s.cohesion_pa / 1e3:g} kPa, phi = "
+        f"{math.degrees(s.friction_angle_rad):.1f} deg, K = "
+        f"{1e3 * s.shear_deformation_modulus_m:g} mm)"
+        for name, s in SOIL_PRESETS.items()
+    )
+    return [
+        "### `plant.slip`: the kinematic plant's hidden slip law",
+        "",
+        "Keys of `trackmpc.sim.plant_kinematic.HiddenSlipLaw` (kinematic plant only):",
+        "",
+        *_table(_dataclass_rows(HiddenSlipLaw, "slip.", skip=("patches",))),
+        f"Soils of the dynamic plant (`plant.soil`): {soils}.  A soil the drives cannot "
+        "skid-steer on (heavy clay) is refused when the run starts "
+        "(`trackmpc.sim.plausibility`).",
+        "",
+    ]
 
 
 def _controller_params_section() -> list[str]:
@@ -294,21 +372,29 @@ def _controller_params_section() -> list[str]:
     names = controller_names()
     nmpc = ", ".join(f"`{n}`" for n, kind in names.items() if kind == "nmpc")
     others = [n for n, kind in names.items() if kind != "nmpc"]
-    lines = ["### `controller.params`", "",
-             f"For the NMPC presets ({nmpc}) `params` may set these fields of "
-             "`trackmpc.control.controller.ControllerConfig` (the nested OCP and estimator "
-             "settings through the flat keys above):", "",
-             *_table(_dataclass_rows(ControllerConfig, "params.",
-                                     skip=("estimator", "screen", "ocp"))),
-             "and `params.estimator_<field>` sets a field of the preset's slip estimator: of "
-             "the LM window (`trackmpc.slip.LMConfig`, every preset but `adaptive`):", "",
-             *_table(_dataclass_rows(LMConfig, "params.estimator_")),
-             "or of the EKF of `adaptive` (`trackmpc.slip_ekf.EkfConfig`):", "",
-             *_table(_dataclass_rows(EkfConfig, "params.estimator_"))]
+    lines = [
+        "### `controller.params`",
+        "",
+        f"For the NMPC presets ({nmpc}) `params` may set these fields of "
+        "`trackmpc.control.controller.ControllerConfig` (the nested OCP and estimator "
+        "settings through the flat keys above):",
+        "",
+        *_table(_dataclass_rows(ControllerConfig, "params.", skip=("estimator", "screen", "ocp"))),
+        "and `params.estimator_<field>` sets a field of the preset's slip estimator: of "
+        "the LM window (`trackmpc.slip.LMConfig`, every preset but `adaptive`):",
+        "",
+        *_table(_dataclass_rows(LMConfig, "params.estimator_")),
+        "or of the EKF of `adaptive` (`trackmpc.slip_ekf.EkfConfig`):",
+        "",
+        *_table(_dataclass_rows(EkfConfig, "params.estimator_")),
+    ]
     if others:
-        lines += ["Other controllers (" + ", ".join(f"`{n}`" for n in others) + ") take the "
-                  "fields of their own configuration; the supervisor's flat keys above apply to "
-                  "them too.", ""]
+        lines += [
+            "Other controllers (" + ", ".join(f"`{n}`" for n in others) + ") take the "
+            "fields of their own configuration; the supervisor's flat keys above apply to "
+            "them too.",
+            "",
+        ]
     return lines
 
 
@@ -316,18 +402,25 @@ def scenario_reference() -> str:
     """The Markdown reference of every scenario key (module docstring)."""
     from trackmpc.scenario import Scenario
 
-    lines = ["# Scenario reference", "",
-             "Generated from the schema by `trackmpc schema` (do not edit by hand: "
-             "`trackmpc schema > docs/scenario-reference.md`).  Every key is optional unless "
-             "its default says *required*; an unknown key is an error that names the closest "
-             "allowed one, and a key given twice in one mapping is an error.", "",
-             "Merging (`extends`, and the overrides of campaigns and of `trackmpc.run`): "
-             "mappings merge key by key, lists and scalars replace.  A block that comes in "
-             "kinds is replaced, not merged, when the child changes its kind: `terrain.kind`, "
-             "`plant.model`, `actuators.model`; `reference.waypoints` replaces a `shape` and "
-             "its `params` (and a new `shape` the `waypoints` and old `params`); a new "
-             "`controller.variant` keeps the common settings but not the old `params`.", "",
-             "## Top level", "", *_table(_model_rows(Scenario, ""))]
+    lines = [
+        "# Scenario reference",
+        "",
+        "Generated from the schema by `trackmpc schema` (do not edit by hand: "
+        "`trackmpc schema > docs/scenario-reference.md`).  Every key is optional unless "
+        "its default says *required*; an unknown key is an error that names the closest "
+        "allowed one, and a key given twice in one mapping is an error.",
+        "",
+        "Merging (`extends`, and the overrides of campaigns and of `trackmpc.run`): "
+        "mappings merge key by key, lists and scalars replace.  A block that comes in "
+        "kinds is replaced, not merged, when the child changes its kind: `terrain.kind`, "
+        "`plant.model`, `actuators.model`; `reference.waypoints` replaces a `shape` and "
+        "its `params` (and a new `shape` the `waypoints` and old `params`); a new "
+        "`controller.variant` keeps the common settings but not the old `params`.",
+        "",
+        "## Top level",
+        "",
+        *_table(_model_rows(Scenario, "")),
+    ]
     for key, info in Scenario.model_fields.items():
         model = info.annotation
         if not (isinstance(model, type) and issubclass(model, BaseModel)):
@@ -336,9 +429,13 @@ def scenario_reference() -> str:
             lines += _terrain_section()
             continue
         if key == "controller_vehicle":
-            lines += ["## `controller_vehicle`", "",
-                      "The vehicle as the controller knows it: the same keys as `vehicle` "
-                      "(default: the `vehicle` block, without the payload).", ""]
+            lines += [
+                "## `controller_vehicle`",
+                "",
+                "The vehicle as the controller knows it: the same keys as `vehicle` "
+                "(default: the `vehicle` block, without the payload).",
+                "",
+            ]
             continue
         lines += [f"## `{key}`", ""]
         if model.__doc__ and key in ("vehicle",):
@@ -347,11 +444,13 @@ def scenario_reference() -> str:
         rows = _vehicle_rows() if key == "vehicle" else _model_rows(model, f"{key}.", presets)
         lines += _table(rows)
         for sub, sub_info in model.model_fields.items():
-            inner = [a for a in get_args(sub_info.annotation)
-                     if isinstance(a, type) and issubclass(a, BaseModel)]
+            inner = [
+                a
+                for a in get_args(sub_info.annotation)
+                if isinstance(a, type) and issubclass(a, BaseModel)
+            ]
             if inner:
-                lines += [f"### `{key}.{sub}[]`: each item", "",
-                          *_table(_model_rows(inner[0], ""))]
+                lines += [f"### `{key}.{sub}[]`: each item", "", *_table(_model_rows(inner[0], ""))]
         if key == "reference":
             lines += _shape_section()
         elif key == "plant":
@@ -367,8 +466,7 @@ def _vehicle_rows() -> list[list[str]]:
     from trackmpc.vehicle import VehicleParams
 
     keys = {f"vehicle.{k}" for k in VehicleSpec.model_fields}
-    return [row for row in _dataclass_rows(VehicleParams, "vehicle.")
-            if row[0].strip("`") in keys]
+    return [row for row in _dataclass_rows(VehicleParams, "vehicle.") if row[0].strip("`") in keys]
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
@@ -378,8 +476,10 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``trackmpc schema`` to the parser."""
-    c = sub.add_parser("schema", help="print the scenario reference (every key, type, default, "
-                                      "unit and range) as Markdown",
-                       description="Print the scenario reference, generated from the schema "
-                                   "(docs/scenario-reference.md is a copy).")
+    c = sub.add_parser(
+        "schema",
+        help="print the scenario reference (every key, type, default, unit and range) as Markdown",
+        description="Print the scenario reference, generated from the schema "
+        "(docs/scenario-reference.md is a copy).",
+    )
     c.set_defaults(func=cmd_schema)

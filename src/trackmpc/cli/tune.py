@@ -18,11 +18,19 @@ def _settings(args: argparse.Namespace, trials: int) -> Any:
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration} is not allowed: it must be > 0 seconds")
-    return StudySettings(trials=trials, seeds=args.seeds, seed=args.seed,
-                         startup_trials=args.startup_trials, prune=not args.no_prune,
-                         default_trial=not args.no_default_trial, duration_s=args.duration,
-                         deadline_s=args.deadline_s,
-                         backend=args.backend, workers=args.workers, scheduler=args.scheduler)
+    return StudySettings(
+        trials=trials,
+        seeds=args.seeds,
+        seed=args.seed,
+        startup_trials=args.startup_trials,
+        prune=not args.no_prune,
+        default_trial=not args.no_default_trial,
+        duration_s=args.duration,
+        deadline_s=args.deadline_s,
+        backend=args.backend,
+        workers=args.workers,
+        scheduler=args.scheduler,
+    )
 
 
 def _objective(args: argparse.Namespace) -> Any:
@@ -31,10 +39,13 @@ def _objective(args: argparse.Namespace) -> Any:
     reference = None if args.reference.lower() == "none" else args.reference
     if reference is not None:
         check_variants((reference,))
-    return parse_objective(args.objective, reference=reference,
-                           violation_penalty=args.violation_penalty,
-                           deadline_penalty=args.deadline_penalty,
-                           failure_score=args.failure_score)
+    return parse_objective(
+        args.objective,
+        reference=reference,
+        violation_penalty=args.violation_penalty,
+        deadline_penalty=args.deadline_penalty,
+        failure_score=args.failure_score,
+    )
 
 
 def _sets_table(title: str = "scenario sets") -> Any:
@@ -60,18 +71,29 @@ def _entries_table(name: str) -> Any:
 
     s = load_set(name)
     counts = sorted({s.seeds_of(e).count for e in s.entries})
-    table = Table(title=f"set {s.name}: role {s.role.value}, "
-                        f"{'/'.join(map(str, counts))} seeds per entry, digest {s.digest}",
-                  box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
+    table = Table(
+        title=f"set {s.name}: role {s.role.value}, "
+        f"{'/'.join(map(str, counts))} seeds per entry, digest {s.digest}",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+        padding=(0, 1),
+    )
     weighted = any(e.weight != 1.0 for e in s.entries)
     for col in ("entry", "scenario", "shape", "kg", "soil") + (("weight",) if weighted else ()):
-        table.add_column(col, justify="right" if col in ("kg", "weight") else "left",
-                         overflow="fold")
+        table.add_column(
+            col, justify="right" if col in ("kg", "weight") else "left", overflow="fold"
+        )
     for e in s.entries:
         info = e.info()
         soil = info.soil if info.plant == "dynamic" else f"({info.plant} plant)"
-        table.add_row(e.name, e.scenario, info.shape, f"{info.payload_kg:g}", soil,
-                      *([f"{e.weight:g}"] if weighted else []))
+        table.add_row(
+            e.name,
+            e.scenario,
+            info.shape,
+            f"{info.payload_kg:g}",
+            soil,
+            *([f"{e.weight:g}"] if weighted else []),
+        )
     return table
 
 
@@ -89,10 +111,16 @@ def _quiet_optuna(verbose: bool) -> None:
 
 def _trial_line(report: Any) -> str:
     value = "n/a" if report.value is None else f"{report.value:.4g}"
-    best = "" if report.best_value is None else \
-        f"  best {report.best_value:.4g} (trial {report.best_number})"
-    state = {"COMPLETE": "", "PRUNED": f"  pruned after {report.entries_done}/{report.entries} "
-                                         "entries", "FAIL": "  FAILED"}.get(report.state, "")
+    best = (
+        ""
+        if report.best_value is None
+        else f"  best {report.best_value:.4g} (trial {report.best_number})"
+    )
+    state = {
+        "COMPLETE": "",
+        "PRUNED": f"  pruned after {report.entries_done}/{report.entries} entries",
+        "FAIL": "  FAILED",
+    }.get(report.state, "")
     return f"trial {report.number:3d}  objective {value}{best}{state}  ({report.wall_s:.1f} s)"
 
 
@@ -106,9 +134,11 @@ def _print_best(console: Any, study: Any) -> None:
     table.add_column("parameter")
     table.add_column("value", justify="right")
     for key, value in best.user_attrs["params"].items():
-        shown = ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value) \
-            if isinstance(value, list) else (f"{value:.4g}" if isinstance(value, float)
-                                             else str(value))
+        shown = (
+            ", ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in value)
+            if isinstance(value, list)
+            else (f"{value:.4g}" if isinstance(value, float) else str(value))
+        )
         table.add_row(key, shown)
     console.print(table)
     imp = importance(study)
@@ -132,11 +162,18 @@ def _run_study(args: argparse.Namespace) -> int:
     lines = get_console()
     _quiet_optuna(args.verbose)
     with progress(not args.quiet, "trial") as update:
-        result = tune(args.controller, args.set, storage=args.storage, out_dir=args.out,
-                      study_name=args.study_name, objective=_objective(args), space=args.space,
-                      settings=_settings(args, args.trials),
-                      on_trial=None if args.quiet else lambda r: lines.print(_trial_line(r)),
-                      on_run=lambda done, total: update("runs", done / max(total, 1)))
+        result = tune(
+            args.controller,
+            args.set,
+            storage=args.storage,
+            out_dir=args.out,
+            study_name=args.study_name,
+            objective=_objective(args),
+            space=args.space,
+            settings=_settings(args, args.trials),
+            on_trial=None if args.quiet else lambda r: lines.print(_trial_line(r)),
+            on_run=lambda done, total: update("runs", done / max(total, 1)),
+        )
     console = get_console(stderr=False)
     study = result.study
     if any(t.state.name == "COMPLETE" for t in study.trials):
@@ -150,18 +187,35 @@ def _run_validation(args: argparse.Namespace) -> int:
     from trackmpc.tune import load_preset, validate, validation_table, write_validation
 
     source = Path(args.validate)
-    choice: Any = load_preset(source) if source.suffix in (".yaml", ".yml") or source.exists() \
+    choice: Any = (
+        load_preset(source)
+        if source.suffix in (".yaml", ".yml") or source.exists()
         else check_variants((args.validate,))[0]
+    )
     with progress(not args.quiet, "validate") as update:
-        result = validate(choice, args.set, objective=_objective(args),
-                          settings=_settings(args, 0),
-                          on_run=lambda done, total: update("runs", done / max(total, 1)))
+        result = validate(
+            choice,
+            args.set,
+            objective=_objective(args),
+            settings=_settings(args, 0),
+            on_run=lambda done, total: update("runs", done / max(total, 1)),
+        )
     paths = write_validation(result, args.out)
     table = validation_table(result)
     if args.json:
-        print(json.dumps({"controller": result.choice.name, "params": dict(result.choice.params),
-                          "set": result.scenario_set.name, "objective": result.value,
-                          "entries": table.to_dict(orient="records")}, indent=2, default=str))
+        print(
+            json.dumps(
+                {
+                    "controller": result.choice.name,
+                    "params": dict(result.choice.params),
+                    "set": result.scenario_set.name,
+                    "objective": result.value,
+                    "entries": table.to_dict(orient="records"),
+                },
+                indent=2,
+                default=str,
+            )
+        )
         return 0
     console = get_console(stderr=False)
     console.print(_validation_console_table(result, table))
@@ -199,17 +253,34 @@ def _run_comparison(args: argparse.Namespace) -> int:
 
         reuse = pd.read_csv(previous, dtype={"run_id": str, "params": str})
     with progress(not args.quiet, "compare") as update:
-        result = compare_on_set(choices, args.set, labels=labels, seeds=args.seeds,
-                                duration_s=args.duration, deadline_s=args.deadline_s,
-                                backend=args.backend, workers=args.workers,
-                                scheduler=args.scheduler, alpha=args.alpha, reuse=reuse,
-                                on_run=lambda done, _t: update("runs", done))
+        result = compare_on_set(
+            choices,
+            args.set,
+            labels=labels,
+            seeds=args.seeds,
+            duration_s=args.duration,
+            deadline_s=args.deadline_s,
+            backend=args.backend,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            alpha=args.alpha,
+            reuse=reuse,
+            on_run=lambda done, _t: update("runs", done),
+        )
     paths = write_comparison(result, args.out)
     if args.json:
-        print(json.dumps({"set": result.scenario_set.name, "controllers": list(result.labels),
-                          "verdict": result.verdict().to_dict(orient="records"),
-                          "summary": result.summary.to_dict(orient="records")},
-                         indent=2, default=str))
+        print(
+            json.dumps(
+                {
+                    "set": result.scenario_set.name,
+                    "controllers": list(result.labels),
+                    "verdict": result.verdict().to_dict(orient="records"),
+                    "summary": result.summary.to_dict(orient="records"),
+                },
+                indent=2,
+                default=str,
+            )
+        )
         return 0
     console = get_console(stderr=False)
     console.print(_verdict_table(result))
@@ -222,9 +293,12 @@ def _verdict_table(result: Any) -> Any:
     from rich.table import Table
 
     first = result.labels[0]
-    out = Table(title=f"{first} against {', '.join(result.labels[1:])} on set "
-                      f"{result.scenario_set.name} (lateral cm / heading rad, mean)",
-                box=box.SIMPLE_HEAD, pad_edge=False)
+    out = Table(
+        title=f"{first} against {', '.join(result.labels[1:])} on set "
+        f"{result.scenario_set.name} (lateral cm / heading rad, mean)",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+    )
     out.add_column("entry", no_wrap=True)
     for label in result.labels:
         out.add_column(label, justify="right")
@@ -234,12 +308,20 @@ def _verdict_table(result: Any) -> Any:
         for label in result.labels:
             lat = result._row(entry.name, label, "lateral_cm_mean")
             hd = result._row(entry.name, label, "heading_rad_mean")
-            cells.append(f"{fmt(lat['mean'], 2) if lat is not None else '-'} / "
-                         f"{fmt(hd['mean'], 4) if hd is not None else '-'}")
-        wins = [result.wins(i, entry.name, o) for i in ("lateral_cm_mean", "heading_rad_mean")
-                for o in result.labels[1:]]
-        cells.append("yes" if all(wins) else ("not followable" if not
-                                              result.followable(entry.name) else "no"))
+            cells.append(
+                f"{fmt(lat['mean'], 2) if lat is not None else '-'} / "
+                f"{fmt(hd['mean'], 4) if hd is not None else '-'}"
+            )
+        wins = [
+            result.wins(i, entry.name, o)
+            for i in ("lateral_cm_mean", "heading_rad_mean")
+            for o in result.labels[1:]
+        ]
+        cells.append(
+            "yes"
+            if all(wins)
+            else ("not followable" if not result.followable(entry.name) else "no")
+        )
         out.add_row(*cells)
     return out
 
@@ -260,16 +342,22 @@ def _validation_console_table(result: Any, table: Any) -> Any:
     for col in ("kg", "failed", "score"):
         out.add_column(col, justify="right")
     for term in obj.terms:
-        out.add_column(term.metric + (f" ({obj.reference})" if obj.reference else ""),
-                       justify="right")
+        out.add_column(
+            term.metric + (f" ({obj.reference})" if obj.reference else ""), justify="right"
+        )
     for row in table.to_dict(orient="records"):
-        cells = [row["entry"], f"{row['payload_kg']:g}", f"{row['failed']}/{row['runs']}",
-                 fmt(row["score"], 3)]
+        cells = [
+            row["entry"],
+            f"{row['payload_kg']:g}",
+            f"{row['failed']}/{row['runs']}",
+            fmt(row["score"], 3),
+        ]
         for term in obj.terms:
             digits = 4 if term.metric.startswith("heading") else 2
             ref = row.get(f"{term.metric} ({obj.reference})")
-            cells.append(fmt(row[term.metric], digits) +
-                         ("" if ref is None else f" ({fmt(ref, digits)})"))
+            cells.append(
+                fmt(row[term.metric], digits) + ("" if ref is None else f" ({fmt(ref, digits)})")
+            )
         out.add_row(*cells)
     return out
 
@@ -303,56 +391,109 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
     from trackmpc.tune import DEFAULT_OBJECTIVE
 
-    c = sub.add_parser("tune", help="tune a controller's parameters on a scenario set (Optuna), "
-                                    "validate a preset on another set, or compare controllers "
-                                    "on a set")
-    c.add_argument("controller", metavar="CONTROLLER", nargs="?",
-                   help="any registered controller (or module:Class)")
-    c.add_argument("--set", default="tune", help="scenario set: built-in name or YAML path "
-                                                 "(default tune; --validate: any set)")
+    c = sub.add_parser(
+        "tune",
+        help="tune a controller's parameters on a scenario set (Optuna), "
+        "validate a preset on another set, or compare controllers "
+        "on a set",
+    )
+    c.add_argument(
+        "controller",
+        metavar="CONTROLLER",
+        nargs="?",
+        help="any registered controller (or module:Class)",
+    )
+    c.add_argument(
+        "--set",
+        default="tune",
+        help="scenario set: built-in name or YAML path (default tune; --validate: any set)",
+    )
     c.add_argument("--trials", type=int, default=20, help="trials to add to the study")
     c.add_argument("--seeds", type=int, help="seeds per entry (default: all the set declares)")
-    c.add_argument("--objective", default=DEFAULT_OBJECTIVE,
-                   help=f"'[w*]metric + ...' of RunMetrics paths (default {DEFAULT_OBJECTIVE!r})")
-    c.add_argument("--reference", default="conventional",
-                   help="controller normalising each entry, or none (default conventional)")
-    c.add_argument("--violation-penalty", type=float, default=1.0,
-                   help="objective added per limit violation of a run (default 1)")
-    c.add_argument("--deadline-penalty", type=float, default=0.0,
-                   help="objective added per deadline miss of a run (default 0)")
-    c.add_argument("--failure-score", type=float, default=10.0,
-                   help="normalised score of a failed run (default 10)")
+    c.add_argument(
+        "--objective",
+        default=DEFAULT_OBJECTIVE,
+        help=f"'[w*]metric + ...' of RunMetrics paths (default {DEFAULT_OBJECTIVE!r})",
+    )
+    c.add_argument(
+        "--reference",
+        default="conventional",
+        help="controller normalising each entry, or none (default conventional)",
+    )
+    c.add_argument(
+        "--violation-penalty",
+        type=float,
+        default=1.0,
+        help="objective added per limit violation of a run (default 1)",
+    )
+    c.add_argument(
+        "--deadline-penalty",
+        type=float,
+        default=0.0,
+        help="objective added per deadline miss of a run (default 0)",
+    )
+    c.add_argument(
+        "--failure-score",
+        type=float,
+        default=10.0,
+        help="normalised score of a failed run (default 10)",
+    )
     c.add_argument("--space", help="search-space YAML (default: the controller's)")
     c.add_argument("--storage", help="Optuna storage URL (default sqlite:///OUT/study.db)")
     c.add_argument("--study-name", help="default CONTROLLER@SET")
     c.add_argument("--seed", type=int, default=0, help="sampler seed")
-    c.add_argument("--startup-trials", type=int, default=10,
-                   help="random trials before TPE (default 10)")
+    c.add_argument(
+        "--startup-trials", type=int, default=10, help="random trials before TPE (default 10)"
+    )
     c.add_argument("--no-prune", action="store_true", help="never stop a trial early")
-    c.add_argument("--no-default-trial", action="store_true",
-                   help="do not start with the controller's default parameters")
+    c.add_argument(
+        "--no-default-trial",
+        action="store_true",
+        help="do not start with the controller's default parameters",
+    )
     c.add_argument("--duration", type=float, help="shorter runs (s), for quick studies")
-    c.add_argument("--deadline-s", type=float,
-                   help="the controllers' step deadline instead of the scenarios' (s); a generous "
-                        "one (1) keeps results independent of the machine's load")
-    c.add_argument("--backend", choices=("local", "dask"), default="local",
-                   help="where the trials' runs execute: local processes or Dask")
+    c.add_argument(
+        "--deadline-s",
+        type=float,
+        help="the controllers' step deadline instead of the scenarios' (s); a generous "
+        "one (1) keeps results independent of the machine's load",
+    )
+    c.add_argument(
+        "--backend",
+        choices=("local", "dask"),
+        default="local",
+        help="where the trials' runs execute: local processes or Dask",
+    )
     c.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://host:8786")
     c.add_argument("--workers", type=int, default=1, help="parallel runs (default 1)")
     c.add_argument("--out", help="output folder (preset.yaml, summary.md, history.png, ...)")
-    c.add_argument("--validate", metavar="PRESET",
-                   help="evaluate a preset file (or a controller name) on --set instead")
-    c.add_argument("--compare", metavar="A,B,...",
-                   help="run these controllers (names or preset files; the first is the one "
-                        "under test) on --set and compare them with paired tests instead")
-    c.add_argument("--alpha", type=_alpha, default=0.01,
-                   help="--compare: significance level of a win (default 0.01)")
-    c.add_argument("--resume", action="store_true",
-                   help="--compare: keep the runs of OUT/runs.csv whose controller, parameters "
-                        "and runs match, run only the others")
+    c.add_argument(
+        "--validate",
+        metavar="PRESET",
+        help="evaluate a preset file (or a controller name) on --set instead",
+    )
+    c.add_argument(
+        "--compare",
+        metavar="A,B,...",
+        help="run these controllers (names or preset files; the first is the one "
+        "under test) on --set and compare them with paired tests instead",
+    )
+    c.add_argument(
+        "--alpha",
+        type=_alpha,
+        default=0.01,
+        help="--compare: significance level of a win (default 0.01)",
+    )
+    c.add_argument(
+        "--resume",
+        action="store_true",
+        help="--compare: keep the runs of OUT/runs.csv whose controller, parameters "
+        "and runs match, run only the others",
+    )
     c.add_argument("--list-sets", action="store_true", help="list the scenario sets and exit")
-    c.add_argument("--json", action="store_true",
-                   help="--validate / --compare: print one JSON object")
+    c.add_argument(
+        "--json", action="store_true", help="--validate / --compare: print one JSON object"
+    )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_tune)
     c = sub.add_parser("sets", help="list the scenario sets, or the entries of one")

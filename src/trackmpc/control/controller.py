@@ -142,8 +142,13 @@ class ControllerConfig(SupervisorConfig):
     @classmethod
     def conventional(cls, **overrides: Any) -> ControllerConfig:
         """The paper's conventional NMPC: planar, ideal ICR, u_ref = 0, shifted warm start."""
-        base = dict(name="conventional", model=PredictionModel.PLANAR, slip_estimation=False,
-                    input_reference=InputReference.ZERO, initial_guess=InitialGuess.SHIFTED)
+        base = dict(
+            name="conventional",
+            model=PredictionModel.PLANAR,
+            slip_estimation=False,
+            input_reference=InputReference.ZERO,
+            initial_guess=InitialGuess.SHIFTED,
+        )
         return cls(**{**base, **overrides})
 
     @classmethod
@@ -157,8 +162,10 @@ class ControllerConfig(SupervisorConfig):
         try:
             base = PRESETS[name]
         except KeyError:
-            raise UnknownControllerError(f"controller variant {name!r} is not known: choose one "
-                                         f"of {', '.join(sorted(PRESETS))}") from None
+            raise UnknownControllerError(
+                f"controller variant {name!r} is not known: choose one "
+                f"of {', '.join(sorted(PRESETS))}"
+            ) from None
         return replace(base, **overrides) if overrides else base
 
     @property
@@ -176,12 +183,19 @@ def _presets() -> dict[str, ControllerConfig]:
         # the paper's improved NMPC with the paper-exact estimator (no random-walk prior)
         "improved-paper-lm": replace(imp, name="improved-paper-lm", estimator=LMConfig()),
         # beyond the paper: slip-aware feed-forward and terrain preview
-        "improved-plus": replace(imp, name="improved-plus",
-                                 input_reference=InputReference.CURVATURE_SLIP_AWARE,
-                                 attitude=AttitudeSource.PREVIEW, sideslip_compensation=True),
-        "feedforward-only": replace(conv, name="feedforward-only",
-                                    input_reference=InputReference.CURVATURE,
-                                    initial_guess=InitialGuess.FEEDFORWARD),
+        "improved-plus": replace(
+            imp,
+            name="improved-plus",
+            input_reference=InputReference.CURVATURE_SLIP_AWARE,
+            attitude=AttitudeSource.PREVIEW,
+            sideslip_compensation=True,
+        ),
+        "feedforward-only": replace(
+            conv,
+            name="feedforward-only",
+            input_reference=InputReference.CURVATURE,
+            initial_guess=InitialGuess.FEEDFORWARD,
+        ),
         "adaptive": adaptive_config(),
     }
 
@@ -209,23 +223,31 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
     # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
     # the conventional NMPC, search space docs/tuning/adaptive/space.yaml); the test
     # tests/control/test_adaptive.py checks the two agree.
-    ocp = OcpConfig(horizon_steps=19, q_weights=(50.0, 50.0, 97.9402601285109),
-                    r_weights=(0.8468970398074924, 0.8468970398074924),
-                    s_weights=(8.375435362765046, 8.375435362765046),
-                    # Gauss-Newton stops once a step changes no track speed by more than
-                    # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
-                    # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives
-                    # can execute and costs 3-4 extra iterations per step.
-                    step_tolerance=1e-4)
+    ocp = OcpConfig(
+        horizon_steps=19,
+        q_weights=(50.0, 50.0, 97.9402601285109),
+        r_weights=(0.8468970398074924, 0.8468970398074924),
+        s_weights=(8.375435362765046, 8.375435362765046),
+        # Gauss-Newton stops once a step changes no track speed by more than
+        # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
+        # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives
+        # can execute and costs 3-4 extra iterations per step.
+        step_tolerance=1e-4,
+    )
     base = dict(
-        name="adaptive", input_reference=InputReference.CURVATURE_SLIP_AWARE,
-        attitude=AttitudeSource.PREVIEW, sideslip_compensation=True,
-        lever_arm_compensation=True, estimator_fix_only=True,
-        estimator=EkfConfig(k_random_walk_sigma=0.021676134307601933,
-                            pose_process_sigma=0.013134294394503945),
+        name="adaptive",
+        input_reference=InputReference.CURVATURE_SLIP_AWARE,
+        attitude=AttitudeSource.PREVIEW,
+        sideslip_compensation=True,
+        lever_arm_compensation=True,
+        estimator_fix_only=True,
+        estimator=EkfConfig(
+            k_random_walk_sigma=0.021676134307601933, pose_process_sigma=0.013134294394503945
+        ),
         delay_compensation_s=0.06708017565385271,
         offset_integral_gain_per_s=0.06267750487330472,
-        ocp=ocp)
+        ocp=ocp,
+    )
     return ControllerConfig(**{**base, **overrides})
 
 
@@ -235,18 +257,17 @@ PRESETS: dict[str, ControllerConfig] = _presets()
 #: One line per preset, for ``trackmpc controllers`` and the README.
 PRESET_DESCRIPTIONS: dict[str, str] = {
     "conventional": "the paper's conventional NMPC: planar model, ideal ICR, input weight "
-                    "towards zero",
+    "towards zero",
     "improved": "the paper's improved NMPC: terrain model, LM slip estimate (with a prior), "
-                "curvature feed-forward",
+    "curvature feed-forward",
     "improved-paper-lm": "improved NMPC with the estimator exactly as in the paper (no prior)",
     "improved-plus": "improved + slip-aware feed-forward, terrain preview, side-slip-compensated "
-                     "heading",
+    "heading",
     "feedforward-only": "conventional + the curvature feed-forward (no estimator, planar)",
     "adaptive": "recommended: improved-plus with the EKF slip estimator (RTK-fixed samples "
-                "only), GNSS lever-arm and delay compensation, offset-free (integral) lateral "
-                "tracking",
+    "only), GNSS lever-arm and delay compensation, offset-free (integral) lateral "
+    "tracking",
 }
-
 
 
 class NmpcLaw:
@@ -269,9 +290,16 @@ class NmpcLaw:
         Called after every OCP solve with (parameters, initial guess, solution).
     """
 
-    def __init__(self, vehicle: VehicleParams, config: ControllerConfig, reference: Reference,
-                 slip_map: SlipMap, ocp: TrackingOcp | None, clock: Clock,
-                 solve_observer: SolveObserver | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: ControllerConfig,
+        reference: Reference,
+        slip_map: SlipMap,
+        ocp: TrackingOcp | None,
+        clock: Clock,
+        solve_observer: SolveObserver | None = None,
+    ) -> None:
         self.vehicle = vehicle
         self.config = config
         self.reference = reference
@@ -280,8 +308,9 @@ class NmpcLaw:
         self._clock = clock
         self._observer = solve_observer
         # a transient larger than the largest shift is not a bias (module offset)
-        self.offset = LateralOffsetIntegrator(config.offset_integral_gain_per_s,
-                                              config.offset_limit_m, 2.0 * config.offset_limit_m)
+        self.offset = LateralOffsetIntegrator(
+            config.offset_integral_gain_per_s, config.offset_limit_m, 2.0 * config.offset_limit_m
+        )
 
     def reset(self) -> None:
         """Forget the lateral offset (the warm start is the supervisor's shifted plan)."""
@@ -293,11 +322,16 @@ class NmpcLaw:
         Computed once per step; the input reference, the initial guess and the crab angle all
         take their slices of it.
         """
-        return feedforward_speeds(ref.speed_mps, ref.curvature_per_m,
-                                  self.vehicle.track_gauge_m, self.config.ocp.limits.max_speed_mps)
+        return feedforward_speeds(
+            ref.speed_mps,
+            ref.curvature_per_m,
+            self.vehicle.track_gauge_m,
+            self.config.ocp.limits.max_speed_mps,
+        )
 
-    def input_reference(self, ref: Any, ff: np.ndarray, k: np.ndarray,
-                        icr: ICR | None = None) -> np.ndarray:
+    def input_reference(
+        self, ref: Any, ff: np.ndarray, k: np.ndarray, icr: ICR | None = None
+    ) -> np.ndarray:
         """u_ref for i = 0..Nc-1 (the R-weighted term of Eq. 11), shape (Nc, 2).
 
         ``icr`` is the estimated geometry at ``ff`` (computed from ``k`` when not given)."""
@@ -313,9 +347,13 @@ class NmpcLaw:
         if mode is InputReference.CURVATURE_SLIP_AWARE:
             icr = icr if icr is not None else self.slip_map.icr(k, ff[:, 0], ff[:, 1])
             head = ICR.trusted(icr.y_l[:nc], icr.y_r[:nc], icr.x_c[:nc])
-            return feedforward_speeds(speed, ref.curvature_per_m[:nc],
-                                      self.vehicle.track_gauge_m,
-                                      cfg.ocp.limits.max_speed_mps, head)
+            return feedforward_speeds(
+                speed,
+                ref.curvature_per_m[:nc],
+                self.vehicle.track_gauge_m,
+                cfg.ocp.limits.max_speed_mps,
+                head,
+            )
         return ff[:nc]
 
     def crab_angle(self, ff: np.ndarray, k: np.ndarray, icr: ICR | None = None) -> np.ndarray:
@@ -335,8 +373,9 @@ class NmpcLaw:
             return np.stack([ref.pitch_rad[:n], ref.roll_rad[:n]], axis=1)
         return np.tile(attitude, (n, 1))
 
-    def _initial_guess(self, u_ff: np.ndarray, shifted: np.ndarray | None,
-                       last_u: np.ndarray) -> np.ndarray:
+    def _initial_guess(
+        self, u_ff: np.ndarray, shifted: np.ndarray | None, last_u: np.ndarray
+    ) -> np.ndarray:
         nc = self.config.ocp.control_steps
         if self.config.initial_guess is InitialGuess.FEEDFORWARD:
             return u_ff
@@ -351,13 +390,13 @@ class NmpcLaw:
         ref = self.reference.horizon(situation.tau_s, cfg.ocp.horizon_steps, cfg.period_s)
         ff = self.feedforward(ref)
         # the estimated geometry along the feed-forward, once for u_ref and the crab angle
-        needs_icr = cfg.sideslip_compensation or \
-            cfg.input_reference is InputReference.CURVATURE_SLIP_AWARE
+        needs_icr = (
+            cfg.sideslip_compensation or cfg.input_reference is InputReference.CURVATURE_SLIP_AWARE
+        )
         icr = self.slip_map.icr(k, ff[:, 0], ff[:, 1]) if needs_icr else None
         u_ref = self.input_reference(ref, ff, k, icr)
         # the initial guess / fallback: the input reference unless that is zero
-        u_ff = ff[:cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO \
-            else u_ref
+        u_ff = ff[: cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO else u_ref
         heading = ref.theta_rad[1:]
         shift = self.offset.update(situation.cross_track_m, situation.rtk_fixed, cfg.period_s)
         x_ref, y_ref = shift_laterally(ref.x_m[1:], ref.y_m[1:], heading, shift)
@@ -365,10 +404,13 @@ class NmpcLaw:
             tail = None if icr is None else ICR.trusted(icr.y_l[1:], icr.y_r[1:], icr.x_c[1:])
             heading = heading - self.crab_angle(ff[1:], k, tail)
         params = OcpParameters(
-            pose=situation.pose, last_input=situation.last_u,
+            pose=situation.pose,
+            last_input=situation.last_u,
             reference_poses=np.stack([x_ref, y_ref, heading], axis=1),
-            input_reference=u_ref, attitude=self._attitude_horizon(ref, situation.attitude),
-            slip_k=k)
+            input_reference=u_ref,
+            attitude=self._attitude_horizon(ref, situation.attitude),
+            slip_k=k,
+        )
         budget = situation.deadline_s - self._clock()
         faults: list[str] = []
         guess = self._initial_guess(u_ff, situation.shifted_plan, situation.last_u)
@@ -387,8 +429,9 @@ class NmpcLaw:
             out.u = out.plan[0]
         return out
 
-    def _solve(self, params: OcpParameters, guess: np.ndarray, budget_s: float,
-               faults: list[str]) -> OcpSolution | None:
+    def _solve(
+        self, params: OcpParameters, guess: np.ndarray, budget_s: float, faults: list[str]
+    ) -> OcpSolution | None:
         try:
             solution = self.ocp.solve(params, guess, deadline_s=max(budget_s, 0.0))
         except Exception as exc:  # a solver error is a fault, not a crash
@@ -441,23 +484,39 @@ class TrackingController(SupervisedController):
     >>> drive.set_speeds(command.v_sl_mps, command.v_sr_mps)
     """
 
-    def __init__(self, vehicle: VehicleParams, config: ControllerConfig | None = None,
-                 reference: Reference | None = None,
-                 solve_observer: SolveObserver | None = None, *,
-                 ocp: TrackingOcp | None = None, estimator: SlipEstimator | None = None,
-                 clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: ControllerConfig | None = None,
+        reference: Reference | None = None,
+        solve_observer: SolveObserver | None = None,
+        *,
+        ocp: TrackingOcp | None = None,
+        estimator: SlipEstimator | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         config = config if config is not None else ControllerConfig.improved()
         if not isinstance(config, ControllerConfig):
             from trackmpc.errors import InvalidParameterError
 
-            raise InvalidParameterError(f"config = {config!r} is not allowed: it must be a "
-                                        "ControllerConfig")
+            raise InvalidParameterError(
+                f"config = {config!r} is not allowed: it must be a ControllerConfig"
+            )
         # the supervisor rejects a missing reference (InvalidParameterError)
-        super().__init__(vehicle, config, cast(Reference, reference), None, config.ocp.limits,
-                         config.period_s, estimator=estimator, clock=clock)
+        super().__init__(
+            vehicle,
+            config,
+            cast(Reference, reference),
+            None,
+            config.ocp.limits,
+            config.period_s,
+            estimator=estimator,
+            clock=clock,
+        )
         self.config: ControllerConfig = config
-        self.law = NmpcLaw(vehicle, config, self.reference, self.slip_map, ocp, self._clock,
-                           solve_observer)
+        self.law = NmpcLaw(
+            vehicle, config, self.reference, self.slip_map, ocp, self._clock, solve_observer
+        )
         self._law = self.law
 
     @property

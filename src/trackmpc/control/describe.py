@@ -18,9 +18,11 @@ def describe(controller: Any) -> dict[str, Any]:
     params: Any = None
     if is_dataclass(config) and not isinstance(config, type):
         params = _jsonable(asdict(config))
-    return {"name": str(getattr(controller, "name", type(controller).__name__)),
-            "class": f"{type(controller).__module__}.{type(controller).__qualname__}",
-            "params": params}
+    return {
+        "name": str(getattr(controller, "name", type(controller).__name__)),
+        "class": f"{type(controller).__module__}.{type(controller).__qualname__}",
+        "params": params,
+    }
 
 
 def _jsonable(value: Any) -> Any:

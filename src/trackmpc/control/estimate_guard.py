@@ -59,8 +59,13 @@ def _window_yaw_error(slip_map: SlipMap, k: np.ndarray, window: WindowData) -> f
     return abs(model - measured) / duration if duration > 0 else math.inf
 
 
-def _geometry_problem(slip_map: SlipMap, k: np.ndarray, window: WindowData | None,
-                      turning_ratio: float, yaw_rate_tolerance_radps: float) -> str | None:
+def _geometry_problem(
+    slip_map: SlipMap,
+    k: np.ndarray,
+    window: WindowData | None,
+    turning_ratio: float,
+    yaw_rate_tolerance_radps: float,
+) -> str | None:
     if not slip_map.is_physical_at_ratio(k, np.array([-turning_ratio, turning_ratio])):
         return "nonphysical"
     if window is None:
@@ -72,9 +77,15 @@ def _geometry_problem(slip_map: SlipMap, k: np.ndarray, window: WindowData | Non
     return None
 
 
-def estimate_problem(slip_map: SlipMap, estimate: SlipEstimate, window: WindowData | None, *,
-                     max_slip_parameter: float, turning_ratio: float,
-                     yaw_rate_tolerance_radps: float) -> str | None:
+def estimate_problem(
+    slip_map: SlipMap,
+    estimate: SlipEstimate,
+    window: WindowData | None,
+    *,
+    max_slip_parameter: float,
+    turning_ratio: float,
+    yaw_rate_tolerance_radps: float,
+) -> str | None:
     """What is wrong with ``estimate`` (fitted on ``window``), or None (module docstring)."""
     k = np.asarray(estimate.k, dtype=float)
     if k.shape != (N_PARAMS,) or not np.all(np.isfinite(k)):
@@ -86,15 +97,25 @@ def estimate_problem(slip_map: SlipMap, estimate: SlipEstimate, window: WindowDa
             return "nonfinite"
         if estimate.cost > estimate.initial_cost * (1.0 + 1e-9) + 1e-15:
             return "cost_increased"
-    return _geometry_problem(slip_map, k, window if estimate.updated else None, turning_ratio,
-                             yaw_rate_tolerance_radps)
+    return _geometry_problem(
+        slip_map, k, window if estimate.updated else None, turning_ratio, yaw_rate_tolerance_radps
+    )
 
 
-def fallback_estimate(slip_map: SlipMap, previous_k: np.ndarray, window: WindowData | None, *,
-                      turning_ratio: float, yaw_rate_tolerance_radps: float) -> np.ndarray:
+def fallback_estimate(
+    slip_map: SlipMap,
+    previous_k: np.ndarray,
+    window: WindowData | None,
+    *,
+    turning_ratio: float,
+    yaw_rate_tolerance_radps: float,
+) -> np.ndarray:
     """The previous estimate if the current window does not contradict it, else the prior 0."""
     k = np.asarray(previous_k, dtype=float)
-    if k.shape == (N_PARAMS,) and np.all(np.isfinite(k)) and _geometry_problem(
-            slip_map, k, window, turning_ratio, yaw_rate_tolerance_radps) is None:
+    if (
+        k.shape == (N_PARAMS,)
+        and np.all(np.isfinite(k))
+        and _geometry_problem(slip_map, k, window, turning_ratio, yaw_rate_tolerance_radps) is None
+    ):
         return k.copy()
     return np.zeros(N_PARAMS)

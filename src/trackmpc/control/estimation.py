@@ -39,9 +39,13 @@ def build_estimator(slip_map: SlipMap, config: LMConfig | EkfConfig) -> SlipEsti
     return LMSlipEstimator(slip_map, config)
 
 
-def guarded_update(estimator: SlipEstimator, sample: SlipSample, slip_map: SlipMap,
-                   config: SupervisorConfig, turning_ratio: float
-                   ) -> tuple[SlipEstimate | None, str | None]:
+def guarded_update(
+    estimator: SlipEstimator,
+    sample: SlipSample,
+    slip_map: SlipMap,
+    config: SupervisorConfig,
+    turning_ratio: float,
+) -> tuple[SlipEstimate | None, str | None]:
     """Feed ``sample`` and update (module docstring): ``(estimate, fault)``, the estimate None
     when nothing new was accepted, the fault None when nothing went wrong."""
     if not estimator.add_sample(sample):
@@ -55,21 +59,33 @@ def guarded_update(estimator: SlipEstimator, sample: SlipSample, slip_map: SlipM
         return None, "estimator_failed"
     if config.estimator_guard:
         window = getattr(estimator, "last_window", None)
-        problem = estimate_problem(slip_map, estimate, window,
-                                   max_slip_parameter=config.max_slip_parameter,
-                                   turning_ratio=turning_ratio,
-                                   yaw_rate_tolerance_radps=config.guard_yaw_rate_tolerance_radps)
+        problem = estimate_problem(
+            slip_map,
+            estimate,
+            window,
+            max_slip_parameter=config.max_slip_parameter,
+            turning_ratio=turning_ratio,
+            yaw_rate_tolerance_radps=config.guard_yaw_rate_tolerance_radps,
+        )
         if problem is not None:
             # dropped with its window: the last good estimate, unless the window
             # contradicts it too, then the prior (estimate_guard module docstring)
             _LOG.debug("slip estimate rejected: %s", problem)
-            estimator.reset(fallback_estimate(
-                slip_map, k_before, window, turning_ratio=turning_ratio,
-                yaw_rate_tolerance_radps=config.guard_yaw_rate_tolerance_radps))
+            estimator.reset(
+                fallback_estimate(
+                    slip_map,
+                    k_before,
+                    window,
+                    turning_ratio=turning_ratio,
+                    yaw_rate_tolerance_radps=config.guard_yaw_rate_tolerance_radps,
+                )
+            )
             return None, "estimator_diverged"
-    elif not np.all(np.isfinite(estimate.k)) or \
-            float(np.max(np.abs(estimate.k))) > config.max_slip_parameter or \
-            (estimate.updated and not math.isfinite(estimate.cost)):
+    elif (
+        not np.all(np.isfinite(estimate.k))
+        or float(np.max(np.abs(estimate.k))) > config.max_slip_parameter
+        or (estimate.updated and not math.isfinite(estimate.cost))
+    ):
         # A diverged estimate is dropped with its window; the last good one stays in use.
         estimator.reset(k_before)
         return None, "estimator_diverged"

@@ -86,8 +86,14 @@ class FixHistory:
         Largest difference of a heading to the course that still agrees with it.
     """
 
-    def __init__(self, samples: int, position_tol_m: float, heading_tol_rad: float,
-                 course_min_distance_m: float, course_tolerance_rad: float) -> None:
+    def __init__(
+        self,
+        samples: int,
+        position_tol_m: float,
+        heading_tol_rad: float,
+        course_min_distance_m: float,
+        course_tolerance_rad: float,
+    ) -> None:
         self._fixes: deque[Fix] = deque(maxlen=max(2, samples))
         self._position_tol = position_tol_m
         self._heading_tol = heading_tol_rad
@@ -116,8 +122,7 @@ class FixHistory:
         if not (math.isfinite(b.speed_mps) and math.isfinite(dt) and dt > 0.0):
             return step <= self._position_tol
         sigma = max((s for s in (a.sigma_m, b.sigma_m) if math.isfinite(s)), default=0.0)
-        return step <= (abs(b.speed_mps) + _SPEED_MARGIN_MPS) * dt + max(_STEP_NOISE_M,
-                                                                          3.0 * sigma)
+        return step <= (abs(b.speed_mps) + _SPEED_MARGIN_MPS) * dt + max(_STEP_NOISE_M, 3.0 * sigma)
 
     def consistent(self, n: int) -> bool:
         """The last ``n`` fixes agreed with each other in position and heading (all with a
@@ -125,8 +130,10 @@ class FixHistory:
         fixes = list(self._fixes)[-n:]
         if len(fixes) < n or not all(math.isfinite(f.theta_rad) for f in fixes):
             return False
-        return all(abs(float(wrap_angle(b.theta_rad - a.theta_rad))) <= self._heading_tol
-                   for a, b in itertools.pairwise(fixes))
+        return all(
+            abs(float(wrap_angle(b.theta_rad - a.theta_rad))) <= self._heading_tol
+            for a, b in itertools.pairwise(fixes)
+        )
 
     def course(self) -> float | None:
         """Direction of motion over the kept fixes (rad), or None when the vehicle has not moved

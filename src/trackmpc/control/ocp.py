@@ -64,14 +64,7 @@ from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
 from trackmpc.limits import InputLimits
 from trackmpc.slip import N_PARAMS, SlipMap
 
-__all__ = [
-    "OcpConfig",
-    "OcpParameters",
-    "OcpSolution",
-    "QpSolver",
-    "SolverKind",
-    "TrackingOcp",
-]
+__all__ = ["OcpConfig", "OcpParameters", "OcpSolution", "QpSolver", "SolverKind", "TrackingOcp"]
 
 
 class SolverKind(str, Enum):
@@ -226,9 +219,19 @@ class _Layout:
 
     @property
     def sizes(self) -> dict[str, int]:
-        return {"pose": 3, "last_input": 2, "reference": 3 * self.np_, "input_ref": 2 * self.nc,
-                "attitude": 2 * self.np_, "slip_k": N_PARAMS, "q": 3, "r": 2, "s": 2,
-                "slack": 2, "limits": 2}
+        return {
+            "pose": 3,
+            "last_input": 2,
+            "reference": 3 * self.np_,
+            "input_ref": 2 * self.nc,
+            "attitude": 2 * self.np_,
+            "slip_k": N_PARAMS,
+            "q": 3,
+            "r": 2,
+            "s": 2,
+            "slack": 2,
+            "limits": 2,
+        }
 
     def slices(self) -> dict[str, slice]:
         out, start = {}, 0
@@ -242,8 +245,9 @@ class _Layout:
         return sum(self.sizes.values())
 
 
-def _symbolic_problem(config: OcpConfig, slip_map: SlipMap
-                      ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+def _symbolic_problem(
+    config: OcpConfig, slip_map: SlipMap
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
     """Decision z, parameters p, least-squares residual r(z, p), linear cost term, poses."""
     np_, nc = config.horizon_steps, config.control_steps
     layout = _Layout(np_, nc)
@@ -258,15 +262,16 @@ def _symbolic_problem(config: OcpConfig, slip_map: SlipMap
     k = p[sl["slip_k"]]
     sq_q, sq_r, sq_s = (ca.sqrt(p[sl[n]]) for n in ("q", "r", "s"))
     rho, rho_1 = p[sl["slack"]][0], p[sl["slack"]][1]
-    u = ca.reshape(z[:2 * nc], 2, nc)
+    u = ca.reshape(z[: 2 * nc], 2, nc)
     eps = z[2 * nc]
 
     residuals, poses = [], [pose]
     for i in range(np_):
         u_i = u[:, min(i, nc - 1)]
         icr = slip_map.icr(k, u_i[0], u_i[1])
-        pose = discrete_step(pose, u_i, icr, config.period_s, att[0, i], att[1, i],
-                             config.integrator)
+        pose = discrete_step(
+            pose, u_i, icr, config.period_s, att[0, i], att[1, i], config.integrator
+        )
         poses.append(pose)
         err = ca.vertcat(pose[0] - ref[0, i], pose[1] - ref[1, i], wrap_angle(pose[2] - ref[2, i]))
         residuals.append(sq_q * err)
@@ -309,8 +314,8 @@ def _symbolic_preparation(config: OcpConfig, z_raw: ca.SX, p: ca.SX) -> list[ca.
     v, dv = p[sl["limits"]][0], p[sl["limits"]][1]
     u_prev = p[sl["last_input"]]
     nc, n = config.control_steps, config.n_decision
-    u = ca.fmin(ca.fmax(z_raw[:2 * nc], -v), v)
-    prev = ca.vertcat(u_prev, u[:2 * (nc - 1)])
+    u = ca.fmin(ca.fmax(z_raw[: 2 * nc], -v), v)
+    prev = ca.vertcat(u_prev, u[: 2 * (nc - 1)])
     eps = ca.fmax(ca.fmax(ca.mmax(ca.fabs(u - prev)) - dv, 0.0), z_raw[2 * nc])
     lbx = ca.vertcat(-v * ca.SX.ones(n - 1), 0.0)
     ubx = ca.vertcat(v * ca.SX.ones(n - 1), ca.inf)
@@ -339,33 +344,63 @@ def _compiled_functions(config: OcpConfig, slip_map: SlipMap) -> dict:
     cost = ca.dot(r, r) + lin
     grad = 2.0 * ca.mtimes(jac.T, r) + ca.gradient(lin, z)
     hess = 2.0 * ca.mtimes(jac.T, jac)
-    linearise = compile_function(ca.Function("ocp_linearise", [z, p], [cost, grad, hess]),
-                                 config.jit)
-    prep = compile_function(ca.Function("ocp_prepare", [z, p], _symbolic_preparation(config, z, p)),
-                            config.jit)
+    linearise = compile_function(
+        ca.Function("ocp_linearise", [z, p], [cost, grad, hess]), config.jit
+    )
+    prep = compile_function(
+        ca.Function("ocp_prepare", [z, p], _symbolic_preparation(config, z, p)), config.jit
+    )
     evaluate = compile_function(ca.Function("ocp_evaluate", [z, p], [cost, poses]), config.jit)
     a = _increment_matrix(config.control_steps)
     n = config.n_decision
-    qp = ca.conic("ocp_qp", config.qp_solver.value,
-                  {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(*a.shape)},
-                  _qp_options(config.qp_solver))
+    qp = ca.conic(
+        "ocp_qp",
+        config.qp_solver.value,
+        {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(*a.shape)},
+        _qp_options(config.qp_solver),
+    )
     z_mx, p_mx = ca.MX.sym("z", n), ca.MX.sym("p", p.numel())
     z_proj, lbx, ubx, lba, uba = prep(z_mx, p_mx)
     cost_mx, grad_mx, hess_mx = linearise(z_proj, p_mx)
-    x = qp(h=hess_mx, g=grad_mx - ca.mtimes(hess_mx, z_proj), a=ca.DM(a), lbx=lbx, ubx=ubx,
-           lba=lba, uba=uba)["x"]
-    iteration = ca.Function("ocp_iteration", [z_mx, p_mx], [
-        z_proj, cost_mx, x, ca.mmax(ca.fabs(x - z_proj)), ca.dot(grad_mx, x - z_proj)])
-    return {"iteration": iteration, "evaluate": evaluate, "prepare": prep, "nlp_x": z, "nlp_p": p,
-            "nlp_f": cost, "a": a}
+    x = qp(
+        h=hess_mx,
+        g=grad_mx - ca.mtimes(hess_mx, z_proj),
+        a=ca.DM(a),
+        lbx=lbx,
+        ubx=ubx,
+        lba=lba,
+        uba=uba,
+    )["x"]
+    iteration = ca.Function(
+        "ocp_iteration",
+        [z_mx, p_mx],
+        [z_proj, cost_mx, x, ca.mmax(ca.fabs(x - z_proj)), ca.dot(grad_mx, x - z_proj)],
+    )
+    return {
+        "iteration": iteration,
+        "evaluate": evaluate,
+        "prepare": prep,
+        "nlp_x": z,
+        "nlp_p": p,
+        "nlp_f": cost,
+        "a": a,
+    }
 
 
 def _qp_options(qp: QpSolver) -> dict:
     if qp is QpSolver.QRQP:
         return {"print_iter": False, "print_header": False, "error_on_fail": False}
     if qp is QpSolver.OSQP:
-        return {"osqp": {"verbose": False, "eps_abs": 1e-11, "eps_rel": 1e-11, "polish": True,
-                         "max_iter": 20000}, "error_on_fail": False}
+        return {
+            "osqp": {
+                "verbose": False,
+                "eps_abs": 1e-11,
+                "eps_rel": 1e-11,
+                "polish": True,
+                "max_iter": 20000,
+            },
+            "error_on_fail": False,
+        }
     if qp is QpSolver.QPOASES:
         return {"printLevel": "none", "error_on_fail": False}
     return {"error_on_fail": False}
@@ -383,8 +418,12 @@ class TrackingOcp:
         Monotonic clock in seconds for solve times and deadlines (default ``time.perf_counter``).
     """
 
-    def __init__(self, config: OcpConfig | None = None, slip_map: SlipMap | None = None,
-                 clock: Callable[[], float] | None = None) -> None:
+    def __init__(
+        self,
+        config: OcpConfig | None = None,
+        slip_map: SlipMap | None = None,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
         self.config = config if config is not None else OcpConfig()
         self._clock = clock if clock is not None else time.perf_counter
         self.slip_map = slip_map if slip_map is not None else SlipMap()
@@ -410,18 +449,32 @@ class TrackingOcp:
         x, p, f = self._nlp_symbols
         nlp = {"x": x, "p": p, "f": f, "g": ca.mtimes(ca.DM(self._a), x)}
         if kind is SolverKind.IPOPT:
-            opts: dict[str, Any] = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                                    "ipopt.bound_relax_factor": 0.0,
-                                    "ipopt.honor_original_bounds": "yes", "ipopt.tol": 1e-12,
-                                    "ipopt.acceptable_tol": 1e-10, "ipopt.max_iter": 200,
-                                    "error_on_fail": False}
+            opts: dict[str, Any] = {
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "print_time": False,
+                "ipopt.bound_relax_factor": 0.0,
+                "ipopt.honor_original_bounds": "yes",
+                "ipopt.tol": 1e-12,
+                "ipopt.acceptable_tol": 1e-10,
+                "ipopt.max_iter": 200,
+                "error_on_fail": False,
+            }
             fn = ca.nlpsol("ocp_ipopt", "ipopt", nlp, opts)
         else:
             qp = self.config.qp_solver
-            opts = {"qpsol": qp.value, "qpsol_options": _qp_options(qp), "print_header": False,
-                    "print_iteration": False, "print_time": False, "print_status": False,
-                    "max_iter": self.config.max_iterations, "tol_pr": 1e-12, "tol_du": 1e-10,
-                    "error_on_fail": False}
+            opts = {
+                "qpsol": qp.value,
+                "qpsol_options": _qp_options(qp),
+                "print_header": False,
+                "print_iteration": False,
+                "print_time": False,
+                "print_status": False,
+                "max_iter": self.config.max_iterations,
+                "tol_pr": 1e-12,
+                "tol_du": 1e-10,
+                "error_on_fail": False,
+            }
             fn = ca.nlpsol("ocp_sqp", "sqpmethod", nlp, opts)
         self._nlp_cache[kind.value] = fn
         return fn
@@ -430,19 +483,26 @@ class TrackingOcp:
     def pack(self, params: OcpParameters) -> np.ndarray:
         """The flat parameter vector of the compiled problem."""
         c = self.config
-        return np.concatenate([
-            np.asarray(params.pose, dtype=float).ravel(),
-            np.asarray(params.last_input, dtype=float).ravel(),
-            # (Np, 3) row-major = 3xNp col-major
-            np.asarray(params.reference_poses, dtype=float).ravel(),
-            np.asarray(params.input_reference, dtype=float).ravel(),
-            np.asarray(params.attitude, dtype=float).ravel(),
-            np.asarray(params.slip_k, dtype=float).ravel(),
-            c.q_weights, c.r_weights, c.s_weights, (c.slack_weight, c.slack_linear_weight),
-            (c.limits.max_speed_mps, c.limits.max_increment_mps)])
+        return np.concatenate(
+            [
+                np.asarray(params.pose, dtype=float).ravel(),
+                np.asarray(params.last_input, dtype=float).ravel(),
+                # (Np, 3) row-major = 3xNp col-major
+                np.asarray(params.reference_poses, dtype=float).ravel(),
+                np.asarray(params.input_reference, dtype=float).ravel(),
+                np.asarray(params.attitude, dtype=float).ravel(),
+                np.asarray(params.slip_k, dtype=float).ravel(),
+                c.q_weights,
+                c.r_weights,
+                c.s_weights,
+                (c.slack_weight, c.slack_linear_weight),
+                (c.limits.max_speed_mps, c.limits.max_increment_mps),
+            ]
+        )
 
-    def prepare(self, guess: np.ndarray, params: OcpParameters | np.ndarray
-                ) -> tuple[np.ndarray, ...]:
+    def prepare(
+        self, guess: np.ndarray, params: OcpParameters | np.ndarray
+    ) -> tuple[np.ndarray, ...]:
         """The feasible start and the bounds of Eqs. 21-22: ``(z0, lbx, ubx, lba, uba)``.
 
         One source for the constraints: the same compiled function projects every Gauss-Newton
@@ -463,8 +523,9 @@ class TrackingOcp:
         return self.prepare(guess, params)[0]
 
     # -- evaluation -----------------------------------------------------------------------
-    def evaluate(self, z: np.ndarray, params: OcpParameters | np.ndarray
-                 ) -> tuple[float, np.ndarray]:
+    def evaluate(
+        self, z: np.ndarray, params: OcpParameters | np.ndarray
+    ) -> tuple[float, np.ndarray]:
         """Objective and predicted poses (Np + 1, 3) of a decision vector."""
         p = params if isinstance(params, np.ndarray) else self.pack(params)
         fn = self._evaluate
@@ -473,8 +534,13 @@ class TrackingOcp:
         fn.eval()
         return float(fn.out(0)[0]), np.array(fn.out(1)).T
 
-    def solve(self, params: OcpParameters, initial_inputs: np.ndarray,
-              solver: SolverKind | None = None, deadline_s: float = math.inf) -> OcpSolution:
+    def solve(
+        self,
+        params: OcpParameters,
+        initial_inputs: np.ndarray,
+        solver: SolverKind | None = None,
+        deadline_s: float = math.inf,
+    ) -> OcpSolution:
         """Solve from an initial input guess (shape (Nc, 2)); never raises for numeric trouble.
 
         ``deadline_s`` stops the iterative methods once exceeded (the last feasible iterate is
@@ -492,12 +558,21 @@ class TrackingOcp:
             z0, *bounds = self.prepare(initial_inputs, p)
             z, cost, it, ok, status = self._nlpsol(kind, z0, p, tuple(bounds))
         poses = self.evaluate(z, p)[1]
-        return OcpSolution(z=z, inputs=z[:2 * nc].reshape(nc, 2), slack=float(z[-1]), cost=cost,
-                           iterations=it, success=ok, status=status, predicted_poses=poses,
-                           solve_time_s=self._clock() - start)
+        return OcpSolution(
+            z=z,
+            inputs=z[: 2 * nc].reshape(nc, 2),
+            slack=float(z[-1]),
+            cost=cost,
+            iterations=it,
+            success=ok,
+            status=status,
+            predicted_poses=poses,
+            solve_time_s=self._clock() - start,
+        )
 
-    def _sqp(self, z: np.ndarray, p: np.ndarray, max_iterations: int, start: float,
-             deadline_s: float) -> tuple[np.ndarray, float, int, bool, str]:
+    def _sqp(
+        self, z: np.ndarray, p: np.ndarray, max_iterations: int, start: float, deadline_s: float
+    ) -> tuple[np.ndarray, float, int, bool, str]:
         """Gauss-Newton SQP; the constraints are linear, so iterates stay feasible and the cost
         is the merit function of an Armijo backtracking line search."""
         fn = self._iteration
@@ -506,8 +581,13 @@ class TrackingOcp:
         def iterate(z_at: np.ndarray) -> tuple[np.ndarray, float, np.ndarray, float, float]:
             fn.set(0, z_at)
             fn.eval()
-            return (np.array(fn.out(0)), float(fn.out(1)[0]), np.array(fn.out(2)),
-                    float(fn.out(3)[0]), float(fn.out(4)[0]))
+            return (
+                np.array(fn.out(0)),
+                float(fn.out(1)[0]),
+                np.array(fn.out(2)),
+                float(fn.out(3)[0]),
+                float(fn.out(4)[0]),
+            )
 
         z, cost, z_qp, step_inf, slope = iterate(z)  # z: the projected, feasible initial guess
         if not (math.isfinite(cost) and math.isfinite(step_inf)):
@@ -520,8 +600,10 @@ class TrackingOcp:
             while True:  # Armijo backtracking; convex combinations of feasible points are feasible
                 z_try, cost_try, z_qp_try, step_try, slope_try = iterate(z_try)
                 # (the rounding allowance stops a spurious backtrack next to the optimum)
-                if (cost_try <= cost + 1e-4 * alpha * slope + 1e-10 * (1.0 + abs(cost))
-                        or alpha < 1e-3):
+                if (
+                    cost_try <= cost + 1e-4 * alpha * slope + 1e-10 * (1.0 + abs(cost))
+                    or alpha < 1e-3
+                ):
                     break
                 alpha *= 0.5
                 z_try = z + alpha * (z_qp - z)
@@ -534,8 +616,9 @@ class TrackingOcp:
                 return z, cost, it, False, "deadline"
         return z, cost, max_iterations, False, "max_iterations"
 
-    def _nlpsol(self, kind: SolverKind, z0: np.ndarray, p: np.ndarray,
-                bounds: tuple[np.ndarray, ...]) -> tuple[np.ndarray, float, int, bool, str]:
+    def _nlpsol(
+        self, kind: SolverKind, z0: np.ndarray, p: np.ndarray, bounds: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, float, int, bool, str]:
         solver = self._nlp(kind)
         lbx, ubx, lba, uba = bounds
         sol = solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lba, ubg=uba)
@@ -544,6 +627,10 @@ class TrackingOcp:
         stats = solver.stats()
         ok = bool(stats.get("success", False))
         it = int(stats.get("iter_count", 0))
-        return (z, cost, it, ok and bool(np.all(np.isfinite(z))),
-                str(stats.get("return_status", "")))
-
+        return (
+            z,
+            cost,
+            it,
+            ok and bool(np.all(np.isfinite(z))),
+            str(stats.get("return_status", "")),
+        )

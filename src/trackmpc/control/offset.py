@@ -54,15 +54,21 @@ class LateralOffsetIntegrator:
 
     def update(self, cross_track_m: float, rtk_fixed: bool, dt_s: float) -> float:
         """Account one step; returns the offset to apply (m, left positive)."""
-        if self.gain_per_s > 0.0 and rtk_fixed and math.isfinite(cross_track_m) and \
-                abs(cross_track_m) < self.integrate_below_m and math.isfinite(dt_s):
+        if (
+            self.gain_per_s > 0.0
+            and rtk_fixed
+            and math.isfinite(cross_track_m)
+            and abs(cross_track_m) < self.integrate_below_m
+            and math.isfinite(dt_s)
+        ):
             s = self.offset_m - self.gain_per_s * dt_s * cross_track_m
             self.offset_m = min(max(s, -self.limit_m), self.limit_m)
         return self.offset_m
 
 
-def shift_laterally(x_m: np.ndarray, y_m: np.ndarray, theta_rad: np.ndarray, offset_m: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def shift_laterally(
+    x_m: np.ndarray, y_m: np.ndarray, theta_rad: np.ndarray, offset_m: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Path points moved by ``offset_m`` along their left normal (m; arrays of one shape)."""
     if offset_m == 0.0:
         return x_m, y_m

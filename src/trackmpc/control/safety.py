@@ -65,8 +65,14 @@ from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
 from trackmpc.limits import InputLimits, enforce
 from trackmpc.slip import SlipMap
 
-__all__ = ["ScreenConfig", "ScreenResult", "MeasurementScreen", "dead_reckon", "rate_limit",
-           "stop_command"]
+__all__ = [
+    "ScreenConfig",
+    "ScreenResult",
+    "MeasurementScreen",
+    "dead_reckon",
+    "rate_limit",
+    "stop_command",
+]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,11 +191,16 @@ class MeasurementScreen:
         self._gated_attitude: deque[np.ndarray] = deque(maxlen=n)
         self._gated: deque[np.ndarray] = deque(maxlen=n)
         self._encoder_history: deque[tuple[tuple[float, float], tuple[float, float]]] = deque(
-            maxlen=self.config.encoder_freeze_samples)
+            maxlen=self.config.encoder_freeze_samples
+        )
         cfg = self.config
-        self._fixes = FixHistory(max(n, cfg.initial_fix_samples), cfg.position_gate_m,
-                                 cfg.heading_gate_rad, cfg.course_min_distance_m,
-                                 cfg.course_tolerance_rad)
+        self._fixes = FixHistory(
+            max(n, cfg.initial_fix_samples),
+            cfg.position_gate_m,
+            cfg.heading_gate_rad,
+            cfg.course_min_distance_m,
+            cfg.course_tolerance_rad,
+        )
         self._heading_uncertainty = 0.0  # of the dead-reckoned heading (rad)
 
     def reset(self) -> None:
@@ -209,9 +220,13 @@ class MeasurementScreen:
         (rad; module docstring)."""
         return self._heading_uncertainty
 
-    def screen(self, m: Measurement, predicted_pose: np.ndarray | None,
-               last_command: np.ndarray | None = None, heading_spread_rad: float = 0.0
-               ) -> ScreenResult:
+    def screen(
+        self,
+        m: Measurement,
+        predicted_pose: np.ndarray | None,
+        last_command: np.ndarray | None = None,
+        heading_spread_rad: float = 0.0,
+    ) -> ScreenResult:
         """Screen ``m`` against the dead-reckoned ``predicted_pose`` (None: no gate).
 
         ``last_command`` (the command applied since the previous sample) lets the screen tell a
@@ -227,18 +242,27 @@ class MeasurementScreen:
         self._heading_uncertainty += abs(heading_spread_rad) + self.config.heading_drift_radps * dt
         encoder_faults: list[str] = []
         speeds = self._check_encoders(m, last_command, encoder_faults)
-        pose, heading_measured = (self._check_pose(m, predicted_pose, faults,
-                                                   _mean_speed(speeds, last_command))
-                                  if fresh else (None, False))
+        pose, heading_measured = (
+            self._check_pose(m, predicted_pose, faults, _mean_speed(speeds, last_command))
+            if fresh
+            else (None, False)
+        )
         if pose is not None and heading_measured:
             self._heading_uncertainty = 0.0
         attitude = self._check_attitude(m, faults)
         faults += encoder_faults
-        return ScreenResult(pose=pose, attitude=attitude, track_speeds=speeds, fresh=fresh,
-                            faults=tuple(faults), heading_measured=heading_measured)
+        return ScreenResult(
+            pose=pose,
+            attitude=attitude,
+            track_speeds=speeds,
+            fresh=fresh,
+            faults=tuple(faults),
+            heading_measured=heading_measured,
+        )
 
-    def _check_encoders(self, m: Measurement, last_command: np.ndarray | None,
-                        faults: list[str]) -> np.ndarray | None:
+    def _check_encoders(
+        self, m: Measurement, last_command: np.ndarray | None, faults: list[str]
+    ) -> np.ndarray | None:
         if not _finite(m.v_sl_mps, m.v_sr_mps):
             faults.append("encoder_nonfinite")
             return None
@@ -254,8 +278,10 @@ class MeasurementScreen:
         history.append(((v_sl, v_sr), (float(last_command[0]), float(last_command[1]))))
         if len(history) == history.maxlen:
             same = all(h[0] == (v_sl, v_sr) for h in history)
-            moved = max(max(h[1][i] for h in history) - min(h[1][i] for h in history)
-                        for i in (0, 1)) > self.config.encoder_freeze_command_mps
+            moved = (
+                max(max(h[1][i] for h in history) - min(h[1][i] for h in history) for i in (0, 1))
+                > self.config.encoder_freeze_command_mps
+            )
             if same and moved:
                 faults.append("encoder_frozen")
                 return None
@@ -286,8 +312,9 @@ class MeasurementScreen:
             return True
         return False
 
-    def _check_pose(self, m: Measurement, predicted: np.ndarray | None, faults: list[str],
-                    speed: float) -> tuple[np.ndarray | None, bool]:
+    def _check_pose(
+        self, m: Measurement, predicted: np.ndarray | None, faults: list[str], speed: float
+    ) -> tuple[np.ndarray | None, bool]:
         """The usable pose and whether its heading is the measured one (module docstring)."""
         cfg = self.config
         if not _finite(m.x_m, m.y_m):
@@ -297,8 +324,14 @@ class MeasurementScreen:
             faults.append("gnss_position_implausible")
             return None, False
         heading = float(wrap_angle(float(m.theta_rad))) if _finite(m.theta_rad) else math.nan
-        fix = Fix(float(m.t_s), float(m.x_m), float(m.y_m), heading, speed,
-                  float(m.position_sigma_m) if _finite(m.position_sigma_m) else math.nan)
+        fix = Fix(
+            float(m.t_s),
+            float(m.x_m),
+            float(m.y_m),
+            heading,
+            speed,
+            float(m.position_sigma_m) if _finite(m.position_sigma_m) else math.nan,
+        )
         if predicted is None:  # start-up: the first fixes gate each other
             self._gated.clear()
             self._fixes.add(fix)
@@ -338,8 +371,9 @@ class MeasurementScreen:
         # standing still: as far as the dead-reckoned heading can have drifted; moving: the
         # course over ground confirmed the measured heading (it did not disagree)
         reachable = turn <= cfg.heading_reacquire_max_rad + self._heading_uncertainty
-        heading_usable = heading_ok or (consistent and not mismatch
-                                        and (reachable or course is not None))
+        heading_usable = heading_ok or (
+            consistent and not mismatch and (reachable or course is not None)
+        )
         if (position_usable and not position_ok) or (heading_usable and not heading_ok):
             faults.append("gnss_reacquired")
         if heading_usable and turn > cfg.heading_reacquire_max_rad:
@@ -367,8 +401,10 @@ class MeasurementScreen:
         if self._gated:
             last = self._gated[-1]
             step = math.hypot(pose[0] - last[0], pose[1] - last[1])
-            if step > self.config.position_gate_m or \
-                    abs(wrap_angle(pose[2] - last[2])) > self.config.heading_gate_rad:
+            if (
+                step > self.config.position_gate_m
+                or abs(wrap_angle(pose[2] - last[2])) > self.config.heading_gate_rad
+            ):
                 self._gated.clear()
         self._gated.append(pose)
         return len(self._gated) >= self.config.gate_reacquire_samples
@@ -384,8 +420,11 @@ class MeasurementScreen:
             faults.append("imu_spike")
             return None
         last = self._last_attitude
-        if last is None or max(abs(pitch - float(last[0])),
-                               abs(roll - float(last[1]))) <= cfg.max_attitude_jump_rad:
+        if (
+            last is None
+            or max(abs(pitch - float(last[0])), abs(roll - float(last[1])))
+            <= cfg.max_attitude_jump_rad
+        ):
             self._gated_attitude.clear()
             self._last_attitude = att
             return att
@@ -410,12 +449,17 @@ def _mean_speed(speeds: np.ndarray | None, last_command: np.ndarray | None) -> f
     return math.nan
 
 
-def dead_reckon(pose: np.ndarray, u: np.ndarray, slip_map: SlipMap, slip_k: np.ndarray,
-                attitude: np.ndarray, dt_s: float) -> np.ndarray:
+def dead_reckon(
+    pose: np.ndarray,
+    u: np.ndarray,
+    slip_map: SlipMap,
+    slip_k: np.ndarray,
+    attitude: np.ndarray,
+    dt_s: float,
+) -> np.ndarray:
     """Predict the pose ``dt_s`` ahead with the slip-corrected model (RK4)."""
     icr = slip_map.icr(slip_k, float(u[0]), float(u[1]))
-    return discrete_step(pose, u, icr, dt_s, float(attitude[0]), float(attitude[1]),
-                         Integrator.RK4)
+    return discrete_step(pose, u, icr, dt_s, float(attitude[0]), float(attitude[1]), Integrator.RK4)
 
 
 def rate_limit(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:

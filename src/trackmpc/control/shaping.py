@@ -52,9 +52,12 @@ __all__ = ["TrackShaper", "min_turn_radius_m"]
 _ICR_PASSES = 3
 
 
-def min_turn_radius_m(vehicle: VehicleParams, speed_mps: float,
-                      params: DynamicsLimitParams | None = None,
-                      max_radius_m: float = 100.0) -> float:
+def min_turn_radius_m(
+    vehicle: VehicleParams,
+    speed_mps: float,
+    params: DynamicsLimitParams | None = None,
+    max_radius_m: float = 100.0,
+) -> float:
     """The tightest steady turn the vehicle's drives can deliver (m), never below ``B/2``.
 
     The smallest radius ``R >= B/2`` at which the rated torque covers the larger track's torque
@@ -171,16 +174,30 @@ class TrackShaper:
         return np.where(np.isfinite(out), out, 0.0)
 
     @classmethod
-    def for_vehicle(cls, vehicle: VehicleParams, max_speed_mps: float,
-                    min_turn_radius: float | None, turn_speed_floor_mps: float,
-                    slip_map: SlipMap | None = None) -> TrackShaper:
+    def for_vehicle(
+        cls,
+        vehicle: VehicleParams,
+        max_speed_mps: float,
+        min_turn_radius: float | None,
+        turn_speed_floor_mps: float,
+        slip_map: SlipMap | None = None,
+    ) -> TrackShaper:
         """A shaper for ``vehicle``; ``min_turn_radius=None`` derives R_min from it
         (:func:`min_turn_radius_m` at the amplitude limit's speed)."""
-        radius = min_turn_radius if min_turn_radius is not None else \
-            min_turn_radius_m(vehicle, max_speed_mps)
+        radius = (
+            min_turn_radius
+            if min_turn_radius is not None
+            else min_turn_radius_m(vehicle, max_speed_mps)
+        )
         if not (math.isfinite(radius) and radius > 0):
-            raise InvalidParameterError(f"TrackShaper.min_turn_radius_m = {radius!r} is not "
-                                        "allowed: it must be a finite number > 0")
-        return cls(track_gauge_m=vehicle.track_gauge_m, max_speed_mps=max_speed_mps,
-                   min_turn_radius_m=float(radius), turn_speed_floor_mps=turn_speed_floor_mps,
-                   slip_map=slip_map)
+            raise InvalidParameterError(
+                f"TrackShaper.min_turn_radius_m = {radius!r} is not "
+                "allowed: it must be a finite number > 0"
+            )
+        return cls(
+            track_gauge_m=vehicle.track_gauge_m,
+            max_speed_mps=max_speed_mps,
+            min_turn_radius_m=float(radius),
+            turn_speed_floor_mps=turn_speed_floor_mps,
+            slip_map=slip_map,
+        )

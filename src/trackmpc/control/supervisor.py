@@ -101,12 +101,7 @@ from trackmpc.interfaces import Command, FixQuality, Measurement, Status
 from trackmpc.kinematics import body_to_world
 from trackmpc.limits import InputLimits
 from trackmpc.reference import Reference
-from trackmpc.slip import (
-    SlipEstimate,
-    SlipEstimator,
-    SlipMap,
-    SlipSample,
-)
+from trackmpc.slip import SlipEstimate, SlipEstimator, SlipMap, SlipSample
 from trackmpc.vehicle import VehicleParams
 
 __all__ = [
@@ -171,39 +166,60 @@ class SupervisedController:
         Monotonic clock in seconds (default ``time.perf_counter``).
     """
 
-    def __init__(self, vehicle: VehicleParams, config: SupervisorConfig, reference: Reference,
-                 law: TrackingLaw | None, limits: InputLimits, period_s: float, *,
-                 estimator: SlipEstimator | None = None, clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: SupervisorConfig,
+        reference: Reference,
+        law: TrackingLaw | None,
+        limits: InputLimits,
+        period_s: float,
+        *,
+        estimator: SlipEstimator | None = None,
+        clock: Clock | None = None,
+    ) -> None:
         if not isinstance(vehicle, VehicleParams):
-            raise InvalidParameterError(f"vehicle = {vehicle!r} is not allowed: it must be a "
-                                        "VehicleParams")
+            raise InvalidParameterError(
+                f"vehicle = {vehicle!r} is not allowed: it must be a VehicleParams"
+            )
         if not isinstance(reference, Reference):
-            raise InvalidParameterError(f"reference = {reference!r} is not allowed: a Reference "
-                                        "is needed")
+            raise InvalidParameterError(
+                f"reference = {reference!r} is not allowed: a Reference is needed"
+            )
         if not isinstance(config, SupervisorConfig):
-            raise InvalidParameterError(f"config = {config!r} is not allowed: it must be a "
-                                        f"{SupervisorConfig.__name__}")
+            raise InvalidParameterError(
+                f"config = {config!r} is not allowed: it must be a {SupervisorConfig.__name__}"
+            )
         if abs(period_s - vehicle.control_period_s) > 1e-12:
             raise InvalidParameterError(
                 f"{type(config).__name__} period_s = {period_s} is not allowed: it must equal "
-                f"the vehicle's control period {vehicle.control_period_s} s")
+                f"the vehicle's control period {vehicle.control_period_s} s"
+            )
         self.vehicle = vehicle
         self.config = config
         self.reference = reference
         self._check_reference(reference)
-        self.slip_map = SlipMap(track_gauge_m=vehicle.track_gauge_m,
-                                contact_length_m=vehicle.contact_length_m)
+        self.slip_map = SlipMap(
+            track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
+        )
         self._law: TrackingLaw = law  # type: ignore[assignment]
         self._period = float(period_s)
         if estimator is None and config.slip_estimation:
             estimator = build_estimator(self.slip_map, config.estimator)
         self._estimator = estimator if config.slip_estimation else None
         self._screen = MeasurementScreen(config.screen, self._period)
-        self._tracking = TrackingLossMonitor(reference, config.tracking_loss_cross_track_m,
-                                             config.tracking_loss_heading_rad,
-                                             config.tracking_loss_time_s, config.resync_window_m)
-        self._guard_ratio = config.guard_turning_ratio if config.guard_turning_ratio is not None \
+        self._tracking = TrackingLossMonitor(
+            reference,
+            config.tracking_loss_cross_track_m,
+            config.tracking_loss_heading_rad,
+            config.tracking_loss_time_s,
+            config.resync_window_m,
+        )
+        self._guard_ratio = (
+            config.guard_turning_ratio
+            if config.guard_turning_ratio is not None
             else path_turning_ratio(reference.curvature_per_m, vehicle.track_gauge_m)
+        )
         self._limits = limits
         self._deadline = config.deadline_s if config.deadline_s is not None else self._period
         self._clock: Clock = clock if clock is not None else time.perf_counter
@@ -232,7 +248,8 @@ class SupervisedController:
             raise InvalidReferenceError(
                 f"reference is not allowed: its heading jumps by {math.degrees(step[i]):.0f} deg "
                 f"at s = {s_m:.2f} m (a cusp: the path reverses there); the controller drives "
-                "forwards only -- split the path at the reversal or add a turning loop")
+                "forwards only -- split the path at the reversal or add a turning loop"
+            )
 
     def _new_state(self) -> _State:
         return _State(tau_base=self.reference.start_time_s)
@@ -338,8 +355,11 @@ class SupervisedController:
         theta = m.theta_rad
         if not _finite(theta):
             theta = st.pose[2] if st.pose is not None else math.nan
-        pitch, roll = (m.pitch_rad, m.roll_rad) if _finite(m.pitch_rad, m.roll_rad) \
+        pitch, roll = (
+            (m.pitch_rad, m.roll_rad)
+            if _finite(m.pitch_rad, m.roll_rad)
             else (float(st.attitude[0]), float(st.attitude[1]))
+        )
         if not _finite(theta):
             return m
         dx, dy, dz = body_to_world(float(theta), float(pitch), float(roll), lever)
@@ -371,10 +391,13 @@ class SupervisedController:
         dt = self._prediction_dt(m)
         predicted = None
         if st.pose is not None:
-            predicted = dead_reckon(st.pose, st.last_u, self.slip_map, self.slip_k, st.attitude,
-                                    dt)
-        screen = self._screen.screen(m if isinstance(m, Measurement) else _EMPTY, predicted,
-                                     st.last_u, self._heading_spread(dt))
+            predicted = dead_reckon(st.pose, st.last_u, self.slip_map, self.slip_k, st.attitude, dt)
+        screen = self._screen.screen(
+            m if isinstance(m, Measurement) else _EMPTY,
+            predicted,
+            st.last_u,
+            self._heading_spread(dt),
+        )
         if screen.fresh:
             st.pose_t_s = float(m.t_s)
         elif st.pose_t_s is not None:
@@ -394,7 +417,8 @@ class SupervisedController:
             st.time_without_fix_s = 0.0
             self._update_estimator(m, screen, faults, fixed)
         elif st.time_without_fix_s < cfg.dead_reckoning_limit_s and (
-                screen.pose is not None or predicted is not None):
+            screen.pose is not None or predicted is not None
+        ):
             pose = screen.pose if screen.pose is not None else cast(np.ndarray, predicted)
             st.time_without_fix_s += self._period
         else:
@@ -415,8 +439,9 @@ class SupervisedController:
             faults.append("tracking_lost")
             if cfg.tracking_loss_reaction is TrackingLossReaction.STOP:
                 return self._stop(start, faults, "tracking_lost", tau)
-        return self._track(pose, tau, start, faults, dead_reckoning=not screen.full_fix,
-                           lost=lost, rtk_fixed=fixed)
+        return self._track(
+            pose, tau, start, faults, dead_reckoning=not screen.full_fix, lost=lost, rtk_fixed=fixed
+        )
 
     def _at_end(self, pose: np.ndarray) -> bool:
         """Within the end-of-path tolerance of the last path point, or past it."""
@@ -426,18 +451,25 @@ class SupervisedController:
         along = math.cos(th) * dx + math.sin(th) * dy
         return math.hypot(dx, dy) <= self.config.end_of_path_tolerance_m or along >= 0.0
 
-    def _update_estimator(self, m: Measurement, screen: ScreenResult, faults: list[str],
-                          rtk_fixed: bool) -> None:
+    def _update_estimator(
+        self, m: Measurement, screen: ScreenResult, faults: list[str], rtk_fixed: bool
+    ) -> None:
         if self._estimator is None:
             return
         if screen.track_speeds is None or screen.attitude is None or screen.pose is None:
             return  # the window is restarted by the time gap this leaves
         if self.config.estimator_fix_only and not rtk_fixed:
             return  # float / single-point noise would be fitted as slip (same gap rule)
-        sample = SlipSample(float(m.t_s), screen.pose, screen.track_speeds,
-                            float(screen.attitude[0]), float(screen.attitude[1]))
-        estimate, fault = guarded_update(self._estimator, sample, self.slip_map, self.config,
-                                         self._guard_ratio)
+        sample = SlipSample(
+            float(m.t_s),
+            screen.pose,
+            screen.track_speeds,
+            float(screen.attitude[0]),
+            float(screen.attitude[1]),
+        )
+        estimate, fault = guarded_update(
+            self._estimator, sample, self.slip_map, self.config, self._guard_ratio
+        )
         if fault is not None:
             faults.append(fault)
         if estimate is not None:
@@ -455,25 +487,41 @@ class SupervisedController:
         idx = np.minimum(np.arange(age, age + n), n - 1)
         return st.plan[idx]
 
-    def _track(self, pose: np.ndarray, tau: float, start: float, faults: list[str],
-               dead_reckoning: bool, lost: bool = False, rtk_fixed: bool = False) -> Command:
+    def _track(
+        self,
+        pose: np.ndarray,
+        tau: float,
+        start: float,
+        faults: list[str],
+        dead_reckoning: bool,
+        lost: bool = False,
+        rtk_fixed: bool = False,
+    ) -> Command:
         st, cfg = self._state, self.config
         if cfg.delay_compensation_s > 0.0:
-            pose = dead_reckon(pose, st.last_u, self.slip_map, self.slip_k, st.attitude,
-                               cfg.delay_compensation_s)
-        situation = Situation(pose=pose, attitude=st.attitude, tau_s=tau, last_u=st.last_u,
-                              slip_k=self.slip_k, dead_reckoning=dead_reckoning,
-                              deadline_s=start + self._deadline,
-                              shifted_plan=self._shifted_plan(),
-                              cross_track_m=self._tracking.last_cross_track_m,
-                              rtk_fixed=rtk_fixed)
+            pose = dead_reckon(
+                pose, st.last_u, self.slip_map, self.slip_k, st.attitude, cfg.delay_compensation_s
+            )
+        situation = Situation(
+            pose=pose,
+            attitude=st.attitude,
+            tau_s=tau,
+            last_u=st.last_u,
+            slip_k=self.slip_k,
+            dead_reckoning=dead_reckoning,
+            deadline_s=start + self._deadline,
+            shifted_plan=self._shifted_plan(),
+            cross_track_m=self._tracking.last_cross_track_m,
+            rtk_fixed=rtk_fixed,
+        )
         out = self._law.compute(situation)
         faults.extend(out.faults)
         missed = self._clock() - start > self._deadline
         if out.u is not None and not missed:
             status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
-            plan: np.ndarray | None = (out.plan if out.plan is not None
-                                       else np.asarray(out.u, dtype=float)[None, :])
+            plan: np.ndarray | None = (
+                out.plan if out.plan is not None else np.asarray(out.u, dtype=float)[None, :]
+            )
             st.plan, st.plan_step = plan, st.step_index
             st.fallback_s = 0.0
             u = np.asarray(out.u, dtype=float)
@@ -494,11 +542,20 @@ class SupervisedController:
             status = Status.TRACKING_LOST if status is Status.OK else status
             if cfg.tracking_loss_reaction is TrackingLossReaction.SLOW_DOWN:
                 u = slow_down(u, cfg.tracking_loss_speed_mps)
-        return self._command(u, status, faults, start, out, missed, tau,
-                             plan if plan is not None else np.zeros((0, 2)))
+        return self._command(
+            u,
+            status,
+            faults,
+            start,
+            out,
+            missed,
+            tau,
+            plan if plan is not None else np.zeros((0, 2)),
+        )
 
-    def _fallback(self, fallback: np.ndarray | None, faults: list[str]
-                  ) -> tuple[np.ndarray, Status]:
+    def _fallback(
+        self, fallback: np.ndarray | None, faults: list[str]
+    ) -> tuple[np.ndarray, Status]:
         shifted = self._shifted_plan()
         missed = "deadline_overrun" in faults
         if shifted is not None:
@@ -507,8 +564,14 @@ class SupervisedController:
             return np.asarray(fallback, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
         return stop_command(self._state.last_u, self._limits), Status.STOPPING
 
-    def _stop(self, start: float, faults: list[str], reason: str | None, tau: float,
-              out: LawOutput | None = None) -> Command:
+    def _stop(
+        self,
+        start: float,
+        faults: list[str],
+        reason: str | None,
+        tau: float,
+        out: LawOutput | None = None,
+    ) -> Command:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
         st = self._state
         st.stop_reason = reason
@@ -522,8 +585,9 @@ class SupervisedController:
         st = self._state
         st.plan = None
         u = stop_command(st.last_u, self._limits)
-        return self._command(u, Status.END_OF_PATH, faults, start, None, False, tau,
-                             np.zeros((0, 2)))
+        return self._command(
+            u, Status.END_OF_PATH, faults, start, None, False, tau, np.zeros((0, 2))
+        )
 
     def _emergency(self, start: float, fault: str) -> Command:
         """The step failed internally: one step of a controlled stop, nothing else trusted."""
@@ -533,24 +597,46 @@ class SupervisedController:
         st.plan = None
         st.stop_reason = "internal_error"
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
-        return Command(v_sl_mps=float(u[0]), v_sr_mps=float(u[1]), status=status,
-                       faults=(fault,), step_time_ms=1e3 * (self._clock() - start),
-                       reference_time_s=self.reference_time_s)
+        return Command(
+            v_sl_mps=float(u[0]),
+            v_sr_mps=float(u[1]),
+            status=status,
+            faults=(fault,),
+            step_time_ms=1e3 * (self._clock() - start),
+            reference_time_s=self.reference_time_s,
+        )
 
-    def _command(self, u: np.ndarray, status: Status, faults: list[str], start: float,
-                 out: LawOutput | None, missed: bool, tau: float, plan: np.ndarray) -> Command:
+    def _command(
+        self,
+        u: np.ndarray,
+        status: Status,
+        faults: list[str],
+        start: float,
+        out: LawOutput | None,
+        missed: bool,
+        tau: float,
+        plan: np.ndarray,
+    ) -> Command:
         u = rate_limit(np.asarray(u, dtype=float), self._state.last_u, self._limits)
         k = self.slip_k
         icr = self.slip_map.icr(k, float(u[0]), float(u[1])).as_array()
         return Command(
-            v_sl_mps=float(u[0]), v_sr_mps=float(u[1]), status=status, faults=tuple(faults),
+            v_sl_mps=float(u[0]),
+            v_sr_mps=float(u[1]),
+            status=status,
+            faults=tuple(faults),
             solve_time_ms=out.solve_time_ms if out is not None else 0.0,
             step_time_ms=1e3 * (self._clock() - start),
             iterations=out.iterations if out is not None else 0,
             slack=out.slack if out is not None else 0.0,
             predicted_poses=out.predicted_poses if out is not None else np.zeros((0, 3)),
-            planned_inputs=plan, slip_k=k, icr=icr, reference_time_s=tau,
-            deadline_missed=missed, slip_k_std=self.slip_k_std)
+            planned_inputs=plan,
+            slip_k=k,
+            icr=icr,
+            reference_time_s=tau,
+            deadline_missed=missed,
+            slip_k_std=self.slip_k_std,
+        )
 
 
 def _rtk_fixed(m: Measurement) -> bool:
@@ -569,5 +655,11 @@ def _finite(*values: Any) -> bool:
         return False
 
 
-_EMPTY = Measurement(t_s=math.nan, x_m=math.nan, y_m=math.nan, theta_rad=math.nan,
-                     pitch_rad=math.nan, roll_rad=math.nan)
+_EMPTY = Measurement(
+    t_s=math.nan,
+    x_m=math.nan,
+    y_m=math.nan,
+    theta_rad=math.nan,
+    pitch_rad=math.nan,
+    roll_rad=math.nan,
+)

@@ -108,8 +108,9 @@ class SupervisorConfig(Validated):
 
     name: str = param("supervised", Text())
     slip_estimation: bool = param(False, FLAG)
-    estimator: LMConfig | EkfConfig = param(constraint=InstanceOf((LMConfig, EkfConfig)),
-                                            factory=lambda: LMConfig(prior_weight=0.1))
+    estimator: LMConfig | EkfConfig = param(
+        constraint=InstanceOf((LMConfig, EkfConfig)), factory=lambda: LMConfig(prior_weight=0.1)
+    )
     screen: ScreenConfig = param(constraint=InstanceOf(ScreenConfig), factory=ScreenConfig)
     max_slip_parameter: float = param(2.0, POSITIVE)
     deadline_s: float | None = param(None, Maybe(POSITIVE, "the control period"))
@@ -121,14 +122,16 @@ class SupervisorConfig(Validated):
     max_reference_heading_step_rad: float = param(math.radians(170.0), POSITIVE)
     lever_arm_compensation: bool = param(False, FLAG)
     estimator_guard: bool = param(True, FLAG)
-    guard_turning_ratio: float | None = param(None, Maybe(Real(0.0, 5.0, low_open=True),
-                                                          "from the path"))
+    guard_turning_ratio: float | None = param(
+        None, Maybe(Real(0.0, 5.0, low_open=True), "from the path")
+    )
     guard_yaw_rate_tolerance_radps: float = param(0.02, POSITIVE)
     tracking_loss_cross_track_m: float = param(1.0, POSITIVE)
     tracking_loss_heading_rad: float = param(0.5 * math.pi, Real(0.0, math.pi, low_open=True))
     tracking_loss_time_s: float = param(2.0, NON_NEGATIVE)
-    tracking_loss_reaction: TrackingLossReaction = param(TrackingLossReaction.CONTINUE,
-                                                         Choice(TrackingLossReaction))
+    tracking_loss_reaction: TrackingLossReaction = param(
+        TrackingLossReaction.CONTINUE, Choice(TrackingLossReaction)
+    )
     tracking_loss_speed_mps: float = param(0.2, POSITIVE)
     delay_compensation_s: float = param(0.0, Real(0.0, 1.0))
     estimator_fix_only: bool = param(False, FLAG)

@@ -63,8 +63,14 @@ class TrackingLossMonitor:
         Half-width of the arc-length search around the tracked reference point (m).
     """
 
-    def __init__(self, reference: Reference, cross_track_m: float, heading_rad: float,
-                 time_s: float, window_m: float) -> None:
+    def __init__(
+        self,
+        reference: Reference,
+        cross_track_m: float,
+        heading_rad: float,
+        time_s: float,
+        window_m: float,
+    ) -> None:
         self.reference = reference
         self.cross_track_m = cross_track_m
         self.heading_rad = heading_rad
@@ -91,8 +97,11 @@ class TrackingLossMonitor:
         """Account one step of ``dt_s`` at ``pose``; True while tracking is lost."""
         cross, heading = self.errors(pose, tau_s)
         self.last_cross_track_m = cross
-        if abs(cross) > self.cross_track_m or abs(heading) > self.heading_rad or \
-                not (math.isfinite(cross) and math.isfinite(heading)):
+        if (
+            abs(cross) > self.cross_track_m
+            or abs(heading) > self.heading_rad
+            or not (math.isfinite(cross) and math.isfinite(heading))
+        ):
             self.out_of_bounds_s += dt_s
         else:
             self.out_of_bounds_s = 0.0

@@ -23,13 +23,7 @@ from trackmpc.logs.identify import (
     load_prior,
     prior_to_yaml,
 )
-from trackmpc.logs.mcap_io import (
-    McapLogWriter,
-    MeasurementSource,
-    load_log,
-    read_mcap,
-    write_mcap,
-)
+from trackmpc.logs.mcap_io import McapLogWriter, MeasurementSource, load_log, read_mcap, write_mcap
 from trackmpc.logs.replay import ReplayReport, log_measurements, replay
 
 __all__ = [

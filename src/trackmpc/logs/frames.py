@@ -31,10 +31,15 @@ def quaternion_from_euler(yaw: Any, pitch: Any = 0.0, roll: Any = 0.0) -> np.nda
     """Unit quaternion(s) ``(x, y, z, w)`` of Z-Y-X Euler angles (rad), shape ``(..., 4)``."""
     hy, hp, hr = (0.5 * np.asarray(a, dtype=float) for a in (yaw, pitch, roll))
     cy, sy, cp, sp, cr, sr = np.cos(hy), np.sin(hy), np.cos(hp), np.sin(hp), np.cos(hr), np.sin(hr)
-    return np.stack([sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy,
-                     cr * cp * cy + sr * sp * sy], axis=-1)
+    return np.stack(
+        [
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy,
+        ],
+        axis=-1,
+    )
 
 
 def euler_from_quaternion(q: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

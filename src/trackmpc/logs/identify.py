@@ -195,23 +195,44 @@ class Identification:
 # -- windows -----------------------------------------------------------------------------------
 def _samples(log: RunLog) -> list[SlipSample | None]:
     """One SlipSample per row (None where a value is missing), from the measurement columns."""
-    cols = [log[c] for c in ("meas_t_s", "meas_x_m", "meas_y_m", "meas_theta_rad",
-                             "meas_v_sl_mps", "meas_v_sr_mps", "meas_pitch_rad",
-                             "meas_roll_rad")]
+    cols = [
+        log[c]
+        for c in (
+            "meas_t_s",
+            "meas_x_m",
+            "meas_y_m",
+            "meas_theta_rad",
+            "meas_v_sl_mps",
+            "meas_v_sr_mps",
+            "meas_pitch_rad",
+            "meas_roll_rad",
+        )
+    ]
     out: list[SlipSample | None] = []
     for t, x, y, th, vl, vr, pitch, roll in zip(*cols):
         values = (t, x, y, th, vl, vr, pitch, roll)
         if not all(math.isfinite(float(v)) for v in values):
             out.append(None)
             continue
-        out.append(SlipSample(float(t), np.array([x, y, th], dtype=float),
-                              np.array([vl, vr], dtype=float), float(pitch), float(roll)))
+        out.append(
+            SlipSample(
+                float(t),
+                np.array([x, y, th], dtype=float),
+                np.array([vl, vr], dtype=float),
+                float(pitch),
+                float(roll),
+            )
+        )
     return out
 
 
-def log_windows(log: RunLog, n: int, estimator: LMSlipEstimator,
-                labels: np.ndarray | None = None, require_excitation: bool = True
-                ) -> list[tuple[WindowData, Any]]:
+def log_windows(
+    log: RunLog,
+    n: int,
+    estimator: LMSlipEstimator,
+    labels: np.ndarray | None = None,
+    require_excitation: bool = True,
+) -> list[tuple[WindowData, Any]]:
     """Consecutive windows of ``n`` usable samples, each with its label (None without labels).
 
     A window never spans a missing sample, a time gap the online estimator would restart on, or
@@ -225,8 +246,10 @@ def log_windows(log: RunLog, n: int, estimator: LMSlipEstimator,
     current_label: Any = None
     for i, sample in enumerate(samples):
         label = None if labels is None else labels[i]
-        broken = sample is None or (current and (
-            not 0.0 < sample.t_s - current[-1].t_s <= max_gap or label != current_label))
+        broken = sample is None or (
+            current
+            and (not 0.0 < sample.t_s - current[-1].t_s <= max_gap or label != current_label)
+        )
         if broken:
             current = []
         if sample is None:
@@ -242,26 +265,31 @@ def log_windows(log: RunLog, n: int, estimator: LMSlipEstimator,
 
 
 # -- fitting -----------------------------------------------------------------------------------
-def _stacked(estimator: LMSlipEstimator, windows: Sequence[WindowData], k: np.ndarray
-             ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def _stacked(
+    estimator: LMSlipEstimator, windows: Sequence[WindowData], k: np.ndarray
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
     parts = [estimator.residual_and_jacobian(k, w) for w in windows]
     return [np.asarray(p).ravel() for p, _ in parts], [np.asarray(h) for _, h in parts]
 
 
-def batch_residual(estimator: LMSlipEstimator, windows: Sequence[WindowData], k: np.ndarray
-                   ) -> np.ndarray:
+def batch_residual(
+    estimator: LMSlipEstimator, windows: Sequence[WindowData], k: np.ndarray
+) -> np.ndarray:
     """The stacked residual of all windows at ``k``, shape (sum 3(n_w - 1),)."""
     return np.concatenate(_stacked(estimator, windows, np.asarray(k, dtype=float))[0])
 
 
 def _rms(residual: np.ndarray) -> tuple[float, float]:
     r = residual.reshape(-1, 3)
-    return (float(np.sqrt(np.mean(r[:, 0] ** 2 + r[:, 1] ** 2))),
-            float(np.sqrt(np.mean(r[:, 2] ** 2))))
+    return (
+        float(np.sqrt(np.mean(r[:, 0] ** 2 + r[:, 1] ** 2))),
+        float(np.sqrt(np.mean(r[:, 2] ** 2))),
+    )
 
 
-def _bootstrap(normal: np.ndarray, gradient: np.ndarray, k_hat: np.ndarray,
-               config: IdentifyConfig) -> np.ndarray:
+def _bootstrap(
+    normal: np.ndarray, gradient: np.ndarray, k_hat: np.ndarray, config: IdentifyConfig
+) -> np.ndarray:
     """Linearised block-bootstrap replicates of k (module docstring), shape (B, 6)."""
     rng = np.random.default_rng(np.random.SeedSequence(config.seed))
     n_win = normal.shape[0]
@@ -274,14 +302,19 @@ def _bootstrap(normal: np.ndarray, gradient: np.ndarray, k_hat: np.ndarray,
     return out
 
 
-def fit_windows(estimator: LMSlipEstimator, windows: Sequence[WindowData],
-                config: IdentifyConfig, k0: np.ndarray | None = None) -> SlipFit:
+def fit_windows(
+    estimator: LMSlipEstimator,
+    windows: Sequence[WindowData],
+    config: IdentifyConfig,
+    k0: np.ndarray | None = None,
+) -> SlipFit:
     """Batch least squares of k1..k6 over ``windows`` with error bars (module docstring)."""
     if len(windows) < config.min_windows:
         raise InvalidParameterError(
             f"identify: {len(windows)} usable windows is not allowed: at least "
             f"{config.min_windows} are needed (a longer log, more turning, or "
-            "require_excitation = false)")
+            "require_excitation = false)"
+        )
 
     def fun(k: np.ndarray) -> np.ndarray:
         return batch_residual(estimator, windows, k)
@@ -290,8 +323,9 @@ def fit_windows(estimator: LMSlipEstimator, windows: Sequence[WindowData],
         return np.vstack(_stacked(estimator, windows, k)[1])
 
     start = np.zeros(N_PARAMS) if k0 is None else np.asarray(k0, dtype=float)
-    result = optimize.least_squares(fun, start, jac=jac, method="trf", x_scale="jac",
-                                    xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    result = optimize.least_squares(
+        fun, start, jac=jac, method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12
+    )
     k_hat = result.x
     residuals, jacobians = _stacked(estimator, windows, k_hat)
     r = np.concatenate(residuals)
@@ -317,12 +351,23 @@ def fit_windows(estimator: LMSlipEstimator, windows: Sequence[WindowData],
     z = float(stats.norm.ppf(0.5 + 0.5 * config.confidence))
     rms_pos, rms_head = _rms(r)
     ideal_pos, ideal_head = _rms(fun(np.zeros(N_PARAMS)))
-    return SlipFit(k=k_hat, std=std, ci_low=k_hat - z * std, ci_high=k_hat + z * std,
-                   covariance=cov, jacobian_std=jac_std, bootstrap_std=boot_std,
-                   bootstrap_interval=boot_interval, windows=len(windows), residuals=m,
-                   rms_position_m=rms_pos, rms_heading_rad=rms_head,
-                   ideal_rms_position_m=ideal_pos, ideal_rms_heading_rad=ideal_head,
-                   converged=bool(result.success))
+    return SlipFit(
+        k=k_hat,
+        std=std,
+        ci_low=k_hat - z * std,
+        ci_high=k_hat + z * std,
+        covariance=cov,
+        jacobian_std=jac_std,
+        bootstrap_std=boot_std,
+        bootstrap_interval=boot_interval,
+        windows=len(windows),
+        residuals=m,
+        rms_position_m=rms_pos,
+        rms_heading_rad=rms_head,
+        ideal_rms_position_m=ideal_pos,
+        ideal_rms_heading_rad=ideal_head,
+        converged=bool(result.success),
+    )
 
 
 def _labels(log: RunLog, labels: str | Sequence[Any] | np.ndarray | None) -> np.ndarray | None:
@@ -332,19 +377,25 @@ def _labels(log: RunLog, labels: str | Sequence[Any] | np.ndarray | None) -> np.
         return None
     if isinstance(labels, str):
         if labels not in log.columns:
-            raise InvalidParameterError(f"identify.labels = {labels!r} is not allowed: the log "
-                                        "has no such column")
+            raise InvalidParameterError(
+                f"identify.labels = {labels!r} is not allowed: the log has no such column"
+            )
         labels = log.columns[labels]
     values = np.asarray([str(v) for v in labels], dtype=object)
     if values.shape != (len(log),):
-        raise InvalidParameterError(f"identify.labels has {values.size} entries, which is not "
-                                    f"allowed: it must have one per row ({len(log)})")
+        raise InvalidParameterError(
+            f"identify.labels has {values.size} entries, which is not "
+            f"allowed: it must have one per row ({len(log)})"
+        )
     return values
 
 
-def identify_slip(log: RunLog, config: IdentifyConfig | None = None,
-                  slip_map: SlipMap | None = None,
-                  labels: str | Sequence[Any] | np.ndarray | None = None) -> Identification:
+def identify_slip(
+    log: RunLog,
+    config: IdentifyConfig | None = None,
+    slip_map: SlipMap | None = None,
+    labels: str | Sequence[Any] | np.ndarray | None = None,
+) -> Identification:
     """Fit k1..k6 of Eq. 5 over a whole log, overall and per labelled segment.
 
     Parameters
@@ -366,8 +417,7 @@ def identify_slip(log: RunLog, config: IdentifyConfig | None = None,
     slip_map = slip_map if slip_map is not None else SlipMap()
     estimator = LMSlipEstimator(slip_map, LMConfig(window_samples=config.window_samples))
     values = _labels(log, labels)
-    windows = log_windows(log, config.window_samples, estimator, values,
-                          config.require_excitation)
+    windows = log_windows(log, config.window_samples, estimator, values, config.require_excitation)
     overall = fit_windows(estimator, [w for w, _ in windows], config)
     segments = {}
     if values is not None:
@@ -375,16 +425,20 @@ def identify_slip(log: RunLog, config: IdentifyConfig | None = None,
             own = [w for w, lab in windows if lab == label]
             if len(own) >= config.min_windows:
                 segments[str(label)] = fit_windows(estimator, own, config, overall.k)
-    source: dict[str, Any] = {k: log.metadata[k]
-                              for k in ("scenario", "variant", "seed", "plant", "payload_kg")
-                              if k in log.metadata}
-    return Identification(overall=overall, segments=segments, config=config, slip_map=slip_map,
-                          source=source)
+    source: dict[str, Any] = {
+        k: log.metadata[k]
+        for k in ("scenario", "variant", "seed", "plant", "payload_kg")
+        if k in log.metadata
+    }
+    return Identification(
+        overall=overall, segments=segments, config=config, slip_map=slip_map, source=source
+    )
 
 
 # -- the goodness-of-fit figure ------------------------------------------------------------
-def window_increments(windows: Sequence[WindowData], slip_map: SlipMap, k: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def window_increments(
+    windows: Sequence[WindowData], slip_map: SlipMap, k: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Measured and predicted pose increment over each window, in the start pose's body frame.
 
     Returns two arrays of shape (W, 3): ``[forward (m), left (m), heading change (rad)]``.
@@ -408,10 +462,15 @@ def fit_figure(result: Identification, log: RunLog) -> Any:
     """
     from matplotlib.figure import Figure
 
-    estimator = LMSlipEstimator(result.slip_map,
-                                LMConfig(window_samples=result.config.window_samples))
-    windows = [w for w, _ in log_windows(log, result.config.window_samples, estimator,
-                                         None, result.config.require_excitation)]
+    estimator = LMSlipEstimator(
+        result.slip_map, LMConfig(window_samples=result.config.window_samples)
+    )
+    windows = [
+        w
+        for w, _ in log_windows(
+            log, result.config.window_samples, estimator, None, result.config.require_excitation
+        )
+    ]
     measured, fitted = window_increments(windows, result.slip_map, result.overall.k)
     _, ideal = window_increments(windows, result.slip_map, np.zeros(N_PARAMS))
     fig = Figure(figsize=(11, 3.8), layout="constrained")
@@ -421,17 +480,22 @@ def fit_figure(result: Identification, log: RunLog) -> Any:
         lo = float(min(measured[:, j].min(), fitted[:, j].min(), ideal[:, j].min()))
         hi = float(max(measured[:, j].max(), fitted[:, j].max(), ideal[:, j].max()))
         ax.plot([lo, hi], [lo, hi], color="0.6", lw=1, label="measured = predicted")
-        ax.scatter(measured[:, j], ideal[:, j], s=8, color="tab:red", alpha=0.5,
-                   label="ideal ICR (k = 0)")
-        ax.scatter(measured[:, j], fitted[:, j], s=8, color="tab:blue", alpha=0.7,
-                   label="identified k")
+        ax.scatter(
+            measured[:, j], ideal[:, j], s=8, color="tab:red", alpha=0.5, label="ideal ICR (k = 0)"
+        )
+        ax.scatter(
+            measured[:, j], fitted[:, j], s=8, color="tab:blue", alpha=0.7, label="identified k"
+        )
         ax.set_xlabel(f"measured {titles[j]}")
         ax.set_ylabel("predicted")
     axes[0].legend(loc="upper left", fontsize=8)
     fit = result.overall
-    fig.suptitle(f"Slip identification over {fit.windows} windows of "
-                 f"{result.config.window_samples} samples\nRMS position residual "
-                 f"{100 * fit.rms_position_m:.2f} cm (ideal {100 * fit.ideal_rms_position_m:.2f}"
-                 f" cm), heading {math.degrees(fit.rms_heading_rad):.2f} deg "
-                 f"(ideal {math.degrees(fit.ideal_rms_heading_rad):.2f} deg)", fontsize=10)
+    fig.suptitle(
+        f"Slip identification over {fit.windows} windows of "
+        f"{result.config.window_samples} samples\nRMS position residual "
+        f"{100 * fit.rms_position_m:.2f} cm (ideal {100 * fit.ideal_rms_position_m:.2f}"
+        f" cm), heading {math.degrees(fit.rms_heading_rad):.2f} deg "
+        f"(ideal {math.degrees(fit.ideal_rms_heading_rad):.2f} deg)",
+        fontsize=10,
+    )
     return fig

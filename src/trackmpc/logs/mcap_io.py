@@ -86,8 +86,17 @@ from trackmpc.logs.messages import (
 from trackmpc.logs.msgdefs import message_definition
 from trackmpc.sim.runlog import COLUMNS, RunLog
 
-__all__ = ["MEASUREMENT_FIELDS", "METADATA_NAME", "TOPICS", "McapLogWriter", "MeasurementSource",
-           "load_log", "read_mcap", "step_diagnostics", "write_mcap"]
+__all__ = [
+    "MEASUREMENT_FIELDS",
+    "METADATA_NAME",
+    "TOPICS",
+    "McapLogWriter",
+    "MeasurementSource",
+    "load_log",
+    "read_mcap",
+    "step_diagnostics",
+    "write_mcap",
+]
 
 METADATA_NAME = "trackmpc.run"
 
@@ -107,8 +116,16 @@ _TRUTH_TOPICS = ("/trackmpc/odom/true", "/trackmpc/track_speeds/true")
 
 #: Order of /trackmpc/measurement's data (RunLog column names).
 MEASUREMENT_FIELDS: tuple[str, ...] = (
-    "t_s", "meas_t_s", "meas_x_m", "meas_y_m", "meas_theta_rad", "meas_pitch_rad",
-    "meas_roll_rad", "meas_v_sl_mps", "meas_v_sr_mps")
+    "t_s",
+    "meas_t_s",
+    "meas_x_m",
+    "meas_y_m",
+    "meas_theta_rad",
+    "meas_pitch_rad",
+    "meas_roll_rad",
+    "meas_v_sl_mps",
+    "meas_v_sr_mps",
+)
 _CMD_FIELDS = ("cmd_v_sl_mps", "cmd_v_sr_mps")
 
 _CONTROLLER_STATUS = "trackmpc: controller"
@@ -116,9 +133,25 @@ _REFERENCE_STATUS = "trackmpc: reference"
 _TRUTH_STATUS = "trackmpc: simulator truth"
 _GNSS_STATUS = "trackmpc: gnss"
 _DIAGNOSTIC_KEYS: dict[str, tuple[str, ...]] = {
-    _CONTROLLER_STATUS: ("status", "faults", "solve_ms", "step_ms", "iterations", "slack",
-                         "deadline_missed", "k1", "k2", "k3", "k4", "k5", "k6", "est_yl_m",
-                         "est_yr_m", "est_xc_m", "ctrl_ref_t_s"),
+    _CONTROLLER_STATUS: (
+        "status",
+        "faults",
+        "solve_ms",
+        "step_ms",
+        "iterations",
+        "slack",
+        "deadline_missed",
+        "k1",
+        "k2",
+        "k3",
+        "k4",
+        "k5",
+        "k6",
+        "est_yl_m",
+        "est_yr_m",
+        "est_xc_m",
+        "ctrl_ref_t_s",
+    ),
     _REFERENCE_STATUS: ("ref_t_s", "ref_s_m", "ref_curvature_per_m", "ref_speed_mps"),
     _TRUTH_STATUS: ("true_yl_m", "true_yr_m", "true_xc_m"),
     _GNSS_STATUS: ("meas_fix_quality", "meas_position_sigma_m"),
@@ -146,34 +179,61 @@ def step_diagnostics(ns: int, row: dict[str, Any], with_truth: bool) -> dict[str
     return diagnostic_array(ns, statuses)
 
 
-def _step_messages(row: dict[str, Any], start_ns: int, with_truth: bool
-                   ) -> list[tuple[str, dict[str, Any], int]]:
+def _step_messages(
+    row: dict[str, Any], start_ns: int, with_truth: bool
+) -> list[tuple[str, dict[str, Any], int]]:
     """(topic, message, log time) of one control step."""
     t_ns = ns_from_seconds(row["t_s"], start_ns)
     m_ns = ns_from_seconds(row["meas_t_s"], start_ns) if math.isfinite(row["meas_t_s"]) else t_ns
     out = []
     if with_truth:
-        true_pose = pose(row["true_x_m"], row["true_y_m"], row["true_z_m"],
-                         row["true_theta_rad"], row["true_pitch_rad"], row["true_roll_rad"])
-        out.append(("/trackmpc/odom/true", odometry(t_ns, true_pose, row["true_vx_mps"],
-                                                    row["true_vy_mps"], row["true_omega_radps"])))
-        out.append(("/trackmpc/track_speeds/true",
-                    joint_state(t_ns, row["true_v_sl_mps"], row["true_v_sr_mps"])))
+        true_pose = pose(
+            row["true_x_m"],
+            row["true_y_m"],
+            row["true_z_m"],
+            row["true_theta_rad"],
+            row["true_pitch_rad"],
+            row["true_roll_rad"],
+        )
+        out.append(
+            (
+                "/trackmpc/odom/true",
+                odometry(
+                    t_ns, true_pose, row["true_vx_mps"], row["true_vy_mps"], row["true_omega_radps"]
+                ),
+            )
+        )
+        out.append(
+            (
+                "/trackmpc/track_speeds/true",
+                joint_state(t_ns, row["true_v_sl_mps"], row["true_v_sr_mps"]),
+            )
+        )
     measured = pose(row["meas_x_m"], row["meas_y_m"], 0.0, row["meas_theta_rad"])
     out += [
         ("/trackmpc/odom/measured", odometry(m_ns, measured, 0.0, 0.0, 0.0)),
         ("/trackmpc/imu", imu(m_ns, row["meas_pitch_rad"], row["meas_roll_rad"])),
-        ("/trackmpc/track_speeds", joint_state(m_ns, row["meas_v_sl_mps"],
-                                               row["meas_v_sr_mps"])),
-        ("/trackmpc/cmd", float64_array(("v_sl_mps", "v_sr_mps"),
-                                        [row[c] for c in _CMD_FIELDS])),
-        ("/trackmpc/reference", {"header": header(t_ns, WORLD_FRAME),
-                                 "pose": pose(row["ref_x_m"], row["ref_y_m"], row["ref_z_m"],
-                                              row["ref_theta_rad"], row["ref_pitch_rad"],
-                                              row["ref_roll_rad"])}),
+        ("/trackmpc/track_speeds", joint_state(m_ns, row["meas_v_sl_mps"], row["meas_v_sr_mps"])),
+        ("/trackmpc/cmd", float64_array(("v_sl_mps", "v_sr_mps"), [row[c] for c in _CMD_FIELDS])),
+        (
+            "/trackmpc/reference",
+            {
+                "header": header(t_ns, WORLD_FRAME),
+                "pose": pose(
+                    row["ref_x_m"],
+                    row["ref_y_m"],
+                    row["ref_z_m"],
+                    row["ref_theta_rad"],
+                    row["ref_pitch_rad"],
+                    row["ref_roll_rad"],
+                ),
+            },
+        ),
         ("/trackmpc/diagnostics", step_diagnostics(t_ns, row, with_truth)),
-        ("/trackmpc/measurement", float64_array(MEASUREMENT_FIELDS,
-                                                [float(row[c]) for c in MEASUREMENT_FIELDS])),
+        (
+            "/trackmpc/measurement",
+            float64_array(MEASUREMENT_FIELDS, [float(row[c]) for c in MEASUREMENT_FIELDS]),
+        ),
     ]
     return [(topic, msg, t_ns) for topic, msg in out]
 
@@ -199,10 +259,15 @@ class McapLogWriter:
     def __init__(self, path: str | Path, *, with_truth: bool, start_time_ns: int = 0) -> None:
         from mcap_ros2.writer import Writer
 
-        if isinstance(start_time_ns, bool) or not isinstance(start_time_ns, (int, np.integer)) \
-                or start_time_ns < 0:
-            raise InvalidParameterError(f"write_mcap.start_time_ns = {start_time_ns!r} is not "
-                                        "allowed: it must be an integer >= 0")
+        if (
+            isinstance(start_time_ns, bool)
+            or not isinstance(start_time_ns, (int, np.integer))
+            or start_time_ns < 0
+        ):
+            raise InvalidParameterError(
+                f"write_mcap.start_time_ns = {start_time_ns!r} is not "
+                "allowed: it must be an integer >= 0"
+            )
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.start_time_ns = int(start_time_ns)
@@ -215,23 +280,36 @@ class McapLogWriter:
         for topic, type_name in TOPICS.items():
             if (self.with_truth or topic not in _TRUTH_TOPICS) and type_name not in self._schemas:
                 self._schemas[type_name] = self._writer.register_msgdef(
-                    type_name, message_definition(type_name))
+                    type_name, message_definition(type_name)
+                )
 
     def write_row(self, row: dict[str, Any]) -> None:
         """Write the messages of one control step (a RunLog row: every column, plain scalars)."""
         row = {name: _python(value) for name, value in row.items()}
         for topic, message, ns in _step_messages(row, self.start_time_ns, self.with_truth):
-            self._writer.write_message(topic, self._schemas[TOPICS[topic]], message, log_time=ns,
-                                       publish_time=ns, sequence=self.steps)
+            self._writer.write_message(
+                topic,
+                self._schemas[TOPICS[topic]],
+                message,
+                log_time=ns,
+                publish_time=ns,
+                sequence=self.steps,
+            )
         self.steps += 1
 
     def close(self, metadata: dict[str, Any]) -> Path:
         """Add the run metadata (the ``trackmpc.run`` record), finish the file, rename it."""
-        self._writer.add_metadata(METADATA_NAME, {
-            "json": json.dumps(metadata, default=str),
-            "start_time_ns": str(self.start_time_ns),
-            **{k: str(metadata.get(k, "")) for k in ("scenario", "variant", "seed",
-                                                      "trackmpc_version")}})
+        self._writer.add_metadata(
+            METADATA_NAME,
+            {
+                "json": json.dumps(metadata, default=str),
+                "start_time_ns": str(self.start_time_ns),
+                **{
+                    k: str(metadata.get(k, ""))
+                    for k in ("scenario", "variant", "seed", "trackmpc_version")
+                },
+            },
+        )
         self._writer.finish()
         self._file.flush()
         os.fsync(self._file.fileno())
@@ -261,8 +339,9 @@ def write_mcap(log: RunLog, path: str | Path, start_time_ns: int = 0) -> Path:
     Path
         ``path``.
     """
-    writer = McapLogWriter(path, with_truth=bool(np.any(np.isfinite(log["true_x_m"]))),
-                           start_time_ns=start_time_ns)
+    writer = McapLogWriter(
+        path, with_truth=bool(np.any(np.isfinite(log["true_x_m"]))), start_time_ns=start_time_ns
+    )
     try:
         columns = {name: log[name] for name in COLUMNS}
         for i in range(len(log)):
@@ -299,8 +378,9 @@ def _empty_columns(n: int) -> dict[str, np.ndarray]:
     return cols
 
 
-def _fill_typed_measurements(cols: dict[str, np.ndarray], rows: dict[str, list], start_ns: int
-                             ) -> None:
+def _fill_typed_measurements(
+    cols: dict[str, np.ndarray], rows: dict[str, list], start_ns: int
+) -> None:
     for i, msg in rows.get("/trackmpc/odom/measured", []):
         x, y, _, yaw, _, _ = pose_of(msg.pose.pose)
         cols["meas_x_m"][i], cols["meas_y_m"][i], cols["meas_theta_rad"][i] = x, y, yaw
@@ -308,8 +388,9 @@ def _fill_typed_measurements(cols: dict[str, np.ndarray], rows: dict[str, list],
         cols["meas_t_s"][i] = (stamp_ns(msg) - start_ns) * 1e-9
     for i, msg in rows.get("/trackmpc/imu", []):
         q = msg.orientation  # the log's IMU carries roll and pitch (no REP 145 flag to honour)
-        _, cols["meas_pitch_rad"][i], cols["meas_roll_rad"][i] = \
-            euler_from_quaternion([q.x, q.y, q.z, q.w])
+        _, cols["meas_pitch_rad"][i], cols["meas_roll_rad"][i] = euler_from_quaternion(
+            [q.x, q.y, q.z, q.w]
+        )
     for i, msg in rows.get("/trackmpc/track_speeds", []):
         cols["meas_v_sl_mps"][i], cols["meas_v_sr_mps"][i] = joint_speeds(msg)
 
@@ -318,8 +399,14 @@ def _fill_truth(cols: dict[str, np.ndarray], rows: dict[str, list]) -> None:
     yaw = np.full(len(cols["t_s"]), np.nan)
     for i, msg in rows.get("/trackmpc/odom/true", []):
         tw = msg.twist.twist
-        (cols["true_x_m"][i], cols["true_y_m"][i], cols["true_z_m"][i], yaw[i],
-         cols["true_pitch_rad"][i], cols["true_roll_rad"][i]) = pose_of(msg.pose.pose)
+        (
+            cols["true_x_m"][i],
+            cols["true_y_m"][i],
+            cols["true_z_m"][i],
+            yaw[i],
+            cols["true_pitch_rad"][i],
+            cols["true_roll_rad"][i],
+        ) = pose_of(msg.pose.pose)
         cols["true_vx_mps"][i], cols["true_vy_mps"][i] = tw.linear.x, tw.linear.y
         cols["true_omega_radps"][i] = tw.angular.z
     finite = np.isfinite(yaw)
@@ -331,8 +418,14 @@ def _fill_truth(cols: dict[str, np.ndarray], rows: dict[str, list]) -> None:
 
 def _fill_reference(cols: dict[str, np.ndarray], rows: dict[str, list]) -> None:
     for i, msg in rows.get("/trackmpc/reference", []):
-        (cols["ref_x_m"][i], cols["ref_y_m"][i], cols["ref_z_m"][i], cols["ref_theta_rad"][i],
-         cols["ref_pitch_rad"][i], cols["ref_roll_rad"][i]) = pose_of(msg.pose)
+        (
+            cols["ref_x_m"][i],
+            cols["ref_y_m"][i],
+            cols["ref_z_m"][i],
+            cols["ref_theta_rad"][i],
+            cols["ref_pitch_rad"][i],
+            cols["ref_roll_rad"][i],
+        ) = pose_of(msg.pose)
 
 
 def _fill_diagnostics(cols: dict[str, np.ndarray], rows: dict[str, list]) -> None:
@@ -360,8 +453,9 @@ def _read_messages(path: Path) -> tuple[dict[str, Any], dict[str, list[tuple[int
     return record, by_topic
 
 
-def read_mcap(path: str | Path, measurement_source: MeasurementSource | str =
-              MeasurementSource.AUTO) -> RunLog:
+def read_mcap(
+    path: str | Path, measurement_source: MeasurementSource | str = MeasurementSource.AUTO
+) -> RunLog:
     """Read an MCAP file written by :func:`write_mcap` (or by the trackmpc node) into a RunLog.
 
     Parameters
@@ -382,16 +476,22 @@ def read_mcap(path: str | Path, measurement_source: MeasurementSource | str =
         source = MeasurementSource(measurement_source)
     except ValueError:
         allowed = ", ".join(m.value for m in MeasurementSource)
-        raise InvalidParameterError(f"read_mcap.measurement_source = {measurement_source!r} is "
-                                    f"not allowed: choose one of {allowed}") from None
+        raise InvalidParameterError(
+            f"read_mcap.measurement_source = {measurement_source!r} is "
+            f"not allowed: choose one of {allowed}"
+        ) from None
     record, by_topic = _read_messages(path)
     steps = sorted({ns for ns, _ in by_topic.get("/trackmpc/cmd", [])})
     if not steps:
-        raise InvalidParameterError(f"MCAP file {path} is not allowed: it has no /trackmpc/cmd "
-                                    "messages, so it is not a trackmpc log")
+        raise InvalidParameterError(
+            f"MCAP file {path} is not allowed: it has no /trackmpc/cmd "
+            "messages, so it is not a trackmpc log"
+        )
     index = {ns: i for i, ns in enumerate(steps)}
-    rows = {topic: [(index[ns], msg) for ns, msg in messages if ns in index]
-            for topic, messages in by_topic.items()}
+    rows = {
+        topic: [(index[ns], msg) for ns, msg in messages if ns in index]
+        for topic, messages in by_topic.items()
+    }
     start_ns = int(record.get("start_time_ns", "0"))
     cols = _empty_columns(len(steps))
     cols["t_s"] = (np.array(steps, dtype=np.int64) - start_ns) * 1e-9
@@ -399,8 +499,10 @@ def read_mcap(path: str | Path, measurement_source: MeasurementSource | str =
         cols["cmd_v_sl_mps"][i], cols["cmd_v_sr_mps"][i] = msg.data[0], msg.data[1]
     raw = rows.get("/trackmpc/measurement", [])
     if source is MeasurementSource.RAW and not raw:
-        raise InvalidParameterError(f"MCAP file {path} is not allowed with measurement_source "
-                                    "'raw': it has no /trackmpc/measurement messages")
+        raise InvalidParameterError(
+            f"MCAP file {path} is not allowed with measurement_source "
+            "'raw': it has no /trackmpc/measurement messages"
+        )
     if raw and source is not MeasurementSource.TYPED:
         for i, msg in raw:
             for name, value in zip(MEASUREMENT_FIELDS, msg.data):

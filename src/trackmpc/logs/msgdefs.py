@@ -34,8 +34,14 @@ from pathlib import Path
 
 from trackmpc.errors import InvalidParameterError
 
-__all__ = ["EMBEDDED_FILE", "SEPARATOR", "embedded_definitions", "installed_definition",
-           "message_definition", "message_dependencies"]
+__all__ = [
+    "EMBEDDED_FILE",
+    "SEPARATOR",
+    "embedded_definitions",
+    "installed_definition",
+    "message_definition",
+    "message_dependencies",
+]
 
 #: Line between the sections of a concatenated definition.
 SEPARATOR = "=" * 80
@@ -43,10 +49,25 @@ SEPARATOR = "=" * 80
 #: File name of the embedded definitions inside this package.
 EMBEDDED_FILE = "ros2_jazzy_msgs.txt"
 
-_PRIMITIVES = frozenset({
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string", "wstring",
-})
+_PRIMITIVES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    }
+)
 
 
 def _split_type(name: str) -> tuple[str, str]:
@@ -57,8 +78,8 @@ def _split_type(name: str) -> tuple[str, str]:
     if len(parts) == 2:
         return parts[0], parts[1]
     raise InvalidParameterError(
-        f"message type = {name!r} is not allowed: it must be 'package/Type' or "
-        "'package/msg/Type'")
+        f"message type = {name!r} is not allowed: it must be 'package/Type' or 'package/msg/Type'"
+    )
 
 
 def _field_types(text: str, package: str) -> list[str]:
@@ -114,7 +135,8 @@ def _definition_text(type_name: str) -> str:
     if text is None:
         raise InvalidParameterError(
             f"message type = {type_name!r} is not allowed: its definition is neither installed "
-            f"nor in {EMBEDDED_FILE}")
+            f"nor in {EMBEDDED_FILE}"
+        )
     return text
 
 

@@ -29,15 +29,20 @@ PRIOR_FORMAT = "trackmpc-slip-prior/1"
 
 def _fit_dict(fit: SlipFit) -> dict[str, Any]:
     return {
-        "k": [float(v) for v in fit.k], "std": [float(v) for v in fit.std],
-        "ci_low": [float(v) for v in fit.ci_low], "ci_high": [float(v) for v in fit.ci_high],
+        "k": [float(v) for v in fit.k],
+        "std": [float(v) for v in fit.std],
+        "ci_low": [float(v) for v in fit.ci_low],
+        "ci_high": [float(v) for v in fit.ci_high],
         "covariance": [[float(v) for v in row] for row in fit.covariance],
         "jacobian_std": [float(v) for v in fit.jacobian_std],
         "bootstrap_std": [float(v) for v in fit.bootstrap_std],
-        "windows": fit.windows, "residuals": fit.residuals,
-        "rms_position_m": fit.rms_position_m, "rms_heading_rad": fit.rms_heading_rad,
+        "windows": fit.windows,
+        "residuals": fit.residuals,
+        "rms_position_m": fit.rms_position_m,
+        "rms_heading_rad": fit.rms_heading_rad,
         "ideal_rms_position_m": fit.ideal_rms_position_m,
-        "ideal_rms_heading_rad": fit.ideal_rms_heading_rad, "converged": fit.converged,
+        "ideal_rms_heading_rad": fit.ideal_rms_heading_rad,
+        "converged": fit.converged,
     }
 
 
@@ -53,10 +58,13 @@ def prior_to_yaml(result: Identification, path: str | Path | None = None) -> str
         "format": PRIOR_FORMAT,
         "k": [float(v) for v in result.overall.k],
         "std": [float(v) for v in result.overall.std],
-        "confidence": cfg.confidence, "error_bars": cfg.error_bars.value,
+        "confidence": cfg.confidence,
+        "error_bars": cfg.error_bars.value,
         "window_samples": cfg.window_samples,
-        "slip_map": {"track_gauge_m": result.slip_map.track_gauge_m,
-                     "contact_length_m": result.slip_map.contact_length_m},
+        "slip_map": {
+            "track_gauge_m": result.slip_map.track_gauge_m,
+            "contact_length_m": result.slip_map.contact_length_m,
+        },
         "source": dict(result.source),
         "fit": _fit_dict(result.overall),
         "segments": {label: _fit_dict(fit) for label, fit in result.segments.items()},
@@ -83,21 +91,25 @@ def load_prior(source: str | Path) -> SlipPrior:
     doc = yaml.safe_load(text)
     found = doc.get("format") if isinstance(doc, dict) else doc
     if found != PRIOR_FORMAT:
-        raise InvalidParameterError(f"slip prior format = {found!r} is not allowed: it must be "
-                                    f"{PRIOR_FORMAT!r}")
+        raise InvalidParameterError(
+            f"slip prior format = {found!r} is not allowed: it must be {PRIOR_FORMAT!r}"
+        )
 
     def vec(values: Any, name: str) -> np.ndarray:
         arr = np.asarray(values, dtype=float)
         if arr.shape != (N_PARAMS,) or not np.all(np.isfinite(arr)):
-            raise InvalidParameterError(f"slip prior {name} = {values!r} is not allowed: it "
-                                        "must be 6 finite numbers")
+            raise InvalidParameterError(
+                f"slip prior {name} = {values!r} is not allowed: it must be 6 finite numbers"
+            )
         return arr
 
-    segments = {str(label): (vec(fit["k"], f"segments.{label}.k"),
-                             vec(fit["std"], f"segments.{label}.std"))
-                for label, fit in (doc.get("segments") or {}).items()}
-    return SlipPrior(k=vec(doc["k"], "k"), std=vec(doc["std"], "std"), segments=segments,
-                     document=doc)
+    segments = {
+        str(label): (vec(fit["k"], f"segments.{label}.k"), vec(fit["std"], f"segments.{label}.std"))
+        for label, fit in (doc.get("segments") or {}).items()
+    }
+    return SlipPrior(
+        k=vec(doc["k"], "k"), std=vec(doc["std"], "std"), segments=segments, document=doc
+    )
 
 
 def apply_prior(controller: Any, prior: SlipPrior, segment: str | None = None) -> bool:
@@ -130,7 +142,8 @@ def apply_prior(controller: Any, prior: SlipPrior, segment: str | None = None) -
     else:
         raise InvalidParameterError(
             f"slip prior segment = {segment!r} is not allowed: the prior has "
-            f"{', '.join(sorted(prior.segments)) or 'no segments'}")
+            f"{', '.join(sorted(prior.segments)) or 'no segments'}"
+        )
     estimator = getattr(controller, "estimator", None)
     if not isinstance(estimator, LMSlipEstimator):
         return False

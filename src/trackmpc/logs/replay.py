@@ -33,17 +33,27 @@ from trackmpc.sim.runlog import RunLog
 __all__ = ["ReplayReport", "log_measurements", "replay", "setup_from_log"]
 
 _MEASUREMENT_COLUMNS = {
-    "t_s": "meas_t_s", "x_m": "meas_x_m", "y_m": "meas_y_m", "theta_rad": "meas_theta_rad",
-    "pitch_rad": "meas_pitch_rad", "roll_rad": "meas_roll_rad", "v_sl_mps": "meas_v_sl_mps",
-    "v_sr_mps": "meas_v_sr_mps"}
+    "t_s": "meas_t_s",
+    "x_m": "meas_x_m",
+    "y_m": "meas_y_m",
+    "theta_rad": "meas_theta_rad",
+    "pitch_rad": "meas_pitch_rad",
+    "roll_rad": "meas_roll_rad",
+    "v_sl_mps": "meas_v_sl_mps",
+    "v_sr_mps": "meas_v_sr_mps",
+}
 
 
 def log_measurements(log: RunLog) -> list[Measurement]:
     """The Measurement of every row (``meas_*`` columns; z is not logged: NaN)."""
     cols = {field_name: log[column] for field_name, column in _MEASUREMENT_COLUMNS.items()}
     quality = _fix_qualities(log)
-    return [Measurement(**{name: float(values[i]) for name, values in cols.items()},
-                        fix_quality=quality[i]) for i in range(len(log))]
+    return [
+        Measurement(
+            **{name: float(values[i]) for name, values in cols.items()}, fix_quality=quality[i]
+        )
+        for i in range(len(log))
+    ]
 
 
 def _fix_qualities(log: RunLog) -> list[FixQuality]:
@@ -76,12 +86,14 @@ def setup_from_log(log: RunLog) -> SimulationSetup:
     if not isinstance(spec, dict):
         raise InvalidParameterError(
             "replay log is not allowed without metadata['spec'] (the scenario it was recorded "
-            "with): pass the controller to replay() instead")
+            "with): pass the controller to replay() instead"
+        )
     try:
         scenario = Scenario.model_validate(spec)
     except ValidationError as exc:
-        raise ScenarioError(f"the log's scenario specification is not valid any more: {exc}"
-                            ) from None
+        raise ScenarioError(
+            f"the log's scenario specification is not valid any more: {exc}"
+        ) from None
     return build(scenario)
 
 
@@ -139,23 +151,27 @@ class ReplayReport:
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary: max/RMS/mean |difference| per track, divergence, status."""
         absdiff = np.abs(self.difference)
-        out: dict[str, Any] = {"steps": int(self.t_s.size), "identical": self.identical,
-                               "controller": self.controller_name,
-                               "tolerance_mps": self.tolerance_mps,
-                               "first_divergence_step": self.first_divergence,
-                               "first_divergence_t_s": self.first_divergence_t_s,
-                               "diverging_steps": int(np.sum(np.any(absdiff > self.tolerance_mps,
-                                                                    axis=1))),
-                               "status_mismatches": int(np.sum(self.recorded_status
-                                                               != self.replayed_status)),
-                               "timing_dependent_steps": int(self.timing_dependent_steps.size),
-                               "max_abs_k_difference_m": float(np.max(np.abs(self.k_difference))
-                                                               if self.k_difference.size else 0),
-                               "notes": list(self.notes)}
+        out: dict[str, Any] = {
+            "steps": int(self.t_s.size),
+            "identical": self.identical,
+            "controller": self.controller_name,
+            "tolerance_mps": self.tolerance_mps,
+            "first_divergence_step": self.first_divergence,
+            "first_divergence_t_s": self.first_divergence_t_s,
+            "diverging_steps": int(np.sum(np.any(absdiff > self.tolerance_mps, axis=1))),
+            "status_mismatches": int(np.sum(self.recorded_status != self.replayed_status)),
+            "timing_dependent_steps": int(self.timing_dependent_steps.size),
+            "max_abs_k_difference_m": float(
+                np.max(np.abs(self.k_difference)) if self.k_difference.size else 0
+            ),
+            "notes": list(self.notes),
+        }
         for j, track in enumerate(("left", "right")):
-            out[f"{track}_mps"] = {"max": float(absdiff[:, j].max()),
-                                   "rms": float(np.sqrt(np.mean(self.difference[:, j] ** 2))),
-                                   "mean": float(self.difference[:, j].mean())}
+            out[f"{track}_mps"] = {
+                "max": float(absdiff[:, j].max()),
+                "rms": float(np.sqrt(np.mean(self.difference[:, j] ** 2))),
+                "mean": float(self.difference[:, j].mean()),
+            }
         return out
 
 
@@ -181,10 +197,15 @@ def replay(log: RunLog, controller: Any = None, tolerance_mps: float = 0.0) -> R
     """
     from trackmpc.run import make_controller
 
-    if not (isinstance(tolerance_mps, (int, float)) and math.isfinite(tolerance_mps)
-            and tolerance_mps >= 0):
-        raise InvalidParameterError(f"replay.tolerance_mps = {tolerance_mps!r} is not allowed: "
-                                    "it must be a finite number >= 0")
+    if not (
+        isinstance(tolerance_mps, (int, float))
+        and math.isfinite(tolerance_mps)
+        and tolerance_mps >= 0
+    ):
+        raise InvalidParameterError(
+            f"replay.tolerance_mps = {tolerance_mps!r} is not allowed: "
+            "it must be a finite number >= 0"
+        )
     setup = setup_from_log(log)
     recorded_name = str(log.metadata.get("variant", "")) or None
     built = make_controller(setup, controller if controller is not None else recorded_name)
@@ -192,21 +213,29 @@ def replay(log: RunLog, controller: Any = None, tolerance_mps: float = 0.0) -> R
     return _report(log, commands, str(built.name), float(tolerance_mps), [])
 
 
-def _report(log: RunLog, commands: list[Command], name: str, tolerance: float,
-            notes: list[str]) -> ReplayReport:
+def _report(
+    log: RunLog, commands: list[Command], name: str, tolerance: float, notes: list[str]
+) -> ReplayReport:
     recorded = np.stack([log["cmd_v_sl_mps"], log["cmd_v_sr_mps"]], axis=1)
     replayed = np.array([c.u for c in commands]).reshape(-1, 2)
     difference = replayed - recorded
     k_recorded = np.stack([log[f"k{i}"] for i in range(1, 7)], axis=1)
     k_difference = np.array([c.slip_k for c in commands]).reshape(-1, 6) - k_recorded
     diverging = np.flatnonzero(np.any(np.abs(difference) > tolerance, axis=1))
-    missed = np.asarray(log["deadline_missed"], dtype=bool) | \
-        np.array([c.deadline_missed for c in commands], dtype=bool)
+    missed = np.asarray(log["deadline_missed"], dtype=bool) | np.array(
+        [c.deadline_missed for c in commands], dtype=bool
+    )
     return ReplayReport(
-        t_s=np.asarray(log["t_s"], dtype=float), recorded=recorded, replayed=replayed,
-        difference=difference, k_difference=k_difference,
+        t_s=np.asarray(log["t_s"], dtype=float),
+        recorded=recorded,
+        replayed=replayed,
+        difference=difference,
+        k_difference=k_difference,
         recorded_status=np.asarray(log["status"], dtype=object),
         replayed_status=np.array([c.status.value for c in commands], dtype=object),
         tolerance_mps=tolerance,
         first_divergence=int(diverging[0]) if diverging.size else None,
-        timing_dependent_steps=np.flatnonzero(missed), controller_name=name, notes=notes)
+        timing_dependent_steps=np.flatnonzero(missed),
+        controller_name=name,
+        notes=notes,
+    )

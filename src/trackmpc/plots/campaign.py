@@ -19,17 +19,31 @@ from matplotlib.figure import Figure
 
 __all__ = ["campaign_distribution_figure", "campaign_distribution_png", "indicator_label"]
 
-_QUANTITIES = {"tracking_cm": "tracking deviation (cm)", "lateral_cm": "lateral deviation (cm)",
-               "longitudinal_cm": "longitudinal deviation (cm)",
-               "heading_rad": "heading deviation (rad)", "solve_ms": "OCP solve time (ms)",
-               "step_ms": "controller step time (ms)"}
-_STATISTICS = {"mean": "Mean", "std": "Standard deviation of the", "max": "Maximum",
-               "rms": "RMS", "p99": "99th-percentile", "median": "Median"}
-_COUNTS = {"deadline_misses": "Deadline misses (steps)",
-           "slack_activations": "Slack activations (steps)",
-           "constraint_violations": "Constraint violations (steps)",
-           "smoothness_mps": "Mean command change per step (m/s)", "steps": "Control steps",
-           "wall_s": "Wall time of the run (s)", "cpu_s": "CPU time of the run (s)"}
+_QUANTITIES = {
+    "tracking_cm": "tracking deviation (cm)",
+    "lateral_cm": "lateral deviation (cm)",
+    "longitudinal_cm": "longitudinal deviation (cm)",
+    "heading_rad": "heading deviation (rad)",
+    "solve_ms": "OCP solve time (ms)",
+    "step_ms": "controller step time (ms)",
+}
+_STATISTICS = {
+    "mean": "Mean",
+    "std": "Standard deviation of the",
+    "max": "Maximum",
+    "rms": "RMS",
+    "p99": "99th-percentile",
+    "median": "Median",
+}
+_COUNTS = {
+    "deadline_misses": "Deadline misses (steps)",
+    "slack_activations": "Slack activations (steps)",
+    "constraint_violations": "Constraint violations (steps)",
+    "smoothness_mps": "Mean command change per step (m/s)",
+    "steps": "Control steps",
+    "wall_s": "Wall time of the run (s)",
+    "cpu_s": "CPU time of the run (s)",
+}
 
 
 def indicator_label(column: str) -> str:
@@ -42,8 +56,9 @@ def indicator_label(column: str) -> str:
     return column
 
 
-def campaign_distribution_png(df: pd.DataFrame, grid: Sequence[str], variants: Sequence[str],
-                              indicator: str, title: str) -> bytes:
+def campaign_distribution_png(
+    df: pd.DataFrame, grid: Sequence[str], variants: Sequence[str], indicator: str, title: str
+) -> bytes:
     """:func:`campaign_distribution_figure` as PNG bytes."""
     fig = campaign_distribution_figure(df, grid, variants, indicator, title)
     buf = io.BytesIO()
@@ -51,8 +66,9 @@ def campaign_distribution_png(df: pd.DataFrame, grid: Sequence[str], variants: S
     return buf.getvalue()
 
 
-def campaign_distribution_figure(df: pd.DataFrame, grid: Sequence[str],
-                                 variants: Sequence[str], indicator: str, title: str) -> Figure:
+def campaign_distribution_figure(
+    df: pd.DataFrame, grid: Sequence[str], variants: Sequence[str], indicator: str, title: str
+) -> Figure:
     """Box + strip plot of ``indicator`` per variant, one panel per grid point.
 
     ``df`` holds the rows of one scenario (the results table's columns); with two grid keys the
@@ -68,9 +84,14 @@ def campaign_distribution_figure(df: pd.DataFrame, grid: Sequence[str],
         ncols = min(len(combos), max(1, math.ceil(math.sqrt(len(combos)))))
         nrows = math.ceil(len(combos) / ncols)
         cells = [(combo, dict(zip(grid, combo))) for combo in combos]
-    fig = Figure(figsize=(1.0 + max(3.0, 0.6 * len(variants)) * ncols,
-                          0.8 + (2.8 + 0.2 * len(grid)) * nrows),
-                 dpi=110, layout="constrained")
+    fig = Figure(
+        figsize=(
+            1.0 + max(3.0, 0.6 * len(variants)) * ncols,
+            0.8 + (2.8 + 0.2 * len(grid)) * nrows,
+        ),
+        dpi=110,
+        layout="constrained",
+    )
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False, sharey="row" if len(grid) <= 2 else False)
     jitter = np.random.default_rng(0)
@@ -81,22 +102,36 @@ def campaign_distribution_figure(df: pd.DataFrame, grid: Sequence[str],
             sel &= (df[k] == v).to_numpy()
         data = []
         for variant in variants:
-            v = pd.to_numeric(df.loc[sel & (df["variant"] == variant).to_numpy(), indicator],
-                              errors="coerce").to_numpy(dtype=float)
+            v = pd.to_numeric(
+                df.loc[sel & (df["variant"] == variant).to_numpy(), indicator], errors="coerce"
+            ).to_numpy(dtype=float)
             data.append(v[np.isfinite(v)])
         pos = np.arange(1, len(variants) + 1)
         nonempty = [j for j, d in enumerate(data) if d.size]
         if nonempty:
-            ax.boxplot([data[j] for j in nonempty], positions=pos[nonempty], widths=0.6,
-                       showfliers=False, medianprops={"color": "black"})
+            ax.boxplot(
+                [data[j] for j in nonempty],
+                positions=pos[nonempty],
+                widths=0.6,
+                showfliers=False,
+                medianprops={"color": "black"},
+            )
         for j, d in enumerate(data):
-            ax.scatter(pos[j] + jitter.uniform(-0.18, 0.18, d.size), d, s=9, alpha=0.55,
-                       color=f"C{j % 10}", zorder=3)
+            ax.scatter(
+                pos[j] + jitter.uniform(-0.18, 0.18, d.size),
+                d,
+                s=9,
+                alpha=0.55,
+                color=f"C{j % 10}",
+                zorder=3,
+            )
         ax.set_xticks(pos)
         ax.set_xticklabels(variants, rotation=35, ha="right", fontsize=8)
         ax.set_xlim(0.4, len(variants) + 0.6)
-        ax.set_title("\n".join(f"{k.rsplit('.', 1)[-1]} = {v}" for k, v in where.items())
-                     or "all runs", fontsize=9)
+        ax.set_title(
+            "\n".join(f"{k.rsplit('.', 1)[-1]} = {v}" for k, v in where.items()) or "all runs",
+            fontsize=9,
+        )
         ax.grid(True, axis="y", alpha=0.3)
         if i % ncols == 0:
             ax.set_ylabel(indicator_label(indicator), fontsize=9)

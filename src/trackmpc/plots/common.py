@@ -58,13 +58,27 @@ VARIANT_COLORS: dict[str, str] = {
     "feedforward-only": "#E69F00",  # orange
 }
 #: Colours handed out, in order, to variants not in :data:`VARIANT_COLORS`.
-_EXTRA_COLORS = ("#56B4E9", "#882255", "#117733", "#999933", "#44AA99", "#AA4499", "#332288",
-                 "#661100", "#6699CC", "#888888")
+_EXTRA_COLORS = (
+    "#56B4E9",
+    "#882255",
+    "#117733",
+    "#999933",
+    "#44AA99",
+    "#AA4499",
+    "#332288",
+    "#661100",
+    "#6699CC",
+    "#888888",
+)
 _LABELS = {"conventional": "Conventional NMPC", "improved": "Improved NMPC"}
 
 #: Line style of the reference in every figure.
-REFERENCE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.3,
-                                   "label": "Reference"}
+REFERENCE_STYLE: dict[str, Any] = {
+    "color": "black",
+    "linestyle": "--",
+    "linewidth": 1.3,
+    "label": "Reference",
+}
 _LIMIT_STYLE: dict[str, Any] = {"color": "0.35", "linestyle": ":", "linewidth": 1.3}
 _LINE_WIDTH = 1.4
 _START_COLOUR = "#009E73"
@@ -75,6 +89,7 @@ _MAX_EQUAL_ASPECT_RATIO = 4.0
 
 
 # ------------------------------------------------------------------------------- colours, labels
+
 
 def variant_color(name: str, taken: Iterable[str] = ()) -> str:
     """Colour of controller variant ``name``.
@@ -107,6 +122,7 @@ def _colours(names: Sequence[str]) -> dict[str, str]:
 
 # ------------------------------------------------------------------------------- files
 
+
 def _resolve_path(path: str | Path, fmt: str | None) -> tuple[Path, str]:
     """The file to write and its format, from ``fmt`` or the path's suffix."""
     path = Path(path)
@@ -117,16 +133,19 @@ def _resolve_path(path: str | Path, fmt: str | None) -> tuple[Path, str]:
         if fmt_l not in ALLOWED_FORMATS:
             raise ValueError(f"figure format {fmt!r} is not allowed: choose {allowed}")
         if suffix in ALLOWED_FORMATS and suffix != fmt_l:
-            raise ValueError(f"figure path {str(path)!r} ends in .{suffix} but fmt={fmt!r}: "
-                             f"give a matching suffix ({allowed}) or no suffix")
+            raise ValueError(
+                f"figure path {str(path)!r} ends in .{suffix} but fmt={fmt!r}: "
+                f"give a matching suffix ({allowed}) or no suffix"
+            )
         if suffix != fmt_l:
             path = path.with_name(path.name + f".{fmt_l}")
         return path, fmt_l
     if not suffix:
         return path.with_name(path.name + ".png"), "png"
     if suffix not in ALLOWED_FORMATS:
-        raise ValueError(f"figure format {suffix!r} (from {str(path)!r}) is not allowed: "
-                         f"choose {allowed}")
+        raise ValueError(
+            f"figure format {suffix!r} (from {str(path)!r}) is not allowed: choose {allowed}"
+        )
     return path, suffix
 
 
@@ -145,8 +164,9 @@ def _save(fig: Figure, path: Path, fmt: str, dpi: float) -> Path:
     return path
 
 
-def save_figure(fig: Figure, path: str | Path, *, fmt: str | None = None,
-                dpi: float = DEFAULT_DPI) -> Path:
+def save_figure(
+    fig: Figure, path: str | Path, *, fmt: str | None = None, dpi: float = DEFAULT_DPI
+) -> Path:
     """Render ``fig`` in memory and write it atomically; returns the path written.
 
     The format is ``fmt`` or the path's suffix (``.png`` or ``.svg``; none means PNG and the
@@ -157,6 +177,7 @@ def save_figure(fig: Figure, path: str | Path, *, fmt: str | None = None,
 
 
 # ------------------------------------------------------------------------------- helpers
+
 
 def _check_logs(logs: Mapping[str, RunLog]) -> dict[str, RunLog]:
     if not isinstance(logs, Mapping) or not logs:
@@ -197,8 +218,7 @@ def _panel(ax: Axes, letter: str, title: str) -> None:
     ax.grid(True, linewidth=0.5, alpha=0.4)
 
 
-def _xy_axes(ax: Axes, xy: np.ndarray, adjustable: Literal["box", "datalim"] = "datalim"
-             ) -> None:
+def _xy_axes(ax: Axes, xy: np.ndarray, adjustable: Literal["box", "datalim"] = "datalim") -> None:
     """Equal axes for a compact path; unequal (and said so) for a long thin one."""
     span = np.ptp(xy, axis=0) if len(xy) else np.zeros(2)
     lo, hi = float(np.min(span)), float(np.max(span))
@@ -216,21 +236,29 @@ def _start_marker(ax: Axes, reference: Reference) -> None:
     c, s = math.cos(reference.theta_rad[0]), math.sin(reference.theta_rad[0])
     ox, oy = 7 * s, -7 * c  # right of the initial heading, clear of the path
     ax.plot(x0, y0, marker="o", color="black", markersize=6, linestyle="none", zorder=4)
-    ax.annotate("start", xy=(x0, y0), xytext=(ox, oy), textcoords="offset points",
-                ha="left" if ox > 3 else "right" if ox < -3 else "left",
-                va="bottom" if oy > 3 else "top" if oy < -3 else "center", fontsize=8)
+    ax.annotate(
+        "start",
+        xy=(x0, y0),
+        xytext=(ox, oy),
+        textcoords="offset points",
+        ha="left" if ox > 3 else "right" if ox < -3 else "left",
+        va="bottom" if oy > 3 else "top" if oy < -3 else "center",
+        fontsize=8,
+    )
 
 
-def _draw_xy(ax: Axes, logs: Mapping[str, RunLog], reference: Reference,
-             colours: Mapping[str, str]) -> None:
+def _draw_xy(
+    ax: Axes, logs: Mapping[str, RunLog], reference: Reference, colours: Mapping[str, str]
+) -> None:
     pts = reference.points
     ax.plot(pts[:, 0], pts[:, 1], **REFERENCE_STYLE, zorder=3)
     _start_marker(ax, reference)
     everything = [pts]
     for name, log in logs.items():
         x, y = log["true_x_m"], log["true_y_m"]
-        ax.plot(x, y, color=colours[name], linewidth=_LINE_WIDTH, label=_run_label(name, log),
-                zorder=2)
+        ax.plot(
+            x, y, color=colours[name], linewidth=_LINE_WIDTH, label=_run_label(name, log), zorder=2
+        )
         if log.end_reason not in ("completed", "unknown"):
             ax.plot(x[-1], y[-1], marker="x", color=colours[name], markersize=8)
         everything.append(np.column_stack([x, y]))
@@ -244,12 +272,24 @@ def _line_width(logs: Mapping[str, RunLog]) -> float:
     return _LINE_WIDTH if n <= 400 else 1.0
 
 
-def _time_series(ax: Axes, logs: Mapping[str, RunLog], values: Mapping[str, np.ndarray],
-                 colours: Mapping[str, str], ylabel: str, *, zero_line: bool = True) -> None:
+def _time_series(
+    ax: Axes,
+    logs: Mapping[str, RunLog],
+    values: Mapping[str, np.ndarray],
+    colours: Mapping[str, str],
+    ylabel: str,
+    *,
+    zero_line: bool = True,
+) -> None:
     width = _line_width(logs)
     for name, log in logs.items():
-        ax.plot(log["t_s"], values[name], color=colours[name], linewidth=width,
-                label=_run_label(name, log))
+        ax.plot(
+            log["t_s"],
+            values[name],
+            color=colours[name],
+            linewidth=width,
+            label=_run_label(name, log),
+        )
     if zero_line:
         ax.axhline(0.0, color="0.6", linewidth=0.8, zorder=0)
     ax.set_xlabel("Time (s)")
@@ -257,9 +297,14 @@ def _time_series(ax: Axes, logs: Mapping[str, RunLog], values: Mapping[str, np.n
     ax.set_xlim(_time_limits(logs))
 
 
-def _xy_and_deviation_panels(fig: Figure, logs: Mapping[str, RunLog], reference: Reference,
-                             colours: Mapping[str, str], xy_title: str,
-                             panels: Sequence[tuple[str, str, str, float, str]]) -> Any:
+def _xy_and_deviation_panels(
+    fig: Figure,
+    logs: Mapping[str, RunLog],
+    reference: Reference,
+    colours: Mapping[str, str],
+    xy_title: str,
+    panels: Sequence[tuple[str, str, str, float, str]],
+) -> Any:
     """(a) the XY paths and one time-series panel per entry of ``panels`` on a 2 x 2 grid
     (filled row by row): ``(title, ylabel, Deviations attribute, scale, letter)``.  Returns the
     grid (a cell left free takes another panel)."""
@@ -269,10 +314,12 @@ def _xy_and_deviation_panels(fig: Figure, logs: Mapping[str, RunLog], reference:
     _panel(ax_xy, "a", xy_title)
     dev = _deviations(logs, reference)
     for cell, (title, ylabel, attribute, scale, letter) in zip(
-            (grid[0, 1], grid[1, 0], grid[1, 1]), panels):
+        (grid[0, 1], grid[1, 0], grid[1, 1]), panels
+    ):
         ax = fig.add_subplot(cell)
-        _time_series(ax, logs, {n: scale * getattr(d, attribute) for n, d in dev.items()},
-                     colours, ylabel)
+        _time_series(
+            ax, logs, {n: scale * getattr(d, attribute) for n, d in dev.items()}, colours, ylabel
+        )
         _panel(ax, letter, title)
     return grid
 
@@ -292,8 +339,9 @@ def _deadline_ms(logs: Mapping[str, RunLog]) -> float:
     for log in logs.values():
         meta = log.metadata
         spec = meta.get("spec") or {}
-        deadline = (spec.get("controller") or {}).get("deadline_s") if isinstance(spec, dict) \
-            else None
+        deadline = (
+            (spec.get("controller") or {}).get("deadline_s") if isinstance(spec, dict) else None
+        )
         if deadline is not None:
             return 1e3 * float(deadline)
         if meta.get("period_s") is not None:
@@ -314,12 +362,19 @@ def _legend(ax: Axes, **kwargs: Any) -> None:
 
 
 def _figure_legend(fig: Figure, handles: list[Any], labels: list[str]) -> None:
-    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5),
-               fontsize=9, frameon=False)
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncol=min(len(labels), 5),
+        fontsize=9,
+        frameon=False,
+    )
 
 
-def _run_handles(logs: Mapping[str, RunLog], colours: Mapping[str, str],
-                 reference: bool) -> tuple[list[Any], list[str]]:
+def _run_handles(
+    logs: Mapping[str, RunLog], colours: Mapping[str, str], reference: bool
+) -> tuple[list[Any], list[str]]:
     handles: list[Any] = []
     labels: list[str] = []
     if reference:
@@ -330,4 +385,3 @@ def _run_handles(logs: Mapping[str, RunLog], colours: Mapping[str, str],
         handles.append(Line2D([], [], color=colours[name], linewidth=_LINE_WIDTH))
         labels.append(_run_label(name, log))
     return handles, labels
-

@@ -81,8 +81,8 @@ def _panel_letters() -> Iterator[str]:
     for i in itertools.count():
         yield string.ascii_lowercase[i % 26] + ("" if i < 26 else str(i // 26 + 1))
 
-def reference_figure(setup: Any, *, title: str | None = None, grid_points: int = 70
-                     ) -> Figure:
+
+def reference_figure(setup: Any, *, title: str | None = None, grid_points: int = 70) -> Figure:
     """Fig. 6 analogue: the reference of a built scenario over its terrain.
 
     (a) 3-D reference on the terrain surface (height sampled on a ``grid_points`` square grid
@@ -131,19 +131,51 @@ def reference_figure(setup: Any, *, title: str | None = None, grid_points: int =
     def rect(x: float, y: float, w: float, h: float) -> tuple[float, float, float, float]:
         return (x / width, y / height, w / width, h / height)
 
-    ax3 = cast(Axes3D, fig.add_axes(rect(0.0, bottom + h_b + gap - 0.25, width - 1.0, h_a + 0.25),
-                                    projection="3d"))
+    ax3 = cast(
+        Axes3D,
+        fig.add_axes(
+            rect(0.0, bottom + h_b + gap - 0.25, width - 1.0, h_a + 0.25), projection="3d"
+        ),
+    )
     ax3.computed_zorder = False
-    surface = ax3.plot_surface(X, Y, Z, cmap=cmap, vmin=zmin, vmax=zmax, alpha=0.8,
-                               linewidth=0, antialiased=False, rcount=grid_points,
-                               ccount=grid_points, zorder=1)
+    surface = ax3.plot_surface(
+        X,
+        Y,
+        Z,
+        cmap=cmap,
+        vmin=zmin,
+        vmax=zmax,
+        alpha=0.8,
+        linewidth=0,
+        antialiased=False,
+        rcount=grid_points,
+        ccount=grid_points,
+        zorder=1,
+    )
     surface.set_rasterized(True)  # keeps an SVG small; the path and the text stay vectors
     lift = 0.01 * (zmax - zmin)
     ax3.plot(pts[:, 0], pts[:, 1], z + lift, color="black", linewidth=1.6, zorder=5)
-    ax3.scatter([pts[0, 0]], [pts[0, 1]], [z[0] + lift], color=_START_COLOUR, s=40, zorder=6,
-                depthshade=False, edgecolors="black")
-    ax3.scatter([pts[-1, 0]], [pts[-1, 1]], [z[-1] + lift], color=_END_COLOUR, marker="s",
-                s=40, zorder=6, depthshade=False, edgecolors="black")
+    ax3.scatter(
+        [pts[0, 0]],
+        [pts[0, 1]],
+        [z[0] + lift],
+        color=_START_COLOUR,
+        s=40,
+        zorder=6,
+        depthshade=False,
+        edgecolors="black",
+    )
+    ax3.scatter(
+        [pts[-1, 0]],
+        [pts[-1, 1]],
+        [z[-1] + lift],
+        color=_END_COLOUR,
+        marker="s",
+        s=40,
+        zorder=6,
+        depthshade=False,
+        edgecolors="black",
+    )
     ax3.set_box_aspect((sx, sy, 0.25 * max(sx, sy)), zoom=1.25)
     ax3.set_zlim(zmin - zpad, zmax + zpad)
     ax3.set_xlabel("X (m)", labelpad=4)
@@ -152,9 +184,13 @@ def reference_figure(setup: Any, *, title: str | None = None, grid_points: int =
     ax3.tick_params(labelsize=8, pad=0)
     ax3.zaxis.set_major_locator(MaxNLocator(4))
     ax3.view_init(elev=28, azim=-62)
-    fig.text(0.08 / width * 9, (bottom + h_b + gap + h_a) / height,
-             "(a) 3-D reference over the terrain (vertical scale exaggerated)",
-             fontsize=10.5, va="bottom")
+    fig.text(
+        0.08 / width * 9,
+        (bottom + h_b + gap + h_a) / height,
+        "(a) 3-D reference over the terrain (vertical scale exaggerated)",
+        fontsize=10.5,
+        va="bottom",
+    )
     cax = fig.add_axes(rect(width - 1.05, bottom + h_b + gap + 0.6, 0.14, h_a - 1.2))
     bar = fig.colorbar(surface, cax=cax)
     bar.set_label("Terrain height (m)")
@@ -168,22 +204,47 @@ def reference_figure(setup: Any, *, title: str | None = None, grid_points: int =
     if not closed:
         ends.insert(0, (pts[0], _START_COLOUR, "o", "start"))
     for (px, py), colour, marker, text in ends:
-        axy.plot(px, py, marker=marker, color=colour, markersize=7, linestyle="none",
-                 markeredgecolor="black", zorder=4)
-        axy.annotate(text, xy=(px, py), xytext=(0, 6), textcoords="offset points", ha="center",
-                     va="bottom", fontsize=8, zorder=5,
-                     bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
-                           "alpha": 0.75})
+        axy.plot(
+            px,
+            py,
+            marker=marker,
+            color=colour,
+            markersize=7,
+            linestyle="none",
+            markeredgecolor="black",
+            zorder=4,
+        )
+        axy.annotate(
+            text,
+            xy=(px, py),
+            xytext=(0, 6),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            zorder=5,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
+        )
     axy.grid(True, linewidth=0.5, alpha=0.4)
     _xy_axes(axy, np.column_stack([gx[[0, -1]], gy[[0, -1]]]), "datalim")
 
     left_c = left_b + w_b + 0.95
     axa = fig.add_axes(rect(left_c, bottom, width - left_c - 0.2, h_b - 0.45))
     t = reference.t_s
-    axa.plot(t, np.degrees(reference.roll_rad), color="#0072B2", linewidth=_LINE_WIDTH,
-             label="Roll γ (+ left up)")
-    axa.plot(t, np.degrees(reference.pitch_rad), color="#D55E00", linewidth=_LINE_WIDTH,
-             label="Pitch β (+ nose down)")
+    axa.plot(
+        t,
+        np.degrees(reference.roll_rad),
+        color="#0072B2",
+        linewidth=_LINE_WIDTH,
+        label="Roll γ (+ left up)",
+    )
+    axa.plot(
+        t,
+        np.degrees(reference.pitch_rad),
+        color="#D55E00",
+        linewidth=_LINE_WIDTH,
+        label="Pitch β (+ nose down)",
+    )
     axa.axhline(0.0, color="0.6", linewidth=0.8, zorder=0)
     axa.grid(True, linewidth=0.5, alpha=0.4)
     axa.set_xlabel("Time (s)")
@@ -198,12 +259,18 @@ def reference_figure(setup: Any, *, title: str | None = None, grid_points: int =
     top_axis.set_xlabel("Arc length (m)", fontsize=9, labelpad=2)
     top_axis.tick_params(labelsize=8)
     _legend(axa, loc="upper center", ncol=2, fontsize=8)
-    for x_in, text in ((left_b, "(b) XY projection"),
-                       (left_c, "(c) Roll and pitch along the path")):
+    for x_in, text in (
+        (left_b, "(b) XY projection"),
+        (left_c, "(c) Roll and pitch along the path"),
+    ):
         fig.text(x_in / width, (bottom + h_b + 0.08) / height, text, fontsize=10.5, va="bottom")
 
-    fig.suptitle(title or f"{name}: reference trajectory and terrain (Fig. 6 analogue)",
-                 fontsize=12, y=1.0 - 0.12 / height, va="top")
+    fig.suptitle(
+        title or f"{name}: reference trajectory and terrain (Fig. 6 analogue)",
+        fontsize=12,
+        y=1.0 - 0.12 / height,
+        va="top",
+    )
     return fig
 
 
@@ -225,8 +292,10 @@ def _interp_extrap(xp: np.ndarray, fp: np.ndarray) -> Any:
 
 # ------------------------------------------------------------------------------- Fig. 7
 
-def tracking_figure(logs: Mapping[str, RunLog], reference: Reference, *,
-                    title: str | None = None, zoom: bool = True) -> Figure:
+
+def tracking_figure(
+    logs: Mapping[str, RunLog], reference: Reference, *, title: str | None = None, zoom: bool = True
+) -> Figure:
     """Fig. 7 analogue: tracking of one reference by several controller variants.
 
     (a) XY tracking (reference + each variant's true path), (b) tracking deviation, the signed
@@ -262,21 +331,33 @@ def tracking_figure(logs: Mapping[str, RunLog], reference: Reference, *,
         _zoom_panel(fig.add_subplot(top[0, 1]), ax_xy, logs, reference, colours, dev)
 
     ax_dev = fig.add_subplot(grid[1, 0])
-    _time_series(ax_dev, logs, {n: 100.0 * d.tracking_m for n, d in dev.items()}, colours,
-                 "Tracking deviation (cm)")
+    _time_series(
+        ax_dev,
+        logs,
+        {n: 100.0 * d.tracking_m for n, d in dev.items()},
+        colours,
+        "Tracking deviation (cm)",
+    )
     _panel(ax_dev, "b", "Tracking deviation (+ left of path)")
 
     ax_th = fig.add_subplot(grid[1, 1])
     t0, t1 = _time_limits(logs)
     first = next(iter(logs.values()))
     ax_th.plot(first["t_s"], np.degrees(first["ref_theta_rad"]), **REFERENCE_STYLE, zorder=3)
-    _time_series(ax_th, logs, {n: np.degrees(log["true_theta_rad"]) for n, log in logs.items()},
-                 colours, "Heading θ (deg)", zero_line=False)
+    _time_series(
+        ax_th,
+        logs,
+        {n: np.degrees(log["true_theta_rad"]) for n, log in logs.items()},
+        colours,
+        "Heading θ (deg)",
+        zero_line=False,
+    )
     _panel(ax_th, "c", "Heading tracking")
 
     ax_hd = fig.add_subplot(grid[2, 0])
-    _time_series(ax_hd, logs, {n: d.heading_rad for n, d in dev.items()}, colours,
-                 "Heading deviation (rad)")
+    _time_series(
+        ax_hd, logs, {n: d.heading_rad for n, d in dev.items()}, colours, "Heading deviation (rad)"
+    )
     _panel(ax_hd, "d", "Heading deviation")
 
     ax_t = fig.add_subplot(grid[2, 1])
@@ -286,13 +367,22 @@ def tracking_figure(logs: Mapping[str, RunLog], reference: Reference, *,
 
     handles, labels = _run_handles(logs, colours, reference=True)
     _figure_legend(fig, handles, labels)
-    fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: trajectory tracking "
-                 "(Fig. 7 analogue)", fontsize=12)
+    fig.suptitle(
+        title
+        or f"{_scenario_name(logs)}{_payload_text(logs)}: trajectory tracking (Fig. 7 analogue)",
+        fontsize=12,
+    )
     return fig
 
 
-def _zoom_panel(ax: Axes, ax_xy: Axes, logs: Mapping[str, RunLog], reference: Reference,
-                colours: Mapping[str, str], dev: Mapping[str, Any]) -> None:
+def _zoom_panel(
+    ax: Axes,
+    ax_xy: Axes,
+    logs: Mapping[str, RunLog],
+    reference: Reference,
+    colours: Mapping[str, str],
+    dev: Mapping[str, Any],
+) -> None:
     """Magnify the XY neighbourhood of the largest |tracking deviation| of any run."""
     from matplotlib.patches import Rectangle
 
@@ -302,8 +392,12 @@ def _zoom_panel(ax: Axes, ax_xy: Axes, logs: Mapping[str, RunLog], reference: Re
         if np.any(np.isfinite(d)):
             k = int(np.nanargmax(d))
             if d[k] > best[0]:
-                best = (float(d[k]), float(log["true_x_m"][k]), float(log["true_y_m"][k]),
-                        float(log["t_s"][k]))
+                best = (
+                    float(d[k]),
+                    float(log["true_x_m"][k]),
+                    float(log["true_y_m"][k]),
+                    float(log["t_s"][k]),
+                )
     worst, cx, cy, tk = best
     half = max(0.01, 3.0 * worst)  # the deviation spans a sixth of the window
     pts = reference.points
@@ -312,8 +406,12 @@ def _zoom_panel(ax: Axes, ax_xy: Axes, logs: Mapping[str, RunLog], reference: Re
     ax.plot(100 * (pts[:, 0] - cx), 100 * (pts[:, 1] - cy), **REFERENCE_STYLE, zorder=3)
     width = _line_width(logs) + 0.4
     for name, log in logs.items():
-        ax.plot(100 * (log["true_x_m"] - cx), 100 * (log["true_y_m"] - cy), color=colours[name],
-                linewidth=width)
+        ax.plot(
+            100 * (log["true_x_m"] - cx),
+            100 * (log["true_y_m"] - cy),
+            color=colours[name],
+            linewidth=width,
+        )
     ax.set_xlim(-100 * half, 100 * half)
     ax.set_ylim(-100 * half, 100 * half)
     ax.set_aspect("equal", adjustable="box")
@@ -322,11 +420,23 @@ def _zoom_panel(ax: Axes, ax_xy: Axes, logs: Mapping[str, RunLog], reference: Re
     ax.set_xlabel(f"X − {cx:.2f} m (cm)")
     ax.set_ylabel(f"Y − {cy:.2f} m (cm)")
     ax.tick_params(labelsize=8)
-    ax.set_title(f"(a\u2032) Zoom: largest deviation\n({100 * worst:.1f} cm at t = {tk:.0f} s)",
-                 loc="left", fontsize=10)
+    ax.set_title(
+        f"(a\u2032) Zoom: largest deviation\n({100 * worst:.1f} cm at t = {tk:.0f} s)",
+        loc="left",
+        fontsize=10,
+    )
     ax.grid(True, linewidth=0.5, alpha=0.4)
-    ax_xy.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
-                              edgecolor="0.25", linewidth=1.0, zorder=5))
+    ax_xy.add_patch(
+        Rectangle(
+            (cx - half, cy - half),
+            2 * half,
+            2 * half,
+            fill=False,
+            edgecolor="0.25",
+            linewidth=1.0,
+            zorder=5,
+        )
+    )
 
 
 def _solve_time_panel(ax: Axes, logs: Mapping[str, RunLog], colours: Mapping[str, str]) -> None:
@@ -339,20 +449,47 @@ def _solve_time_panel(ax: Axes, logs: Mapping[str, RunLog], colours: Mapping[str
         if np.any(np.isfinite(shown)):
             lowest = min(lowest, float(np.nanmin(shown)))
             stats.append((name, float(np.nanmedian(shown)), float(np.nanmax(shown))))
-        ax.plot(log["t_s"], shown, linestyle="none", marker=".", markersize=2.5, alpha=0.6,
-                color=colours[name], label=_run_label(name, log))
+        ax.plot(
+            log["t_s"],
+            shown,
+            linestyle="none",
+            marker=".",
+            markersize=2.5,
+            alpha=0.6,
+            color=colours[name],
+            label=_run_label(name, log),
+        )
         missed = np.asarray(log["deadline_missed"], dtype=bool)
         if np.any(missed):
-            ax.plot(log["t_s"][missed], np.full(int(missed.sum()), deadline), linestyle="none",
-                    marker="v", color=colours[name], markersize=5)
+            ax.plot(
+                log["t_s"][missed],
+                np.full(int(missed.sum()), deadline),
+                linestyle="none",
+                marker="v",
+                color=colours[name],
+                markersize=5,
+            )
     ax.axhline(deadline, color="#CC0000", linestyle="--", linewidth=1.2)
-    ax.annotate(f"deadline {deadline:g} ms", xy=(0.01, deadline),
-                xycoords=("axes fraction", "data"), xytext=(0, -3), textcoords="offset points",
-                va="top", fontsize=8, color="#CC0000")
+    ax.annotate(
+        f"deadline {deadline:g} ms",
+        xy=(0.01, deadline),
+        xycoords=("axes fraction", "data"),
+        xytext=(0, -3),
+        textcoords="offset points",
+        va="top",
+        fontsize=8,
+        color="#CC0000",
+    )
     for i, (name, median, peak) in enumerate(stats):
-        ax.annotate(f"{variant_label(name)}: median {median:.2g}, max {peak:.3g} ms",
-                    xy=(0.99, 0.97 - 0.075 * i), xycoords="axes fraction", ha="right",
-                    va="top", fontsize=7.5, color=colours[name])
+        ax.annotate(
+            f"{variant_label(name)}: median {median:.2g}, max {peak:.3g} ms",
+            xy=(0.99, 0.97 - 0.075 * i),
+            xycoords="axes fraction",
+            ha="right",
+            va="top",
+            fontsize=7.5,
+            color=colours[name],
+        )
     ax.set_yscale("log")
     bottom = min(lowest / 2 if math.isfinite(lowest) else deadline / 1e3, deadline / 10)
     # put the deadline just below the stacked median/max labels (log axis: fractions of decades)
@@ -364,6 +501,7 @@ def _solve_time_panel(ax: Axes, logs: Mapping[str, RunLog], colours: Mapping[str
 
 
 # ------------------------------------------------------------------------------- Fig. 8
+
 
 def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> Figure:
     """Fig. 8 analogue: track speed commands and their increments with the limits.
@@ -387,8 +525,14 @@ def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> 
             values[(name, column, True)] = np.diff(v, prepend=0.0)
 
     def bound(increment: bool, limits: list[float]) -> float:
-        data = max((float(np.nanmax(np.abs(v))) for (_, _, inc), v in values.items()
-                    if inc == increment and np.any(np.isfinite(v))), default=0.0)
+        data = max(
+            (
+                float(np.nanmax(np.abs(v)))
+                for (_, _, inc), v in values.items()
+                if inc == increment and np.any(np.isfinite(v))
+            ),
+            default=0.0,
+        )
         return max(max(limits, default=0.0), data) * (1.5 if increment else 1.15)
 
     n = len(logs)
@@ -402,9 +546,15 @@ def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> 
             for j, (column, side, sub) in enumerate(sides):
                 ax = axes[row][j]
                 v = values[(name, column, increment)]
-                _time_series(ax, {name: log}, {name: v}, colours,
-                             rf"$\Delta v_{{{sub}}}$ per step (m/s)" if increment
-                             else rf"$v_{{{sub}}}$ (m/s)")
+                _time_series(
+                    ax,
+                    {name: log},
+                    {name: v},
+                    colours,
+                    rf"$\Delta v_{{{sub}}}$ per step (m/s)"
+                    if increment
+                    else rf"$v_{{{sub}}}$ (m/s)",
+                )
                 for lim in limits:
                     ax.axhline(lim, **_LIMIT_STYLE)
                     ax.axhline(-lim, **_LIMIT_STYLE)
@@ -413,26 +563,41 @@ def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> 
                 what = "increment" if increment else "command"
                 _panel(ax, next(letters), f"{variant_label(name)}, {side} track: {what}")
                 if increment:
-                    ax.annotate(f"mean |Δv| {np.nanmean(np.abs(v)):.4f} m/s",
-                                xy=(0.99, 0.97), xycoords="axes fraction", ha="right",
-                                va="top", fontsize=7.5, color=colours[name])
+                    ax.annotate(
+                        f"mean |Δv| {np.nanmean(np.abs(v)):.4f} m/s",
+                        xy=(0.99, 0.97),
+                        xycoords="axes fraction",
+                        ha="right",
+                        va="top",
+                        fontsize=7.5,
+                        color=colours[name],
+                    )
                 if row < 2 * n - 1:
                     ax.set_xlabel("")
     handles, labels = _run_handles(logs, colours, reference=False)
-    limit_text = ", ".join(f"±{v:g}" for v in vmax) + " m/s; Δ " + \
-        ", ".join(f"±{v:g}" for v in dvmax) + " m/s"
+    limit_text = (
+        ", ".join(f"±{v:g}" for v in vmax)
+        + " m/s; Δ "
+        + ", ".join(f"±{v:g}" for v in dvmax)
+        + " m/s"
+    )
     handles.append(Line2D([], [], **_LIMIT_STYLE))
     labels.append(f"Limits ({limit_text})")
     _figure_legend(fig, handles, labels)
-    fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: track speed commands "
-                 "(Fig. 8 analogue)", fontsize=12)
+    fig.suptitle(
+        title
+        or f"{_scenario_name(logs)}{_payload_text(logs)}: track speed commands (Fig. 8 analogue)",
+        fontsize=12,
+    )
     return fig
 
 
 # ------------------------------------------------------------------------------- Figs. 9-11
 
-def field_figure(logs: Mapping[str, RunLog], reference: Reference, title: str | None = None
-                 ) -> Figure:
+
+def field_figure(
+    logs: Mapping[str, RunLog], reference: Reference, title: str | None = None
+) -> Figure:
     """Figs. 9-11 analogue: a field run's tracking and its deviations.
 
     (a) XY tracking, (b) lateral and (c) longitudinal deviation (cm; the position error at the
@@ -442,47 +607,89 @@ def field_figure(logs: Mapping[str, RunLog], reference: Reference, title: str | 
     logs = _check_logs(logs)
     colours = _colours(list(logs))
     fig = _new_figure(7.6)
-    _xy_and_deviation_panels(fig, logs, reference, colours, "Tracking in the XY plane", (
-        ("Lateral deviation (+ left)", "Lateral deviation (cm)", "lateral_m", 100.0, "b"),
-        ("Longitudinal deviation (+ ahead)", "Longitudinal deviation (cm)", "longitudinal_m",
-         100.0, "c"),
-        ("Heading deviation", "Heading deviation (rad)", "heading_rad", 1.0, "d")))
+    _xy_and_deviation_panels(
+        fig,
+        logs,
+        reference,
+        colours,
+        "Tracking in the XY plane",
+        (
+            ("Lateral deviation (+ left)", "Lateral deviation (cm)", "lateral_m", 100.0, "b"),
+            (
+                "Longitudinal deviation (+ ahead)",
+                "Longitudinal deviation (cm)",
+                "longitudinal_m",
+                100.0,
+                "c",
+            ),
+            ("Heading deviation", "Heading deviation (rad)", "heading_rad", 1.0, "d"),
+        ),
+    )
 
     handles, labels = _run_handles(logs, colours, reference=True)
     _figure_legend(fig, handles, labels)
-    fig.suptitle(title or f"{_scenario_name(logs)}{_payload_text(logs)}: field tracking "
-                 "(Figs. 9-11 analogue)", fontsize=12)
+    fig.suptitle(
+        title
+        or f"{_scenario_name(logs)}{_payload_text(logs)}: field tracking (Figs. 9-11 analogue)",
+        fontsize=12,
+    )
     return fig
+
 
 # ------------------------------------------------------------------------------- file writers
 
-def plot_reference(setup: Any, path: str | Path, *, fmt: str | None = None,
-                   dpi: float = DEFAULT_DPI, title: str | None = None,
-                   grid_points: int = 70) -> Path:
+
+def plot_reference(
+    setup: Any,
+    path: str | Path,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+    title: str | None = None,
+    grid_points: int = 70,
+) -> Path:
     """Write the Fig. 6 analogue of a built scenario (:func:`reference_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(reference_figure(setup, title=title, grid_points=grid_points), out, fmt, dpi)
 
 
-def plot_tracking(logs: Mapping[str, RunLog], reference: Reference, path: str | Path, *,
-                  fmt: str | None = None, dpi: float = DEFAULT_DPI, title: str | None = None,
-                  zoom: bool = True) -> Path:
+def plot_tracking(
+    logs: Mapping[str, RunLog],
+    reference: Reference,
+    path: str | Path,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+    title: str | None = None,
+    zoom: bool = True,
+) -> Path:
     """Write the Fig. 7 analogue (:func:`tracking_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(tracking_figure(logs, reference, title=title, zoom=zoom), out, fmt, dpi)
 
 
-def plot_commands(logs: Mapping[str, RunLog], path: str | Path, *, fmt: str | None = None,
-                  dpi: float = DEFAULT_DPI, title: str | None = None) -> Path:
+def plot_commands(
+    logs: Mapping[str, RunLog],
+    path: str | Path,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+    title: str | None = None,
+) -> Path:
     """Write the Fig. 8 analogue (:func:`commands_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(commands_figure(logs, title=title), out, fmt, dpi)
 
 
-def plot_field(logs: Mapping[str, RunLog], reference: Reference, path: str | Path,
-               title: str | None = None, *, fmt: str | None = None,
-               dpi: float = DEFAULT_DPI) -> Path:
+def plot_field(
+    logs: Mapping[str, RunLog],
+    reference: Reference,
+    path: str | Path,
+    title: str | None = None,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+) -> Path:
     """Write the Figs. 9-11 analogue (:func:`field_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(field_figure(logs, reference, title), out, fmt, dpi)
-

@@ -24,9 +24,11 @@ from trackmpc.plots.common import (
 
 __all__ = ["payload_summary_figure", "plot_payload_summary"]
 
-_INDICATORS = {"lateral_cm": ("Lateral deviation", "cm"),
-               "longitudinal_cm": ("Longitudinal deviation", "cm"),
-               "heading_rad": ("Heading deviation", "rad")}
+_INDICATORS = {
+    "lateral_cm": ("Lateral deviation", "cm"),
+    "longitudinal_cm": ("Longitudinal deviation", "cm"),
+    "heading_rad": ("Heading deviation", "rad"),
+}
 _UNITS = {"cm": "cm", "m": "m", "rad": "rad", "deg": "deg", "ms": "ms", "s": "s", "mps": "m/s"}
 
 
@@ -39,8 +41,12 @@ def _indicator_text(key: str) -> tuple[str, str]:
     return key.replace("_", " ").capitalize(), ""
 
 
-def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]], *,
-                           title: str | None = None, statistic: str = "Mean") -> Figure:
+def payload_summary_figure(
+    table: Mapping[str, Mapping[str, Mapping[str, float]]],
+    *,
+    title: str | None = None,
+    statistic: str = "Mean",
+) -> Figure:
     """Grouped bar chart of deviations per payload and controller variant.
 
     ``table[payload_label][variant][indicator]`` holds one number; the indicators are
@@ -51,8 +57,9 @@ def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]
     ``statistic`` names what the numbers are (for the axis labels).
     """
     if not isinstance(table, Mapping) or not table:
-        raise ValueError("table must be a non-empty mapping: payload label -> variant -> "
-                         "{indicator: value}")
+        raise ValueError(
+            "table must be a non-empty mapping: payload label -> variant -> {indicator: value}"
+        )
     payloads = [str(p) for p in table]
     variants: list[str] = []
     keys: list[str] = []
@@ -90,8 +97,13 @@ def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]
         for j, variant in enumerate(variants):
             heights = np.array([value(p, variant, key) for p in table])
             xs = centres + (j - (len(variants) - 1) / 2) * width
-            ax.bar(xs, heights, width=width * 0.95, color=colours[variant],
-                   label=variant_label(variant))
+            ax.bar(
+                xs,
+                heights,
+                width=width * 0.95,
+                color=colours[variant],
+                label=variant_label(variant),
+            )
             if np.any(np.isfinite(heights)):
                 top = max(top, float(np.nanmax(heights)))
             if variant == "conventional" or "conventional" not in variants:
@@ -100,9 +112,16 @@ def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]
                 base = value(p, "conventional", key)
                 if math.isfinite(h) and math.isfinite(base) and base > 0:
                     change = 100 * (h - base) / base
-                    ax.annotate(f"{change:+.0f}%".replace("-", "\u2212"), xy=(x, h),
-                                xytext=(0, 2), textcoords="offset points", ha="center",
-                                va="bottom", fontsize=7.5, color=colours[variant])
+                    ax.annotate(
+                        f"{change:+.0f}%".replace("-", "\u2212"),
+                        xy=(x, h),
+                        xytext=(0, 2),
+                        textcoords="offset points",
+                        ha="center",
+                        va="bottom",
+                        fontsize=7.5,
+                        color=colours[variant],
+                    )
         ax.set_xticks(centres, payloads)
         ax.set_ylabel(f"{statistic} {name.lower()}" + (f" ({unit})" if unit else ""))
         ax.set_ylim(0, top * 1.18 if top > 0 else 1.0)
@@ -113,15 +132,24 @@ def payload_summary_figure(table: Mapping[str, Mapping[str, Mapping[str, float]]
         ax.set_visible(False)
     handles = [Line2D([], [], color=colours[v], linewidth=8) for v in variants]
     _figure_legend(fig, handles, [variant_label(v) for v in variants])
-    note = (" (labels: change vs. Conventional NMPC)"
-            if "conventional" in variants and len(variants) > 1 else "")
+    note = (
+        " (labels: change vs. Conventional NMPC)"
+        if "conventional" in variants and len(variants) > 1
+        else ""
+    )
     fig.suptitle(title or f"{statistic} tracking deviations by payload{note}", fontsize=12)
     return fig
 
 
-def plot_payload_summary(table: Mapping[str, Mapping[str, Mapping[str, float]]],
-                         path: str | Path, *, fmt: str | None = None, dpi: float = DEFAULT_DPI,
-                         title: str | None = None, statistic: str = "Mean") -> Path:
+def plot_payload_summary(
+    table: Mapping[str, Mapping[str, Mapping[str, float]]],
+    path: str | Path,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+    title: str | None = None,
+    statistic: str = "Mean",
+) -> Path:
     """Write the payload bar chart (:func:`payload_summary_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(payload_summary_figure(table, title=title, statistic=statistic), out, fmt, dpi)

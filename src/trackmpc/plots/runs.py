@@ -45,8 +45,9 @@ __all__ = ["plot_run", "run_figure"]
 RIGHT_TRACK_STYLE = "--"
 
 
-def run_figure(logs: Mapping[str, RunLog], reference: Reference, *, title: str | None = None
-               ) -> Figure:
+def run_figure(
+    logs: Mapping[str, RunLog], reference: Reference, *, title: str | None = None
+) -> Figure:
     """The runs of one scenario on one page (module docstring).
 
     Parameters
@@ -61,18 +62,37 @@ def run_figure(logs: Mapping[str, RunLog], reference: Reference, *, title: str |
     logs = _check_logs(logs)
     colours = _colours(list(logs))
     fig = _new_figure(8.0)
-    grid = _xy_and_deviation_panels(fig, logs, reference, colours, "Path in the XY plane", (
-        ("Lateral deviation (+ left of the reference)", "Lateral deviation (cm)", "lateral_m",
-         100.0, "b"),
-        ("Heading deviation", "Heading deviation (rad)", "heading_rad", 1.0, "c")))
+    grid = _xy_and_deviation_panels(
+        fig,
+        logs,
+        reference,
+        colours,
+        "Path in the XY plane",
+        (
+            (
+                "Lateral deviation (+ left of the reference)",
+                "Lateral deviation (cm)",
+                "lateral_m",
+                100.0,
+                "b",
+            ),
+            ("Heading deviation", "Heading deviation (rad)", "heading_rad", 1.0, "c"),
+        ),
+    )
     ax_u = fig.add_subplot(grid[1, 1])
     # earlier runs drawn wider and underneath, so that a later run on top leaves them visible
     width = _line_width(logs)
     for i, (name, log) in enumerate(logs.items()):
         wide = width + 1.6 * (len(logs) - 1 - i)
         for column, style in (("cmd_v_sl_mps", "-"), ("cmd_v_sr_mps", RIGHT_TRACK_STYLE)):
-            ax_u.plot(log["t_s"], np.asarray(log[column], dtype=float), color=colours[name],
-                      linestyle=style, linewidth=wide, zorder=2 + i)
+            ax_u.plot(
+                log["t_s"],
+                np.asarray(log[column], dtype=float),
+                color=colours[name],
+                linestyle=style,
+                linewidth=wide,
+                zorder=2 + i,
+            )
     ax_u.axhline(0.0, color="0.6", linewidth=0.8, zorder=0)
     ax_u.set_xlabel("Time (s)")
     ax_u.set_ylabel("Track speed command (m/s)")
@@ -81,8 +101,16 @@ def run_figure(logs: Mapping[str, RunLog], reference: Reference, *, title: str |
     for lim in vmax:
         ax_u.axhline(lim, **_LIMIT_STYLE)
         ax_u.axhline(-lim, **_LIMIT_STYLE)
-    top = max([*vmax, *(float(np.nanmax(np.abs(log[c]))) for log in logs.values()
-                        for c in ("cmd_v_sl_mps", "cmd_v_sr_mps"))])
+    top = max(
+        [
+            *vmax,
+            *(
+                float(np.nanmax(np.abs(log[c])))
+                for log in logs.values()
+                for c in ("cmd_v_sl_mps", "cmd_v_sr_mps")
+            ),
+        ]
+    )
     ax_u.set_ylim(-1.15 * top, 1.15 * top)
     _panel(ax_u, "d", "Track speed commands (solid left, dashed right)")
     handles, labels = _run_handles(logs, colours, reference=True)
@@ -93,8 +121,15 @@ def run_figure(logs: Mapping[str, RunLog], reference: Reference, *, title: str |
     return fig
 
 
-def plot_run(logs: Mapping[str, RunLog], reference: Reference, path: str | Path, *,
-             fmt: str | None = None, dpi: float = DEFAULT_DPI, title: str | None = None) -> Path:
+def plot_run(
+    logs: Mapping[str, RunLog],
+    reference: Reference,
+    path: str | Path,
+    *,
+    fmt: str | None = None,
+    dpi: float = DEFAULT_DPI,
+    title: str | None = None,
+) -> Path:
     """Write :func:`run_figure` to ``path`` (PNG or SVG); returns the path written."""
     out, fmt = _resolve_path(path, fmt)
     return _save(run_figure(logs, reference, title=title), out, fmt, dpi)

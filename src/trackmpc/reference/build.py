@@ -60,8 +60,9 @@ __all__ = [
 DUPLICATE_TOLERANCE_M = 1e-6
 
 
-def increment_limited_acceleration(max_increment_mps: float, period_s: float,
-                                   share: float = 0.5) -> float:
+def increment_limited_acceleration(
+    max_increment_mps: float, period_s: float, share: float = 0.5
+) -> float:
     """``share`` of the acceleration the increment limit lets the track set-points reach,
     ``max_increment_mps / period_s`` (m/s^2; module docstring)."""
     return share * max_increment_mps / period_s
@@ -74,12 +75,20 @@ DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2 = increment_limited_acceleration(0.1, 0.1)
 _ARC_OVERSAMPLE = 8
 
 
-
-def path_table(waypoints: Any, speed_mps: float, smoothing: float, spacing_m: float,
-               terrain: Terrain | None, vehicle: VehicleParams | None, a_lat: float | None,
-               a_long: float | None, t0_s: float, method: AttitudeMethod | str,
-               start_at_rest: bool = False, stop_at_rest: bool = False
-               ) -> dict[str, np.ndarray]:
+def path_table(
+    waypoints: Any,
+    speed_mps: float,
+    smoothing: float,
+    spacing_m: float,
+    terrain: Terrain | None,
+    vehicle: VehicleParams | None,
+    a_lat: float | None,
+    a_long: float | None,
+    t0_s: float,
+    method: AttitudeMethod | str,
+    start_at_rest: bool = False,
+    stop_at_rest: bool = False,
+) -> dict[str, np.ndarray]:
     """The sample columns (keyword arguments of ``Reference``) of a path through waypoints.
 
     Steps 1-7 of the module docstring, for the arguments of
@@ -104,8 +113,18 @@ def path_table(waypoints: Any, speed_mps: float, smoothing: float, spacing_m: fl
     z, pitch, roll = terrain_preview(xy, theta, terrain, vehicle, method)
     if pts.shape[1] == 3:
         z = p[:, 2]
-    return {"t_s": t, "s_m": s, "x_m": xy[:, 0], "y_m": xy[:, 1], "z_m": z, "theta_rad": theta,
-            "curvature_per_m": kappa, "speed_mps": v, "pitch_rad": pitch, "roll_rad": roll}
+    return {
+        "t_s": t,
+        "s_m": s,
+        "x_m": xy[:, 0],
+        "y_m": xy[:, 1],
+        "z_m": z,
+        "theta_rad": theta,
+        "curvature_per_m": kappa,
+        "speed_mps": v,
+        "pitch_rad": pitch,
+        "roll_rad": roll,
+    }
 
 
 def clean_waypoints(waypoints: Any) -> np.ndarray:
@@ -114,21 +133,25 @@ def clean_waypoints(waypoints: Any) -> np.ndarray:
         w = np.array(waypoints, dtype=float)
     except (TypeError, ValueError):
         raise InvalidReferenceError(
-            "waypoints are not allowed: they must be a numeric (N, 2) or (N, 3) array") from None
+            "waypoints are not allowed: they must be a numeric (N, 2) or (N, 3) array"
+        ) from None
     if w.ndim != 2 or w.shape[1] not in (2, 3):
         raise InvalidReferenceError(
             f"waypoints of shape {w.shape} are not allowed: an (N, 2) array of X, Y or an "
-            "(N, 3) array of X, Y, Z (m) is needed")
+            "(N, 3) array of X, Y, Z (m) is needed"
+        )
     bad_rows = np.flatnonzero(~np.all(np.isfinite(w), axis=1))
     if bad_rows.size:
         raise InvalidReferenceError(
-            f"waypoints rows {bad_rows[:5].tolist()} contain NaN or inf: all must be finite")
+            f"waypoints rows {bad_rows[:5].tolist()} contain NaN or inf: all must be finite"
+        )
     step = np.hypot(*np.diff(w[:, :2], axis=0).T)
     w = w[np.concatenate(([True], step > DUPLICATE_TOLERANCE_M))]
     if len(w) < 2:
         raise InvalidReferenceError(
             "waypoints are not allowed: they have fewer than two distinct horizontal positions "
-            "(zero total length); at least two distinct points are needed")
+            "(zero total length); at least two distinct points are needed"
+        )
     return w
 
 
@@ -136,8 +159,11 @@ def _end_tangent(p: np.ndarray, u: np.ndarray) -> np.ndarray:
     """dP/du at u[0] of the parabola through three points (non-uniform 3-point difference),
     scaled to unit horizontal speed (u is chord length)."""
     h1, h2 = u[1] - u[0], u[2] - u[1]
-    d = (-(2 * h1 + h2) / (h1 * (h1 + h2)) * p[0] + (h1 + h2) / (h1 * h2) * p[1]
-         - h1 / (h2 * (h1 + h2)) * p[2])
+    d = (
+        -(2 * h1 + h2) / (h1 * (h1 + h2)) * p[0]
+        + (h1 + h2) / (h1 * h2) * p[1]
+        - h1 / (h2 * (h1 + h2)) * p[2]
+    )
     norm = float(np.hypot(d[0], d[1]))
     return d / norm if norm > 0 else d
 
@@ -162,8 +188,9 @@ def fit_curve(pts: np.ndarray, smoothing: float) -> tuple[Callable[..., np.ndarr
     return BSpline(knots, np.column_stack([c[:n_coef] for c in coeffs]), degree), float(u[-1])
 
 
-def even_arc_parameter(curve: Callable[..., np.ndarray], u_end: float, spacing: float
-                       ) -> np.ndarray:
+def even_arc_parameter(
+    curve: Callable[..., np.ndarray], u_end: float, spacing: float
+) -> np.ndarray:
     """Curve parameters of points evenly spaced (<= spacing) in horizontal arc length."""
     n_fine = max(16, _ARC_OVERSAMPLE * math.ceil(u_end / spacing)) + 1
     u_fine = np.linspace(0.0, u_end, n_fine)
@@ -173,9 +200,15 @@ def even_arc_parameter(curve: Callable[..., np.ndarray], u_end: float, spacing: 
     return np.interp(np.linspace(0.0, s_fine[-1], n), s_fine, u_fine)
 
 
-def speed_profile(s: np.ndarray, kappa: np.ndarray, v_d: float, a_lat: float | None,
-                  a_long: float | None, start_at_rest: bool = False, stop_at_rest: bool = False
-                  ) -> np.ndarray:
+def speed_profile(
+    s: np.ndarray,
+    kappa: np.ndarray,
+    v_d: float,
+    a_lat: float | None,
+    a_long: float | None,
+    start_at_rest: bool = False,
+    stop_at_rest: bool = False,
+) -> np.ndarray:
     """Speed v(s) (m/s): capped by the lateral-acceleration limit, at rest at the ends if asked,
     then rate-limited (step 5)."""
     v = np.full_like(s, v_d)
@@ -197,9 +230,13 @@ def speed_profile(s: np.ndarray, kappa: np.ndarray, v_d: float, a_lat: float | N
     return np.where(limited < v2 * (1.0 - 1e-12), np.sqrt(limited), v)
 
 
-def terrain_preview(xy: np.ndarray, theta: np.ndarray, terrain: Terrain | None,
-                    vehicle: VehicleParams | None, method: AttitudeMethod | str
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def terrain_preview(
+    xy: np.ndarray,
+    theta: np.ndarray,
+    terrain: Terrain | None,
+    vehicle: VehicleParams | None,
+    method: AttitudeMethod | str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Z, pitch and roll along the path (zeros without a terrain)."""
     if terrain is None:
         zeros = np.zeros(len(xy))

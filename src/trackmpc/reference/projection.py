@@ -50,8 +50,9 @@ class PathProjector:
         self._segments = (px[:-1], py[:-1], dx, dy, 1.0 / (dx * dx + dy * dy), np.hypot(dx, dy))
         self._tree: cKDTree | None = None
 
-    def project(self, x: Any, y: Any, s_hint_m: Any = None, window_m: float | None = None
-                ) -> tuple[Any, Any, Any]:
+    def project(
+        self, x: Any, y: Any, s_hint_m: Any = None, window_m: float | None = None
+    ) -> tuple[Any, Any, Any]:
         """:meth:`Reference.project <trackmpc.reference.Reference.project>` (its docstring
         gives the parameters and results)."""
         if s_hint_m is not None:
@@ -60,8 +61,9 @@ class PathProjector:
             elif type(window_m) is float and 0.0 < window_m < math.inf:
                 window = window_m  # what the check accepts, without its cost (every step)
             else:
-                window = check("Reference.project", "window_m", window_m, _WINDOW,
-                               InvalidReferenceError)
+                window = check(
+                    "Reference.project", "window_m", window_m, _WINDOW, InvalidReferenceError
+                )
             if isinstance(x, _REAL) and isinstance(y, _REAL) and isinstance(s_hint_m, _REAL):
                 fx, fy, fh = float(x), float(y), float(s_hint_m)
                 if math.isfinite(fx + fy + fh):  # one point: slices instead of gathers
@@ -78,9 +80,14 @@ class PathProjector:
         px, py, hint = px.reshape(-1, 1), py.reshape(-1, 1), hint.reshape(-1, 1)
         if s_hint_m is None:
             if window_m is not None:
-                reject("Reference.project", "window_m", window_m, "None without s_hint_m (give "
-                       "a hint, or leave window_m as None for a global search)",
-                       InvalidReferenceError)
+                reject(
+                    "Reference.project",
+                    "window_m",
+                    window_m,
+                    "None without s_hint_m (give "
+                    "a hint, or leave window_m as None for a global search)",
+                    InvalidReferenceError,
+                )
             segments = self._global_candidates(px, py)
             s, cross, index = self._closest(px, py, segments)
         else:
@@ -90,8 +97,9 @@ class PathProjector:
             return float(out[0]), float(out[1]), int(out[2])
         return out
 
-    def _project_window_scalar(self, px: float, py: float, hint: float, window: float
-                               ) -> tuple[float, float, int] | None:
+    def _project_window_scalar(
+        self, px: float, py: float, hint: float, window: float
+    ) -> tuple[float, float, int] | None:
         """:meth:`project` of one finite point with a hint: the candidate segments of
         :meth:`_window_candidates` are one contiguous range, so they are slices (no gathers) and
         the arithmetic of :meth:`_closest` runs on them as is (same result, same tie-break).
@@ -122,8 +130,15 @@ class PathProjector:
         return float(self._s[j] + frac * length), float(cross / length), j
 
     @staticmethod
-    def _closest_one(px: float, py: float, x0: np.ndarray, y0: np.ndarray, sx: np.ndarray,
-                     sy: np.ndarray, inv_len2: np.ndarray) -> tuple[int, Any, Any]:
+    def _closest_one(
+        px: float,
+        py: float,
+        x0: np.ndarray,
+        y0: np.ndarray,
+        sx: np.ndarray,
+        sy: np.ndarray,
+        inv_len2: np.ndarray,
+    ) -> tuple[int, Any, Any]:
         """:meth:`_closest` for one point over candidate segments given by their start, step
         and inverse squared length (C,): position of the best candidate, its fraction along the
         segment and the cross product (the signed distance times the segment length)."""
@@ -143,8 +158,9 @@ class PathProjector:
         near = np.asarray(near).reshape(len(px), k)
         return np.clip(np.concatenate((near - 1, near), axis=1), 0, self._n - 2)
 
-    def _closest_in_windows(self, px: np.ndarray, py: np.ndarray, hint: np.ndarray,
-                            window: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _closest_in_windows(
+        self, px: np.ndarray, py: np.ndarray, hint: np.ndarray, window: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_closest` over :meth:`_window_candidates`, in chunks of query points.
 
         The (P, C) work arrays of a whole run (thousands of points times a few hundred
@@ -157,9 +173,14 @@ class PathProjector:
         step = _PROJECT_CHUNK
         if n <= step:
             return self._closest(px, py, self._window_candidates(hint, window))
-        parts = [self._closest(px[i:i + step], py[i:i + step],
-                               self._window_candidates(hint[i:i + step], window))
-                 for i in range(0, n, step)]
+        parts = [
+            self._closest(
+                px[i : i + step],
+                py[i : i + step],
+                self._window_candidates(hint[i : i + step], window),
+            )
+            for i in range(0, n, step)
+        ]
         return tuple(np.concatenate(p) for p in zip(*parts))  # type: ignore[return-value]
 
     def _window_candidates(self, hint: np.ndarray, window: float) -> np.ndarray:
@@ -170,8 +191,9 @@ class PathProjector:
         span = int(np.max(hi - lo)) + 1
         return np.minimum(lo[:, None] + np.arange(span), hi[:, None])
 
-    def _closest(self, px: np.ndarray, py: np.ndarray, seg: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _closest(
+        self, px: np.ndarray, py: np.ndarray, seg: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best of the candidate segments ``seg`` (P, C) for each query point (P, 1)."""
         x0, y0, dx, dy, inv_len2, length = self._segments
         ex, ey = px - x0.take(seg), py - y0.take(seg)

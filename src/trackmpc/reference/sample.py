@@ -10,8 +10,18 @@ import numpy as np
 __all__ = ["COLUMNS", "N_COLS", "SPEED", "ReferenceSample", "S", "T", "new_sample"]
 
 #: The sample table's columns, in the order of :class:`ReferenceSample`'s fields.
-COLUMNS = ("t_s", "s_m", "x_m", "y_m", "z_m", "theta_rad", "curvature_per_m", "speed_mps",
-           "pitch_rad", "roll_rad")
+COLUMNS = (
+    "t_s",
+    "s_m",
+    "x_m",
+    "y_m",
+    "z_m",
+    "theta_rad",
+    "curvature_per_m",
+    "speed_mps",
+    "pitch_rad",
+    "roll_rad",
+)
 #: Indices of the time, arc-length and speed columns; the number of columns.
 T, S, SPEED = 0, 1, 7
 N_COLS = len(COLUMNS)

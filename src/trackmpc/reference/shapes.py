@@ -20,8 +20,14 @@ import numpy as np
 from trackmpc._validate import Choice, Integer, Maybe, Real, Vector, check, reject
 from trackmpc.errors import InvalidReferenceError
 
-__all__ = ["ReferenceShape", "TurnDirection", "keyhole_angle_rad", "shape_parameters",
-           "shape_waypoints", "slalom_arcs"]
+__all__ = [
+    "ReferenceShape",
+    "TurnDirection",
+    "keyhole_angle_rad",
+    "shape_parameters",
+    "shape_waypoints",
+    "slalom_arcs",
+]
 
 
 class ReferenceShape(str, Enum):
@@ -85,15 +91,25 @@ def _straight(spacing: float, *, length_m: float) -> np.ndarray:
     return _turtle([(_param("straight", "length_m", length_m, _POSITIVE), 0.0)], spacing)
 
 
-def _arc(spacing: float, *, radius_m: float, angle_rad: float,
-         direction: TurnDirection | str = TurnDirection.LEFT) -> np.ndarray:
+def _arc(
+    spacing: float,
+    *,
+    radius_m: float,
+    angle_rad: float,
+    direction: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     r = _param("arc", "radius_m", radius_m, _POSITIVE)
     angle = _param("arc", "angle_rad", angle_rad, _POSITIVE)
     return _turtle([(r * angle, _sign("arc", "direction", direction) * angle)], spacing)
 
 
-def _circle(spacing: float, *, radius_m: float, laps: float = 1.0,
-            direction: TurnDirection | str = TurnDirection.LEFT) -> np.ndarray:
+def _circle(
+    spacing: float,
+    *,
+    radius_m: float,
+    laps: float = 1.0,
+    direction: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     r = _param("circle", "radius_m", radius_m, _POSITIVE)
     angle = 2.0 * math.pi * _param("circle", "laps", laps, _POSITIVE)
     return _turtle([(r * angle, _sign("circle", "direction", direction) * angle)], spacing)
@@ -113,19 +129,29 @@ def _s_curve(spacing: float, *, amplitude_m: float, length_m: float) -> np.ndarr
     return np.column_stack((x, amp * np.sin(2.0 * math.pi * x / length)))
 
 
-def _orchard_rows(spacing: float, *, n_rows: int, row_length_m: float, row_spacing_m: float,
-                  turn_radius_m: float | None = None,
-                  first_turn: TurnDirection | str = TurnDirection.LEFT) -> np.ndarray:
+def _orchard_rows(
+    spacing: float,
+    *,
+    n_rows: int,
+    row_length_m: float,
+    row_spacing_m: float,
+    turn_radius_m: float | None = None,
+    first_turn: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     owner = "orchard_rows"
     rows = _param(owner, "n_rows", n_rows, Integer(1))
     row = _param(owner, "row_length_m", row_length_m, _POSITIVE)
     gap = _param(owner, "row_spacing_m", row_spacing_m, _POSITIVE)
-    radius = _param(owner, "turn_radius_m", turn_radius_m,
-                    Maybe(_POSITIVE, "row_spacing_m / 2"))
+    radius = _param(owner, "turn_radius_m", turn_radius_m, Maybe(_POSITIVE, "row_spacing_m / 2"))
     r = 0.5 * gap if radius is None else radius
     if r > 0.5 * gap * (1 + 1e-12):
-        reject(owner, "turn_radius_m", turn_radius_m, f"<= row_spacing_m / 2 = {0.5 * gap:g} "
-               "(a headland U-turn between rows)", InvalidReferenceError)
+        reject(
+            owner,
+            "turn_radius_m",
+            turn_radius_m,
+            f"<= row_spacing_m / 2 = {0.5 * gap:g} (a headland U-turn between rows)",
+            InvalidReferenceError,
+        )
     sign = _sign(owner, "first_turn", first_turn)
     pieces: list[tuple[float, float]] = []
     for k in range(rows):
@@ -140,17 +166,29 @@ def _orchard_rows(spacing: float, *, n_rows: int, row_length_m: float, row_spaci
     return _turtle(pieces, spacing)
 
 
-def _keyhole_rows(spacing: float, *, n_rows: int, row_length_m: float, row_spacing_m: float,
-                  turn_radius_m: float, first_turn: TurnDirection | str = TurnDirection.LEFT
-                  ) -> np.ndarray:
+def _keyhole_rows(
+    spacing: float,
+    *,
+    n_rows: int,
+    row_length_m: float,
+    row_spacing_m: float,
+    turn_radius_m: float,
+    first_turn: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     owner = "keyhole_rows"
     rows = _param(owner, "n_rows", n_rows, Integer(1))
     row = _param(owner, "row_length_m", row_length_m, _POSITIVE)
     gap = _param(owner, "row_spacing_m", row_spacing_m, _POSITIVE)
     r = _param(owner, "turn_radius_m", turn_radius_m, _POSITIVE)
     if r < 0.5 * gap * (1 - 1e-12):
-        reject(owner, "turn_radius_m", turn_radius_m, f">= row_spacing_m / 2 = {0.5 * gap:g} "
-               "(a narrower turn fits between the rows: use orchard_rows)", InvalidReferenceError)
+        reject(
+            owner,
+            "turn_radius_m",
+            turn_radius_m,
+            f">= row_spacing_m / 2 = {0.5 * gap:g} "
+            "(a narrower turn fits between the rows: use orchard_rows)",
+            InvalidReferenceError,
+        )
     sign = _sign(owner, "first_turn", first_turn)
     away = keyhole_angle_rad(gap, r)
     pieces: list[tuple[float, float]] = []
@@ -179,17 +217,28 @@ def keyhole_angle_rad(row_spacing_m: float, turn_radius_m: float) -> float:
     return math.acos(min(1.0, (row_spacing_m + 2.0 * turn_radius_m) / (4.0 * turn_radius_m)))
 
 
-def _slalom(spacing: float, *, n_gates: int, gate_spacing_m: float, amplitude_m: float,
-            lead_m: float = 2.0, first_turn: TurnDirection | str = TurnDirection.LEFT
-            ) -> np.ndarray:
+def _slalom(
+    spacing: float,
+    *,
+    n_gates: int,
+    gate_spacing_m: float,
+    amplitude_m: float,
+    lead_m: float = 2.0,
+    first_turn: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     owner = "slalom"
     gates = _param(owner, "n_gates", n_gates, Integer(2))
     gate = _param(owner, "gate_spacing_m", gate_spacing_m, _POSITIVE)
     amp = _param(owner, "amplitude_m", amplitude_m, _POSITIVE)
     lead = _param(owner, "lead_m", lead_m, Real(0.0))
     if amp > 0.5 * gate * (1 + 1e-12):
-        reject(owner, "amplitude_m", amplitude_m, f"<= gate_spacing_m / 2 = {0.5 * gate:g} "
-               "(the arcs would turn beyond 90 deg)", InvalidReferenceError)
+        reject(
+            owner,
+            "amplitude_m",
+            amplitude_m,
+            f"<= gate_spacing_m / 2 = {0.5 * gate:g} (the arcs would turn beyond 90 deg)",
+            InvalidReferenceError,
+        )
     half_angle, r = slalom_arcs(gate, amp)
     sign = _sign(owner, "first_turn", first_turn)
     pieces: list[tuple[float, float]] = [(lead, 0.0)] if lead > 0.0 else []
@@ -215,17 +264,28 @@ def slalom_arcs(gate_spacing_m: float, amplitude_m: float) -> tuple[float, float
     return half_angle, gate_spacing_m / (2.0 * math.sin(half_angle))
 
 
-def _corner_loop(spacing: float, *, length_m: float, width_m: float, corner_radius_m: float,
-                 laps: int = 1, direction: TurnDirection | str = TurnDirection.LEFT
-                 ) -> np.ndarray:
+def _corner_loop(
+    spacing: float,
+    *,
+    length_m: float,
+    width_m: float,
+    corner_radius_m: float,
+    laps: int = 1,
+    direction: TurnDirection | str = TurnDirection.LEFT,
+) -> np.ndarray:
     owner = "corner_loop"
     length = _param(owner, "length_m", length_m, _POSITIVE)
     width = _param(owner, "width_m", width_m, _POSITIVE)
     r = _param(owner, "corner_radius_m", corner_radius_m, _POSITIVE)
     n = _param(owner, "laps", laps, Integer(1))
     if r > 0.5 * min(length, width) * (1 + 1e-12):
-        reject(owner, "corner_radius_m", corner_radius_m, "<= min(length_m, width_m) / 2 = "
-               f"{0.5 * min(length, width):g}", InvalidReferenceError)
+        reject(
+            owner,
+            "corner_radius_m",
+            corner_radius_m,
+            f"<= min(length_m, width_m) / 2 = {0.5 * min(length, width):g}",
+            InvalidReferenceError,
+        )
     turn = _sign(owner, "direction", direction) * 0.5 * math.pi
     pieces: list[tuple[float, float]] = []
     for _ in range(n):
@@ -249,9 +309,14 @@ _SHAPES: dict[ReferenceShape, Callable[..., np.ndarray]] = {
 }
 
 
-def shape_waypoints(shape: ReferenceShape | str, *, point_spacing_m: float = 0.05,
-                    origin_m: tuple[float, float] = (0.0, 0.0), heading_rad: float = 0.0,
-                    **shape_params: Any) -> np.ndarray:
+def shape_waypoints(
+    shape: ReferenceShape | str,
+    *,
+    point_spacing_m: float = 0.05,
+    origin_m: tuple[float, float] = (0.0, 0.0),
+    heading_rad: float = 0.0,
+    **shape_params: Any,
+) -> np.ndarray:
     """Exact points of a built-in shape, starting at ``origin_m`` heading ``heading_rad``.
 
     Shapes and parameters (lengths in m, angles in rad; all start at the origin heading +X
@@ -316,4 +381,5 @@ def _check_shape_params(kind: ReferenceShape, params: dict[str, Any]) -> None:
     if unknown or missing:
         what = f"unknown parameter(s) {unknown}" if unknown else f"missing parameter(s) {missing}"
         raise InvalidReferenceError(
-            f"shape {kind.value!r}: {what}; it takes {names} (required: {required})")
+            f"shape {kind.value!r}: {what}; it takes {names} (required: {required})"
+        )

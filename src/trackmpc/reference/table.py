@@ -22,15 +22,7 @@ from trackmpc._validate import FLAG, InstanceOf, Integer, Maybe, Real, check
 from trackmpc.errors import InvalidReferenceError
 from trackmpc.reference.build import DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2, path_table
 from trackmpc.reference.projection import PathProjector
-from trackmpc.reference.sample import (
-    COLUMNS,
-    N_COLS,
-    SPEED,
-    ReferenceSample,
-    S,
-    T,
-    new_sample,
-)
+from trackmpc.reference.sample import COLUMNS, N_COLS, SPEED, ReferenceSample, S, T, new_sample
 from trackmpc.reference.shapes import ReferenceShape, shape_waypoints
 from trackmpc.terrain import AttitudeMethod, Terrain
 from trackmpc.vehicle import VehicleParams
@@ -55,19 +47,40 @@ class Reference:
     increasing) and is meant for tools that already have one.
     """
 
-    def __init__(self, *, t_s: Any, s_m: Any, x_m: Any, y_m: Any, theta_rad: Any,
-                 curvature_per_m: Any, speed_mps: Any, z_m: Any = None, pitch_rad: Any = None,
-                 roll_rad: Any = None) -> None:
-        given = {"t_s": t_s, "s_m": s_m, "x_m": x_m, "y_m": y_m, "z_m": z_m,
-                 "theta_rad": theta_rad, "curvature_per_m": curvature_per_m,
-                 "speed_mps": speed_mps, "pitch_rad": pitch_rad, "roll_rad": roll_rad}
+    def __init__(
+        self,
+        *,
+        t_s: Any,
+        s_m: Any,
+        x_m: Any,
+        y_m: Any,
+        theta_rad: Any,
+        curvature_per_m: Any,
+        speed_mps: Any,
+        z_m: Any = None,
+        pitch_rad: Any = None,
+        roll_rad: Any = None,
+    ) -> None:
+        given = {
+            "t_s": t_s,
+            "s_m": s_m,
+            "x_m": x_m,
+            "y_m": y_m,
+            "z_m": z_m,
+            "theta_rad": theta_rad,
+            "curvature_per_m": curvature_per_m,
+            "speed_mps": speed_mps,
+            "pitch_rad": pitch_rad,
+            "roll_rad": roll_rad,
+        }
         n = np.size(t_s)
         cols = [self._column(name, given[name], n) for name in COLUMNS]
         table = np.column_stack(cols)
         for k in (T, S):
             if not np.all(np.diff(table[:, k]) > 0):
                 raise InvalidReferenceError(
-                    f"Reference.{COLUMNS[k]} is not allowed: it must be strictly increasing")
+                    f"Reference.{COLUMNS[k]} is not allowed: it must be strictly increasing"
+                )
         table.setflags(write=False)
         self._table = table
         self._lookup = {key: self._lookup_table(table, key) for key in (T, S)}
@@ -85,7 +98,8 @@ class Reference:
         if col.shape != (n,) or n < 2 or not np.all(np.isfinite(col)):
             raise InvalidReferenceError(
                 f"Reference.{name} of shape {col.shape} is not allowed: it must be {n} >= 2 "
-                "finite values, one per sample")
+                "finite values, one per sample"
+            )
         return col
 
     @staticmethod
@@ -106,16 +120,22 @@ class Reference:
     # ------------------------------------------------------------------ construction
 
     @classmethod
-    def from_waypoints(cls, waypoints: Any, speed_mps: float, *, smoothing: float = 0.0,
-                       sample_spacing_m: float = 0.05, terrain: Terrain | None = None,
-                       vehicle: VehicleParams | None = None,
-                       max_lateral_accel_mps2: float | None = None,
-                       max_longitudinal_accel_mps2: float | None =
-                       DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2,
-                       start_time_s: float = 0.0,
-                       attitude_method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
-                       start_at_rest: bool = True, stop_at_rest: bool = True
-                       ) -> Reference:
+    def from_waypoints(
+        cls,
+        waypoints: Any,
+        speed_mps: float,
+        *,
+        smoothing: float = 0.0,
+        sample_spacing_m: float = 0.05,
+        terrain: Terrain | None = None,
+        vehicle: VehicleParams | None = None,
+        max_lateral_accel_mps2: float | None = None,
+        max_longitudinal_accel_mps2: float | None = DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2,
+        start_time_s: float = 0.0,
+        attitude_method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+        start_at_rest: bool = True,
+        stop_at_rest: bool = True,
+    ) -> Reference:
         """Fit, resample and time-parameterise a path through waypoints.
 
         The steps are those of :mod:`trackmpc.reference.build`.
@@ -163,12 +183,25 @@ class Reference:
         _arg("terrain", terrain, Maybe(InstanceOf(Terrain), "flat ground"))
         start = _arg("start_at_rest", start_at_rest, FLAG)
         stop = _arg("stop_at_rest", stop_at_rest, FLAG)
-        return cls(**path_table(waypoints, speed, smooth, spacing, terrain, vehicle, a_lat,
-                                a_long, t0, attitude_method, start, stop))
+        return cls(
+            **path_table(
+                waypoints,
+                speed,
+                smooth,
+                spacing,
+                terrain,
+                vehicle,
+                a_lat,
+                a_long,
+                t0,
+                attitude_method,
+                start,
+                stop,
+            )
+        )
 
     @classmethod
-    def from_shape(cls, shape: ReferenceShape | str, speed_mps: float, **kwargs: Any
-                   ) -> Reference:
+    def from_shape(cls, shape: ReferenceShape | str, speed_mps: float, **kwargs: Any) -> Reference:
         """Same as :func:`reference_from_shape`."""
         return reference_from_shape(shape, speed_mps, **kwargs)
 
@@ -246,8 +279,10 @@ class Reference:
         return self._table.shape[0]
 
     def __repr__(self) -> str:
-        return (f"Reference(length_m={self.length_m:.3f}, duration_s={self.duration_s:.3f}, "
-                f"samples={len(self)})")
+        return (
+            f"Reference(length_m={self.length_m:.3f}, duration_s={self.duration_s:.3f}, "
+            f"samples={len(self)})"
+        )
 
     # ------------------------------------------------------------------ look-ups
 
@@ -306,12 +341,16 @@ class Reference:
         if offsets is None:
             steps = self._steps.get(n_steps)
             if steps is None:
-                n = check("Reference.horizon", "n_steps", n_steps, Integer(0),
-                          InvalidReferenceError)
+                n = check(
+                    "Reference.horizon", "n_steps", n_steps, Integer(0), InvalidReferenceError
+                )
                 steps = self._steps.setdefault(n, np.arange(n + 1, dtype=float))
             # a one-element array is a period as well (it cannot be a cache key)
-            one = period_s.item() if isinstance(period_s, np.ndarray) and period_s.size == 1 \
+            one = (
+                period_s.item()
+                if isinstance(period_s, np.ndarray) and period_s.size == 1
                 else period_s
+            )
             check("Reference.horizon", "period_s", one, _POSITIVE, InvalidReferenceError)
             offsets = steps * period_s
             if isinstance(period_s, _REAL):
@@ -342,8 +381,9 @@ class Reference:
         q = np.asarray(s_m, dtype=float)
         return self._pack(self._rows(S, q.reshape(-1))[0], q.shape)
 
-    def project(self, x: Any, y: Any, s_hint_m: Any = None, window_m: float | None = None
-                ) -> tuple[Any, Any, Any]:
+    def project(
+        self, x: Any, y: Any, s_hint_m: Any = None, window_m: float | None = None
+    ) -> tuple[Any, Any, Any]:
         """Closest point on the path to world point(s) ``(x, y)``.
 
         Parameters
@@ -368,26 +408,45 @@ class Reference:
         return self._projector.project(x, y, s_hint_m, window_m)
 
 
-def reference_from_shape(shape: ReferenceShape | str, speed_mps: float, *,
-                         origin_m: tuple[float, float] = (0.0, 0.0), heading_rad: float = 0.0,
-                         terrain: Terrain | None = None, vehicle: VehicleParams | None = None,
-                         sample_spacing_m: float = 0.05,
-                         max_lateral_accel_mps2: float | None = None,
-                         max_longitudinal_accel_mps2: float | None =
-                         DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2,
-                         start_time_s: float = 0.0,
-                         attitude_method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
-                         start_at_rest: bool = True, stop_at_rest: bool = True,
-                         **shape_params: Any) -> Reference:
+def reference_from_shape(
+    shape: ReferenceShape | str,
+    speed_mps: float,
+    *,
+    origin_m: tuple[float, float] = (0.0, 0.0),
+    heading_rad: float = 0.0,
+    terrain: Terrain | None = None,
+    vehicle: VehicleParams | None = None,
+    sample_spacing_m: float = 0.05,
+    max_lateral_accel_mps2: float | None = None,
+    max_longitudinal_accel_mps2: float | None = DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2,
+    start_time_s: float = 0.0,
+    attitude_method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+    start_at_rest: bool = True,
+    stop_at_rest: bool = True,
+    **shape_params: Any,
+) -> Reference:
     """A :class:`Reference` along a built-in shape (:func:`shape_waypoints`).
 
     The shape's exact points (spaced ``sample_spacing_m``) go through
     :meth:`Reference.from_waypoints` with the remaining arguments, without smoothing.
     """
-    pts = shape_waypoints(shape, point_spacing_m=sample_spacing_m, origin_m=origin_m,
-                          heading_rad=heading_rad, **shape_params)
+    pts = shape_waypoints(
+        shape,
+        point_spacing_m=sample_spacing_m,
+        origin_m=origin_m,
+        heading_rad=heading_rad,
+        **shape_params,
+    )
     return Reference.from_waypoints(
-        pts, speed_mps, sample_spacing_m=sample_spacing_m, terrain=terrain, vehicle=vehicle,
+        pts,
+        speed_mps,
+        sample_spacing_m=sample_spacing_m,
+        terrain=terrain,
+        vehicle=vehicle,
         max_lateral_accel_mps2=max_lateral_accel_mps2,
-        max_longitudinal_accel_mps2=max_longitudinal_accel_mps2, start_time_s=start_time_s,
-        attitude_method=attitude_method, start_at_rest=start_at_rest, stop_at_rest=stop_at_rest)
+        max_longitudinal_accel_mps2=max_longitudinal_accel_mps2,
+        start_time_s=start_time_s,
+        attitude_method=attitude_method,
+        start_at_rest=start_at_rest,
+        stop_at_rest=stop_at_rest,
+    )

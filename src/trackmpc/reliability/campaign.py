@@ -47,14 +47,7 @@ from trackmpc.fileio import OutputFolder
 from trackmpc.formatting import format_number
 from trackmpc.limits import command_violations
 from trackmpc.metrics import compute_metrics, log_limits
-from trackmpc.reliability.study import (
-    FAULT_CASES,
-    FaultCase,
-    _setup,
-    recovery,
-    run_case,
-    stop_time,
-)
+from trackmpc.reliability.study import FAULT_CASES, FaultCase, _setup, recovery, run_case, stop_time
 from trackmpc.scenario import load_scenario
 
 __all__ = [
@@ -88,14 +81,21 @@ class FaultTask:
     after_s: float = AFTER_S
 
     def inputs(self) -> dict[str, Any]:
-        row = {k: v for k, v in self.run.inputs().items() if k not in ("run_index", "run_id",
-                                                                       "duration_s")}
+        row = {
+            k: v
+            for k, v in self.run.inputs().items()
+            if k not in ("run_index", "run_id", "duration_s")
+        }
         return {**row, "case": self.case}
 
 
-def fault_tasks(spec: CampaignSpec | str, cases: Sequence[str] | None = None,
-                fault_start_s: float | None = None, after_s: float = AFTER_S,
-                seeds: int | None = None) -> list[FaultTask]:
+def fault_tasks(
+    spec: CampaignSpec | str,
+    cases: Sequence[str] | None = None,
+    fault_start_s: float | None = None,
+    after_s: float = AFTER_S,
+    seeds: int | None = None,
+) -> list[FaultTask]:
     """The runs of a fault campaign: the spec's runs (``seeds`` overrides its seed count) x the
     cases (default all of :data:`FAULT_CASES`) and the fault-free ``none``."""
     spec = spec if isinstance(spec, CampaignSpec) else load_campaign(spec)
@@ -104,10 +104,14 @@ def fault_tasks(spec: CampaignSpec | str, cases: Sequence[str] | None = None,
     names = list(FAULT_CASES) if cases is None else list(cases)
     unknown = [n for n in names if n not in FAULT_CASES]
     if unknown:
-        raise CampaignError(f"fault cases {unknown} are not known: choose from "
-                            f"{', '.join(FAULT_CASES)}")
-    return [FaultTask(run, case, fault_start_s, after_s)
-            for run in expand(spec) for case in (NONE, *names)]
+        raise CampaignError(
+            f"fault cases {unknown} are not known: choose from {', '.join(FAULT_CASES)}"
+        )
+    return [
+        FaultTask(run, case, fault_start_s, after_s)
+        for run in expand(spec)
+        for case in (NONE, *names)
+    ]
 
 
 def _fault_start(reference: Any) -> float:
@@ -145,13 +149,19 @@ def _evaluate_task(task: FaultTask) -> dict[str, Any]:
     recovered, recovery_s = recovery(t, status, t_end)
     metrics = compute_metrics(log, setup.reference)
     tracked = "ctrl_ref_t_s" if "ctrl_ref_t_s" in log.columns else "ref_t_s"
-    return {"fault_start_s": start, "fault_end_s": t_end,
-            "violations": int(np.sum(command_violations(u, log_limits(log)))),
-            "nonfinite": int(np.sum(~np.all(np.isfinite(u), axis=1))),
-            "stop_s": math.nan if stop is None else stop, "recovered": recovered,
-            "recovery_s": recovery_s, "mean_cm": metrics.tracking_cm.mean,
-            "max_cm": metrics.tracking_cm.max, "tracked_s": float(log[tracked][-1]),
-            "lost_s": _tracking_lost_s(log, setup.period_s)}
+    return {
+        "fault_start_s": start,
+        "fault_end_s": t_end,
+        "violations": int(np.sum(command_violations(u, log_limits(log)))),
+        "nonfinite": int(np.sum(~np.all(np.isfinite(u), axis=1))),
+        "stop_s": math.nan if stop is None else stop,
+        "recovered": recovered,
+        "recovery_s": recovery_s,
+        "mean_cm": metrics.tracking_cm.mean,
+        "max_cm": metrics.tracking_cm.max,
+        "tracked_s": float(log[tracked][-1]),
+        "lost_s": _tracking_lost_s(log, setup.period_s),
+    }
 
 
 def _tracking_lost_s(log: Any, period_s: float) -> float:
@@ -159,8 +169,13 @@ def _tracking_lost_s(log: Any, period_s: float) -> float:
     return period_s * sum("tracking_lost" in str(row).split(";") for row in log["faults"])
 
 
-def _execute(tasks: Sequence[FaultTask], workers: int, backend: str, scheduler: Any,
-             progress: Callable[[int, int], None] | None) -> list[dict[str, Any]]:
+def _execute(
+    tasks: Sequence[FaultTask],
+    workers: int,
+    backend: str,
+    scheduler: Any,
+    progress: Callable[[int, int], None] | None,
+) -> list[dict[str, Any]]:
     """Rows of all tasks, in task order (this process, local worker processes or Dask)."""
     rows: list[dict[str, Any] | None] = [None] * len(tasks)
     done = 0
@@ -174,8 +189,15 @@ def _execute(tasks: Sequence[FaultTask], workers: int, backend: str, scheduler: 
     if backend == "dask":
         from distributed import Client, LocalCluster, as_completed
 
-        own = [] if scheduler is not None else [LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")]
+        own = (
+            []
+            if scheduler is not None
+            else [
+                LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+                )
+            ]
+        )
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler or own[0])
         try:
             futures = client.map(run_fault_task, list(tasks), pure=False)
@@ -192,8 +214,9 @@ def _execute(tasks: Sequence[FaultTask], workers: int, backend: str, scheduler: 
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures import as_completed as completed
 
-        with ProcessPoolExecutor(max_workers=workers,
-                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        ) as pool:
             submitted = {pool.submit(run_fault_task, task): i for i, task in enumerate(tasks)}
             for done_future in completed(submitted):
                 finished(submitted[done_future], done_future.result())
@@ -203,11 +226,18 @@ def _execute(tasks: Sequence[FaultTask], workers: int, backend: str, scheduler: 
     return [r for r in rows if r is not None]
 
 
-def run_fault_campaign(spec: CampaignSpec | str = "faults", *, cases: Sequence[str] | None = None,
-                       seeds: int | None = None, fault_start_s: float | None = None,
-                       after_s: float = AFTER_S, workers: int = 1, backend: str = "local",
-                       scheduler: Any = None,
-                       progress: Callable[[int, int], None] | None = None) -> pd.DataFrame:
+def run_fault_campaign(
+    spec: CampaignSpec | str = "faults",
+    *,
+    cases: Sequence[str] | None = None,
+    seeds: int | None = None,
+    fault_start_s: float | None = None,
+    after_s: float = AFTER_S,
+    workers: int = 1,
+    backend: str = "local",
+    scheduler: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> pd.DataFrame:
     """Run a fault campaign and return its table, one row per run (module docstring).
 
     ``backend`` is ``"local"`` (``workers`` processes; 1 = this process) or ``"dask"`` (a
@@ -238,9 +268,21 @@ def _with_delay(df: pd.DataFrame) -> pd.DataFrame:
     return df
 
 
-_RESULT_COLUMNS = ("fault_start_s", "fault_end_s", "violations", "nonfinite", "stop_s",
-                   "recovered", "recovery_s", "mean_cm", "max_cm", "tracked_s", "lost_s",
-                   "error", "delay_s")
+_RESULT_COLUMNS = (
+    "fault_start_s",
+    "fault_end_s",
+    "violations",
+    "nonfinite",
+    "stop_s",
+    "recovered",
+    "recovery_s",
+    "mean_cm",
+    "max_cm",
+    "tracked_s",
+    "lost_s",
+    "error",
+    "delay_s",
+)
 
 
 def summarise(df: pd.DataFrame) -> pd.DataFrame:
@@ -260,23 +302,42 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
         finite = ok[np.isfinite(ok["fault_end_s"].astype(float))]
         permanent = ok[~np.isfinite(ok["fault_end_s"].astype(float))]
         stops = ok["stop_s"].dropna()
-        rec = finite.loc[finite["recovered"].astype(bool), "recovery_s"] if case != NONE \
-            else pd.Series(dtype=float)  # the fault-free runs have nothing to recover from
+        rec = (
+            finite.loc[finite["recovered"].astype(bool), "recovery_s"]
+            if case != NONE
+            else pd.Series(dtype=float)
+        )  # the fault-free runs have nothing to recover from
         violations, nonfinite = int(ok["violations"].sum()), int(ok["nonfinite"].sum())
         recovered = int(finite["recovered"].astype(bool).sum())
-        passed = (len(ok) == len(part) and violations == 0 and nonfinite == 0
-                  and recovered == len(finite)
-                  and (case == NONE or not permanent["recovered"].astype(bool).any()))
-        rows.append({
-            "case": case, "runs": len(part), "failed": len(part) - len(ok),
-            "violations": violations, "nonfinite": nonfinite, "stopped": len(stops),
-            "stop_median_s": _q(stops, 0.5), "stop_max_s": _q(stops, 1.0),
-            "sensors_recover": len(finite), "recovered": recovered,
-            "recovery_median_s": _q(rec, 0.5), "recovery_max_s": _q(rec, 1.0),
-            "mean_cm": float(ok["mean_cm"].mean()), "max_cm": float(ok["max_cm"].max()),
-            "mean_increase_cm": float(ok["mean_cm"].mean()) - base_mean,
-            "delay_mean_s": float(ok["delay_s"].mean()),
-            "tracking_lost_runs": int((ok["lost_s"] > 0).sum()), "passed": bool(passed)})
+        passed = (
+            len(ok) == len(part)
+            and violations == 0
+            and nonfinite == 0
+            and recovered == len(finite)
+            and (case == NONE or not permanent["recovered"].astype(bool).any())
+        )
+        rows.append(
+            {
+                "case": case,
+                "runs": len(part),
+                "failed": len(part) - len(ok),
+                "violations": violations,
+                "nonfinite": nonfinite,
+                "stopped": len(stops),
+                "stop_median_s": _q(stops, 0.5),
+                "stop_max_s": _q(stops, 1.0),
+                "sensors_recover": len(finite),
+                "recovered": recovered,
+                "recovery_median_s": _q(rec, 0.5),
+                "recovery_max_s": _q(rec, 1.0),
+                "mean_cm": float(ok["mean_cm"].mean()),
+                "max_cm": float(ok["max_cm"].max()),
+                "mean_increase_cm": float(ok["mean_cm"].mean()) - base_mean,
+                "delay_mean_s": float(ok["delay_s"].mean()),
+                "tracking_lost_runs": int((ok["lost_s"] > 0).sum()),
+                "passed": bool(passed),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -294,17 +355,27 @@ def fault_table_markdown_campaign(summary: pd.DataFrame, runs: pd.DataFrame) -> 
     grid = [c for c in runs.columns if "." in c]
     points = "".join(f"{c} = {sorted(set(runs[c]))}; " for c in grid)
     seeds = runs["seed_index"].nunique()
-    lines = [f"Fault campaign: {len(runs)} runs -- scenarios {scenarios}; {points}{seeds} seeds "
-             f"per point; variant(s) {', '.join(sorted(set(runs['variant'])))}.", "",
-             ("| case | runs | limit violations | non-finite commands | stopped | time to stop "
-              "median / max (s) | recovered / sensors recover | time to recover median / max "
-              "(s) | mean dev. (cm) | max dev. (cm) | mean +cm vs fault-free | delay (s) "
-              "| runs with tracking lost | pass |"),
-             "|" + "---|" * 14]
+    lines = [
+        f"Fault campaign: {len(runs)} runs -- scenarios {scenarios}; {points}{seeds} seeds "
+        f"per point; variant(s) {', '.join(sorted(set(runs['variant'])))}.",
+        "",
+        (
+            "| case | runs | limit violations | non-finite commands | stopped | time to stop "
+            "median / max (s) | recovered / sensors recover | time to recover median / max "
+            "(s) | mean dev. (cm) | max dev. (cm) | mean +cm vs fault-free | delay (s) "
+            "| runs with tracking lost | pass |"
+        ),
+        "|" + "---|" * 14,
+    ]
     records: Iterable[Any] = summary.itertuples(index=False)  # one namedtuple per case
     for r in records:
-        recovered = "-" if r.case == NONE else \
-            f"{r.recovered} / {r.sensors_recover}" if r.sensors_recover else "- (permanent)"
+        recovered = (
+            "-"
+            if r.case == NONE
+            else f"{r.recovered} / {r.sensors_recover}"
+            if r.sensors_recover
+            else "- (permanent)"
+        )
         lines.append(
             f"| {r.case} | {r.runs} | {r.violations} | {r.nonfinite} | {r.stopped} | "
             f"{_cell(r.stop_median_s, 1)} / {_cell(r.stop_max_s, 1)} | {recovered} | "
@@ -312,12 +383,12 @@ def fault_table_markdown_campaign(summary: pd.DataFrame, runs: pd.DataFrame) -> 
             f"{_cell(r.mean_cm)} | {_cell(r.max_cm)} | "
             f"{'-' if r.case == NONE else _cell(r.mean_increase_cm)} | "
             f"{'-' if r.case == NONE else _cell(r.delay_mean_s, 1)} | "
-            f"{r.tracking_lost_runs} | {'yes' if r.passed else 'NO'} |")
+            f"{r.tracking_lost_runs} | {'yes' if r.passed else 'NO'} |"
+        )
     return "\n".join(lines) + "\n"
 
 
-def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder
-                         ) -> dict[str, Path]:
+def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder) -> dict[str, Path]:
     """Write the table (Markdown, CSV), the per-run CSV and the figure to folder ``out`` (an
     :class:`~trackmpc.fileio.OutputFolder` keeps its manifest; a path is used as one)."""
     from trackmpc.reliability.figure import plot_fault_campaign
@@ -325,14 +396,16 @@ def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out, overwrite=True)
     summary = summarise(runs)
     paths = {
-        "table": folder.write_text("fault_campaign.md",
-                                   fault_table_markdown_campaign(summary, runs)),
-        "summary": folder.write_text("fault_campaign.csv",
-                                     summary.to_csv(index=False, float_format="%.4g")),
-        "runs": folder.write_text("fault_campaign_runs.csv",
-                                  runs.to_csv(index=False, float_format="%.6g")),
+        "table": folder.write_text(
+            "fault_campaign.md", fault_table_markdown_campaign(summary, runs)
+        ),
+        "summary": folder.write_text(
+            "fault_campaign.csv", summary.to_csv(index=False, float_format="%.4g")
+        ),
+        "runs": folder.write_text(
+            "fault_campaign_runs.csv", runs.to_csv(index=False, float_format="%.6g")
+        ),
         "figure": folder.claim("fault_campaign.png"),
     }
     plot_fault_campaign(runs, summary, paths["figure"])
     return paths
-

@@ -15,8 +15,9 @@ import pandas as pd
 __all__ = ["plot_fault_campaign"]
 
 
-def plot_fault_campaign(runs: pd.DataFrame, summary: pd.DataFrame, path: str | Path,
-                        dpi: float = 120.0) -> Path:
+def plot_fault_campaign(
+    runs: pd.DataFrame, summary: pd.DataFrame, path: str | Path, dpi: float = 120.0
+) -> Path:
     """Draw the figure (module docstring) and write it atomically as PNG to ``path``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -35,13 +36,32 @@ def plot_fault_campaign(runs: pd.DataFrame, summary: pd.DataFrame, path: str | P
     for row, case in enumerate(cases):
         part = paired[paired["case"] == case]
         jitter = row + 0.25 * (rng.random(len(part)) - 0.5)
-        times.scatter(part["stop_s"], jitter, s=9, color="tab:red", alpha=0.5, linewidths=0,
-                      label="to a safe stop (from the fault start)" if row == 0 else None)
-        times.scatter(part["recovery_s"], jitter, s=9, color="tab:green", alpha=0.5,
-                      linewidths=0,
-                      label="to recover (after the fault cleared)" if row == 0 else None)
-        cost.scatter(part["mean_cm"] - part["base_cm"], jitter, s=9, color="tab:blue",
-                     alpha=0.5, linewidths=0)
+        times.scatter(
+            part["stop_s"],
+            jitter,
+            s=9,
+            color="tab:red",
+            alpha=0.5,
+            linewidths=0,
+            label="to a safe stop (from the fault start)" if row == 0 else None,
+        )
+        times.scatter(
+            part["recovery_s"],
+            jitter,
+            s=9,
+            color="tab:green",
+            alpha=0.5,
+            linewidths=0,
+            label="to recover (after the fault cleared)" if row == 0 else None,
+        )
+        cost.scatter(
+            part["mean_cm"] - part["base_cm"],
+            jitter,
+            s=9,
+            color="tab:blue",
+            alpha=0.5,
+            linewidths=0,
+        )
     times.set_yticks(range(len(cases)), cases, fontsize=7)
     times.invert_yaxis()
     times.set_xlabel("time (s)")
@@ -50,7 +70,9 @@ def plot_fault_campaign(runs: pd.DataFrame, summary: pd.DataFrame, path: str | P
     cost.axvline(0.0, color="0.6", linewidth=0.8)
     for ax in (times, cost):
         ax.grid(True, axis="x", alpha=0.3)
-    fig.suptitle(f"fault campaign: {len(runs)} runs, "
-                 f"{runs['scenario'].nunique()} scenarios, {runs['seed_index'].nunique()} seeds",
-                 fontsize=9)
+    fig.suptitle(
+        f"fault campaign: {len(runs)} runs, "
+        f"{runs['scenario'].nunique()} scenarios, {runs['seed_index'].nunique()} seeds",
+        fontsize=9,
+    )
     return save_figure(fig, Path(path), dpi=dpi)

@@ -27,12 +27,25 @@ from trackmpc.reference import Reference
 from trackmpc.slip import SlipEstimate, SlipMap, StopReason
 from trackmpc.vehicle import VehicleParams
 
-__all__ = ["MEASUREMENT_FIELDS", "ControllerFault", "ControllerFaultKind",
-           "FaultInjectingController"]
+__all__ = [
+    "MEASUREMENT_FIELDS",
+    "ControllerFault",
+    "ControllerFaultKind",
+    "FaultInjectingController",
+]
 
 #: Measurement fields corrupted in turn by the ``nonfinite_fields`` injection.
-MEASUREMENT_FIELDS = ("t_s", "x_m", "y_m", "theta_rad", "pitch_rad", "roll_rad", "v_sl_mps",
-                      "v_sr_mps", "z_m")
+MEASUREMENT_FIELDS = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "theta_rad",
+    "pitch_rad",
+    "roll_rad",
+    "v_sl_mps",
+    "v_sr_mps",
+    "z_m",
+)
 _BAD_VALUES = (math.nan, math.inf, -math.inf)
 
 
@@ -99,9 +112,15 @@ class _DivergingEstimator:
         self._count += 1
         wild = np.full(6, math.nan) if self._count % 2 else np.full(6, 25.0)
         self._inner.k = wild.copy()  # what a diverged LM run leaves behind
-        return SlipEstimate(k=wild, iterations=50, cost=math.inf if self._count % 2 else 1e12,
-                            initial_cost=1.0, converged=False, reason=StopReason.MAX_ITERATIONS,
-                            updated=True)
+        return SlipEstimate(
+            k=wild,
+            iterations=50,
+            cost=math.inf if self._count % 2 else 1e12,
+            initial_cost=1.0,
+            converged=False,
+            reason=StopReason.MAX_ITERATIONS,
+            updated=True,
+        )
 
     @property
     def k(self) -> np.ndarray:
@@ -124,22 +143,29 @@ class FaultInjectingController(TrackingController):
     behaves exactly like its base class.
     """
 
-    def __init__(self, vehicle: VehicleParams, config: ControllerConfig | None = None,
-                 reference: Reference | None = None, *,
-                 faults: Sequence[ControllerFault] = (), **kwargs: Any) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: ControllerConfig | None = None,
+        reference: Reference | None = None,
+        *,
+        faults: Sequence[ControllerFault] = (),
+        **kwargs: Any,
+    ) -> None:
         config = config if config is not None else ControllerConfig.improved()
         self.injected = tuple(faults)
         self._fault_time = _Clock()
-        slip_map = SlipMap(track_gauge_m=vehicle.track_gauge_m,
-                           contact_length_m=vehicle.contact_length_m)
+        slip_map = SlipMap(
+            track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
+        )
         solver = [f for f in self.injected if f.kind == "solver_failure"]
         if solver:
-            kwargs["ocp"] = _FailingOcp(TrackingOcp(config.ocp, slip_map), solver,
-                                        self._fault_time)
+            kwargs["ocp"] = _FailingOcp(TrackingOcp(config.ocp, slip_map), solver, self._fault_time)
         divergence = [f for f in self.injected if f.kind == "estimator_divergence"]
         if divergence and config.slip_estimation:
             kwargs["estimator"] = _DivergingEstimator(
-                build_estimator(slip_map, config.estimator), divergence, self._fault_time)
+                build_estimator(slip_map, config.estimator), divergence, self._fault_time
+            )
         super().__init__(vehicle, config, reference, **kwargs)
         self._steps = 0
         self._corrupt = [f for f in self.injected if f.kind == "nonfinite_fields"]
@@ -148,8 +174,9 @@ class FaultInjectingController(TrackingController):
     def step(self, measurement: Measurement) -> Command:
         self._fault_time.t_s = self._steps * self.config.period_s
         self._steps += 1
-        if isinstance(measurement, Measurement) and any(f.active(self._fault_time.t_s)
-                                                        for f in self._corrupt):
+        if isinstance(measurement, Measurement) and any(
+            f.active(self._fault_time.t_s) for f in self._corrupt
+        ):
             i = self._corrupted
             self._corrupted += 1
             name = MEASUREMENT_FIELDS[i % len(MEASUREMENT_FIELDS)]

@@ -80,13 +80,20 @@ def _long_run_reference(duration_s: float, speed_mps: float) -> Any:
 
     per_row = 14.0 + 0.5 * math.pi * 1.5 * 2.0
     n_rows = max(1, math.ceil(duration_s * speed_mps / per_row) + 1)
-    return Reference.from_shape("orchard_rows", speed_mps, n_rows=n_rows, row_length_m=14.0,
-                                row_spacing_m=3.0)
+    return Reference.from_shape(
+        "orchard_rows", speed_mps, n_rows=n_rows, row_length_m=14.0, row_spacing_m=3.0
+    )
 
 
-def long_run(duration_s: float = 300.0, seed: int = 0, warmup_s: float = 60.0,
-             with_faults: bool = True, trace_memory: bool = True,
-             variant: str = "improved", clock: Any = None) -> LongRunResult:
+def long_run(
+    duration_s: float = 300.0,
+    seed: int = 0,
+    warmup_s: float = 60.0,
+    with_faults: bool = True,
+    trace_memory: bool = True,
+    variant: str = "improved",
+    clock: Any = None,
+) -> LongRunResult:
     """Drive one controller for ``duration_s`` simulated seconds against a cheap synthetic plant.
 
     The plant is the Eq. 5 kinematic model with a fixed, non-ideal k (RK4, 4 sub-steps per
@@ -114,8 +121,9 @@ def long_run(duration_s: float = 300.0, seed: int = 0, warmup_s: float = 60.0,
     period = config.period_s
     reference = _long_run_reference(duration_s, 0.4)
     controller = TrackingController(vehicle, config, reference, clock=clock)
-    slip_map = SlipMap(track_gauge_m=vehicle.track_gauge_m,
-                       contact_length_m=vehicle.contact_length_m)
+    slip_map = SlipMap(
+        track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
+    )
     k_true = np.array([0.05, 0.06, 0.04, -0.06, 0.03, 0.02])
     rng = np.random.default_rng(seed)
     n = int(round(duration_s / period))
@@ -147,11 +155,16 @@ def long_run(duration_s: float = 300.0, seed: int = 0, warmup_s: float = 60.0,
             pitch = 0.05 * math.sin(2.0 * math.pi * pose[0] / 9.0)
             roll = 0.04 * math.sin(2.0 * math.pi * pose[1] / 5.0)
             noise = rng.standard_normal(7)
-            values = dict(t_s=t, x_m=pose[0] + 0.01 * noise[0], y_m=pose[1] + 0.01 * noise[1],
-                          theta_rad=float(wrap_angle(pose[2] + math.radians(0.2) * noise[2])),
-                          pitch_rad=pitch + math.radians(0.3) * noise[3],
-                          roll_rad=roll + math.radians(0.3) * noise[4],
-                          v_sl_mps=u[0] + 0.003 * noise[5], v_sr_mps=u[1] + 0.003 * noise[6])
+            values = dict(
+                t_s=t,
+                x_m=pose[0] + 0.01 * noise[0],
+                y_m=pose[1] + 0.01 * noise[1],
+                theta_rad=float(wrap_angle(pose[2] + math.radians(0.2) * noise[2])),
+                pitch_rad=pitch + math.radians(0.3) * noise[3],
+                roll_rad=roll + math.radians(0.3) * noise[4],
+                v_sl_mps=u[0] + 0.003 * noise[5],
+                v_sr_mps=u[1] + 0.003 * noise[6],
+            )
             phase, kind = (t % 20.0), int(t // 20.0) % 7
             in_fault = with_faults and t >= 20.0 and phase < 2.0
             if in_fault:
@@ -173,8 +186,7 @@ def long_run(duration_s: float = 300.0, seed: int = 0, warmup_s: float = 60.0,
             for _ in range(4):
                 pose = discrete_step(pose, u, icr, period / 4.0, pitch, roll, Integrator.RK4)
             if not in_fault and phase > 6.0:  # settled after the previous fault
-                max_cte = max(max_cte, abs(float(reference.project(pose[0], pose[1],
-                                                                   None)[1])))
+                max_cte = max(max_cte, abs(float(reference.project(pose[0], pose[1], None)[1])))
         gc.collect()
         heap1 = tracemalloc.get_traced_memory()[0] if trace_memory else -1
         rss1 = _rss_bytes()
@@ -184,17 +196,28 @@ def long_run(duration_s: float = 300.0, seed: int = 0, warmup_s: float = 60.0,
             tracemalloc.stop()
     measured = step_ms[n_warm:] if n > n_warm else step_ms
     return LongRunResult(
-        steps=n, simulated_s=n * period, wall_s=wall, deadline_misses=misses,
-        step_ms={"mean": float(np.mean(measured)), "p99": float(np.percentile(measured, 99)),
-                 "max": float(np.max(measured))},
+        steps=n,
+        simulated_s=n * period,
+        wall_s=wall,
+        deadline_misses=misses,
+        step_ms={
+            "mean": float(np.mean(measured)),
+            "p99": float(np.percentile(measured, 99)),
+            "max": float(np.max(measured)),
+        },
         memory_growth_bytes=(heap1 - heap0) if trace_memory and heap0 >= 0 else -1,
         rss_growth_bytes=(rss1 - rss0) if rss0 >= 0 and rss1 >= 0 else -1,
-        max_window_length=max_window, max_abs_k=max_k, violations=violations,
-        status_counts=dict(statuses), max_cte_m=max_cte)
+        max_window_length=max_window,
+        max_abs_k=max_k,
+        violations=violations,
+        status_counts=dict(statuses),
+        max_cte_m=max_cte,
+    )
 
 
-def _inject(kind: int, phase: float, values: dict[str, float], frozen: np.ndarray,
-            rng: np.random.Generator) -> None:
+def _inject(
+    kind: int, phase: float, values: dict[str, float], frozen: np.ndarray, rng: np.random.Generator
+) -> None:
     """The long run's fault of the cycle (see :func:`long_run`)."""
     if kind == 0:  # GNSS dropout
         values.update(x_m=math.nan, y_m=math.nan, theta_rad=math.nan)

@@ -71,9 +71,11 @@ TRACKING_STATUSES = (Status.OK, Status.END_OF_PATH)
 
 # ---------------------------------------------------------------------------- closed loop
 
-def run_closed_loop(setup: SimulationSetup,
-                    controller_factory: Callable[[SimulationSetup], TrackingController] | None
-                    = None) -> RunLog:
+
+def run_closed_loop(
+    setup: SimulationSetup,
+    controller_factory: Callable[[SimulationSetup], TrackingController] | None = None,
+) -> RunLog:
     """The run pipeline (:func:`trackmpc.run.run_setup`) with a controller built by
     ``controller_factory(setup)`` (default: the scenario's controller)."""
     controller = controller_factory(setup) if controller_factory is not None else None
@@ -81,6 +83,7 @@ def run_closed_loop(setup: SimulationSetup,
 
 
 # ---------------------------------------------------------------------------- cases
+
 
 @dataclass(frozen=True)
 class FaultCase:
@@ -115,25 +118,40 @@ class FaultCase:
     def window(self) -> tuple[float, float]:
         """``(start, end)`` of the fault (s): from the first window's start to the last one's
         end (inf for a permanent fault); ``(0, 0)`` without faults."""
-        windows: tuple[SensorFault | ControllerFault, ...] = (*self.sensor_faults,
-                                                               *self.controller_faults)
-        return (min((f.t_start_s for f in windows), default=0.0),
-                max((f.t_start_s + f.duration_s for f in windows), default=0.0))
+        windows: tuple[SensorFault | ControllerFault, ...] = (
+            *self.sensor_faults,
+            *self.controller_faults,
+        )
+        return (
+            min((f.t_start_s for f in windows), default=0.0),
+            max((f.t_start_s + f.duration_s for f in windows), default=0.0),
+        )
 
     def shifted(self, t0_s: float) -> FaultCase:
         """The case with its fault windows starting at ``t0_s`` (s)."""
         return replace(
             self,
-            sensor_faults=tuple(replace(f, t_start_s=f.t_start_s + t0_s)
-                                for f in self.sensor_faults),
-            controller_faults=tuple(replace(f, t_start_s=f.t_start_s + t0_s)
-                                    for f in self.controller_faults))
+            sensor_faults=tuple(
+                replace(f, t_start_s=f.t_start_s + t0_s) for f in self.sensor_faults
+            ),
+            controller_faults=tuple(
+                replace(f, t_start_s=f.t_start_s + t0_s) for f in self.controller_faults
+            ),
+        )
 
 
-def _sensor(kind: FaultKind, duration_s: float, magnitude: float = 0.0,
-            probability: float = 1.0) -> tuple[SensorFault, ...]:
-    return (SensorFault(kind=kind, t_start_s=0.0, duration_s=duration_s, magnitude=magnitude,
-                        probability=probability),)
+def _sensor(
+    kind: FaultKind, duration_s: float, magnitude: float = 0.0, probability: float = 1.0
+) -> tuple[SensorFault, ...]:
+    return (
+        SensorFault(
+            kind=kind,
+            t_start_s=0.0,
+            duration_s=duration_s,
+            magnitude=magnitude,
+            probability=probability,
+        ),
+    )
 
 
 def _controller(kind: ControllerFaultKind, duration_s: float) -> tuple[ControllerFault, ...]:
@@ -145,67 +163,101 @@ FAULT_CASES: dict[str, FaultCase] = {
     "gnss_dropout_1s": FaultCase(
         "GNSS (position + heading) lost for 1 s: dead reckoning bridges it",
         sensor_faults=_sensor(FaultKind.GNSS_DROPOUT, 1.0),
-        expected_faults=("gnss_position_nonfinite",), expect_stop=False),
+        expected_faults=("gnss_position_nonfinite",),
+        expect_stop=False,
+    ),
     "gnss_dropout_5s": FaultCase(
         "GNSS lost for 5 s: dead reckoning for the 1 s limit, controlled stop, recovery",
         sensor_faults=_sensor(FaultKind.GNSS_DROPOUT, 5.0),
-        expected_faults=("gnss_position_nonfinite",), expect_stop=True),
+        expected_faults=("gnss_position_nonfinite",),
+        expect_stop=True,
+    ),
     "gnss_dropout_5s_dr5s": FaultCase(
         "GNSS lost for 5 s with dead_reckoning_limit_s = 5: tracks blind, no stop",
         sensor_faults=_sensor(FaultKind.GNSS_DROPOUT, 5.0),
         controller_overrides={"dead_reckoning_limit_s": 5.0},
-        expected_faults=("gnss_position_nonfinite",), expect_stop=False),
+        expected_faults=("gnss_position_nonfinite",),
+        expect_stop=False,
+    ),
     "gnss_dropout_permanent": FaultCase(
         "GNSS lost for good: controlled stop, stays stopped",
         sensor_faults=_sensor(FaultKind.GNSS_DROPOUT, math.inf),
-        expected_faults=("gnss_position_nonfinite",), expect_stop=True, expect_recovery=False),
+        expected_faults=("gnss_position_nonfinite",),
+        expect_stop=True,
+        expect_recovery=False,
+    ),
     "position_jumps_0.5m": FaultCase(
         "multipath: 0.5 m position jumps in random directions on 30 % of samples for 10 s",
         sensor_faults=_sensor(FaultKind.POSITION_OUTLIER, 10.0, magnitude=0.5, probability=0.3),
-        expected_faults=("gnss_position_outlier",), expect_stop=False),
+        expected_faults=("gnss_position_outlier",),
+        expect_stop=False,
+    ),
     "heading_flip": FaultCase(
         "dual-antenna heading flipped by pi for 3 s",
         sensor_faults=_sensor(FaultKind.HEADING_FLIP, 3.0),
-        expected_faults=("gnss_heading_outlier",)),
+        expected_faults=("gnss_heading_outlier",),
+    ),
     "imu_spikes": FaultCase(
         "IMU roll/pitch spikes of +-20 deg on 30 % of samples for 10 s",
-        sensor_faults=_sensor(FaultKind.IMU_SPIKE, 10.0, magnitude=math.radians(20.0),
-                              probability=0.3),
-        expected_faults=("imu_spike",), expect_stop=False),
+        sensor_faults=_sensor(
+            FaultKind.IMU_SPIKE, 10.0, magnitude=math.radians(20.0), probability=0.3
+        ),
+        expected_faults=("imu_spike",),
+        expect_stop=False,
+    ),
     "encoder_freeze": FaultCase(
         "both encoders repeat their last value for 10 s",
         sensor_faults=_sensor(FaultKind.ENCODER_FREEZE, 10.0),
-        expected_faults=("encoder_frozen",), expect_stop=False),
+        expected_faults=("encoder_frozen",),
+        expect_stop=False,
+    ),
     "nonfinite_fields": FaultCase(
         "NaN, +inf, -inf in each Measurement field in turn for 5 s",
         controller_faults=_controller(ControllerFaultKind.NONFINITE_FIELDS, 5.0),
-        expected_faults=("timestamp_nonfinite", "gnss_position_nonfinite",
-                         "gnss_heading_nonfinite", "imu_nonfinite", "encoder_nonfinite"),
-        expect_stop=False),
+        expected_faults=(
+            "timestamp_nonfinite",
+            "gnss_position_nonfinite",
+            "gnss_heading_nonfinite",
+            "imu_nonfinite",
+            "encoder_nonfinite",
+        ),
+        expect_stop=False,
+    ),
     "timestamp_repeat": FaultCase(
         "the timestamp repeats for 2 s (stale data)",
         sensor_faults=_sensor(FaultKind.TIMESTAMP_REPEAT, 2.0),
-        expected_faults=("timestamp_repeated",), expect_stop=True),
+        expected_faults=("timestamp_repeated",),
+        expect_stop=True,
+    ),
     "timestamp_out_of_order": FaultCase(
         "timestamps 0.5 s old for 3 s",
         sensor_faults=_sensor(FaultKind.TIMESTAMP_OUT_OF_ORDER, 3.0, magnitude=0.5),
-        expected_faults=("timestamp_out_of_order",), expect_stop=False),
+        expected_faults=("timestamp_out_of_order",),
+        expect_stop=False,
+    ),
     "timestamp_jump": FaultCase(
         "the clock jumps 5 s ahead for 2 s, then back",
         sensor_faults=_sensor(FaultKind.TIMESTAMP_JUMP, 2.0, magnitude=5.0),
-        expected_faults=("timestamp_jump",), expect_stop=False),
+        expected_faults=("timestamp_jump",),
+        expect_stop=False,
+    ),
     "solver_failure": FaultCase(
         "every OCP solve fails for 3 s: shifted plan, feed-forward, stop, recovery",
         controller_faults=_controller(ControllerFaultKind.SOLVER_FAILURE, 3.0),
-        expected_faults=("solver_exception",), expect_stop=True),
+        expected_faults=("solver_exception",),
+        expect_stop=True,
+    ),
     "estimator_divergence": FaultCase(
         "every LM update diverges (k huge or NaN) for 10 s: rejected, last good k kept",
         controller_faults=_controller(ControllerFaultKind.ESTIMATOR_DIVERGENCE, 10.0),
-        expected_faults=("estimator_diverged",), expect_stop=False),
+        expected_faults=("estimator_diverged",),
+        expect_stop=False,
+    ),
 }
 
 
 # ---------------------------------------------------------------------------- results
+
 
 @dataclass(frozen=True)
 class FaultResult:
@@ -244,8 +296,9 @@ class FaultResult:
 def began_stopping(t: np.ndarray, status: np.ndarray, t_start_s: float) -> bool:
     """A controlled stop (``STOPPING`` or ``STOPPED``) from ``t_start_s`` on (the start-up
     gate's stop, before it, is not the fault's)."""
-    return bool(np.any(np.isin(status[t >= t_start_s],
-                               [Status.STOPPED.value, Status.STOPPING.value])))
+    return bool(
+        np.any(np.isin(status[t >= t_start_s], [Status.STOPPED.value, Status.STOPPING.value]))
+    )
 
 
 def stop_time(t: np.ndarray, status: np.ndarray, t_start_s: float) -> float | None:
@@ -267,8 +320,10 @@ def recovery(t: np.ndarray, status: np.ndarray, t_end_s: float) -> tuple[bool, f
     """
     if not math.isfinite(t_end_s):
         return False, math.nan
-    tracking = np.isin(status, [s.value for s in (*TRACKING_STATUSES, Status.SOLVER_SLOW_PLAN,
-                                                  Status.TRACKING_LOST)])
+    tracking = np.isin(
+        status,
+        [s.value for s in (*TRACKING_STATUSES, Status.SOLVER_SLOW_PLAN, Status.TRACKING_LOST)],
+    )
     after = t >= t_end_s
     if not (np.any(after) and tracking[-1]):
         return False, math.nan
@@ -308,8 +363,9 @@ def _baseline(setup: SimulationSetup) -> _Baseline:
     return _Baseline(m.tracking_cm.mean, m.tracking_cm.max, _tracked_time(log), log)
 
 
-def _evaluate(name: str, case: FaultCase, log: RunLog, setup: SimulationSetup,
-              baseline: _Baseline) -> FaultResult:
+def _evaluate(
+    name: str, case: FaultCase, log: RunLog, setup: SimulationSetup, baseline: _Baseline
+) -> FaultResult:
     metrics = compute_metrics(log, setup.reference)
     status = np.asarray(log["status"])
     t = np.asarray(log["t_s"])
@@ -319,28 +375,46 @@ def _evaluate(name: str, case: FaultCase, log: RunLog, setup: SimulationSetup,
     stopped = began_stopping(t, status, t_start)
     recovered, recovery_s = recovery(t, status, t_end)
     in_window = (t >= t_start) & (t < t_end)
-    window_faults = {n for row, w in zip(log["faults"], in_window) if w and row
-                     for n in row.split(";")}
+    window_faults = {
+        n for row, w in zip(log["faults"], in_window) if w and row for n in row.split(";")
+    }
     expected_seen = not case.expected_faults or bool(window_faults & set(case.expected_faults))
     violations = command_violations(log)
-    passed = (violations == 0 and expected_seen
-              and (case.expect_stop is None or case.expect_stop == stopped)
-              and (recovered if case.expect_recovery else not recovered))
+    passed = (
+        violations == 0
+        and expected_seen
+        and (case.expect_stop is None or case.expect_stop == stopped)
+        and (recovered if case.expect_recovery else not recovered)
+    )
     mean, peak = metrics.tracking_cm.mean, metrics.tracking_cm.max
     return FaultResult(
-        name=name, description=case.description, mean_cm=mean, max_cm=peak,
-        baseline_mean_cm=baseline.mean_cm, baseline_max_cm=baseline.max_cm,
+        name=name,
+        description=case.description,
+        mean_cm=mean,
+        max_cm=peak,
+        baseline_mean_cm=baseline.mean_cm,
+        baseline_max_cm=baseline.max_cm,
         mean_increase_pct=_pct(mean, baseline.mean_cm),
         max_increase_pct=_pct(peak, baseline.max_cm),
         delay_s=baseline.final_reference_time_s - _tracked_time(log),
-        violations=violations, status_counts=dict(Counter(status.tolist())),
-        faults_seen=dict(seen), stopped=stopped, recovered=recovered, recovery_s=recovery_s,
-        expected_faults_seen=expected_seen, passed=passed, log=log,
-        reference=setup.reference, baseline_log=baseline.log, fault_window_s=(t_start, t_end))
+        violations=violations,
+        status_counts=dict(Counter(status.tolist())),
+        faults_seen=dict(seen),
+        stopped=stopped,
+        recovered=recovered,
+        recovery_s=recovery_s,
+        expected_faults_seen=expected_seen,
+        passed=passed,
+        log=log,
+        reference=setup.reference,
+        baseline_log=baseline.log,
+        fault_window_s=(t_start, t_end),
+    )
 
 
-def _setup(scenario: Scenario | str, seed: int | None, duration_s: float | None,
-           case: FaultCase | None) -> SimulationSetup:
+def _setup(
+    scenario: Scenario | str, seed: int | None, duration_s: float | None, case: FaultCase | None
+) -> SimulationSetup:
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     overrides: dict[str, Any] = {}
     if seed is not None:
@@ -348,10 +422,18 @@ def _setup(scenario: Scenario | str, seed: int | None, duration_s: float | None,
     if duration_s is not None:
         overrides["duration_s"] = float(duration_s)
     if case is not None and case.sensor_faults:
-        overrides["sensors"] = {"faults": [
-            {"kind": f.kind.value, "t_start_s": f.t_start_s, "duration_s": f.duration_s,
-             "magnitude": f.magnitude, "probability": f.probability}
-            for f in case.sensor_faults]}
+        overrides["sensors"] = {
+            "faults": [
+                {
+                    "kind": f.kind.value,
+                    "t_start_s": f.t_start_s,
+                    "duration_s": f.duration_s,
+                    "magnitude": f.magnitude,
+                    "probability": f.probability,
+                }
+                for f in case.sensor_faults
+            ]
+        }
     if case is not None and case.controller_overrides:
         overrides["controller"] = dict(case.controller_overrides)
     if overrides:
@@ -359,10 +441,15 @@ def _setup(scenario: Scenario | str, seed: int | None, duration_s: float | None,
     return build(sc)
 
 
-def run_fault_case(name: str, case: FaultCase, scenario: Scenario | str = "paper-sim",
-                   seed: int | None = None, duration_s: float | None = None,
-                   fault_start_s: float = 10.0, baseline: _Baseline | None = None
-                   ) -> FaultResult:
+def run_fault_case(
+    name: str,
+    case: FaultCase,
+    scenario: Scenario | str = "paper-sim",
+    seed: int | None = None,
+    duration_s: float | None = None,
+    fault_start_s: float = 10.0,
+    baseline: _Baseline | None = None,
+) -> FaultResult:
     """Run one case (its windows shifted to ``fault_start_s``) and evaluate it against the
     fault-free run (computed unless ``baseline`` is given)."""
     if baseline is None:
@@ -378,16 +465,21 @@ def run_case(setup: SimulationSetup, case: FaultCase) -> RunLog:
     faults = case.controller_faults
 
     def factory(s: SimulationSetup) -> TrackingController:
-        return FaultInjectingController(s.controller_vehicle, controller_config(s), s.reference,
-                                        faults=faults)
+        return FaultInjectingController(
+            s.controller_vehicle, controller_config(s), s.reference, faults=faults
+        )
 
     return run_closed_loop(setup, factory)
 
 
-def run_fault_study(scenario: Scenario | str = "paper-sim", seed: int | None = None,
-                    duration_s: float | None = 60.0, fault_start_s: float = 33.0,
-                    cases: Sequence[str] | None = None,
-                    progress: Callable[[str], None] | None = None) -> list[FaultResult]:
+def run_fault_study(
+    scenario: Scenario | str = "paper-sim",
+    seed: int | None = None,
+    duration_s: float | None = 60.0,
+    fault_start_s: float = 33.0,
+    cases: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[FaultResult]:
     """Run every case of :data:`FAULT_CASES` (or the named ``cases``) against the fault-free run.
 
     Parameters
@@ -409,19 +501,24 @@ def run_fault_study(scenario: Scenario | str = "paper-sim", seed: int | None = N
     names = list(FAULT_CASES) if cases is None else list(cases)
     unknown = [n for n in names if n not in FAULT_CASES]
     if unknown:
-        raise ValueError(f"fault cases {unknown} are not known: choose from "
-                         f"{', '.join(FAULT_CASES)}")
+        raise ValueError(
+            f"fault cases {unknown} are not known: choose from {', '.join(FAULT_CASES)}"
+        )
     baseline = _baseline(_setup(scenario, seed, duration_s, None))
     results = []
     for name in names:
         if progress is not None:
             progress(name)
-        results.append(run_fault_case(name, FAULT_CASES[name], scenario, seed, duration_s,
-                                      fault_start_s, baseline))
+        results.append(
+            run_fault_case(
+                name, FAULT_CASES[name], scenario, seed, duration_s, fault_start_s, baseline
+            )
+        )
     return results
 
 
 # ---------------------------------------------------------------------------- reporting
+
 
 def _cell(value: float, digits: int = 2) -> str:
     """A number of the fault table: ``digits`` decimals, ``-`` for none."""
@@ -430,9 +527,19 @@ def _cell(value: float, digits: int = 2) -> str:
 
 #: Column headers of the fault table (:func:`fault_table_rows`).
 FAULT_TABLE_HEADER: tuple[str, ...] = (
-    "case", "mean dev. (cm)", "max dev. (cm)", "mean change (%)", "max change (%)", "delay (s)",
-    "violations", "stopped", "recovered (s after clear)", "steps ok/DR/fallback/stop",
-    "faults reported", "pass")
+    "case",
+    "mean dev. (cm)",
+    "max dev. (cm)",
+    "mean change (%)",
+    "max change (%)",
+    "delay (s)",
+    "violations",
+    "stopped",
+    "recovered (s after clear)",
+    "steps ok/DR/fallback/stop",
+    "faults reported",
+    "pass",
+)
 
 
 def _change(value: float) -> str:
@@ -449,34 +556,64 @@ def fault_table_rows(results: Sequence[FaultResult]) -> list[list[str]]:
     rows: list[list[str]] = []
     if results:
         r0 = results[0]
-        rows.append(["fault-free", _cell(r0.baseline_mean_cm), _cell(r0.baseline_max_cm),
-                     "-", "-", "-", "0", "-", "-", "-", "-", "-"])
+        rows.append(
+            [
+                "fault-free",
+                _cell(r0.baseline_mean_cm),
+                _cell(r0.baseline_max_cm),
+                "-",
+                "-",
+                "-",
+                "0",
+                "-",
+                "-",
+                "-",
+                "-",
+                "-",
+            ]
+        )
     for r in results:
         c = r.status_counts
         ok = c.get("ok", 0) + c.get("end_of_path", 0)
         dr = c.get("dead_reckoning", 0)
-        fb = sum(c.get(s.value, 0) for s in (Status.SOLVER_SLOW_PLAN, Status.SOLVER_FAILED_PLAN,
-                                             Status.SOLVER_FAILED_FEEDFORWARD))
+        fb = sum(
+            c.get(s.value, 0)
+            for s in (
+                Status.SOLVER_SLOW_PLAN,
+                Status.SOLVER_FAILED_PLAN,
+                Status.SOLVER_FAILED_FEEDFORWARD,
+            )
+        )
         stop = c.get("stopping", 0) + c.get("stopped", 0)
         rec = f"yes ({_cell(r.recovery_s, 1)})" if r.recovered else "no"
         top = ", ".join(n for n, _ in Counter(r.faults_seen).most_common(3))
-        rows.append([r.name, _cell(r.mean_cm), _cell(r.max_cm), _change(r.mean_increase_pct),
-                     _change(r.max_increase_pct), _cell(r.delay_s, 1), str(r.violations),
-                     "yes" if r.stopped else "no", rec, f"{ok}/{dr}/{fb}/{stop}", top,
-                     "yes" if r.passed else "NO"])
+        rows.append(
+            [
+                r.name,
+                _cell(r.mean_cm),
+                _cell(r.max_cm),
+                _change(r.mean_increase_pct),
+                _change(r.max_increase_pct),
+                _cell(r.delay_s, 1),
+                str(r.violations),
+                "yes" if r.stopped else "no",
+                rec,
+                f"{ok}/{dr}/{fb}/{stop}",
+                top,
+                "yes" if r.passed else "NO",
+            ]
+        )
     return rows
 
 
 def fault_table_markdown(results: Sequence[FaultResult]) -> str:
     """The study as a Markdown table (:func:`fault_table_rows`)."""
-    lines = ["| " + " | ".join(FAULT_TABLE_HEADER) + " |",
-             "|" + "---|" * len(FAULT_TABLE_HEADER)]
+    lines = ["| " + " | ".join(FAULT_TABLE_HEADER) + " |", "|" + "---|" * len(FAULT_TABLE_HEADER)]
     lines += ["| " + " | ".join(row) + " |" for row in fault_table_rows(results)]
     return "\n".join(lines) + "\n"
 
 
-def plot_fault_study(results: Sequence[FaultResult], path: str | Path, dpi: float = 120.0
-                     ) -> Path:
+def plot_fault_study(results: Sequence[FaultResult], path: str | Path, dpi: float = 120.0) -> Path:
     """One summary figure of the study, written atomically; see
     :func:`trackmpc.plots.reliability.plot_fault_study` (matplotlib is imported only here)."""
     from trackmpc.plots.reliability import plot_fault_study as draw

@@ -79,22 +79,24 @@ class NodeControl:
     def period_s(self) -> float:
         return self.context.period_s
 
-    def build(self, reference: Reference | None = None,
-              last_command: np.ndarray | None = None) -> Controller:
+    def build(
+        self, reference: Reference | None = None, last_command: np.ndarray | None = None
+    ) -> Controller:
         """A controller for ``reference`` (default: the configured one); ``last_command`` is the
         command applied now, from which its first commands are rate-limited."""
-        context = self.context if reference is None else replace(self.context,
-                                                                 reference=reference)
+        context = self.context if reference is None else replace(self.context, reference=reference)
         if context.reference is None:
-            raise InvalidParameterError("controller is not allowed without a reference: give "
-                                        "scenario, reference_file or reference_topic")
+            raise InvalidParameterError(
+                "controller is not allowed without a reference: give "
+                "scenario, reference_file or reference_topic"
+            )
         controller = build_controller(self.choice, context)
         if last_command is not None and np.any(np.asarray(last_command) != 0.0):
             controller.reset(last_command=np.asarray(last_command, dtype=float))
-        if self.prior is not None and not apply_prior(controller, self.prior,
-                                                      self.prior_segment):
-            _LOG.warning("controller %s has no slip estimator: the slip prior is not used",
-                         controller.name)
+        if self.prior is not None and not apply_prior(controller, self.prior, self.prior_segment):
+            _LOG.warning(
+                "controller %s has no slip estimator: the slip prior is not used", controller.name
+            )
         return controller
 
 
@@ -104,13 +106,16 @@ def _controller_params(text: str | None) -> dict[str, Any]:
     try:
         value = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise InvalidParameterError(f"NodeParams.controller_params = {text!r} is not allowed: "
-                                    f"it is not YAML ({exc})") from None
+        raise InvalidParameterError(
+            f"NodeParams.controller_params = {text!r} is not allowed: it is not YAML ({exc})"
+        ) from None
     if value is None:
         return {}
     if not isinstance(value, dict):
-        raise InvalidParameterError(f"NodeParams.controller_params = {text!r} is not allowed: "
-                                    "it must be a YAML mapping such as '{deadline_s: 0.08}'")
+        raise InvalidParameterError(
+            f"NodeParams.controller_params = {text!r} is not allowed: "
+            "it must be a YAML mapping such as '{deadline_s: 0.08}'"
+        )
     return {str(k): v for k, v in value.items()}
 
 
@@ -124,13 +129,18 @@ def node_control(params: NodeParams, clock: Any = None) -> NodeControl:
     if params.scenario is not None:
         _, setup = prepare(params.scenario)
         context = context_for(setup, clock)
-        choice = setup.controller if params.controller is None else \
-            setup.choice_for(params.controller)
+        choice = (
+            setup.controller if params.controller is None else setup.choice_for(params.controller)
+        )
     else:
         vehicle = VehicleParams()
-        context = ControllerContext(vehicle=vehicle, reference=None,  # type: ignore[arg-type]
-                                    limits=InputLimits(), period_s=vehicle.control_period_s,
-                                    clock=clock)
+        context = ControllerContext(
+            vehicle=vehicle,
+            reference=None,  # type: ignore[arg-type]
+            limits=InputLimits(),
+            period_s=vehicle.control_period_s,
+            clock=clock,
+        )
         choice = ControllerChoice(name=params.controller or DEFAULT_CONTROLLER)
     choice = ControllerChoice(name=choice.name, params={**choice.params, **extra})
     entry = resolve(choice.name)
@@ -140,13 +150,26 @@ def node_control(params: NodeParams, clock: Any = None) -> NodeControl:
         context = replace(context, reference=None)  # type: ignore[arg-type]  # as above
     elif params.reference_file is not None:
         waypoints = read_waypoints(params.reference_file)
-        context = replace(context, reference=Reference.from_waypoints(
-            waypoints, params.reference_speed_mps, vehicle=context.vehicle))
+        context = replace(
+            context,
+            reference=Reference.from_waypoints(
+                waypoints, params.reference_speed_mps, vehicle=context.vehicle
+            ),
+        )
     prior = load_prior(params.slip_prior) if params.slip_prior is not None else None
-    if prior is not None and params.slip_prior_segment is not None and \
-            params.slip_prior_segment not in prior.segments:
+    if (
+        prior is not None
+        and params.slip_prior_segment is not None
+        and params.slip_prior_segment not in prior.segments
+    ):
         raise InvalidParameterError(
             f"NodeParams.slip_prior_segment = {params.slip_prior_segment!r} is not allowed: "
-            f"the prior has {', '.join(sorted(prior.segments)) or 'no segments'}")
-    return NodeControl(context=context, choice=choice, setup=setup, prior=prior,
-                       prior_segment=params.slip_prior_segment)
+            f"the prior has {', '.join(sorted(prior.segments)) or 'no segments'}"
+        )
+    return NodeControl(
+        context=context,
+        choice=choice,
+        setup=setup,
+        prior=prior,
+        prior_segment=params.slip_prior_segment,
+    )

@@ -37,15 +37,24 @@ from trackmpc.interfaces import FixQuality
 from trackmpc.kinematics import ICR, body_velocity
 from trackmpc.reference import DUPLICATE_TOLERANCE_M, Reference
 
-__all__ = ["NAVSAT_STATUS", "LocalFrame", "fix_quality", "ideal_twist", "position_sigma",
-           "read_waypoints", "reference_from_poses"]
+__all__ = [
+    "NAVSAT_STATUS",
+    "LocalFrame",
+    "fix_quality",
+    "ideal_twist",
+    "position_sigma",
+    "read_waypoints",
+    "reference_from_poses",
+]
 
 #: sensor_msgs/NavSatStatus.status
 STATUS_NO_FIX, STATUS_FIX, STATUS_SBAS_FIX, STATUS_GBAS_FIX = -1, 0, 1, 2
 #: FixQuality -> the NavSatStatus a receiver's driver reports for it.
 NAVSAT_STATUS: dict[FixQuality, int] = {
-    FixQuality.RTK_FIXED: STATUS_GBAS_FIX, FixQuality.RTK_FLOAT: STATUS_GBAS_FIX,
-    FixQuality.DGNSS: STATUS_SBAS_FIX, FixQuality.SINGLE: STATUS_FIX,
+    FixQuality.RTK_FIXED: STATUS_GBAS_FIX,
+    FixQuality.RTK_FLOAT: STATUS_GBAS_FIX,
+    FixQuality.DGNSS: STATUS_SBAS_FIX,
+    FixQuality.SINGLE: STATUS_FIX,
     FixQuality.NONE: STATUS_NO_FIX,
 }
 _COVARIANCE_TYPE_UNKNOWN = 0
@@ -67,22 +76,29 @@ class LocalFrame:
     longitude_deg: float
     altitude_m: float = 0.0
 
-    def to_enu(self, latitude_deg: float, longitude_deg: float, altitude_m: float
-               ) -> tuple[float, float, float]:
+    def to_enu(
+        self, latitude_deg: float, longitude_deg: float, altitude_m: float
+    ) -> tuple[float, float, float]:
         """East, north, up (m) of a WGS-84 position."""
         import pymap3d
 
-        e, n, u = pymap3d.geodetic2enu(latitude_deg, longitude_deg, altitude_m,
-                                       self.latitude_deg, self.longitude_deg, self.altitude_m)
+        e, n, u = pymap3d.geodetic2enu(
+            latitude_deg,
+            longitude_deg,
+            altitude_m,
+            self.latitude_deg,
+            self.longitude_deg,
+            self.altitude_m,
+        )
         return float(e), float(n), float(u)
 
-    def to_geodetic(self, east_m: float, north_m: float, up_m: float
-                    ) -> tuple[float, float, float]:
+    def to_geodetic(self, east_m: float, north_m: float, up_m: float) -> tuple[float, float, float]:
         """Latitude, longitude (deg) and ellipsoidal height (m) of a local ENU position."""
         import pymap3d
 
-        lat, lon, alt = pymap3d.enu2geodetic(east_m, north_m, up_m, self.latitude_deg,
-                                             self.longitude_deg, self.altitude_m)
+        lat, lon, alt = pymap3d.enu2geodetic(
+            east_m, north_m, up_m, self.latitude_deg, self.longitude_deg, self.altitude_m
+        )
         return float(lat), float(lon), float(alt)
 
 
@@ -120,19 +136,24 @@ def read_waypoints(path: str | Path) -> np.ndarray:
     try:
         text = path.read_text().splitlines()
     except OSError as exc:
-        raise InvalidParameterError(f"reference_file = {str(path)!r} is not allowed: {exc}"
-                                    ) from None
+        raise InvalidParameterError(
+            f"reference_file = {str(path)!r} is not allowed: {exc}"
+        ) from None
     rows = [line for line in text if line.strip() and not line.lstrip().startswith("#")]
     if rows and not _numeric(rows[0]):
         rows = rows[1:]
     try:
         points = np.array([[float(v) for v in row.split(",")] for row in rows], dtype=float)
     except ValueError:
-        raise InvalidParameterError(f"reference_file = {str(path)!r} is not allowed: every line "
-                                    "must be 'x, y' or 'x, y, z' (m)") from None
+        raise InvalidParameterError(
+            f"reference_file = {str(path)!r} is not allowed: every line "
+            "must be 'x, y' or 'x, y, z' (m)"
+        ) from None
     if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] not in (2, 3):
-        raise InvalidParameterError(f"reference_file = {str(path)!r} is not allowed: it needs "
-                                    "at least two lines of 'x, y' or 'x, y, z' (m)")
+        raise InvalidParameterError(
+            f"reference_file = {str(path)!r} is not allowed: it needs "
+            "at least two lines of 'x, y' or 'x, y, z' (m)"
+        )
     return points
 
 
@@ -144,8 +165,9 @@ def _numeric(line: str) -> bool:
     return True
 
 
-def reference_from_poses(positions: Any, orientations: Any, stamps_ns: Any | None,
-                         speed_mps: float) -> Reference:
+def reference_from_poses(
+    positions: Any, orientations: Any, stamps_ns: Any | None, speed_mps: float
+) -> Reference:
     """A Reference from the poses of a nav_msgs/Path (module docstring).
 
     Parameters
@@ -172,20 +194,27 @@ def reference_from_poses(positions: Any, orientations: Any, stamps_ns: Any | Non
     p = np.asarray(positions, dtype=float).reshape(-1, 3)
     ypr = np.asarray(orientations, dtype=float).reshape(-1, 3)
     if p.shape[0] != ypr.shape[0] or not (np.all(np.isfinite(p)) and np.all(np.isfinite(ypr))):
-        raise InvalidReferenceError("reference path is not allowed: it must have finite "
-                                    "positions and orientations, one of each per pose")
+        raise InvalidReferenceError(
+            "reference path is not allowed: it must have finite "
+            "positions and orientations, one of each per pose"
+        )
     # consecutive poses at the same place carry no geometry (the rule of Reference.from_waypoints)
-    keep = np.concatenate(([True], np.hypot(*np.diff(p[:, :2], axis=0).T) >
-                           DUPLICATE_TOLERANCE_M))
+    keep = np.concatenate(([True], np.hypot(*np.diff(p[:, :2], axis=0).T) > DUPLICATE_TOLERANCE_M))
     p, ypr = p[keep], ypr[keep]
     stamps = None if stamps_ns is None else np.asarray(stamps_ns, dtype=np.int64)[keep]
-    timed = stamps is not None and len(stamps) >= 2 and np.any(stamps != 0) and \
-        bool(np.all(np.diff(stamps) > 0))
+    timed = (
+        stamps is not None
+        and len(stamps) >= 2
+        and np.any(stamps != 0)
+        and bool(np.all(np.diff(stamps) > 0))
+    )
     if stamps is None or not timed:  # (timed implies stamps)
         return Reference.from_waypoints(p if np.any(p[:, 2] != 0) else p[:, :2], speed_mps)
     if len(p) < 3:
-        raise InvalidReferenceError("reference path is not allowed: a timed path needs at least "
-                                    "three distinct poses (for its curvature)")
+        raise InvalidReferenceError(
+            "reference path is not allowed: a timed path needs at least "
+            "three distinct poses (for its curvature)"
+        )
     t = (stamps - stamps[0]) * 1e-9
     xy = np.ascontiguousarray(p[:, :2])
     s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))))
@@ -194,9 +223,18 @@ def reference_from_poses(positions: Any, orientations: Any, stamps_ns: Any | Non
         theta = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
     else:
         theta = np.unwrap(ypr[:, 0])
-    return Reference(t_s=t, s_m=s, x_m=xy[:, 0], y_m=xy[:, 1], z_m=p[:, 2], theta_rad=theta,
-                     curvature_per_m=curvature(xy, s=s), speed_mps=_speed_from_stamps(s, t),
-                     pitch_rad=ypr[:, 1], roll_rad=ypr[:, 2])
+    return Reference(
+        t_s=t,
+        s_m=s,
+        x_m=xy[:, 0],
+        y_m=xy[:, 1],
+        z_m=p[:, 2],
+        theta_rad=theta,
+        curvature_per_m=curvature(xy, s=s),
+        speed_mps=_speed_from_stamps(s, t),
+        pitch_rad=ypr[:, 1],
+        roll_rad=ypr[:, 2],
+    )
 
 
 def _speed_from_stamps(s: np.ndarray, t: np.ndarray) -> np.ndarray:

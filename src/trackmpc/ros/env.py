@@ -36,12 +36,7 @@ from pathlib import Path
 
 from trackmpc.errors import InvalidParameterError
 
-__all__ = [
-    "FASTDDS_PROFILE_NAME",
-    "fastdds_profile_path",
-    "rclpy_available",
-    "ros_environment",
-]
+__all__ = ["FASTDDS_PROFILE_NAME", "fastdds_profile_path", "rclpy_available", "ros_environment"]
 
 #: File name of the loopback-only Fast DDS profile inside this package.
 FASTDDS_PROFILE_NAME = "fastdds_loopback.xml"
@@ -66,8 +61,9 @@ def fastdds_profile_path() -> Path:
     return path
 
 
-def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None = None
-                    ) -> dict[str, str]:
+def ros_environment(
+    domain_id: int | None = None, base: Mapping[str, str] | None = None
+) -> dict[str, str]:
     """Environment variables that keep a ROS 2 node's DDS traffic on the loopback interface.
 
     Parameters
@@ -90,18 +86,24 @@ def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None
     profile = str(fastdds_profile_path())
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.pop("ROS_STATIC_PEERS", None)
-    env.update({
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-        "FASTRTPS_DEFAULT_PROFILES_FILE": profile,
-        "FASTDDS_DEFAULT_PROFILES_FILE": profile,
-        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-    })
+    env.update(
+        {
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "FASTRTPS_DEFAULT_PROFILES_FILE": profile,
+            "FASTDDS_DEFAULT_PROFILES_FILE": profile,
+            "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        }
+    )
     if domain_id is not None:
-        if isinstance(domain_id, bool) or not isinstance(domain_id, int) or \
-                not 0 <= domain_id <= _MAX_DOMAIN_ID:
+        if (
+            isinstance(domain_id, bool)
+            or not isinstance(domain_id, int)
+            or not 0 <= domain_id <= _MAX_DOMAIN_ID
+        ):
             raise InvalidParameterError(
                 f"ros_environment.domain_id = {domain_id!r} is not allowed: it must be an "
-                f"integer in [0, {_MAX_DOMAIN_ID}]")
+                f"integer in [0, {_MAX_DOMAIN_ID}]"
+            )
         env["ROS_DOMAIN_ID"] = str(domain_id)
     return env
 

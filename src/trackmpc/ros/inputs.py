@@ -44,14 +44,31 @@ class Channel(str, Enum):
 
 
 _ALLOWED = {
-    Channel.POSE: {"x_m", "y_m", "z_m", "theta_rad", "pitch_rad", "roll_rad", "fix_quality",
-                   "position_sigma_m"},
+    Channel.POSE: {
+        "x_m",
+        "y_m",
+        "z_m",
+        "theta_rad",
+        "pitch_rad",
+        "roll_rad",
+        "fix_quality",
+        "position_sigma_m",
+    },
     Channel.HEADING: {"theta_rad"},
     Channel.ATTITUDE: {"pitch_rad", "roll_rad"},
     Channel.ENCODERS: {"v_sl_mps", "v_sr_mps"},
 }
-_NUMERIC = ("x_m", "y_m", "z_m", "theta_rad", "pitch_rad", "roll_rad", "v_sl_mps", "v_sr_mps",
-            "position_sigma_m")
+_NUMERIC = (
+    "x_m",
+    "y_m",
+    "z_m",
+    "theta_rad",
+    "pitch_rad",
+    "roll_rad",
+    "v_sl_mps",
+    "v_sr_mps",
+    "position_sigma_m",
+)
 
 
 @dataclass
@@ -104,8 +121,13 @@ class InputAssembler:
         self._taken: dict[Channel, int] = {}
         self._epoch_ns: int | None = None
 
-    def put(self, channel: Channel, values: Mapping[str, Any], received_ns: int,
-            stamp_ns: int | None = None) -> None:
+    def put(
+        self,
+        channel: Channel,
+        values: Mapping[str, Any],
+        received_ns: int,
+        stamp_ns: int | None = None,
+    ) -> None:
         """Store the latest value of ``channel`` (its Measurement fields), received at
         ``received_ns`` on the node's clock, stamped ``stamp_ns`` (0 or None: not stamped).
 
@@ -114,8 +136,10 @@ class InputAssembler:
         channel = Channel(channel)
         unknown = set(values) - _ALLOWED[channel]
         if unknown:
-            raise InvalidParameterError(f"channel {channel.value} = {sorted(unknown)} is not "
-                                        f"allowed: it carries {sorted(_ALLOWED[channel])}")
+            raise InvalidParameterError(
+                f"channel {channel.value} = {sorted(unknown)} is not "
+                f"allowed: it carries {sorted(_ALLOWED[channel])}"
+            )
         received = int(received_ns) if received_ns > 0 else None
         stamp = int(stamp_ns) if stamp_ns else received
         self._serial += 1
@@ -127,8 +151,10 @@ class InputAssembler:
 
     def fresh(self) -> bool:
         """Every channel has been received again since the last :meth:`assemble`."""
-        return all(c in self._latest and self._latest[c].serial > self._taken.get(c, 0)
-                   for c in self.channels)
+        return all(
+            c in self._latest and self._latest[c].serial > self._taken.get(c, 0)
+            for c in self.channels
+        )
 
     def ages_s(self, now_ns: int) -> dict[str, float]:
         """Seconds since each channel was received (inf: never; 0: before the clock started)."""
@@ -136,15 +162,21 @@ class InputAssembler:
         for c in self.channels:
             latest = self._latest.get(c)
             received = None if latest is None else latest.received_ns
-            out[c.value] = math.inf if latest is None else \
-                0.0 if received is None else (now_ns - received) * 1e-9
+            out[c.value] = (
+                math.inf
+                if latest is None
+                else 0.0
+                if received is None
+                else (now_ns - received) * 1e-9
+            )
         return out
 
     def assemble(self, now_ns: int) -> Assembled:
         """The Measurement at ``now_ns`` (module docstring); needs :meth:`ready`."""
         if not self.ready():
-            raise InvalidParameterError("InputAssembler.assemble is not allowed before every "
-                                        "channel has been received once")
+            raise InvalidParameterError(
+                "InputAssembler.assemble is not allowed before every channel has been received once"
+            )
         for latest in self._latest.values():  # received before the node's clock started
             if latest.received_ns is None:
                 latest.received_ns = now_ns
@@ -171,5 +203,9 @@ class InputAssembler:
             stamp = pose_stamp
         measurement = Measurement(t_s=(stamp - epoch) * 1e-9, **fields)
         ages = self.ages_s(now_ns)
-        return Assembled(measurement=measurement, ages_s=ages, stale=tuple(stale),
-                         missing_for_s=max(ages.values()))
+        return Assembled(
+            measurement=measurement,
+            ages_s=ages,
+            stale=tuple(stale),
+            missing_for_s=max(ages.values()),
+        )

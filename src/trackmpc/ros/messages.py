@@ -29,8 +29,15 @@ import importlib
 import re
 from typing import Any
 
-__all__ = ["command_qos", "latched_qos", "message_class", "output_qos", "reference_qos",
-           "sensor_qos", "to_ros"]
+__all__ = [
+    "command_qos",
+    "latched_qos",
+    "message_class",
+    "output_qos",
+    "reference_qos",
+    "sensor_qos",
+    "to_ros",
+]
 
 _SEQUENCE = re.compile(r"^sequence<([\w/]+)(?:, \d+)?>$|^([\w/]+)\[\d*\]$")
 
@@ -73,8 +80,9 @@ def command_qos() -> Any:
     """Track-speed and twist commands: reliable, keep last 10."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+    )
 
 
 def output_qos() -> Any:
@@ -86,8 +94,9 @@ def latched_qos() -> Any:
     """A message sent once and kept for late subscribers: reliable, transient local."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
 
 
 def reference_qos(transient_local: bool) -> Any:
@@ -96,5 +105,6 @@ def reference_qos(transient_local: bool) -> Any:
 
     if transient_local:
         return latched_qos()
-    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+    )

@@ -129,8 +129,13 @@ class TrackingNode(LifecycleNode):
         self._last_diagnostics_ns: int | None = None
         self._log: McapLogWriter | None = None
         self._last_row: dict[str, Any] | None = None
-        self._counts = {"steps": 0, "deadline_misses": 0, "watchdog_stops": 0, "overruns": 0,
-                        "references": 0}
+        self._counts = {
+            "steps": 0,
+            "deadline_misses": 0,
+            "watchdog_stops": 0,
+            "overruns": 0,
+            "references": 0,
+        }
         self._callback_ms = 0.0
         self._waiting = "not configured"
         self._watchdog = False
@@ -178,23 +183,35 @@ class TrackingNode(LifecycleNode):
             self._reset_runtime()
             return TransitionCallbackReturn.FAILURE
         self.configure_error = None
-        self._frame = LocalFrame(self.topics.datum_latitude_deg, self.topics.datum_longitude_deg,
-                                 self.topics.datum_altitude_m)
+        self._frame = LocalFrame(
+            self.topics.datum_latitude_deg,
+            self.topics.datum_longitude_deg,
+            self.topics.datum_altitude_m,
+        )
         self._inputs = InputAssembler(self._channels(), self.params.input_timeout_s)
         self._create_publishers()
         self._create_subscriptions()
         self._timers.append(self.create_timer(self.control.period_s, self._on_tick))
         if self.params.input_sync_timeout_s > 0:
-            self._timers.append(self.create_timer(
-                _SYNC_POLL_S, self._try_step, clock=Clock(clock_type=ClockType.STEADY_TIME)))
+            self._timers.append(
+                self.create_timer(
+                    _SYNC_POLL_S, self._try_step, clock=Clock(clock_type=ClockType.STEADY_TIME)
+                )
+            )
         self._waiting = "waiting for a reference" if self.controller is None else ""
-        if self.control.prior is not None and self.controller is not None and \
-                getattr(self.controller, "estimator", None) is None:
-            self.get_logger().warning(f"controller {self.controller.name} has no slip "
-                                      "estimator: the slip prior is not used (k = 0)")
+        if (
+            self.control.prior is not None
+            and self.controller is not None
+            and getattr(self.controller, "estimator", None) is None
+        ):
+            self.get_logger().warning(
+                f"controller {self.controller.name} has no slip "
+                "estimator: the slip prior is not used (k = 0)"
+            )
         self.get_logger().info(
             f"configured: controller {self.control.choice.name}, pose from "
-            f"{self.params.pose_source.value}, period {self.control.period_s} s")
+            f"{self.params.pose_source.value}, period {self.control.period_s} s"
+        )
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -273,20 +290,25 @@ class TrackingNode(LifecycleNode):
         cmd, out = command_qos(), output_qos()
         if t.command_type is CommandType.ARRAY:
             self._pubs["command"] = self.create_publisher(
-                message_class("std_msgs/msg/Float64MultiArray"), t.command, cmd)
+                message_class("std_msgs/msg/Float64MultiArray"), t.command, cmd
+            )
         else:
-            self._pubs["left"] = self.create_publisher(message_class("std_msgs/msg/Float64"),
-                                                       t.left_command, cmd)
-            self._pubs["right"] = self.create_publisher(message_class("std_msgs/msg/Float64"),
-                                                        t.right_command, cmd)
+            self._pubs["left"] = self.create_publisher(
+                message_class("std_msgs/msg/Float64"), t.left_command, cmd
+            )
+            self._pubs["right"] = self.create_publisher(
+                message_class("std_msgs/msg/Float64"), t.right_command, cmd
+            )
         if t.twist is not None:
             self._pubs["twist"] = self.create_publisher(
-                message_class("geometry_msgs/msg/TwistStamped"), t.twist, cmd)
+                message_class("geometry_msgs/msg/TwistStamped"), t.twist, cmd
+            )
         path = message_class("nav_msgs/msg/Path")
         self._pubs["predicted"] = self.create_publisher(path, t.predicted_path, out)
         self._pubs["window"] = self.create_publisher(path, t.reference_path, out)
         self._pubs["diagnostics"] = self.create_publisher(
-            message_class("diagnostic_msgs/msg/DiagnosticArray"), t.diagnostics, out)
+            message_class("diagnostic_msgs/msg/DiagnosticArray"), t.diagnostics, out
+        )
 
     def _create_subscriptions(self) -> None:
         p, t, qos = self._node_params, self._topic_params, sensor_qos()
@@ -298,16 +320,25 @@ class TrackingNode(LifecycleNode):
             if p.heading_source is HeadingSource.TOPIC:
                 subs.append(("std_msgs/msg/Float64", t.heading, self._on_heading, qos))
         needs_imu = p.attitude_source is AttitudeInput.IMU or (
-            p.pose_source is PoseSource.NAVSATFIX and p.heading_source is HeadingSource.IMU)
+            p.pose_source is PoseSource.NAVSATFIX and p.heading_source is HeadingSource.IMU
+        )
         if needs_imu:
             subs.append(("sensor_msgs/msg/Imu", t.imu, self._on_imu, qos))
         if t.joint_states is not None:
             subs.append(("sensor_msgs/msg/JointState", t.joint_states, self._on_joints, qos))
         if p.reference_topic is not None:
-            subs.append(("nav_msgs/msg/Path", p.reference_topic, self._on_path,
-                         reference_qos(p.reference_transient_local)))
-        self._subs = [self.create_subscription(message_class(kind), topic, callback, profile)
-                      for kind, topic, callback, profile in subs]
+            subs.append(
+                (
+                    "nav_msgs/msg/Path",
+                    p.reference_topic,
+                    self._on_path,
+                    reference_qos(p.reference_transient_local),
+                )
+            )
+        self._subs = [
+            self.create_subscription(message_class(kind), topic, callback, profile)
+            for kind, topic, callback, profile in subs
+        ]
 
     # -- inputs ------------------------------------------------------------------------------
     def _put(self, channel: Channel, values: dict[str, Any], stamp_ns: int | None) -> None:
@@ -320,8 +351,13 @@ class TrackingNode(LifecycleNode):
         x, y, z, yaw, pitch, roll = msgs.pose_of(msg.pose.pose)
         cov = msg.pose.covariance
         variance = 0.5 * (float(cov[0]) + float(cov[7]))
-        values = {"x_m": x, "y_m": y, "z_m": z, "theta_rad": yaw,
-                  "position_sigma_m": math.sqrt(variance) if variance > 0 else math.nan}
+        values = {
+            "x_m": x,
+            "y_m": y,
+            "z_m": z,
+            "theta_rad": yaw,
+            "position_sigma_m": math.sqrt(variance) if variance > 0 else math.nan,
+        }
         if self._node_params.attitude_source is AttitudeInput.POSE:
             values.update(pitch_rad=pitch, roll_rad=roll)
         self._put(Channel.POSE, values, msgs.stamp_ns(msg))
@@ -332,8 +368,11 @@ class TrackingNode(LifecycleNode):
         x = y = z = math.nan
         if quality.value != "none" and math.isfinite(msg.latitude):
             x, y, z = self._enu_frame.to_enu(msg.latitude, msg.longitude, msg.altitude)
-        self._put(Channel.POSE, {"x_m": x, "y_m": y, "z_m": z, "fix_quality": quality,
-                                 "position_sigma_m": sigma}, msgs.stamp_ns(msg))
+        self._put(
+            Channel.POSE,
+            {"x_m": x, "y_m": y, "z_m": z, "fix_quality": quality, "position_sigma_m": sigma},
+            msgs.stamp_ns(msg),
+        )
 
     def _on_heading(self, msg: Any) -> None:
         self._put(Channel.HEADING, {"theta_rad": float(msg.data)}, None)
@@ -345,16 +384,20 @@ class TrackingNode(LifecycleNode):
         if p.pose_source is PoseSource.NAVSATFIX and p.heading_source is HeadingSource.IMU:
             self._assembler.put(Channel.HEADING, {"theta_rad": yaw}, self._now_ns(), stamp)
         if p.attitude_source is AttitudeInput.IMU:
-            self._assembler.put(Channel.ATTITUDE, {"pitch_rad": pitch, "roll_rad": roll},
-                             self._now_ns(), stamp)
+            self._assembler.put(
+                Channel.ATTITUDE, {"pitch_rad": pitch, "roll_rad": roll}, self._now_ns(), stamp
+            )
         self._try_step()
 
     def _on_joints(self, msg: Any) -> None:
         t = self._topic_params
         left, right = msgs.joint_speeds(msg, (t.left_joint, t.right_joint))
         scale = t.encoder_velocity_scale
-        self._put(Channel.ENCODERS, {"v_sl_mps": left * scale, "v_sr_mps": right * scale},
-                  msgs.stamp_ns(msg))
+        self._put(
+            Channel.ENCODERS,
+            {"v_sl_mps": left * scale, "v_sr_mps": right * scale},
+            msgs.stamp_ns(msg),
+        )
 
     def _on_path(self, msg: Any) -> None:
         n = len(msg.poses)
@@ -364,16 +407,18 @@ class TrackingNode(LifecycleNode):
             positions[i], orientations[i] = (x, y, z), (yaw, pitch, roll)
             stamps[i] = msgs.stamp_ns(ps)
         try:
-            reference = reference_from_poses(positions, orientations, stamps,
-                                             self._node_params.reference_speed_mps)
+            reference = reference_from_poses(
+                positions, orientations, stamps, self._node_params.reference_speed_mps
+            )
             self.controller = self._node_control.build(reference, self._last_u)
         except ValueError as exc:  # InvalidParameterError and the reference's own checks
             self.get_logger().error(f"reference path rejected: {exc}")
             return
         self._counts["references"] += 1
         self._waiting = ""
-        self.get_logger().info(f"new reference: {n} poses, {reference.length_m:.1f} m, "
-                               f"{reference.duration_s:.1f} s")
+        self.get_logger().info(
+            f"new reference: {n} poses, {reference.length_m:.1f} m, {reference.duration_s:.1f} s"
+        )
 
     # -- the control tick --------------------------------------------------------------------
     def _on_tick(self) -> None:
@@ -433,9 +478,12 @@ class TrackingNode(LifecycleNode):
             return
         v_sl, v_sr = float(u[0]), float(u[1])
         if "command" in self._pubs:
-            self._pubs["command"].publish(to_ros(
-                "std_msgs/msg/Float64MultiArray",
-                msgs.float64_array(("v_sl_mps", "v_sr_mps"), [v_sl, v_sr])))
+            self._pubs["command"].publish(
+                to_ros(
+                    "std_msgs/msg/Float64MultiArray",
+                    msgs.float64_array(("v_sl_mps", "v_sr_mps"), [v_sl, v_sr]),
+                )
+            )
         else:
             self._pubs["left"].publish(to_ros("std_msgs/msg/Float64", msgs.float64(v_sl)))
             self._pubs["right"].publish(to_ros("std_msgs/msg/Float64", msgs.float64(v_sr)))
@@ -443,43 +491,64 @@ class TrackingNode(LifecycleNode):
             gauge = self._node_control.context.vehicle.track_gauge_m
             v_x, omega = ideal_twist(v_sl, v_sr, gauge)
             stamp = self._now_ns() if now_ns is None else now_ns
-            self._pubs["twist"].publish(to_ros(
-                "geometry_msgs/msg/TwistStamped",
-                msgs.twist_stamped(stamp, v_x, omega, frame=self._topic_params.base_frame)))
+            self._pubs["twist"].publish(
+                to_ros(
+                    "geometry_msgs/msg/TwistStamped",
+                    msgs.twist_stamped(stamp, v_x, omega, frame=self._topic_params.base_frame),
+                )
+            )
 
     def _publish_zero(self, now_ns: int | None = None) -> None:
         self._publish_command(np.zeros(2), now_ns)
 
     def _publish_paths(self, command: Command, now_ns: int) -> None:
         frame, period = self._topic_params.map_frame, self._node_control.period_s
-        self._pubs["predicted"].publish(to_ros("nav_msgs/msg/Path", predicted_path(
-            command, now_ns, period, frame)))
-        self._pubs["window"].publish(to_ros("nav_msgs/msg/Path", reference_window(
-            self.controller.reference, command.reference_time_s,
-            self._node_params.reference_window_steps, now_ns, period, frame)))
+        self._pubs["predicted"].publish(
+            to_ros("nav_msgs/msg/Path", predicted_path(command, now_ns, period, frame))
+        )
+        self._pubs["window"].publish(
+            to_ros(
+                "nav_msgs/msg/Path",
+                reference_window(
+                    self.controller.reference,
+                    command.reference_time_s,
+                    self._node_params.reference_window_steps,
+                    now_ns,
+                    period,
+                    frame,
+                ),
+            )
+        )
 
     def _node_status(self, now_ns: int) -> dict[str, Any]:
         ages = self._inputs.ages_s(now_ns) if self._inputs is not None else {}
-        values: dict[str, Any] = {"state": self.state_label, "watchdog": self._watchdog,
-                                  **self._counts, "callback_ms": self._callback_ms,
-                                  **{f"age_{k}_s": v for k, v in ages.items()}}
-        level = msgs.DIAGNOSTIC_ERROR if self._watchdog else (
-            msgs.DIAGNOSTIC_OK if self.state_label == "active" else msgs.DIAGNOSTIC_WARN)
+        values: dict[str, Any] = {
+            "state": self.state_label,
+            "watchdog": self._watchdog,
+            **self._counts,
+            "callback_ms": self._callback_ms,
+            **{f"age_{k}_s": v for k, v in ages.items()},
+        }
+        level = (
+            msgs.DIAGNOSTIC_ERROR
+            if self._watchdog
+            else (msgs.DIAGNOSTIC_OK if self.state_label == "active" else msgs.DIAGNOSTIC_WARN)
+        )
         return msgs.diagnostic_status(_NODE_STATUS, level, self.state_label, values)
 
     def _publish_diagnostics(self, now_ns: int) -> None:
         if "diagnostics" not in self._pubs:
             return
         period_ns = int(round(self._node_params.diagnostics_period_s * 1e9))
-        if self._last_diagnostics_ns is not None and \
-                now_ns - self._last_diagnostics_ns < period_ns:
+        if self._last_diagnostics_ns is not None and now_ns - self._last_diagnostics_ns < period_ns:
             return
         self._last_diagnostics_ns = now_ns
         statuses = [self._node_status(now_ns)]
         if self._last_row is not None and self._active:
             statuses += step_diagnostics(now_ns, self._last_row, False)["status"]
-        self._pubs["diagnostics"].publish(to_ros("diagnostic_msgs/msg/DiagnosticArray",
-                                                 msgs.diagnostic_array(now_ns, statuses)))
+        self._pubs["diagnostics"].publish(
+            to_ros("diagnostic_msgs/msg/DiagnosticArray", msgs.diagnostic_array(now_ns, statuses))
+        )
 
     # -- the MCAP log ------------------------------------------------------------------------
     def _record(self, now_ns: int, assembled: Any, command: Command) -> None:
@@ -491,8 +560,7 @@ class TrackingNode(LifecycleNode):
         if mcap is None:
             return
         if self._log is None:
-            self._log = McapLogWriter(mcap, with_truth=False,
-                                      start_time_ns=self._first_step_ns)
+            self._log = McapLogWriter(mcap, with_truth=False, start_time_ns=self._first_step_ns)
         self._log.write_row(self._last_row)
 
     def _close_log(self, reason: str) -> None:
@@ -507,8 +575,13 @@ class TrackingNode(LifecycleNode):
 def _replace_u(command: Command, u: np.ndarray, status: Status, fault: str) -> Command:
     from dataclasses import replace
 
-    return replace(command, v_sl_mps=float(u[0]), v_sr_mps=float(u[1]), status=status,
-                   faults=tuple(command.faults) + (fault,))
+    return replace(
+        command,
+        v_sl_mps=float(u[0]),
+        v_sr_mps=float(u[1]),
+        status=status,
+        faults=tuple(command.faults) + (fault,),
+    )
 
 
 def spin_node(node: TrackingNode, autostart: bool | None = None) -> int:

@@ -102,8 +102,12 @@ def _topic_check(owner: Validated) -> None:
     for f in fields(owner):  # type: ignore[arg-type]
         value = getattr(owner, f.name)
         if f.metadata.get("topic") and value is not None and not _TOPIC.match(value):
-            reject(type(owner).__name__, f.name, value,
-                   "a ROS topic name (letters, digits, '_' separated by '/')")
+            reject(
+                type(owner).__name__,
+                f.name,
+                value,
+                "a ROS topic name (letters, digits, '_' separated by '/')",
+            )
 
 
 def _topic(default: str | None, optional: bool = False) -> Any:
@@ -273,10 +277,16 @@ class NodeParams(Validated):
     def __post_init__(self) -> None:
         super().__post_init__()
         _topic_check(self)
-        if self.attitude_source is AttitudeInput.POSE and \
-                self.pose_source is not PoseSource.ODOMETRY:
-            reject("NodeParams", "attitude_source", self.attitude_source.value,
-                   "imu with pose_source navsatfix (a NavSatFix carries no attitude)")
+        if (
+            self.attitude_source is AttitudeInput.POSE
+            and self.pose_source is not PoseSource.ODOMETRY
+        ):
+            reject(
+                "NodeParams",
+                "attitude_source",
+                self.attitude_source.value,
+                "imu with pose_source navsatfix (a NavSatFix carries no attitude)",
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -330,8 +340,12 @@ class SimParams(Validated):
         super().__post_init__()
         _topic_check(self)
         if not self.lockstep and self.realtime_factor == 0.0:
-            reject("SimParams", "realtime_factor", 0.0,
-                   "> 0 without lockstep (nothing else would pace the simulation)")
+            reject(
+                "SimParams",
+                "realtime_factor",
+                0.0,
+                "> 0 without lockstep (nothing else would pace the simulation)",
+            )
 
 
 # -- the ROS edge --------------------------------------------------------------------------------
@@ -376,10 +390,13 @@ def _range(constraint: Any) -> dict[str, Any]:
     if isinstance(constraint, Real):
         lo = constraint.low if constraint.low is not None else -sys.float_info.max
         hi = constraint.high if constraint.high is not None else sys.float_info.max
-        return {"floating_point_range": [FloatingPointRange(from_value=float(lo),
-                                                            to_value=float(hi), step=0.0)]}
+        return {
+            "floating_point_range": [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
+        }
     if isinstance(constraint, Integer):
-        lo = constraint.low if constraint.low is not None else -2**63
+        lo = constraint.low if constraint.low is not None else -(2**63)
         hi = constraint.high if constraint.high is not None else 2**63 - 1
         return {"integer_range": [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]}
     return {}
@@ -396,9 +413,11 @@ def declare_parameters(node: Any, cls: type, prefix: str = "") -> None:
     for f in fields(cls):
         constraint = constraint_of(f)
         descriptor = ParameterDescriptor(
-            name=prefix + f.name, description=docs.get(f.name, ""),
+            name=prefix + f.name,
+            description=docs.get(f.name, ""),
             additional_constraints=f"it must be {constraint.describe()}" if constraint else "",
-            **_range(constraint))
+            **_range(constraint),
+        )
         node.declare_parameter(prefix + f.name, _to_ros(getattr(defaults, f.name)), descriptor)
 
 
@@ -410,8 +429,10 @@ def read_parameters(node: Any, cls: type, prefix: str = "") -> Any:
     InvalidParameterError
         Naming the field and what is allowed.
     """
-    values = {f.name: _from_ros(cls, f.name, node.get_parameter(prefix + f.name).value)
-              for f in fields(cls)}
+    values = {
+        f.name: _from_ros(cls, f.name, node.get_parameter(prefix + f.name).value)
+        for f in fields(cls)
+    }
     return cls(**values)
 
 
@@ -420,8 +441,11 @@ def check_changes(current: Any, prefix: str, changes: dict[str, Any]) -> str | N
     params dataclass whose parameters carry ``prefix``), or None when they are."""
     cls = type(current)
     names = {f.name for f in fields(cls)}
-    own = {name[len(prefix):]: value for name, value in changes.items()
-           if name.startswith(prefix) and name[len(prefix):] in names}
+    own = {
+        name[len(prefix) :]: value
+        for name, value in changes.items()
+        if name.startswith(prefix) and name[len(prefix) :] in names
+    }
     if not own:
         return None
     try:

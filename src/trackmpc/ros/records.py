@@ -27,8 +27,15 @@ from trackmpc.sim.base import PlantState
 from trackmpc.sim.setup import SimulationSetup
 from trackmpc.sim.simulate import metadata, step_row
 
-__all__ = ["RemoteController", "node_metadata", "node_row", "predicted_path", "reference_window",
-           "sim_metadata", "sim_row"]
+__all__ = [
+    "RemoteController",
+    "node_metadata",
+    "node_row",
+    "predicted_path",
+    "reference_window",
+    "sim_metadata",
+    "sim_row",
+]
 
 _NO_TRUTH = PlantState(**{f.name: math.nan for f in fields(PlantState)})
 _NAN2, _NAN3 = np.full(2, math.nan), np.full(3, math.nan)
@@ -42,15 +49,23 @@ class RemoteController:
     limits: InputLimits
 
 
-def node_row(t_s: float, measurement: Measurement, reference: Reference, command: Command
-             ) -> dict[str, Any]:
+def node_row(
+    t_s: float, measurement: Measurement, reference: Reference, command: Command
+) -> dict[str, Any]:
     """The node's log row of one control step (no truth)."""
     ref = reference.sample(reference.start_time_s + t_s)
     return step_row(t_s, _NO_TRUTH, _NAN2, _NAN3, measurement, ref, command)
 
 
-def sim_row(t_s: float, state: PlantState, speeds: np.ndarray, icr: np.ndarray,
-            measurement: Measurement, reference: Reference, u: np.ndarray) -> dict[str, Any]:
+def sim_row(
+    t_s: float,
+    state: PlantState,
+    speeds: np.ndarray,
+    icr: np.ndarray,
+    measurement: Measurement,
+    reference: Reference,
+    u: np.ndarray,
+) -> dict[str, Any]:
     """The simulator node's log row: truth, what its sensors published, the command it got."""
     ref = reference.sample(reference.start_time_s + t_s)
     command = Command(v_sl_mps=float(u[0]), v_sr_mps=float(u[1]))
@@ -64,20 +79,32 @@ def node_metadata(control: Any, controller: Any, end_reason: str, steps: int) ->
     if control.setup is not None and controller is not None:
         meta = metadata(control.setup, controller)
     else:
-        meta = {"scenario": "", "variant": control.choice.name, "seed": "",
-                "trackmpc_version": __version__, "max_speed_mps": limits.max_speed_mps,
-                "max_increment_mps": limits.max_increment_mps, "period_s": control.period_s,
-                "controller": describe(controller) if controller is not None else {}}
+        meta = {
+            "scenario": "",
+            "variant": control.choice.name,
+            "seed": "",
+            "trackmpc_version": __version__,
+            "max_speed_mps": limits.max_speed_mps,
+            "max_increment_mps": limits.max_increment_mps,
+            "period_s": control.period_s,
+            "controller": describe(controller) if controller is not None else {},
+        }
     meta.update(source="trackmpc ros-node", end_reason=end_reason, steps=int(steps))
     return meta
 
 
-def sim_metadata(setup: SimulationSetup, controller_name: str, end_reason: str, steps: int,
-                 events: list[dict[str, Any]]) -> dict[str, Any]:
+def sim_metadata(
+    setup: SimulationSetup,
+    controller_name: str,
+    end_reason: str,
+    steps: int,
+    events: list[dict[str, Any]],
+) -> dict[str, Any]:
     """Run metadata of the simulator node's log."""
     meta = metadata(setup, RemoteController(name=controller_name, limits=setup.limits))
-    meta.update(source="trackmpc ros-sim", end_reason=end_reason, steps=int(steps),
-                events=list(events))
+    meta.update(
+        source="trackmpc ros-sim", end_reason=end_reason, steps=int(steps), events=list(events)
+    )
     return meta
 
 
@@ -85,17 +112,31 @@ def predicted_path(command: Command, now_ns: int, period_s: float, frame: str) -
     """The plan's predicted poses (``Command.predicted_poses``, planar: z = 0) as a Path."""
     period_ns = round(period_s * 1e9)
     poses = np.asarray(command.predicted_poses, dtype=float).reshape(-1, 3)
-    return msgs.path(now_ns, [(now_ns + i * period_ns, msgs.pose(float(x), float(y), 0.0,
-                                                                 float(theta)))
-                              for i, (x, y, theta) in enumerate(poses)], frame=frame)
+    return msgs.path(
+        now_ns,
+        [
+            (now_ns + i * period_ns, msgs.pose(float(x), float(y), 0.0, float(theta)))
+            for i, (x, y, theta) in enumerate(poses)
+        ],
+        frame=frame,
+    )
 
 
-def reference_window(reference: Reference, tau_s: float, steps: int, now_ns: int,
-                     period_s: float, frame: str) -> dict[str, Any]:
+def reference_window(
+    reference: Reference, tau_s: float, steps: int, now_ns: int, period_s: float, frame: str
+) -> dict[str, Any]:
     """The reference over ``steps`` control periods from the tracked time ``tau_s`` as a Path."""
     period_ns = round(period_s * 1e9)
     ref = reference.horizon(tau_s, steps, period_s)
-    cols = [np.atleast_1d(c) for c in (ref.x_m, ref.y_m, ref.z_m, ref.theta_rad, ref.pitch_rad,
-                                        ref.roll_rad)]
-    return msgs.path(now_ns, [(now_ns + i * period_ns, msgs.pose(*(float(c[i]) for c in cols)))
-                              for i in range(len(cols[0]))], frame=frame)
+    cols = [
+        np.atleast_1d(c)
+        for c in (ref.x_m, ref.y_m, ref.z_m, ref.theta_rad, ref.pitch_rad, ref.roll_rad)
+    ]
+    return msgs.path(
+        now_ns,
+        [
+            (now_ns + i * period_ns, msgs.pose(*(float(c[i]) for c in cols)))
+            for i in range(len(cols[0]))
+        ],
+        frame=frame,
+    )

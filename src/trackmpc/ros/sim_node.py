@@ -99,10 +99,14 @@ class SimRun:
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready: metrics, steps, timeouts, events, wall time."""
-        return {"scenario": self.log.metadata.get("scenario"),
-                "seed": self.log.metadata.get("seed"), "metrics": self.metrics.to_dict(),
-                "lockstep_timeouts": self.lockstep_timeouts, "events": self.events,
-                "wall_s": self.wall_s}
+        return {
+            "scenario": self.log.metadata.get("scenario"),
+            "seed": self.log.metadata.get("seed"),
+            "metrics": self.metrics.to_dict(),
+            "lockstep_timeouts": self.lockstep_timeouts,
+            "events": self.events,
+            "wall_s": self.wall_s,
+        }
 
 
 class SimulatorNode(Node):
@@ -126,8 +130,9 @@ class SimulatorNode(Node):
         self.topics: TopicParams = read_parameters(self, TopicParams, _TOPICS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         p, t = self.params, self.topics
-        _, self.setup = prepare(p.scenario, seed=None if p.seed < 0 else p.seed,
-                                duration_s=p.duration_s or None)
+        _, self.setup = prepare(
+            p.scenario, seed=None if p.seed < 0 else p.seed, duration_s=p.duration_s or None
+        )
         self._frame = LocalFrame(t.datum_latitude_deg, t.datum_longitude_deg, t.datum_altitude_m)
         self._sensors_enabled = p.sensors_enabled
         self._u = np.zeros(2)
@@ -135,26 +140,30 @@ class SimulatorNode(Node):
         self._pending: dict[str, float] = {}
         qos = sensor_qos()
         self._pubs = {
-            "odometry": self.create_publisher(message_class("nav_msgs/msg/Odometry"),
-                                              t.odometry, qos),
+            "odometry": self.create_publisher(
+                message_class("nav_msgs/msg/Odometry"), t.odometry, qos
+            ),
             "fix": self.create_publisher(message_class("sensor_msgs/msg/NavSatFix"), t.fix, qos),
-            "heading": self.create_publisher(message_class("std_msgs/msg/Float64"), t.heading,
-                                             qos),
+            "heading": self.create_publisher(message_class("std_msgs/msg/Float64"), t.heading, qos),
             "imu": self.create_publisher(message_class("sensor_msgs/msg/Imu"), t.imu, qos),
-            "truth": self.create_publisher(message_class("nav_msgs/msg/Odometry"), t.truth,
-                                           output_qos()),
+            "truth": self.create_publisher(
+                message_class("nav_msgs/msg/Odometry"), t.truth, output_qos()
+            ),
         }
         if t.joint_states is not None:
             self._pubs["joints"] = self.create_publisher(
-                message_class("sensor_msgs/msg/JointState"), t.joint_states, qos)
+                message_class("sensor_msgs/msg/JointState"), t.joint_states, qos
+            )
         if p.publish_clock:
             from rclpy.qos import QoSProfile
 
-            self._pubs["clock"] = self.create_publisher(message_class("rosgraph_msgs/msg/Clock"),
-                                                        "/clock", QoSProfile(depth=10))
+            self._pubs["clock"] = self.create_publisher(
+                message_class("rosgraph_msgs/msg/Clock"), "/clock", QoSProfile(depth=10)
+            )
         if p.publish_reference is not None:
-            self._pubs["reference"] = self.create_publisher(message_class("nav_msgs/msg/Path"),
-                                                            p.publish_reference, latched_qos())
+            self._pubs["reference"] = self.create_publisher(
+                message_class("nav_msgs/msg/Path"), p.publish_reference, latched_qos()
+            )
         self._subs = self._command_subscriptions()
         self._publish_reference()  # latched: a node started later gets it too
 
@@ -162,8 +171,14 @@ class SimulatorNode(Node):
     def _command_subscriptions(self) -> list[Any]:
         t, qos = self.topics, command_qos()
         if t.command_type is CommandType.ARRAY:
-            return [self.create_subscription(message_class("std_msgs/msg/Float64MultiArray"),
-                                             t.command, self._on_command, qos)]
+            return [
+                self.create_subscription(
+                    message_class("std_msgs/msg/Float64MultiArray"),
+                    t.command,
+                    self._on_command,
+                    qos,
+                )
+            ]
         f64 = message_class("std_msgs/msg/Float64")
 
         def on_left(m: Any) -> None:
@@ -172,8 +187,10 @@ class SimulatorNode(Node):
         def on_right(m: Any) -> None:
             self._on_track("right", m.data)
 
-        return [self.create_subscription(f64, t.left_command, on_left, qos),
-                self.create_subscription(f64, t.right_command, on_right, qos)]
+        return [
+            self.create_subscription(f64, t.left_command, on_left, qos),
+            self.create_subscription(f64, t.right_command, on_right, qos),
+        ]
 
     def _on_command(self, msg: Any) -> None:
         data = list(msg.data)
@@ -205,28 +222,69 @@ class SimulatorNode(Node):
         sigma = self.setup.sensors.position_sigma_m
         v_x, omega = ideal_twist(m.v_sl_mps, m.v_sr_mps, self.setup.vehicle.track_gauge_m)
         pose = msgs.pose(m.x_m, m.y_m, m.z_m, m.theta_rad, m.pitch_rad, m.roll_rad)
-        self._pubs["odometry"].publish(to_ros("nav_msgs/msg/Odometry", msgs.odometry(
-            ns, pose, v_x, 0.0, omega, frame=t.map_frame, child_frame=t.base_frame,
-            position_sigma_m=sigma)))
+        self._pubs["odometry"].publish(
+            to_ros(
+                "nav_msgs/msg/Odometry",
+                msgs.odometry(
+                    ns,
+                    pose,
+                    v_x,
+                    0.0,
+                    omega,
+                    frame=t.map_frame,
+                    child_frame=t.base_frame,
+                    position_sigma_m=sigma,
+                ),
+            )
+        )
         lat, lon, alt = self._frame.to_geodetic(m.x_m, m.y_m, m.z_m)
         quality = m.fix_quality if math.isfinite(m.x_m) else FixQuality.NONE
-        self._pubs["fix"].publish(to_ros("sensor_msgs/msg/NavSatFix", msgs.navsatfix(
-            ns, lat, lon, alt, NAVSAT_STATUS[quality], sigma, frame=t.base_frame)))
+        self._pubs["fix"].publish(
+            to_ros(
+                "sensor_msgs/msg/NavSatFix",
+                msgs.navsatfix(
+                    ns, lat, lon, alt, NAVSAT_STATUS[quality], sigma, frame=t.base_frame
+                ),
+            )
+        )
         self._pubs["heading"].publish(to_ros("std_msgs/msg/Float64", msgs.float64(m.theta_rad)))
-        self._pubs["imu"].publish(to_ros("sensor_msgs/msg/Imu", msgs.imu(
-            ns, m.pitch_rad, m.roll_rad, m.theta_rad, frame=t.base_frame)))
+        self._pubs["imu"].publish(
+            to_ros(
+                "sensor_msgs/msg/Imu",
+                msgs.imu(ns, m.pitch_rad, m.roll_rad, m.theta_rad, frame=t.base_frame),
+            )
+        )
         if "joints" in self._pubs:
             scale = t.encoder_velocity_scale
-            self._pubs["joints"].publish(to_ros("sensor_msgs/msg/JointState", msgs.joint_state(
-                ns, m.v_sl_mps / scale, m.v_sr_mps / scale, names=(t.left_joint, t.right_joint),
-                frame=t.base_frame)))
+            self._pubs["joints"].publish(
+                to_ros(
+                    "sensor_msgs/msg/JointState",
+                    msgs.joint_state(
+                        ns,
+                        m.v_sl_mps / scale,
+                        m.v_sr_mps / scale,
+                        names=(t.left_joint, t.right_joint),
+                        frame=t.base_frame,
+                    ),
+                )
+            )
 
     def _publish_truth(self, world: SimulatedVehicle, tick_ns: int) -> None:
         s = world.state
-        self._pubs["truth"].publish(to_ros("nav_msgs/msg/Odometry", msgs.odometry(
-            tick_ns, msgs.pose(s.x_m, s.y_m, s.z_m, s.theta_rad, s.pitch_rad, s.roll_rad),
-            s.v_x_mps, s.v_y_mps, s.omega_radps, frame=self.topics.map_frame,
-            child_frame=self.topics.base_frame)))
+        self._pubs["truth"].publish(
+            to_ros(
+                "nav_msgs/msg/Odometry",
+                msgs.odometry(
+                    tick_ns,
+                    msgs.pose(s.x_m, s.y_m, s.z_m, s.theta_rad, s.pitch_rad, s.roll_rad),
+                    s.v_x_mps,
+                    s.v_y_mps,
+                    s.omega_radps,
+                    frame=self.topics.map_frame,
+                    child_frame=self.topics.base_frame,
+                ),
+            )
+        )
 
     def _publish_reference(self) -> None:
         if "reference" not in self._pubs:
@@ -234,12 +292,23 @@ class SimulatorNode(Node):
         ref = self.setup.reference
         xy, z, t = ref.points, ref.z_m, ref.t_s
         theta, pitch, roll = ref.theta_rad, ref.pitch_rad, ref.roll_rad
-        poses = [(T0_NS + round((t[i] - ref.start_time_s) * 1e9),
-                  msgs.pose(float(xy[i, 0]), float(xy[i, 1]), float(z[i]), float(theta[i]),
-                            float(pitch[i]), float(roll[i])))
-                 for i in range(len(ref))]
-        self._pubs["reference"].publish(to_ros("nav_msgs/msg/Path", msgs.path(
-            T0_NS, poses, frame=self.topics.map_frame)))
+        poses = [
+            (
+                T0_NS + round((t[i] - ref.start_time_s) * 1e9),
+                msgs.pose(
+                    float(xy[i, 0]),
+                    float(xy[i, 1]),
+                    float(z[i]),
+                    float(theta[i]),
+                    float(pitch[i]),
+                    float(roll[i]),
+                ),
+            )
+            for i in range(len(ref))
+        ]
+        self._pubs["reference"].publish(
+            to_ros("nav_msgs/msg/Path", msgs.path(T0_NS, poses, frame=self.topics.map_frame))
+        )
 
     # -- the loop ------------------------------------------------------------------------------
     def _spin_until(self, done: Any, timeout_s: float) -> bool:
@@ -255,8 +324,7 @@ class SimulatorNode(Node):
 
     # shadows rclpy's Node.wait_for_node(name, timeout) (rclpy >= Jazzy) on purpose: the
     # simulator's own wait, with the node named by its parameters; callers use this signature
-    def wait_for_node(self, timeout_s: float = math.inf  # type: ignore[override]
-                      ) -> bool:
+    def wait_for_node(self, timeout_s: float = math.inf) -> bool:  # type: ignore[override]
         """Wait until ``wait_for_node`` is active and its endpoints matched (module docstring)."""
         name = self.params.wait_for_node
         if name is None:
@@ -272,8 +340,11 @@ class SimulatorNode(Node):
                     future = client.call_async(GetState.Request())
                     self._spin_until(future.done, 2.0)
                     result = future.result() if future.done() else None
-                    if result is not None and result.current_state.id == _ACTIVE and \
-                            self._matched():
+                    if (
+                        result is not None
+                        and result.current_state.id == _ACTIVE
+                        and self._matched()
+                    ):
                         self._spin_until(lambda: False, _MATCH_GRACE_S)
                         return True
                 self._spin_until(lambda: False, _POLL_S)
@@ -284,8 +355,9 @@ class SimulatorNode(Node):
     def _matched(self) -> bool:
         commands = all(s.get_publisher_count() > 0 for s in self._subs)
         clock = "clock" not in self._pubs or self._pubs["clock"].get_subscription_count() > 0
-        sensors = any(self._pubs[k].get_subscription_count() > 0
-                      for k in ("odometry", "fix", "imu"))
+        sensors = any(
+            self._pubs[k].get_subscription_count() > 0 for k in ("odometry", "fix", "imu")
+        )
         return commands and clock and sensors
 
     def run(self) -> SimRun:
@@ -317,12 +389,14 @@ class SimulatorNode(Node):
             else:
                 measurement = _silent(measurement)
             self._publish_truth(world, tick_ns)
-            if p.lockstep and not self._spin_until(lambda n=before: self._received > n,
-                                                   p.lockstep_timeout_s):
+            if p.lockstep and not self._spin_until(
+                lambda n=before: self._received > n, p.lockstep_timeout_s
+            ):
                 timeouts += 1
             if p.realtime_factor > 0:
-                self._spin_until(lambda: False,
-                                 tick_start + period / p.realtime_factor - time.monotonic())
+                self._spin_until(
+                    lambda: False, tick_start + period / p.realtime_factor - time.monotonic()
+                )
             u = self._u.copy()
             row = sim_row(t, world.state, speeds, world.icr, measurement, setup.reference, u)
             rows.append(row)
@@ -339,12 +413,27 @@ class SimulatorNode(Node):
             log.close(meta)
         if p.log is not None:
             run_log.save(p.log)
-        return SimRun(log=run_log, metrics=compute_metrics(run_log, setup.reference),
-                      lockstep_timeouts=timeouts, events=events, wall_s=wall)
+        return SimRun(
+            log=run_log,
+            metrics=compute_metrics(run_log, setup.reference),
+            lockstep_timeouts=timeouts,
+            events=events,
+            wall_s=wall,
+        )
 
 
 def _silent(m: Measurement) -> Measurement:
     """What the node received of a measurement the sensors did not publish: nothing."""
     nan = math.nan
-    return replace(m, x_m=nan, y_m=nan, z_m=nan, theta_rad=nan, pitch_rad=nan, roll_rad=nan,
-                   v_sl_mps=nan, v_sr_mps=nan, fix_quality=FixQuality.NONE)
+    return replace(
+        m,
+        x_m=nan,
+        y_m=nan,
+        z_m=nan,
+        theta_rad=nan,
+        pitch_rad=nan,
+        roll_rad=nan,
+        v_sl_mps=nan,
+        v_sr_mps=nan,
+        fix_quality=FixQuality.NONE,
+    )

@@ -172,9 +172,12 @@ class ActuatorConfig(Validated):
     ripple_phase_rad: tuple[float, float] = param((0.0, 0.5 * math.pi), Vector(Real(), 2))
 
 
-def derived_gear_ratio(vehicle: VehicleParams, rated_torque_nm: float | None = None,
-                       max_power_w: float | None = None, supply_voltage_v: float | None = None
-                       ) -> float:
+def derived_gear_ratio(
+    vehicle: VehicleParams,
+    rated_torque_nm: float | None = None,
+    max_power_w: float | None = None,
+    supply_voltage_v: float | None = None,
+) -> float:
     """Gear ratio n at which the motor reaches the wheel's rated point on the supply voltage.
 
     Solves ``V = R T / (n K_t) + K_e n (P / T)`` for the larger root (module docstring).
@@ -194,7 +197,8 @@ def derived_gear_ratio(vehicle: VehicleParams, rated_torque_nm: float | None = N
     if disc < 0:
         raise InvalidParameterError(
             f"rated point T = {torque} N m, P = {power} W is not reachable with V = {volts} V: "
-            "no gear ratio exists; lower the torque or power, or raise the voltage")
+            "no gear ratio exists; lower the torque or power, or raise the voltage"
+        )
     return (volts + math.sqrt(disc)) / (2.0 * a)
 
 
@@ -229,17 +233,26 @@ class TrackActuators:
         self.rated_torque_nm = float(config.rated_torque_nm or vehicle.rated_torque_nm)
         self.max_power_w = float(config.max_power_w or vehicle.max_power_w)
         self.supply_voltage_v = float(config.supply_voltage_v or vehicle.motor_rated_voltage_v)
-        self.gear_ratio = float(config.gear_ratio or derived_gear_ratio(
-            vehicle, self.rated_torque_nm, self.max_power_w, self.supply_voltage_v))
+        self.gear_ratio = float(
+            config.gear_ratio
+            or derived_gear_ratio(
+                vehicle, self.rated_torque_nm, self.max_power_w, self.supply_voltage_v
+            )
+        )
         r = vehicle.sprocket_radius_m
-        self.inertia_kgm2 = (0.5 * vehicle.mass_properties().mass_kg * r * r
-                             + self.gear_ratio**2 * vehicle.motor_inertia_kgm2)
+        self.inertia_kgm2 = (
+            0.5 * vehicle.mass_properties().mass_kg * r * r
+            + self.gear_ratio**2 * vehicle.motor_inertia_kgm2
+        )
         pole = _CRITICAL_RISE / config.time_constant_s
         self._k_p = 2.0 * pole * self.inertia_kgm2
         self._k_i = pole * pole * self.inertia_kgm2
         self._gain = 1.0 + np.asarray(config.gain_mismatch, dtype=float)
-        self._shaped = (config.command_quantum_mps > 0.0 or config.dead_band_mps > 0.0
-                        or any(config.gain_mismatch))
+        self._shaped = (
+            config.command_quantum_mps > 0.0
+            or config.dead_band_mps > 0.0
+            or any(config.gain_mismatch)
+        )
         self._ripple = config.ripple_amplitude > 0.0
         self._ripple_phase = np.asarray(config.ripple_phase_rad, dtype=float)
         self.reset()
@@ -278,8 +291,10 @@ class TrackActuators:
         if not self._ripple:
             return v
         cfg = self.config
-        return v * (1.0 + cfg.ripple_amplitude * np.sin(cfg.sprocket_teeth * self._angle
-                                                         + self._ripple_phase))
+        return v * (
+            1.0
+            + cfg.ripple_amplitude * np.sin(cfg.sprocket_teeth * self._angle + self._ripple_phase)
+        )
 
     @property
     def sprocket_speeds_mps(self) -> np.ndarray:
@@ -315,10 +330,13 @@ class TrackActuators:
             Actual track wrapping speeds at the end of the step (m/s).
         """
         if not (math.isfinite(dt_s) and dt_s > 0):
-            raise InvalidParameterError(f"TrackActuators.step dt_s = {dt_s!r} is not allowed: it "
-                                        "must be a finite number > 0")
-        self._delay.append((self._t + self.config.transport_delay_s,
-                            self.drive_reference(command_mps)))
+            raise InvalidParameterError(
+                f"TrackActuators.step dt_s = {dt_s!r} is not allowed: it "
+                "must be a finite number > 0"
+            )
+        self._delay.append(
+            (self._t + self.config.transport_delay_s, self.drive_reference(command_mps))
+        )
         load = _finite_or_zero(load_torque_nm)
         t_end = self._t + dt_s
         impulse = np.zeros(2)
@@ -350,8 +368,9 @@ class TrackActuators:
 
     def _available_torque(self, omega: np.ndarray) -> np.ndarray:
         """min(T_rated, P_max / |w|) at wheel speed w (rad/s), shape (2,)."""
-        return np.minimum(self.rated_torque_nm,
-                          self.max_power_w / np.maximum(np.abs(omega), _SPEED_FLOOR_RADPS))
+        return np.minimum(
+            self.rated_torque_nm, self.max_power_w / np.maximum(np.abs(omega), _SPEED_FLOOR_RADPS)
+        )
 
     def _advance(self, omega_ref: np.ndarray, load: np.ndarray, h: float) -> np.ndarray:
         """Advance by h with a constant reference; return the mean drive torque (N m)."""
@@ -363,8 +382,7 @@ class TrackActuators:
             torque += self._advance_dc(omega_ref, load, h / n)
         return torque / n
 
-    def _advance_first_order(self, omega_ref: np.ndarray, load: np.ndarray, h: float
-                             ) -> np.ndarray:
+    def _advance_first_order(self, omega_ref: np.ndarray, load: np.ndarray, h: float) -> np.ndarray:
         """The exact lag, capped by the available torque (module docstring), track by track in
         Python floats: the same IEEE operations as the array form ``lagged = c + (w - c) e``,
         ``needed = J (lagged - w) / h + T_load``, ``clip(needed, +-min(T_rated, P / |w|))``, at

@@ -84,9 +84,24 @@ class PlantState:
 
     def is_finite(self) -> bool:
         """True when every field is a finite number."""
-        return bool(np.all(np.isfinite([
-            self.t_s, self.x_m, self.y_m, self.z_m, self.theta_rad, self.pitch_rad,
-            self.roll_rad, self.v_x_mps, self.v_y_mps, self.omega_radps])))
+        return bool(
+            np.all(
+                np.isfinite(
+                    [
+                        self.t_s,
+                        self.x_m,
+                        self.y_m,
+                        self.z_m,
+                        self.theta_rad,
+                        self.pitch_rad,
+                        self.roll_rad,
+                        self.v_x_mps,
+                        self.v_y_mps,
+                        self.omega_radps,
+                    ]
+                )
+            )
+        )
 
     def replace(self, **changes: float) -> PlantState:
         """A copy with some fields changed."""

@@ -53,8 +53,15 @@ from trackmpc._validate import NON_NEGATIVE, POSITIVE, InstanceOf, Validated, Ve
 from trackmpc.interfaces import FixQuality
 from trackmpc.sim.base import WorldRectangle
 
-__all__ = ["STREAM_CORRELATED", "STREAM_FLOAT", "CanopyConfig", "CanopyZone", "GnssEpoch",
-           "GnssErrors", "stream"]
+__all__ = [
+    "STREAM_CORRELATED",
+    "STREAM_FLOAT",
+    "CanopyConfig",
+    "CanopyZone",
+    "GnssEpoch",
+    "GnssErrors",
+    "stream",
+]
 
 #: Spawn keys of the random streams (children of the run's seed sequence; 0 is left unused).
 STREAM_CORRELATED = 1
@@ -65,8 +72,9 @@ _VERTICAL_FACTOR = 2.0
 
 def stream(seed_seq: np.random.SeedSequence, key: int) -> np.random.Generator:
     """The generator of stream ``key`` of a seed sequence (its child with that spawn key)."""
-    return np.random.default_rng(np.random.SeedSequence(
-        seed_seq.entropy, spawn_key=tuple(seed_seq.spawn_key) + (int(key),)))
+    return np.random.default_rng(
+        np.random.SeedSequence(seed_seq.entropy, spawn_key=tuple(seed_seq.spawn_key) + (int(key),))
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -104,8 +112,7 @@ class CanopyConfig(Validated):
     float_sigma_m: float = param(0.15, NON_NEGATIVE)
     float_tau_s: float = param(3.0, POSITIVE)
     float_baseline_sigma_m: float = param(0.01, NON_NEGATIVE)
-    zones: tuple[CanopyZone, ...] = param((), Vector(InstanceOf(CanopyZone,
-                                                                example=_example_zone)))
+    zones: tuple[CanopyZone, ...] = param((), Vector(InstanceOf(CanopyZone, example=_example_zone)))
 
     @property
     def active(self) -> bool:
@@ -138,8 +145,9 @@ class GnssEpoch:
     baseline_sigma_m: float
 
 
-def _gauss_markov(state: np.ndarray | None, sigma: np.ndarray, tau_s: float, dt_s: float,
-                  normal: np.ndarray) -> np.ndarray:
+def _gauss_markov(
+    state: np.ndarray | None, sigma: np.ndarray, tau_s: float, dt_s: float, normal: np.ndarray
+) -> np.ndarray:
     """One exact step of a first-order Gauss-Markov process (stationary start when None)."""
     if state is None or not dt_s > 0.0:
         return sigma * normal if state is None else state
@@ -163,9 +171,16 @@ class GnssErrors:
         Parent of the streams.
     """
 
-    def __init__(self, *, white_sigma_m: float, correlated_sigma_m: float,
-                 correlated_tau_s: float, canopy: CanopyConfig, baseline_sigma_m: float | None,
-                 seed_seq: np.random.SeedSequence) -> None:
+    def __init__(
+        self,
+        *,
+        white_sigma_m: float,
+        correlated_sigma_m: float,
+        correlated_tau_s: float,
+        canopy: CanopyConfig,
+        baseline_sigma_m: float | None,
+        seed_seq: np.random.SeedSequence,
+    ) -> None:
         self._white = float(white_sigma_m)
         self._sigma = float(correlated_sigma_m) * np.array([1.0, 1.0, _VERTICAL_FACTOR])
         self._tau = float(correlated_tau_s)
@@ -197,8 +212,9 @@ class GnssErrors:
         dt = t_s - self._t if math.isfinite(self._t) else math.nan
         error = np.zeros(3)
         if self.correlated:
-            self._b = _gauss_markov(self._b, self._sigma, self._tau, dt,
-                                    self._rng_b.standard_normal(3))
+            self._b = _gauss_markov(
+                self._b, self._sigma, self._tau, dt, self._rng_b.standard_normal(3)
+            )
             error = error + self._b
         if self.canopy.active:
             self._episode(t_s, x_m, y_m, dt)
@@ -206,16 +222,22 @@ class GnssErrors:
                 error = error + cast(np.ndarray, self._f)
         self._t, self._xy = t_s, (x_m, y_m)
         if self._floating:
-            return GnssEpoch(error, FixQuality.RTK_FLOAT, self.canopy.float_sigma_m,
-                             self.canopy.float_baseline_sigma_m)
-        return GnssEpoch(error, FixQuality.RTK_FIXED, math.hypot(self._white, self._sigma[0]),
-                         self._baseline)
+            return GnssEpoch(
+                error,
+                FixQuality.RTK_FLOAT,
+                self.canopy.float_sigma_m,
+                self.canopy.float_baseline_sigma_m,
+            )
+        return GnssEpoch(
+            error, FixQuality.RTK_FIXED, math.hypot(self._white, self._sigma[0]), self._baseline
+        )
 
     def _episode(self, t_s: float, x_m: float, y_m: float, dt: float) -> None:
         cfg = self.canopy
         uniform = self._rng_f.random(2)
-        self._f = _gauss_markov(self._f, self._float_sigma, cfg.float_tau_s, dt,
-                                self._rng_f.standard_normal(3))  # drawn every epoch
+        self._f = _gauss_markov(
+            self._f, self._float_sigma, cfg.float_tau_s, dt, self._rng_f.standard_normal(3)
+        )  # drawn every epoch
         if self._floating and t_s >= self._float_until:
             self._floating = False
         if self._floating or self._xy is None or not cfg.covers(x_m, y_m):

@@ -193,13 +193,15 @@ class DynamicPlantConfig(Validated):
     substep_s: float = param(0.002, Real(0.0, 0.002, low_open=True))  # >= 500 Hz
     elements_per_track: int = param(24, Integer(4, 200))
     rolling_resistance_coefficient: float | None = param(
-        None, Maybe(Real(0.0, 1.0, high_open=True), "the soil's coefficient"))
+        None, Maybe(Real(0.0, 1.0, high_open=True), "the soil's coefficient")
+    )
     slip_velocity_regularisation_mps: float = param(1e-5, POSITIVE)
     min_contact_speed_mps: float = param(0.005, POSITIVE)
     rolling_resistance_regularisation_mps: float = param(0.01, POSITIVE)
     rotational_mass_coefficient: float = param(1.05, Real(1.0, 2.0))  # Eq. 1: delta
-    shear_displacement: ShearDisplacement = param(ShearDisplacement.INTEGRATED,
-                                                  Choice(ShearDisplacement))
+    shear_displacement: ShearDisplacement = param(
+        ShearDisplacement.INTEGRATED, Choice(ShearDisplacement)
+    )
     attitude_update_s: float = param(0.02, POSITIVE)
     icr_min_yaw_rate_radps: float = param(1e-3, POSITIVE)
     gravity_mps2: float = param(GRAVITY_MPS2, POSITIVE)
@@ -267,10 +269,14 @@ class DynamicPlant:
         homogeneous.
     """
 
-    def __init__(self, vehicle: VehicleParams, terrain: Terrain,
-                 soil: SoilParams | str = "compacted_orchard",
-                 config: DynamicPlantConfig = DynamicPlantConfig(),
-                 variation: SoilVariation | None = None) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        terrain: Terrain,
+        soil: SoilParams | str = "compacted_orchard",
+        config: DynamicPlantConfig = DynamicPlantConfig(),
+        variation: SoilVariation | None = None,
+    ) -> None:
         if isinstance(soil, str):
             soil = soil_preset(soil)
         check("DynamicPlant", "soil", soil, InstanceOf(SoilParams))
@@ -283,8 +289,9 @@ class DynamicPlant:
         self.config = config
         self.variation = variation
         #: The soil scale field, or None on homogeneous soil.
-        self.soil_field: SoilField | None = (variation.field() if variation is not None
-                                             and variation.active else None)
+        self.soil_field: SoilField | None = (
+            variation.field() if variation is not None and variation.active else None
+        )
         self.substep_s = float(config.substep_s)
         self._mass_properties = vehicle.mass_properties()
         cog = self._mass_properties.cog_m
@@ -317,8 +324,9 @@ class DynamicPlant:
         """A resting state at ``pose = [x, y, theta]`` on the terrain."""
         x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
         z, pitch, roll = self._resting_pose(x, y, theta)
-        return PlantState(t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta,
-                          pitch_rad=pitch, roll_rad=roll)
+        return PlantState(
+            t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta, pitch_rad=pitch, roll_rad=roll
+        )
 
     def step(self, state: PlantState, track_speeds_mps: np.ndarray, dt_s: float) -> PlantStep:
         """Advance by ``dt_s`` with the actual track wrapping speeds ``[v_sl, v_sr]`` (m/s).
@@ -330,26 +338,49 @@ class DynamicPlant:
         dt_s = float(dt_s)
         if not (math.isfinite(dt_s) and dt_s > 0):
             raise InvalidParameterError(
-                f"DynamicPlant.step dt_s = {dt_s!r} is not allowed: it must be a finite number > 0")
+                f"DynamicPlant.step dt_s = {dt_s!r} is not allowed: it must be a finite number > 0"
+            )
         vs_l, vs_r = float(track_speeds_mps[0]), float(track_speeds_mps[1])
         if not (math.isfinite(vs_l) and math.isfinite(vs_r)):
             raise InvalidParameterError(
                 f"DynamicPlant.step track_speeds_mps = {track_speeds_mps!r} is not allowed: both "
-                "must be finite")
+                "must be finite"
+            )
         n_sub = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
         h = dt_s / n_sub
         n_att = max(1, round(self.config.attitude_update_s / h))
         c1, c2 = self._cog_xy
         om = float(state.omega_radps)
         (x, y, z, th, beta, gam, u, w, om, torque_l, torque_r) = self._advance(
-            float(state.x_m), float(state.y_m), float(state.z_m), float(state.theta_rad),
-            float(state.pitch_rad), float(state.roll_rad), float(state.v_x_mps) - om * c2,
-            float(state.v_y_mps) + om * c1, om, vs_l, vs_r, h, n_sub, n_att)
+            float(state.x_m),
+            float(state.y_m),
+            float(state.z_m),
+            float(state.theta_rad),
+            float(state.pitch_rad),
+            float(state.roll_rad),
+            float(state.v_x_mps) - om * c2,
+            float(state.v_y_mps) + om * c1,
+            om,
+            vs_l,
+            vs_r,
+            h,
+            n_sub,
+            n_att,
+        )
         v_x = u + om * c2
         v_y = w - om * c1
-        new_state = PlantState(t_s=state.t_s + dt_s, x_m=x, y_m=y, z_m=z, theta_rad=th,
-                               pitch_rad=beta, roll_rad=gam, v_x_mps=v_x, v_y_mps=v_y,
-                               omega_radps=om)
+        new_state = PlantState(
+            t_s=state.t_s + dt_s,
+            x_m=x,
+            y_m=y,
+            z_m=z,
+            theta_rad=th,
+            pitch_rad=beta,
+            roll_rad=gam,
+            v_x_mps=v_x,
+            v_y_mps=v_y,
+            omega_radps=om,
+        )
         scale = float(self.vehicle.sprocket_radius_m) / n_sub
         torque = np.array([torque_l * scale, torque_r * scale])
         if abs(om) >= self.config.icr_min_yaw_rate_radps:
@@ -377,9 +408,21 @@ class DynamicPlant:
         gy = -g * cb * math.sin(state.roll_rad)
         weight = m * g * cb * math.cos(state.roll_rad)
         elements = self._soil_at(state.x_m, state.y_m, state.theta_rad)
-        (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, n_l, n_r, sx_l, sx_r, vg_l, vg_r, k, shape,
-         j) = self._contact(u, w, om, gx, gy, weight, vs_l, vs_r,
-                            (self._path(vs_l), self._path(vs_r)), True, elements)
+        (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, n_l, n_r, sx_l, sx_r, vg_l, vg_r, k, shape, j) = (
+            self._contact(
+                u,
+                w,
+                om,
+                gx,
+                gy,
+                weight,
+                vs_l,
+                vs_r,
+                (self._path(vs_l), self._path(vs_r)),
+                True,
+                elements,
+            )
+        )
         area = float(self.vehicle.track_width_m) * float(self.vehicle.contact_length_m)
         pressure = np.array([[n_l], [n_r]]) / area * shape
         if elements is None:
@@ -392,15 +435,25 @@ class DynamicPlant:
         lateral = -(cond @ sy)
         rolling = np.array([-g_rl * vg_l, -g_rr * vg_r])
         y_l, y_r = 0.5 * self.vehicle.track_gauge_m - c2, -0.5 * self.vehicle.track_gauge_m - c2
-        mz = (y_l * (s_l * sx_l + g_rl * vg_l) + y_r * (s_r * sx_r + g_rr * vg_r)
-              - w * sx_tot - om * sx2_tot)
+        mz = (
+            y_l * (s_l * sx_l + g_rl * vg_l)
+            + y_r * (s_r * sx_r + g_rr * vg_r)
+            - w * sx_tot
+            - om * sx2_tot
+        )
         return ContactForces(
-            normal_load_n=np.array([n_l, n_r]), thrust_n=thrust, lateral_force_n=lateral,
+            normal_load_n=np.array([n_l, n_r]),
+            thrust_n=thrust,
+            lateral_force_n=lateral,
             rolling_resistance_n=rolling,
             force_n=np.array([float(np.sum(thrust) + np.sum(rolling)), float(np.sum(lateral))]),
-            yaw_moment_nm=float(mz), gravity_n=m * np.array([gx, gy]),
+            yaw_moment_nm=float(mz),
+            gravity_n=m * np.array([gx, gy]),
             sprocket_torque_nm=float(self.vehicle.sprocket_radius_m) * thrust,
-            pressure_pa=pressure, shear_displacement_m=j, element_x_m=self._x.copy())
+            pressure_pa=pressure,
+            shear_displacement_m=j,
+            element_x_m=self._x.copy(),
+        )
 
     # ------------------------------------------------------------------ internals
 

@@ -140,7 +140,6 @@ def _example_patch() -> SoilPatch:
     return SoilPatch(x_min_m=0.0, x_max_m=1.0, y_min_m=0.0, y_max_m=1.0, scale=1.0)
 
 
-
 @dataclass(frozen=True, kw_only=True)
 class HiddenSlipLaw(Validated):
     """Ground-truth track slip of the simulated vehicle (equations in the module docstring).
@@ -211,14 +210,21 @@ class HiddenSlipLaw(Validated):
     slip_ratio_grade_gain: float = param(0.15, NON_NEGATIVE)
     max_slip_ratio: float = param(0.15, _UNIT_HALF_OPEN)
     patches: tuple[SoilPatch, ...] = param(
-        (), Vector(InstanceOf(SoilPatch, example=_example_patch)))
+        (), Vector(InstanceOf(SoilPatch, example=_example_patch))
+    )
 
     @classmethod
     def none(cls) -> HiddenSlipLaw:
         """The ideal, slip-free law: ICR ``(B/2, -B/2, 0)`` and slip ratio 0 everywhere."""
-        return cls(base_shift_m=0.0, turning_shift_m=0.0, lateral_accel_shift_m=0.0,
-                   cog_pole_gain=0.0, pole_shift_friction=math.inf, slip_ratio_base=0.0,
-                   slip_ratio_grade_gain=0.0)
+        return cls(
+            base_shift_m=0.0,
+            turning_shift_m=0.0,
+            lateral_accel_shift_m=0.0,
+            cog_pole_gain=0.0,
+            pole_shift_friction=math.inf,
+            slip_ratio_base=0.0,
+            slip_ratio_grade_gain=0.0,
+        )
 
     def soil_scale(self, x_m: float, y_m: float) -> float:
         """Product of the scales of the patches containing (x, y); 1 outside all patches."""
@@ -228,9 +234,18 @@ class HiddenSlipLaw(Validated):
                 scale *= patch.scale
         return scale
 
-    def evaluate(self, v_sl: float, v_sr: float, *, pitch_rad: float, roll_rad: float,
-                 x_m: float, y_m: float, vehicle: VehicleParams,
-                 mass: MassProperties | None = None) -> SlipCondition:
+    def evaluate(
+        self,
+        v_sl: float,
+        v_sr: float,
+        *,
+        pitch_rad: float,
+        roll_rad: float,
+        x_m: float,
+        y_m: float,
+        vehicle: VehicleParams,
+        mass: MassProperties | None = None,
+    ) -> SlipCondition:
         """ICR geometry and slip ratio at one operating point.
 
         Parameters
@@ -256,42 +271,75 @@ class HiddenSlipLaw(Validated):
         v_mean = 0.5 * (v_sl + v_sr)
         a_lat = v_mean * (v_sr - v_sl) / vehicle.track_gauge_m
         direction = math.tanh(v_mean / _SIGN_SPEED_MPS)
-        icr = ICR(*self._lateral(v_sl, v_sr, a_lat, soil * load * self._slope_factor(
-            pitch_rad, roll_rad), vehicle), self._pole(a_lat, direction, soil, mass, vehicle))
+        icr = ICR(
+            *self._lateral(
+                v_sl, v_sr, a_lat, soil * load * self._slope_factor(pitch_rad, roll_rad), vehicle
+            ),
+            self._pole(a_lat, direction, soil, mass, vehicle),
+        )
         uphill = max(0.0, -math.sin(pitch_rad) * direction)
         ratio = soil * load * (self.slip_ratio_base + self.slip_ratio_grade_gain * uphill)
         return SlipCondition(icr=icr, slip_ratio=min(max(ratio, 0.0), self.max_slip_ratio))
 
-    def icr(self, v_sl: float, v_sr: float, *, pitch_rad: float, roll_rad: float, x_m: float,
-            y_m: float, vehicle: VehicleParams, mass: MassProperties | None = None) -> ICR:
+    def icr(
+        self,
+        v_sl: float,
+        v_sr: float,
+        *,
+        pitch_rad: float,
+        roll_rad: float,
+        x_m: float,
+        y_m: float,
+        vehicle: VehicleParams,
+        mass: MassProperties | None = None,
+    ) -> ICR:
         """Only the ICR geometry of :meth:`evaluate`."""
-        return self.evaluate(v_sl, v_sr, pitch_rad=pitch_rad, roll_rad=roll_rad, x_m=x_m,
-                             y_m=y_m, vehicle=vehicle, mass=mass).icr
+        return self.evaluate(
+            v_sl,
+            v_sr,
+            pitch_rad=pitch_rad,
+            roll_rad=roll_rad,
+            x_m=x_m,
+            y_m=y_m,
+            vehicle=vehicle,
+            mass=mass,
+        ).icr
 
     def _slope_factor(self, pitch_rad: float, roll_rad: float) -> float:
         cos_tilt = math.cos(pitch_rad) * math.cos(roll_rad)
         return 1.0 + self.slope_gain * math.sqrt(max(0.0, 1.0 - cos_tilt * cos_tilt))
 
-    def _lateral(self, v_sl: float, v_sr: float, a_lat: float, scale: float,
-                 vehicle: VehicleParams) -> tuple[float, float]:
+    def _lateral(
+        self, v_sl: float, v_sr: float, a_lat: float, scale: float, vehicle: VehicleParams
+    ) -> tuple[float, float]:
         rho_abs = abs(v_sl - v_sr) / math.hypot(v_sl + v_sr, _RHO_EPS_MPS)
-        shape = (self.base_shift_m
-                 + self.turning_shift_m * math.tanh(rho_abs / self.turning_ratio_scale)
-                 ** self.turning_exponent
-                 + self.lateral_accel_shift_m * math.tanh(abs(a_lat)
-                                                          / self.lateral_accel_scale_mps2))
+        shape = (
+            self.base_shift_m
+            + self.turning_shift_m
+            * math.tanh(rho_abs / self.turning_ratio_scale) ** self.turning_exponent
+            + self.lateral_accel_shift_m * math.tanh(abs(a_lat) / self.lateral_accel_scale_mps2)
+        )
         shift = min(scale * shape, self.max_shift_m)
         # w > 0 when the left track is the slower (inner) one, in either driving direction.
         w = (abs(v_sr) - abs(v_sl)) / (abs(v_sl) + abs(v_sr) + _RHO_EPS_MPS)
         half = vehicle.half_gauge_m
-        return (half + shift * (1.0 - self.outer_track_asymmetry * w),
-                -half - shift * (1.0 + self.outer_track_asymmetry * w))
+        return (
+            half + shift * (1.0 - self.outer_track_asymmetry * w),
+            -half - shift * (1.0 + self.outer_track_asymmetry * w),
+        )
 
-    def _pole(self, a_lat: float, direction: float, soil: float, mass: MassProperties,
-              vehicle: VehicleParams) -> float:
+    def _pole(
+        self,
+        a_lat: float,
+        direction: float,
+        soil: float,
+        mass: MassProperties,
+        vehicle: VehicleParams,
+    ) -> float:
         length = vehicle.contact_length_m
-        shift = soil * direction * length * abs(a_lat) / (
-            2.0 * self.pole_shift_friction * GRAVITY_MPS2)
+        shift = (
+            soil * direction * length * abs(a_lat) / (2.0 * self.pole_shift_friction * GRAVITY_MPS2)
+        )
         x_max = self.max_pole_fraction * length
         return min(max(self.cog_pole_gain * float(mass.cog_m[0]) + shift, -x_max), x_max)
 
@@ -337,9 +385,14 @@ class KinematicSlipPlant:
     #: Kinematic: the vehicle's inertia is not integrated (the actuators carry it).
     models_inertia = False
 
-    def __init__(self, vehicle: VehicleParams, terrain: Terrain,
-                 slip_law: HiddenSlipLaw = HiddenSlipLaw(), substep_s: float = 0.01,
-                 resistance: TrackResistance = TrackResistance()) -> None:
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        terrain: Terrain,
+        slip_law: HiddenSlipLaw = HiddenSlipLaw(),
+        substep_s: float = 0.01,
+        resistance: TrackResistance = TrackResistance(),
+    ) -> None:
         check("KinematicSlipPlant", "substep_s", substep_s, _SUBSTEP)
         self.vehicle = vehicle
         self.terrain = terrain
@@ -352,8 +405,9 @@ class KinematicSlipPlant:
         """A resting state at ``pose = [x, y, theta]`` (m, m, rad) on the terrain."""
         x, y, theta = (float(p) for p in np.asarray(pose, dtype=float).reshape(3))
         z, pitch, roll = self._rest(x, y, theta)
-        return PlantState(t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta, pitch_rad=pitch,
-                          roll_rad=roll)
+        return PlantState(
+            t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta, pitch_rad=pitch, roll_rad=roll
+        )
 
     def _rest(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
         """Height under the centre, pitch and roll on the terrain (one footprint plane fit)."""
@@ -387,18 +441,35 @@ class KinematicSlipPlant:
             pose = discrete_step(pose, u_eff, cond.icr, h, pitch, roll, integrator=Integrator.RK4)
             z, pitch, roll = self._rest(float(pose[0]), float(pose[1]), float(pose[2]))
         v_x, v_y, omega = body_velocity(u_eff[0], u_eff[1], cond.icr)
-        new = PlantState(t_s=state.t_s + dt_s, x_m=float(pose[0]), y_m=float(pose[1]), z_m=z,
-                         theta_rad=float(pose[2]), pitch_rad=pitch, roll_rad=roll,
-                         v_x_mps=float(v_x), v_y_mps=float(v_y), omega_radps=float(omega))
+        new = PlantState(
+            t_s=state.t_s + dt_s,
+            x_m=float(pose[0]),
+            y_m=float(pose[1]),
+            z_m=z,
+            theta_rad=float(pose[2]),
+            pitch_rad=pitch,
+            roll_rad=roll,
+            v_x_mps=float(v_x),
+            v_y_mps=float(v_y),
+            omega_radps=float(omega),
+        )
         at_rest = abs(u[0]) + abs(u[1]) < _REST_SPEED_MPS
         icr = np.full(3, np.nan) if at_rest else cond.icr.as_array()
         return PlantStep(state=new, load_torque_nm=self.load_torque(new, u_eff), icr=icr)
 
-    def _condition(self, u: np.ndarray, pitch: float, roll: float, pose: np.ndarray
-                   ) -> SlipCondition:
-        return self.slip_law.evaluate(float(u[0]), float(u[1]), pitch_rad=pitch, roll_rad=roll,
-                                      x_m=float(pose[0]), y_m=float(pose[1]),
-                                      vehicle=self.vehicle, mass=self._mass)
+    def _condition(
+        self, u: np.ndarray, pitch: float, roll: float, pose: np.ndarray
+    ) -> SlipCondition:
+        return self.slip_law.evaluate(
+            float(u[0]),
+            float(u[1]),
+            pitch_rad=pitch,
+            roll_rad=roll,
+            x_m=float(pose[0]),
+            y_m=float(pose[1]),
+            vehicle=self.vehicle,
+            mass=self._mass,
+        )
 
     def load_torque(self, state: PlantState, ground_speeds_mps: np.ndarray) -> np.ndarray:
         """Steady-state load torque on the left/right sprocket (N m), shape (2,).
@@ -410,14 +481,21 @@ class KinematicSlipPlant:
         veh, res = self.vehicle, self.resistance
         weight = self._mass.mass_kg * GRAVITY_MPS2
         normal = weight * math.cos(state.pitch_rad) * math.cos(state.roll_rad)
-        roll_force = res.rolling_resistance * 0.5 * normal * np.tanh(
-            np.asarray(ground_speeds_mps, dtype=float) / _SIGN_SPEED_MPS)
+        roll_force = (
+            res.rolling_resistance
+            * 0.5
+            * normal
+            * np.tanh(np.asarray(ground_speeds_mps, dtype=float) / _SIGN_SPEED_MPS)
+        )
         grade_force = -0.5 * weight * math.sin(state.pitch_rad)
         yaw_b = state.omega_radps * veh.track_gauge_m
         # mu_t * sign(omega): Nikitin mu_max / (0.925 + 0.15 R/B) with R = |v_x / omega|, written
         # without the division so it is continuous through omega = 0 and at rest.
-        mu_signed = res.max_turning_resistance * yaw_b / (
-            0.925 * abs(yaw_b) + 0.15 * abs(state.v_x_mps) + _TURN_EPS_MPS)
+        mu_signed = (
+            res.max_turning_resistance
+            * yaw_b
+            / (0.925 * abs(yaw_b) + 0.15 * abs(state.v_x_mps) + _TURN_EPS_MPS)
+        )
         mu_signed = max(-res.max_turning_resistance, min(res.max_turning_resistance, mu_signed))
         moment = mu_signed * normal * veh.contact_length_m / 4.0
         differential = np.array([-1.0, 1.0]) * moment / veh.track_gauge_m

@@ -103,7 +103,8 @@ def check_setup(setup: SimulationSetup) -> None:
         f"{soil.cohesion_pa / 1e3:g} kPa, {setup.payload_kg:g} kg payload), so the vehicle cannot "
         f"skid-steer and the simulator's drive-soil coupling gives implausible motion there; it "
         f"must be at most {MAX_TURNING_RATIO:g}x: choose a softer soil (compacted_orchard, "
-        f"lete_sand, sandy_loam), a lighter payload or stronger drives")
+        f"lete_sand, sandy_loam), a lighter payload or stronger drives"
+    )
 
 
 @dataclass
@@ -158,8 +159,9 @@ class PlausibilityMonitor:
         top = self.setup.limits.max_speed_mps
         self._mass_kg, self._inertia = mass.mass_kg, mass.yaw_inertia_kgm2
         pivot_radps = top / self.setup.vehicle.half_gauge_m
-        self._energy_limit_j = _ENERGY_FACTOR * max(self._kinetic(top, 0.0, 0.0),
-                                                    self._kinetic(0.0, 0.0, pivot_radps))
+        self._energy_limit_j = _ENERGY_FACTOR * max(
+            self._kinetic(top, 0.0, 0.0), self._kinetic(0.0, 0.0, pivot_radps)
+        )
         n = max(1, round(self.window_s / self.setup.period_s))
         # columns: u_l, u_r, v_l, v_r, v_x, |v_l - u_l|, |v_r - u_r|
         self._window: deque[np.ndarray] = deque(maxlen=n)
@@ -170,16 +172,19 @@ class PlausibilityMonitor:
     def _episode(self, key: str) -> _Episodes:
         return self._episodes.setdefault(key, _Episodes())
 
-    def observe(self, t_s: float, state: PlantState, track_speeds_mps: np.ndarray,
-                command_mps: np.ndarray) -> str | None:
+    def observe(
+        self, t_s: float, state: PlantState, track_speeds_mps: np.ndarray, command_mps: np.ndarray
+    ) -> str | None:
         """Check the state at ``t_s`` reached under ``command_mps`` (m/s, shape (2,)) with the
         actual ``track_speeds_mps`` (shape (2,)); returns why the run must end, or None."""
         self._t_s = t_s
         energy = self._kinetic(state.v_x_mps, state.v_y_mps, state.omega_radps)
         if energy > self._energy_limit_j:
-            return (f"energy blow-up at t = {t_s:.1f} s: kinetic energy {energy:.3g} J, more than "
-                    f"{_ENERGY_FACTOR:g}x the {self._energy_limit_j / _ENERGY_FACTOR:.3g} J the "
-                    "speed limits allow (the simulation diverged)")
+            return (
+                f"energy blow-up at t = {t_s:.1f} s: kinetic energy {energy:.3g} J, more than "
+                f"{_ENERGY_FACTOR:g}x the {self._energy_limit_j / _ENERGY_FACTOR:.3g} J the "
+                "speed limits allow (the simulation diverged)"
+            )
         u = np.asarray(command_mps, dtype=float)
         v = np.asarray(track_speeds_mps, dtype=float)
         self._window.append(np.concatenate([u, v, [state.v_x_mps], np.abs(v - u)]))
@@ -191,11 +196,15 @@ class PlausibilityMonitor:
         backwards = float(-np.sign(u[0]) * v_x)
         self._episode("body").update(t_s, bool(same and backwards > _AGAINST_BODY_MPS), backwards)
         for i, side in enumerate(_SIDES):
-            against = abs(u[i]) > _TRACK_COMMAND_MPS and np.sign(v[i]) == -np.sign(u[i]) and \
-                abs(v[i]) > _AGAINST_TRACK_MPS
+            against = (
+                abs(u[i]) > _TRACK_COMMAND_MPS
+                and np.sign(v[i]) == -np.sign(u[i])
+                and abs(v[i]) > _AGAINST_TRACK_MPS
+            )
             self._episode(f"against-{side}").update(t_s, bool(against), float(abs(v[i])))
-            self._episode(f"far-{side}").update(t_s, bool(gap[i] > self.far_from_command_mps),
-                                                float(gap[i]))
+            self._episode(f"far-{side}").update(
+                t_s, bool(gap[i] > self.far_from_command_mps), float(gap[i])
+            )
         return None
 
     def warnings(self) -> list[str]:
@@ -211,20 +220,28 @@ class PlausibilityMonitor:
             if not episodes.count:
                 continue
             duration, start, peak = episodes.longest
-            when = f"for {duration + self.window_s:.1f} s from t = " \
-                   f"{max(start - self.window_s, 0.0):.1f} s" + (
-                       f" ({episodes.count} such episodes)" if episodes.count > 1 else "")
+            when = (
+                f"for {duration + self.window_s:.1f} s from t = "
+                f"{max(start - self.window_s, 0.0):.1f} s"
+                + (f" ({episodes.count} such episodes)" if episodes.count > 1 else "")
+            )
             kind, _, side = key.partition("-")
             if kind == "body":
-                texts.append(f"moving against both track commands: the vehicle moved the other "
-                             f"way at {peak:.2f} m/s (1-s mean) {when} (implausible unless on a "
-                             "steep slope)")
+                texts.append(
+                    f"moving against both track commands: the vehicle moved the other "
+                    f"way at {peak:.2f} m/s (1-s mean) {when} (implausible unless on a "
+                    "steep slope)"
+                )
             elif kind == "against":
-                texts.append(f"{side} track ran against its command at {peak:.2f} m/s (1-s mean) "
-                             f"{when} (a drive pushing forwards was driven backwards: "
-                             "implausible)")
+                texts.append(
+                    f"{side} track ran against its command at {peak:.2f} m/s (1-s mean) "
+                    f"{when} (a drive pushing forwards was driven backwards: "
+                    "implausible)"
+                )
             else:
-                texts.append(f"{side} track speed {peak:.2f} m/s (1-s mean) from its command "
-                             f"{when} (the drive could not follow: torque or power limit, or "
-                             "slip)")
+                texts.append(
+                    f"{side} track speed {peak:.2f} m/s (1-s mean) from its command "
+                    f"{when} (the drive could not follow: torque or power limit, or "
+                    "slip)"
+                )
         return texts

@@ -48,18 +48,62 @@ __all__ = ["COLUMNS", "RunLog"]
 
 _FLOAT_COLUMNS = (
     "t_s",
-    "true_x_m", "true_y_m", "true_z_m", "true_theta_rad", "true_pitch_rad", "true_roll_rad",
-    "true_vx_mps", "true_vy_mps", "true_omega_radps", "true_v_sl_mps", "true_v_sr_mps",
-    "true_yl_m", "true_yr_m", "true_xc_m",
-    "meas_t_s", "meas_x_m", "meas_y_m", "meas_theta_rad", "meas_pitch_rad", "meas_roll_rad",
-    "meas_v_sl_mps", "meas_v_sr_mps", "meas_position_sigma_m",
-    "ref_t_s", "ref_s_m", "ref_x_m", "ref_y_m", "ref_z_m", "ref_theta_rad",
-    "ref_curvature_per_m", "ref_speed_mps", "ref_pitch_rad", "ref_roll_rad", "ctrl_ref_t_s",
-    "cmd_v_sl_mps", "cmd_v_sr_mps", "solve_ms", "step_ms", "slack",
-    "k1", "k2", "k3", "k4", "k5", "k6", "est_yl_m", "est_yr_m", "est_xc_m",
+    "true_x_m",
+    "true_y_m",
+    "true_z_m",
+    "true_theta_rad",
+    "true_pitch_rad",
+    "true_roll_rad",
+    "true_vx_mps",
+    "true_vy_mps",
+    "true_omega_radps",
+    "true_v_sl_mps",
+    "true_v_sr_mps",
+    "true_yl_m",
+    "true_yr_m",
+    "true_xc_m",
+    "meas_t_s",
+    "meas_x_m",
+    "meas_y_m",
+    "meas_theta_rad",
+    "meas_pitch_rad",
+    "meas_roll_rad",
+    "meas_v_sl_mps",
+    "meas_v_sr_mps",
+    "meas_position_sigma_m",
+    "ref_t_s",
+    "ref_s_m",
+    "ref_x_m",
+    "ref_y_m",
+    "ref_z_m",
+    "ref_theta_rad",
+    "ref_curvature_per_m",
+    "ref_speed_mps",
+    "ref_pitch_rad",
+    "ref_roll_rad",
+    "ctrl_ref_t_s",
+    "cmd_v_sl_mps",
+    "cmd_v_sr_mps",
+    "solve_ms",
+    "step_ms",
+    "slack",
+    "k1",
+    "k2",
+    "k3",
+    "k4",
+    "k5",
+    "k6",
+    "est_yl_m",
+    "est_yr_m",
+    "est_xc_m",
 )
-_OTHER_COLUMNS = {"iterations": np.int64, "deadline_missed": np.bool_, "status": object,
-                  "faults": object, "meas_fix_quality": object}
+_OTHER_COLUMNS = {
+    "iterations": np.int64,
+    "deadline_missed": np.bool_,
+    "status": object,
+    "faults": object,
+    "meas_fix_quality": object,
+}
 #: Text columns (CSV cells are quoted).
 _TEXT_COLUMNS = ("status", "faults", "meas_fix_quality")
 #: Columns added after the first logs were written, and what an older file stands for.
@@ -145,8 +189,13 @@ class RunLog:
             cells = []
             for name in COLUMNS:
                 v = self.columns[name][i]
-                cells.append(f'"{v}"' if isinstance(v, str) else repr(float(v))
-                             if isinstance(v, (float, np.floating)) else str(v))
+                cells.append(
+                    f'"{v}"'
+                    if isinstance(v, str)
+                    else repr(float(v))
+                    if isinstance(v, (float, np.floating))
+                    else str(v)
+                )
             lines.append(",".join(cells))
         return "\n".join(lines) + "\n"
 
@@ -160,8 +209,11 @@ class RunLog:
             import pyarrow.parquet as pq
 
             table = pq.read_table(path)
-            cols = {name: table.column(name).to_numpy(zero_copy_only=False) for name in COLUMNS
-                    if name in table.column_names}
+            cols = {
+                name: table.column(name).to_numpy(zero_copy_only=False)
+                for name in COLUMNS
+                if name in table.column_names
+            }
         elif path.suffix == ".csv":
             import csv
 
@@ -182,8 +234,9 @@ class RunLog:
             raise ValueError(f"log file {path} is not allowed: it must end in .parquet or .csv")
         n = len(cols["t_s"])
         for name, default in _ADDED_COLUMNS.items():
-            cols.setdefault(name, np.full(n, default, dtype=object if isinstance(default, str)
-                                          else float))
+            cols.setdefault(
+                name, np.full(n, default, dtype=object if isinstance(default, str) else float)
+            )
         for name, dtype in _OTHER_COLUMNS.items():
             cols[name] = np.asarray(cols[name]).astype(dtype)
         for name in _FLOAT_COLUMNS:

@@ -204,7 +204,8 @@ class SensorConfig(Validated):
     imu_dynamic_accel_mps2: float = param(0.5, POSITIVE)
     encoder_ppr: int = param(1024, POSITIVE_INT)  # Table 1: encoder resolution 1024 PPR
     faults: tuple[SensorFault, ...] = param(
-        (), Vector(InstanceOf(SensorFault, example=_example_fault)))
+        (), Vector(InstanceOf(SensorFault, example=_example_fault))
+    )
     correlated_sigma_m: float = param(0.0, NON_NEGATIVE)
     correlated_tau_s: float = param(60.0, POSITIVE)
     latency_s: float = param(0.0, Real(0.0, 1.0))
@@ -243,24 +244,32 @@ class SensorSuite:
         seed sequence (module docstring).
     """
 
-    def __init__(self, vehicle: VehicleParams, config: SensorConfig,
-                 rng: np.random.Generator) -> None:
+    def __init__(
+        self, vehicle: VehicleParams, config: SensorConfig, rng: np.random.Generator
+    ) -> None:
         seed_seq = getattr(getattr(rng, "bit_generator", None), "seed_seq", None)
-        if not isinstance(rng, np.random.Generator) or \
-                not isinstance(seed_seq, np.random.SeedSequence):
-            raise InvalidParameterError(f"SensorSuite rng = {rng!r} is not allowed: it must be a "
-                                        "numpy.random.Generator seeded by the caller "
-                                        "(numpy.random.default_rng(seed))")
+        if not isinstance(rng, np.random.Generator) or not isinstance(
+            seed_seq, np.random.SeedSequence
+        ):
+            raise InvalidParameterError(
+                f"SensorSuite rng = {rng!r} is not allowed: it must be a "
+                "numpy.random.Generator seeded by the caller "
+                "(numpy.random.default_rng(seed))"
+            )
         self.vehicle = vehicle
         self.config = config
         self.rng = rng
         self._lever = tuple(float(v) for v in vehicle.gnss_antenna_m)
         self._has_lever = any(self._lever)
-        baseline = (None if config.antenna_baseline_m is None else config.baseline_sigma_m)
-        self._errors = GnssErrors(white_sigma_m=config.position_sigma_m,
-                                  correlated_sigma_m=config.correlated_sigma_m,
-                                  correlated_tau_s=config.correlated_tau_s, canopy=config.canopy,
-                                  baseline_sigma_m=baseline, seed_seq=seed_seq)
+        baseline = None if config.antenna_baseline_m is None else config.baseline_sigma_m
+        self._errors = GnssErrors(
+            white_sigma_m=config.position_sigma_m,
+            correlated_sigma_m=config.correlated_sigma_m,
+            correlated_tau_s=config.correlated_tau_s,
+            canopy=config.canopy,
+            baseline_sigma_m=baseline,
+            seed_seq=seed_seq,
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -287,16 +296,23 @@ class SensorSuite:
     @property
     def counted_distance_m(self) -> np.ndarray:
         """Track travel counted by the encoders since reset (m), shape (2,)."""
-        return self._pulses * (2.0 * math.pi * self.vehicle.sprocket_radius_m
-                               / self.config.encoder_ppr)
+        return self._pulses * (
+            2.0 * math.pi * self.vehicle.sprocket_radius_m / self.config.encoder_ppr
+        )
 
     def accumulate(self, track_speeds_mps: np.ndarray, dt_s: float) -> None:
         """Integrate the actual track speeds (m/s, shape (2,)) over a plant sub-step dt_s (s)."""
         self._travel += np.asarray(track_speeds_mps, dtype=float).reshape(2) * dt_s
         self._accumulated_s += dt_s
 
-    def measure(self, t_s: float, state: PlantState, track_speeds_mps: np.ndarray,
-                dt_since_last_s: float, gnss_state: PlantState | None = None) -> Measurement:
+    def measure(
+        self,
+        t_s: float,
+        state: PlantState,
+        track_speeds_mps: np.ndarray,
+        dt_since_last_s: float,
+        gnss_state: PlantState | None = None,
+    ) -> Measurement:
         """One sample of all sensors at true time ``t_s`` (s).
 
         Parameters
@@ -322,25 +338,43 @@ class SensorSuite:
         active = [f for f in self.config.faults if f.active(t_s)]
         kinds = {f.kind for f in active}
         fix = state if gnss_state is None else gnss_state
-        x, y, z, theta, quality, sigma = self._gnss(fix, self.gnss_epoch_s(t_s), normal,
-                                                    uniform, active)
+        x, y, z, theta, quality, sigma = self._gnss(
+            fix, self.gnss_epoch_s(t_s), normal, uniform, active
+        )
         pitch, roll = self._imu(state, normal, uniform, active, dt_since_last_s)
-        speeds = self._encoders(track_speeds_mps, dt_since_last_s,
-                                FaultKind.ENCODER_FREEZE in kinds)
+        speeds = self._encoders(
+            track_speeds_mps, dt_since_last_s, FaultKind.ENCODER_FREEZE in kinds
+        )
         stamp = self._timestamp(t_s, active)
-        return Measurement(t_s=stamp, x_m=x, y_m=y, theta_rad=theta, pitch_rad=pitch,
-                           roll_rad=roll, v_sl_mps=float(speeds[0]), v_sr_mps=float(speeds[1]),
-                           z_m=z, fix_quality=quality, position_sigma_m=sigma)
+        return Measurement(
+            t_s=stamp,
+            x_m=x,
+            y_m=y,
+            theta_rad=theta,
+            pitch_rad=pitch,
+            roll_rad=roll,
+            v_sl_mps=float(speeds[0]),
+            v_sr_mps=float(speeds[1]),
+            z_m=z,
+            fix_quality=quality,
+            position_sigma_m=sigma,
+        )
 
     # ------------------------------------------------------------------ channels
-    def _gnss(self, state: PlantState, t_epoch_s: float, normal: np.ndarray, uniform: np.ndarray,
-              active: list[SensorFault]
-              ) -> tuple[float, float, float, float, FixQuality, float]:
+    def _gnss(
+        self,
+        state: PlantState,
+        t_epoch_s: float,
+        normal: np.ndarray,
+        uniform: np.ndarray,
+        active: list[SensorFault],
+    ) -> tuple[float, float, float, float, FixQuality, float]:
         cfg = self.config
         px, py, pz = state.x_m, state.y_m, state.z_m
         if self._has_lever:
-            dx, dy, dz = body_to_world(state.theta_rad, state.pitch_rad, state.roll_rad,
-                                       self._lever)
+            dx, dy, dz = body_to_world(
+                state.theta_rad, state.pitch_rad, state.roll_rad, self._lever
+            )
             px, py, pz = px + float(dx), py + float(dy), pz + float(dz)
         x = px + cfg.position_sigma_m * normal[0]
         y = py + cfg.position_sigma_m * normal[1]
@@ -365,8 +399,14 @@ class SensorSuite:
             return math.nan, math.nan, math.nan, math.nan, FixQuality.NONE, math.nan
         return float(x), float(y), float(z), float(wrap_angle(theta)), quality, float(sigma)
 
-    def _imu(self, state: PlantState, normal: np.ndarray, uniform: np.ndarray,
-             active: list[SensorFault], dt_s: float) -> tuple[float, float]:
+    def _imu(
+        self,
+        state: PlantState,
+        normal: np.ndarray,
+        uniform: np.ndarray,
+        active: list[SensorFault],
+        dt_s: float,
+    ) -> tuple[float, float]:
         sigma = self._imu_sigma(state, dt_s)
         pitch = state.pitch_rad + sigma * normal[4]
         roll = state.roll_rad + sigma * normal[5]
@@ -385,13 +425,19 @@ class SensorSuite:
             accel_long = (state.v_x_mps - self._last_vx) / dt_s
         self._last_vx = state.v_x_mps
         accel = math.hypot(accel_long, state.v_x_mps * state.omega_radps)
-        motion = min(1.0, max(abs(state.omega_radps) / cfg.imu_dynamic_yaw_rate_radps,
-                              accel / cfg.imu_dynamic_accel_mps2))
-        return cfg.imu_static_sigma_rad + (cfg.imu_dynamic_sigma_rad
-                                           - cfg.imu_static_sigma_rad) * motion
+        motion = min(
+            1.0,
+            max(
+                abs(state.omega_radps) / cfg.imu_dynamic_yaw_rate_radps,
+                accel / cfg.imu_dynamic_accel_mps2,
+            ),
+        )
+        return (
+            cfg.imu_static_sigma_rad
+            + (cfg.imu_dynamic_sigma_rad - cfg.imu_static_sigma_rad) * motion
+        )
 
-    def _encoders(self, track_speeds_mps: np.ndarray, period_s: float, frozen: bool
-                  ) -> np.ndarray:
+    def _encoders(self, track_speeds_mps: np.ndarray, period_s: float, frozen: bool) -> np.ndarray:
         if self._accumulated_s > 0:
             travel = self._travel
         else:
@@ -403,8 +449,11 @@ class SensorSuite:
         counted = np.floor(pulses_float)
         self._remainder = pulses_float - counted
         self._pulses += counted.astype(np.int64)
-        speeds = (counted * (2.0 * math.pi * r / (ppr * period_s)) if period_s > 0
-                  else np.full(2, math.nan))
+        speeds = (
+            counted * (2.0 * math.pi * r / (ppr * period_s))
+            if period_s > 0
+            else np.full(2, math.nan)
+        )
         if frozen:
             return self._last_speeds.copy()
         self._last_speeds = speeds

@@ -70,8 +70,7 @@ class SimulationSetup:
     duration_s: float
     start_pose: tuple[float, float, float]
     limits: InputLimits = field(default_factory=InputLimits)
-    controller: ControllerChoice = field(
-        default_factory=lambda: ControllerChoice(name="improved"))
+    controller: ControllerChoice = field(default_factory=lambda: ControllerChoice(name="improved"))
     controller_common: Mapping[str, Any] = field(default_factory=dict)
     spec: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""

@@ -38,9 +38,14 @@ __all__ = ["closed_loop", "metadata", "simulate", "step_row"]
 _LOG = logging.getLogger(__name__)
 
 
-def simulate(scenario: Any, variant: str | None = None, seed: int | None = None,
-             controller: Any = None, progress: Callable[[float], None] | None = None,
-             duration_s: float | None = None) -> RunLog:
+def simulate(
+    scenario: Any,
+    variant: str | None = None,
+    seed: int | None = None,
+    controller: Any = None,
+    progress: Callable[[float], None] | None = None,
+    duration_s: float | None = None,
+) -> RunLog:
     """Run one scenario in closed loop and return its :class:`RunLog` (``trackmpc.run(...).log``).
 
     Parameters
@@ -61,36 +66,70 @@ def simulate(scenario: Any, variant: str | None = None, seed: int | None = None,
     from trackmpc.run import run
 
     chosen = controller if controller is not None else variant
-    return run(scenario, controller=chosen, seed=seed, duration_s=duration_s,
-               progress=progress).log
+    return run(scenario, controller=chosen, seed=seed, duration_s=duration_s, progress=progress).log
 
 
-def step_row(t: float, state: PlantState, speeds: np.ndarray, icr: np.ndarray, m: Measurement,
-             ref: Any, cmd: Command) -> dict[str, Any]:
+def step_row(
+    t: float,
+    state: PlantState,
+    speeds: np.ndarray,
+    icr: np.ndarray,
+    m: Measurement,
+    ref: Any,
+    cmd: Command,
+) -> dict[str, Any]:
     """The RunLog row of one control step (every column); also used by the ROS 2 nodes, whose
     logs have the same columns (a node without truth passes a NaN state, speeds and ICR)."""
     return {
-        "t_s": t, "true_x_m": state.x_m, "true_y_m": state.y_m, "true_z_m": state.z_m,
-        "true_theta_rad": state.theta_rad, "true_pitch_rad": state.pitch_rad,
-        "true_roll_rad": state.roll_rad, "true_vx_mps": state.v_x_mps,
-        "true_vy_mps": state.v_y_mps, "true_omega_radps": state.omega_radps,
-        "true_v_sl_mps": speeds[0], "true_v_sr_mps": speeds[1],
-        "true_yl_m": icr[0], "true_yr_m": icr[1], "true_xc_m": icr[2],
-        "meas_t_s": m.t_s, "meas_x_m": m.x_m, "meas_y_m": m.y_m, "meas_theta_rad": m.theta_rad,
-        "meas_pitch_rad": m.pitch_rad, "meas_roll_rad": m.roll_rad,
-        "meas_v_sl_mps": m.v_sl_mps, "meas_v_sr_mps": m.v_sr_mps,
-        "meas_fix_quality": m.fix_quality.value, "meas_position_sigma_m": m.position_sigma_m,
-        "ref_t_s": float(ref.t_s), "ref_s_m": float(ref.s_m), "ref_x_m": float(ref.x_m),
-        "ref_y_m": float(ref.y_m), "ref_z_m": float(ref.z_m),
-        "ref_theta_rad": float(ref.theta_rad), "ref_curvature_per_m": float(ref.curvature_per_m),
-        "ref_speed_mps": float(ref.speed_mps), "ref_pitch_rad": float(ref.pitch_rad),
+        "t_s": t,
+        "true_x_m": state.x_m,
+        "true_y_m": state.y_m,
+        "true_z_m": state.z_m,
+        "true_theta_rad": state.theta_rad,
+        "true_pitch_rad": state.pitch_rad,
+        "true_roll_rad": state.roll_rad,
+        "true_vx_mps": state.v_x_mps,
+        "true_vy_mps": state.v_y_mps,
+        "true_omega_radps": state.omega_radps,
+        "true_v_sl_mps": speeds[0],
+        "true_v_sr_mps": speeds[1],
+        "true_yl_m": icr[0],
+        "true_yr_m": icr[1],
+        "true_xc_m": icr[2],
+        "meas_t_s": m.t_s,
+        "meas_x_m": m.x_m,
+        "meas_y_m": m.y_m,
+        "meas_theta_rad": m.theta_rad,
+        "meas_pitch_rad": m.pitch_rad,
+        "meas_roll_rad": m.roll_rad,
+        "meas_v_sl_mps": m.v_sl_mps,
+        "meas_v_sr_mps": m.v_sr_mps,
+        "meas_fix_quality": m.fix_quality.value,
+        "meas_position_sigma_m": m.position_sigma_m,
+        "ref_t_s": float(ref.t_s),
+        "ref_s_m": float(ref.s_m),
+        "ref_x_m": float(ref.x_m),
+        "ref_y_m": float(ref.y_m),
+        "ref_z_m": float(ref.z_m),
+        "ref_theta_rad": float(ref.theta_rad),
+        "ref_curvature_per_m": float(ref.curvature_per_m),
+        "ref_speed_mps": float(ref.speed_mps),
+        "ref_pitch_rad": float(ref.pitch_rad),
         "ref_roll_rad": float(ref.roll_rad),
         "ctrl_ref_t_s": cmd.reference_time_s,
-        "cmd_v_sl_mps": cmd.v_sl_mps, "cmd_v_sr_mps": cmd.v_sr_mps, "status": cmd.status.value,
-        "faults": ";".join(cmd.faults), "solve_ms": cmd.solve_time_ms, "step_ms": cmd.step_time_ms,
-        "iterations": cmd.iterations, "slack": cmd.slack, "deadline_missed": cmd.deadline_missed,
+        "cmd_v_sl_mps": cmd.v_sl_mps,
+        "cmd_v_sr_mps": cmd.v_sr_mps,
+        "status": cmd.status.value,
+        "faults": ";".join(cmd.faults),
+        "solve_ms": cmd.solve_time_ms,
+        "step_ms": cmd.step_time_ms,
+        "iterations": cmd.iterations,
+        "slack": cmd.slack,
+        "deadline_missed": cmd.deadline_missed,
         **{f"k{i + 1}": float(cmd.slip_k[i]) for i in range(6)},
-        "est_yl_m": cmd.icr[0], "est_yr_m": cmd.icr[1], "est_xc_m": cmd.icr[2],
+        "est_yl_m": cmd.icr[0],
+        "est_yr_m": cmd.icr[1],
+        "est_xc_m": cmd.icr[2],
     }
 
 
@@ -107,11 +146,15 @@ def metadata(setup: SimulationSetup, controller: _Named) -> dict[str, Any]:
     config = getattr(controller, "config", None)
     deadline = getattr(config, "deadline_s", None)
     return {
-        "scenario": setup.name, "variant": str(controller.name), "seed": setup.seed,
-        "trackmpc_version": __version__, "duration_s": setup.duration_s,
+        "scenario": setup.name,
+        "variant": str(controller.name),
+        "seed": setup.seed,
+        "trackmpc_version": __version__,
+        "duration_s": setup.duration_s,
         "plant": str(getattr(setup.plant, "kind", type(setup.plant).__name__)),
         "payload_kg": setup.payload_kg,
-        "max_speed_mps": limits.max_speed_mps, "max_increment_mps": limits.max_increment_mps,
+        "max_speed_mps": limits.max_speed_mps,
+        "max_increment_mps": limits.max_increment_mps,
         "period_s": setup.period_s,
         "deadline_ms": 1e3 * (deadline if deadline is not None else setup.period_s),
         "controller": describe(controller),
@@ -119,9 +162,12 @@ def metadata(setup: SimulationSetup, controller: _Named) -> dict[str, Any]:
     }
 
 
-def closed_loop(setup: SimulationSetup, controller: Controller,
-                progress: Callable[[float], None] | None = None,
-                extra_metadata: Mapping[str, Any] | None = None) -> RunLog:
+def closed_loop(
+    setup: SimulationSetup,
+    controller: Controller,
+    progress: Callable[[float], None] | None = None,
+    extra_metadata: Mapping[str, Any] | None = None,
+) -> RunLog:
     """Run ``setup`` with ``controller`` (module docstring) and return the log."""
     check_setup(setup)
     period = setup.period_s
@@ -149,8 +195,9 @@ def closed_loop(setup: SimulationSetup, controller: Controller,
         rows.append(step_row(t, world.state, speeds, world.icr, measurement, ref, command))
         failure = world.advance(command.u, period)
         if failure is None:
-            implausible = monitor.observe(t + period, world.state, world.track_speeds_mps,
-                                          command.u)
+            implausible = monitor.observe(
+                t + period, world.state, world.track_speeds_mps, command.u
+            )
             failure = f"implausible: {implausible}" if implausible else None
         if failure:
             end_reason = failure

@@ -89,8 +89,14 @@ from trackmpc.terrain.spectral import (
     squared_exponential_spectrum,
 )
 
-__all__ = ["SOIL_PRESETS", "SoilField", "SoilParams", "SoilVariation", "UnknownSoilError",
-           "soil_preset"]
+__all__ = [
+    "SOIL_PRESETS",
+    "SoilField",
+    "SoilParams",
+    "SoilVariation",
+    "UnknownSoilError",
+    "soil_preset",
+]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -125,22 +131,37 @@ class SoilParams(Validated):
 
 _PRESETS: dict[str, SoilParams] = {
     # Wong, Theory of Ground Vehicles, Table 2.3 (c, phi); K from the project issue.
-    "lete_sand": SoilParams(cohesion_pa=1.3e3, friction_angle_rad=math.radians(31.1),
-                            shear_deformation_modulus_m=0.012,
-                            rolling_resistance_coefficient=0.08, name="lete_sand"),
+    "lete_sand": SoilParams(
+        cohesion_pa=1.3e3,
+        friction_angle_rad=math.radians(31.1),
+        shear_deformation_modulus_m=0.012,
+        rolling_resistance_coefficient=0.08,
+        name="lete_sand",
+    ),
     # Wong, Table 2.3, heavy clay (WES) 25 % moisture; K: Wong Sec. 2.4, clay at max compaction.
-    "heavy_clay": SoilParams(cohesion_pa=68.95e3, friction_angle_rad=math.radians(34.0),
-                             shear_deformation_modulus_m=0.006,
-                             rolling_resistance_coefficient=0.05, name="heavy_clay"),
+    "heavy_clay": SoilParams(
+        cohesion_pa=68.95e3,
+        friction_angle_rad=math.radians(34.0),
+        shear_deformation_modulus_m=0.006,
+        rolling_resistance_coefficient=0.05,
+        name="heavy_clay",
+    ),
     # Wong, Table 2.3, Upland sandy loam (Wong) 51 % moisture; K: Wong Sec. 2.4, firm sandy terrain.
-    "sandy_loam": SoilParams(cohesion_pa=3.3e3, friction_angle_rad=math.radians(33.7),
-                             shear_deformation_modulus_m=0.010,
-                             rolling_resistance_coefficient=0.07, name="sandy_loam"),
+    "sandy_loam": SoilParams(
+        cohesion_pa=3.3e3,
+        friction_angle_rad=math.radians(33.7),
+        shear_deformation_modulus_m=0.010,
+        rolling_resistance_coefficient=0.07,
+        name="sandy_loam",
+    ),
     # Assumed representative compacted orchard-alley loam (see module docstring).
-    "compacted_orchard": SoilParams(cohesion_pa=1.5e3, friction_angle_rad=math.radians(20.0),
-                                    shear_deformation_modulus_m=0.012,
-                                    rolling_resistance_coefficient=0.06,
-                                    name="compacted_orchard"),
+    "compacted_orchard": SoilParams(
+        cohesion_pa=1.5e3,
+        friction_angle_rad=math.radians(20.0),
+        shear_deformation_modulus_m=0.012,
+        rolling_resistance_coefficient=0.06,
+        name="compacted_orchard",
+    ),
 }
 
 #: Read-only mapping of preset name -> :class:`SoilParams`.
@@ -160,7 +181,8 @@ def soil_preset(name: str) -> SoilParams:
     except (KeyError, TypeError):
         allowed = ", ".join(sorted(SOIL_PRESETS))
         raise UnknownSoilError(
-            f"soil preset {name!r} is not defined; allowed presets: {allowed}") from None
+            f"soil preset {name!r} is not defined; allowed presets: {allowed}"
+        ) from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -200,13 +222,14 @@ class SoilVariation(Validated):
     def __post_init__(self) -> None:
         super().__post_init__()
         if grid_nodes(self.extent_m, self._resolution) > MAX_RANDOM_GRID_NODES:
-            self._reject("extent_m", f"at most {MAX_RANDOM_GRID_NODES} grid nodes per side "
-                         f"(of {self._resolution:g} m)")
+            self._reject(
+                "extent_m",
+                f"at most {MAX_RANDOM_GRID_NODES} grid nodes per side (of {self._resolution:g} m)",
+            )
 
     @property
     def _resolution(self) -> float:
-        return self.correlation_length_m / 4.0 if self.resolution_m is None else \
-            self.resolution_m
+        return self.correlation_length_m / 4.0 if self.resolution_m is None else self.resolution_m
 
     @property
     def active(self) -> bool:
@@ -216,13 +239,16 @@ class SoilVariation(Validated):
     def field(self) -> SoilField:
         """The seeded scale field (built on each call: keep the result)."""
         n = grid_nodes(self.extent_m, self._resolution)
-        spectrum, _, _ = squared_exponential_spectrum(n, self.extent_m / n, self.seed,
-                                                      self.correlation_length_m)
+        spectrum, _, _ = squared_exponential_spectrum(
+            n, self.extent_m / n, self.seed, self.correlation_length_m
+        )
         g = np.fft.ifft2(spectrum).real
         std = float(np.std(g))
         unit = g / std if std > 0 else g
-        return SoilField(self, PeriodicField(self.sigma * unit - 0.5 * self.sigma ** 2,
-                                             self.extent_m, self.centre_m))
+        return SoilField(
+            self,
+            PeriodicField(self.sigma * unit - 0.5 * self.sigma**2, self.extent_m, self.centre_m),
+        )
 
 
 class SoilField:
@@ -241,10 +267,12 @@ class SoilField:
         """``f`` at world points (m), same shape as ``x``."""
         return np.exp(self._log_scale(x, y))
 
-    def factors(self, x: np.ndarray, y: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def factors(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(f^a_c, f^a_phi, f^a_K)`` at world points: the multipliers of c, tan(phi), K."""
         v = self.variation
         log_f = self._log_scale(x, y)
-        return (np.exp(v.cohesion_exponent * log_f), np.exp(v.friction_exponent * log_f),
-                np.exp(v.shear_modulus_exponent * log_f))
+        return (
+            np.exp(v.cohesion_exponent * log_f),
+            np.exp(v.friction_exponent * log_f),
+            np.exp(v.shear_modulus_exponent * log_f),
+        )

@@ -39,8 +39,9 @@ _ZEROS10 = [0.0] * 10
 _ZEROS15 = [0.0] * 15
 
 
-def world_velocity(theta: float, pitch: float, roll: float, v_x: float, v_y: float
-                   ) -> tuple[float, float]:
+def world_velocity(
+    theta: float, pitch: float, roll: float, v_x: float, v_y: float
+) -> tuple[float, float]:
     """World-frame horizontal velocity of a body velocity ``(v_x, v_y)`` in the tilted body plane.
 
     The first two rows of ``Rz(theta) Ry(pitch) Rx(roll)`` applied to ``(v_x, v_y, 0)``: the same
@@ -50,8 +51,10 @@ def world_velocity(theta: float, pitch: float, roll: float, v_x: float, v_y: flo
     ct, st = math.cos(theta), math.sin(theta)
     cb, sb = math.cos(pitch), math.sin(pitch)
     cg, sg = math.cos(roll), math.sin(roll)
-    return (ct * cb * v_x + (ct * sb * sg - st * cg) * v_y,
-            st * cb * v_x + (st * sb * sg + ct * cg) * v_y)
+    return (
+        ct * cb * v_x + (ct * sb * sg - st * cg) * v_y,
+        st * cb * v_x + (st * sb * sg + ct * cg) * v_y,
+    )
 
 
 def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Callable]:
@@ -84,22 +87,26 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
     y_r = -0.5 * gauge - c2
     area = width * length / n
     a = 0.5 * length
-    a2, a3, a4 = a * a, a ** 3, a ** 4
+    a2, a3, a4 = a * a, a**3, a**4
     x_max = float(x[0])
     inv_x2_mean = 1.0 / float(np.mean(x * x))  # exact discrete second moment
     e_max = MAX_ECCENTRICITY * length
     big_x = x - c1
-    xpow = np.vstack([x ** p for p in range(5)])  # (5, N)
+    xpow = np.vstack([x**p for p in range(5)])  # (5, N)
     # Moment columns, scaled by -A (folds the element area and the sign of expm1):
     moments = (-area) * np.column_stack(
-        (np.ones(n), x, big_x, x * big_x, big_x * big_x, x * big_x * big_x))
+        (np.ones(n), x, big_x, x * big_x, big_x * big_x, x * big_x * big_x)
+    )
     moments_general = np.ascontiguousarray(moments[:, [0, 2, 4]])
     cohesion = float(soil.cohesion_pa)
     tan_phi = math.tan(float(soil.friction_angle_rad))
     p_coef = tan_phi / (width * length)
     inv_k2 = 1.0 / float(soil.shear_deformation_modulus_m) ** 2
-    f_r = float(soil.rolling_resistance_coefficient if cfg.rolling_resistance_coefficient
-                is None else cfg.rolling_resistance_coefficient)
+    f_r = float(
+        soil.rolling_resistance_coefficient
+        if cfg.rolling_resistance_coefficient is None
+        else cfg.rolling_resistance_coefficient
+    )
     eps2 = float(cfg.slip_velocity_regularisation_mps) ** 2
     eps_rr2 = float(cfg.rolling_resistance_regularisation_mps) ** 2
     v_min = float(cfg.min_contact_speed_mps)
@@ -125,13 +132,21 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
     m_tile = np.zeros((2 * n, 24))
     for side in (0, 1):
         rows = slice(side * n, (side + 1) * n)
-        m_tile[rows, 12 * side:12 * side + 6] = moments
-        m_tile[rows, 12 * side + 6:12 * side + 12] = moments
+        m_tile[rows, 12 * side : 12 * side + 6] = moments
+        m_tile[rows, 12 * side + 6 : 12 * side + 12] = moments
     m_cols = np.tile(np.repeat([0, 1], 6), 2)  # c_i, tan(phi_i) weights of the 24 columns
     ones_n = np.ones((1, n))
-    exponents = None if soil_field is None else np.array(
-        [[soil_field.variation.cohesion_exponent], [soil_field.variation.friction_exponent],
-         [soil_field.variation.shear_modulus_exponent]])
+    exponents = (
+        None
+        if soil_field is None
+        else np.array(
+            [
+                [soil_field.variation.cohesion_exponent],
+                [soil_field.variation.friction_exponent],
+                [soil_field.variation.shear_modulus_exponent],
+            ]
+        )
+    )
     base = np.array([[cohesion], [tan_phi], [k_mod]])
 
     last: list[Any] = [None, None]  # the quantised pose of the last soil read, its result
@@ -150,15 +165,19 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
         pose alone."""
         if soil_field is None:  # homogeneous (het is False)
             return None
-        key = (round(x_m / SOIL_POSE_QUANTUM_M), round(y_m / SOIL_POSE_QUANTUM_M),
-               round(th / SOIL_HEADING_QUANTUM_RAD))
+        key = (
+            round(x_m / SOIL_POSE_QUANTUM_M),
+            round(y_m / SOIL_POSE_QUANTUM_M),
+            round(th / SOIL_HEADING_QUANTUM_RAD),
+        )
         if key == last[0]:
             return last[1]
         x_q, y_q = key[0] * SOIL_POSE_QUANTUM_M, key[1] * SOIL_POSE_QUANTUM_M
         th_q = key[2] * SOIL_HEADING_QUANTUM_RAD
         ct, st = cos(th_q), sin(th_q)
-        log_f = soil_field.log_scale(x_q + ct * elem_bx - st * elem_by,
-                                     y_q + st * elem_bx + ct * elem_by)
+        log_f = soil_field.log_scale(
+            x_q + ct * elem_bx - st * elem_by, y_q + st * elem_bx + ct * elem_by
+        )
         c_t_k = base * np.exp(exponents * log_f)  # (3, 2N): c_i, tan(phi_i), K_i
         c_i, t_i, k_i = c_t_k.reshape(3, 2, n)
         ik = np.vstack((1.0 / (k_i * k_i), ones_n))  # (3, N)
@@ -197,25 +216,36 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
         for qq, sg, ik in ((q_l, s_l, ik_l), (q_r, s_r, ik_r)):
             s2 = sg * sg
             if integrated:
-                rows += [ik * (qq * a2 + 0.5 * b * sg * a3 + 0.25 * cc * s2 * a4),
-                         ik * (-2.0 * qq * a * sg - 0.5 * b * s2 * a2),
-                         ik * (qq * s2 - 0.5 * b * sg * a - 0.5 * cc * s2 * a2),
-                         ik * (0.5 * b * s2),
-                         ik * (0.25 * cc * s2)]
+                rows += [
+                    ik * (qq * a2 + 0.5 * b * sg * a3 + 0.25 * cc * s2 * a4),
+                    ik * (-2.0 * qq * a * sg - 0.5 * b * s2 * a2),
+                    ik * (qq * s2 - 0.5 * b * sg * a - 0.5 * cc * s2 * a2),
+                    ik * (0.5 * b * s2),
+                    ik * (0.25 * cc * s2),
+                ]
             else:  # j^2 = |v_j|^2 l^2, l^2 v_e^2 = a^2 - 2 a s x + s^2 x^2
-                rows += [ik * (qq * a2),
-                         ik * (-2.0 * a * sg * qq + b * a2),
-                         ik * (qq * s2 - 2.0 * a * sg * b + cc * a2),
-                         ik * (b * s2 - 2.0 * a * sg * cc),
-                         ik * (cc * s2)]
+                rows += [
+                    ik * (qq * a2),
+                    ik * (-2.0 * a * sg * qq + b * a2),
+                    ik * (qq * s2 - 2.0 * a * sg * b + cc * a2),
+                    ik * (b * s2 - 2.0 * a * sg * cc),
+                    ik * (cc * s2),
+                ]
         if elements is None:
-            coef = np_array(rows + [q_l + eps2, b, cc, 0.0, 0.0,
-                                    q_r + eps2, b, cc, 0.0, 0.0]).reshape(4, 5)
+            coef = np_array(
+                rows + [q_l + eps2, b, cc, 0.0, 0.0, q_r + eps2, b, cc, 0.0, 0.0]
+            ).reshape(4, 5)
             r = np_dot(coef, xpow)  # rows: (j/K)^2 left, right; |v_j|^2 + eps^2 left, right
         else:  # the same rows against (xpow / K_l^2, xpow / K_r^2, xpow), see soil_at
-            coef = np_array(rows[:5] + _ZEROS15 + rows[5:] + _ZEROS15
-                            + [q_l + eps2, b, cc, 0.0, 0.0] + _ZEROS10
-                            + [q_r + eps2, b, cc, 0.0, 0.0]).reshape(4, 15)
+            coef = np_array(
+                rows[:5]
+                + _ZEROS15
+                + rows[5:]
+                + _ZEROS15
+                + [q_l + eps2, b, cc, 0.0, 0.0]
+                + _ZEROS10
+                + [q_r + eps2, b, cc, 0.0, 0.0]
+            ).reshape(4, 15)
             r = np_dot(coef, elements[3])
         np_sqrt(np_abs(r, out=r), out=r)
         k = r[:2]
@@ -246,8 +276,32 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
                 # P = N_s / (b L); the 24 c- and tan(phi)-weighted moments, left then right
                 if mom is None:
                     mom = np_dot(k.reshape(-1), elements[4]).tolist()
-                (c0, _c1, c2_, _c3, c4_, _c5, t0, t1, t2, t3, t4, t5,
-                 d0, _d1, d2_, _d3, d4_, _d5, e0, e1, e2, e3, e4, e5) = mom
+                (
+                    c0,
+                    _c1,
+                    c2_,
+                    _c3,
+                    c4_,
+                    _c5,
+                    t0,
+                    t1,
+                    t2,
+                    t3,
+                    t4,
+                    t5,
+                    d0,
+                    _d1,
+                    d2_,
+                    _d3,
+                    d4_,
+                    _d5,
+                    e0,
+                    e1,
+                    e2,
+                    e3,
+                    e4,
+                    e5,
+                ) = mom
                 pl = p_area * n_l
                 pr = p_area * n_r
                 ql = pl * kappa
@@ -259,7 +313,8 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
                 shape = None
             elif elements is not None:  # heterogeneous soil beyond the kern
                 (sum_l, sum_r, sx_tot, sx2_tot), shape = _sums_triangular(
-                    p_area * n_l, p_area * n_r, ecc, triangle, k, elements, moments_general)
+                    p_area * n_l, p_area * n_r, ecc, triangle, k, elements, moments_general
+                )
             elif abs(kappa) * x_max <= 1.0:  # linear law, every pressure >= 0
                 if mom is None:
                     mom = np_dot(k, moments).tolist()
@@ -276,8 +331,7 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
             else:  # beyond the kern: triangular distribution
                 shape = triangle(ecc)
                 tau = cohesion + np_array([[pl], [pr]]) * shape
-                (sum_l, sxl, sx2l), (sum_r, sxr, sx2r) = np_dot(
-                    k * tau, moments_general).tolist()
+                (sum_l, sxl, sx2l), (sum_r, sxr, sx2r) = np_dot(k * tau, moments_general).tolist()
                 sx_tot = sxl + sxr
                 sx2_tot = sx2l + sx2r
             g_rl = rr_l * n_l
@@ -302,8 +356,9 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
         paths = (path(vs_l), path(vs_r))
         elements = soil_at(x_m, y_m, th)
         for step_k in range(n_sub):
-            (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, _nl, _nr, _sxl, _sxr, _vgl,
-             _vgr) = contact(u, w, om, gx, gy, weight, vs_l, vs_r, paths, False, elements)
+            (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, _nl, _nr, _sxl, _sxr, _vgl, _vgr) = contact(
+                u, w, om, gx, gy, weight, vs_l, vs_r, paths, False, elements
+            )
             tl = s_l + g_rl
             tr = s_r + g_rr
             a11 = dm + h * (tl + tr)

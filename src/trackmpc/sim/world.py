@@ -75,8 +75,9 @@ class SimulatedVehicle:
         self._history: deque[tuple[float, PlantState]] | None = None
         if setup.sensors.delayed:
             keep = setup.sensors.latency_s + setup.sensors.period_s + HISTORY_S
-            self._history = deque([(0.0, self.state)],
-                                  maxlen=int(keep / COUPLING_S) + self._n_couple + 2)
+            self._history = deque(
+                [(0.0, self.state)], maxlen=int(keep / COUPLING_S) + self._n_couple + 2
+            )
 
     @property
     def track_speeds_mps(self) -> np.ndarray:
@@ -88,8 +89,9 @@ class SimulatedVehicle:
         fix = None
         if self._history is not None:
             fix = self.state_at(self.sensors.gnss_epoch_s(t_s))
-        return self.sensors.measure(t_s, self.state, self.actuators.sprocket_speeds_mps,
-                                    period_s, fix)
+        return self.sensors.measure(
+            t_s, self.state, self.actuators.sprocket_speeds_mps, period_s, fix
+        )
 
     def state_at(self, t_s: float) -> PlantState:
         """The true state at an earlier time ``t_s`` (module docstring: GNSS latency); the
@@ -114,8 +116,9 @@ class SimulatedVehicle:
                 result = self.plant.step(self.state, speeds, dt)
             except (ValueError, FloatingPointError) as exc:
                 return f"plant failed: {exc}"
-            self._load = _resistive_load(self.state, result.state, result.load_torque_nm,
-                                         self._share, self._ideal, dt)
+            self._load = _resistive_load(
+                self.state, result.state, result.load_torque_nm, self._share, self._ideal, dt
+            )
             self.state, self.icr = result.state, result.icr
             self.sensors.accumulate(self.actuators.sprocket_speeds_mps, dt)
             self._t += dt
@@ -130,9 +133,10 @@ def interpolate_state(before: PlantState, after: PlantState, fraction: float) ->
     """The pose and attitude linearly interpolated ``fraction`` (0..1) of the way from
     ``before`` to ``after`` (heading unwrapped, as the plants keep it); the other fields are
     ``after``'s."""
-    changes = {name: getattr(before, name) + fraction * (getattr(after, name)
-                                                         - getattr(before, name))
-               for name in _POSE_FIELDS}
+    changes = {
+        name: getattr(before, name) + fraction * (getattr(after, name) - getattr(before, name))
+        for name in _POSE_FIELDS
+    }
     return after.replace(t_s=before.t_s + fraction * (after.t_s - before.t_s), **changes)
 
 
@@ -158,8 +162,9 @@ def _inertia_share(plant: Plant, actuators: TrackActuators) -> float:
     return 0.5 * vehicle.mass_properties().mass_kg * vehicle.sprocket_radius_m
 
 
-def _resistive_load(before: PlantState, after: PlantState, load: np.ndarray, share: float,
-                    ideal: ICR, dt: float) -> np.ndarray:
+def _resistive_load(
+    before: PlantState, after: PlantState, load: np.ndarray, share: float, ideal: ICR, dt: float
+) -> np.ndarray:
     """The load torque the actuators must see: the plant's sprocket torque less the inertia
     share (see :func:`_inertia_share`)."""
     if share == 0.0:

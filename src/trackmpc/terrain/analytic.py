@@ -36,8 +36,9 @@ class FlatTerrain(Terrain, Validated):
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return as_result(np.zeros(shape)), as_result(np.zeros(shape))
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         """Closed form: level ground at height 0 under every footprint."""
         return 0.0, 0.0, 0.0
 
@@ -68,8 +69,9 @@ class PlaneTerrain(Terrain, Validated):
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
         return as_result(np.full(shape, self.slope_x)), as_result(np.full(shape, self.slope_y))
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         """Closed form (module docstring): the fit of a plane is the plane, for every footprint:
         ``a = h(x, y)``, ``u = s_x cos + s_y sin``, ``w = -s_x sin + s_y cos``."""
         c, s = math.cos(theta), math.sin(theta)

@@ -87,9 +87,14 @@ class Terrain(ABC):
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         """Slopes ``(dz/dX, dz/dY)`` (dimensionless) at ``(x, y)``; broadcast shape of x and y."""
 
-    def resting_pose(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
-                     method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def resting_pose(
+        self,
+        x: Any,
+        y: Any,
+        theta: Any,
+        vehicle: VehicleParams,
+        method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ground height under the centre, pitch and roll of the vehicle resting on the terrain.
 
         Parameters
@@ -110,23 +115,37 @@ class Terrain(ABC):
             roll gamma (rad, positive left side up).
         """
         method = parse_method(method)
-        if (isinstance(x, _REAL) and isinstance(y, _REAL) and isinstance(theta, _REAL)
-                and self._plane_scalar is not None):
+        if (
+            isinstance(x, _REAL)
+            and isinstance(y, _REAL)
+            and isinstance(theta, _REAL)
+            and self._plane_scalar is not None
+        ):
             x, y, theta = float(x), float(y), float(theta)
             if math.isfinite(x + y + theta):  # NaN / inf keep the general path's semantics
                 a0, u0, w0 = self._plane_scalar(x, y, theta, vehicle, method)
                 # NumPy float scalars, as as_result gives for 0-d input
-                return cast("tuple[np.ndarray, np.ndarray, np.ndarray]",
-                            (np.float64(a0), np.float64(0.0 - math.atan(u0)),
-                             np.float64(math.atan2(w0, math.sqrt(1.0 + u0 * u0)))))
+                return cast(
+                    "tuple[np.ndarray, np.ndarray, np.ndarray]",
+                    (
+                        np.float64(a0),
+                        np.float64(0.0 - math.atan(u0)),
+                        np.float64(math.atan2(w0, math.sqrt(1.0 + u0 * u0))),
+                    ),
+                )
         a, u, w = self.footprint_plane(x, y, theta, vehicle, method)
         pitch = 0.0 - np.arctan(u)  # 0.0 - keeps a level pitch +0.0 rather than -0.0
         roll = np.arctan2(w, np.sqrt(1.0 + u * u))
         return as_result(a), as_result(pitch), as_result(roll)
 
-    def footprint_plane(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
-                        method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def footprint_plane(
+        self,
+        x: Any,
+        y: Any,
+        theta: Any,
+        vehicle: VehicleParams,
+        method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The plane ``z = a + u x + w y`` fitted to the heights under the footprint.
 
         ``x`` is along the heading and ``y`` to its left, from the vehicle centre (module
@@ -147,9 +166,14 @@ class Terrain(ABC):
         coef = heights @ operator.T  # (..., 3): a, u, w
         return as_result(coef[..., 0]), as_result(coef[..., 1]), as_result(coef[..., 2])
 
-    def attitude(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
-                 method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
-                 ) -> tuple[np.ndarray, np.ndarray]:
+    def attitude(
+        self,
+        x: Any,
+        y: Any,
+        theta: Any,
+        vehicle: VehicleParams,
+        method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Pitch and roll (rad) of the vehicle resting on its two contact patches.
 
         See :meth:`resting_pose` for the parameters; returns ``(pitch_rad, roll_rad)``.
@@ -157,16 +181,22 @@ class Terrain(ABC):
         _, pitch, roll = self.resting_pose(x, y, theta, vehicle, method)
         return pitch, roll
 
-    def ground_height_under(self, x: Any, y: Any, theta: Any, vehicle: VehicleParams,
-                            method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
-                            ) -> np.ndarray:
+    def ground_height_under(
+        self,
+        x: Any,
+        y: Any,
+        theta: Any,
+        vehicle: VehicleParams,
+        method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE,
+    ) -> np.ndarray:
         """Height (m) of the fitted footprint plane at the vehicle centre (:meth:`resting_pose`)."""
         return self.resting_pose(x, y, theta, vehicle, method)[0]
 
     # -------------------------------------------------------------- scalar fast path (hooks)
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         """Plane ``(a, u, w)`` under one finite pose: the same fit as :meth:`footprint_plane`,
         in Python floats with the fewest NumPy calls (one rotation product, one height
         evaluation of the K footprint points, one product with the fit operator)."""
@@ -200,5 +230,7 @@ class Terrain(ABC):
     def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int) -> Any:
         """Hook of the scalar fast path: terrains that fold the footprint into their own
         evaluation override it (and call :meth:`_kernel` from their ``_plane_scalar``)."""
-        raise TypeError(f"{type(self).__name__} has no footprint kernel; only terrains that "
-                        "override _build_kernel may call _kernel")
+        raise TypeError(
+            f"{type(self).__name__} has no footprint kernel; only terrains that "
+            "override _build_kernel may call _kernel"
+        )

@@ -30,17 +30,20 @@ class CompositeTerrain(Terrain, Validated):
     _error = InvalidTerrainError
 
     parts: tuple[Terrain, ...] = param(
-        constraint=Vector(InstanceOf(Terrain, example=FlatTerrain), min_length=1))
+        constraint=Vector(InstanceOf(Terrain, example=FlatTerrain), min_length=1)
+    )
 
     def height(self, x: Any, y: Any) -> np.ndarray:
-        return as_result(np.asarray(sum(np.asarray(p.height(x, y)) for p in self.parts),
-                                    dtype=float))
+        return as_result(
+            np.asarray(sum(np.asarray(p.height(x, y)) for p in self.parts), dtype=float)
+        )
 
     def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
         return np.asarray(sum(p._footprint_heights(xy) for p in self.parts), dtype=float)
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         """The fit is linear in the heights: the fit of the sum is the sum of the parts' fits."""
         a = u = w = 0.0
         for part in self.parts:

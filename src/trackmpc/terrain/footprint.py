@@ -50,8 +50,10 @@ class AttitudeMethod(str, Enum):
 
 
 #: :func:`parse_method` look-up without the Enum call, keyed by the members and by their values.
-_METHODS: dict[Any, AttitudeMethod] = {**{m: m for m in AttitudeMethod},
-                                       **{m.value: m for m in AttitudeMethod}}
+_METHODS: dict[Any, AttitudeMethod] = {
+    **{m: m for m in AttitudeMethod},
+    **{m.value: m for m in AttitudeMethod},
+}
 _METHOD = Choice(AttitudeMethod)
 
 
@@ -69,8 +71,9 @@ def parse_method(method: AttitudeMethod | str, owner: str = "Terrain") -> Attitu
         return check(owner, "method", method, _METHOD, InvalidTerrainError)
 
 
-def footprint_points(vehicle: VehicleParams,
-                     method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE) -> np.ndarray:
+def footprint_points(
+    vehicle: VehicleParams, method: AttitudeMethod | str = AttitudeMethod.PATCH_PLANE
+) -> np.ndarray:
     """Sample points of the two contact patches in the heading-aligned frame.
 
     Parameters
@@ -94,13 +97,18 @@ def fit_operator(vehicle: VehicleParams, method: AttitudeMethod) -> tuple[np.nda
 
     Both read-only and shared: cached per footprint geometry (L, B, b) and method.
     """
-    return _fit_operator(float(vehicle.contact_length_m), float(vehicle.track_gauge_m),
-                         float(vehicle.track_width_m), method)
+    return _fit_operator(
+        float(vehicle.contact_length_m),
+        float(vehicle.track_gauge_m),
+        float(vehicle.track_width_m),
+        method,
+    )
 
 
 @lru_cache(maxsize=CACHE_MAX)
-def _fit_operator(length_m: float, gauge_m: float, width_m: float,
-                  method: AttitudeMethod) -> tuple[np.ndarray, np.ndarray]:
+def _fit_operator(
+    length_m: float, gauge_m: float, width_m: float, method: AttitudeMethod
+) -> tuple[np.ndarray, np.ndarray]:
     if method is AttitudeMethod.CORNERS:
         along = np.array([-0.5, 0.5]) * length_m
         across = np.array([-0.5, 0.5]) * width_m
@@ -122,8 +130,9 @@ def _fit_operator(length_m: float, gauge_m: float, width_m: float,
 _SCALAR_FOOTPRINTS: dict[tuple[int, AttitudeMethod], tuple[Any, np.ndarray, np.ndarray, int]] = {}
 
 
-def scalar_footprint(vehicle: VehicleParams, method: AttitudeMethod
-                     ) -> tuple[np.ndarray, np.ndarray, int]:
+def scalar_footprint(
+    vehicle: VehicleParams, method: AttitudeMethod
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Data of the one-pose fit: ``rot`` (2K, 4), ``operator`` (3, K) and K.
 
     ``rot @ (x, y, cos theta, sin theta)`` stacks the world X (first K rows) and Y of the K

@@ -28,8 +28,12 @@ class _PerAxis(Constraint):
         self.pair = Vector(item, 2)
 
     def coerce(self, value: Any) -> tuple[Any, Any]:
-        several = isinstance(value, Sequence) and not isinstance(value, str) or \
-            isinstance(value, np.ndarray) and value.ndim > 0
+        several = (
+            isinstance(value, Sequence)
+            and not isinstance(value, str)
+            or isinstance(value, np.ndarray)
+            and value.ndim > 0
+        )
         return self.pair.coerce(value if several else (value, value))
 
     def describe(self) -> str:
@@ -48,12 +52,14 @@ def _height_map(heights: Any) -> np.ndarray:
     if z.ndim != 2 or min(z.shape) < 2:
         raise InvalidTerrainError(
             f"GridTerrain.heights of shape {z.shape} is not allowed: it must be a 2-D array "
-            "with at least 2 rows and 2 columns")
+            "with at least 2 rows and 2 columns"
+        )
     bad = int(np.sum(~np.isfinite(z)))
     if bad:
         raise InvalidTerrainError(
             f"GridTerrain.heights with {bad} NaN/inf value(s) is not allowed: all heights must "
-            "be finite")
+            "be finite"
+        )
     z.setflags(write=False)
     return z
 
@@ -84,8 +90,7 @@ class GridTerrain(Terrain, Validated):
 
     heights: np.ndarray  # checked by _height_map: arrays are beyond the declarative constraints
     origin_m: tuple[float, float] = param(constraint=Vector(Real(), 2))
-    spacing_m: float | tuple[float, float] = param(
-        constraint=_PerAxis(Real(0.0, low_open=True)))
+    spacing_m: float | tuple[float, float] = param(constraint=_PerAxis(Real(0.0, low_open=True)))
     if TYPE_CHECKING:  # set by __post_init__; not a dataclass field at run time
         _yx: tuple[np.ndarray, np.ndarray] = field(init=False)
 
@@ -101,8 +106,13 @@ class GridTerrain(Terrain, Validated):
         object.__setattr__(self, "_yx", yx)  # (row, column) = (Y, X) of _footprint_heights
 
     @classmethod
-    def from_file(cls, path: str | Path, origin_m: tuple[float, float] = (0.0, 0.0), *,
-                  spacing_m: float | tuple[float, float]) -> GridTerrain:
+    def from_file(
+        cls,
+        path: str | Path,
+        origin_m: tuple[float, float] = (0.0, 0.0),
+        *,
+        spacing_m: float | tuple[float, float],
+    ) -> GridTerrain:
         """Load a height map from ``.csv``/``.txt`` (comma-separated, ``#`` comments) or ``.npy``.
 
         The array layout is that of ``heights`` (rows north, columns east, row 0 southern edge).
@@ -112,7 +122,8 @@ class GridTerrain(Terrain, Validated):
         if suffix not in (".csv", ".txt", ".npy"):
             raise InvalidTerrainError(
                 f"GridTerrain.from_file path = {str(path)!r} is not allowed: the extension must be "
-                ".csv, .txt or .npy")
+                ".csv, .txt or .npy"
+            )
         try:
             if suffix == ".npy":
                 heights = np.load(path, allow_pickle=False)
@@ -120,7 +131,8 @@ class GridTerrain(Terrain, Validated):
                 heights = np.loadtxt(path, delimiter=",", ndmin=2)
         except ValueError as exc:
             raise InvalidTerrainError(
-                f"GridTerrain.from_file could not read heights from {str(path)!r}: {exc}") from exc
+                f"GridTerrain.from_file could not read heights from {str(path)!r}: {exc}"
+            ) from exc
         return cls(heights, origin_m, spacing_m)
 
     def _cells(self, x: Any, y: Any) -> tuple[Any, ...]:
@@ -151,11 +163,17 @@ class GridTerrain(Terrain, Validated):
         """:meth:`height` at finite points (2, K): ``map_coordinates`` of order 1 is the same
         bilinear interpolation, and its ``nearest`` mode the same clamping at the edges."""
         origin_yx, spacing_yx = self._yx
-        return ndimage.map_coordinates(self.heights, (xy[::-1] - origin_yx) / spacing_yx,
-                                       output=np.empty(xy.shape[1]), order=1, mode="nearest")
+        return ndimage.map_coordinates(
+            self.heights,
+            (xy[::-1] - origin_yx) / spacing_yx,
+            output=np.empty(xy.shape[1]),
+            order=1,
+            mode="nearest",
+        )
 
-    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
-                      ) -> tuple[np.ndarray, np.ndarray, int]:
+    def _build_kernel(
+        self, rot: np.ndarray, op: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray, int]:
         """Grid (row, column) coordinates of the footprint points in one product:
         ``W @ ((y - Y0) / dy, (x - X0) / dx, cos, sin)`` (Y rows first: grid rows are Y)."""
         dx, dy = self._spacing_xy
@@ -164,20 +182,22 @@ class GridTerrain(Terrain, Validated):
         w.setflags(write=False)
         return w, op, k
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         w, op, k = self._kernel(vehicle, method)
         (ox, oy), (dx, dy) = self.origin_m, self._spacing_xy
         coords = w @ np.array(((y - oy) / dy, (x - ox) / dx, math.cos(theta), math.sin(theta)))
-        heights = ndimage.map_coordinates(self.heights, coords.reshape(2, k), output=np.empty(k),
-                                          order=1, mode="nearest")
+        heights = ndimage.map_coordinates(
+            self.heights, coords.reshape(2, k), output=np.empty(k), order=1, mode="nearest"
+        )
         return (op @ heights).tolist()
 
     def gradient(self, x: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
         i, j, ty, tx, inside_x, inside_y, bad = self._cells(x, y)
         z = self.heights
-        dzdx = ((1 - ty) * (z[i, j + 1] - z[i, j]) + ty * (z[i + 1, j + 1] - z[i + 1, j]))
-        dzdy = ((1 - tx) * (z[i + 1, j] - z[i, j]) + tx * (z[i + 1, j + 1] - z[i, j + 1]))
+        dzdx = (1 - ty) * (z[i, j + 1] - z[i, j]) + ty * (z[i + 1, j + 1] - z[i + 1, j])
+        dzdy = (1 - tx) * (z[i + 1, j] - z[i, j]) + tx * (z[i + 1, j + 1] - z[i, j + 1])
         dx, dy = self._spacing_xy
         gx = np.where(inside_x, dzdx / dx, 0.0)
         gy = np.where(inside_y, dzdy / dy, 0.0)

@@ -58,7 +58,8 @@ class RandomTerrain(PeriodicGridTerrain, Validated):
     extent_m: float = param(100.0, Real(0.0, low_open=True))
     centre_m: tuple[float, float] = param((0.0, 0.0), Vector(Real(), 2))
     resolution_m: float | None = param(
-        None, Maybe(Real(0.0, low_open=True), "correlation_length_m / 4"))
+        None, Maybe(Real(0.0, low_open=True), "correlation_length_m / 4")
+    )
     _coeffs: np.ndarray = field(init=False, repr=False, compare=False)
     _spacing_m: float = field(init=False, repr=False, compare=False)
 
@@ -67,15 +68,19 @@ class RandomTerrain(PeriodicGridTerrain, Validated):
         res = self.correlation_length_m / 4.0 if self.resolution_m is None else self.resolution_m
         n = grid_nodes(self.extent_m, res)
         if n > MAX_RANDOM_GRID_NODES:
-            self._reject("extent_m", f"at most {MAX_RANDOM_GRID_NODES} nodes per side of "
-                         f"{res:g} m = {MAX_RANDOM_GRID_NODES * res:g} m (it needs {n} nodes; "
-                         "raise correlation_length_m or resolution_m, or lower extent_m)")
+            self._reject(
+                "extent_m",
+                f"at most {MAX_RANDOM_GRID_NODES} nodes per side of "
+                f"{res:g} m = {MAX_RANDOM_GRID_NODES * res:g} m (it needs {n} nodes; "
+                "raise correlation_length_m or resolution_m, or lower extent_m)",
+            )
         self._set_grid(n, self._build)
 
     def _build(self, n: int) -> np.ndarray:
         """Periodic spline coefficients of height, dz/dX and dz/dY, shape (3, n, n)."""
-        spectrum, kx, ky = squared_exponential_spectrum(n, self._spacing_m, self.seed,
-                                                        self.correlation_length_m)
+        spectrum, kx, ky = squared_exponential_spectrum(
+            n, self._spacing_m, self.seed, self.correlation_length_m
+        )
         std = float(np.std(np.fft.ifft2(spectrum).real))
         scale = self.amplitude_m / std if std > 0 else 0.0
         return self._coefficients(spectrum, kx, ky, scale)

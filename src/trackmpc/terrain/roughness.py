@@ -72,8 +72,11 @@ class RoughnessClass(str, Enum):
 def class_psd_m3(roughness_class: RoughnessClass | str) -> float:
     """Geometric-mean ``G_d(n0)`` of an ISO 8608 class (m^3): 16e-6 x 4^i for A, B, ...
     (i = 0..7)."""
-    member = roughness_class if isinstance(roughness_class, RoughnessClass) else \
-        RoughnessClass(str(roughness_class).upper())
+    member = (
+        roughness_class
+        if isinstance(roughness_class, RoughnessClass)
+        else RoughnessClass(str(roughness_class).upper())
+    )
     return 16e-6 * 4.0 ** list(RoughnessClass).index(member)
 
 
@@ -122,13 +125,19 @@ class Iso8608Terrain(PeriodicGridTerrain, Validated):
         super().__post_init__()
         n = grid_nodes(self.extent_m, self.resolution_m)
         if n > MAX_RANDOM_GRID_NODES:
-            self._reject("extent_m", f"at most {MAX_RANDOM_GRID_NODES} nodes per side of "
-                         f"{self.resolution_m:g} m (it needs {n} nodes; raise resolution_m or "
-                         "lower extent_m)")
+            self._reject(
+                "extent_m",
+                f"at most {MAX_RANDOM_GRID_NODES} nodes per side of "
+                f"{self.resolution_m:g} m (it needs {n} nodes; raise resolution_m or "
+                "lower extent_m)",
+            )
         nyquist = n / (2.0 * self.extent_m)
         if self.max_frequency_cpm >= nyquist:
-            self._reject("max_frequency_cpm", f"< the grid's Nyquist frequency {nyquist:g} "
-                         "cycles/m (lower it or refine resolution_m)")
+            self._reject(
+                "max_frequency_cpm",
+                f"< the grid's Nyquist frequency {nyquist:g} "
+                "cycles/m (lower it or refine resolution_m)",
+            )
         if self.min_frequency_cpm >= self.max_frequency_cpm:
             self._reject("min_frequency_cpm", f"< max_frequency_cpm = {self.max_frequency_cpm:g}")
         self._set_grid(n, self._build)
@@ -136,8 +145,7 @@ class Iso8608Terrain(PeriodicGridTerrain, Validated):
     @property
     def psd_at_n0_m3(self) -> float:
         """``G_d(n0)`` in use (m^3)."""
-        return self.psd_n0_m3 if self.psd_n0_m3 is not None else class_psd_m3(
-            self.roughness_class)
+        return self.psd_n0_m3 if self.psd_n0_m3 is not None else class_psd_m3(self.roughness_class)
 
     @property
     def band_cpm(self) -> tuple[float, float]:
@@ -155,8 +163,12 @@ class Iso8608Terrain(PeriodicGridTerrain, Validated):
 
     def _build(self, n: int) -> np.ndarray:
         w = self.waviness
-        c = (self.psd_at_n0_m3 * ISO8608_N0_CPM ** w * gamma(0.5 * (w + 1.0))
-             / (2.0 * math.sqrt(math.pi) * gamma(0.5 * w)))
+        c = (
+            self.psd_at_n0_m3
+            * ISO8608_N0_CPM**w
+            * gamma(0.5 * (w + 1.0))
+            / (2.0 * math.sqrt(math.pi) * gamma(0.5 * w))
+        )
         ky, kx = wavenumbers(n, self._spacing_m)
         nu = np.hypot(kx, ky) / (2.0 * np.pi)  # cycles/m
         lo, hi = self.band_cpm

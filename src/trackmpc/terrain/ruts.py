@@ -88,7 +88,8 @@ class RutTerrain(Terrain, Validated):
     _error = InvalidTerrainError
 
     lines: tuple[tuple[tuple[float, float], ...], ...] = param(
-        constraint=Vector(_POLYLINE, min_length=1))
+        constraint=Vector(_POLYLINE, min_length=1)
+    )
     depth_m: float = param(0.03, Real(0.0))
     width_m: float = param(0.3, Real(0.0, low_open=True))
     gauge_m: float = param(0.68, Real(0.0, low_open=True))  # Table 1: B = 680 mm
@@ -111,8 +112,9 @@ class RutTerrain(Terrain, Validated):
             seg = np.diff(points, axis=0)
             lengths = np.hypot(seg[:, 0], seg[:, 1])
             if np.any(lengths <= 0.0):
-                self._reject("lines", f"polylines whose consecutive points differ (line {k} "
-                             "repeats a point)")
+                self._reject(
+                    "lines", f"polylines whose consecutive points differ (line {k} repeats a point)"
+                )
             arc = np.concatenate(([0.0], np.cumsum(lengths)))
             last = len(lengths) - 1
             for side in (0.5, -0.5):
@@ -122,32 +124,52 @@ class RutTerrain(Terrain, Validated):
                     normal = np.array([-t[1], t[0]])
                     # band along the segment: [lo, hi), overlapping its neighbours at joints
                     lo = -self.width_m if j > 0 else 0.0
-                    hi = length + self.width_m if j < last else float(np.nextafter(length,
-                                                                                   np.inf))
-                    grooves.append((points[j] + side * self.gauge_m * normal, t, float(length),
-                                    float(arc[j]), len(profiles) - 1, lo, hi))
+                    hi = length + self.width_m if j < last else float(np.nextafter(length, np.inf))
+                    grooves.append(
+                        (
+                            points[j] + side * self.gauge_m * normal,
+                            t,
+                            float(length),
+                            float(arc[j]),
+                            len(profiles) - 1,
+                            lo,
+                            hi,
+                        )
+                    )
         starts = np.array([g[0] for g in grooves])
         tangents = np.array([g[1] for g in grooves])
         lo_hi = np.array([(g[5], g[6]) for g in grooves])
-        ends = (starts[:, None, :] + lo_hi[:, :, None] * tangents[:, None, :])  # (G, 2, 2)
+        ends = starts[:, None, :] + lo_hi[:, :, None] * tangents[:, None, :]  # (G, 2, 2)
         sizes = np.array([p.size for p in profiles])
         first = np.concatenate(([0], np.cumsum(sizes)[:-1]))
         which = np.array([g[4] for g in grooves])
-        object.__setattr__(self, "_grooves", {
-            "tx": tangents[:, 0:1], "ty": tangents[:, 1:2],
-            # s = t . (p - a), d = n . (p - a), n = (-t_y, t_x): offsets t . a and n . a
-            "s0": np.sum(tangents * starts, axis=1)[:, None],
-            "d0": (tangents[:, 0] * starts[:, 1] - tangents[:, 1] * starts[:, 0])[:, None],
-            "lo": np.array([g[5] for g in grooves])[:, None],
-            "hi": np.array([g[6] for g in grooves])[:, None],
-            "arc0": np.array([g[3] for g in grooves]), "step": step,
-            # bounding boxes of the bands (centre lines; widened by the caller's reach)
-            "box_lo": ends.min(axis=1) - 0.5 * self.width_m,
-            "box_hi": ends.max(axis=1) + 0.5 * self.width_m,
-            # every profile's samples in one array: groove g's start at first[which[g]]
-            "first": first[which], "last": sizes[which] - 1, "depth": np.concatenate(profiles)})
-        object.__setattr__(self, "_raster", None if self.resolution_m is None
-                           else self._rasterise(self.resolution_m))
+        object.__setattr__(
+            self,
+            "_grooves",
+            {
+                "tx": tangents[:, 0:1],
+                "ty": tangents[:, 1:2],
+                # s = t . (p - a), d = n . (p - a), n = (-t_y, t_x): offsets t . a and n . a
+                "s0": np.sum(tangents * starts, axis=1)[:, None],
+                "d0": (tangents[:, 0] * starts[:, 1] - tangents[:, 1] * starts[:, 0])[:, None],
+                "lo": np.array([g[5] for g in grooves])[:, None],
+                "hi": np.array([g[6] for g in grooves])[:, None],
+                "arc0": np.array([g[3] for g in grooves]),
+                "step": step,
+                # bounding boxes of the bands (centre lines; widened by the caller's reach)
+                "box_lo": ends.min(axis=1) - 0.5 * self.width_m,
+                "box_hi": ends.max(axis=1) + 0.5 * self.width_m,
+                # every profile's samples in one array: groove g's start at first[which[g]]
+                "first": first[which],
+                "last": sizes[which] - 1,
+                "depth": np.concatenate(profiles),
+            },
+        )
+        object.__setattr__(
+            self,
+            "_raster",
+            None if self.resolution_m is None else self._rasterise(self.resolution_m),
+        )
 
     def _rasterise(self, h: float) -> GridTerrain:
         """The relief on a grid of spacing ``h`` over the grooves' bounding box (a margin of
@@ -158,19 +180,24 @@ class RutTerrain(Terrain, Validated):
         nx, ny = (int(math.ceil(v)) + 1 for v in (hi - lo) / h)
         heights = np.zeros((ny, nx))
         for g in range(len(gr["arc0"])):
-            (j0, i0), (j1, i1) = (np.floor((gr["box_lo"][g] - lo) / h).astype(int),
-                                  np.ceil((gr["box_hi"][g] - lo) / h).astype(int) + 1)
+            (j0, i0), (j1, i1) = (
+                np.floor((gr["box_lo"][g] - lo) / h).astype(int),
+                np.ceil((gr["box_hi"][g] - lo) / h).astype(int) + 1,
+            )
             gx, gy = np.meshgrid(lo[0] + h * np.arange(j0, j1), lo[1] + h * np.arange(i0, i1))
             x, y = gx.ravel(), gy.ravel()
-            tx, ty = gr["tx"][g:g + 1], gr["ty"][g:g + 1]
-            dz = self._grooved(tx * x + ty * y - gr["s0"][g:g + 1],
-                               tx * y - ty * x - gr["d0"][g:g + 1], False, np.array([g]))[0]
+            tx, ty = gr["tx"][g : g + 1], gr["ty"][g : g + 1]
+            dz = self._grooved(
+                tx * x + ty * y - gr["s0"][g : g + 1],
+                tx * y - ty * x - gr["d0"][g : g + 1],
+                False,
+                np.array([g]),
+            )[0]
             block = heights[i0:i1, j0:j1]
             np.minimum(block, dz.reshape(block.shape), out=block)
         return GridTerrain(heights, (float(lo[0]), float(lo[1])), h)
 
-    def _depth_profile(self, rng: np.random.Generator, length: float, step: float
-                       ) -> np.ndarray:
+    def _depth_profile(self, rng: np.random.Generator, length: float, step: float) -> np.ndarray:
         """Depth D at samples ``0, step, ...`` covering ``[0, length]``."""
         n = math.ceil(length / step) + 1
         s = np.arange(n) * step
@@ -179,8 +206,8 @@ class RutTerrain(Terrain, Validated):
         lag = np.arange(-pad, pad + 1) * step
         # A squared-exponential correlation exp(-r^2 / (2 l^2)) is white noise filtered with
         # the Gaussian kernel exp(-r^2 / l^2).
-        kernel = np.exp(-(lag / self.correlation_length_m) ** 2)
-        g = np.convolve(white, kernel / math.sqrt(np.sum(kernel ** 2)), mode="valid")[:n]
+        kernel = np.exp(-((lag / self.correlation_length_m) ** 2))
+        g = np.convolve(white, kernel / math.sqrt(np.sum(kernel**2)), mode="valid")[:n]
         relative = np.maximum(0.0, 1.0 + self.depth_variation * g)
         depth = self.depth_m * relative * self._taper(s, length)
         return depth
@@ -193,16 +220,18 @@ class RutTerrain(Terrain, Validated):
         return 0.5 - 0.5 * np.cos(math.pi * ramp)
 
     # -- evaluation -------------------------------------------------------------------------
-    def _evaluate(self, x: np.ndarray, y: np.ndarray, slopes: bool
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _evaluate(
+        self, x: np.ndarray, y: np.ndarray, slopes: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Height change and (if ``slopes``; else the height again) its X, Y slopes at flat
         finite points (K,)."""
         gr = self._grooves
         tx, ty = gr["tx"], gr["ty"]
         return self._grooved(tx * x + ty * y - gr["s0"], tx * y - ty * x - gr["d0"], slopes)
 
-    def _grooved(self, s: np.ndarray, d: np.ndarray, slopes: bool,
-                 grooves: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _grooved(
+        self, s: np.ndarray, d: np.ndarray, slopes: bool, grooves: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Height change (and X, Y slopes) of K points from their along / across coordinates
         ``s``, ``d`` (G, K) relative to every groove (or to the ``grooves`` listed), the depth
         linearly interpolated between its samples (slopes: of that interpolant); a point inside
@@ -231,7 +260,7 @@ class RutTerrain(Terrain, Validated):
             return dz, dz, dz
         if value.shape[0] == 0:
             return dz, dz, dz
-        pick = (np.argmin(value, axis=0)[None], )
+        pick = (np.argmin(value, axis=0)[None],)
         cols = np.arange(value.shape[1])[None]
         along = (-(d1 - d0) / gr["step"] * cos2)[pick[0], cols][0]
         across = (depth_at * (math.pi / self.width_m) * np.sin(2.0 * arg))[pick[0], cols][0]
@@ -261,8 +290,10 @@ class RutTerrain(Terrain, Validated):
             return self._raster.gradient(x, y)
         xf, yf, bad, shape = self._points(x, y)
         _, gx, gy = self._evaluate(xf, yf, True)
-        return (as_result(np.where(bad, np.nan, gx).reshape(shape)),
-                as_result(np.where(bad, np.nan, gy).reshape(shape)))
+        return (
+            as_result(np.where(bad, np.nan, gx).reshape(shape)),
+            as_result(np.where(bad, np.nan, gy).reshape(shape)),
+        )
 
     def _footprint_heights(self, xy: np.ndarray) -> np.ndarray:
         if self._raster is not None:
@@ -277,22 +308,36 @@ class RutTerrain(Terrain, Validated):
         rx, ry = rot[:k], rot[k:]
         tx, ty = gr["tx"][:, :, None], gr["ty"][:, :, None]
         w = np.stack((tx * rx + ty * ry, tx * ry - ty * rx), axis=1)  # (G, 2, K, 4)
-        offsets = np.stack((np.repeat(gr["s0"], k, axis=1), np.repeat(gr["d0"], k, axis=1)),
-                           axis=1)  # (G, 2, K)
+        offsets = np.stack(
+            (np.repeat(gr["s0"], k, axis=1), np.repeat(gr["d0"], k, axis=1)), axis=1
+        )  # (G, 2, K)
         reach = float(np.max(np.hypot(rot[:k, 2], rot[:k, 3])))
-        return {"w": w, "offsets": offsets, "op": op, "k": k,
-                "box_lo": gr["box_lo"] - reach, "box_hi": gr["box_hi"] + reach}
+        return {
+            "w": w,
+            "offsets": offsets,
+            "op": op,
+            "k": k,
+            "box_lo": gr["box_lo"] - reach,
+            "box_hi": gr["box_hi"] + reach,
+        }
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         if self._raster is not None:
             return self._raster._plane_scalar(x, y, theta, vehicle, method)
         kern = self._kernel(vehicle, method)
-        near = np.nonzero((kern["box_lo"][:, 0] <= x) & (x <= kern["box_hi"][:, 0])
-                          & (kern["box_lo"][:, 1] <= y) & (y <= kern["box_hi"][:, 1]))[0]
+        near = np.nonzero(
+            (kern["box_lo"][:, 0] <= x)
+            & (x <= kern["box_hi"][:, 0])
+            & (kern["box_lo"][:, 1] <= y)
+            & (y <= kern["box_hi"][:, 1])
+        )[0]
         if near.size == 0:
             return 0.0, 0.0, 0.0
-        sd = kern["w"][near] @ np.array((x, y, math.cos(theta), math.sin(theta))) \
-            - kern["offsets"][near]  # (g, 2, K)
+        sd = (
+            kern["w"][near] @ np.array((x, y, math.cos(theta), math.sin(theta)))
+            - kern["offsets"][near]
+        )  # (g, 2, K)
         dz = self._grooved(sd[:, 0], sd[:, 1], False, near)[0]
         return (kern["op"] @ dz).tolist()

@@ -59,21 +59,28 @@ class SinusoidComponent(Validated):
             if unknown:
                 raise InvalidTerrainError(
                     f"SinusoidTerrain.components entry {dict(item)!r} is not allowed: unknown "
-                    f"key(s) {unknown}; allowed are {sorted(names)}")
+                    f"key(s) {unknown}; allowed are {sorted(names)}"
+                )
             return cls(**item)
         if isinstance(item, Sequence) and not isinstance(item, str) and 1 <= len(item) <= 4:
             return cls(**dict(zip(_COMPONENT_ORDER, item)))
         raise InvalidTerrainError(
             f"SinusoidTerrain.components entry {item!r} is not allowed: it must be "
-            "(amplitude_m, wavelength_x_m, wavelength_y_m, phase_rad) or a mapping of those keys")
+            "(amplitude_m, wavelength_x_m, wavelength_y_m, phase_rad) or a mapping of those keys"
+        )
 
 
 class _Components(Constraint):
     """A non-empty sequence of components in any form :meth:`SinusoidComponent.coerce` takes;
     stored as a tuple of :class:`SinusoidComponent`."""
 
-    _items = Vector(InstanceOf(SinusoidComponent, example=lambda: SinusoidComponent(
-        amplitude_m=0.1, wavelength_x_m=2.0)), min_length=1)
+    _items = Vector(
+        InstanceOf(
+            SinusoidComponent,
+            example=lambda: SinusoidComponent(amplitude_m=0.1, wavelength_x_m=2.0),
+        ),
+        min_length=1,
+    )
 
     def coerce(self, value: Any) -> tuple[SinusoidComponent, ...]:
         if isinstance(value, Sequence) and not isinstance(value, str) and value:
@@ -81,8 +88,10 @@ class _Components(Constraint):
         return self._items.coerce(value)  # rejects anything but a non-empty sequence
 
     def describe(self) -> str:
-        return ("a non-empty sequence of (amplitude_m, wavelength_x_m, wavelength_y_m, "
-                "phase_rad), mappings of those keys or SinusoidComponents")
+        return (
+            "a non-empty sequence of (amplitude_m, wavelength_x_m, wavelength_y_m, "
+            "phase_rad), mappings of those keys or SinusoidComponents"
+        )
 
     def invalid_examples(self) -> tuple[Any, ...]:
         return ((), "abc", None, {"amplitude_m": 0.1})
@@ -107,8 +116,9 @@ class SinusoidTerrain(Terrain, Validated):
 
     components: tuple[SinusoidComponent, ...] = param(constraint=_Components())
     if TYPE_CHECKING:  # set by __post_init__; not a dataclass field at run time
-        _wave_arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] = \
-            field(init=False)
+        _wave_arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray] = field(
+            init=False
+        )
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -136,8 +146,9 @@ class SinusoidTerrain(Terrain, Validated):
         arg += phase
         return np.sin(arg, out=arg) @ amp
 
-    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _build_kernel(
+        self, rot: np.ndarray, op: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Wave phases of every (footprint point, component) as one product with the pose.
 
         ``arg = W @ (x, y, cos, sin) + phase`` (K J,) and ``(a, u, w) = sin(arg) @ Q`` with
@@ -154,8 +165,9 @@ class SinusoidTerrain(Terrain, Validated):
             a.setflags(write=False)
         return w, phases, q
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         w, phases, q = self._kernel(vehicle, method)
         arg = w @ np.array((x, y, math.cos(theta), math.sin(theta)))
         arg += phases

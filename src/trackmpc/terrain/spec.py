@@ -43,13 +43,17 @@ def _numbers_from_text(value: Any) -> Any:
     return value
 
 
-def _grid_from_spec(path: str | Path | None = None, heights: Any = None,
-                    origin_m: tuple[float, float] = (0.0, 0.0),
-                    spacing_m: float | tuple[float, float] | None = None) -> GridTerrain:
+def _grid_from_spec(
+    path: str | Path | None = None,
+    heights: Any = None,
+    origin_m: tuple[float, float] = (0.0, 0.0),
+    spacing_m: float | tuple[float, float] | None = None,
+) -> GridTerrain:
     if (path is None) == (heights is None):
         raise InvalidTerrainError(
             "terrain kind 'grid' needs exactly one of 'path' (a .csv/.txt/.npy file) or "
-            "'heights' (a 2-D array)")
+            "'heights' (a 2-D array)"
+        )
     if spacing_m is None:
         raise InvalidTerrainError("terrain kind 'grid' needs 'spacing_m' (node spacing, m, > 0)")
     if path is not None:
@@ -68,7 +72,8 @@ def _composite_from_spec(parts: Sequence[Any] = ()) -> CompositeTerrain:
     if isinstance(parts, (str, Mapping)) or not isinstance(parts, Sequence) or not parts:
         raise InvalidTerrainError(
             f"terrain kind 'composite' parts = {parts!r} is not allowed: it must be a non-empty "
-            "list of terrain specs (mappings with a 'kind' key) or Terrain objects")
+            "list of terrain specs (mappings with a 'kind' key) or Terrain objects"
+        )
     built = []
     for part in parts:
         if isinstance(part, Terrain):
@@ -79,7 +84,8 @@ def _composite_from_spec(parts: Sequence[Any] = ()) -> CompositeTerrain:
         else:
             raise InvalidTerrainError(
                 f"terrain kind 'composite' part {part!r} is not allowed: each part must be a "
-                "mapping with a 'kind' key or a Terrain")
+                "mapping with a 'kind' key or a Terrain"
+            )
     return CompositeTerrain(tuple(built))
 
 
@@ -87,14 +93,39 @@ _BUILDERS: dict[str, tuple[Any, tuple[str, ...]]] = {
     "flat": (FlatTerrain, ()),
     "plane": (PlaneTerrain, ("slope_x", "slope_y", "height_m")),
     "sinusoid": (SinusoidTerrain, ("components",)),
-    "random": (RandomTerrain, ("amplitude_m", "correlation_length_m", "seed", "extent_m",
-                               "centre_m", "resolution_m")),
+    "random": (
+        RandomTerrain,
+        ("amplitude_m", "correlation_length_m", "seed", "extent_m", "centre_m", "resolution_m"),
+    ),
     "grid": (_grid_from_spec, ("path", "heights", "origin_m", "spacing_m")),
-    "iso8608": (_iso8608_from_spec, ("roughness_class", "psd_n0_m3", "waviness",
-                                     "min_frequency_cpm", "max_frequency_cpm", "seed",
-                                     "extent_m", "centre_m", "resolution_m")),
-    "ruts": (RutTerrain, ("lines", "depth_m", "width_m", "gauge_m", "depth_variation",
-                          "correlation_length_m", "taper_m", "seed", "resolution_m")),
+    "iso8608": (
+        _iso8608_from_spec,
+        (
+            "roughness_class",
+            "psd_n0_m3",
+            "waviness",
+            "min_frequency_cpm",
+            "max_frequency_cpm",
+            "seed",
+            "extent_m",
+            "centre_m",
+            "resolution_m",
+        ),
+    ),
+    "ruts": (
+        RutTerrain,
+        (
+            "lines",
+            "depth_m",
+            "width_m",
+            "gauge_m",
+            "depth_variation",
+            "correlation_length_m",
+            "taper_m",
+            "seed",
+            "resolution_m",
+        ),
+    ),
     "composite": (_composite_from_spec, ("parts",)),
 }
 
@@ -126,13 +157,15 @@ def terrain_from_spec(kind: str, **params: Any) -> Terrain:
     key = str(kind).strip().lower()
     if key not in _BUILDERS:
         raise InvalidTerrainError(
-            f"terrain kind = {kind!r} is not allowed: choose one of {', '.join(_BUILDERS)}")
+            f"terrain kind = {kind!r} is not allowed: choose one of {', '.join(_BUILDERS)}"
+        )
     builder, allowed = _BUILDERS[key]
     unknown = sorted(set(params) - set(allowed))
     if unknown:
         raise InvalidTerrainError(
             f"terrain kind {key!r} does not take parameter(s) {unknown}; allowed are "
-            f"{list(allowed) or 'none'}")
+            f"{list(allowed) or 'none'}"
+        )
     try:
         return builder(**_numbers_from_text(params))
     except TypeError as exc:  # a required parameter is missing

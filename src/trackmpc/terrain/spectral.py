@@ -29,8 +29,15 @@ from trackmpc.terrain.base import Terrain, as_result, nan_safe
 from trackmpc.terrain.footprint import AttitudeMethod
 from trackmpc.vehicle import VehicleParams
 
-__all__ = ["MAX_RANDOM_GRID_NODES", "PeriodicField", "PeriodicGridTerrain", "grid_nodes",
-           "spline_coefficients", "squared_exponential_spectrum", "wavenumbers"]
+__all__ = [
+    "MAX_RANDOM_GRID_NODES",
+    "PeriodicField",
+    "PeriodicGridTerrain",
+    "grid_nodes",
+    "spline_coefficients",
+    "squared_exponential_spectrum",
+    "wavenumbers",
+]
 
 #: Largest random-field grid side (nodes); keeps memory below ~0.5 GB for the three fields.
 MAX_RANDOM_GRID_NODES = 4096
@@ -47,8 +54,9 @@ def wavenumbers(n: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
     return np.meshgrid(k, k, indexing="ij")  # rows are Y, columns are X
 
 
-def squared_exponential_spectrum(n: int, spacing_m: float, seed: int, correlation_length_m: float
-                                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def squared_exponential_spectrum(
+    n: int, spacing_m: float, seed: int, correlation_length_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Spectrum of seeded white noise filtered to the correlation ``exp(-r^2 / (2 l^2))``
     (amplitude filter ``exp(-k^2 l^2 / 4)``), zero mean; with its ``(k_x, k_y)``.
 
@@ -69,8 +77,9 @@ def spline_coefficients(fields: list[np.ndarray]) -> np.ndarray:
     return coeffs
 
 
-def _spline_coords(x: np.ndarray, y: np.ndarray, extent_m: float, centre_m: tuple[float, float],
-                   spacing_m: float) -> np.ndarray:
+def _spline_coords(
+    x: np.ndarray, y: np.ndarray, extent_m: float, centre_m: tuple[float, float], spacing_m: float
+) -> np.ndarray:
     half = 0.5 * extent_m
     return np.stack(((y - centre_m[1] + half) / spacing_m, (x - centre_m[0] + half) / spacing_m))
 
@@ -102,8 +111,14 @@ class PeriodicField:
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Field values at K finite world points given as two float arrays of shape (K,)."""
         coords = _spline_coords(x, y, self.extent_m, self.centre_m, self.spacing_m)
-        return ndimage.map_coordinates(self._coeffs, coords, output=np.empty(x.size), order=3,
-                                       mode="grid-wrap", prefilter=False)
+        return ndimage.map_coordinates(
+            self._coeffs,
+            coords,
+            output=np.empty(x.size),
+            order=3,
+            mode="grid-wrap",
+            prefilter=False,
+        )
 
 
 class PeriodicGridTerrain(Terrain):
@@ -128,8 +143,9 @@ class PeriodicGridTerrain(Terrain):
         object.__setattr__(self, "_centre_yx", np.array(self.centre_m[::-1])[:, None])
 
     @staticmethod
-    def _coefficients(spectrum: np.ndarray, kx: np.ndarray, ky: np.ndarray, scale: float
-                      ) -> np.ndarray:
+    def _coefficients(
+        spectrum: np.ndarray, kx: np.ndarray, ky: np.ndarray, scale: float
+    ) -> np.ndarray:
         """Spline coefficients of ``scale`` x (height, dz/dX, dz/dY) of a filtered spectrum."""
         z = np.fft.ifft2(spectrum).real
         fields_ = [z, np.fft.ifft2(1j * kx * spectrum).real, np.fft.ifft2(1j * ky * spectrum).real]
@@ -140,11 +156,17 @@ class PeriodicGridTerrain(Terrain):
         x, bad_x = nan_safe(x)
         y, bad_y = nan_safe(y)
         half = 0.5 * self.extent_m
-        coords = np.stack(((y - self.centre_m[1] + half) / self._spacing_m,
-                           (x - self.centre_m[0] + half) / self._spacing_m))
+        coords = np.stack(
+            (
+                (y - self.centre_m[1] + half) / self._spacing_m,
+                (x - self.centre_m[0] + half) / self._spacing_m,
+            )
+        )
         flat = coords.reshape(2, -1)
-        out = [ndimage.map_coordinates(c, flat, order=3, mode="grid-wrap", prefilter=False)
-               for c in self._coeffs[which]]
+        out = [
+            ndimage.map_coordinates(c, flat, order=3, mode="grid-wrap", prefilter=False)
+            for c in self._coeffs[which]
+        ]
         return np.where(bad_x | bad_y, np.nan, np.stack(out).reshape((-1,) + x.shape))
 
     def height(self, x: Any, y: Any) -> np.ndarray:
@@ -159,11 +181,18 @@ class PeriodicGridTerrain(Terrain):
         coords = xy[::-1] - self._centre_yx
         coords += 0.5 * self.extent_m
         coords /= self._spacing_m
-        return ndimage.map_coordinates(self._coeffs[0], coords, output=np.empty(xy.shape[1]),
-                                       order=3, mode="grid-wrap", prefilter=False)
+        return ndimage.map_coordinates(
+            self._coeffs[0],
+            coords,
+            output=np.empty(xy.shape[1]),
+            order=3,
+            mode="grid-wrap",
+            prefilter=False,
+        )
 
-    def _build_kernel(self, rot: np.ndarray, op: np.ndarray, k: int
-                      ) -> tuple[np.ndarray, np.ndarray, int]:
+    def _build_kernel(
+        self, rot: np.ndarray, op: np.ndarray, k: int
+    ) -> tuple[np.ndarray, np.ndarray, int]:
         """Spline (row, column) coordinates of the footprint points in one product.
 
         ``coords = W @ ((y - c_y + E/2) / h, (x - c_x + E/2) / h, cos, sin)``: the Y rows of
@@ -175,14 +204,21 @@ class PeriodicGridTerrain(Terrain):
         w.setflags(write=False)
         return w, op, k
 
-    def _plane_scalar(self, x: float, y: float, theta: float, vehicle: VehicleParams,
-                      method: AttitudeMethod) -> tuple[float, float, float]:
+    def _plane_scalar(
+        self, x: float, y: float, theta: float, vehicle: VehicleParams, method: AttitudeMethod
+    ) -> tuple[float, float, float]:
         w, op, k = self._kernel(vehicle, method)
         half, h = 0.5 * self.extent_m, self._spacing_m
         cx, cy = self.centre_m
-        coords = w @ np.array(((y - cy + half) / h, (x - cx + half) / h,
-                               math.cos(theta), math.sin(theta)))
-        heights = ndimage.map_coordinates(self._coeffs[0], coords.reshape(2, k),
-                                          output=np.empty(k), order=3, mode="grid-wrap",
-                                          prefilter=False)
+        coords = w @ np.array(
+            ((y - cy + half) / h, (x - cx + half) / h, math.cos(theta), math.sin(theta))
+        )
+        heights = ndimage.map_coordinates(
+            self._coeffs[0],
+            coords.reshape(2, k),
+            output=np.empty(k),
+            order=3,
+            mode="grid-wrap",
+            prefilter=False,
+        )
         return (op @ heights).tolist()

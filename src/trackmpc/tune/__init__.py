@@ -62,13 +62,7 @@ from trackmpc.tune.sets import (
     load_set,
     run_pairs,
 )
-from trackmpc.tune.space import (
-    Dimension,
-    DimensionKind,
-    SearchSpace,
-    default_space,
-    load_space,
-)
+from trackmpc.tune.space import Dimension, DimensionKind, SearchSpace, default_space, load_space
 from trackmpc.tune.study import (
     StudySettings,
     TrialReport,

@@ -50,9 +50,15 @@ class Batch:
         return sum(len(t) for t in self.tasks)
 
 
-def set_batch(scenario_set: ScenarioSet, controller: str, params: Mapping[str, Any] | None = None,
-              *, seeds: int | None = None, duration_s: float | None = None,
-              deadline_s: float | None = None) -> Batch:
+def set_batch(
+    scenario_set: ScenarioSet,
+    controller: str,
+    params: Mapping[str, Any] | None = None,
+    *,
+    seeds: int | None = None,
+    duration_s: float | None = None,
+    deadline_s: float | None = None,
+) -> Batch:
     """The runs of ``controller`` with ``params`` on every entry of ``scenario_set``.
 
     Parameters
@@ -74,21 +80,39 @@ def set_batch(scenario_set: ScenarioSet, controller: str, params: Mapping[str, A
             overrides = merge_specs(overrides, {"controller": {"params": dict(params)}})
         if deadline_s is not None:
             overrides = merge_specs(overrides, {"controller": {"deadline_s": float(deadline_s)}})
-        spec = load_campaign({
-            "name": f"{scenario_set.name}/{entry.name}", "scenarios": [entry.scenario],
-            "variants": [controller], "overrides": overrides, "duration_s": duration,
-            "seeds": {"count": scenario_set.seed_count(entry, seeds),
-                      "base": scenario_set.seeds_of(entry).base}})
+        spec = load_campaign(
+            {
+                "name": f"{scenario_set.name}/{entry.name}",
+                "scenarios": [entry.scenario],
+                "variants": [controller],
+                "overrides": overrides,
+                "duration_s": duration,
+                "seeds": {
+                    "count": scenario_set.seed_count(entry, seeds),
+                    "base": scenario_set.seeds_of(entry).base,
+                },
+            }
+        )
         # relative scenario paths are the set file's, as load_campaign does for a campaign file
         spec._base_dir = None if entry.base_dir is None else str(entry.base_dir)
         per_entry.append(tuple(expand(spec)))
-    return Batch(scenario_set=scenario_set, controller=controller, params=dict(params or {}),
-                 tasks=tuple(per_entry))
+    return Batch(
+        scenario_set=scenario_set,
+        controller=controller,
+        params=dict(params or {}),
+        tasks=tuple(per_entry),
+    )
 
 
-def run_batch(batch: Batch, *, backend: str = "local", workers: int = 1, scheduler: Any = None,
-              entry_done: EntryDone | None = None,
-              run_done: Callable[[int, int], None] | None = None) -> list[list[dict[str, Any]]]:
+def run_batch(
+    batch: Batch,
+    *,
+    backend: str = "local",
+    workers: int = 1,
+    scheduler: Any = None,
+    entry_done: EntryDone | None = None,
+    run_done: Callable[[int, int], None] | None = None,
+) -> list[list[dict[str, Any]]]:
     """Execute a batch; returns the rows of each entry (set order; seed order within).
 
     ``entry_done(index, entry, rows)`` is called in set order as soon as entries 0..index have

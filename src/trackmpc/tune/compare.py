@@ -39,12 +39,23 @@ from trackmpc.registry import ControllerChoice, resolve
 from trackmpc.tune.batch import run_batch, set_batch
 from trackmpc.tune.sets import ScenarioSet, load_set
 
-__all__ = ["INDICATORS", "SetComparison", "compare_on_set", "comparison_from_runs",
-           "comparison_markdown", "write_comparison"]
+__all__ = [
+    "INDICATORS",
+    "SetComparison",
+    "compare_on_set",
+    "comparison_from_runs",
+    "comparison_markdown",
+    "write_comparison",
+]
 
 #: Indicators of the comparison (RunMetrics columns): the paper's two, then the controller's.
-INDICATORS: tuple[str, ...] = ("lateral_cm_mean", "heading_rad_mean", "lateral_cm_max",
-                               "step_ms_median", "step_ms_p99")
+INDICATORS: tuple[str, ...] = (
+    "lateral_cm_mean",
+    "heading_rad_mean",
+    "lateral_cm_max",
+    "step_ms_median",
+    "step_ms_p99",
+)
 #: The indicators a win is decided on.
 VERDICT_INDICATORS: tuple[str, ...] = ("lateral_cm_mean", "heading_rad_mean")
 
@@ -85,11 +96,17 @@ class SetComparison:
         deadline misses (sums over the set)."""
         r = self.runs
         done = (r["status"] == "ok") & (r["end_reason"] == "completed")
-        frame = pd.DataFrame({
-            "variant": r["variant"], "runs": 1, "not_completed": (~done).astype(int),
-            "violating_runs": (pd.to_numeric(r["constraint_violations"],
-                                             errors="coerce").fillna(0) > 0).astype(int),
-            "deadline_misses": pd.to_numeric(r["deadline_misses"], errors="coerce").fillna(0)})
+        frame = pd.DataFrame(
+            {
+                "variant": r["variant"],
+                "runs": 1,
+                "not_completed": (~done).astype(int),
+                "violating_runs": (
+                    pd.to_numeric(r["constraint_violations"], errors="coerce").fillna(0) > 0
+                ).astype(int),
+                "deadline_misses": pd.to_numeric(r["deadline_misses"], errors="coerce").fillna(0),
+            }
+        )
         out = frame.groupby("variant", sort=False).sum().reindex(list(self.labels))
         return out.reset_index()
 
@@ -102,13 +119,18 @@ class SetComparison:
         mine, theirs = r[r["variant"] == first], r[r["variant"] == other]
         if mine.empty or not bool(done.loc[mine.index].all()):
             return None
-        a = pd.Series(pd.to_numeric(mine[indicator], errors="coerce").to_numpy(),
-                      index=mine["seed_index"].to_numpy())
+        a = pd.Series(
+            pd.to_numeric(mine[indicator], errors="coerce").to_numpy(),
+            index=mine["seed_index"].to_numpy(),
+        )
         ok_theirs = theirs[done.loc[theirs.index]]
-        b = pd.Series(pd.to_numeric(ok_theirs[indicator], errors="coerce").to_numpy(),
-                      index=ok_theirs["seed_index"].to_numpy())
-        common = [i for i in a.index if i in b.index and math.isfinite(a[i]) and
-                  math.isfinite(b[i])]
+        b = pd.Series(
+            pd.to_numeric(ok_theirs[indicator], errors="coerce").to_numpy(),
+            index=ok_theirs["seed_index"].to_numpy(),
+        )
+        common = [
+            i for i in a.index if i in b.index and math.isfinite(a[i]) and math.isfinite(b[i])
+        ]
         return b.loc[common].to_numpy() - a.loc[common].to_numpy()
 
     def outcome(self, indicator: str, entry: str, other: str) -> str:
@@ -142,8 +164,11 @@ class SetComparison:
                 others = list(self.labels[1:])
                 best = min(others, key=lambda o: self._mean(entry.name, o, ind), default=None)
                 row[f"{ind}_best_other"] = best
-                row[f"{ind}_wins_all"] = bool(others) and row["followable"] and all(
-                    self.wins(ind, entry.name, o) for o in others)
+                row[f"{ind}_wins_all"] = (
+                    bool(others)
+                    and row["followable"]
+                    and all(self.wins(ind, entry.name, o) for o in others)
+                )
                 row[f"{ind}_{first}"] = self._mean(entry.name, first, ind)
             rows.append(row)
         return pd.DataFrame(rows)
@@ -159,13 +184,22 @@ class SetComparison:
         return value if math.isfinite(value) else math.inf
 
 
-def compare_on_set(choices: Sequence[ControllerChoice | str], scenario_set: ScenarioSet | str
-                   | Path, *, labels: Sequence[str] | None = None, seeds: int | None = None,
-                   duration_s: float | None = None, deadline_s: float | None = None,
-                   backend: str = "local", workers: int = 1, scheduler: Any = None,
-                   alpha: float = 0.01, indicators: Sequence[str] = INDICATORS,
-                   reuse: pd.DataFrame | None = None,
-                   on_run: Callable[[int, int], None] | None = None) -> SetComparison:
+def compare_on_set(
+    choices: Sequence[ControllerChoice | str],
+    scenario_set: ScenarioSet | str | Path,
+    *,
+    labels: Sequence[str] | None = None,
+    seeds: int | None = None,
+    duration_s: float | None = None,
+    deadline_s: float | None = None,
+    backend: str = "local",
+    workers: int = 1,
+    scheduler: Any = None,
+    alpha: float = 0.01,
+    indicators: Sequence[str] = INDICATORS,
+    reuse: pd.DataFrame | None = None,
+    on_run: Callable[[int, int], None] | None = None,
+) -> SetComparison:
     """Run every controller on every entry x seed of a set and summarise (module docstring).
 
     Parameters
@@ -187,8 +221,9 @@ def compare_on_set(choices: Sequence[ControllerChoice | str], scenario_set: Scen
     sset = scenario_set if isinstance(scenario_set, ScenarioSet) else load_set(scenario_set)
     picked = tuple(ControllerChoice(name=c) if isinstance(c, str) else c for c in choices)
     if len(picked) < 2:
-        raise TuneError(f"{len(picked)} controller(s) are not enough for a comparison: give at "
-                        "least two")
+        raise TuneError(
+            f"{len(picked)} controller(s) are not enough for a comparison: give at least two"
+        )
     names = tuple(labels) if labels is not None else tuple(c.name for c in picked)
     if len(names) != len(picked) or len(set(names)) != len(names):
         raise TuneError(f"labels {list(names)} are not allowed: one unique label per controller")
@@ -199,8 +234,14 @@ def compare_on_set(choices: Sequence[ControllerChoice | str], scenario_set: Scen
     total = 0
     frames = []
     for label, choice in zip(names, picked):
-        batch = set_batch(sset, choice.name, choice.params, seeds=seeds, duration_s=duration_s,
-                          deadline_s=deadline_s)
+        batch = set_batch(
+            sset,
+            choice.name,
+            choice.params,
+            seeds=seeds,
+            duration_s=duration_s,
+            deadline_s=deadline_s,
+        )
         params = _params_key(choice, sset)
         kept = _reusable(reuse, label, choice.name, params, batch, sset)
         if kept is not None:
@@ -213,34 +254,59 @@ def compare_on_set(choices: Sequence[ControllerChoice | str], scenario_set: Scen
             if on_run is not None:
                 on_run(offset + done, -1)
 
-        rows = run_batch(batch, backend=backend, workers=workers, scheduler=scheduler,
-                         run_done=progress)
+        rows = run_batch(
+            batch, backend=backend, workers=workers, scheduler=scheduler, run_done=progress
+        )
         for entry, entry_rows in zip(sset.entries, rows):
-            frames.append(pd.DataFrame([dict(r, entry=entry.name, variant=label,
-                                             controller=choice.name, params=params)
-                                        for r in entry_rows]))
+            frames.append(
+                pd.DataFrame(
+                    [
+                        dict(
+                            r,
+                            entry=entry.name,
+                            variant=label,
+                            controller=choice.name,
+                            params=params,
+                        )
+                        for r in entry_rows
+                    ]
+                )
+            )
     runs = pd.concat(frames, ignore_index=True)
     summary = summarise(runs, baseline=names[0], indicators=tuple(indicators), by=["entry"])
-    return SetComparison(scenario_set=sset, labels=names, choices=picked, runs=runs,
-                         summary=summary, alpha=alpha)
+    return SetComparison(
+        scenario_set=sset, labels=names, choices=picked, runs=runs, summary=summary, alpha=alpha
+    )
 
 
-def comparison_from_runs(runs: pd.DataFrame, choices: Sequence[ControllerChoice],
-                         labels: Sequence[str], scenario_set: ScenarioSet | str | Path, *,
-                         alpha: float = 0.01, indicators: Sequence[str] = INDICATORS
-                         ) -> SetComparison:
+def comparison_from_runs(
+    runs: pd.DataFrame,
+    choices: Sequence[ControllerChoice],
+    labels: Sequence[str],
+    scenario_set: ScenarioSet | str | Path,
+    *,
+    alpha: float = 0.01,
+    indicators: Sequence[str] = INDICATORS,
+) -> SetComparison:
     """The comparison of runs made earlier (a ``runs.csv``, or several concatenated), for the
     given controllers in this order; the statistics are computed again from the runs."""
     sset = scenario_set if isinstance(scenario_set, ScenarioSet) else load_set(scenario_set)
     names = tuple(labels)
     missing = [n for n in names if n not in set(runs["variant"])]
     if missing:
-        raise TuneError(f"the runs have no controller(s) {missing}: they have "
-                        f"{sorted(set(runs['variant']))}")
+        raise TuneError(
+            f"the runs have no controller(s) {missing}: they have {sorted(set(runs['variant']))}"
+        )
     runs = runs[runs["variant"].isin(names)].reset_index(drop=True)
     summary = summarise(runs, baseline=names[0], indicators=tuple(indicators), by=["entry"])
-    return SetComparison(scenario_set=sset, labels=names, choices=tuple(choices), runs=runs,
-                         summary=summary, alpha=alpha)
+    return SetComparison(
+        scenario_set=sset,
+        labels=names,
+        choices=tuple(choices),
+        runs=runs,
+        summary=summary,
+        alpha=alpha,
+    )
 
 
 def _params_key(choice: ControllerChoice, sset: ScenarioSet) -> str:
@@ -261,19 +327,32 @@ def _params_key(choice: ControllerChoice, sset: ScenarioSet) -> str:
     except Exception:
         config = {"params": None}
     digest = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
-    return json.dumps({"params": plain(dict(choice.params)), "trackmpc": __version__,
-                       "config": digest.hexdigest()[:16]}, sort_keys=True)
+    return json.dumps(
+        {
+            "params": plain(dict(choice.params)),
+            "trackmpc": __version__,
+            "config": digest.hexdigest()[:16],
+        },
+        sort_keys=True,
+    )
 
 
-def _reusable(reuse: pd.DataFrame | None, label: str, name: str, params: str, batch: Any,
-              sset: ScenarioSet) -> pd.DataFrame | None:
+def _reusable(
+    reuse: pd.DataFrame | None, label: str, name: str, params: str, batch: Any, sset: ScenarioSet
+) -> pd.DataFrame | None:
     """The earlier rows of this controller if they are exactly the runs of ``batch`` (their
     entries named after this set's)."""
-    if reuse is None or reuse.empty or not {"variant", "controller", "params",
-                                            "run_id"} <= set(reuse.columns):
+    if (
+        reuse is None
+        or reuse.empty
+        or not {"variant", "controller", "params", "run_id"} <= set(reuse.columns)
+    ):
         return None
-    rows = reuse[(reuse["variant"] == label) & (reuse["controller"] == name)
-                 & (reuse["params"].astype(str) == params)]
+    rows = reuse[
+        (reuse["variant"] == label)
+        & (reuse["controller"] == name)
+        & (reuse["params"].astype(str) == params)
+    ]
     entry_of = {t.run_id: e.name for e, tasks in zip(sset.entries, batch.tasks) for t in tasks}
     if set(rows["run_id"].astype(str)) != set(entry_of) or len(rows) != len(entry_of):
         return None
@@ -301,26 +380,32 @@ def comparison_markdown(c: SetComparison) -> str:
     the verdict and the incidents."""
     first = c.labels[0]
     s = c.summary
-    lines = [f"# {', '.join(f'`{x}`' for x in c.labels)} on set `{c.scenario_set.name}` "
-             f"(role {c.scenario_set.role.value})", "",
-             f"Seeds per entry: {int(s['n'].max()) if not s.empty else 0} (paired: every "
-             "controller ran the same noise).  Cells: mean [95 % bootstrap interval]; "
-             f"`{first} vs X`: the relative difference of `{first}`'s mean to X's over the "
-             "paired seeds (negative: lower, i.e. better) and the two-sided Wilcoxon "
-             "signed-rank p-value.  A **win** needs a lower mean and median of the paired "
-             f"differences, p < {c.alpha:g} and every run of `{first}` completed.", ""]
+    lines = [
+        f"# {', '.join(f'`{x}`' for x in c.labels)} on set `{c.scenario_set.name}` "
+        f"(role {c.scenario_set.role.value})",
+        "",
+        f"Seeds per entry: {int(s['n'].max()) if not s.empty else 0} (paired: every "
+        "controller ran the same noise).  Cells: mean [95 % bootstrap interval]; "
+        f"`{first} vs X`: the relative difference of `{first}`'s mean to X's over the "
+        "paired seeds (negative: lower, i.e. better) and the two-sided Wilcoxon "
+        "signed-rank p-value.  A **win** needs a lower mean and median of the paired "
+        f"differences, p < {c.alpha:g} and every run of `{first}` completed.",
+        "",
+    ]
     for ind in dict.fromkeys(s["indicator"]):
         digits = 4 if ind.startswith("heading") else (3 if ind.startswith("step") else 2)
         others = c.labels[1:]
         head = ["entry", *c.labels, *(f"{first} vs {o}" for o in others)]
-        lines += [f"## `{ind}`", "", "| " + " | ".join(head) + " |",
-                  "|" + "---|" * len(head)]
+        lines += [f"## `{ind}`", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for entry in c.scenario_set.entries:
             cells = [entry.name + ("" if c.followable(entry.name) else " (not followable)")]
             for label in c.labels:
                 row = c._row(entry.name, label, ind)
-                cells.append("–" if row is None else _cell(row["mean"], row["ci_low"],
-                                                           row["ci_high"], digits))
+                cells.append(
+                    "–"
+                    if row is None
+                    else _cell(row["mean"], row["ci_low"], row["ci_high"], digits)
+                )
             for o in others:
                 row = c._row(entry.name, o, ind)
                 if row is None or not math.isfinite(row["diff_mean"]):
@@ -336,24 +421,37 @@ def comparison_markdown(c: SetComparison) -> str:
         lines.append("")
     lines += _glance(c)
     v = c.verdict()
-    lines += ["## Verdict", "", f"Does `{first}` beat every other controller (lower mean, "
-              f"p < {c.alpha:g})?", "",
-              "| entry | followable | " + " | ".join(f"{i}: wins all (best other)"
-                                                    for i in VERDICT_INDICATORS) + " |",
-              "|---|---|" + "---|" * len(VERDICT_INDICATORS)]
+    lines += [
+        "## Verdict",
+        "",
+        f"Does `{first}` beat every other controller (lower mean, p < {c.alpha:g})?",
+        "",
+        "| entry | followable | "
+        + " | ".join(f"{i}: wins all (best other)" for i in VERDICT_INDICATORS)
+        + " |",
+        "|---|---|" + "---|" * len(VERDICT_INDICATORS),
+    ]
     for record in v.to_dict(orient="records"):
         cells = [record["entry"], "yes" if record["followable"] else "no"]
         for ind in VERDICT_INDICATORS:
-            cells.append(f"{'yes' if record[f'{ind}_wins_all'] else 'no'} "
-                         f"({record[f'{ind}_best_other']})")
+            cells.append(
+                f"{'yes' if record[f'{ind}_wins_all'] else 'no'} ({record[f'{ind}_best_other']})"
+            )
         lines.append("| " + " | ".join(cells) + " |")
     inc = c.incidents()
-    lines += ["", "## Incidents", "", "| controller | runs | not completed | runs with a limit "
-              "violation | deadline misses |", "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Incidents",
+        "",
+        "| controller | runs | not completed | runs with a limit violation | deadline misses |",
+        "|---|---|---|---|---|",
+    ]
     for record in inc.to_dict(orient="records"):
-        lines.append(f"| {record['variant']} | {int(record['runs'])} | "
-                     f"{int(record['not_completed'])} | {int(record['violating_runs'])} | "
-                     f"{int(record['deadline_misses'])} |")
+        lines.append(
+            f"| {record['variant']} | {int(record['runs'])} | "
+            f"{int(record['not_completed'])} | {int(record['violating_runs'])} | "
+            f"{int(record['deadline_misses'])} |"
+        )
     lines += ["", "## Controllers", ""]
     for label, choice in zip(c.labels, c.choices):
         params = f" with `{dict(choice.params)}`" if choice.params else ""
@@ -368,20 +466,29 @@ def _glance(c: SetComparison) -> list[str]:
     """Means of the verdict indicators, every other controller marked against the first:
     ▼ the first is better, ▲ worse, = no significant difference (:meth:`SetComparison.outcome`)."""
     first = c.labels[0]
-    lines = ["## At a glance", "",
-             f"Means over the seeds; ▼ = `{first}` significantly better than that controller, "
-             "▲ = significantly worse, = no significant difference (the win rule above, both "
-             "ways).", ""]
-    for ind, digits, head in (("lateral_cm_mean", 2, "lateral (cm)"),
-                              ("heading_rad_mean", 4, "heading (rad)")):
+    lines = [
+        "## At a glance",
+        "",
+        f"Means over the seeds; ▼ = `{first}` significantly better than that controller, "
+        "▲ = significantly worse, = no significant difference (the win rule above, both "
+        "ways).",
+        "",
+    ]
+    for ind, digits, head in (
+        ("lateral_cm_mean", 2, "lateral (cm)"),
+        ("heading_rad_mean", 4, "heading (rad)"),
+    ):
         lines += ["| " + " | ".join([head, *c.labels]) + " |", "|---|" + "---:|" * len(c.labels)]
         for entry in c.scenario_set.entries:
             cells = [entry.name]
             for label in c.labels:
                 mean = c._mean(entry.name, label, ind)
                 text = f"{mean:.{digits}f}" if math.isfinite(mean) else "–"
-                cells.append(f"**{text}**" if label == first else
-                             f"{text} {_MARK[c.outcome(ind, entry.name, label)]}")
+                cells.append(
+                    f"**{text}**"
+                    if label == first
+                    else f"{text} {_MARK[c.outcome(ind, entry.name, label)]}"
+                )
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return lines
@@ -390,8 +497,12 @@ def _glance(c: SetComparison) -> list[str]:
 def write_comparison(c: SetComparison, out_dir: str | Path) -> dict[str, Path]:
     """``comparison.md``, ``summary.csv``, ``verdict.csv`` and ``runs.csv`` (atomic)."""
     out = Path(out_dir)
-    paths = {"report": out / "comparison.md", "summary": out / "summary.csv",
-             "verdict": out / "verdict.csv", "runs": out / "runs.csv"}
+    paths = {
+        "report": out / "comparison.md",
+        "summary": out / "summary.csv",
+        "verdict": out / "verdict.csv",
+        "runs": out / "runs.csv",
+    }
     atomic_write_text(paths["runs"], c.runs.to_csv(index=False))
     atomic_write_text(paths["summary"], c.summary.to_csv(index=False))
     atomic_write_text(paths["verdict"], c.verdict().to_csv(index=False))

@@ -42,8 +42,10 @@ __all__ = ["DEFAULT_OBJECTIVE", "Objective", "Term", "metric_column", "parse_obj
 #: The default objective: mean lateral and mean heading deviation, equally weighted.
 DEFAULT_OBJECTIVE = "lateral_cm.mean + heading_rad.mean"
 
-_TERM = re.compile(r"^\s*(?:(?P<w>[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*\*\s*)?"
-                   r"(?P<m>[A-Za-z_][A-Za-z0-9_.]*)\s*$")
+_TERM = re.compile(
+    r"^\s*(?:(?P<w>[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*\*\s*)?"
+    r"(?P<m>[A-Za-z_][A-Za-z0-9_.]*)\s*$"
+)
 
 
 def metric_column(path: str) -> str:
@@ -59,21 +61,28 @@ def metric_column(path: str) -> str:
     hints = typing.get_type_hints(RunMetrics)
     names = [f.name for f in fields(RunMetrics)]
     if parts[0] not in hints:
-        raise TuneError(f"objective metric {path!r} is not allowed: {parts[0]!r} is not a run "
-                        f"metric; choose from {', '.join(names)}")
+        raise TuneError(
+            f"objective metric {path!r} is not allowed: {parts[0]!r} is not a run "
+            f"metric; choose from {', '.join(names)}"
+        )
     kind = hints[parts[0]]
     if is_dataclass(kind):
         subs = [f.name for f in fields(kind)]
         if len(parts) != 2 or parts[1] not in subs:
-            raise TuneError(f"objective metric {path!r} is not allowed: give "
-                            f"{parts[0]}.<{'|'.join(subs)}>")
+            raise TuneError(
+                f"objective metric {path!r} is not allowed: give {parts[0]}.<{'|'.join(subs)}>"
+            )
     elif typing.get_origin(kind) is dict or kind is dict:
         if len(parts) != 2:
-            raise TuneError(f"objective metric {path!r} is not allowed: give {parts[0]}.<key> "
-                            "(mean, std, p99, max, median)")
+            raise TuneError(
+                f"objective metric {path!r} is not allowed: give {parts[0]}.<key> "
+                "(mean, std, p99, max, median)"
+            )
     elif kind not in (int, float) or len(parts) != 1:
-        raise TuneError(f"objective metric {path!r} is not allowed: {parts[0]!r} is not a number "
-                        "(or takes no sub-field)")
+        raise TuneError(
+            f"objective metric {path!r} is not allowed: {parts[0]!r} is not a number "
+            "(or takes no sub-field)"
+        )
     return "_".join(parts)
 
 
@@ -119,28 +128,38 @@ class Objective:
         for term in self.terms:
             _ = term.column  # checks the metric path
             if not (math.isfinite(term.weight) and term.weight > 0):
-                raise TuneError(f"objective weight {term.weight!r} of {term.metric!r} is not "
-                                "allowed: it must be a finite number > 0")
+                raise TuneError(
+                    f"objective weight {term.weight!r} of {term.metric!r} is not "
+                    "allowed: it must be a finite number > 0"
+                )
         for name in ("violation_penalty", "deadline_penalty"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise TuneError(f"Objective.{name} = {value!r} is not allowed: it must be a "
-                                "finite number >= 0")
+                raise TuneError(
+                    f"Objective.{name} = {value!r} is not allowed: it must be a finite number >= 0"
+                )
         if not (math.isfinite(self.failure_score) and self.failure_score > 0):
-            raise TuneError(f"Objective.failure_score = {self.failure_score!r} is not allowed: it "
-                            "must be a finite number > 0")
+            raise TuneError(
+                f"Objective.failure_score = {self.failure_score!r} is not allowed: it "
+                "must be a finite number > 0"
+            )
 
     @property
     def expression(self) -> str:
         """The terms as text (what :func:`parse_objective` reads)."""
-        return " + ".join(t.metric if t.weight == 1.0 else f"{t.weight:g}*{t.metric}"
-                          for t in self.terms)
+        return " + ".join(
+            t.metric if t.weight == 1.0 else f"{t.weight:g}*{t.metric}" for t in self.terms
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (recorded with a study)."""
-        return {"expression": self.expression, "reference": self.reference,
-                "violation_penalty": self.violation_penalty,
-                "deadline_penalty": self.deadline_penalty, "failure_score": self.failure_score}
+        return {
+            "expression": self.expression,
+            "reference": self.reference,
+            "violation_penalty": self.violation_penalty,
+            "deadline_penalty": self.deadline_penalty,
+            "failure_score": self.failure_score,
+        }
 
     # -- scores ----------------------------------------------------------------------------------
     def scales(self, rows: Sequence[Mapping[str, Any]], entry: str) -> dict[str, float]:
@@ -162,7 +181,8 @@ class Objective:
                 raise TuneError(
                     f"the reference controller {self.reference!r} gives {term.metric} = {mean!r} "
                     f"on entry {entry!r} ({len(good)} of {len(rows)} runs completed): it cannot "
-                    "normalise it; choose another reference or none")
+                    "normalise it; choose another reference or none"
+                )
             out[term.metric] = mean
         return out
 
@@ -182,8 +202,7 @@ class Objective:
             total += self.deadline_penalty
         return total
 
-    def entry_score(self, rows: Sequence[Mapping[str, Any]], scales: Mapping[str, float]
-                    ) -> float:
+    def entry_score(self, rows: Sequence[Mapping[str, Any]], scales: Mapping[str, float]) -> float:
         """Mean run score of one entry's rows."""
         if not rows:
             raise TuneError("an entry without runs has no score")
@@ -193,8 +212,11 @@ class Objective:
         """Mean of every term's metric over the runs that finished (``status == "ok"``)."""
         out = {}
         for term in self.terms:
-            values = [float(r[term.column]) for r in rows
-                      if r.get("status") == "ok" and _finite(r.get(term.column))]
+            values = [
+                float(r[term.column])
+                for r in rows
+                if r.get("status") == "ok" and _finite(r.get(term.column))
+            ]
             out[term.metric] = math.fsum(values) / len(values) if values else math.nan
         return out
 
@@ -205,8 +227,11 @@ class Objective:
 
 
 def _finite(value: Any) -> TypeGuard[float]:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and \
-        math.isfinite(float(value))
+    return (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(float(value))
+    )
 
 
 def _completed(row: Mapping[str, Any]) -> bool:
@@ -223,14 +248,18 @@ def parse_objective(text: str, **options: Any) -> Objective:
         For a term that is not ``[weight*]metric.path``.
     """
     if not isinstance(text, str) or not text.strip():
-        raise TuneError(f"objective {text!r} is not allowed: give metric paths joined by '+', "
-                        f"e.g. {DEFAULT_OBJECTIVE!r}")
+        raise TuneError(
+            f"objective {text!r} is not allowed: give metric paths joined by '+', "
+            f"e.g. {DEFAULT_OBJECTIVE!r}"
+        )
     terms = []
     for part in text.split("+"):
         match = _TERM.match(part)
         if match is None:
-            raise TuneError(f"objective term {part.strip()!r} is not allowed: write "
-                            "[weight*]metric.path, e.g. 0.5*heading_rad.mean")
+            raise TuneError(
+                f"objective term {part.strip()!r} is not allowed: write "
+                "[weight*]metric.path, e.g. 0.5*heading_rad.mean"
+            )
         weight = float(match.group("w")) if match.group("w") else 1.0
         terms.append(Term(metric=match.group("m"), weight=weight))
     return Objective(terms=tuple(terms), **options)

@@ -43,9 +43,11 @@ from trackmpc.specfile import StrictModel, load_model
 
 __all__ = ["load_preset", "plain", "preset_name", "preset_overrides", "write_preset"]
 
-_HEADER = ("# trackmpc controller preset, written by `trackmpc tune`.\n"
-           "# Python: trackmpc.run(scenario, controller=trackmpc.tune.load_preset(PATH));\n"
-           "# a scenario: paste the controller block (or pass it as overrides).\n")
+_HEADER = (
+    "# trackmpc controller preset, written by `trackmpc tune`.\n"
+    "# Python: trackmpc.run(scenario, controller=trackmpc.tune.load_preset(PATH));\n"
+    "# a scenario: paste the controller block (or pass it as overrides).\n"
+)
 
 
 class _Preset(StrictModel):
@@ -77,12 +79,21 @@ def plain(value: Any) -> Any:
     return value
 
 
-def write_preset(path: str | Path, choice: ControllerChoice, *, name: str, description: str = "",
-                 tuned: Mapping[str, Any] | None = None) -> Path:
+def write_preset(
+    path: str | Path,
+    choice: ControllerChoice,
+    *,
+    name: str,
+    description: str = "",
+    tuned: Mapping[str, Any] | None = None,
+) -> Path:
     """Write ``choice`` as a preset file (atomically); returns the path."""
-    doc = {"name": name, "description": description,
-           "controller": {"variant": choice.name, "params": plain(choice.params)},
-           "tuned": plain(dict(tuned or {}))}
+    doc = {
+        "name": name,
+        "description": description,
+        "controller": {"variant": choice.name, "params": plain(choice.params)},
+        "tuned": plain(dict(tuned or {})),
+    }
     _read(doc)
     text = _HEADER + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
     atomic_write_text(path, text)

@@ -33,8 +33,15 @@ from trackmpc.fileio import atomic_write_bytes, atomic_write_text
 from trackmpc.registry import ControllerChoice
 from trackmpc.tune.preset import write_preset
 
-__all__ = ["best_choice", "history_png", "importance", "reproduce_commands", "validation_table",
-           "write_outputs", "write_validation"]
+__all__ = [
+    "best_choice",
+    "history_png",
+    "importance",
+    "reproduce_commands",
+    "validation_table",
+    "write_outputs",
+    "write_validation",
+]
 
 _MIN_TRIALS_FOR_IMPORTANCE = 5
 
@@ -42,8 +49,9 @@ _MIN_TRIALS_FOR_IMPORTANCE = 5
 def _settings(study: Any) -> dict[str, Any]:
     settings = study.user_attrs.get("settings")
     if settings is None:
-        raise TuneError(f"study {study.study_name!r} was not made by trackmpc tune (it records "
-                        "no settings)")
+        raise TuneError(
+            f"study {study.study_name!r} was not made by trackmpc tune (it records no settings)"
+        )
     return dict(settings)
 
 
@@ -57,8 +65,9 @@ def best_choice(study: Any) -> ControllerChoice:
     """The best complete trial's controller and parameters."""
     if not _complete(study):
         raise TuneError(f"study {study.study_name!r} has no complete trial yet")
-    return ControllerChoice(name=_settings(study)["controller"],
-                            params=study.best_trial.user_attrs["params"])
+    return ControllerChoice(
+        name=_settings(study)["controller"], params=study.best_trial.user_attrs["params"]
+    )
 
 
 def importance(study: Any) -> dict[str, float] | str:
@@ -106,10 +115,19 @@ def history_png(study: Any) -> bytes:
         ax.plot(x, y, "o", color="#0072B2", ms=5, label="complete trial")
         best = np.minimum.accumulate(y)
         last = max(n for n, _ in done + pruned)  # carry the best to the last trial drawn
-        ax.step(np.append(x, last), np.append(best, best[-1]), where="post", color="#D55E00",
-                lw=1.8, label="best so far")
-        first = [(t.number, t.value) for t in study.trials
-                 if t.user_attrs.get("origin") == "defaults" and t.value is not None]
+        ax.step(
+            np.append(x, last),
+            np.append(best, best[-1]),
+            where="post",
+            color="#D55E00",
+            lw=1.8,
+            label="best so far",
+        )
+        first = [
+            (t.number, t.value)
+            for t in study.trials
+            if t.user_attrs.get("origin") == "defaults" and t.value is not None
+        ]
         if first:
             ax.plot(*zip(*first), "*", color="#009E73", ms=13, label="default parameters")
     if pruned:
@@ -125,8 +143,7 @@ def history_png(study: Any) -> bytes:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     norm = f", normalised by {obj['reference']}" if obj.get("reference") else ""
     ax.set_ylabel(f"objective{norm}")
-    ax.set_title(f"{study.study_name}: {obj['expression']} on set {settings['set']}",
-                 fontsize=10)
+    ax.set_title(f"{study.study_name}: {obj['expression']} on set {settings['set']}", fontsize=10)
     ax.grid(True, alpha=0.3)
     if done or pruned:
         fig.legend(fontsize=8, loc="outside lower center", ncols=5, frameon=False)
@@ -144,24 +161,45 @@ def reproduce_commands(study: Any, out_dir: str | Path, space_file: str | Path) 
     obj = s["objective"]
     sessions = list(study.user_attrs.get("sessions", []))
     ends = [x["start"] for x in sessions[1:]] + [len(study.trials)]
-    common = ["--set", s.get("set_source") or s["set"], "--objective", obj["expression"],
-              "--reference", obj["reference"] or "none", "--space", str(space_file),
-              "--study-name", study.study_name, "--out", str(out_dir)]
+    common = [
+        "--set",
+        s.get("set_source") or s["set"],
+        "--objective",
+        obj["expression"],
+        "--reference",
+        obj["reference"] or "none",
+        "--space",
+        str(space_file),
+        "--study-name",
+        study.study_name,
+        "--out",
+        str(out_dir),
+    ]
     if s.get("seeds") is not None:
         common += ["--seeds", str(s["seeds"])]
     if s.get("duration_s") is not None:
         common += ["--duration", format(s["duration_s"], "g")]
     if s.get("deadline_s") is not None:
         common += ["--deadline-s", format(s["deadline_s"], "g")]
-    for key, flag in (("violation_penalty", "--violation-penalty"),
-                      ("deadline_penalty", "--deadline-penalty"),
-                      ("failure_score", "--failure-score")):
+    for key, flag in (
+        ("violation_penalty", "--violation-penalty"),
+        ("deadline_penalty", "--deadline-penalty"),
+        ("failure_score", "--failure-score"),
+    ):
         common += [flag, format(obj[key], "g")]
     commands = []
     for session, end in zip(sessions, ends):
-        args = ["trackmpc", "tune", s["controller"], "--trials", str(end - session["start"]),
-                "--seed", str(session["seed"]), "--startup-trials",
-                str(session["startup_trials"])] + common
+        args = [
+            "trackmpc",
+            "tune",
+            s["controller"],
+            "--trials",
+            str(end - session["start"]),
+            "--seed",
+            str(session["seed"]),
+            "--startup-trials",
+            str(session["startup_trials"]),
+        ] + common
         args += [] if session["prune"] else ["--no-prune"]
         args += [] if session["default_trial"] else ["--no-default-trial"]
         commands.append(" ".join(shlex.quote(a) for a in args))
@@ -178,10 +216,14 @@ def _counts(study: Any) -> dict[str, int]:
 def _trials_frame(study: Any) -> pd.DataFrame:
     rows = []
     for t in study.trials:
-        row: dict[str, Any] = {"number": t.number, "state": t.state.name, "value": t.value,
-                               "origin": t.user_attrs.get("origin", "sampler"),
-                               "entries_done": len(t.user_attrs.get("entry_scores", {})),
-                               "wall_s": t.user_attrs.get("wall_s")}
+        row: dict[str, Any] = {
+            "number": t.number,
+            "state": t.state.name,
+            "value": t.value,
+            "origin": t.user_attrs.get("origin", "sampler"),
+            "entries_done": len(t.user_attrs.get("entry_scores", {})),
+            "wall_s": t.user_attrs.get("wall_s"),
+        }
         row.update({f"param:{k}": v for k, v in t.params.items()})
         row.update({f"score:{k}": v for k, v in t.user_attrs.get("entry_scores", {}).items()})
         rows.append(row)
@@ -210,12 +252,16 @@ def _importance_md(study: Any, settings: Mapping[str, Any]) -> str:
     rows = []
     for name, value in sorted(imp.items(), key=lambda kv: -kv[1]):
         d = dims.get(name, {})
-        rng = ", ".join(map(str, d["choices"])) if "choices" in d else \
-            f"[{d.get('low'):g}, {d.get('high'):g}]{' log' if d.get('log') else ''}"
+        rng = (
+            ", ".join(map(str, d["choices"]))
+            if "choices" in d
+            else f"[{d.get('low'):g}, {d.get('high'):g}]{' log' if d.get('log') else ''}"
+        )
         rows.append([name, f"{value:.3f}", rng, ", ".join(d.get("targets", []))])
-    return ("Parameter importance (Optuna's PED-ANOVA evaluator over the complete trials; sums "
-            "to 1):\n\n" + _md_table(["dimension", "importance", "range",
-                                                   "sets"], rows))
+    return (
+        "Parameter importance (Optuna's PED-ANOVA evaluator over the complete trials; sums "
+        "to 1):\n\n" + _md_table(["dimension", "importance", "range", "sets"], rows)
+    )
 
 
 def _entries_md(study: Any, settings: Mapping[str, Any]) -> str:
@@ -231,8 +277,10 @@ def _entries_md(study: Any, settings: Mapping[str, Any]) -> str:
     for entry in settings["entries"]:
         cells = [entry, _num(scores.get(entry, math.nan))]
         for m in metrics:
-            cells.append(f"{_num(means.get(entry, {}).get(m, math.nan))} / "
-                         f"{_num(ref.get(entry, {}).get(m, math.nan))}")
+            cells.append(
+                f"{_num(means.get(entry, {}).get(m, math.nan))} / "
+                f"{_num(ref.get(entry, {}).get(m, math.nan))}"
+            )
         rows.append(cells)
     return _md_table(header, rows)
 
@@ -244,8 +292,11 @@ def _summary(study: Any, storage: str, out_dir: Path) -> str:
     s = _settings(study)
     obj = s["objective"]
     level = reference_level(parse_objective(obj["expression"], reference=obj["reference"]))
-    lines = [f"# Tuning study `{study.study_name}`", ""] + _settings_lines(study, s, storage,
-                                                                          level) + [""]
+    lines = (
+        [f"# Tuning study `{study.study_name}`", ""]
+        + _settings_lines(study, s, storage, level)
+        + [""]
+    )
     if not _complete(study):
         return "\n".join([*lines, "No complete trial yet.", ""])
     best = study.best_trial
@@ -253,44 +304,77 @@ def _summary(study: Any, storage: str, out_dir: Path) -> str:
     if obj["reference"]:
         change = f" ({100.0 * (best.value / level - 1.0):+.1f} % against the reference)"
     commands = reproduce_commands(study, f"{out_dir}-reproduced", out_dir / "space.yaml")
-    validate = (f"trackmpc tune --validate {out_dir / 'preset.yaml'} --set validate "
-                f"--out {out_dir / 'validate'}")
+    validate = (
+        f"trackmpc tune --validate {out_dir / 'preset.yaml'} --set validate "
+        f"--out {out_dir / 'validate'}"
+    )
     params = [[k, v] for k, v in best.user_attrs["params"].items()]
-    lines += [f"## Best: trial {best.number}, objective {best.value:.4g}{change}", "",
-              _md_table(["parameter", "value"], params), "",
-              "## Per entry (best trial; the reference's means for comparison)", "",
-              _entries_md(study, s), "",
-              "## Parameter importance", "", _importance_md(study, s), "",
-              "## Reproduce", "",
-              ("In a fresh folder (a new storage) these commands, one per session of the study, "
-               "give the same trials (seeded sampler, seeded runs):"), "",
-              "```", *(commands or ["(this study does not record its sessions)"]), "```", "",
-              "Check the preset on the validate set, and report the test set:", "",
-              "```", validate, "```", ""]
+    lines += [
+        f"## Best: trial {best.number}, objective {best.value:.4g}{change}",
+        "",
+        _md_table(["parameter", "value"], params),
+        "",
+        "## Per entry (best trial; the reference's means for comparison)",
+        "",
+        _entries_md(study, s),
+        "",
+        "## Parameter importance",
+        "",
+        _importance_md(study, s),
+        "",
+        "## Reproduce",
+        "",
+        (
+            "In a fresh folder (a new storage) these commands, one per session of the study, "
+            "give the same trials (seeded sampler, seeded runs):"
+        ),
+        "",
+        "```",
+        *(commands or ["(this study does not record its sessions)"]),
+        "```",
+        "",
+        "Check the preset on the validate set, and report the test set:",
+        "",
+        "```",
+        validate,
+        "```",
+        "",
+    ]
     return "\n".join(lines)
 
 
 def _settings_lines(study: Any, s: Mapping[str, Any], storage: str, level: float) -> list[str]:
     obj = s["objective"]
     seeds = "all declared" if s["seeds"] is None else s["seeds"]
-    norm = (f"normalised per entry by `{obj['reference']}` (which scores {level:g})"
-            if obj["reference"] else "not normalised")
-    length = ("the scenarios' own" if s["duration_s"] is None
-              else f"{s['duration_s']:g} s (shortened)")
+    norm = (
+        f"normalised per entry by `{obj['reference']}` (which scores {level:g})"
+        if obj["reference"]
+        else "not normalised"
+    )
+    length = (
+        "the scenarios' own" if s["duration_s"] is None else f"{s['duration_s']:g} s (shortened)"
+    )
     counts = ", ".join(f"{n} {k.lower()}" for k, n in sorted(_counts(study).items()))
     return [
         f"- controller: `{s['controller']}`",
-        (f"- set: `{s['set']}` (digest {s['set_digest']}; {len(s['entries'])} entries; seeds per "
-        f"entry: {seeds})"),
-        (f"- objective (minimised): `{obj['expression']}`, {norm}; constraint-violation penalty "
-        f"{obj['violation_penalty']:g}, deadline-miss penalty {obj['deadline_penalty']:g}, "
-        f"failed-run score {obj['failure_score']:g}"),
+        (
+            f"- set: `{s['set']}` (digest {s['set_digest']}; {len(s['entries'])} entries; "
+            f"seeds per entry: {seeds})"
+        ),
+        (
+            f"- objective (minimised): `{obj['expression']}`, {norm}; constraint-violation penalty "
+            f"{obj['violation_penalty']:g}, deadline-miss penalty {obj['deadline_penalty']:g}, "
+            f"failed-run score {obj['failure_score']:g}"
+        ),
         f"- run length: {length}; step deadline: "
         + ("the scenarios'" if s.get("deadline_s") is None else f"{s['deadline_s']:g} s"),
-        (f"- sampler: TPE (multivariate, seed {s['sampler_seed']}); pruner: median of the trials' "
-        "running objective after each entry; sessions: "
-        f"{len(study.user_attrs.get('sessions', []))}"),
-        f"- storage: `{storage}`; trials: {len(study.trials)} ({counts})"]
+        (
+            f"- sampler: TPE (multivariate, seed {s['sampler_seed']}); pruner: median of the "
+            "trials' running objective after each entry; sessions: "
+            f"{len(study.user_attrs.get('sessions', []))}"
+        ),
+        f"- storage: `{storage}`; trials: {len(study.trials)} ({counts})",
+    ]
 
 
 def write_outputs(study: Any, out_dir: str | Path, storage: str) -> dict[str, Path]:
@@ -301,23 +385,40 @@ def write_outputs(study: Any, out_dir: str | Path, storage: str) -> dict[str, Pa
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     s = _settings(study)
-    paths = {"summary": out / "summary.md", "trials": out / "trials.csv",
-             "space": out / "space.yaml"}
+    paths = {
+        "summary": out / "summary.md",
+        "trials": out / "trials.csv",
+        "space": out / "space.yaml",
+    }
     atomic_write_text(paths["trials"], _trials_frame(study).to_csv(index=False))
-    atomic_write_text(paths["space"], yaml.safe_dump(
-        {"controller": s["controller"], **s["space"]}, sort_keys=False))
+    atomic_write_text(
+        paths["space"],
+        yaml.safe_dump({"controller": s["controller"], **s["space"]}, sort_keys=False),
+    )
     if _complete(study):
         best = study.best_trial
         obj = s["objective"]
         paths["preset"] = write_preset(
-            out / "preset.yaml", best_choice(study), name=f"{s['controller']}-tuned",
+            out / "preset.yaml",
+            best_choice(study),
+            name=f"{s['controller']}-tuned",
             description=f"{s['controller']} tuned by trackmpc tune on set {s['set']} "
-                        f"(trial {best.number} of study {study.study_name})",
-            tuned={"study": study.study_name, "storage": storage, "trial": best.number,
-                   "value": best.value, "objective": obj["expression"],
-                   "reference": obj["reference"], "set": s["set"], "set_digest": s["set_digest"],
-                   "seeds": s["seeds"], "duration_s": s["duration_s"],
-                   "trials": len(study.trials), "trackmpc": __version__})
+            f"(trial {best.number} of study {study.study_name})",
+            tuned={
+                "study": study.study_name,
+                "storage": storage,
+                "trial": best.number,
+                "value": best.value,
+                "objective": obj["expression"],
+                "reference": obj["reference"],
+                "set": s["set"],
+                "set_digest": s["set_digest"],
+                "seeds": s["seeds"],
+                "duration_s": s["duration_s"],
+                "trials": len(study.trials),
+                "trackmpc": __version__,
+            },
+        )
         paths["history"] = out / "history.png"
         atomic_write_bytes(paths["history"], history_png(study))
         paths["importance"] = out / "importance.md"
@@ -336,12 +437,18 @@ def validation_table(v: Any) -> pd.DataFrame:
         info = entry.info()
         runs = v.rows[entry.name]
         row: dict[str, Any] = {
-            "entry": entry.name, "shape": info.shape, "payload_kg": info.payload_kg,
-            "plant": info.plant, "soil": info.soil, "runs": len(runs),
-            "failed": sum(r.get("status") != "ok" or r.get("end_reason") != "completed"
-                          for r in runs),
+            "entry": entry.name,
+            "shape": info.shape,
+            "payload_kg": info.payload_kg,
+            "plant": info.plant,
+            "soil": info.soil,
+            "runs": len(runs),
+            "failed": sum(
+                r.get("status") != "ok" or r.get("end_reason") != "completed" for r in runs
+            ),
             "violating": sum(int(r.get("constraint_violations") or 0) > 0 for r in runs),
-            "score": v.entry_scores[entry.name]}
+            "score": v.entry_scores[entry.name],
+        }
         for m, value in v.objective.means(runs).items():
             row[m] = value
         if entry.name in v.reference_rows:
@@ -355,19 +462,26 @@ def write_validation(v: Any, out_dir: str | Path) -> dict[str, Path]:
     """``validation.md``, ``validation.csv`` and ``runs.csv`` of a validation (atomic)."""
     out = Path(out_dir)
     table = validation_table(v)
-    paths = {"table": out / "validation.csv", "report": out / "validation.md",
-             "runs": out / "runs.csv"}
+    paths = {
+        "table": out / "validation.csv",
+        "report": out / "validation.md",
+        "runs": out / "runs.csv",
+    }
     atomic_write_text(paths["table"], table.to_csv(index=False))
     runs = pd.DataFrame([dict(r, entry=name) for name, rs in v.rows.items() for r in rs])
     atomic_write_text(paths["runs"], runs.to_csv(index=False))
     obj = v.objective
     params = f"`{dict(v.choice.params)}`" if v.choice.params else "the controller's defaults"
     norm = f" normalised by `{obj.reference}`" if obj.reference else ""
-    head = [(f"# `{v.choice.name}` on set `{v.scenario_set.name}` "
-            f"(role {v.scenario_set.role.value})"), "",
-            f"- parameters: {params}",
-            f"- objective `{obj.expression}`{norm}: **{v.value:.4g}**", ""]
-    body = _md_table(list(table.columns),
-                     [[_num(c) for c in r] for r in table.itertuples(index=False)])
+    head = [
+        (f"# `{v.choice.name}` on set `{v.scenario_set.name}` (role {v.scenario_set.role.value})"),
+        "",
+        f"- parameters: {params}",
+        f"- objective `{obj.expression}`{norm}: **{v.value:.4g}**",
+        "",
+    ]
+    body = _md_table(
+        list(table.columns), [[_num(c) for c in r] for r in table.itertuples(index=False)]
+    )
     atomic_write_text(paths["report"], "\n".join(head) + "\n" + body + "\n")
     return paths

@@ -48,8 +48,16 @@ from trackmpc.campaign import SeedsSpec, derive_seed
 from trackmpc.errors import ScenarioError, TuneError
 from trackmpc.specfile import StrictModel, builtin_specs, load_model
 
-__all__ = ["EntryInfo", "ScenarioSet", "SetEntry", "SetRole", "builtin_sets", "check_disjoint",
-           "load_set", "run_pairs"]
+__all__ = [
+    "EntryInfo",
+    "ScenarioSet",
+    "SetEntry",
+    "SetRole",
+    "builtin_sets",
+    "check_disjoint",
+    "load_set",
+    "run_pairs",
+]
 
 #: Package folder of the built-in sets.
 _FOLDER = "sets"
@@ -127,8 +135,13 @@ class SetEntry(StrictModel):
         sc = self.scenario_spec()
         shape = sc.reference.shape.value if sc.reference.shape is not None else "waypoints"
         soil = sc.plant.soil if sc.plant.model == "dynamic" else "-"
-        return EntryInfo(shape=shape, payload_kg=float(sc.payload.mass_kg), plant=sc.plant.model,
-                         soil=soil, terrain=sc.terrain.kind)
+        return EntryInfo(
+            shape=shape,
+            payload_kg=float(sc.payload.mass_kg),
+            plant=sc.plant.model,
+            soil=soil,
+            terrain=sc.terrain.kind,
+        )
 
     def fingerprint(self) -> str:
         """Hash of the experiment this entry is, seed aside (module docstring: Identity)."""
@@ -170,16 +183,20 @@ class ScenarioSet(StrictModel):
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise TuneError(f"seeds = {count!r} is not allowed: it must be an integer >= 1")
         if count > declared:
-            raise TuneError(f"seeds = {count} is not allowed for set {self.name!r}: entry "
-                            f"{entry.name!r} declares {declared} seeds; more would use seeds the "
-                            "set does not declare (and might share them with another set)")
+            raise TuneError(
+                f"seeds = {count} is not allowed for set {self.name!r}: entry "
+                f"{entry.name!r} declares {declared} seeds; more would use seeds the "
+                "set does not declare (and might share them with another set)"
+            )
         return count
 
     def entry_seeds(self, entry: SetEntry, count: int | None = None) -> list[int]:
         """The noise seeds of ``entry``'s first ``count`` seed indices (module docstring)."""
         spec = self.seeds_of(entry)
-        return [derive_seed(spec.base, entry.scenario, {}, i)
-                for i in range(self.seed_count(entry, count))]
+        return [
+            derive_seed(spec.base, entry.scenario, {}, i)
+            for i in range(self.seed_count(entry, count))
+        ]
 
     @property
     def source(self) -> str | None:
@@ -194,10 +211,17 @@ class ScenarioSet(StrictModel):
         for e in self.entries:
             scenario = e.scenario_spec().model_dump(mode="json")
             scenario.pop("description", None)
-            parts.append({"label": e.name, "scenario": scenario,
-                          "seeds": self.seeds_of(e).model_dump(), "weight": e.weight})
-        text = json.dumps({"entries": parts, "duration_s": self.duration_s}, sort_keys=True,
-                          separators=(",", ":"))
+            parts.append(
+                {
+                    "label": e.name,
+                    "scenario": scenario,
+                    "seeds": self.seeds_of(e).model_dump(),
+                    "weight": e.weight,
+                }
+            )
+        text = json.dumps(
+            {"entries": parts, "duration_s": self.duration_s}, sort_keys=True, separators=(",", ":")
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -226,8 +250,14 @@ def load_set(source: str | Path | Mapping[str, Any]) -> ScenarioSet:
     TuneError
         Naming the field, the value and what is allowed.
     """
-    spec, base_dir = load_model(source, ScenarioSet, kind="scenario set", folder=_FOLDER,
-                                error=TuneError, unknown_field=_unknown_field)
+    spec, base_dir = load_model(
+        source,
+        ScenarioSet,
+        kind="scenario set",
+        folder=_FOLDER,
+        error=TuneError,
+        unknown_field=_unknown_field,
+    )
     spec._source = None if isinstance(source, Mapping) else str(source)
     for entry in spec.entries:
         entry._base_dir = str(base_dir) if base_dir is not None else None
@@ -240,9 +270,15 @@ def _check_entry(spec: ScenarioSet, entry: SetEntry) -> None:
 
     where = f"scenario set {spec.name!r}, entry {entry.name!r}"
     try:  # the campaign's rules for overrides (no seed, name, extends, controller.variant)
-        load_campaign({"name": entry.name, "scenarios": [entry.scenario],
-                       "variants": ["conventional"], "seeds": 1,
-                       "overrides": entry.overrides})
+        load_campaign(
+            {
+                "name": entry.name,
+                "scenarios": [entry.scenario],
+                "variants": ["conventional"],
+                "seeds": 1,
+                "overrides": entry.overrides,
+            }
+        )
     except ValueError as exc:
         raise TuneError(f"{where}: {str(exc).split(': ', 1)[-1]}") from None
     try:
@@ -280,9 +316,13 @@ def check_disjoint(test: ScenarioSet, others: Iterable[ScenarioSet]) -> None:
             fp = entry.fingerprint()
             shared = [s for s in other.entry_seeds(entry) if (fp, s) in by_pair]
             if shared:
-                clashes.append(f"{other.name}/{entry.name} = {test.name}/"
-                               f"{by_pair[(fp, shared[0])]} ({len(shared)} seeds)")
+                clashes.append(
+                    f"{other.name}/{entry.name} = {test.name}/"
+                    f"{by_pair[(fp, shared[0])]} ({len(shared)} seeds)"
+                )
     if clashes:
-        raise TuneError(f"set {test.name!r} shares runs with the sets choices are made on: "
-                        f"{'; '.join(clashes)}; a test run must never inform a choice: give "
-                        "the test entries other seeds (seeds.base) or other scenarios")
+        raise TuneError(
+            f"set {test.name!r} shares runs with the sets choices are made on: "
+            f"{'; '.join(clashes)}; a test run must never inform a choice: give "
+            "the test entries other seeds (seeds.base) or other scenarios"
+        )

@@ -104,18 +104,29 @@ class Dimension:
         where = f"search space dimension {self.name!r}"
         if self.kind is DimensionKind.CHOICE:
             if not self.choices or any(not isinstance(c, _CHOICE_TYPES) for c in self.choices):
-                raise TuneError(f"{where}: choices = {self.choices!r} is not allowed: give a "
-                                "non-empty list of strings, numbers, booleans or null")
+                raise TuneError(
+                    f"{where}: choices = {self.choices!r} is not allowed: give a "
+                    "non-empty list of strings, numbers, booleans or null"
+                )
         else:
-            if self.low is None or self.high is None or not (
-                    math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
-                raise TuneError(f"{where}: low = {self.low!r}, high = {self.high!r} is not "
-                                "allowed: give finite numbers with low <= high")
+            if (
+                self.low is None
+                or self.high is None
+                or not (
+                    math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high
+                )
+            ):
+                raise TuneError(
+                    f"{where}: low = {self.low!r}, high = {self.high!r} is not "
+                    "allowed: give finite numbers with low <= high"
+                )
             if self.log and self.low <= 0:
-                raise TuneError(f"{where}: low = {self.low!r} is not allowed with log: true: it "
-                                "must be > 0")
-            if self.kind is DimensionKind.INT and not (float(self.low).is_integer() and
-                                                       float(self.high).is_integer()):
+                raise TuneError(
+                    f"{where}: low = {self.low!r} is not allowed with log: true: it must be > 0"
+                )
+            if self.kind is DimensionKind.INT and not (
+                float(self.low).is_integer() and float(self.high).is_integer()
+            ):
                 raise TuneError(f"{where}: an int dimension needs integer low and high")
         if not self.targets:
             raise TuneError(f"{where}: give at least one target parameter")
@@ -133,8 +144,11 @@ class Dimension:
         """True when ``value`` is in this dimension's range or choices."""
         if self.kind is DimensionKind.CHOICE:
             return value in (self.choices or ())
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and \
-            self.low <= value <= self.high  # type: ignore[operator]
+        return (
+            isinstance(value, (int, float))
+            and not isinstance(value, bool)
+            and self.low <= value <= self.high  # type: ignore[operator]
+        )
 
     def describe(self) -> str:
         """One line: the range or choices."""
@@ -158,8 +172,10 @@ class Dimension:
 def _split(target: str) -> tuple[str, int | None]:
     name, _, index = target.partition(".")
     if not name or (index and not index.isdigit()):
-        raise TuneError(f"search space target {target!r} is not allowed: give a parameter "
-                        "name or name.index (a component of a vector parameter)")
+        raise TuneError(
+            f"search space target {target!r} is not allowed: give a parameter "
+            "name or name.index (a component of a vector parameter)"
+        )
     return name, int(index) if index else None
 
 
@@ -209,8 +225,10 @@ class SearchSpace:
         for name, comps in vectors.items():
             if sorted(comps) != list(range(len(comps))):
                 missing = sorted(set(range(max(comps) + 1)) - set(comps))
-                raise TuneError(f"search space sets components {sorted(comps)} of {name!r} but "
-                                f"not {missing}: give every component (a dimension or fixed)")
+                raise TuneError(
+                    f"search space sets components {sorted(comps)} of {name!r} but "
+                    f"not {missing}: give every component (a dimension or fixed)"
+                )
             scalars[name] = [comps[i] for i in range(len(comps))]
         return scalars
 
@@ -223,8 +241,10 @@ class SearchSpace:
 
     def to_dict(self) -> dict[str, Any]:
         """The space as plain data (the file format, without ``controller``)."""
-        return {"dimensions": {d.name: d.to_dict() for d in self.dimensions},
-                "fixed": dict(self.fixed)}
+        return {
+            "dimensions": {d.name: d.to_dict() for d in self.dimensions},
+            "fixed": dict(self.fixed),
+        }
 
 
 def _example(d: Dimension) -> Any:
@@ -260,38 +280,62 @@ def _space(spec: _SpaceSpec) -> SearchSpace:
     dims = []
     for name, d in spec.dimensions.items():
         kind = DimensionKind.CHOICE if d.choices is not None else (d.type or DimensionKind.FLOAT)
-        dims.append(Dimension(name=name, kind=kind, low=d.low, high=d.high, log=d.log,
-                              choices=tuple(d.choices) if d.choices is not None else None,
-                              targets=tuple(d.targets or (name,)), default=d.default))
+        dims.append(
+            Dimension(
+                name=name,
+                kind=kind,
+                low=d.low,
+                high=d.high,
+                log=d.log,
+                choices=tuple(d.choices) if d.choices is not None else None,
+                targets=tuple(d.targets or (name,)),
+                default=d.default,
+            )
+        )
     return SearchSpace(tuple(dims), dict(spec.fixed))
 
 
-def load_space(source: str | Path | Mapping[str, Any], controller: str | None = None
-               ) -> SearchSpace:
+def load_space(
+    source: str | Path | Mapping[str, Any], controller: str | None = None
+) -> SearchSpace:
     """Load a search space (a YAML path or a mapping of the file format, module docstring);
     ``controller`` is checked against the file's ``controller`` key when both are given."""
-    spec, _ = load_model(source, _SpaceSpec, kind="search space", folder="spaces",
-                         error=TuneError)
+    spec, _ = load_model(source, _SpaceSpec, kind="search space", folder="spaces", error=TuneError)
     if controller is not None and spec.controller is not None and spec.controller != controller:
-        raise TuneError(f"search space {str(source)!r} is for controller {spec.controller!r}, "
-                        f"not {controller!r}")
+        raise TuneError(
+            f"search space {str(source)!r} is for controller {spec.controller!r}, "
+            f"not {controller!r}"
+        )
     return _space(spec)
 
 
 # -- defaults -------------------------------------------------------------------------------------
-def _log_decade(name: str, targets: Sequence[str], value: float, low: float | None = None,
-                high: float | None = None) -> Dimension:
+def _log_decade(
+    name: str,
+    targets: Sequence[str],
+    value: float,
+    low: float | None = None,
+    high: float | None = None,
+) -> Dimension:
     lo, hi = value / 10.0, value * 10.0
     if low is not None:
         lo = max(lo, low)
     if high is not None:
         hi = min(hi, high)
-    return Dimension(name=name, kind=DimensionKind.FLOAT, low=lo, high=hi, log=True,
-                     targets=tuple(targets), default=float(value))
+    return Dimension(
+        name=name,
+        kind=DimensionKind.FLOAT,
+        low=lo,
+        high=hi,
+        log=True,
+        targets=tuple(targets),
+        default=float(value),
+    )
 
 
-def _weight_dims(prefix: str, key: str, values: Sequence[float], names: Sequence[str]
-                 ) -> tuple[list[Dimension], dict[str, Any]]:
+def _weight_dims(
+    prefix: str, key: str, values: Sequence[float], names: Sequence[str]
+) -> tuple[list[Dimension], dict[str, Any]]:
     """Dimensions for a weight vector: equal components share one dimension; zero components
     (switched-off terms) are fixed."""
     dims: list[Dimension] = []
@@ -318,39 +362,86 @@ def _nmpc_space(config: Any) -> SearchSpace:
         dims.append(_log_decade("q_heading", ["q_weights.2"], q[2]))
     else:
         fixed["q_weights.2"] = q[2]
-    for prefix, key, values in (("r", "r_weights", ocp.r_weights),
-                                ("s", "s_weights", ocp.s_weights)):
+    for prefix, key, values in (
+        ("r", "r_weights", ocp.r_weights),
+        ("s", "s_weights", ocp.s_weights),
+    ):
         d, f = _weight_dims(prefix, key, values, ("left", "right"))
         dims += d
         fixed.update(f)
-    dims.append(Dimension(name="horizon_steps", kind=DimensionKind.INT,
-                          low=max(6, ocp.control_steps), high=25, targets=("horizon_steps",),
-                          default=int(ocp.horizon_steps)))
+    dims.append(
+        Dimension(
+            name="horizon_steps",
+            kind=DimensionKind.INT,
+            low=max(6, ocp.control_steps),
+            high=25,
+            targets=("horizon_steps",),
+            default=int(ocp.horizon_steps),
+        )
+    )
     if config.slip_estimation and isinstance(config.estimator, EkfConfig):
         est = config.estimator
-        dims.append(_log_decade("estimator_k_random_walk_sigma",
-                                ["estimator_k_random_walk_sigma"], est.k_random_walk_sigma))
-        dims.append(_log_decade("estimator_pose_process_sigma",
-                                ["estimator_pose_process_sigma"], est.pose_process_sigma))
+        dims.append(
+            _log_decade(
+                "estimator_k_random_walk_sigma",
+                ["estimator_k_random_walk_sigma"],
+                est.k_random_walk_sigma,
+            )
+        )
+        dims.append(
+            _log_decade(
+                "estimator_pose_process_sigma",
+                ["estimator_pose_process_sigma"],
+                est.pose_process_sigma,
+            )
+        )
     elif config.slip_estimation:
         est = config.estimator
-        dims.append(Dimension(name="estimator_window_samples", kind=DimensionKind.INT, low=10,
-                              high=60, targets=("estimator_window_samples",),
-                              default=int(est.window_samples)))
+        dims.append(
+            Dimension(
+                name="estimator_window_samples",
+                kind=DimensionKind.INT,
+                low=10,
+                high=60,
+                targets=("estimator_window_samples",),
+                default=int(est.window_samples),
+            )
+        )
         if est.prior_weight > 0:
-            dims.append(Dimension(name="estimator_prior_weight", kind=DimensionKind.FLOAT,
-                                  low=1e-3, high=10.0, log=True,
-                                  targets=("estimator_prior_weight",),
-                                  default=float(est.prior_weight)))
+            dims.append(
+                Dimension(
+                    name="estimator_prior_weight",
+                    kind=DimensionKind.FLOAT,
+                    low=1e-3,
+                    high=10.0,
+                    log=True,
+                    targets=("estimator_prior_weight",),
+                    default=float(est.prior_weight),
+                )
+            )
     if config.delay_compensation_s > 0:
-        dims.append(Dimension(name="delay_compensation_s", kind=DimensionKind.FLOAT, low=0.0,
-                              high=0.25, targets=("delay_compensation_s",),
-                              default=float(config.delay_compensation_s)))
+        dims.append(
+            Dimension(
+                name="delay_compensation_s",
+                kind=DimensionKind.FLOAT,
+                low=0.0,
+                high=0.25,
+                targets=("delay_compensation_s",),
+                default=float(config.delay_compensation_s),
+            )
+        )
     if config.offset_integral_gain_per_s > 0:
-        dims.append(Dimension(name="offset_integral_gain_per_s", kind=DimensionKind.FLOAT,
-                              low=0.01, high=1.0, log=True,
-                              targets=("offset_integral_gain_per_s",),
-                              default=float(config.offset_integral_gain_per_s)))
+        dims.append(
+            Dimension(
+                name="offset_integral_gain_per_s",
+                kind=DimensionKind.FLOAT,
+                low=0.01,
+                high=1.0,
+                log=True,
+                targets=("offset_integral_gain_per_s",),
+                default=float(config.offset_integral_gain_per_s),
+            )
+        )
     return SearchSpace(tuple(dims), fixed)
 
 
@@ -371,25 +462,50 @@ def _generic_space(name: str, config: Any) -> SearchSpace:
         value = getattr(config, f.name)
         constraint = constraint_of(f)
         low, high = _bounds(constraint)
-        if isinstance(constraint, Real) and isinstance(value, float) and \
-                math.isfinite(value) and value > 0:
+        if (
+            isinstance(constraint, Real)
+            and isinstance(value, float)
+            and math.isfinite(value)
+            and value > 0
+        ):
             dims.append(_log_decade(f.name, [f.name], value, low, high))
-        elif isinstance(constraint, Integer) and isinstance(value, int) and \
-                not isinstance(value, bool) and value > 0:
+        elif (
+            isinstance(constraint, Integer)
+            and isinstance(value, int)
+            and not isinstance(value, bool)
+            and value > 0
+        ):
             lo = max(int(low) if low is not None else 1, value // 2 or 1)
             hi = min(int(high), 2 * value) if high is not None else 2 * value
-            dims.append(Dimension(name=f.name, kind=DimensionKind.INT, low=lo, high=hi,
-                                  targets=(f.name,), default=value))
+            dims.append(
+                Dimension(
+                    name=f.name,
+                    kind=DimensionKind.INT,
+                    low=lo,
+                    high=hi,
+                    targets=(f.name,),
+                    default=value,
+                )
+            )
     if not dims:
-        raise TuneError(f"controller {name!r} has no numeric parameter to search by default: "
-                        "give a search space file (--space)")
+        raise TuneError(
+            f"controller {name!r} has no numeric parameter to search by default: "
+            "give a search space file (--space)"
+        )
     if not isinstance(config, SupervisorConfig):  # a plug-in with its own configuration
         return SearchSpace(tuple(dims), {})
     # the supervisor's measurement compensations, as the recommended NMPC preset has them:
     # a tuned baseline competes with the same sensor handling (module docstring)
-    dims.append(Dimension(name="delay_compensation_s", kind=DimensionKind.FLOAT, low=0.0,
-                          high=0.25, targets=("delay_compensation_s",),
-                          default=float(config.delay_compensation_s)))
+    dims.append(
+        Dimension(
+            name="delay_compensation_s",
+            kind=DimensionKind.FLOAT,
+            low=0.0,
+            high=0.25,
+            targets=("delay_compensation_s",),
+            default=float(config.delay_compensation_s),
+        )
+    )
     return SearchSpace(tuple(dims), {"lever_arm_compensation": True})
 
 
@@ -408,6 +524,8 @@ def default_space(name: str, kind: str, config: Any) -> SearchSpace:
     if kind == "nmpc":
         return _nmpc_space(config)
     if config is None or not is_dataclass(config):
-        raise TuneError(f"controller {name!r} has no configuration dataclass to derive a search "
-                        "space from: give a search space file (--space)")
+        raise TuneError(
+            f"controller {name!r} has no configuration dataclass to derive a search "
+            "space from: give a search space file (--space)"
+        )
     return _generic_space(name, config)

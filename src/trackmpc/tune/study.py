@@ -43,14 +43,30 @@ from trackmpc.tune.preset import plain
 from trackmpc.tune.sets import ScenarioSet, SetEntry, SetRole, load_set
 from trackmpc.tune.space import SearchSpace, default_space, load_space
 
-__all__ = ["StudySettings", "TrialReport", "TuneResult", "Validation", "reference_level",
-           "space_for", "tune", "validate"]
+__all__ = [
+    "StudySettings",
+    "TrialReport",
+    "TuneResult",
+    "Validation",
+    "reference_level",
+    "space_for",
+    "tune",
+    "validate",
+]
 
 _LOG = logging.getLogger(__name__)
 
 #: Study attributes that must match when a study is resumed.
-_RECORDED = ("controller", "set", "set_digest", "seeds", "objective", "space", "duration_s",
-             "deadline_s")
+_RECORDED = (
+    "controller",
+    "set",
+    "set_digest",
+    "seeds",
+    "objective",
+    "space",
+    "duration_s",
+    "deadline_s",
+)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,14 +113,19 @@ class StudySettings:
         for name, low in (("trials", 0), ("seed", 0), ("startup_trials", 1), ("workers", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise TuneError(f"StudySettings.{name} = {value!r} is not allowed: it must be an "
-                                f"integer >= {low}")
+                raise TuneError(
+                    f"StudySettings.{name} = {value!r} is not allowed: it must be an "
+                    f"integer >= {low}"
+                )
         for name in ("duration_s", "deadline_s"):
             value = getattr(self, name)
-            if value is not None and not (isinstance(value, (int, float)) and
-                                          math.isfinite(value) and value > 0):
-                raise TuneError(f"StudySettings.{name} = {value!r} is not allowed: it must be a "
-                                "number of seconds > 0")
+            if value is not None and not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+            ):
+                raise TuneError(
+                    f"StudySettings.{name} = {value!r} is not allowed: it must be a "
+                    "number of seconds > 0"
+                )
 
 
 @dataclass(frozen=True)
@@ -168,8 +189,9 @@ def _as_objective(objective: Objective | str | None) -> Objective:
     return parse_objective(objective or DEFAULT_OBJECTIVE)
 
 
-def space_for(controller: str, scenario_set: ScenarioSet,
-              space: SearchSpace | str | Path | None = None) -> SearchSpace:
+def space_for(
+    controller: str, scenario_set: ScenarioSet, space: SearchSpace | str | Path | None = None
+) -> SearchSpace:
     """The search space of a study: ``space`` (a space or a file) or the controller's default,
     derived from the configuration it runs with on the set's first entry."""
     if isinstance(space, SearchSpace):
@@ -202,20 +224,39 @@ def _backend(settings: StudySettings) -> Iterator[Any]:
         yield client
 
 
-def _rows_by_entry(scenario_set: ScenarioSet, controller: str, params: Mapping[str, Any] | None,
-                   settings: StudySettings, scheduler: Any,
-                   on_run: Callable[[int, int], None] | None = None
-                   ) -> dict[str, list[dict[str, Any]]]:
-    batch = set_batch(scenario_set, controller, params, seeds=settings.seeds,
-                      duration_s=settings.duration_s, deadline_s=settings.deadline_s)
-    rows = run_batch(batch, backend=settings.backend, workers=settings.workers,
-                     scheduler=scheduler, run_done=on_run)
+def _rows_by_entry(
+    scenario_set: ScenarioSet,
+    controller: str,
+    params: Mapping[str, Any] | None,
+    settings: StudySettings,
+    scheduler: Any,
+    on_run: Callable[[int, int], None] | None = None,
+) -> dict[str, list[dict[str, Any]]]:
+    batch = set_batch(
+        scenario_set,
+        controller,
+        params,
+        seeds=settings.seeds,
+        duration_s=settings.duration_s,
+        deadline_s=settings.deadline_s,
+    )
+    rows = run_batch(
+        batch,
+        backend=settings.backend,
+        workers=settings.workers,
+        scheduler=scheduler,
+        run_done=on_run,
+    )
     return {e.name: r for e, r in zip(scenario_set.entries, rows)}
 
 
-def _scales(objective: Objective, scenario_set: ScenarioSet, settings: StudySettings,
-            scheduler: Any, on_run: Callable[[int, int], None] | None = None
-            ) -> tuple[dict[str, dict[str, float]], dict[str, list[dict[str, Any]]]]:
+def _scales(
+    objective: Objective,
+    scenario_set: ScenarioSet,
+    settings: StudySettings,
+    scheduler: Any,
+    on_run: Callable[[int, int], None] | None = None,
+) -> tuple[dict[str, dict[str, float]], dict[str, list[dict[str, Any]]]]:
     """Per-entry normalisers from the reference's runs (and those rows)."""
     if objective.reference is None:
         return {e.name: objective.scales([], e.name) for e in scenario_set.entries}, {}
@@ -224,27 +265,35 @@ def _scales(objective: Objective, scenario_set: ScenarioSet, settings: StudySett
 
 
 def _sampler(optuna: Any, settings: StudySettings, n_existing: int) -> Any:
-    seed = int(np.random.SeedSequence(settings.seed, spawn_key=(n_existing,))
-               .generate_state(1, np.uint32)[0])
+    seed = int(
+        np.random.SeedSequence(settings.seed, spawn_key=(n_existing,)).generate_state(1, np.uint32)[
+            0
+        ]
+    )
     with warnings.catch_warnings():  # multivariate TPE is marked experimental
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.TPESampler(seed=seed, multivariate=True,
-                                          n_startup_trials=settings.startup_trials)
+        return optuna.samplers.TPESampler(
+            seed=seed, multivariate=True, n_startup_trials=settings.startup_trials
+        )
 
 
 def _pruner(optuna: Any, settings: StudySettings) -> Any:
     if not settings.prune:
         return optuna.pruners.NopPruner()
-    return optuna.pruners.MedianPruner(n_startup_trials=min(5, settings.startup_trials),
-                                       n_warmup_steps=1)
+    return optuna.pruners.MedianPruner(
+        n_startup_trials=min(5, settings.startup_trials), n_warmup_steps=1
+    )
 
 
 def _sqlite_folder(storage: str) -> None:
     """Create the folder of a SQLite storage file (SQLite creates the file, not its folder)."""
     prefix = "sqlite:///"
-    if isinstance(storage, str) and storage.startswith(prefix) and \
-            storage[len(prefix):] not in ("", ":memory:"):
-        Path(storage[len(prefix):]).parent.mkdir(parents=True, exist_ok=True)
+    if (
+        isinstance(storage, str)
+        and storage.startswith(prefix)
+        and storage[len(prefix) :] not in ("", ":memory:")
+    ):
+        Path(storage[len(prefix) :]).parent.mkdir(parents=True, exist_ok=True)
 
 
 def _existing_trials(optuna: Any, storage: str, name: str) -> int | None:
@@ -263,17 +312,25 @@ def _record(study: Any, recorded: Mapping[str, Any]) -> None:
     changed = [k for k in _RECORDED if old.get(k) != recorded.get(k)]
     if changed:
         what = "; ".join(f"{k}: study {old.get(k)!r}, now {recorded.get(k)!r}" for k in changed)
-        raise TuneError(f"study {study.study_name!r} was made with other settings ({what}); its "
-                        "trials would not be comparable: give another --study-name or storage")
+        raise TuneError(
+            f"study {study.study_name!r} was made with other settings ({what}); its "
+            "trials would not be comparable: give another --study-name or storage"
+        )
 
 
-def tune(controller: str, scenario_set: ScenarioSet | str | Path, *,
-         storage: str | None = None, out_dir: str | Path | None = None,
-         study_name: str | None = None, objective: Objective | str | None = None,
-         space: SearchSpace | str | Path | None = None,
-         settings: StudySettings | None = None,
-         on_trial: Callable[[TrialReport], None] | None = None,
-         on_run: Callable[[int, int], None] | None = None) -> TuneResult:
+def tune(
+    controller: str,
+    scenario_set: ScenarioSet | str | Path,
+    *,
+    storage: str | None = None,
+    out_dir: str | Path | None = None,
+    study_name: str | None = None,
+    objective: Objective | str | None = None,
+    space: SearchSpace | str | Path | None = None,
+    settings: StudySettings | None = None,
+    on_trial: Callable[[TrialReport], None] | None = None,
+    on_run: Callable[[int, int], None] | None = None,
+) -> TuneResult:
     """Search ``controller``'s parameters on ``scenario_set``; returns the study and the files
     written.
 
@@ -314,31 +371,54 @@ def tune(controller: str, scenario_set: ScenarioSet | str | Path, *,
         storage = f"sqlite:///{Path(out_dir) / 'study.db'}"
     sset = _as_set(scenario_set)
     if sset.role is SetRole.TEST:
-        raise TuneError(f"set {sset.name!r} has role 'test': it is reported, never used for a "
-                        "choice; tune on a set with role 'tune'")
+        raise TuneError(
+            f"set {sset.name!r} has role 'test': it is reported, never used for a "
+            "choice; tune on a set with role 'tune'"
+        )
     resolve(controller)
     obj = _as_objective(objective)
     sp = space_for(controller, sset, space)
     name = study_name or f"{controller}@{sset.name}"
-    recorded = {"controller": controller, "set": sset.name, "set_source": sset.source,
-                "set_digest": sset.digest,
-                "seeds": settings.seeds, "objective": obj.to_dict(), "space": plain(sp.to_dict()),
-                "duration_s": settings.duration_s, "deadline_s": settings.deadline_s,
-                "sampler_seed": settings.seed,
-                "entries": [e.name for e in sset.entries],
-                "weights": [e.weight for e in sset.entries]}
+    recorded = {
+        "controller": controller,
+        "set": sset.name,
+        "set_source": sset.source,
+        "set_digest": sset.digest,
+        "seeds": settings.seeds,
+        "objective": obj.to_dict(),
+        "space": plain(sp.to_dict()),
+        "duration_s": settings.duration_s,
+        "deadline_s": settings.deadline_s,
+        "sampler_seed": settings.seed,
+        "entries": [e.name for e in sset.entries],
+        "weights": [e.weight for e in sset.entries],
+    }
     _sqlite_folder(storage)
     n_existing = _existing_trials(optuna, storage, name)
-    study = optuna.create_study(storage=storage, study_name=name, direction="minimize",
-                                sampler=_sampler(optuna, settings, n_existing or 0),
-                                pruner=_pruner(optuna, settings), load_if_exists=True)
+    study = optuna.create_study(
+        storage=storage,
+        study_name=name,
+        direction="minimize",
+        sampler=_sampler(optuna, settings, n_existing or 0),
+        pruner=_pruner(optuna, settings),
+        load_if_exists=True,
+    )
     _record(study, recorded)
     if settings.trials:  # each session's start and sampler settings, to reproduce the study
         sessions = list(study.user_attrs.get("sessions", []))
-        study.set_user_attr("sessions", sessions + [{
-            "start": n_existing or 0, "seed": settings.seed,
-            "startup_trials": settings.startup_trials, "prune": settings.prune,
-            "default_trial": settings.default_trial}])
+        study.set_user_attr(
+            "sessions",
+            sessions
+            + [
+                {
+                    "start": n_existing or 0,
+                    "seed": settings.seed,
+                    "startup_trials": settings.startup_trials,
+                    "prune": settings.prune,
+                    "default_trial": settings.default_trial,
+                }
+            ],
+        )
     try:
         _optimise(study, controller, sset, obj, sp, settings, on_trial, on_run)
     finally:
@@ -352,31 +432,44 @@ def _write(study: Any, out_dir: str | Path, storage: str) -> dict[str, Path]:
     return write_outputs(study, out_dir, storage)
 
 
-def _optimise(study: Any, controller: str, sset: ScenarioSet, obj: Objective, sp: SearchSpace,
-              settings: StudySettings, on_trial: Callable[[TrialReport], None] | None,
-              on_run: Callable[[int, int], None] | None) -> None:
+def _optimise(
+    study: Any,
+    controller: str,
+    sset: ScenarioSet,
+    obj: Objective,
+    sp: SearchSpace,
+    settings: StudySettings,
+    on_trial: Callable[[TrialReport], None] | None,
+    on_run: Callable[[int, int], None] | None,
+) -> None:
     if settings.trials == 0:
         return
     with _backend(settings) as scheduler:
         if "scales" not in study.user_attrs:
             scales, ref_rows = _scales(obj, sset, settings, scheduler, on_run)
             study.set_user_attr("scales", scales)
-            study.set_user_attr("reference_means",
-                                {k: obj.means(r) for k, r in ref_rows.items()})
+            study.set_user_attr("reference_means", {k: obj.means(r) for k, r in ref_rows.items()})
         scales = study.user_attrs["scales"]
         defaults = sp.defaults()
         if not study.trials and settings.default_trial and defaults is not None:
             study.enqueue_trial(defaults, user_attrs={"origin": "defaults"})
         evaluate = _trial_function(controller, sset, obj, sp, scales, settings, scheduler, on_run)
         callbacks = [] if on_trial is None else [_reporter(sset, on_trial)]
-        study.optimize(evaluate, n_trials=settings.trials, callbacks=callbacks,
-                       gc_after_trial=False)
+        study.optimize(
+            evaluate, n_trials=settings.trials, callbacks=callbacks, gc_after_trial=False
+        )
 
 
-def _trial_function(controller: str, sset: ScenarioSet, obj: Objective, sp: SearchSpace,
-                    scales: Mapping[str, Mapping[str, float]], settings: StudySettings,
-                    scheduler: Any, on_run: Callable[[int, int], None] | None
-                    ) -> Callable[[Any], float]:
+def _trial_function(
+    controller: str,
+    sset: ScenarioSet,
+    obj: Objective,
+    sp: SearchSpace,
+    scales: Mapping[str, Mapping[str, float]],
+    settings: StudySettings,
+    scheduler: Any,
+    on_run: Callable[[int, int], None] | None,
+) -> Callable[[Any], float]:
     optuna = _optuna()
     weights = [e.weight for e in sset.entries]
 
@@ -392,27 +485,47 @@ def _trial_function(controller: str, sset: ScenarioSet, obj: Objective, sp: Sear
             nonlocal failed, violations
             scores.append(obj.entry_score(rows, scales[entry.name]))
             means[entry.name] = obj.means(rows)
-            failed += sum(r.get("status") != "ok" or r.get("end_reason") != "completed"
-                          for r in rows)
+            failed += sum(
+                r.get("status") != "ok" or r.get("end_reason") != "completed" for r in rows
+            )
             violations += sum(int(r.get("constraint_violations") or 0) > 0 for r in rows)
             _trial_attrs(trial, sset, scores, means, failed, violations, start)
-            trial.report(obj.combine(scores, weights[:len(scores)]), index)
+            trial.report(obj.combine(scores, weights[: len(scores)]), index)
             if index + 1 < len(sset.entries) and trial.should_prune():
-                raise optuna.TrialPruned(f"pruned after entry {index + 1} of "
-                                         f"{len(sset.entries)} ({entry.name})")
+                raise optuna.TrialPruned(
+                    f"pruned after entry {index + 1} of {len(sset.entries)} ({entry.name})"
+                )
 
-        batch = set_batch(sset, controller, params, seeds=settings.seeds,
-                          duration_s=settings.duration_s, deadline_s=settings.deadline_s)
-        run_batch(batch, backend=settings.backend, workers=settings.workers,
-                  scheduler=scheduler, entry_done=entry_done, run_done=on_run)
+        batch = set_batch(
+            sset,
+            controller,
+            params,
+            seeds=settings.seeds,
+            duration_s=settings.duration_s,
+            deadline_s=settings.deadline_s,
+        )
+        run_batch(
+            batch,
+            backend=settings.backend,
+            workers=settings.workers,
+            scheduler=scheduler,
+            entry_done=entry_done,
+            run_done=on_run,
+        )
         return obj.combine(scores, weights)
 
     return evaluate
 
 
-def _trial_attrs(trial: Any, sset: ScenarioSet, scores: list[float],
-                 means: Mapping[str, Mapping[str, float]], failed: int, violations: int,
-                 start: float) -> None:
+def _trial_attrs(
+    trial: Any,
+    sset: ScenarioSet,
+    scores: list[float],
+    means: Mapping[str, Mapping[str, float]],
+    failed: int,
+    violations: int,
+    start: float,
+) -> None:
     trial.set_user_attr("entry_scores", {e.name: s for e, s in zip(sset.entries, scores)})
     trial.set_user_attr("entry_means", plain(dict(means)))
     trial.set_user_attr("failed_runs", int(failed))
@@ -420,8 +533,9 @@ def _trial_attrs(trial: Any, sset: ScenarioSet, scores: list[float],
     trial.set_user_attr("wall_s", time.perf_counter() - start)
 
 
-def _reporter(sset: ScenarioSet, on_trial: Callable[[TrialReport], None]
-              ) -> Callable[[Any, Any], None]:
+def _reporter(
+    sset: ScenarioSet, on_trial: Callable[[TrialReport], None]
+) -> Callable[[Any, Any], None]:
     def callback(study: Any, trial: Any) -> None:
         try:
             best = study.best_trial
@@ -430,20 +544,30 @@ def _reporter(sset: ScenarioSet, on_trial: Callable[[TrialReport], None]
         value = trial.value
         if value is None and trial.intermediate_values:
             value = trial.intermediate_values[max(trial.intermediate_values)]
-        on_trial(TrialReport(
-            number=trial.number, state=trial.state.name, value=value,
-            best_number=None if best is None else best.number,
-            best_value=None if best is None else best.value,
-            entries_done=len(trial.user_attrs.get("entry_scores", {})),
-            entries=len(sset.entries),
-            wall_s=float(trial.user_attrs.get("wall_s", math.nan))))
+        on_trial(
+            TrialReport(
+                number=trial.number,
+                state=trial.state.name,
+                value=value,
+                best_number=None if best is None else best.number,
+                best_value=None if best is None else best.value,
+                entries_done=len(trial.user_attrs.get("entry_scores", {})),
+                entries=len(sset.entries),
+                wall_s=float(trial.user_attrs.get("wall_s", math.nan)),
+            )
+        )
 
     return callback
 
 
-def validate(choice: ControllerChoice | str, scenario_set: ScenarioSet | str | Path, *,
-             objective: Objective | str | None = None, settings: StudySettings | None = None,
-             on_run: Callable[[int, int], None] | None = None) -> Validation:
+def validate(
+    choice: ControllerChoice | str,
+    scenario_set: ScenarioSet | str | Path,
+    *,
+    objective: Objective | str | None = None,
+    settings: StudySettings | None = None,
+    on_run: Callable[[int, int], None] | None = None,
+) -> Validation:
     """Evaluate a controller (a preset's choice, or a name with its defaults) on a set: every
     entry x seeds, the reference controller on the same runs, per-entry scores and the
     objective.  Any set may be used (this is how test-set numbers are reported)."""
@@ -458,5 +582,12 @@ def validate(choice: ControllerChoice | str, scenario_set: ScenarioSet | str | P
         scales, ref_rows = _scales(obj, sset, settings, scheduler, on_run)
     scores = {name: obj.entry_score(r, scales[name]) for name, r in by_entry.items()}
     value = obj.combine([scores[e.name] for e in sset.entries], [e.weight for e in sset.entries])
-    return Validation(choice=choice, scenario_set=sset, objective=obj, value=value,
-                      entry_scores=scores, rows=by_entry, reference_rows=ref_rows)
+    return Validation(
+        choice=choice,
+        scenario_set=sset,
+        objective=obj,
+        value=value,
+        entry_scores=scores,
+        rows=by_entry,
+        reference_rows=ref_rows,
+    )
