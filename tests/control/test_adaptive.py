@@ -311,7 +311,7 @@ def test_the_ekf_restart_keeps_what_it_learnt_of_k():
 
 
 def test_a_fix_quality_given_as_text_counts_like_the_enum():
-    from trackmpc.control.supervisor import _rtk_fixed
+    from trackmpc.control.pose_input import rtk_fixed as _rtk_fixed
 
     base = Measurement(t_s=0.0, x_m=0.0, y_m=0.0, theta_rad=0.0)
     assert _rtk_fixed(base) and _rtk_fixed(replace(base, fix_quality="rtk_fixed"))

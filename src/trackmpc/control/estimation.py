@@ -16,7 +16,9 @@ import math
 import numpy as np
 
 from trackmpc.control.estimate_guard import estimate_problem, fallback_estimate
+from trackmpc.control.safety import ScreenResult
 from trackmpc.control.supervisor_config import SupervisorConfig
+from trackmpc.interfaces import Measurement
 from trackmpc.slip import (
     LMConfig,
     LMSlipEstimator,
@@ -27,9 +29,31 @@ from trackmpc.slip import (
 )
 from trackmpc.slip_ekf import EkfConfig, EkfSlipEstimator
 
-__all__ = ["build_estimator", "guarded_update"]
+__all__ = ["build_estimator", "estimator_sample", "guarded_update"]
 
 _LOG = logging.getLogger(__name__)
+
+
+def estimator_sample(
+    m: Measurement, screen: ScreenResult, fix_only: bool, rtk_fixed: bool
+) -> SlipSample | None:
+    """The estimator's sample from a screened full fix, or None when there is none to give.
+
+    None when the screen left the encoder speeds, the attitude or the pose out (the window is
+    restarted by the time gap this leaves), or when ``fix_only`` and the fix is not RTK fixed
+    (float / single-point noise would be fitted as slip; the same gap rule applies).
+    """
+    if screen.track_speeds is None or screen.attitude is None or screen.pose is None:
+        return None
+    if fix_only and not rtk_fixed:
+        return None
+    return SlipSample(
+        float(m.t_s),
+        screen.pose,
+        screen.track_speeds,
+        float(screen.attitude[0]),
+        float(screen.attitude[1]),
+    )
 
 
 def build_estimator(slip_map: SlipMap, config: LMConfig | EkfConfig) -> SlipEstimator:

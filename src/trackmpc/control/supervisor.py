@@ -26,26 +26,13 @@ of :mod:`trackmpc.baselines`):
 5. shape the command into the amplitude and increment limits and report everything.  Every
    command, stops included, is inside both limits relative to the previous command.
 
-Reference clock.  As in the paper the reference is tracked in time: normally step k tracks the
-reference at ``t0 + k * Ts`` (the controller runs at a fixed rate, as on the vehicle), also
-while the start-up gate waits for the first consistent fixes (the reference starts from rest,
-so the vehicle starts a centimetre behind).  Three rules keep that clock meaningful when the
-vehicle cannot follow it:
-
-* while a controlled stop is in progress (``STOPPING`` / ``STOPPED``) the clock follows the
-  vehicle (the time of the path point closest to the pose estimate) instead of running away, so
-  the vehicle resumes where it stopped when the fault clears;
-* catch-up / re-sync (``resync_distance_m``, default 1 m; None = the paper's pure time
-  indexing): when the tracked reference point is further than this from the pose estimate -- a
-  start far off the path, a vehicle held back by a fault -- the clock is set to the time of the
-  closest path point (:meth:`~trackmpc.reference.Reference.project`, searched within
-  ``resync_window_m`` of the current reference point, so a path that passes close to itself, such
-  as the next orchard row, is not jumped to); the law then steers onto the path from its closest
-  point instead of chasing a point that is metres ahead.  In normal tracking the deviation is
-  centimetres and the rule never acts;
-* end of path: once the reference has ended and the vehicle is within
-  ``end_of_path_tolerance_m`` of the last point (or past it), the controller decelerates to rest
-  within the increment limit and holds zero (``END_OF_PATH``) until :meth:`reset`.
+Reference clock.  As in the paper the reference is tracked in time (step k tracks the reference
+at ``t0 + k * Ts``); :mod:`trackmpc.control.reference_clock` holds the clock and the rules that
+keep it meaningful when the vehicle cannot follow it (follow the vehicle while stopping, re-sync
+when the reference point is more than ``resync_distance_m`` away).  End of path: once the
+reference has ended and the vehicle is within ``end_of_path_tolerance_m`` of the last point (or
+past it), the controller decelerates to rest within the increment limit and holds zero
+(``END_OF_PATH``) until :meth:`reset`.
 
 Fault names in ``Command.faults`` (the status says what the step did, the faults say why):
 measurement screen (:mod:`trackmpc.control.safety`) -- ``timestamp_nonfinite | _repeated |
@@ -78,15 +65,24 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field, replace
-from typing import Any, cast
+from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from trackmpc.control.describe import describe
 from trackmpc.control.estimate_guard import path_turning_ratio
-from trackmpc.control.estimation import build_estimator, guarded_update
+from trackmpc.control.estimation import build_estimator, estimator_sample, guarded_update
 from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
+from trackmpc.control.plan_memory import PlanMemory
+from trackmpc.control.pose_input import (
+    EMPTY_MEASUREMENT,
+    antenna_to_centre,
+    heading_spread,
+    prediction_dt,
+    rtk_fixed,
+)
+from trackmpc.control.reference_clock import ReferenceClock, check_drivable_forwards
 from trackmpc.control.safety import (
     MeasurementScreen,
     ScreenResult,
@@ -96,12 +92,11 @@ from trackmpc.control.safety import (
 )
 from trackmpc.control.supervisor_config import SupervisorConfig
 from trackmpc.control.tracking_loss import TrackingLossMonitor, TrackingLossReaction, slow_down
-from trackmpc.errors import InvalidParameterError, InvalidReferenceError
-from trackmpc.interfaces import Command, FixQuality, Measurement, Status
-from trackmpc.kinematics import body_to_world
+from trackmpc.errors import InvalidParameterError
+from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.limits import InputLimits
 from trackmpc.reference import Reference
-from trackmpc.slip import SlipEstimate, SlipEstimator, SlipMap, SlipSample
+from trackmpc.slip import SlipEstimate, SlipEstimator, SlipMap
 from trackmpc.vehicle import VehicleParams
 
 __all__ = [
@@ -124,11 +119,8 @@ class _State:
     """Mutable state of the supervisor between steps."""
 
     step_index: int = 0
-    tau_base: float = 0.0  # reference clock: tau = tau_base + tau_steps * Ts
-    tau_steps: int = 0
     last_u: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    plan: np.ndarray | None = None  # (N, 2) inputs of the last good plan
-    plan_step: int = -1  # step index at which the plan was made
+    plan: PlanMemory = field(default_factory=PlanMemory)  # the last good plan
     pose: np.ndarray | None = None  # last pose estimate (measured or dead-reckoned)
     attitude: np.ndarray = field(default_factory=lambda: np.zeros(2))
     time_without_fix_s: float = 0.0
@@ -198,7 +190,7 @@ class SupervisedController:
         self.vehicle = vehicle
         self.config = config
         self.reference = reference
-        self._check_reference(reference)
+        check_drivable_forwards(reference, config.max_reference_heading_step_rad)
         self.slip_map = SlipMap(
             track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
         )
@@ -223,6 +215,9 @@ class SupervisedController:
         self._limits = limits
         self._deadline = config.deadline_s if config.deadline_s is not None else self._period
         self._clock: Clock = clock if clock is not None else time.perf_counter
+        self._clock_ref = ReferenceClock(
+            reference, self._period, config.resync_distance_m, config.resync_window_m
+        )
         self._state = self._new_state()
 
     @property
@@ -240,19 +235,8 @@ class SupervisedController:
         """Control period (s)."""
         return self._period
 
-    def _check_reference(self, reference: Reference) -> None:
-        step = np.abs(np.diff(reference.theta_rad))
-        if step.size and float(np.max(step)) > self.config.max_reference_heading_step_rad:
-            i = int(np.argmax(step))
-            s_m = float(reference.s_m[i])
-            raise InvalidReferenceError(
-                f"reference is not allowed: its heading jumps by {math.degrees(step[i]):.0f} deg "
-                f"at s = {s_m:.2f} m (a cusp: the path reverses there); the controller drives "
-                "forwards only -- split the path at the reversal or add a turning loop"
-            )
-
     def _new_state(self) -> _State:
-        return _State(tau_base=self.reference.start_time_s)
+        return _State()
 
     # -- public ---------------------------------------------------------------------------
     def reset(self, last_command: np.ndarray | None = None) -> None:
@@ -263,6 +247,7 @@ class SupervisedController:
         amplitude limits.
         """
         self._state = self._new_state()
+        self._clock_ref.reset()
         if last_command is not None:
             last = np.asarray(last_command, dtype=float).reshape(2)
             vmax = self._limits.max_speed_mps
@@ -293,8 +278,7 @@ class SupervisedController:
     @property
     def reference_time_s(self) -> float:
         """Reference time the next step will track (s) (module docstring: reference clock)."""
-        st = self._state
-        return st.tau_base + st.tau_steps * self._period
+        return self._clock_ref.time_s
 
     def step(self, measurement: Measurement) -> Command:
         """One control step.  Never raises for sensor data; always returns a safe command."""
@@ -307,96 +291,29 @@ class SupervisedController:
         self._state.last_u = command.u
         self._state.step_index += 1
         try:
-            self._advance_reference(command.status)
+            st = self._state
+            if self._clock_ref.advance(command.status, st.pose, st.finished):
+                st.notes.append("reference_resynced")
         except Exception:  # keep the clock running as in the paper
             _LOG.exception("reference clock update failed; advancing by one period")
-            self._state.tau_steps += 1
+            self._clock_ref.tick()
         return command
 
-    # -- the reference clock -------------------------------------------------------------------
-    def _projected_time(self, pose: np.ndarray, tau: float) -> float:
-        """Time of the path point closest to ``pose``, searched around the point at ``tau``."""
-        ref = self.reference
-        s_hint = float(ref.sample(tau).s_m)
-        s_m = ref.project(float(pose[0]), float(pose[1]), s_hint, self.config.resync_window_m)[0]
-        return float(ref.sample_at_s(float(s_m)).t_s)
-
-    def _advance_reference(self, status: Status) -> None:
-        """Set the reference time of the next step (module docstring: reference clock)."""
-        st, cfg = self._state, self.config
-        pose = st.pose
-        if pose is None:  # not started yet (start-up gate): the reference runs, as in the paper
-            st.tau_steps += 1
-            return
-        if not np.all(np.isfinite(pose)):
-            if status not in (Status.STOPPING, Status.STOPPED):
-                st.tau_steps += 1
-            return
-        if status in (Status.STOPPING, Status.STOPPED):
-            st.tau_base, st.tau_steps = self._projected_time(pose, self.reference_time_s), 0
-            return
-        st.tau_steps += 1
-        if cfg.resync_distance_m is None or st.finished:
-            return
-        tau = self.reference_time_s
-        ref = self.reference.sample(tau)
-        if math.hypot(float(ref.x_m) - pose[0], float(ref.y_m) - pose[1]) > cfg.resync_distance_m:
-            st.tau_base, st.tau_steps = self._projected_time(pose, tau), 0
-            st.notes.append("reference_resynced")
-
     # -- the step ---------------------------------------------------------------------------
-    def _antenna_to_centre(self, m: Measurement) -> Measurement:
-        """The measurement with its position moved from the GNSS antenna to the vehicle centre
-        (``lever_arm_compensation``); unchanged when off, without a lever arm or heading."""
-        lever = self.vehicle.gnss_antenna_m
-        if not (self.config.lever_arm_compensation and any(lever) and isinstance(m, Measurement)):
-            return m
-        st = self._state
-        theta = m.theta_rad
-        if not _finite(theta):
-            theta = st.pose[2] if st.pose is not None else math.nan
-        pitch, roll = (
-            (m.pitch_rad, m.roll_rad)
-            if _finite(m.pitch_rad, m.roll_rad)
-            else (float(st.attitude[0]), float(st.attitude[1]))
-        )
-        if not _finite(theta):
-            return m
-        dx, dy, dz = body_to_world(float(theta), float(pitch), float(roll), lever)
-        return replace(m, x_m=m.x_m - dx, y_m=m.y_m - dy, z_m=m.z_m - dz)
-
-    def _prediction_dt(self, m: Measurement) -> float:
-        """Time from the pose estimate to this measurement (s): the timestamps' difference
-        when it is a plausible step (0 < dt <= ``timestamp_jump_factor`` periods), else the
-        control period (stale, non-finite or jumping stamps)."""
-        st = self._state
-        t = m.t_s if isinstance(m, Measurement) else math.nan
-        if st.pose_t_s is not None and _finite(t):
-            dt = float(t) - st.pose_t_s
-            if 0.0 < dt <= self.config.screen.timestamp_jump_factor * self._period:
-                return dt
-        return self._period
-
-    def _heading_spread(self, dt_s: float) -> float:
-        """How far the predicted heading change over ``dt_s`` may be off: the ideal yaw change
-        of the applied command times the spread of the physical yaw-rate gains (rad)."""
-        sm, u = self.slip_map, self._state.last_u
-        ideal = abs(float(u[1] - u[0])) / sm.track_gauge_m * dt_s
-        return (sm.max_yaw_rate_gain - sm.min_yaw_rate_gain) * ideal
-
     def _step(self, m: Measurement, start: float) -> Command:
         st, cfg = self._state, self.config
         tau = self.reference_time_s
-        m = self._antenna_to_centre(m)
-        dt = self._prediction_dt(m)
+        if cfg.lever_arm_compensation:
+            m = antenna_to_centre(m, self.vehicle.gnss_antenna_m, st.pose, st.attitude)
+        dt = prediction_dt(m, st.pose_t_s, self._period, cfg.screen.timestamp_jump_factor)
         predicted = None
         if st.pose is not None:
             predicted = dead_reckon(st.pose, st.last_u, self.slip_map, self.slip_k, st.attitude, dt)
         screen = self._screen.screen(
-            m if isinstance(m, Measurement) else _EMPTY,
+            m if isinstance(m, Measurement) else EMPTY_MEASUREMENT,
             predicted,
             st.last_u,
-            self._heading_spread(dt),
+            heading_spread(self.slip_map, st.last_u, dt),
         )
         if screen.fresh:
             st.pose_t_s = float(m.t_s)
@@ -411,7 +328,7 @@ class SupervisedController:
         if screen.attitude is not None:
             st.attitude = screen.attitude
         # an RTK-fixed full fix (the estimator's and the offset integral's gate), tested once
-        fixed = screen.full_fix and isinstance(m, Measurement) and _rtk_fixed(m)
+        fixed = screen.full_fix and isinstance(m, Measurement) and rtk_fixed(m)
         if screen.full_fix:
             pose = cast(np.ndarray, screen.pose)  # a full fix has a pose
             st.time_without_fix_s = 0.0
@@ -456,17 +373,9 @@ class SupervisedController:
     ) -> None:
         if self._estimator is None:
             return
-        if screen.track_speeds is None or screen.attitude is None or screen.pose is None:
-            return  # the window is restarted by the time gap this leaves
-        if self.config.estimator_fix_only and not rtk_fixed:
-            return  # float / single-point noise would be fitted as slip (same gap rule)
-        sample = SlipSample(
-            float(m.t_s),
-            screen.pose,
-            screen.track_speeds,
-            float(screen.attitude[0]),
-            float(screen.attitude[1]),
-        )
+        sample = estimator_sample(m, screen, self.config.estimator_fix_only, rtk_fixed)
+        if sample is None:
+            return
         estimate, fault = guarded_update(
             self._estimator, sample, self.slip_map, self.config, self._guard_ratio
         )
@@ -477,15 +386,7 @@ class SupervisedController:
 
     def _shifted_plan(self) -> np.ndarray | None:
         """The last good plan advanced to the current step (held at its end), or None."""
-        st = self._state
-        if st.plan is None:
-            return None
-        age = st.step_index - st.plan_step
-        n = st.plan.shape[0]
-        if age >= n:
-            return None
-        idx = np.minimum(np.arange(age, age + n), n - 1)
-        return st.plan[idx]
+        return self._state.plan.shifted(self._state.step_index)
 
     def _track(
         self,
@@ -519,10 +420,9 @@ class SupervisedController:
         missed = self._clock() - start > self._deadline
         if out.u is not None and not missed:
             status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
-            plan: np.ndarray | None = (
-                out.plan if out.plan is not None else np.asarray(out.u, dtype=float)[None, :]
-            )
-            st.plan, st.plan_step = plan, st.step_index
+            good = out.plan if out.plan is not None else np.asarray(out.u, dtype=float)[None, :]
+            st.plan.store(good, st.step_index)
+            plan: np.ndarray | None = good
             st.fallback_s = 0.0
             u = np.asarray(out.u, dtype=float)
             if st.stop_reason is not None and not dead_reckoning:
@@ -575,7 +475,7 @@ class SupervisedController:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
         st = self._state
         st.stop_reason = reason
-        st.plan = None
+        st.plan.clear()
         u = stop_command(st.last_u, self._limits)
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
         return self._command(u, status, faults, start, out, False, tau, np.zeros((0, 2)))
@@ -583,7 +483,7 @@ class SupervisedController:
     def _finish(self, start: float, faults: list[str], tau: float) -> Command:
         """End of path: come to rest within the increment limit and stay there."""
         st = self._state
-        st.plan = None
+        st.plan.clear()
         u = stop_command(st.last_u, self._limits)
         return self._command(
             u, Status.END_OF_PATH, faults, start, None, False, tau, np.zeros((0, 2))
@@ -594,7 +494,7 @@ class SupervisedController:
         st = self._state
         last = st.last_u if np.all(np.isfinite(st.last_u)) else np.zeros(2)
         u = stop_command(last, self._limits)
-        st.plan = None
+        st.plan.clear()
         st.stop_reason = "internal_error"
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
         return Command(
@@ -637,29 +537,3 @@ class SupervisedController:
             deadline_missed=missed,
             slip_k_std=self.slip_k_std,
         )
-
-
-def _rtk_fixed(m: Measurement) -> bool:
-    """The measurement's fix is RTK fixed (a FixQuality or its string value; anything else,
-    an unknown value included, is not)."""
-    try:
-        return FixQuality(m.fix_quality) is FixQuality.RTK_FIXED
-    except ValueError:
-        return False
-
-
-def _finite(*values: Any) -> bool:
-    try:
-        return all(math.isfinite(float(v)) for v in values)
-    except (TypeError, ValueError):
-        return False
-
-
-_EMPTY = Measurement(
-    t_s=math.nan,
-    x_m=math.nan,
-    y_m=math.nan,
-    theta_rad=math.nan,
-    pitch_rad=math.nan,
-    roll_rad=math.nan,
-)
