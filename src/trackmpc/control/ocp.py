@@ -34,114 +34,28 @@ cost.  ``rti``: one such iteration per step (real-time iteration).  ``sqp``: Cas
 ``sqpmethod`` with an exact Hessian and a choice of QP solver.  ``ipopt``: the reference
 interior-point solver.  All evaluate through preallocated buffers (:mod:`trackmpc.fastfn`) and
 the residual functions are JIT-compiled when a C compiler exists.
+
+Modules.  The settings are :mod:`trackmpc.control.ocp_config`, the CasADi graphs of the problem
+:mod:`trackmpc.control.ocp_problem`; this module solves it (:class:`TrackingOcp`).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from trackmpc._validate import (
-    NON_NEGATIVE,
-    POSITIVE,
-    POSITIVE_INT,
-    Choice,
-    InstanceOf,
-    Validated,
-    Vector,
-    param,
-)
-from trackmpc.fastfn import FastFunction, JitMode, compile_function
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
-from trackmpc.limits import InputLimits
-from trackmpc.slip import N_PARAMS, SlipMap
+from trackmpc.control.ocp_config import OcpConfig, QpSolver, SolverKind
+from trackmpc.control.ocp_problem import Layout, compiled_functions, qp_options
+from trackmpc.fastfn import FastFunction
+from trackmpc.slip import SlipMap
 
 __all__ = ["OcpConfig", "OcpParameters", "OcpSolution", "QpSolver", "SolverKind", "TrackingOcp"]
-
-
-class SolverKind(str, Enum):
-    """How the OCP is solved."""
-
-    GAUSS_NEWTON = "gauss_newton"  # Gauss-Newton SQP + DAQP, converged (real-time default)
-    RTI = "rti"  # one Gauss-Newton SQP iteration per control step
-    SQP = "sqp"  # CasADi sqpmethod, exact Hessian
-    IPOPT = "ipopt"  # reference interior-point solver
-
-
-class QpSolver(str, Enum):
-    """QP solvers shipped with the CasADi wheel that suit this dense 7-variable QP."""
-
-    DAQP = "daqp"
-    QRQP = "qrqp"
-    OSQP = "osqp"
-    QPOASES = "qpoases"
-
-
-@dataclass(frozen=True, kw_only=True)
-class OcpConfig(Validated):
-    """Settings of the NMPC problem; defaults are the paper's Table 2 unless noted.
-
-    Parameters
-    ----------
-    horizon_steps : int
-        Np = 12 (Table 2).
-    control_steps : int
-        Nc = 3 (Table 2); inputs are held after Nc.
-    period_s : float
-        Ts = 0.1 s (Table 2).
-    q_weights, r_weights, s_weights : tuple of float
-        diag(Q) = (50, 50, 10), diag(R) = (2, 2), diag(S) = (5, 5) (Table 2).
-    limits : InputLimits
-        Eq. 21-22 bounds, Table 2 (0.6 m/s, 0.1 m/s per period).
-    slack_weight : float
-        rho of Eq. 11 (quadratic slack penalty).
-    slack_linear_weight : float
-        rho_1, the exact-penalty term (beyond the paper, see the module docstring).
-    integrator : Integrator
-        Prediction discretisation; forward Euler is Eq. 13.
-    solver : SolverKind
-    qp_solver : QpSolver
-        QP solver of the Gauss-Newton SQP / RTI and of ``sqp``.
-    max_iterations : int
-        Iteration cap of the SQP methods (IPOPT: 200).
-    step_tolerance : float
-        Gauss-Newton stops when the largest change of an input is below this (m/s).
-    jit : JitMode
-    """
-
-    horizon_steps: int = param(12, POSITIVE_INT)  # Table 2: Np
-    control_steps: int = param(3, POSITIVE_INT)  # Table 2: Nc
-    period_s: float = param(0.1, POSITIVE)  # Table 2: Ts
-    q_weights: tuple[float, float, float] = param((50.0, 50.0, 10.0), Vector(NON_NEGATIVE, 3))
-    r_weights: tuple[float, float] = param((2.0, 2.0), Vector(NON_NEGATIVE, 2))  # Table 2
-    s_weights: tuple[float, float] = param((5.0, 5.0), Vector(NON_NEGATIVE, 2))  # Table 2
-    limits: InputLimits = param(constraint=InstanceOf(InputLimits), factory=InputLimits)
-    slack_weight: float = param(1e3, POSITIVE)
-    slack_linear_weight: float = param(1e5, POSITIVE)
-    integrator: Integrator = param(Integrator.EULER, Choice(Integrator))  # Eq. 13
-    solver: SolverKind = param(SolverKind.GAUSS_NEWTON, Choice(SolverKind))
-    qp_solver: QpSolver = param(QpSolver.DAQP, Choice(QpSolver))
-    max_iterations: int = param(30, POSITIVE_INT)
-    step_tolerance: float = param(1e-9, POSITIVE)
-    jit: JitMode = param(JitMode.AUTO, Choice(JitMode))
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.control_steps > self.horizon_steps:
-            self._reject("control_steps", f"<= horizon_steps = {self.horizon_steps}")
-
-    @property
-    def n_decision(self) -> int:
-        """Number of decision variables: 2 Nc inputs + the slack."""
-        return 2 * self.control_steps + 1
 
 
 @dataclass(frozen=True)
@@ -210,202 +124,6 @@ class OcpSolution:
         return self.inputs[idx]
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Offsets of the blocks in the flat parameter vector."""
-
-    np_: int
-    nc: int
-
-    @property
-    def sizes(self) -> dict[str, int]:
-        return {
-            "pose": 3,
-            "last_input": 2,
-            "reference": 3 * self.np_,
-            "input_ref": 2 * self.nc,
-            "attitude": 2 * self.np_,
-            "slip_k": N_PARAMS,
-            "q": 3,
-            "r": 2,
-            "s": 2,
-            "slack": 2,
-            "limits": 2,
-        }
-
-    def slices(self) -> dict[str, slice]:
-        out, start = {}, 0
-        for name, size in self.sizes.items():
-            out[name] = slice(start, start + size)
-            start += size
-        return out
-
-    @property
-    def total(self) -> int:
-        return sum(self.sizes.values())
-
-
-def _symbolic_problem(
-    config: OcpConfig, slip_map: SlipMap
-) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Decision z, parameters p, least-squares residual r(z, p), linear cost term, poses."""
-    np_, nc = config.horizon_steps, config.control_steps
-    layout = _Layout(np_, nc)
-    sl = layout.slices()
-    z = ca.SX.sym("z", config.n_decision)
-    p = ca.SX.sym("p", layout.total)
-    pose = p[sl["pose"]]
-    u_prev = p[sl["last_input"]]
-    ref = ca.reshape(p[sl["reference"]], 3, np_)
-    u_ref = ca.reshape(p[sl["input_ref"]], 2, nc)
-    att = ca.reshape(p[sl["attitude"]], 2, np_)
-    k = p[sl["slip_k"]]
-    sq_q, sq_r, sq_s = (ca.sqrt(p[sl[n]]) for n in ("q", "r", "s"))
-    rho, rho_1 = p[sl["slack"]][0], p[sl["slack"]][1]
-    u = ca.reshape(z[: 2 * nc], 2, nc)
-    eps = z[2 * nc]
-
-    residuals, poses = [], [pose]
-    for i in range(np_):
-        u_i = u[:, min(i, nc - 1)]
-        icr = slip_map.icr(k, u_i[0], u_i[1])
-        pose = discrete_step(
-            pose, u_i, icr, config.period_s, att[0, i], att[1, i], config.integrator
-        )
-        poses.append(pose)
-        err = ca.vertcat(pose[0] - ref[0, i], pose[1] - ref[1, i], wrap_angle(pose[2] - ref[2, i]))
-        residuals.append(sq_q * err)
-    previous = u_prev
-    for i in range(nc):
-        residuals.append(sq_r * (u[:, i] - u_ref[:, i]))
-        residuals.append(sq_s * (u[:, i] - previous))
-        previous = u[:, i]
-    residuals.append(ca.sqrt(rho) * eps)
-    return z, p, ca.vertcat(*residuals), rho_1 * eps, ca.horzcat(*poses)
-
-
-def _increment_matrix(nc: int) -> np.ndarray:
-    """Rows of the softened increment constraints (Eq. 22) on z = [u_0..u_{Nc-1}, eps].
-
-    For each step i and track j two rows: ``u_i,j - u_{i-1},j - eps <= dv`` and
-    ``u_i,j - u_{i-1},j + eps >= -dv`` (u_{-1} enters through the bounds).
-    """
-    n = 2 * nc + 1
-    rows = []
-    for i in range(nc):
-        for j in range(2):
-            base = np.zeros(n)
-            base[2 * i + j] = 1.0
-            if i > 0:
-                base[2 * (i - 1) + j] = -1.0
-            upper, lower = base.copy(), base.copy()
-            upper[-1], lower[-1] = -1.0, 1.0
-            rows += [upper, lower]
-    return np.array(rows)
-
-
-def _symbolic_preparation(config: OcpConfig, z_raw: ca.SX, p: ca.SX) -> list[ca.SX]:
-    """Project an input guess onto the constraints and form the bounds of Eqs. 21-22.
-
-    Amplitudes are clipped; the slack takes the increment excess, so any guess becomes feasible.
-    Returns ``[z, lbx, ubx, lba, uba]``; the first increment is measured from u_{k-1}.
-    """
-    sl = _Layout(config.horizon_steps, config.control_steps).slices()
-    v, dv = p[sl["limits"]][0], p[sl["limits"]][1]
-    u_prev = p[sl["last_input"]]
-    nc, n = config.control_steps, config.n_decision
-    u = ca.fmin(ca.fmax(z_raw[: 2 * nc], -v), v)
-    prev = ca.vertcat(u_prev, u[: 2 * (nc - 1)])
-    eps = ca.fmax(ca.fmax(ca.mmax(ca.fabs(u - prev)) - dv, 0.0), z_raw[2 * nc])
-    lbx = ca.vertcat(-v * ca.SX.ones(n - 1), 0.0)
-    ubx = ca.vertcat(v * ca.SX.ones(n - 1), ca.inf)
-    upper: list[ca.SX | float] = []
-    lower: list[ca.SX | float] = []
-    for i in range(nc):
-        for j in range(2):
-            shift = u_prev[j] if i == 0 else 0.0
-            upper += [dv + shift, ca.inf]  # row 'u - u_prev - eps <= dv'
-            lower += [-ca.inf, -dv + shift]  # row 'u - u_prev + eps >= -dv'
-    return [ca.vertcat(u, eps), lbx, ubx, ca.vertcat(*lower), ca.vertcat(*upper)]
-
-
-@functools.lru_cache(maxsize=8)
-def _compiled_functions(config: OcpConfig, slip_map: SlipMap) -> dict:
-    """Build (and JIT-compile) the OCP functions once per process and configuration.
-
-    ``iteration(z_raw, p)`` is one Gauss-Newton SQP iteration as a single CasADi graph: project
-    the iterate and form the bounds (JIT-compiled SX), linearise the least-squares cost (JIT SX:
-    cost, gradient and ``2 J^T J``) and solve the QP for the new iterate.  Through a buffer this
-    is one C call per iteration (13 us measured, against ~80 us for the same steps in NumPy).
-    ``evaluate(z, p)`` gives the cost and the predicted poses.
-    """
-    z, p, r, lin, poses = _symbolic_problem(config, slip_map)
-    jac = ca.jacobian(r, z)
-    cost = ca.dot(r, r) + lin
-    grad = 2.0 * ca.mtimes(jac.T, r) + ca.gradient(lin, z)
-    hess = 2.0 * ca.mtimes(jac.T, jac)
-    linearise = compile_function(
-        ca.Function("ocp_linearise", [z, p], [cost, grad, hess]), config.jit
-    )
-    prep = compile_function(
-        ca.Function("ocp_prepare", [z, p], _symbolic_preparation(config, z, p)), config.jit
-    )
-    evaluate = compile_function(ca.Function("ocp_evaluate", [z, p], [cost, poses]), config.jit)
-    a = _increment_matrix(config.control_steps)
-    n = config.n_decision
-    qp = ca.conic(
-        "ocp_qp",
-        config.qp_solver.value,
-        {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(*a.shape)},
-        _qp_options(config.qp_solver),
-    )
-    z_mx, p_mx = ca.MX.sym("z", n), ca.MX.sym("p", p.numel())
-    z_proj, lbx, ubx, lba, uba = prep(z_mx, p_mx)
-    cost_mx, grad_mx, hess_mx = linearise(z_proj, p_mx)
-    x = qp(
-        h=hess_mx,
-        g=grad_mx - ca.mtimes(hess_mx, z_proj),
-        a=ca.DM(a),
-        lbx=lbx,
-        ubx=ubx,
-        lba=lba,
-        uba=uba,
-    )["x"]
-    iteration = ca.Function(
-        "ocp_iteration",
-        [z_mx, p_mx],
-        [z_proj, cost_mx, x, ca.mmax(ca.fabs(x - z_proj)), ca.dot(grad_mx, x - z_proj)],
-    )
-    return {
-        "iteration": iteration,
-        "evaluate": evaluate,
-        "prepare": prep,
-        "nlp_x": z,
-        "nlp_p": p,
-        "nlp_f": cost,
-        "a": a,
-    }
-
-
-def _qp_options(qp: QpSolver) -> dict:
-    if qp is QpSolver.QRQP:
-        return {"print_iter": False, "print_header": False, "error_on_fail": False}
-    if qp is QpSolver.OSQP:
-        return {
-            "osqp": {
-                "verbose": False,
-                "eps_abs": 1e-11,
-                "eps_rel": 1e-11,
-                "polish": True,
-                "max_iter": 20000,
-            },
-            "error_on_fail": False,
-        }
-    if qp is QpSolver.QPOASES:
-        return {"printLevel": "none", "error_on_fail": False}
-    return {"error_on_fail": False}
-
-
 class TrackingOcp:
     """The compiled NMPC problem with its solvers (see the module docstring).
 
@@ -427,9 +145,9 @@ class TrackingOcp:
         self.config = config if config is not None else OcpConfig()
         self._clock = clock if clock is not None else time.perf_counter
         self.slip_map = slip_map if slip_map is not None else SlipMap()
-        self._layout = _Layout(self.config.horizon_steps, self.config.control_steps)
+        self._layout = Layout(self.config.horizon_steps, self.config.control_steps)
         self._slices = self._layout.slices()
-        fns = _compiled_functions(self.config, self.slip_map)
+        fns = compiled_functions(self.config, self.slip_map)
         self._iteration = FastFunction(fns["iteration"])
         self._evaluate = FastFunction(fns["evaluate"])
         self._prepare = FastFunction(fns["prepare"])
@@ -465,7 +183,7 @@ class TrackingOcp:
             qp = self.config.qp_solver
             opts = {
                 "qpsol": qp.value,
-                "qpsol_options": _qp_options(qp),
+                "qpsol_options": qp_options(qp),
                 "print_header": False,
                 "print_iteration": False,
                 "print_time": False,
