@@ -9,6 +9,7 @@ checked there (the error names the dataclass field), so they are written once.  
       model: kinematic | dynamic
       soil: compacted_orchard         # dynamic plant: a soil preset
       soil_variation: {sigma: 0.25, correlation_length_m: 3, seed: 5}   # dynamic: patchy soil
+      kernel: numpy                   # dynamic: or compiled (same equations, 2-4x faster)
       slip: {turning_shift_m: 0.12}   # kinematic plant: HiddenSlipLaw fields
       patches: [{x_min_m: 0, x_max_m: 10, y_min_m: -5, y_max_m: 5, scale: 1.5}]
     sensors:
@@ -46,7 +47,7 @@ from pydantic import Field, field_validator
 from trackmpc.errors import InvalidParameterError, ScenarioError
 from trackmpc.sim.actuators import ActuatorConfig, ActuatorModel
 from trackmpc.sim.gnss import CanopyConfig, CanopyZone
-from trackmpc.sim.plant_dynamic import DynamicPlant
+from trackmpc.sim.plant_dynamic import DynamicPlant, DynamicPlantConfig, PlantKernel
 from trackmpc.sim.plant_kinematic import HiddenSlipLaw, KinematicSlipPlant, SoilPatch
 from trackmpc.sim.sensors import SensorConfig, SensorFault
 from trackmpc.sim.soil import SOIL_PRESETS, SoilVariation
@@ -96,6 +97,7 @@ class PlantSpec(_Strict):
     model: Literal["kinematic", "dynamic"] = "kinematic"
     soil: str = "compacted_orchard"
     soil_variation: SoilVariationSpec | None = None
+    kernel: PlantKernel = PlantKernel.NUMPY
     slip: dict[str, float] = Field(default_factory=dict)
     patches: list[PatchSpec] = Field(default_factory=list)
 
@@ -182,7 +184,13 @@ def build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> An
                 if spec.soil_variation is None
                 else SoilVariation(**spec.soil_variation.model_dump())
             )
-            return DynamicPlant(vehicle, terrain, spec.soil, variation=variation)
+            config = DynamicPlantConfig(kernel=spec.kernel)
+            return DynamicPlant(vehicle, terrain, spec.soil, config, variation=variation)
+        if spec.kernel is not PlantKernel.NUMPY:
+            raise ScenarioError(
+                f"field plant.kernel = {spec.kernel.value!r} is not allowed with the kinematic "
+                "plant: 'kernel' chooses the dynamic plant's implementation"
+            )
         if spec.soil_variation is not None:
             raise ScenarioError(
                 "field plant: 'soil_variation' belongs to the dynamic plant; "

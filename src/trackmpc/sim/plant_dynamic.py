@@ -141,13 +141,20 @@ from trackmpc.errors import InvalidParameterError
 from trackmpc.sim.base import PlantState, PlantStep
 from trackmpc.sim.soil import SoilField, SoilParams, SoilVariation, soil_preset
 from trackmpc.sim.track_contact import make_kernels
+from trackmpc.sim.track_contact_compiled import make_compiled_advance
 from trackmpc.terrain import FlatTerrain
 from trackmpc.vehicle import GRAVITY_MPS2, MassProperties, VehicleParams
 
 if TYPE_CHECKING:
     from trackmpc.terrain import Terrain
 
-__all__ = ["ContactForces", "DynamicPlant", "DynamicPlantConfig", "ShearDisplacement"]
+__all__ = [
+    "ContactForces",
+    "DynamicPlant",
+    "DynamicPlantConfig",
+    "PlantKernel",
+    "ShearDisplacement",
+]
 
 
 class ShearDisplacement(str, Enum):
@@ -155,6 +162,13 @@ class ShearDisplacement(str, Enum):
 
     INTEGRATED = "integrated"  # time integral of the slip velocity along the path (Wong Ch. 7)
     LOCAL = "local"  # |v_j| * contact time
+
+
+class PlantKernel(str, Enum):
+    """Which implementation of the sub-step loop runs (the same equations)."""
+
+    NUMPY = "numpy"  # trackmpc.sim.track_contact: the reference, and every recorded result
+    COMPILED = "compiled"  # trackmpc.sim.track_contact_compiled: one C call per terrain read
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -188,6 +202,12 @@ class DynamicPlantConfig(Validated):
         Below this |omega| the reported ICR geometry is NaN (rad/s), > 0.
     gravity_mps2 : float
         Gravitational acceleration (m/s^2), > 0.
+    kernel : PlantKernel or str
+        ``numpy`` (default: the reference implementation, with which every recorded result and
+        golden log was made) or ``compiled`` (the same equations as one JIT-compiled CasADi call
+        per terrain read, :mod:`trackmpc.sim.track_contact_compiled`: 2-3x faster world; agrees
+        with ``numpy`` to rounding, so a seeded run is reproducible with either kernel but the
+        two differ in the last digits).
     """
 
     substep_s: float = param(0.002, Real(0.0, 0.002, low_open=True))  # >= 500 Hz
@@ -205,6 +225,7 @@ class DynamicPlantConfig(Validated):
     attitude_update_s: float = param(0.02, POSITIVE)
     icr_min_yaw_rate_radps: float = param(1e-3, POSITIVE)
     gravity_mps2: float = param(GRAVITY_MPS2, POSITIVE)
+    kernel: PlantKernel = param(PlantKernel.NUMPY, Choice(PlantKernel))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -301,6 +322,8 @@ class DynamicPlant:
         length = float(vehicle.contact_length_m)
         self._x = length * (0.5 - (np.arange(n) + 0.5) / n)  # element centres, front first
         self._contact, self._path, self._advance, self._soil_at = make_kernels(self)
+        if config.kernel is PlantKernel.COMPILED:
+            self._advance = make_compiled_advance(self)
 
     # ------------------------------------------------------------------ public interface
 
