@@ -24,6 +24,9 @@ TINY = {
     "variants": ["conventional", "improved"],
     "seeds": {"count": 2, "base": 7},
     "duration_s": 6,
+    # a step that overruns its deadline on a loaded machine takes the fallback and changes the
+    # run; the equality tests below compare the deterministic part
+    "overrides": {"controller": {"deadline_s": 5.0}},
 }
 
 
@@ -83,7 +86,7 @@ def test_expansion_order_ids_and_overrides(tiny_spec):
     assert t.overrides == {
         "duration_s": 6.0,
         "payload": {"mass_kg": 50},
-        "controller": {"variant": "improved"},
+        "controller": {"deadline_s": 5.0, "variant": "improved"},
         "seed": t.seed,
     }
     # the expansion is a pure function of the spec
@@ -221,7 +224,7 @@ def test_in_process_run_table(reference_run, tiny_spec):
     from trackmpc.sim.simulate import simulate
 
     row = df.iloc[5]
-    sc = load_scenario("field-50kg", {"payload": {"mass_kg": 50}})
+    sc = load_scenario("field-50kg", {"payload": {"mass_kg": 50}, **TINY["overrides"]})
     log = simulate(sc, variant="improved", seed=int(row["seed"]), duration_s=6)
     m = compute_metrics(log, build(sc).reference).to_dict()
     assert row["tracking_cm_mean"] == m["tracking_cm"]["mean"]

@@ -118,7 +118,8 @@ def _one_error_line(capsys, *words):
     return err
 
 
-def test_compare_names_its_baseline_and_takes_another(capsys):
+def test_compare_names_its_baseline_and_takes_another(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")  # wide step-time numbers must not wrap the header
     argv = [
         "compare",
         "figure-eight-nominal",
