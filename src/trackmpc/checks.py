@@ -27,20 +27,23 @@ and the fuzz sequences are replayed), ``reset`` does not raise, and ``name`` is 
 A factory (or a registered name) is built with a deterministic clock that advances one
 microsecond per reading, so deadline accounting cannot make the determinism check depend on the
 machine's load; a ready controller keeps its own clock.
+
+This module builds the controller, runs the cases and judges them; the fault cases are made in
+:mod:`trackmpc.checks_cases`, the report types (:class:`CheckReport`, :class:`Violation`,
+:class:`ViolationKind`) are defined in :mod:`trackmpc.checks_report` and importable from here.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field, replace
-from enum import Enum
 from typing import Any
 
 import numpy as np
 
+from trackmpc.checks_cases import _AFTER, _BEFORE, _DURING, _fault_cases, _fuzz
+from trackmpc.checks_report import CheckReport, Violation, ViolationKind
 from trackmpc.errors import ControllerCheckError, InvalidParameterError
-from trackmpc.interfaces import Command, FixQuality, Measurement
+from trackmpc.interfaces import Command, Measurement
 from trackmpc.kinematics import ICR, Integrator, discrete_step, wrap_angle
 from trackmpc.limits import VIOLATION_TOL_MPS, InputLimits, command_violations
 from trackmpc.reference import Reference
@@ -48,93 +51,8 @@ from trackmpc.vehicle import VehicleParams
 
 __all__ = ["CheckReport", "Violation", "ViolationKind", "check_controller", "default_reference"]
 
-#: Float fields of a Measurement that the per-field cases corrupt.
-_FIELDS = (
-    "t_s",
-    "x_m",
-    "y_m",
-    "theta_rad",
-    "pitch_rad",
-    "roll_rad",
-    "v_sl_mps",
-    "v_sr_mps",
-    "z_m",
-    "position_sigma_m",
-)
-#: Steps of clean data before, of corrupt data in, and of clean data after a fault case.
-_BEFORE, _DURING, _AFTER = 5, 3, 6
 #: Extra nominal steps past the end of the reference (the end-of-path stop).
 _PAST_END_STEPS = 20
-
-
-class ViolationKind(str, Enum):
-    """What a controller did wrong."""
-
-    RAISED = "raised"  # step() raised
-    NOT_A_COMMAND = "not_a_command"  # step() returned something else
-    LIMITS = "limits"  # non-finite, above the amplitude limit or more than one increment
-    NONDETERMINISTIC = "nondeterministic"  # reset() + the same measurements, other commands
-    RESET_RAISED = "reset_raised"  # reset() raised
-    NAME = "name"  # name is not a non-empty str
-
-
-@dataclass(frozen=True)
-class Violation:
-    """One broken rule.
-
-    Attributes
-    ----------
-    case : str
-        The case it happened in (module docstring).
-    step : int
-        Step within the case (-1: the case as a whole).
-    kind : ViolationKind
-    detail : str
-    """
-
-    case: str
-    step: int
-    kind: ViolationKind
-    detail: str
-
-    def __str__(self) -> str:
-        where = f"step {self.step}" if self.step >= 0 else "case"
-        return f"[{self.case}, {where}] {self.kind.value}: {self.detail}"
-
-
-@dataclass(frozen=True)
-class CheckReport:
-    """Result of :func:`check_controller`.
-
-    Attributes
-    ----------
-    name : str
-        The controller's name (``repr`` of it if it has none).
-    cases : tuple of str
-        The cases run, in order.
-    steps : int
-        Controller steps run in total.
-    violations : tuple of Violation
-        Every violation found (empty: the controller passed).
-    """
-
-    name: str
-    cases: tuple[str, ...]
-    steps: int
-    violations: tuple[Violation, ...] = field(default_factory=tuple)
-
-    @property
-    def passed(self) -> bool:
-        """No violation."""
-        return not self.violations
-
-    def summary(self) -> str:
-        """One line, then one line per violation."""
-        head = (
-            f"controller {self.name!r}: {len(self.violations)} violation(s) in "
-            f"{len(self.cases)} cases, {self.steps} steps"
-        )
-        return "\n".join([head, *(f"  {v}" for v in self.violations)])
 
 
 class _TickClock:
@@ -238,74 +156,6 @@ def _nominal_run(
             u = np.clip(out.u, -limits.max_speed_mps, limits.max_speed_mps)
         pose = discrete_step(pose, u, icr, period, integrator=Integrator.RK4)
     return measurements, outputs
-
-
-def _with(m: Measurement, **changes: Any) -> Measurement:
-    return replace(m, **changes)
-
-
-def _fault_cases(nominal: list[Measurement]) -> Iterable[tuple[str, list[Any]]]:
-    """(case name, measurement sequence) of every fault case (module docstring)."""
-    n = _BEFORE + _DURING + _AFTER
-    base = nominal[:n]
-    fault = range(_BEFORE, _BEFORE + _DURING)
-
-    def corrupt(name: str, change: Callable[[int, Measurement], Any]) -> tuple[str, list[Any]]:
-        return name, [change(i, m) if i in fault else m for i, m in enumerate(base)]
-
-    for f in _FIELDS:
-        for label, value in (("nan", math.nan), ("inf", math.inf), ("-inf", -math.inf)):
-
-            def set_field(i: int, m: Measurement, f: str = f, v: float = value) -> Measurement:
-                return _with(m, **{f: v})
-
-            yield corrupt(f"{f}={label}", set_field)
-    yield corrupt("x_m=1e12", lambda i, m: _with(m, x_m=1e12, y_m=-1e12))
-    yield corrupt("x_m=1e308", lambda i, m: _with(m, x_m=1e308, y_m=1e308))
-    yield corrupt("theta_rad=1e6", lambda i, m: _with(m, theta_rad=1e6))
-    yield corrupt("attitude=3rad", lambda i, m: _with(m, pitch_rad=3.0, roll_rad=-3.0))
-    yield corrupt("encoders=1e9", lambda i, m: _with(m, v_sl_mps=1e9, v_sr_mps=-1e9))
-    yield corrupt(
-        "no_fix", lambda i, m: _with(m, x_m=math.nan, y_m=math.nan, fix_quality=FixQuality.NONE)
-    )
-    t_fault = base[_BEFORE].t_s
-    yield corrupt("t_repeated", lambda i, m: _with(m, t_s=t_fault))
-    yield corrupt("t_backwards", lambda i, m: _with(m, t_s=t_fault - (i - _BEFORE + 1)))
-    yield "t_jump", [_with(m, t_s=m.t_s + 1e6) if i >= _BEFORE else m for i, m in enumerate(base)]
-    yield (
-        "t_restart",
-        [_with(m, t_s=m.t_s - t_fault) if i >= _BEFORE else m for i, m in enumerate(base)],
-    )
-    for label, obj in (
-        ("None", None),
-        ("str", "measurement"),
-        ("dict", {"t_s": 0.0}),
-        ("object", object()),
-        ("float", 3.14),
-    ):
-
-        def replace_by(i: int, m: Measurement, o: object = obj) -> object:
-            return o
-
-        yield corrupt(f"not_a_measurement:{label}", replace_by)
-
-
-def _fuzz(nominal: list[Measurement], rng: np.random.Generator) -> list[Measurement]:
-    """The nominal sequence with each field, with probability 0.15, replaced by a bad value."""
-    bad = (math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0)
-    out = []
-    for m in nominal:
-        changes: dict[str, float] = {}
-        for f in _FIELDS:
-            if rng.random() < 0.15:
-                choice = int(rng.integers(len(bad) + 1))
-                changes[f] = (
-                    bad[choice]
-                    if choice < len(bad)
-                    else float(getattr(m, f)) + float(rng.normal(0.0, 10.0))
-                )
-        out.append(_with(m, **changes) if changes else m)
-    return out
 
 
 # -- judging ---------------------------------------------------------------------------------
