@@ -6,9 +6,14 @@ module        what it holds
 ``inject``    controller-side fault injection: :class:`ControllerFault`,
               :class:`FaultInjectingController` (failing OCP, diverging estimator, non-finite
               fields)
-``study``     the fault study: :data:`FAULT_CASES`, :func:`run_fault_case`, :func:`run_fault_study`,
-              their evaluation against the fault-free run, :func:`fault_table_rows`,
+``cases``     the fault study's case catalogue: :class:`FaultCase`, :data:`FAULT_CASES`
+``evaluate``  a case's run against the fault-free run: :class:`FaultResult`,
+              :func:`command_violations`, :data:`TRACKING_STATUSES`
+``report``    the fault study's table and figure: :func:`fault_table_rows`,
               :func:`fault_table_markdown`, :func:`plot_fault_study`
+``study``     the fault study's runs: :func:`run_closed_loop`, :func:`run_fault_case`,
+              :func:`run_fault_study`; the public names of ``cases``, ``evaluate`` and ``report``
+              are importable from it too
 ``campaign``  the fault campaign: every case x scenario x payload x seed through a campaign spec
               (:func:`run_fault_campaign`, :func:`summarise`, :func:`write_fault_campaign`)
 ``figure``    the fault-campaign figure (:func:`~trackmpc.reliability.figure.plot_fault_campaign`)

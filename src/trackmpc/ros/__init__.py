@@ -1,7 +1,10 @@
 """ROS 2 integration (optional extra ``ros``): the node, the simulator node and their parts.
 
 * :mod:`trackmpc.ros.node` -- :class:`~trackmpc.ros.node.TrackingNode`, the lifecycle node
-  (``trackmpc ros-node``) that runs any registered controller at 10 Hz;
+  (``trackmpc ros-node``) that runs any registered controller at 10 Hz; its parts
+  :mod:`trackmpc.ros.node_state`, :mod:`trackmpc.ros.node_inputs`,
+  :mod:`trackmpc.ros.node_outputs` -- the runtime state, the subscriptions, the publishers,
+  diagnostics and MCAP log;
 * :mod:`trackmpc.ros.sim_node` -- :class:`~trackmpc.ros.sim_node.SimulatorNode`
   (``trackmpc ros-sim``): a scenario's plant, sensors and actuators behind the same topics;
 * :mod:`trackmpc.ros.params` -- both nodes' parameters (declared with descriptions and ranges);
@@ -11,10 +14,10 @@
   rclpy messages and QoS;
 * :mod:`trackmpc.ros.env` -- the process environment that keeps DDS traffic on this machine.
 
-Only the modules that talk to ROS (``node``, ``sim_node``, ``messages``) import ``rclpy``; this
-package and the others import without it.  Everything here that starts a ROS 2 node keeps DDS
-traffic on this machine by default: see :func:`trackmpc.ros.env.ros_environment`.  The user
-guide is ``docs/ros.md``.
+Only the modules that talk to ROS (``node`` and its ``node_*`` parts, ``sim_node``,
+``messages``) import ``rclpy``; this package and the others import without it.  Everything here
+that starts a ROS 2 node keeps DDS traffic on this machine by default: see
+:func:`trackmpc.ros.env.ros_environment`.  The user guide is ``docs/ros.md``.
 """
 
 from trackmpc.ros.env import (
