@@ -1,4 +1,5 @@
-"""``trackmpc tune | sets``."""
+"""``trackmpc tune`` (the scenario sets' command, ``trackmpc sets``, is in
+:mod:`trackmpc.cli.sets`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, check_variants, fmt, get_console, progress
+from trackmpc.cli.sets import _sets_table
+from trackmpc.cli.sets import cmd_sets as cmd_sets  # importable here
 
 __all__ = ["register"]
 
@@ -46,61 +49,6 @@ def _objective(args: argparse.Namespace) -> Any:
         deadline_penalty=args.deadline_penalty,
         failure_score=args.failure_score,
     )
-
-
-def _sets_table(title: str = "scenario sets") -> Any:
-    from rich.table import Table
-
-    from trackmpc.tune import builtin_sets, load_set
-
-    table = Table(title=title)
-    for col in ("set", "role", "entries", "seeds", "description"):
-        table.add_column(col)
-    for name, desc in builtin_sets().items():
-        s = load_set(name)
-        seeds = sorted({s.seeds_of(e).count for e in s.entries})
-        table.add_row(name, s.role.value, str(len(s.entries)), "/".join(map(str, seeds)), desc)
-    return table
-
-
-def _entries_table(name: str) -> Any:
-    from rich import box
-    from rich.table import Table
-
-    from trackmpc.tune import load_set
-
-    s = load_set(name)
-    counts = sorted({s.seeds_of(e).count for e in s.entries})
-    table = Table(
-        title=f"set {s.name}: role {s.role.value}, "
-        f"{'/'.join(map(str, counts))} seeds per entry, digest {s.digest}",
-        box=box.SIMPLE_HEAD,
-        pad_edge=False,
-        padding=(0, 1),
-    )
-    weighted = any(e.weight != 1.0 for e in s.entries)
-    for col in ("entry", "scenario", "shape", "kg", "soil") + (("weight",) if weighted else ()):
-        table.add_column(
-            col, justify="right" if col in ("kg", "weight") else "left", overflow="fold"
-        )
-    for e in s.entries:
-        info = e.info()
-        soil = info.soil if info.plant == "dynamic" else f"({info.plant} plant)"
-        table.add_row(
-            e.name,
-            e.scenario,
-            info.shape,
-            f"{info.payload_kg:g}",
-            soil,
-            *([f"{e.weight:g}"] if weighted else []),
-        )
-    return table
-
-
-def cmd_sets(args: argparse.Namespace) -> int:
-    console = get_console(stderr=False)
-    console.print(_entries_table(args.name) if args.name else _sets_table())
-    return 0
 
 
 def _quiet_optuna(verbose: bool) -> None:
@@ -496,6 +444,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     c.add_argument("--quiet", action="store_true", help="no progress bar")
     c.set_defaults(func=cmd_tune)
-    c = sub.add_parser("sets", help="list the scenario sets, or the entries of one")
-    c.add_argument("name", metavar="SET", nargs="?", help="a set's name or YAML path")
-    c.set_defaults(func=cmd_sets)

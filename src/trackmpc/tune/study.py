@@ -19,29 +19,45 @@ dimension), so the result is never worse on the tune set than the defaults.
 Honesty.  A study records what it was made on (controller, set and its digest, seeds,
 objective, reference, search space, duration, version); resuming with any of them changed is
 refused.  A set whose role is ``test`` is refused: it is never used for a choice.
+
+The parts: :mod:`~trackmpc.tune.settings` (:class:`StudySettings`),
+:mod:`~trackmpc.tune.storage` (the Optuna storage, sampler, pruner and the recorded settings) and
+:mod:`~trackmpc.tune.trials` (the runs of a trial and :class:`TrialReport`); every name of
+``__all__`` is importable from here.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import time
-import warnings
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from trackmpc.errors import TuneError
 from trackmpc.registry import ControllerChoice, resolve
-from trackmpc.tune.batch import run_batch, set_batch
 from trackmpc.tune.objective import DEFAULT_OBJECTIVE, Objective, parse_objective
 from trackmpc.tune.preset import plain
-from trackmpc.tune.sets import ScenarioSet, SetEntry, SetRole, load_set
+from trackmpc.tune.sets import ScenarioSet, SetRole, load_set
+from trackmpc.tune.settings import StudySettings
 from trackmpc.tune.space import SearchSpace, default_space, load_space
+from trackmpc.tune.storage import (
+    _existing_trials,
+    _optuna,
+    _pruner,
+    _record,
+    _sampler,
+    _sqlite_folder,
+)
+from trackmpc.tune.trials import (
+    TrialReport,
+    _backend,
+    _reporter,
+    _rows_by_entry,
+    _scales,
+    _trial_function,
+)
 
 __all__ = [
     "StudySettings",
@@ -55,91 +71,6 @@ __all__ = [
 ]
 
 _LOG = logging.getLogger(__name__)
-
-#: Study attributes that must match when a study is resumed.
-_RECORDED = (
-    "controller",
-    "set",
-    "set_digest",
-    "seeds",
-    "objective",
-    "space",
-    "duration_s",
-    "deadline_s",
-)
-
-
-@dataclass(frozen=True, kw_only=True)
-class StudySettings:
-    """How a study searches and runs (the arguments of :func:`tune` besides what it tunes).
-
-    Attributes
-    ----------
-    trials : int
-        Trials to add in this call (>= 0; 0 only rewrites the outputs).
-    seeds : int or None
-        Seeds per entry (the first K each entry declares; None: all).
-    seed : int
-        Entropy of the sampler (module docstring).
-    startup_trials : int
-        Trials sampled at random before TPE models the results.
-    prune : bool
-        Stop hopeless trials early (MedianPruner over the entries done).
-    default_trial : bool
-        The first trial of a new study is the controller's default parameters.
-    duration_s : float or None
-        Shorter runs than the scenarios' (development; recorded with the study).
-    deadline_s : float or None
-        The controllers' step deadline instead of the scenarios' (recorded with the study).  A
-        deadline the solver meets on a loaded machine only sometimes makes results depend on
-        the load (a missed deadline changes the command); a generous one (1 s) keeps them exact.
-    backend, workers, scheduler
-        Where the runs execute (:func:`trackmpc.campaign.execute`).
-    """
-
-    trials: int = 20
-    seeds: int | None = None
-    seed: int = 0
-    startup_trials: int = 10
-    prune: bool = True
-    default_trial: bool = True
-    duration_s: float | None = None
-    deadline_s: float | None = None
-    backend: str = "local"
-    workers: int = 1
-    scheduler: Any = None
-
-    def __post_init__(self) -> None:
-        for name, low in (("trials", 0), ("seed", 0), ("startup_trials", 1), ("workers", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise TuneError(
-                    f"StudySettings.{name} = {value!r} is not allowed: it must be an "
-                    f"integer >= {low}"
-                )
-        for name in ("duration_s", "deadline_s"):
-            value = getattr(self, name)
-            if value is not None and not (
-                isinstance(value, (int, float)) and math.isfinite(value) and value > 0
-            ):
-                raise TuneError(
-                    f"StudySettings.{name} = {value!r} is not allowed: it must be a "
-                    "number of seconds > 0"
-                )
-
-
-@dataclass(frozen=True)
-class TrialReport:
-    """What :func:`tune` tells its ``on_trial`` callback after every trial."""
-
-    number: int
-    state: str  # COMPLETE | PRUNED | FAIL
-    value: float | None  # the objective (PRUNED: the last reported one)
-    best_number: int | None
-    best_value: float | None
-    entries_done: int
-    entries: int
-    wall_s: float
 
 
 @dataclass(frozen=True)
@@ -169,14 +100,6 @@ class Validation:
     entry_scores: dict[str, float]
     rows: dict[str, list[dict[str, Any]]]
     reference_rows: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
-
-
-def _optuna() -> Any:
-    try:
-        import optuna
-    except ImportError:
-        raise TuneError("trackmpc tune needs Optuna: pip install 'trackmpc[tune]'") from None
-    return optuna
 
 
 def _as_set(scenario_set: ScenarioSet | str | Path) -> ScenarioSet:
@@ -210,112 +133,6 @@ def space_for(
 def reference_level(objective: Objective) -> float:
     """The objective value of the reference controller (the sum of the term weights)."""
     return math.fsum(t.weight for t in objective.terms) if objective.reference else math.nan
-
-
-@contextmanager
-def _backend(settings: StudySettings) -> Iterator[Any]:
-    """The scheduler argument of every batch: one Dask client held for the whole study."""
-    if settings.backend != "dask":
-        yield settings.scheduler
-        return
-    from trackmpc.campaign import dask_client
-
-    with dask_client(settings.workers, settings.scheduler) as client:
-        yield client
-
-
-def _rows_by_entry(
-    scenario_set: ScenarioSet,
-    controller: str,
-    params: Mapping[str, Any] | None,
-    settings: StudySettings,
-    scheduler: Any,
-    on_run: Callable[[int, int], None] | None = None,
-) -> dict[str, list[dict[str, Any]]]:
-    batch = set_batch(
-        scenario_set,
-        controller,
-        params,
-        seeds=settings.seeds,
-        duration_s=settings.duration_s,
-        deadline_s=settings.deadline_s,
-    )
-    rows = run_batch(
-        batch,
-        backend=settings.backend,
-        workers=settings.workers,
-        scheduler=scheduler,
-        run_done=on_run,
-    )
-    return {e.name: r for e, r in zip(scenario_set.entries, rows)}
-
-
-def _scales(
-    objective: Objective,
-    scenario_set: ScenarioSet,
-    settings: StudySettings,
-    scheduler: Any,
-    on_run: Callable[[int, int], None] | None = None,
-) -> tuple[dict[str, dict[str, float]], dict[str, list[dict[str, Any]]]]:
-    """Per-entry normalisers from the reference's runs (and those rows)."""
-    if objective.reference is None:
-        return {e.name: objective.scales([], e.name) for e in scenario_set.entries}, {}
-    rows = _rows_by_entry(scenario_set, objective.reference, None, settings, scheduler, on_run)
-    return {name: objective.scales(r, name) for name, r in rows.items()}, rows
-
-
-def _sampler(optuna: Any, settings: StudySettings, n_existing: int) -> Any:
-    seed = int(
-        np.random.SeedSequence(settings.seed, spawn_key=(n_existing,)).generate_state(1, np.uint32)[
-            0
-        ]
-    )
-    with warnings.catch_warnings():  # multivariate TPE is marked experimental
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.TPESampler(
-            seed=seed, multivariate=True, n_startup_trials=settings.startup_trials
-        )
-
-
-def _pruner(optuna: Any, settings: StudySettings) -> Any:
-    if not settings.prune:
-        return optuna.pruners.NopPruner()
-    return optuna.pruners.MedianPruner(
-        n_startup_trials=min(5, settings.startup_trials), n_warmup_steps=1
-    )
-
-
-def _sqlite_folder(storage: str) -> None:
-    """Create the folder of a SQLite storage file (SQLite creates the file, not its folder)."""
-    prefix = "sqlite:///"
-    if (
-        isinstance(storage, str)
-        and storage.startswith(prefix)
-        and storage[len(prefix) :] not in ("", ":memory:")
-    ):
-        Path(storage[len(prefix) :]).parent.mkdir(parents=True, exist_ok=True)
-
-
-def _existing_trials(optuna: Any, storage: str, name: str) -> int | None:
-    for summary in optuna.study.get_all_study_summaries(storage):
-        if summary.study_name == name:
-            return int(summary.n_trials)
-    return None
-
-
-def _record(study: Any, recorded: Mapping[str, Any]) -> None:
-    """Record the study's settings, or refuse to resume it with other ones."""
-    old = study.user_attrs.get("settings")
-    if old is None:
-        study.set_user_attr("settings", dict(recorded))
-        return
-    changed = [k for k in _RECORDED if old.get(k) != recorded.get(k)]
-    if changed:
-        what = "; ".join(f"{k}: study {old.get(k)!r}, now {recorded.get(k)!r}" for k in changed)
-        raise TuneError(
-            f"study {study.study_name!r} was made with other settings ({what}); its "
-            "trials would not be comparable: give another --study-name or storage"
-        )
 
 
 def tune(
@@ -458,106 +275,6 @@ def _optimise(
         study.optimize(
             evaluate, n_trials=settings.trials, callbacks=callbacks, gc_after_trial=False
         )
-
-
-def _trial_function(
-    controller: str,
-    sset: ScenarioSet,
-    obj: Objective,
-    sp: SearchSpace,
-    scales: Mapping[str, Mapping[str, float]],
-    settings: StudySettings,
-    scheduler: Any,
-    on_run: Callable[[int, int], None] | None,
-) -> Callable[[Any], float]:
-    optuna = _optuna()
-    weights = [e.weight for e in sset.entries]
-
-    def evaluate(trial: Any) -> float:
-        start = time.perf_counter()
-        params = sp.params(sp.suggest(trial))
-        trial.set_user_attr("params", plain(params))
-        scores: list[float] = []
-        means: dict[str, dict[str, float]] = {}
-        failed = violations = 0
-
-        def entry_done(index: int, entry: SetEntry, rows: list[dict[str, Any]]) -> None:
-            nonlocal failed, violations
-            scores.append(obj.entry_score(rows, scales[entry.name]))
-            means[entry.name] = obj.means(rows)
-            failed += sum(
-                r.get("status") != "ok" or r.get("end_reason") != "completed" for r in rows
-            )
-            violations += sum(int(r.get("constraint_violations") or 0) > 0 for r in rows)
-            _trial_attrs(trial, sset, scores, means, failed, violations, start)
-            trial.report(obj.combine(scores, weights[: len(scores)]), index)
-            if index + 1 < len(sset.entries) and trial.should_prune():
-                raise optuna.TrialPruned(
-                    f"pruned after entry {index + 1} of {len(sset.entries)} ({entry.name})"
-                )
-
-        batch = set_batch(
-            sset,
-            controller,
-            params,
-            seeds=settings.seeds,
-            duration_s=settings.duration_s,
-            deadline_s=settings.deadline_s,
-        )
-        run_batch(
-            batch,
-            backend=settings.backend,
-            workers=settings.workers,
-            scheduler=scheduler,
-            entry_done=entry_done,
-            run_done=on_run,
-        )
-        return obj.combine(scores, weights)
-
-    return evaluate
-
-
-def _trial_attrs(
-    trial: Any,
-    sset: ScenarioSet,
-    scores: list[float],
-    means: Mapping[str, Mapping[str, float]],
-    failed: int,
-    violations: int,
-    start: float,
-) -> None:
-    trial.set_user_attr("entry_scores", {e.name: s for e, s in zip(sset.entries, scores)})
-    trial.set_user_attr("entry_means", plain(dict(means)))
-    trial.set_user_attr("failed_runs", int(failed))
-    trial.set_user_attr("violating_runs", int(violations))
-    trial.set_user_attr("wall_s", time.perf_counter() - start)
-
-
-def _reporter(
-    sset: ScenarioSet, on_trial: Callable[[TrialReport], None]
-) -> Callable[[Any, Any], None]:
-    def callback(study: Any, trial: Any) -> None:
-        try:
-            best = study.best_trial
-        except ValueError:  # no complete trial yet
-            best = None
-        value = trial.value
-        if value is None and trial.intermediate_values:
-            value = trial.intermediate_values[max(trial.intermediate_values)]
-        on_trial(
-            TrialReport(
-                number=trial.number,
-                state=trial.state.name,
-                value=value,
-                best_number=None if best is None else best.number,
-                best_value=None if best is None else best.value,
-                entries_done=len(trial.user_attrs.get("entry_scores", {})),
-                entries=len(sset.entries),
-                wall_s=float(trial.user_attrs.get("wall_s", math.nan)),
-            )
-        )
-
-    return callback
 
 
 def validate(

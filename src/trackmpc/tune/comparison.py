@@ -1,0 +1,160 @@
+"""The result of a comparison of controllers on a set (:class:`SetComparison`, made by
+:func:`~trackmpc.tune.compare.compare_on_set`) and the paired rule that decides who wins.
+
+A controller *wins* an entry against another on an indicator when its mean is lower and the
+paired differences favour it in mean *and* median with a two-sided Wilcoxon ``p < alpha``
+(default 0.01; at least 6 seeds, and 8 are needed to reach 0.01), and every run of it completed
+(stopping early must not look like a smaller error).  An entry that no controller follows -- every
+run of every controller failed or stopped before the end -- is reported as such and left out of
+the verdict (``followable``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from trackmpc.campaign.stats import paired_wilcoxon
+from trackmpc.registry import ControllerChoice
+from trackmpc.tune.sets import ScenarioSet
+
+__all__ = ["INDICATORS", "VERDICT_INDICATORS", "SetComparison"]
+
+#: Indicators of the comparison (RunMetrics columns): the paper's two, then the controller's.
+INDICATORS: tuple[str, ...] = (
+    "lateral_cm_mean",
+    "heading_rad_mean",
+    "lateral_cm_max",
+    "step_ms_median",
+    "step_ms_p99",
+)
+#: The indicators a win is decided on.
+VERDICT_INDICATORS: tuple[str, ...] = ("lateral_cm_mean", "heading_rad_mean")
+
+
+@dataclass(frozen=True)
+class SetComparison:
+    """Result of :func:`compare_on_set`.
+
+    Attributes
+    ----------
+    scenario_set : ScenarioSet
+    labels : tuple of str
+        The controllers' labels, the one under test first.
+    choices : tuple of ControllerChoice
+    runs : DataFrame
+        One row per run: the campaign's result columns plus ``entry`` and ``variant`` (the
+        label).
+    summary : DataFrame
+        :func:`~trackmpc.campaign.summarise` by entry, baseline = the first label.
+    alpha : float
+        Significance level of a win.
+    """
+
+    scenario_set: ScenarioSet
+    labels: tuple[str, ...]
+    choices: tuple[ControllerChoice, ...]
+    runs: pd.DataFrame
+    summary: pd.DataFrame
+    alpha: float = 0.01
+
+    def followable(self, entry: str) -> bool:
+        """Some controller completed some run of ``entry``."""
+        runs = self.runs[self.runs["entry"] == entry]
+        return bool(((runs["status"] == "ok") & (runs["end_reason"] == "completed")).any())
+
+    def incidents(self) -> pd.DataFrame:
+        """Per controller: runs, failed or incomplete runs, runs with a limit violation,
+        deadline misses (sums over the set)."""
+        r = self.runs
+        done = (r["status"] == "ok") & (r["end_reason"] == "completed")
+        frame = pd.DataFrame(
+            {
+                "variant": r["variant"],
+                "runs": 1,
+                "not_completed": (~done).astype(int),
+                "violating_runs": (
+                    pd.to_numeric(r["constraint_violations"], errors="coerce").fillna(0) > 0
+                ).astype(int),
+                "deadline_misses": pd.to_numeric(r["deadline_misses"], errors="coerce").fillna(0),
+            }
+        )
+        out = frame.groupby("variant", sort=False).sum().reindex(list(self.labels))
+        return out.reset_index()
+
+    def _paired(self, indicator: str, entry: str, other: str) -> np.ndarray | None:
+        """``other - first`` over the seeds both completed; None when a run of the first did
+        not complete (stopping early must not look like a smaller error)."""
+        first = self.labels[0]
+        r = self.runs[self.runs["entry"] == entry]
+        done = (r["status"] == "ok") & (r["end_reason"] == "completed")
+        mine, theirs = r[r["variant"] == first], r[r["variant"] == other]
+        if mine.empty or not bool(done.loc[mine.index].all()):
+            return None
+        a = pd.Series(
+            pd.to_numeric(mine[indicator], errors="coerce").to_numpy(),
+            index=mine["seed_index"].to_numpy(),
+        )
+        ok_theirs = theirs[done.loc[theirs.index]]
+        b = pd.Series(
+            pd.to_numeric(ok_theirs[indicator], errors="coerce").to_numpy(),
+            index=ok_theirs["seed_index"].to_numpy(),
+        )
+        common = [
+            i for i in a.index if i in b.index and math.isfinite(a[i]) and math.isfinite(b[i])
+        ]
+        return b.loc[common].to_numpy() - a.loc[common].to_numpy()
+
+    def outcome(self, indicator: str, entry: str, other: str) -> str:
+        """``"better"`` / ``"worse"`` when the paired differences favour / disfavour the first
+        controller in mean and median with a two-sided Wilcoxon ``p < alpha`` (the campaign's
+        test: none below 6 pairs), else ``"tie"``; ``"better"`` also needs every run of the
+        first completed."""
+        d = self._paired(indicator, entry, other)
+        if d is None or d.size == 0:
+            return "tie"
+        p, _ = paired_wilcoxon(d)
+        if not (math.isfinite(p) and p < self.alpha):
+            return "tie"
+        mean, median = float(np.mean(d)), float(np.median(d))
+        if mean > 0 and median > 0:
+            return "better"
+        return "worse" if mean < 0 and median < 0 else "tie"
+
+    def wins(self, indicator: str, entry: str, other: str) -> bool:
+        """The first controller beats ``other`` on ``entry`` (:meth:`outcome` is "better")."""
+        return self.outcome(indicator, entry, other) == "better"
+
+    def verdict(self) -> pd.DataFrame:
+        """Per entry: followable, and for each verdict indicator whether the first controller
+        beats every other one (module docstring), and the best other controller's label."""
+        first = self.labels[0]
+        rows = []
+        for entry in self.scenario_set.entries:
+            row: dict[str, Any] = {"entry": entry.name, "followable": self.followable(entry.name)}
+            for ind in VERDICT_INDICATORS:
+                others = list(self.labels[1:])
+                best = min(others, key=lambda o: self._mean(entry.name, o, ind), default=None)
+                row[f"{ind}_best_other"] = best
+                row[f"{ind}_wins_all"] = (
+                    bool(others)
+                    and row["followable"]
+                    and all(self.wins(ind, entry.name, o) for o in others)
+                )
+                row[f"{ind}_{first}"] = self._mean(entry.name, first, ind)
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def _row(self, entry: str, variant: str, indicator: str) -> pd.Series | None:
+        s = self.summary
+        hit = s[(s["entry"] == entry) & (s["variant"] == variant) & (s["indicator"] == indicator)]
+        return None if hit.empty else hit.iloc[0]
+
+    def _mean(self, entry: str, variant: str, indicator: str) -> float:
+        row = self._row(entry, variant, indicator)
+        value = math.nan if row is None else float(row["mean"])
+        return value if math.isfinite(value) else math.inf
