@@ -64,8 +64,10 @@ def test_builtin_campaigns_load():
         "improved-paper-lm",
         "improved-plus",
         "feedforward-only",
+        "adaptive",
     }
-    assert paper.seeds.count == 20 and paper.n_runs == 3 * 2 * 5 * 20 == len(cmp.expand(paper))
+    assert paper.overrides == {"plant": {"kernel": "compiled"}}
+    assert paper.seeds.count == 20 and paper.n_runs == 3 * 2 * 6 * 20 == len(cmp.expand(paper))
     smoke = cmp.load_campaign("smoke")
     assert smoke.n_runs == 8 and smoke.duration_s == 8
 

@@ -306,7 +306,7 @@ def test_every_option_has_help_and_variant_lists_the_controllers():
 def test_campaigns_lists_the_builtin_campaigns(capsys):
     assert main(["campaigns"]) == 0
     text = capsys.readouterr().out
-    assert "paper-question" in text and "smoke" in text and "600" in text
+    assert "paper-question" in text and "smoke" in text and "720" in text
 
 
 def test_simulate_and_compare_plot_next_to_the_logs(tmp_path, capsys):
