@@ -27,7 +27,7 @@ import numpy as np
 if TYPE_CHECKING:
     from trackmpc.sim.plant_dynamic import DynamicPlant
 
-__all__ = ["make_kernels"]
+__all__ = ["implicit_velocity_update", "make_kernels", "pose_update"]
 
 #: Largest centre-of-pressure offset allowed in the triangular distribution (fraction of L).
 MAX_ECCENTRICITY = 0.45
@@ -55,6 +55,71 @@ def world_velocity(
         ct * cb * v_x + (ct * sb * sg - st * cg) * v_y,
         st * cb * v_x + (st * sb * sg + ct * cg) * v_y,
     )
+
+
+def implicit_velocity_update(
+    u: Any,
+    w: Any,
+    om: Any,
+    forces: tuple,
+    vs_l: Any,
+    vs_r: Any,
+    gx: Any,
+    gy: Any,
+    h: Any,
+    body: tuple,
+) -> tuple[Any, Any, Any]:
+    """One linearly implicit velocity update (plant_dynamic's docstring, "Integration").
+
+    ``forces = (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr)``: the contact conductance sums of the
+    two tracks, their first and second moments about the CoG and the rolling-resistance
+    conductances, frozen over the sub-step; ``body = (m, delta m, J_z, y_l, y_r)``.  The 3x3
+    system in (u, w, omega) is solved by elimination.  Plain arithmetic, so the same code
+    serves Python floats (the NumPy kernel) and CasADi expressions (the compiled one).
+    """
+    s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr = forces
+    m, dm, j_z, y_l, y_r = body
+    tl = s_l + g_rl
+    tr = s_r + g_rr
+    a11 = dm + h * (tl + tr)
+    a22 = m + h * (s_l + s_r)  # rolling resistance acts along x only
+    a13 = -h * (y_l * tl + y_r * tr)
+    a23 = h * sx_tot
+    a33 = j_z + h * (sx2_tot + y_l * y_l * tl + y_r * y_r * tr)
+    r1 = dm * u + h * (s_l * vs_l + s_r * vs_r + m * (om * w + gx))
+    r2 = m * w + h * m * (gy - om * u)
+    r3 = j_z * om - h * (y_l * s_l * vs_l + y_r * s_r * vs_r)
+    p1 = a13 / a11
+    p2 = a23 / a22
+    om = (r3 - p1 * r1 - p2 * r2) / (a33 - p1 * a13 - p2 * a23)
+    u = (r1 - a13 * om) / a11
+    w = (r2 - a23 * om) / a22
+    return u, w, om
+
+
+def pose_update(
+    x_m: Any,
+    y_m: Any,
+    th: Any,
+    u: Any,
+    w: Any,
+    om: Any,
+    attitude_cs: tuple,
+    c1: Any,
+    c2: Any,
+    h: Any,
+    cos: Callable,
+    sin: Callable,
+) -> tuple[Any, Any, Any]:
+    """Semi-implicit pose update with the new body velocity: :func:`world_velocity` of the
+    centre's velocity ``(u + omega c2, w - omega c1)`` with the attitude's ``(cos beta, sin beta,
+    cos gamma, sin gamma)`` kept; ``cos``/``sin`` of the kind (math or CasADi)."""
+    cb, sb, cg, sg = attitude_cs
+    ct, st = cos(th), sin(th)
+    v_x, v_y = u + om * c2, w - om * c1
+    x_m = x_m + h * (ct * cb * v_x + (ct * sb * sg - st * cg) * v_y)
+    y_m = y_m + h * (st * cb * v_x + (st * sb * sg + ct * cg) * v_y)
+    return x_m, y_m, th + h * om
 
 
 def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Callable]:
@@ -116,6 +181,7 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
     np_dot, np_array, np_abs, np_sqrt = np.dot, np.array, np.abs, np.sqrt
     np_expm1, np_divide, np_negative = np.expm1, np.divide, np.negative
     resting_pose = plant._resting_pose
+    body = (m, dm, j_z, y_l, y_r)
     soil_field = plant.soil_field
     het = soil_field is not None
     ik_scale = 1.0 if het else inv_k2  # heterogeneous: 1 / K_i^2 is applied per element
@@ -359,29 +425,14 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
             (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr, _nl, _nr, _sxl, _sxr, _vgl, _vgr) = contact(
                 u, w, om, gx, gy, weight, vs_l, vs_r, paths, False, elements
             )
-            tl = s_l + g_rl
-            tr = s_r + g_rr
-            a11 = dm + h * (tl + tr)
-            a22 = m + h * (s_l + s_r)  # rolling resistance acts along x only
-            a13 = -h * (y_l * tl + y_r * tr)
-            a23 = h * sx_tot
-            a33 = j_z + h * (sx2_tot + y_l * y_l * tl + y_r * y_r * tr)
-            r1 = dm * u + h * (s_l * vs_l + s_r * vs_r + m * (om * w + gx))
-            r2 = m * w + h * m * (gy - om * u)
-            r3 = j_z * om - h * (y_l * s_l * vs_l + y_r * s_r * vs_r)
-            p1 = a13 / a11
-            p2 = a23 / a22
-            om = (r3 - p1 * r1 - p2 * r2) / (a33 - p1 * a13 - p2 * a23)
-            u = (r1 - a13 * om) / a11
-            w = (r2 - a23 * om) / a22
+            u, w, om = implicit_velocity_update(
+                u, w, om, (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr), vs_l, vs_r, gx, gy, h, body
+            )
             torque_l -= s_l * (u - om * y_l - vs_l)  # shear thrust of each track
             torque_r -= s_r * (u - om * y_r - vs_r)
-            # world_velocity(th, beta, gam, v_x, v_y) with the attitude's cos/sin kept
-            ct, st = cos(th), sin(th)
-            v_x, v_y = u + om * c2, w - om * c1
-            x_m += h * (ct * cb * v_x + (ct * sb * sg - st * cg) * v_y)
-            y_m += h * (st * cb * v_x + (st * sb * sg + ct * cg) * v_y)
-            th += h * om
+            x_m, y_m, th = pose_update(
+                x_m, y_m, th, u, w, om, (cb, sb, cg, sg), c1, c2, h, cos, sin
+            )
             last = step_k == n_sub - 1
             if last or (step_k + 1) % n_att == 0:
                 z_new, beta, gam = resting_pose(x_m, y_m, th)

@@ -1,7 +1,10 @@
 """The dynamic plant's sub-step loop as one compiled CasADi function (``kernel: compiled``).
 
 The same equations as :mod:`trackmpc.sim.track_contact` (stated in the docstring of
-:mod:`trackmpc.sim.plant_dynamic`), written a second time as a CasADi SX graph so that a run of
+:mod:`trackmpc.sim.plant_dynamic`): the velocity and pose updates are that module's functions
+(``implicit_velocity_update``, ``pose_update``: plain arithmetic, on CasADi expressions here);
+the contact sums are
+written a second time, per element, as a CasADi SX graph so that a run of
 sub-steps between two terrain reads is a single call of C code instead of ~10 NumPy calls and
 ~150 Python float operations per sub-step.  The NumPy kernel stays the reference (and serves the
 diagnostics of :meth:`~trackmpc.sim.plant_dynamic.DynamicPlant.contact_forces`);
@@ -36,7 +39,11 @@ import casadi as ca
 import numpy as np
 
 from trackmpc.fastfn import FastFunction, JitMode, compile_function
-from trackmpc.sim.track_contact import MAX_ECCENTRICITY
+from trackmpc.sim.track_contact import (
+    MAX_ECCENTRICITY,
+    implicit_velocity_update,
+    pose_update,
+)
 
 if TYPE_CHECKING:
     from trackmpc.sim.plant_dynamic import DynamicPlant
@@ -83,29 +90,16 @@ def _substep(
     s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr = _contact(
         u, w, om, gx, gy, weight, vs_l, vs_r, k, el, integrated
     )
-    y_l, y_r, m, dm, j_z = k["y_l"], k["y_r"], k["m"], k["dm"], k["j_z"]
-    tl = s_l + g_rl
-    tr = s_r + g_rr
-    a11 = dm + h * (tl + tr)
-    a22 = m + h * (s_l + s_r)  # rolling resistance acts along x only
-    a13 = -h * (y_l * tl + y_r * tr)
-    a23 = h * sx_tot
-    a33 = j_z + h * (sx2_tot + y_l * y_l * tl + y_r * y_r * tr)
-    r1 = dm * u + h * (s_l * vs_l + s_r * vs_r + m * (om * w + gx))
-    r2 = m * w + h * m * (gy - om * u)
-    r3 = j_z * om - h * (y_l * s_l * vs_l + y_r * s_r * vs_r)
-    p1 = a13 / a11
-    p2 = a23 / a22
-    om = (r3 - p1 * r1 - p2 * r2) / (a33 - p1 * a13 - p2 * a23)
-    u = (r1 - a13 * om) / a11
-    w = (r2 - a23 * om) / a22
+    y_l, y_r = k["y_l"], k["y_r"]
+    body = (k["m"], k["dm"], k["j_z"], y_l, y_r)
+    u, w, om = implicit_velocity_update(
+        u, w, om, (s_l, s_r, sx_tot, sx2_tot, g_rl, g_rr), vs_l, vs_r, gx, gy, h, body
+    )
     torque_l = torque_l - s_l * (u - om * y_l - vs_l)  # shear thrust of each track
     torque_r = torque_r - s_r * (u - om * y_r - vs_r)
-    ct, st = ca.cos(th), ca.sin(th)
-    v_x, v_y = u + om * k["c2"], w - om * k["c1"]
-    x_m = x_m + h * (ct * cb * v_x + (ct * sb * sg - st * cg) * v_y)
-    y_m = y_m + h * (st * cb * v_x + (st * sb * sg + ct * cg) * v_y)
-    th = th + h * om
+    x_m, y_m, th = pose_update(
+        x_m, y_m, th, u, w, om, (cb, sb, cg, sg), k["c1"], k["c2"], h, ca.cos, ca.sin
+    )
     return [x_m, y_m, th, u, w, om, torque_l, torque_r]
 
 
