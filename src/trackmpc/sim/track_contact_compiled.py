@@ -3,10 +3,9 @@
 The same equations as :mod:`trackmpc.sim.track_contact` (stated in the docstring of
 :mod:`trackmpc.sim.plant_dynamic`): the velocity and pose updates are that module's functions
 (``implicit_velocity_update``, ``pose_update``: plain arithmetic, on CasADi expressions here);
-the contact sums are
-written a second time, per element, as a CasADi SX graph so that a run of
-sub-steps between two terrain reads is a single call of C code instead of ~10 NumPy calls and
-~150 Python float operations per sub-step.  The NumPy kernel stays the reference (and serves the
+the contact sums are written a second time, per element, as a CasADi SX graph, so that a run
+of sub-steps between two terrain reads is a single call of C code instead of ~10 NumPy calls
+and ~150 Python float operations per sub-step.  The NumPy kernel stays the reference (and serves the
 diagnostics of :meth:`~trackmpc.sim.plant_dynamic.DynamicPlant.contact_forces`);
 ``tests/sim/test_track_contact_compiled.py`` checks the two against each other.
 
