@@ -124,3 +124,21 @@ def test_kernel_is_rejected_for_the_kinematic_plant():
 def test_unknown_kernel_names_the_allowed_ones():
     with pytest.raises(Exception, match="numpy"):
         prepare("field-50kg", overrides={"plant": {"kernel": "fortran"}})
+
+
+def test_compiled_plants_in_threads_do_not_share_buffers():
+    """Each plant binds its own buffers (a Dask worker may step several plants in threads)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def drive(speeds):
+        _, plant = _pair(DynamicPlantConfig())
+        state = plant.initial_state(np.zeros(3))
+        for _ in range(40):
+            state = plant.step(state, np.array(speeds), 0.02).state
+        return state
+
+    cases = [(0.3, 0.5), (0.5, 0.2), (-0.2, 0.4), (0.4, 0.4)]
+    alone = [drive(c) for c in cases]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        together = list(pool.map(drive, cases))
+    assert together == alone

@@ -218,15 +218,17 @@ def _substep_function(n_elements: int, integrated: bool, jit: JitMode) -> ca.Fun
 
 
 @functools.lru_cache(maxsize=16)
-def _chunk_function(n_elements: int, n_steps: int, integrated: bool, jit: JitMode) -> FastFunction:
-    """``n_steps`` compiled sub-steps chained in one call (same inputs as the sub-step)."""
+def _chunk_function(n_elements: int, n_steps: int, integrated: bool, jit: JitMode) -> ca.Function:
+    """``n_steps`` compiled sub-steps chained in one call (same inputs as the sub-step); shared
+    by the plants of a process (each binds its own buffers: :class:`FastFunction` is not
+    thread-safe, and a Dask worker may run several plants in threads)."""
     substep = _substep_function(n_elements, integrated, jit)
     st, inp = ca.MX.sym("state", _N_STATE), ca.MX.sym("inputs", 5)
     con, elm = ca.MX.sym("constants", len(CONSTANTS)), ca.MX.sym("elements", 7 * n_elements)
     state = st
     for _ in range(n_steps):
         state = substep(state, inp, con, elm)
-    return FastFunction(ca.Function(f"plant_chunk_{n_steps}", [st, inp, con, elm], [state]))
+    return ca.Function(f"plant_chunk_{n_steps}", [st, inp, con, elm], [state])
 
 
 def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> Callable:
@@ -284,6 +286,7 @@ def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> C
     soil_at = plant._soil_at
     het = plant.soil_field is not None
     cache: list = [None, None]  # the soil read last converted, its element vector
+    chunks: dict[int, FastFunction] = {}  # this plant's buffers, by chunk length
 
     def elements_at(x_m: float, y_m: float, th: float) -> np.ndarray:
         if not het:
@@ -304,7 +307,9 @@ def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> C
         done = 0
         while done < n_sub:
             steps = min(n_att - done % n_att, n_sub - done)
-            fn = _chunk_function(n, steps, integrated, jit)
+            fn = chunks.get(steps)
+            if fn is None:
+                fn = chunks[steps] = FastFunction(_chunk_function(n, steps, integrated, jit))
             fn.set(0, state)
             fn.set(1, (beta, gam, vs_l, vs_r, h))
             fn.set(2, constants)
