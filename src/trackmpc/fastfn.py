@@ -174,6 +174,11 @@ class FastFunction:
         else:
             self._in[index][:] = arr.ravel()
 
+    def input_buffer(self, index: int) -> np.ndarray:
+        """The flat array bound to input ``index`` (column-major); writing into it sets the
+        input without :meth:`set`'s conversions (for per-step hot paths)."""
+        return self._in[index]
+
     def eval(self) -> None:
         """Evaluate with the current inputs; results land in the output buffers."""
         self._eval()

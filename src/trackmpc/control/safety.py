@@ -59,11 +59,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from trackmpc._validate import POSITIVE, POSITIVE_INT, Real, Validated, param
+from trackmpc.control.dead_reckoning import dead_reckon
 from trackmpc.control.fixes import Fix, FixHistory
 from trackmpc.interfaces import Measurement
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.kinematics import wrap_angle
 from trackmpc.limits import InputLimits, enforce
-from trackmpc.slip import SlipMap
 
 __all__ = [
     "ScreenConfig",
@@ -447,19 +447,6 @@ def _mean_speed(speeds: np.ndarray | None, last_command: np.ndarray | None) -> f
         if value is not None and _finite(*np.ravel(value)):
             return float(np.mean(value))
     return math.nan
-
-
-def dead_reckon(
-    pose: np.ndarray,
-    u: np.ndarray,
-    slip_map: SlipMap,
-    slip_k: np.ndarray,
-    attitude: np.ndarray,
-    dt_s: float,
-) -> np.ndarray:
-    """Predict the pose ``dt_s`` ahead with the slip-corrected model (RK4)."""
-    icr = slip_map.icr(slip_k, float(u[0]), float(u[1]))
-    return discrete_step(pose, u, icr, dt_s, float(attitude[0]), float(attitude[1]), Integrator.RK4)
 
 
 def rate_limit(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:

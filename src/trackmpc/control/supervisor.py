@@ -70,6 +70,7 @@ from typing import cast
 
 import numpy as np
 
+from trackmpc.control.dead_reckoning import DeadReckoner
 from trackmpc.control.describe import describe
 from trackmpc.control.estimate_guard import path_turning_ratio
 from trackmpc.control.estimation import build_estimator, estimator_sample, guarded_update
@@ -86,7 +87,6 @@ from trackmpc.control.reference_clock import ReferenceClock, check_drivable_forw
 from trackmpc.control.safety import (
     MeasurementScreen,
     ScreenResult,
-    dead_reckon,
     rate_limit,
     stop_command,
 )
@@ -194,6 +194,7 @@ class SupervisedController:
         self.slip_map = SlipMap(
             track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
         )
+        self._dead_reckon = DeadReckoner(self.slip_map)
         self._law: TrackingLaw = law  # type: ignore[assignment]
         self._period = float(period_s)
         if estimator is None and config.slip_estimation:
@@ -308,7 +309,7 @@ class SupervisedController:
         dt = prediction_dt(m, st.pose_t_s, self._period, cfg.screen.timestamp_jump_factor)
         predicted = None
         if st.pose is not None:
-            predicted = dead_reckon(st.pose, st.last_u, self.slip_map, self.slip_k, st.attitude, dt)
+            predicted = self._dead_reckon(st.pose, st.last_u, self.slip_k, st.attitude, dt)
         screen = self._screen.screen(
             m if isinstance(m, Measurement) else EMPTY_MEASUREMENT,
             predicted,
@@ -400,8 +401,8 @@ class SupervisedController:
     ) -> Command:
         st, cfg = self._state, self.config
         if cfg.delay_compensation_s > 0.0:
-            pose = dead_reckon(
-                pose, st.last_u, self.slip_map, self.slip_k, st.attitude, cfg.delay_compensation_s
+            pose = self._dead_reckon(
+                pose, st.last_u, self.slip_k, st.attitude, cfg.delay_compensation_s
             )
         situation = Situation(
             pose=pose,
