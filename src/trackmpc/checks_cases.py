@@ -16,23 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from trackmpc.interfaces import FixQuality, Measurement
+from trackmpc.interfaces import SENSOR_FIELDS, FixQuality, Measurement
 
 __all__: list[str] = []  # the internals of trackmpc.checks
 
 #: Float fields of a Measurement that the per-field cases corrupt.
-_FIELDS = (
-    "t_s",
-    "x_m",
-    "y_m",
-    "theta_rad",
-    "pitch_rad",
-    "roll_rad",
-    "v_sl_mps",
-    "v_sr_mps",
-    "z_m",
-    "position_sigma_m",
-)
+_FIELDS = (*SENSOR_FIELDS, "position_sigma_m")
 #: Steps of clean data before, of corrupt data in, and of clean data after a fault case.
 _BEFORE, _DURING, _AFTER = 5, 3, 6
 

@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Command", "Controller", "FixQuality", "Measurement", "Status"]
+__all__ = ["SENSOR_FIELDS", "Command", "Controller", "FixQuality", "Measurement", "Status"]
 
 
 class FixQuality(str, Enum):
@@ -80,6 +80,21 @@ class Measurement:
     def track_speeds(self) -> np.ndarray:
         """``[v_sl, v_sr]``, shape (2,)."""
         return np.array([self.v_sl_mps, self.v_sr_mps], dtype=float)
+
+
+#: The Measurement fields that carry a sensor value (not the receiver's quality report): what
+#: fault injection and the controller checks corrupt in turn.
+SENSOR_FIELDS = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "theta_rad",
+    "pitch_rad",
+    "roll_rad",
+    "v_sl_mps",
+    "v_sr_mps",
+    "z_m",
+)
 
 
 class Status(str, Enum):

@@ -22,7 +22,7 @@ from trackmpc._validate import FINITE, Choice, Real, Validated, param
 from trackmpc.control.controller import ControllerConfig, TrackingController
 from trackmpc.control.estimation import build_estimator
 from trackmpc.control.ocp import TrackingOcp
-from trackmpc.interfaces import Command, Measurement
+from trackmpc.interfaces import SENSOR_FIELDS, Command, Measurement
 from trackmpc.reference import Reference
 from trackmpc.slip import SlipEstimate, SlipMap, StopReason
 from trackmpc.vehicle import VehicleParams
@@ -35,17 +35,7 @@ __all__ = [
 ]
 
 #: Measurement fields corrupted in turn by the ``nonfinite_fields`` injection.
-MEASUREMENT_FIELDS = (
-    "t_s",
-    "x_m",
-    "y_m",
-    "theta_rad",
-    "pitch_rad",
-    "roll_rad",
-    "v_sl_mps",
-    "v_sr_mps",
-    "z_m",
-)
+MEASUREMENT_FIELDS = SENSOR_FIELDS
 _BAD_VALUES = (math.nan, math.inf, -math.inf)
 
 
