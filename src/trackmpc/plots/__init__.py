@@ -39,10 +39,11 @@ deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.metrics.devi
 Each controller variant has one colour in every figure (:func:`variant_color`; colour-blind-safe
 Okabe-Ito colours); the reference is always black dashed.
 
-Modules: ``common`` (colours, labels, files, shared drawing helpers), ``paper`` (Figs. 6-11),
-``runs`` (the figure of a user's runs), ``payload`` (the payload summary), ``campaign`` and
-``reliability`` (the figures of :mod:`trackmpc.campaign` and :mod:`trackmpc.reliability`, which
-import them only when drawing).
+Modules: ``common`` (colours, labels, files, shared drawing helpers), ``paper`` (the writers of
+Figs. 6-11), ``paper_reference`` (Fig. 6), ``paper_tracking`` (Figs. 7 and 9-11),
+``paper_commands`` (Fig. 8), ``runs`` (the figure of a user's runs), ``payload`` (the payload
+summary), ``campaign``, ``reliability`` and ``budget`` (the figures of :mod:`trackmpc.campaign`,
+:mod:`trackmpc.reliability` and :mod:`trackmpc.budget`, which import them only when drawing).
 Importing this package imports matplotlib.
 """
 
@@ -56,16 +57,10 @@ from trackmpc.plots.common import (
     variant_color,
     variant_label,
 )
-from trackmpc.plots.paper import (
-    commands_figure,
-    field_figure,
-    plot_commands,
-    plot_field,
-    plot_reference,
-    plot_tracking,
-    reference_figure,
-    tracking_figure,
-)
+from trackmpc.plots.paper import plot_commands, plot_field, plot_reference, plot_tracking
+from trackmpc.plots.paper_commands import commands_figure
+from trackmpc.plots.paper_reference import reference_figure
+from trackmpc.plots.paper_tracking import field_figure, tracking_figure
 from trackmpc.plots.payload import payload_summary_figure, plot_payload_summary
 from trackmpc.plots.reliability import plot_fault_study
 from trackmpc.plots.runs import plot_run, run_figure
