@@ -339,7 +339,9 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
     # diagnostics at least once a second with the controller's status, slip and ICR
     stamps = np.array(probed["predicted_stamps"])
     gaps = np.flatnonzero(np.diff(stamps) > period_s + 1e-6)
-    assert len(stamps) > 100 and len(gaps) <= 1
+    # (the probe may subscribe seconds late on a loaded machine: seen starting at 5 s; the gap
+    # rule is what says "every control step", the count only that the stream is not empty)
+    assert len(stamps) >= 80 and len(gaps) <= 1
     assert all(
         stamps[i] <= deactivated["clock_s"] + period_s
         and stamps[i + 1] >= activated["action"]["at_s"]
