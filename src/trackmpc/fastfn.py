@@ -19,6 +19,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from enum import Enum
 from pathlib import Path
 
@@ -65,12 +66,17 @@ def _compiler() -> str | None:
     return None
 
 
-def _build_library(function: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> Path:
+def _build_library(
+    function: ca.Function, flags: tuple[str, ...] = ("-O1", "-ffp-contract=off")
+) -> Path:
     """Generate C code for ``function``, compile it into the cache once, return the library.
 
     The library's name carries a hash of the generated source and the flags, so a changed model
     never loads a stale binary; compilation writes to a temporary name and renames (atomic), so
-    concurrent processes (campaign workers) can share the cache safely.
+    concurrent processes (campaign workers) can share the cache safely.  ``-ffp-contract=off``:
+    no fused multiply-adds, so that an expression compiled here rounds as the same expression
+    evaluated on Python floats (the dead reckoning relies on it to be bit for bit the float
+    path's).
     """
     cache = _cache_dir()
     cache.mkdir(parents=True, exist_ok=True)
@@ -93,8 +99,10 @@ def _build_library(function: ca.Function, flags: tuple[str, ...] = ("-O1",)) -> 
             capture_output=True,
             timeout=300,
         )
-        shutil.copyfile(partial, cache / f".{library.name}.{os.getpid()}.tmp")
-        os.replace(cache / f".{library.name}.{os.getpid()}.tmp", library)
+        # unique per process and thread: Dask workers may compile the same function in threads
+        temporary = cache / f".{library.name}.{os.getpid()}.{threading.get_ident()}.tmp"
+        shutil.copyfile(partial, temporary)
+        os.replace(temporary, library)
     return library
 
 

@@ -9,7 +9,7 @@ checked there (the error names the dataclass field), so they are written once.  
       model: kinematic | dynamic
       soil: compacted_orchard         # dynamic plant: a soil preset
       soil_variation: {sigma: 0.25, correlation_length_m: 3, seed: 5}   # dynamic: patchy soil
-      kernel: numpy                   # dynamic: or compiled (same equations, 2-4x faster)
+      kernel: numpy                   # dynamic: or compiled (same equations, ~2x faster)
       slip: {turning_shift_m: 0.12}   # kinematic plant: HiddenSlipLaw fields
       patches: [{x_min_m: 0, x_max_m: 10, y_min_m: -5, y_max_m: 5, scale: 1.5}]
     sensors:

@@ -55,3 +55,12 @@ def test_prediction_follows_the_exact_arc_of_the_ideal_model():
         np.array([0.0, 0.0, theta0]), np.array([v_sl, v_sr]), np.zeros(6), np.zeros(2), dt
     )
     assert np.max(np.abs(got - exact)) < 1e-9
+
+
+def test_huge_or_misshapen_k_takes_the_float_path():
+    reckoner = DeadReckoner(SLIP_MAP)
+    pose, u, att = np.array([1.0, 2.0, 0.3]), np.array([0.3, 0.4]), np.zeros(2)
+    for k in (np.full(6, 1e308), np.arange(7.0) * 0.01):
+        assert np.array_equal(
+            reckoner(pose, u, k, att, 0.1), dead_reckon(pose, u, SLIP_MAP, k, att, 0.1)
+        )

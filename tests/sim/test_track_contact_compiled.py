@@ -8,6 +8,7 @@ plant step to rounding, and a closed-loop run on the compiled kernel must be det
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -142,3 +143,31 @@ def test_compiled_plants_in_threads_do_not_share_buffers():
     with ThreadPoolExecutor(max_workers=4) as pool:
         together = list(pool.map(drive, cases))
     assert together == alone
+
+
+@pytest.mark.parametrize(
+    "state",
+    [
+        # a high payload far forward, driving down a 0.6 rad slope with the tracks stopped: the
+        # eccentricity beyond the 0.45 L clamp of the triangular law
+        (1.0, 0.0, 0.2, 0.0, 0.0, 0.6, 0.0),
+        # pitch at and past 90 deg: weight <= 0 (the guard of the eccentricity)
+        (0.3, 0.01, 0.1, 0.3, 0.4, math.pi / 2, 0.0),
+        (0.3, 0.01, 0.1, 0.3, 0.4, math.pi / 2 + 0.2, 0.1),
+    ],
+)
+def test_kernels_agree_at_the_clamp_and_without_weight(state):
+    """Both sub-step loops from the same state, outside what a plane terrain can produce."""
+    from trackmpc.sim.track_contact import make_kernels
+    from trackmpc.sim.track_contact_compiled import make_compiled_advance
+
+    u, w, om, vs_l, vs_r, beta, gamma = state
+    variation = SoilVariation(sigma=0.5, correlation_length_m=0.8, seed=4)
+    for var in (None, variation):
+        plant, _ = _pair(DynamicPlantConfig(), payload=(100.0, (0.5, 0.0, 0.8)), variation=var)
+        numpy_advance = make_kernels(plant)[2]
+        compiled_advance = make_compiled_advance(plant)
+        args = (0.5, -0.2, 0.0, 0.3, beta, gamma, u, w, om, vs_l, vs_r, 0.002, 10, 10)
+        a, b = np.array(numpy_advance(*args)), np.array(compiled_advance(*args))
+        assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))
+        assert b == pytest.approx(a, rel=1e-9, abs=1e-9)

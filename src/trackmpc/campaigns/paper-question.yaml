@@ -9,7 +9,7 @@ description: >-
   is not used: its turning resistance exceeds what the 60 N m drives can deliver, so the vehicle
   cannot skid-steer on it at all, and the explicitly coupled drive/soil model oscillates there.)
   The project's recommended preset, adaptive, runs beside them. The dynamic plant runs on its
-  compiled kernel (the same equations as the NumPy reference to rounding, 2-4x faster).
+  compiled kernel (the same equations as the NumPy reference to rounding, about 2x faster).
 scenarios: [field-50kg]
 grid:
   payload.mass_kg: [0, 50, 100]

@@ -9,8 +9,9 @@ The supervisor predicts twice per control step (the screen's gate and the delay 
 so :class:`DeadReckoner` evaluates the same expression as one compiled CasADi function: the
 expression graph is built from the same functions in the same order of operations, so the
 result is bit for bit the float path's (``tests/control/test_dead_reckoning.py`` checks it on
-random inputs) at a fifth of the cost.  Inputs the float path treats specially (a non-finite
-k, heading or attitude) go to the float path.
+random inputs) at a fifth of the cost.  Inputs the float path treats specially go to the float
+path: a non-finite or huge (|k| > 1e6: the raw geometry could overflow) or wrong-length k, a
+non-finite heading, attitude, command or interval.
 """
 
 from __future__ import annotations
@@ -111,13 +112,15 @@ class DeadReckoner:
         """The pose ``dt_s`` ahead, shape (3,) (:func:`dead_reckon`'s arguments)."""
         k = [float(v) for v in slip_k]
         theta, pitch, roll = float(pose[2]), float(attitude[0]), float(attitude[1])
-        if not all(math.isfinite(v) for v in (*k, theta, pitch, roll)):
+        v_sl, v_sr, dt = float(u[0]), float(u[1]), float(dt_s)
+        values = (*k, theta, pitch, roll, v_sl, v_sr, dt)
+        if len(k) != 6 or not all(math.isfinite(v) for v in values) or max(map(abs, k)) > 1e6:
             return dead_reckon(pose, u, self.slip_map, np.asarray(slip_k), attitude, dt_s)
         b_pose, b_u, b_k, b_att, b_dt = self._buffers
         b_pose[0], b_pose[1], b_pose[2] = float(pose[0]), float(pose[1]), theta
-        b_u[0], b_u[1] = float(u[0]), float(u[1])
+        b_u[0], b_u[1] = v_sl, v_sr
         b_k[:] = k
         b_att[0], b_att[1] = pitch, roll
-        b_dt[0] = float(dt_s)
+        b_dt[0] = dt
         self._fn.eval()
         return self._fn.out(0).copy()

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from trackmpc.control.estimate_guard import estimate_problem, fallback_estimate
-from trackmpc.control.safety import ScreenResult
 from trackmpc.control.supervisor_config import SupervisorConfig
 from trackmpc.interfaces import Measurement
 from trackmpc.slip import (
@@ -28,6 +28,9 @@ from trackmpc.slip import (
     SlipSample,
 )
 from trackmpc.slip_ekf import EkfConfig, EkfSlipEstimator
+
+if TYPE_CHECKING:
+    from trackmpc.control.safety import ScreenResult
 
 __all__ = ["build_estimator", "estimator_sample", "guarded_update"]
 

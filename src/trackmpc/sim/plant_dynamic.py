@@ -167,7 +167,7 @@ class ShearDisplacement(str, Enum):
 class PlantKernel(str, Enum):
     """Which implementation of the sub-step loop runs (the same equations)."""
 
-    NUMPY = "numpy"  # trackmpc.sim.track_contact: the reference, and every recorded result
+    NUMPY = "numpy"  # trackmpc.sim.track_contact: the reference (golden logs, test set)
     COMPILED = "compiled"  # trackmpc.sim.track_contact_compiled: one C call per terrain read
 
 
@@ -203,11 +203,12 @@ class DynamicPlantConfig(Validated):
     gravity_mps2 : float
         Gravitational acceleration (m/s^2), > 0.
     kernel : PlantKernel or str
-        ``numpy`` (default: the reference implementation, with which every recorded result and
-        golden log was made) or ``compiled`` (the same equations as one JIT-compiled CasADi call
-        per terrain read, :mod:`trackmpc.sim.track_contact_compiled`: 2-3x faster world; agrees
-        with ``numpy`` to rounding, so a seeded run is reproducible with either kernel but the
-        two differ in the last digits).
+        ``numpy`` (default: the reference implementation, with which the golden logs and every
+        recorded result but the ``paper-question`` campaign were made) or ``compiled`` (the same
+        equations as one JIT-compiled CasADi call per terrain read,
+        :mod:`trackmpc.sim.track_contact_compiled`: a 1.5-2.7x faster world; agrees with
+        ``numpy`` to rounding, so a seeded run is reproducible with either kernel but the two
+        differ in the last digits).
     """
 
     substep_s: float = param(0.002, Real(0.0, 0.002, low_open=True))  # >= 500 Hz
