@@ -62,6 +62,11 @@ class SupervisorConfig(Validated):
         law is predicted this far ahead with the slip-corrected model and the command in force
         (as Autoware's MPC compensates its input delay), so the law plans from where the vehicle
         will be, not from where the receiver saw it.  0 = the paper (no compensation).
+    reference_advance_s : float
+        Beyond the paper: the reference time handed to the law is this much later than the
+        step's (s): the drives' transport-delay part of ``delay_compensation_s`` (the pose is
+        predicted to when the command takes effect, so the law should plan against the
+        reference of that moment, not the one of now).  0 = the reference of now.
     estimator_fix_only : bool
         Beyond the paper: feed the slip estimator only with RTK-fixed samples
         (``Measurement.fix_quality``); a float or single-point fix (decimetres of error under
@@ -134,4 +139,5 @@ class SupervisorConfig(Validated):
     )
     tracking_loss_speed_mps: float = param(0.2, POSITIVE)
     delay_compensation_s: float = param(0.0, Real(0.0, 1.0))
+    reference_advance_s: float = param(0.0, Real(0.0, 1.0))
     estimator_fix_only: bool = param(False, FLAG)
