@@ -29,6 +29,7 @@ from trackmpc.control.nmpc_law import (
     SolveObserver,
 )
 from trackmpc.control.ocp import OcpConfig, TrackingOcp
+from trackmpc.control.offset import OffsetFrame
 from trackmpc.control.supervisor import SupervisedController
 from trackmpc.control.supervisor_config import SupervisorConfig
 from trackmpc.errors import UnknownControllerError
@@ -87,6 +88,9 @@ class ControllerConfig(SupervisorConfig):
         headland turn) the offset integral is cleared and not applied, so the offset learned
         on one row (a cross-slope, whose sign flips with the driving direction) does not carry
         into the next; None = never.
+    offset_frame : OffsetFrame
+        ``path`` (default) or ``world``: the frame the offset integral is kept in
+        (:mod:`trackmpc.control.offset`).
 
     The estimator (``LMConfig`` or ``EkfConfig``), the measurement screen and the supervisor's
     limits and reactions are :class:`~trackmpc.control.supervisor_config.SupervisorConfig`'s.
@@ -103,6 +107,7 @@ class ControllerConfig(SupervisorConfig):
     offset_integral_gain_per_s: float = param(0.0, NON_NEGATIVE)
     offset_limit_m: float = param(0.15, POSITIVE)
     offset_clear_curvature_per_m: float | None = param(None, Maybe(POSITIVE, "never"))
+    offset_frame: OffsetFrame = param(OffsetFrame.PATH, Choice(OffsetFrame))
 
     @classmethod
     def conventional(cls, **overrides: Any) -> ControllerConfig:

@@ -124,7 +124,10 @@ class NmpcLaw:
         self._observer = solve_observer
         # a transient larger than the largest shift is not a bias (module offset)
         self.offset = LateralOffsetIntegrator(
-            config.offset_integral_gain_per_s, config.offset_limit_m, 2.0 * config.offset_limit_m
+            config.offset_integral_gain_per_s,
+            config.offset_limit_m,
+            2.0 * config.offset_limit_m,
+            config.offset_frame,
         )
 
     def reset(self) -> None:
@@ -218,7 +221,12 @@ class NmpcLaw:
             self.offset.reset()  # a headland turn: the next row's bias may have the other sign
             shift = 0.0
         else:
-            shift = self.offset.update(situation.cross_track_m, situation.rtk_fixed, cfg.period_s)
+            shift = self.offset.update(
+                situation.cross_track_m,
+                situation.rtk_fixed,
+                cfg.period_s,
+                float(ref.theta_rad[0]),
+            )
         x_ref, y_ref = shift_laterally(ref.x_m[1:], ref.y_m[1:], heading, shift)
         if cfg.sideslip_compensation:
             tail = None if icr is None else ICR.trusted(icr.y_l[1:], icr.y_r[1:], icr.x_c[1:])

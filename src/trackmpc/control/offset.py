@@ -18,15 +18,30 @@ path.  The integral only runs on RTK-fixed fixes (a float fix's decimetres would
 as offset) and only while ``|e_y|`` is below ``integrate_below_m`` (a start, a catch-up or a
 lost path is a transient, not a bias); it holds its value otherwise and is cleared by
 :meth:`reset`.  The time constant is ``1 / k_i``; ``k_i = 0`` switches it off (the paper).
+
+Frame (:class:`OffsetFrame`).  ``path`` (the default): ``s`` is a scalar along the path's left
+normal, so it keeps its sign relative to the driving direction -- right for a vehicle-fixed bias
+(a drive mismatch), wrong after a U-turn for a world-fixed one (a cross-slope pushes the other
+way on the next row).  ``world``: the integral is a world-frame vector ``o`` with
+``o_{k+1} = o_k - k_i Ts e_y n_k`` (clipped to ``|o| <= s_max``) and the applied shift is its
+component ``s = o . n`` along the current normal, which flips with the driving direction.
 """
 
 from __future__ import annotations
 
 import math
+from enum import Enum
 
 import numpy as np
 
-__all__ = ["LateralOffsetIntegrator", "shift_laterally"]
+__all__ = ["LateralOffsetIntegrator", "OffsetFrame", "shift_laterally"]
+
+
+class OffsetFrame(str, Enum):
+    """In which frame the offset integral is kept (module docstring)."""
+
+    PATH = "path"  # a scalar along the path's left normal
+    WORLD = "world"  # a world-frame vector, projected on the current normal
 
 
 class LateralOffsetIntegrator:
@@ -40,29 +55,58 @@ class LateralOffsetIntegrator:
         s_max (m), > 0.
     integrate_below_m : float
         Largest |e_y| (m) that is integrated.
+    frame : OffsetFrame
+        ``path`` (a scalar) or ``world`` (a vector; module docstring).
     """
 
-    def __init__(self, gain_per_s: float, limit_m: float, integrate_below_m: float) -> None:
+    def __init__(
+        self,
+        gain_per_s: float,
+        limit_m: float,
+        integrate_below_m: float,
+        frame: OffsetFrame = OffsetFrame.PATH,
+    ) -> None:
         self.gain_per_s = float(gain_per_s)
         self.limit_m = float(limit_m)
         self.integrate_below_m = float(integrate_below_m)
+        self.frame = OffsetFrame(frame)
         self.offset_m = 0.0
+        self._vector = (0.0, 0.0)  # the world-frame integral (frame ``world``)
 
     def reset(self) -> None:
         """Forget the offset."""
         self.offset_m = 0.0
+        self._vector = (0.0, 0.0)
 
-    def update(self, cross_track_m: float, rtk_fixed: bool, dt_s: float) -> float:
-        """Account one step; returns the offset to apply (m, left positive)."""
-        if (
+    def update(
+        self, cross_track_m: float, rtk_fixed: bool, dt_s: float, path_heading_rad: float = 0.0
+    ) -> float:
+        """Account one step; returns the offset to apply (m, left positive) at a path point of
+        heading ``path_heading_rad`` (used by the ``world`` frame)."""
+        integrate = (
             self.gain_per_s > 0.0
             and rtk_fixed
             and math.isfinite(cross_track_m)
             and abs(cross_track_m) < self.integrate_below_m
             and math.isfinite(dt_s)
-        ):
-            s = self.offset_m - self.gain_per_s * dt_s * cross_track_m
-            self.offset_m = min(max(s, -self.limit_m), self.limit_m)
+        )
+        if self.frame is OffsetFrame.PATH:
+            if integrate:
+                s = self.offset_m - self.gain_per_s * dt_s * cross_track_m
+                self.offset_m = min(max(s, -self.limit_m), self.limit_m)
+            return self.offset_m
+        if not math.isfinite(path_heading_rad):
+            return self.offset_m
+        n_x, n_y = -math.sin(path_heading_rad), math.cos(path_heading_rad)
+        o_x, o_y = self._vector
+        if integrate:
+            step = self.gain_per_s * dt_s * cross_track_m
+            o_x, o_y = o_x - step * n_x, o_y - step * n_y
+            norm = math.hypot(o_x, o_y)
+            if norm > self.limit_m:
+                o_x, o_y = o_x * self.limit_m / norm, o_y * self.limit_m / norm
+            self._vector = (o_x, o_y)
+        self.offset_m = o_x * n_x + o_y * n_y
         return self.offset_m
 
 
