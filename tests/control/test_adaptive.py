@@ -317,3 +317,25 @@ def test_a_fix_quality_given_as_text_counts_like_the_enum():
     assert _rtk_fixed(base) and _rtk_fixed(replace(base, fix_quality="rtk_fixed"))
     assert not _rtk_fixed(replace(base, fix_quality="rtk_float"))
     assert not _rtk_fixed(replace(base, fix_quality="no-such-quality"))
+
+
+def test_reference_advance_hands_the_law_a_later_reference_time():
+    law_now, law_later = RecordingLaw(0.4), RecordingLaw(0.4)
+    times: dict[str, list[float]] = {"now": [], "later": []}
+    for key, law, cfg in (
+        ("now", law_now, SupervisorConfig()),
+        ("later", law_later, SupervisorConfig(reference_advance_s=0.037)),
+    ):
+        original = law.compute
+
+        def compute(situation, original=original, key=key):
+            times[key].append(situation.tau_s)
+            return original(situation)
+
+        law.compute = compute
+        ctrl = supervised(cfg, law)
+        ctrl.reset(np.array([0.4, 0.4]))
+        for m in straight_measurements(8):
+            ctrl.step(m)
+    assert len(times["now"]) == len(times["later"]) > 0
+    np.testing.assert_allclose(np.array(times["later"]) - times["now"], 0.037, atol=1e-12)

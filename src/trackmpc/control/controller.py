@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, cast
 
-from trackmpc._validate import FLAG, NON_NEGATIVE, POSITIVE, Choice, InstanceOf, Maybe, Text, param
+from trackmpc._validate import FLAG, NON_NEGATIVE, POSITIVE, Choice, InstanceOf, Text, param
 from trackmpc.control.law import Clock
 from trackmpc.control.nmpc_law import (
     AttitudeSource,
@@ -83,11 +83,6 @@ class ControllerConfig(SupervisorConfig):
         cross-slopes, ruts, drive mismatch leave a steady offset otherwise); 0 = off.
     offset_limit_m : float
         Largest lateral shift of the reference by the integral (m).
-    offset_clear_curvature_per_m : float or None
-        Beyond the paper: where the path curvature at the tracked point exceeds this (1/m: a
-        headland turn) the offset integral is cleared and not applied, so the offset learned
-        on one row (a cross-slope, whose sign flips with the driving direction) does not carry
-        into the next; None = never.
     offset_frame : OffsetFrame
         ``path`` (default) or ``world``: the frame the offset integral is kept in
         (:mod:`trackmpc.control.offset`).
@@ -106,7 +101,6 @@ class ControllerConfig(SupervisorConfig):
     sideslip_compensation: bool = param(False, FLAG)
     offset_integral_gain_per_s: float = param(0.0, NON_NEGATIVE)
     offset_limit_m: float = param(0.15, POSITIVE)
-    offset_clear_curvature_per_m: float | None = param(None, Maybe(POSITIVE, "never"))
     offset_frame: OffsetFrame = param(OffsetFrame.PATH, Choice(OffsetFrame))
 
     @classmethod

@@ -216,17 +216,9 @@ class NmpcLaw:
         # the initial guess / fallback: the input reference unless that is zero
         u_ff = ff[: cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO else u_ref
         heading = ref.theta_rad[1:]
-        clear = cfg.offset_clear_curvature_per_m
-        if clear is not None and abs(float(ref.curvature_per_m[0])) > clear:
-            self.offset.reset()  # a headland turn: the next row's bias may have the other sign
-            shift = 0.0
-        else:
-            shift = self.offset.update(
-                situation.cross_track_m,
-                situation.rtk_fixed,
-                cfg.period_s,
-                float(ref.theta_rad[0]),
-            )
+        shift = self.offset.update(
+            situation.cross_track_m, situation.rtk_fixed, cfg.period_s, float(ref.theta_rad[0])
+        )
         x_ref, y_ref = shift_laterally(ref.x_m[1:], ref.y_m[1:], heading, shift)
         if cfg.sideslip_compensation:
             tail = None if icr is None else ICR.trusted(icr.y_l[1:], icr.y_r[1:], icr.x_c[1:])
