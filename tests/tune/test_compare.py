@@ -59,7 +59,7 @@ def test_the_paired_statistics_match_scipy_on_the_runs(comparison):
     a = runs[runs["variant"] == "conventional"].sort_values("seed_index")["lateral_cm_mean"]
     b = runs[runs["variant"] == "poor"].sort_values("seed_index")["lateral_cm_mean"]
     d = b.to_numpy() - a.to_numpy()
-    row = comparison._row("paper-2s", "poor", "lateral_cm_mean")
+    row = comparison.summary_row("paper-2s", "poor", "lateral_cm_mean")
     assert row["diff_mean"] == pytest.approx(float(np.mean(d)))
     if np.any(d != 0):
         assert row["p_value"] == pytest.approx(float(wilcoxon(d).pvalue))

@@ -254,8 +254,8 @@ def _verdict_table(result: Any) -> Any:
     for entry in result.scenario_set.entries:
         cells = [entry.name]
         for label in result.labels:
-            lat = result._row(entry.name, label, "lateral_cm_mean")
-            hd = result._row(entry.name, label, "heading_rad_mean")
+            lat = result.summary_row(entry.name, label, "lateral_cm_mean")
+            hd = result.summary_row(entry.name, label, "heading_rad_mean")
             cells.append(
                 f"{fmt(lat['mean'], 2) if lat is not None else '-'} / "
                 f"{fmt(hd['mean'], 4) if hd is not None else '-'}"

@@ -47,7 +47,14 @@ from trackmpc.fileio import OutputFolder
 from trackmpc.formatting import format_number
 from trackmpc.limits import command_violations
 from trackmpc.metrics import compute_metrics, log_limits
-from trackmpc.reliability.study import FAULT_CASES, FaultCase, _setup, recovery, run_case, stop_time
+from trackmpc.reliability.study import (
+    FAULT_CASES,
+    FaultCase,
+    fault_setup,
+    recovery,
+    run_case,
+    stop_time,
+)
 from trackmpc.scenario import load_scenario
 
 __all__ = [
@@ -138,9 +145,9 @@ def _evaluate_task(task: FaultTask) -> dict[str, Any]:
     scenario = load_scenario(task.run.scenario_source, task.run.overrides)
     start = task.fault_start_s
     if start is None:
-        start = _fault_start(_setup(scenario, None, None, None).reference)
+        start = _fault_start(fault_setup(scenario, None, None, None).reference)
     case = FAULT_CASES.get(task.case, FaultCase("fault-free")).shifted(start)
-    setup = _setup(scenario, None, start + task.after_s, case)
+    setup = fault_setup(scenario, None, start + task.after_s, case)
     log = run_case(setup, case)
     t, status = np.asarray(log["t_s"]), np.asarray(log["status"])
     u = np.stack([log["cmd_v_sl_mps"], log["cmd_v_sr_mps"]], axis=1)

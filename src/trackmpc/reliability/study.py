@@ -65,6 +65,7 @@ __all__ = [
     "FaultResult",
     "began_stopping",
     "command_violations",
+    "fault_setup",
     "fault_table_markdown",
     "fault_table_rows",
     "plot_fault_study",
@@ -93,9 +94,11 @@ def _baseline(setup: SimulationSetup) -> _Baseline:
     return _Baseline(m.tracking_cm.mean, m.tracking_cm.max, _tracked_time(log), log)
 
 
-def _setup(
+def fault_setup(
     scenario: Scenario | str, seed: int | None, duration_s: float | None, case: FaultCase | None
 ) -> SimulationSetup:
+    """The simulation setup of one fault run: the scenario (name, path or Scenario) with the
+    seed and duration when given and the case's sensor faults (None: the fault-free run)."""
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     overrides: dict[str, Any] = {}
     if seed is not None:
@@ -134,9 +137,9 @@ def run_fault_case(
     """Run one case (its windows shifted to ``fault_start_s``) and evaluate it against the
     fault-free run (computed unless ``baseline`` is given)."""
     if baseline is None:
-        baseline = _baseline(_setup(scenario, seed, duration_s, None))
+        baseline = _baseline(fault_setup(scenario, seed, duration_s, None))
     shifted = case.shifted(fault_start_s)
-    setup = _setup(scenario, seed, duration_s, shifted)
+    setup = fault_setup(scenario, seed, duration_s, shifted)
     return _evaluate(name, shifted, run_case(setup, shifted), setup, baseline)
 
 
@@ -185,7 +188,7 @@ def run_fault_study(
         raise ValueError(
             f"fault cases {unknown} are not known: choose from {', '.join(FAULT_CASES)}"
         )
-    baseline = _baseline(_setup(scenario, seed, duration_s, None))
+    baseline = _baseline(fault_setup(scenario, seed, duration_s, None))
     results = []
     for name in names:
         if progress is not None:

@@ -53,14 +53,14 @@ def comparison_markdown(c: SetComparison) -> str:
         for entry in c.scenario_set.entries:
             cells = [entry.name + ("" if c.followable(entry.name) else " (not followable)")]
             for label in c.labels:
-                row = c._row(entry.name, label, ind)
+                row = c.summary_row(entry.name, label, ind)
                 cells.append(
                     "–"
                     if row is None
                     else _cell(row["mean"], row["ci_low"], row["ci_high"], digits)
                 )
             for o in others:
-                row = c._row(entry.name, o, ind)
+                row = c.summary_row(entry.name, o, ind)
                 if row is None or not math.isfinite(row["diff_mean"]):
                     cells.append("–")
                     continue
@@ -135,7 +135,7 @@ def _glance(c: SetComparison) -> list[str]:
         for entry in c.scenario_set.entries:
             cells = [entry.name]
             for label in c.labels:
-                mean = c._mean(entry.name, label, ind)
+                mean = c.indicator_mean(entry.name, label, ind)
                 text = f"{mean:.{digits}f}" if math.isfinite(mean) else "–"
                 cells.append(
                     f"**{text}**"

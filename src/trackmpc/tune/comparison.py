@@ -138,23 +138,28 @@ class SetComparison:
             row: dict[str, Any] = {"entry": entry.name, "followable": self.followable(entry.name)}
             for ind in VERDICT_INDICATORS:
                 others = list(self.labels[1:])
-                best = min(others, key=lambda o: self._mean(entry.name, o, ind), default=None)
+                best = min(
+                    others, key=lambda o: self.indicator_mean(entry.name, o, ind), default=None
+                )
                 row[f"{ind}_best_other"] = best
                 row[f"{ind}_wins_all"] = (
                     bool(others)
                     and row["followable"]
                     and all(self.wins(ind, entry.name, o) for o in others)
                 )
-                row[f"{ind}_{first}"] = self._mean(entry.name, first, ind)
+                row[f"{ind}_{first}"] = self.indicator_mean(entry.name, first, ind)
             rows.append(row)
         return pd.DataFrame(rows)
 
-    def _row(self, entry: str, variant: str, indicator: str) -> pd.Series | None:
+    def summary_row(self, entry: str, variant: str, indicator: str) -> pd.Series | None:
+        """The summary row of one entry, controller and indicator (None if absent)."""
         s = self.summary
         hit = s[(s["entry"] == entry) & (s["variant"] == variant) & (s["indicator"] == indicator)]
         return None if hit.empty else hit.iloc[0]
 
-    def _mean(self, entry: str, variant: str, indicator: str) -> float:
-        row = self._row(entry, variant, indicator)
+    def indicator_mean(self, entry: str, variant: str, indicator: str) -> float:
+        """The mean of an indicator over the entry's seeds; +inf when missing or not finite
+        (so that a missing controller never looks best)."""
+        row = self.summary_row(entry, variant, indicator)
         value = math.nan if row is None else float(row["mean"])
         return value if math.isfinite(value) else math.inf
