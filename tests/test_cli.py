@@ -328,3 +328,40 @@ def test_simulate_and_compare_plot_next_to_the_logs(tmp_path, capsys):
     }
     assert main(["simulate", "paper-sim", "--plot", *QUICK]) == 2
     _one_error_line(capsys, "--plot", "--out")
+
+
+def test_set_overrides_scenario_keys(tmp_path, capsys):
+    from trackmpc.cli.common import scenario_settings
+
+    assert scenario_settings(
+        ["plant.kernel=compiled", "payload.mass_kg=80", "payload.mass_kg=60", "seed=4"]
+    ) == {"plant": {"kernel": "compiled"}, "payload": {"mass_kg": 60}, "seed": 4}
+    out = tmp_path / "run"
+    argv = [
+        "simulate",
+        "field-50kg",
+        "--set",
+        "plant.kernel=compiled",
+        "--set",
+        "payload.mass_kg=80",
+    ]
+    assert main([*argv, "--seed", "5", "--duration", "1", "--quiet", "--out", str(out)]) == 0
+    meta = json.loads((out / "field-50kg_improved.json").read_text())
+    assert meta["spec"]["plant"]["kernel"] == "compiled" and meta["payload_kg"] == 80.0
+    assert meta["seed"] == 5  # --seed wins over the scenario's
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    "item,message",
+    [
+        ("plantkernel", "write KEY=VALUE"),
+        ("plant..kernel=x", "write KEY=VALUE"),
+        ("plant.kernal=compiled", "did you mean 'kernel'"),
+        ("payload.mass_kg=abc", "payload.mass_kg"),
+    ],
+)
+def test_bad_set_items_are_one_line_naming_the_key(item, message, capsys):
+    assert main(["simulate", "field-50kg", "--set", item, "--duration", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err

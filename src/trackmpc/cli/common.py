@@ -27,6 +27,7 @@ __all__ = [
     "positive_int",
     "print_table",
     "progress",
+    "scenario_settings",
     "variant_help",
 ]
 
@@ -172,9 +173,40 @@ def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
     return variants
 
 
-def overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """Scenario overrides from ``--seed`` and ``--duration``."""
+def scenario_settings(items: Sequence[str] | None) -> dict[str, Any]:
+    """Nested scenario overrides from ``--set KEY=VALUE`` items (dotted keys, YAML values).
+
+    ``plant.kernel=compiled payload.mass_kg=80`` gives ``{"plant": {"kernel": "compiled"},
+    "payload": {"mass_kg": 80}}``; a later item wins over an earlier one for the same key.  The
+    scenario schema validates the result (an unknown key or a bad value names the field).
+    """
+    import yaml
+
     out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        parts = key.split(".")
+        if not sep or not all(part.strip() for part in parts):
+            raise CliError(
+                f"--set {item!r} is not allowed: write KEY=VALUE with a dotted scenario key, "
+                "e.g. --set plant.kernel=compiled (trackmpc schema lists the keys)"
+            )
+        try:
+            value = yaml.safe_load(text) if text else ""
+        except yaml.YAMLError:
+            value = text
+        node = out
+        for part in parts[:-1]:
+            child = node.get(part)
+            node[part] = child = child if isinstance(child, dict) else {}
+            node = child
+        node[parts[-1]] = value
+    return out
+
+
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """Scenario overrides from ``--set``, then ``--seed`` and ``--duration`` (which win)."""
+    out: dict[str, Any] = scenario_settings(getattr(args, "set", None))
     if getattr(args, "seed", None) is not None:
         out["seed"] = args.seed
     if getattr(args, "duration", None) is not None:
@@ -183,7 +215,7 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """SCENARIO, --seed, --duration, --json, --quiet."""
+    """SCENARIO, --seed, --duration, --set, --json, --quiet."""
     parser.add_argument(
         "scenario",
         metavar="SCENARIO",
@@ -194,6 +226,13 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> argparse.Argument
         "--duration",
         type=positive_float,
         help="simulated time in seconds (default: the scenario's)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key (dotted, YAML value; repeatable), e.g. "
+        "--set plant.kernel=compiled --set payload.mass_kg=80",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
