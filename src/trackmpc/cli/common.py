@@ -23,6 +23,7 @@ __all__ = [
     "fmt",
     "get_console",
     "overrides",
+    "parse_setting",
     "positive_float",
     "positive_int",
     "print_table",
@@ -173,6 +174,20 @@ def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
     return variants
 
 
+def parse_setting(item: str, example: str) -> tuple[str, Any]:
+    """``NAME=VALUE`` of a ``--set`` option: the name and the value read as YAML (the text
+    itself when it is not YAML); a CliError naming the item and ``example`` otherwise."""
+    import yaml
+
+    name, sep, text = item.partition("=")
+    if not sep or not name or not all(part.strip() for part in name.split(".")):
+        raise CliError(f"--set {item!r} is not allowed: write {example}")
+    try:
+        return name, yaml.safe_load(text) if text else ""
+    except yaml.YAMLError:
+        return name, text
+
+
 def scenario_settings(items: Sequence[str] | None) -> dict[str, Any]:
     """Nested scenario overrides from ``--set KEY=VALUE`` items (dotted keys, YAML values).
 
@@ -180,21 +195,14 @@ def scenario_settings(items: Sequence[str] | None) -> dict[str, Any]:
     "payload": {"mass_kg": 80}}``; a later item wins over an earlier one for the same key.  The
     scenario schema validates the result (an unknown key or a bad value names the field).
     """
-    import yaml
-
     out: dict[str, Any] = {}
     for item in items or []:
-        key, sep, text = item.partition("=")
+        key, value = parse_setting(
+            item,
+            "KEY=VALUE with a dotted scenario key, e.g. --set plant.kernel=compiled "
+            "(trackmpc schema lists the keys)",
+        )
         parts = key.split(".")
-        if not sep or not all(part.strip() for part in parts):
-            raise CliError(
-                f"--set {item!r} is not allowed: write KEY=VALUE with a dotted scenario key, "
-                "e.g. --set plant.kernel=compiled (trackmpc schema lists the keys)"
-            )
-        try:
-            value = yaml.safe_load(text) if text else ""
-        except yaml.YAMLError:
-            value = text
         node = out
         for part in parts[:-1]:
             child = node.get(part)

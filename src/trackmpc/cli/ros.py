@@ -16,9 +16,7 @@ import signal
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from trackmpc.cli.common import CliError, fmt, get_console
+from trackmpc.cli.common import CliError, fmt, get_console, parse_setting
 
 __all__ = ["register"]
 
@@ -58,13 +56,8 @@ def _overrides(args: argparse.Namespace, given: dict[str, Any], floats: set[str]
 
     values = {k: v for k, v in given.items() if v is not None}
     for item in args.set or []:
-        name, sep, text = item.partition("=")
-        if not sep or not name:
-            raise CliError(f"--set {item!r} is not allowed: write NAME=VALUE")
-        try:
-            values[name] = yaml.safe_load(text) if text else ""
-        except yaml.YAMLError:
-            values[name] = text
+        name, value = parse_setting(item, "NAME=VALUE")
+        values[name] = value
     for name in floats & set(values):
         if isinstance(values[name], int) and not isinstance(values[name], bool):
             values[name] = float(values[name])

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from trackmpc.control.safety import finite
 from trackmpc.interfaces import FixQuality, Measurement
 from trackmpc.kinematics import body_to_world
 from trackmpc.slip import SlipMap
@@ -26,7 +27,6 @@ from trackmpc.slip import SlipMap
 __all__ = [
     "EMPTY_MEASUREMENT",
     "antenna_to_centre",
-    "finite",
     "heading_spread",
     "prediction_dt",
     "rtk_fixed",
@@ -41,14 +41,6 @@ EMPTY_MEASUREMENT = Measurement(
     pitch_rad=math.nan,
     roll_rad=math.nan,
 )
-
-
-def finite(*values: Any) -> bool:
-    """All values convert to finite floats (False for anything that does not convert)."""
-    try:
-        return all(math.isfinite(float(v)) for v in values)
-    except (TypeError, ValueError):
-        return False
 
 
 def rtk_fixed(m: Measurement) -> bool:

@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,7 @@ __all__ = [
     "ScreenResult",
     "MeasurementScreen",
     "dead_reckon",
+    "finite",
     "rate_limit",
     "stop_command",
 ]
@@ -171,7 +173,8 @@ class ScreenResult:
         return self.pose is not None and self.heading_measured
 
 
-def _finite(*values: float) -> bool:
+def finite(*values: Any) -> bool:
+    """All values convert to finite floats (False for anything that does not convert)."""
     try:
         return all(math.isfinite(float(v)) for v in values)
     except (TypeError, ValueError):
@@ -263,7 +266,7 @@ class MeasurementScreen:
     def _check_encoders(
         self, m: Measurement, last_command: np.ndarray | None, faults: list[str]
     ) -> np.ndarray | None:
-        if not _finite(m.v_sl_mps, m.v_sr_mps):
+        if not finite(m.v_sl_mps, m.v_sr_mps):
             faults.append("encoder_nonfinite")
             return None
         v_sl, v_sr = float(m.v_sl_mps), float(m.v_sr_mps)
@@ -288,7 +291,7 @@ class MeasurementScreen:
         return speeds
 
     def _check_time(self, m: Measurement, faults: list[str]) -> bool:
-        if not _finite(m.t_s):
+        if not finite(m.t_s):
             faults.append("timestamp_nonfinite")
             return False
         t = float(m.t_s)
@@ -317,20 +320,20 @@ class MeasurementScreen:
     ) -> tuple[np.ndarray | None, bool]:
         """The usable pose and whether its heading is the measured one (module docstring)."""
         cfg = self.config
-        if not _finite(m.x_m, m.y_m):
+        if not finite(m.x_m, m.y_m):
             faults.append("gnss_position_nonfinite")
             return None, False
         if max(abs(float(m.x_m)), abs(float(m.y_m))) > cfg.max_position_m:
             faults.append("gnss_position_implausible")
             return None, False
-        heading = float(wrap_angle(float(m.theta_rad))) if _finite(m.theta_rad) else math.nan
+        heading = float(wrap_angle(float(m.theta_rad))) if finite(m.theta_rad) else math.nan
         fix = Fix(
             float(m.t_s),
             float(m.x_m),
             float(m.y_m),
             heading,
             speed,
-            float(m.position_sigma_m) if _finite(m.position_sigma_m) else math.nan,
+            float(m.position_sigma_m) if finite(m.position_sigma_m) else math.nan,
         )
         if predicted is None:  # start-up: the first fixes gate each other
             self._gated.clear()
@@ -410,7 +413,7 @@ class MeasurementScreen:
         return len(self._gated) >= self.config.gate_reacquire_samples
 
     def _check_attitude(self, m: Measurement, faults: list[str]) -> np.ndarray | None:
-        if not _finite(m.pitch_rad, m.roll_rad):
+        if not finite(m.pitch_rad, m.roll_rad):
             faults.append("imu_nonfinite")
             return None
         pitch, roll = float(m.pitch_rad), float(m.roll_rad)
@@ -444,7 +447,7 @@ class MeasurementScreen:
 def _mean_speed(speeds: np.ndarray | None, last_command: np.ndarray | None) -> float:
     """Mean track speed (m/s) from the encoders, else the last command, else NaN."""
     for value in (speeds, last_command):
-        if value is not None and _finite(*np.ravel(value)):
+        if value is not None and finite(*np.ravel(value)):
             return float(np.mean(value))
     return math.nan
 

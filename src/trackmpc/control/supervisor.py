@@ -407,7 +407,7 @@ class SupervisedController:
         situation = Situation(
             pose=pose,
             attitude=st.attitude,
-            tau_s=tau + cfg.reference_advance_s if cfg.reference_advance_s > 0.0 else tau,
+            tau_s=tau + cfg.reference_advance_s,
             last_u=st.last_u,
             slip_k=self.slip_k,
             dead_reckoning=dead_reckoning,

@@ -287,6 +287,7 @@ def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> C
     het = plant.soil_field is not None
     cache: list = [None, None]  # the soil read last converted, its element vector
     chunks: dict[int, FastFunction] = {}  # this plant's buffers, by chunk length
+    bound: dict[int, np.ndarray | None] = {}  # the element vector each chunk holds
 
     def elements_at(x_m: float, y_m: float, th: float) -> np.ndarray:
         if not het:
@@ -310,10 +311,13 @@ def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> C
             fn = chunks.get(steps)
             if fn is None:
                 fn = chunks[steps] = FastFunction(_chunk_function(n, steps, integrated, jit))
+                fn.set(2, constants)  # the plant's: bound once
+                bound[steps] = None
+            if bound[steps] is not elements:  # a new soil read (homogeneous: never after the first)
+                fn.set(3, elements)
+                bound[steps] = elements
             fn.set(0, state)
             fn.set(1, (beta, gam, vs_l, vs_r, h))
-            fn.set(2, constants)
-            fn.set(3, elements)
             fn.eval()
             state = fn.out(0).ravel().tolist()
             done += steps
