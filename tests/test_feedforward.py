@@ -66,3 +66,17 @@ def test_slip_aware_feedforward_realises_the_requested_motion():
 def test_feedforward_is_clipped_to_the_amplitude_limit():
     u = feedforward_speeds(0.55, 2.0, 0.68, max_speed_mps=0.6)
     assert np.all(np.abs(u) <= 0.6)
+
+
+@pytest.mark.parametrize("max_speed", [0.6, np.inf, 0.0])
+def test_the_horizon_fast_path_gives_the_stack_and_clip_result(max_speed):
+    rng = np.random.default_rng(3)
+    speed = np.concatenate([rng.uniform(0.0, 0.8, 17), [0.0, -0.0, 0.6]])
+    kappa = np.concatenate([rng.normal(0.0, 1.0, 17), [0.0, 2.0, -3.0]])
+    for icr in (None, ICR(y_l=0.5, y_r=-0.3, x_c=0.05)):
+        got = feedforward_speeds(speed, kappa, 0.68, max_speed, icr)
+        geometry = ICR.ideal(0.68) if icr is None else icr
+        omega = speed * kappa  # Eq. 7, then Eqs. 8-10 in the code's order
+        v_l, v_r = speed - geometry.y_l * omega, speed - geometry.y_r * omega
+        want = np.clip(np.stack([v_l, v_r], axis=-1), -max_speed, max_speed)
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))

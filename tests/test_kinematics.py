@@ -167,3 +167,25 @@ def test_wrap_angle_of_a_float_equals_the_array_path():
     np.testing.assert_array_equal(scalar, wrap_angle(xs))
     assert np.all(scalar > -np.pi) and np.all(scalar <= np.pi)
     assert np.isnan(wrap_angle(float("inf"))) and np.isnan(wrap_angle(float("nan")))
+
+
+def test_wrap_angle_of_a_numpy_scalar_is_the_array_value():
+    rng = np.random.default_rng(4)
+    values = list(rng.normal(0.0, 20.0, 2000)) + [
+        np.pi,
+        -np.pi,
+        3 * np.pi,
+        -3 * np.pi,
+        0.0,
+        -0.0,
+        2 * np.pi,
+        np.inf,
+        np.nan,
+    ]
+    for v in values:
+        got = wrap_angle(np.float64(v))
+        want = wrap_angle(np.array([v]))[0]
+        assert type(got) is float
+        assert (got == want and np.signbit(got) == np.signbit(want)) or (
+            np.isnan(got) and np.isnan(want)
+        )

@@ -1,8 +1,15 @@
 import math
 
+import numpy as np
 import pytest
 
-from trackmpc.limits import DynamicsLimitParams, InputLimits, derive_limits, steady_turn_forces
+from trackmpc.limits import (
+    DynamicsLimitParams,
+    InputLimits,
+    derive_limits,
+    enforce,
+    steady_turn_forces,
+)
 from trackmpc.vehicle import VehicleParams
 
 G = 9.81
@@ -72,3 +79,41 @@ def test_invalid_arguments():
         DynamicsLimitParams(protection_coefficient=0.5)
     with pytest.raises(ValueError, match="max_speed_mps"):
         InputLimits(max_speed_mps=-1.0)
+
+
+# -- the one-command fast path of enforce: the array formula is the oracle ------------------
+def _enforce_arrays(u, last, limits):
+    """enforce's rule written with NumPy arrays (the general path, restated here)."""
+    u = np.where(np.isfinite(u), u, last)
+    v, dv = limits.max_speed_mps, limits.max_increment_mps
+    return np.clip(np.clip(u, last - dv, last + dv), -v, v)
+
+
+def test_enforce_on_one_command_is_bit_for_bit_the_array_rule():
+    rng = np.random.default_rng(7)
+    limits = InputLimits()
+    specials = [0.0, -0.0, 0.6, -0.6, 0.5, -0.5, 0.7, math.nan, math.inf, -math.inf]
+    cases = [(rng.normal(0.0, 0.5, 2), rng.uniform(-0.6, 0.6, 2)) for _ in range(3000)]
+    cases += [
+        (np.array([a, b]), np.array([c, d]))
+        for a in specials
+        for b in specials[:3]
+        for c in (0.0, -0.0, 0.6, -0.55)
+        for d in (0.1, -0.0)
+    ]
+    for u, last in cases:
+        got = enforce(u, last, limits)
+        want = _enforce_arrays(u, last, limits)
+        assert got.shape == (2,) and got.dtype == np.float64
+        assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_enforce_keeps_the_array_rule_for_a_non_finite_last_command_and_for_many():
+    limits = InputLimits()
+    u, last = np.array([0.3, 0.2]), np.array([math.nan, 0.1])
+    assert np.array_equal(
+        enforce(u, last, limits), _enforce_arrays(u, last, limits), equal_nan=True
+    )
+    many = np.random.default_rng(8).normal(0.0, 0.5, (50, 2))
+    prev = np.zeros((50, 2))
+    assert np.array_equal(enforce(many, prev, limits), _enforce_arrays(many, prev, limits))

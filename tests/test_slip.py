@@ -297,3 +297,60 @@ def test_config_validation_names_the_field():
         LMConfig(damping_decrease=2.0)
     with pytest.raises(ValueError, match="max_xc_fraction"):
         SlipMap(max_xc_fraction=0.6)
+
+
+# -- the per-step fast paths of the slip map give the general NumPy path's bits ---------------
+@pytest.mark.parametrize("slip_map", [SLIP_MAP, PHYSICAL], ids=["default", "gain-bound"])
+def test_icr_of_float_arrays_is_bit_for_bit_the_general_path(slip_map):
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        k = rng.normal(0.0, 0.3, 6)
+        v = rng.uniform(-0.7, 0.7, (2, 20))
+        v[:, :3] = [[0.0, -0.0, 0.3], [0.0, 0.3, -0.3]]
+        fast = slip_map.icr(k, v[0], v[1])
+        general = _icr_general(slip_map, k, v[0], v[1])
+        for a, b in zip((fast.y_l, fast.y_r, fast.x_c), general):
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+    bad = np.array([np.nan, 0.0, np.inf, 0.0, 0.0, 0.0])
+    v = np.array([0.2, np.nan, 0.4])
+    fast = slip_map.icr(bad, v, v[::-1].copy())
+    for a, b in zip((fast.y_l, fast.y_r, fast.x_c), _icr_general(slip_map, bad, v, v[::-1])):
+        assert np.array_equal(a, b)
+        assert np.all(np.isfinite(a))
+
+
+def _icr_general(slip_map, k, v_l, v_r):
+    """The array branch of SlipMap.icr as it was written before its fast path (np.clip)."""
+    y_l, y_r, x_c = slip_map.raw_geometry(k, v_l, v_r)
+    finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
+    half = 0.5 * slip_map.track_gauge_m
+    y_l, y_r, x_c = (
+        np.where(finite, y_l, half),
+        np.where(finite, y_r, -half),
+        np.where(finite, x_c, 0.0),
+    )
+    return slip_map._project(y_l, y_r, x_c, np.clip, np.maximum)
+
+
+def test_is_physical_of_numpy_scalars_is_the_array_answer():
+    rng = np.random.default_rng(12)
+    for _ in range(3000):
+        k = rng.normal(0.0, 0.15, 6)
+        v_l, v_r = (np.float64(x) for x in rng.uniform(-0.6, 0.6, 2))
+        assert type(v_l) is np.float64
+        want = SLIP_MAP.is_physical(k, np.array([v_l]), np.array([v_r]))
+        assert SLIP_MAP.is_physical(k, v_l, v_r) == want
+        rho = SLIP_MAP.turning_ratio(np.array([v_l]), np.array([v_r]))[0]
+        assert SLIP_MAP._turning_ratio_np(v_l, v_r) == rho  # NumPy's tanh, not math.tanh
+
+
+def test_is_physical_at_a_tuple_of_ratios_is_the_array_answer():
+    rng = np.random.default_rng(13)
+    for _ in range(2000):
+        k = rng.normal(0.0, 0.15, 6)
+        r = float(rng.uniform(0.0, 1.0))
+        assert SLIP_MAP.is_physical_at_ratio(k, (-r, r)) == SLIP_MAP.is_physical_at_ratio(
+            k, np.array([-r, r])
+        )
+    assert not SLIP_MAP.is_physical_at_ratio(np.zeros(6), (0.1, float("nan")))
+    assert SLIP_MAP.is_physical_at_ratio(np.zeros(6), ())

@@ -126,8 +126,20 @@ def feedforward_speeds(
     omega_ff = v_d * kappa  # Eq. 7
     geometry = ICR.ideal(track_gauge_m) if icr is None else icr
     v_l, v_r = track_speeds_for(v_d, omega_ff, geometry)  # Eqs. 8-10 / slip-aware inversion
-    out = np.stack(np.broadcast_arrays(v_l, v_r), axis=-1)
-    return np.clip(out, -max_speed_mps, max_speed_mps)
+    if (
+        type(v_l) is np.ndarray
+        and type(v_r) is np.ndarray
+        and v_l.ndim == 1
+        and v_l.shape == v_r.shape
+    ):  # the horizon (every control step): np.stack and np.clip's dispatch cost more than this
+        out = np.empty((v_l.shape[0], 2))
+        out[:, 0] = v_l
+        out[:, 1] = v_r
+    else:
+        out = np.stack(np.broadcast_arrays(v_l, v_r), axis=-1)
+    if max_speed_mps == 0.0:
+        return np.clip(out, -max_speed_mps, max_speed_mps)  # zero bounds: np.clip's signed zero
+    return np.minimum(np.maximum(out, -max_speed_mps), max_speed_mps)
 
 
 def _check_points(points: np.ndarray) -> np.ndarray:

@@ -305,6 +305,8 @@ def body_to_world(theta: Any, pitch: Any, roll: Any, r_body: Any) -> tuple[Any, 
 
 def wrap_angle(angle: Any) -> Any:
     """Wrap an angle (rad) to (-pi, pi]; element-wise, NumPy or CasADi."""
+    if type(angle) is np.float64:  # a NumPy scalar: the float path gives the same value
+        angle = float(angle)
     if type(angle) is float:  # the per-step scalar path
         if not math.isfinite(angle):
             return math.nan

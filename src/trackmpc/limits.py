@@ -72,6 +72,13 @@ class InputLimits(Validated):
 VIOLATION_TOL_MPS = 1e-9
 
 
+def _clip(x: float, low: float, high: float) -> float:
+    """``np.clip`` of finite floats, its exact rule: ``max`` keeps ``x`` only when strictly
+    greater (so -0.0 clipped at a bound of +0.0 is +0.0, which Python's ``max`` would not give)."""
+    x = x if x > low else low
+    return x if x < high else high
+
+
 def enforce(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:
     """The one command-shaping rule: ``u`` clipped to one increment from ``last`` (Eq. 22), then
     to the amplitude limit (Eq. 21); non-finite entries of ``u`` keep ``last``.
@@ -79,8 +86,27 @@ def enforce(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:
     If ``last`` itself lies outside the amplitude limits, the amplitude limit wins.  Every
     controller's command passes through here (:func:`trackmpc.control.safety.rate_limit`).
     """
-    u = np.where(np.isfinite(u), u, last)
     v, dv = limits.max_speed_mps, limits.max_increment_mps
+    if (
+        type(u) is np.ndarray
+        and type(last) is np.ndarray
+        and u.shape == (2,) == last.shape
+        and u.dtype == np.float64 == last.dtype
+    ):
+        # one command (every control step): the same clips on floats, without NumPy's
+        # per-call overhead; a non-finite ``last`` takes the array path (NaN bounds)
+        l0, l1 = float(last[0]), float(last[1])
+        if math.isfinite(l0) and math.isfinite(l1):
+            u0, u1 = float(u[0]), float(u[1])
+            u0 = u0 if math.isfinite(u0) else l0
+            u1 = u1 if math.isfinite(u1) else l1
+            return np.array(
+                [
+                    _clip(_clip(u0, l0 - dv, l0 + dv), -v, v),
+                    _clip(_clip(u1, l1 - dv, l1 + dv), -v, v),
+                ]
+            )
+    u = np.where(np.isfinite(u), u, last)
     return np.clip(np.clip(u, last - dv, last + dv), -v, v)
 
 

@@ -78,6 +78,12 @@ def _ca_clip(value: Any, low: float, high: float) -> Any:
     return ca.fmin(ca.fmax(value, low), high)
 
 
+def _np_clip(value: np.ndarray, low: float, high: float) -> np.ndarray:
+    # np.clip's value for float arrays and non-zero scalar bounds (same NaN and signed-zero
+    # results), without its Python-level dispatch: this runs every control step
+    return np.minimum(np.maximum(value, low), high)
+
+
 @dataclass(frozen=True, kw_only=True)
 class SlipMap(Validated):
     """Eq. 5: slip parameters k1..k6 and track speeds to ICR geometry, kept physical.
@@ -195,6 +201,14 @@ class SlipMap(Validated):
     def icr(self, k: Any, v_sl: Any, v_sr: Any) -> ICR:
         """Eq. 5 projected onto the physical set (module docstring); NumPy arrays, floats or
         CasADi expressions."""
+        if (
+            type(v_sl) is np.ndarray
+            and type(v_sr) is np.ndarray
+            and v_sl.ndim
+            and v_sr.ndim
+            and v_sl.dtype == np.float64 == v_sr.dtype
+        ):
+            return self._icr_arrays(k, v_sl, v_sr)  # the horizon (every control step)
         if type(v_sl) is not float or type(v_sr) is not float:
             scalar = (
                 not isinstance(v_sl, (ca.SX, ca.MX, ca.DM))
@@ -221,7 +235,24 @@ class SlipMap(Validated):
                 np.where(finite, y_r, -half),
                 np.where(finite, x_c, 0.0),
             )
-        return ICR.trusted(*self._project(y_l, y_r, x_c, np.clip, np.maximum))
+        return ICR.trusted(*self._project(y_l, y_r, x_c, _np_clip, np.maximum))
+
+    def _icr_arrays(self, k: Any, v_sl: np.ndarray, v_sr: np.ndarray) -> ICR:
+        """:meth:`icr` of float arrays (not CasADi, not 0-d): the same arithmetic without the
+        type dispatch, and one finiteness test per array."""
+        y_l, y_r, x_c = self.raw_geometry(k, v_sl, v_sr)
+        if isinstance(y_l, (ca.SX, ca.MX)) or isinstance(x_c, (ca.SX, ca.MX)):  # symbolic k
+            return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
+        y_l, y_r, x_c = np.asarray(y_l), np.asarray(y_r), np.asarray(x_c)
+        if not (np.isfinite(y_l).all() and np.isfinite(y_r).all() and np.isfinite(x_c).all()):
+            finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
+            half = 0.5 * self.track_gauge_m  # a NaN k: the ideal geometry, never a NaN model
+            y_l, y_r, x_c = (
+                np.where(finite, y_l, half),
+                np.where(finite, y_r, -half),
+                np.where(finite, x_c, 0.0),
+            )
+        return ICR.trusted(*self._project(y_l, y_r, x_c, _np_clip, np.maximum))
 
     def yaw_rate_gain(self, k: Any, v_sl: Any, v_sr: Any) -> Any:
         """``B / (y_l - y_r)`` of the projected geometry (NumPy): the model's yaw rate over the
@@ -232,8 +263,18 @@ class SlipMap(Validated):
     def is_physical(self, k: np.ndarray, v_sl: Any, v_sr: Any) -> bool:
         """True when the raw Eq. 5 geometry lies in the physical set for all given speeds."""
         if type(v_sl) is not float or type(v_sr) is not float:
+            if type(v_sl) is np.float64 and type(v_sr) is np.float64:
+                # NumPy scalars (an estimator's sample): NumPy's tanh, as for arrays, on floats
+                return self.is_physical_at_ratio(k, self._turning_ratio_np(v_sl, v_sr))
             v_sl, v_sr = np.asarray(v_sl, dtype=float), np.asarray(v_sr, dtype=float)
         return self.is_physical_at_ratio(k, self.turning_ratio(v_sl, v_sr))
+
+    def _turning_ratio_np(self, v_sl: float, v_sr: float) -> float:
+        """:meth:`turning_ratio` of two floats with NumPy's tanh (the value the NumPy path
+        gives; ``math.tanh`` differs from it in the last bit for a quarter of arguments)."""
+        s = float(v_sl) + float(v_sr)
+        denom = self.rho_max * math.sqrt(s * s + self.speed_epsilon_mps**2)
+        return float(self.rho_max * np.tanh((float(v_sl) - float(v_sr)) / denom))
 
     def is_physical_at_ratio(self, k: np.ndarray, rho: Any) -> bool:
         """True when the raw Eq. 5 geometry lies in the physical set at all given turning
@@ -244,6 +285,10 @@ class SlipMap(Validated):
             return False
         if type(rho) is float:
             ends: tuple[float, ...] = (rho,)
+        elif type(rho) is tuple and all(type(r) is float for r in rho):
+            if not all(math.isfinite(r) for r in rho):
+                return False
+            ends = (min(rho), max(rho)) if rho else ()
         else:
             r = np.asarray(rho, dtype=float)
             if r.size == 0:

@@ -66,7 +66,7 @@ def _geometry_problem(
     turning_ratio: float,
     yaw_rate_tolerance_radps: float,
 ) -> str | None:
-    if not slip_map.is_physical_at_ratio(k, np.array([-turning_ratio, turning_ratio])):
+    if not slip_map.is_physical_at_ratio(k, (-float(turning_ratio), float(turning_ratio))):
         return "nonphysical"
     if window is None:
         return None
@@ -88,9 +88,12 @@ def estimate_problem(
 ) -> str | None:
     """What is wrong with ``estimate`` (fitted on ``window``), or None (module docstring)."""
     k = np.asarray(estimate.k, dtype=float)
-    if k.shape != (N_PARAMS,) or not np.all(np.isfinite(k)):
+    if k.shape != (N_PARAMS,):
         return "nonfinite"
-    if float(np.max(np.abs(k))) > max_slip_parameter:
+    values = k.tolist()  # six floats: Python's min/max beat NumPy's per-call overhead here
+    if not all(math.isfinite(v) for v in values):
+        return "nonfinite"
+    if max(abs(v) for v in values) > max_slip_parameter:
         return "too_large"
     if estimate.updated:
         if not math.isfinite(estimate.cost):

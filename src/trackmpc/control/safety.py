@@ -279,13 +279,12 @@ class MeasurementScreen:
         history = self._encoder_history
         # plain floats: this runs every step, NumPy's per-call overhead would dominate
         history.append(((v_sl, v_sr), (float(last_command[0]), float(last_command[1]))))
-        if len(history) == history.maxlen:
-            same = all(h[0] == (v_sl, v_sr) for h in history)
+        if len(history) == history.maxlen and all(h[0] == (v_sl, v_sr) for h in history):
             moved = (
                 max(max(h[1][i] for h in history) - min(h[1][i] for h in history) for i in (0, 1))
                 > self.config.encoder_freeze_command_mps
             )
-            if same and moved:
+            if moved:
                 faults.append("encoder_frozen")
                 return None
         return speeds
@@ -447,7 +446,13 @@ class MeasurementScreen:
 def _mean_speed(speeds: np.ndarray | None, last_command: np.ndarray | None) -> float:
     """Mean track speed (m/s) from the encoders, else the last command, else NaN."""
     for value in (speeds, last_command):
-        if value is not None and finite(*np.ravel(value)):
+        if value is None:
+            continue
+        if type(value) is np.ndarray and value.shape == (2,) and value.dtype == np.float64:
+            a, b = float(value[0]), float(value[1])
+            if math.isfinite(a) and math.isfinite(b):
+                return (0.0 + a + b) / 2.0  # np.mean's sum order (and its +0.0 for -0, -0)
+        elif finite(*np.ravel(value)):
             return float(np.mean(value))
     return math.nan
 

@@ -520,10 +520,11 @@ class SupervisedController:
     ) -> Command:
         u = rate_limit(np.asarray(u, dtype=float), self._state.last_u, self._limits)
         k = self.slip_k
-        icr = self.slip_map.icr(k, float(u[0]), float(u[1])).as_array()
+        v_sl, v_sr = float(u[0]), float(u[1])
+        icr = self.slip_map.icr(k, v_sl, v_sr).as_array()
         return Command(
-            v_sl_mps=float(u[0]),
-            v_sr_mps=float(u[1]),
+            v_sl_mps=v_sl,
+            v_sr_mps=v_sr,
             status=status,
             faults=tuple(faults),
             solve_time_ms=out.solve_time_ms if out is not None else 0.0,

@@ -88,7 +88,7 @@ class TrackingLossMonitor:
         """``(e_y, e_theta)`` of ``pose`` against the path near the reference point at
         ``tau_s`` (m, rad)."""
         ref = self.reference
-        s_hint = float(ref.sample(tau_s).s_m)
+        s_hint = ref.arc_length_at(tau_s)
         s_m, cross, _ = ref.project(float(pose[0]), float(pose[1]), s_hint, self.window_m)
         theta = float(ref.sample_at_s(float(s_m)).theta_rad)
         return float(cross), float(wrap_angle(float(pose[2]) - theta))

@@ -332,6 +332,18 @@ class Reference:
         cols[SPEED] *= flat == clamped_a  # outside the time span the reference stands still
         return self._pack(cols, qa.shape)
 
+    def arc_length_at(self, t_s: float) -> float:
+        """Arc length (m) of the reference point at time ``t_s`` (s): ``float(sample(t_s).s_m)``
+        without the other nine columns (the tracking-loss monitor asks every step)."""
+        if isinstance(t_s, _REAL):
+            q = float(t_s)
+            if math.isfinite(q):
+                first, last, _, stacked = self._lookup[T]
+                qc = min(max(q, first), last)
+                seg = stacked[:, bisect_right(self._interior[T], qc)]
+                return float(seg[S] + (qc - seg[T]) * seg[N_COLS + S])  # _row's arithmetic
+        return float(self.sample(t_s).s_m)
+
     def horizon(self, t0_s: float, n_steps: int, period_s: float) -> ReferenceSample:
         """Reference at ``t0_s + i * period_s`` for ``i = 0 .. n_steps`` (n_steps + 1 samples)."""
         try:  # i * period_s for a validated (n_steps, period_s) pair seen before
