@@ -51,8 +51,8 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{r.steps} steps ({r.simulated_s / 60:.0f} simulated min, {args.variant}, faults "
           f"{'off' if args.no_faults else 'on'}) in {total:.1f} s wall")
     print(f"deadline misses {r.deadline_misses}, limit violations {r.violations}; step time mean "
-          f"{r.step_ms['mean']:.2f} ms, p99 {r.step_ms['p99']:.2f} ms, "
-          f"max {r.step_ms['max']:.2f} ms")
+          f"{r.step_ms['mean']:.2f} ms, median {r.step_ms['median']:.2f} ms, "
+          f"p99 {r.step_ms['p99']:.2f} ms, max {r.step_ms['max']:.2f} ms")
     print(f"memory growth after warm-up: heap {heap} (tracemalloc), RSS {rss}")
     print(f"estimator window max {r.max_window_length}, max |k| {r.max_abs_k:.3f} m; max "
           f"cross-track error outside faults {100 * r.max_cte_m:.1f} cm; "

@@ -85,6 +85,15 @@ class InitialGuess(str, Enum):
     FEEDFORWARD = "feedforward"  # the curvature feed-forward (the paper's improved NMPC)
 
 
+def _columns(*columns: np.ndarray) -> np.ndarray:
+    """``np.stack(columns, axis=1)`` of equal-length 1-D arrays (a third of its cost; the law
+    stacks twice per step)."""
+    out = np.empty((columns[0].shape[0], len(columns)))
+    for i, column in enumerate(columns):
+        out[:, i] = column
+    return out
+
+
 class NmpcLaw:
     """The NMPC tracking law: feed-forward, input reference and the OCP of Eq. 11 (module
     docstring).
@@ -188,7 +197,7 @@ class NmpcLaw:
         if cfg.model is PredictionModel.PLANAR:
             return np.zeros((n, 2))
         if cfg.attitude is AttitudeSource.PREVIEW:
-            return np.stack([ref.pitch_rad[:n], ref.roll_rad[:n]], axis=1)
+            return _columns(ref.pitch_rad[:n], ref.roll_rad[:n])
         return np.tile(attitude, (n, 1))
 
     def _initial_guess(
@@ -226,7 +235,7 @@ class NmpcLaw:
         params = OcpParameters(
             pose=situation.pose,
             last_input=situation.last_u,
-            reference_poses=np.stack([x_ref, y_ref, heading], axis=1),
+            reference_poses=_columns(x_ref, y_ref, heading),
             input_reference=u_ref,
             attitude=self._attitude_horizon(ref, situation.attitude),
             slip_k=k,

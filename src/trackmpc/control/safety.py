@@ -176,9 +176,12 @@ class ScreenResult:
 def finite(*values: Any) -> bool:
     """All values convert to finite floats (False for anything that does not convert)."""
     try:
-        return all(math.isfinite(float(v)) for v in values)
+        for v in values:  # a loop, not all(generator): called ~10 times per control step
+            if not math.isfinite(float(v)):
+                return False
     except (TypeError, ValueError):
         return False
+    return True
 
 
 class MeasurementScreen:

@@ -32,7 +32,7 @@ class LongRunResult:
     deadline_misses : int
         Steps whose command was late (``Command.deadline_missed``).
     step_ms : dict
-        Step time statistics (mean, p99, max) in ms.
+        Step time statistics (mean, median, p99, max) in ms.
     memory_growth_bytes : int
         Growth of the Python heap traced by ``tracemalloc`` from the end of the warm-up to the
         end of the run (bytes); -1 when not traced.
@@ -202,6 +202,7 @@ def long_run(
         deadline_misses=misses,
         step_ms={
             "mean": float(np.mean(measured)),
+            "median": float(np.median(measured)),
             "p99": float(np.percentile(measured, 99)),
             "max": float(np.max(measured)),
         },
