@@ -237,6 +237,13 @@ class SlipMap(Validated):
             )
         return ICR.trusted(*self._project(y_l, y_r, x_c, _np_clip, np.maximum))
 
+    def icr_at_ratio(self, k: Any, rho: Any) -> ICR:
+        """Eq. 5 at the turning ratio ``rho``, projected onto the physical set, for CasADi
+        expressions (:mod:`trackmpc.control.slip_horizon` compiles it; NumPy callers use
+        :meth:`icr`, which also maps a NaN k to the ideal geometry)."""
+        y_l, y_r, x_c = self.raw_geometry_at_ratio(k, rho)
+        return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
+
     def _icr_arrays(self, k: Any, v_sl: np.ndarray, v_sr: np.ndarray) -> ICR:
         """:meth:`icr` of float arrays (not CasADi, not 0-d): the same arithmetic without the
         type dispatch, and one finiteness test per array."""

@@ -31,6 +31,7 @@ import numpy as np
 from trackmpc.control.law import Clock, LawOutput, Situation
 from trackmpc.control.ocp import OcpParameters, OcpSolution, TrackingOcp
 from trackmpc.control.offset import LateralOffsetIntegrator, shift_laterally
+from trackmpc.control.slip_horizon import SlipHorizon
 from trackmpc.feedforward import feedforward_speeds
 from trackmpc.kinematics import ICR, body_velocity
 from trackmpc.reference import Reference
@@ -131,6 +132,20 @@ class NmpcLaw:
         self.ocp = ocp if ocp is not None else TrackingOcp(config.ocp, slip_map, clock)
         self._clock = clock
         self._observer = solve_observer
+        # the slip-aware horizon numerics compiled (bit for bit the NumPy path's, which
+        # stays for other options and for inputs the compiled clips would treat differently)
+        self._slip_horizon = (
+            SlipHorizon(
+                slip_map,
+                vehicle.track_gauge_m,
+                config.ocp.limits.max_speed_mps,
+                config.ocp.horizon_steps,
+                config.ocp.control_steps,
+            )
+            if config.input_reference is InputReference.CURVATURE_SLIP_AWARE
+            and config.ocp.limits.max_speed_mps != 0.0
+            else None
+        )
         # a transient larger than the largest shift is not a bias (module offset)
         self.offset = LateralOffsetIntegrator(
             config.offset_integral_gain_per_s,
@@ -215,13 +230,24 @@ class NmpcLaw:
         cfg = self.config
         k = situation.slip_k
         ref = self.reference.horizon(situation.tau_s, cfg.ocp.horizon_steps, cfg.period_s)
-        ff = self.feedforward(ref)
-        # the estimated geometry along the feed-forward, once for u_ref and the crab angle
-        needs_icr = (
-            cfg.sideslip_compensation or cfg.input_reference is InputReference.CURVATURE_SLIP_AWARE
+        fast = (
+            self._slip_horizon(ref.speed_mps, ref.curvature_per_m, k, cfg.sideslip_compensation)
+            if self._slip_horizon is not None
+            else None
         )
-        icr = self.slip_map.icr(k, ff[:, 0], ff[:, 1]) if needs_icr else None
-        u_ref = self.input_reference(ref, ff, k, icr)
+        icr: ICR | None = None
+        if fast is not None:
+            ff, u_ref, crab = fast
+        else:
+            ff = self.feedforward(ref)
+            # the estimated geometry along the feed-forward, once for u_ref and the crab angle
+            needs_icr = (
+                cfg.sideslip_compensation
+                or cfg.input_reference is InputReference.CURVATURE_SLIP_AWARE
+            )
+            icr = self.slip_map.icr(k, ff[:, 0], ff[:, 1]) if needs_icr else None
+            u_ref = self.input_reference(ref, ff, k, icr)
+            crab = None
         # the initial guess / fallback: the input reference unless that is zero
         u_ff = ff[: cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO else u_ref
         heading = ref.theta_rad[1:]
@@ -230,8 +256,10 @@ class NmpcLaw:
         )
         x_ref, y_ref = shift_laterally(ref.x_m[1:], ref.y_m[1:], heading, shift)
         if cfg.sideslip_compensation:
-            tail = None if icr is None else ICR.trusted(icr.y_l[1:], icr.y_r[1:], icr.x_c[1:])
-            heading = heading - self.crab_angle(ff[1:], k, tail)
+            if crab is None:
+                tail = None if icr is None else ICR.trusted(icr.y_l[1:], icr.y_r[1:], icr.x_c[1:])
+                crab = self.crab_angle(ff[1:], k, tail)
+            heading = heading - crab
         params = OcpParameters(
             pose=situation.pose,
             last_input=situation.last_u,
