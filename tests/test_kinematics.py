@@ -184,7 +184,8 @@ def test_wrap_angle_of_a_numpy_scalar_is_the_array_value():
     ]
     for v in values:
         got = wrap_angle(np.float64(v))
-        want = wrap_angle(np.array([v]))[0]
+        with np.errstate(invalid="ignore"):  # np.mod of inf: the array path's NaN
+            want = wrap_angle(np.array([v]))[0]
         assert type(got) is float
         assert (got == want and np.signbit(got) == np.signbit(want)) or (
             np.isnan(got) and np.isnan(want)
