@@ -192,6 +192,8 @@ def test_faults_prints_a_table_on_screen_and_markdown_in_the_file(monkeypatch, t
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, capsys):
     assert main(["bench", "--steps", "0"]) == 2
     _one_error_line(capsys, "--steps", ">= 1")
+    assert main(["bench", "--steps", "5000", "--quiet"]) == 2  # beyond the path: standing steps
+    _one_error_line(capsys, "steps = 5000", "[1, 1293]")
     (tmp_path / "some" / "dir").mkdir(parents=True)
     assert main(["simulate", str(tmp_path / "some" / "dir")]) == 2
     _one_error_line(capsys, "is a folder, not a YAML file")

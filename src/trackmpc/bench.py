@@ -1,7 +1,8 @@
 """Controller benchmark (``trackmpc bench``): per-step and OCP solve times in closed loop.
 
 A closed-loop run of the ``paper-sim`` scenario (kinematic plant with hidden slip, sensor noise)
-with any registered controller (default ``improved``), for at least ``steps`` control steps.
+with any registered controller (default ``improved``), for ``steps`` control steps (at most the
+path's: 1293 for ``paper-sim``; beyond its end the vehicle would stand still, timing nothing).
 For an NMPC preset every OCP the controller solves is recorded and re-solved afterwards with
 IPOPT from the same initial guess, so both solvers see exactly the same problems; other
 controllers report their whole-step times.  Times are wall-clock on this machine (shared and
@@ -15,12 +16,14 @@ JSON keys (``trackmpc bench --json``): ``step_ms`` (``median``, ``p99``, ``max``
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from trackmpc._validate import reject
 from trackmpc.control.controller import TrackingController
 from trackmpc.control.ocp import OcpParameters, OcpSolution, SolverKind, TrackingOcp
 from trackmpc.fastfn import jit_available
@@ -52,7 +55,7 @@ def run_benchmark(
     if resolve(variant).kind != "nmpc":
         return _other_controller(steps, variant, scenario, progress)
     _, setup = prepare(scenario)
-    duration = steps * setup.period_s  # past the end of the path the reference holds its last point
+    duration = _checked_duration(setup, steps, scenario)
     config = controller_config(setup, variant)
     recorded: list[tuple[OcpParameters, np.ndarray, OcpSolution]] = []
 
@@ -105,7 +108,8 @@ def _other_controller(
     from trackmpc.registry import resolve
 
     _, setup = prepare(scenario)
-    log = run_setup(setup, variant, progress=progress, duration_s=steps * setup.period_s).log
+    duration = _checked_duration(setup, steps, scenario)
+    log = run_setup(setup, variant, progress=progress, duration_s=duration).log
     return {
         "scenario": scenario,
         "variant": variant,
@@ -114,6 +118,21 @@ def _other_controller(
         "step_ms": _stats(log["step_ms"]),
         "deadline_misses": int(np.sum(log["deadline_missed"])),
     }
+
+
+def _checked_duration(setup: Any, steps: int, scenario: str) -> float:
+    """``steps`` control periods (s), refused beyond the end of the scenario's path: past it
+    the vehicle stands at the end, and standing steps (no solve) would time nothing."""
+    most = int(math.floor(setup.reference.end_time_s / setup.period_s + 1e-9))
+    if not 1 <= steps <= most:
+        reject(
+            "run_benchmark",
+            "steps",
+            steps,
+            f"an integer in [1, {most}]: the control steps of {scenario}'s path "
+            f"({setup.reference.end_time_s:.1f} s at {setup.period_s} s)",
+        )
+    return steps * setup.period_s
 
 
 def _slip_map(setup: Any) -> Any:

@@ -110,7 +110,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--steps",
         type=positive_int,
         default=1000,
-        help="closed-loop control steps of paper-sim to time (default: 1000)",
+        help="closed-loop control steps of paper-sim to time, at most its path's 1293 "
+        "(default: 1000)",
     )
     c.add_argument(
         "--variant",
