@@ -45,6 +45,7 @@ SHORTER: dict[tuple[str, ...], list[str] | str] = {
     ("trackmpc", "schema"): [],
     ("trackmpc", "bench"): ["--steps", "30", "--no-ipopt", "--quiet"],
     ("python", "benchmarks/bench_controller.py"): ["--steps", "30"],
+    ("python", "benchmarks/profile_step.py"): ["--duration", "3"],
     ("python", "benchmarks/bench_lm.py"): ["--updates", "20"],
     ("python", "benchmarks/bench_simulator.py"): ["--duration", "3"],
     ("python", "benchmarks/bench_plant_dynamic.py"): ["--duration", "0.5"],
