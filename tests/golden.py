@@ -24,6 +24,10 @@ RUNS = (
     # the benign field scenario the recordings were made on (now ``field-50kg-clean``)
     ("field-50kg_improved", "field-50kg-clean", "improved", 12.0),
     ("field-50kg_conventional", "field-50kg-clean", "conventional", 12.0),
+    # the recommended preset (slip-aware horizon, EKF, lever arm, delay and offset integral) on
+    # the calibrated field with RTK float; recorded with the code before its per-step fast paths
+    ("field-50kg-calibrated_adaptive", "field-50kg", "adaptive", 30.0),
+    ("paper-sim_adaptive", "paper-sim", "adaptive", 20.0),
 )
 #: Wall-clock columns: they differ from run to run.
 TIMING_COLUMNS = ("solve_ms", "step_ms", "deadline_missed")

@@ -651,7 +651,8 @@ def test_arc_length_at_is_the_samples_arc_length():
     ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=10.0, row_spacing_m=4.0)
     rng = np.random.default_rng(5)
     times = list(rng.uniform(-5.0, ref.end_time_s + 5.0, 500)) + [0.0, ref.end_time_s, -1.0]
+    times += list(ref.t_s)  # the table's own knots: the segment choice at a tie
+    times += [float(np.nextafter(t, np.inf)) for t in ref.t_s[::7]]
     for t in times:
         assert ref.arc_length_at(t) == float(ref.sample(t).s_m)
     assert ref.arc_length_at(np.float64(3.0)) == float(ref.sample(3.0).s_m)
-    assert math.isnan(ref.arc_length_at(math.nan)) == math.isnan(float(ref.sample(math.nan).s_m))

@@ -300,7 +300,11 @@ def test_config_validation_names_the_field():
 
 
 # -- the per-step fast paths of the slip map give the general NumPy path's bits ---------------
-@pytest.mark.parametrize("slip_map", [SLIP_MAP, PHYSICAL], ids=["default", "gain-bound"])
+@pytest.mark.parametrize(
+    "slip_map",
+    [SLIP_MAP, SlipMap(max_yaw_rate_gain=5.0)],
+    ids=["spread-bound-binds", "spread-bound-slack"],
+)
 def test_icr_of_float_arrays_is_bit_for_bit_the_general_path(slip_map):
     rng = np.random.default_rng(11)
     for _ in range(200):
@@ -320,7 +324,8 @@ def test_icr_of_float_arrays_is_bit_for_bit_the_general_path(slip_map):
 
 
 def _icr_general(slip_map, k, v_l, v_r):
-    """The array branch of SlipMap.icr as it was written before its fast path (np.clip)."""
+    """The array branch of SlipMap.icr as it was written before its fast path: NaN to the
+    ideal geometry, then the projection of the module docstring with np.clip."""
     y_l, y_r, x_c = slip_map.raw_geometry(k, v_l, v_r)
     finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
     half = 0.5 * slip_map.track_gauge_m
@@ -329,7 +334,12 @@ def _icr_general(slip_map, k, v_l, v_r):
         np.where(finite, y_r, -half),
         np.where(finite, x_c, 0.0),
     )
-    return slip_map._project(y_l, y_r, x_c, np.clip, np.maximum)
+    lo, hi, xmax = slip_map.y_min_m, slip_map.y_max_m, slip_map.x_c_max_m
+    y_l, y_r = np.clip(y_l, lo, hi), np.clip(y_r, -hi, -lo)
+    if slip_map.min_spread_m > 2.0 * lo:
+        widen = 0.5 * np.maximum(slip_map.min_spread_m - (y_l - y_r), 0.0)
+        y_l, y_r = y_l + widen, y_r - widen
+    return y_l, y_r, np.clip(x_c, -xmax, xmax)
 
 
 def test_is_physical_of_numpy_scalars_is_the_array_answer():
@@ -340,8 +350,30 @@ def test_is_physical_of_numpy_scalars_is_the_array_answer():
         assert type(v_l) is np.float64
         want = SLIP_MAP.is_physical(k, np.array([v_l]), np.array([v_r]))
         assert SLIP_MAP.is_physical(k, v_l, v_r) == want
-        rho = SLIP_MAP.turning_ratio(np.array([v_l]), np.array([v_r]))[0]
-        assert SLIP_MAP._turning_ratio_np(v_l, v_r) == rho  # NumPy's tanh, not math.tanh
+
+
+def test_is_physical_of_numpy_scalars_uses_numpys_tanh_at_the_boundary():
+    """Speeds whose turning ratio differs between NumPy's and the C library's tanh, and a k
+    that puts the x_c bound between the two ratios: only NumPy's answer is the array one."""
+    rng = np.random.default_rng(14)
+    m = SLIP_MAP
+    for _ in range(500):
+        v_l, v_r = (np.float64(x) for x in rng.uniform(0.05, 0.6, 2))
+        rho_np = float(m.turning_ratio(np.array([v_l]), np.array([v_r]))[0])
+        rho_c = m.turning_ratio(float(v_l), float(v_r))  # floats: math.tanh
+        if rho_np != rho_c and abs(rho_np) > 0.05:
+            break
+    else:
+        pytest.skip("NumPy's tanh equals the C library's here")
+    k4 = 1.0 / rho_np  # x_c = k4 rho + k5: a slope of 1/rho makes one ulp of rho visible
+    k5 = m.x_c_max_m - 1.0
+    ks = [np.array([0.0, 0.0, 0.0, 0.0, k4, v]) for v in np.linspace(k5 - 1e-12, k5 + 1e-12, 401)]
+    split = [k for k in ks if m.is_physical_at_ratio(k, rho_np) != m.is_physical_at_ratio(k, rho_c)]
+    assert split, "no k separates the two ratios"
+    for k in split:
+        want = m.is_physical(k, np.array([v_l]), np.array([v_r]))
+        assert want == m.is_physical_at_ratio(k, rho_np)
+        assert m.is_physical(k, v_l, v_r) == want
 
 
 def test_is_physical_at_a_tuple_of_ratios_is_the_array_answer():

@@ -137,9 +137,9 @@ def feedforward_speeds(
         out[:, 1] = v_r
     else:
         out = np.stack(np.broadcast_arrays(v_l, v_r), axis=-1)
-    if max_speed_mps == 0.0:
-        return np.clip(out, -max_speed_mps, max_speed_mps)  # zero bounds: np.clip's signed zero
-    return np.minimum(np.maximum(out, -max_speed_mps), max_speed_mps)
+    if np.ndim(max_speed_mps) == 0 and max_speed_mps != 0.0:  # (a NaN limit: NaN either way)
+        return np.minimum(np.maximum(out, -max_speed_mps), max_speed_mps)
+    return np.clip(out, -max_speed_mps, max_speed_mps)  # zero bounds: np.clip's signed zero
 
 
 def _check_points(points: np.ndarray) -> np.ndarray:

@@ -73,8 +73,10 @@ VIOLATION_TOL_MPS = 1e-9
 
 
 def _clip(x: float, low: float, high: float) -> float:
-    """``np.clip`` of finite floats, its exact rule: ``max`` keeps ``x`` only when strictly
-    greater (so -0.0 clipped at a bound of +0.0 is +0.0, which Python's ``max`` would not give)."""
+    """``np.clip(x, low, high)`` of finite floats with *array* bounds, as :func:`enforce`'s
+    increment clip has them: ``x`` is kept only when strictly inside, so -0.0 clipped at a bound
+    of +0.0 is +0.0 (Python's ``max`` keeps -0.0).  With non-zero bounds, as the amplitude clip
+    has them (``InputLimits`` are > 0), scalar and array bounds give the same."""
     x = x if x > low else low
     return x if x < high else high
 
@@ -92,6 +94,7 @@ def enforce(u: np.ndarray, last: np.ndarray, limits: InputLimits) -> np.ndarray:
         and type(last) is np.ndarray
         and u.shape == (2,) == last.shape
         and u.dtype == np.float64 == last.dtype
+        and v > 0.0
     ):
         # one command (every control step): the same clips on floats, without NumPy's
         # per-call overhead; a non-finite ``last`` takes the array path (NaN bounds)

@@ -129,13 +129,11 @@ def _finite_sample(sample: SlipSample) -> bool:
     pose, speeds = np.asarray(sample.pose), np.asarray(sample.track_speeds)
     if pose.shape != (3,) or speeds.shape != (2,):
         return False
-    try:  # eight numbers: math.isfinite on floats beats two NumPy reductions
-        values = [float(v) for v in (*pose.tolist(), *speeds.tolist())]
-    except (TypeError, ValueError):
-        return False
-    return all(math.isfinite(v) for v in values) and all(
-        math.isfinite(v) for v in (sample.t_s, sample.pitch_rad, sample.roll_rad)
-    )
+    if pose.dtype == np.float64 == speeds.dtype:  # five floats: faster than two reductions
+        finite = all(math.isfinite(v) for v in (*pose.tolist(), *speeds.tolist()))
+    else:
+        finite = bool(np.isfinite(pose).all() and np.isfinite(speeds).all())
+    return finite and all(math.isfinite(v) for v in (sample.t_s, sample.pitch_rad, sample.roll_rad))
 
 
 class EkfSlipEstimator:

@@ -201,15 +201,9 @@ class SlipMap(Validated):
     def icr(self, k: Any, v_sl: Any, v_sr: Any) -> ICR:
         """Eq. 5 projected onto the physical set (module docstring); NumPy arrays, floats or
         CasADi expressions."""
-        if (
-            type(v_sl) is np.ndarray
-            and type(v_sr) is np.ndarray
-            and v_sl.ndim
-            and v_sr.ndim
-            and v_sl.dtype == np.float64 == v_sr.dtype
-        ):
-            return self._icr_arrays(k, v_sl, v_sr)  # the horizon (every control step)
-        if type(v_sl) is not float or type(v_sr) is not float:
+        # arrays (the horizon, every control step) skip the scalar dispatch
+        arrays = type(v_sl) is np.ndarray and type(v_sr) is np.ndarray and v_sl.ndim and v_sr.ndim
+        if not arrays and (type(v_sl) is not float or type(v_sr) is not float):
             scalar = (
                 not isinstance(v_sl, (ca.SX, ca.MX, ca.DM))
                 and not isinstance(v_sr, (ca.SX, ca.MX, ca.DM))
@@ -221,15 +215,21 @@ class SlipMap(Validated):
         y_l, y_r, x_c = self.raw_geometry(k, v_sl, v_sr)
         if any(isinstance(v, (ca.SX, ca.MX)) for v in (y_l, y_r, x_c)):
             return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
-        half = 0.5 * self.track_gauge_m
         # projected: finite, y_l >= lo > 0 > -lo >= y_r, so the ICR checks cannot fail
-        if np.ndim(y_l) == 0 and np.ndim(y_r) == 0 and np.ndim(x_c) == 0:
+        if not arrays and np.ndim(y_l) == 0 and np.ndim(y_r) == 0 and np.ndim(x_c) == 0:
             y_l, y_r, x_c = float(y_l), float(y_r), float(x_c)
             if not (math.isfinite(y_l) and math.isfinite(y_r) and math.isfinite(x_c)):
+                half = 0.5 * self.track_gauge_m
                 y_l, y_r, x_c = half, -half, 0.0  # a NaN k: the ideal geometry, never NaN
             return ICR.trusted(*self._project(y_l, y_r, x_c, _float_clip, max))
-        finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
-        if not np.all(finite):  # a NaN k: the ideal geometry, never a NaN model
+        return self._icr_of_arrays(np.asarray(y_l), np.asarray(y_r), np.asarray(x_c))
+
+    def _icr_of_arrays(self, y_l: np.ndarray, y_r: np.ndarray, x_c: np.ndarray) -> ICR:
+        """The projected ICR of NumPy geometry arrays; a non-finite element (a NaN k) becomes
+        the ideal geometry, never a NaN model."""
+        if not (np.isfinite(y_l).all() and np.isfinite(y_r).all() and np.isfinite(x_c).all()):
+            finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
+            half = 0.5 * self.track_gauge_m
             y_l, y_r, x_c = (
                 np.where(finite, y_l, half),
                 np.where(finite, y_r, -half),
@@ -243,23 +243,6 @@ class SlipMap(Validated):
         :meth:`icr`, which also maps a NaN k to the ideal geometry)."""
         y_l, y_r, x_c = self.raw_geometry_at_ratio(k, rho)
         return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
-
-    def _icr_arrays(self, k: Any, v_sl: np.ndarray, v_sr: np.ndarray) -> ICR:
-        """:meth:`icr` of float arrays (not CasADi, not 0-d): the same arithmetic without the
-        type dispatch, and one finiteness test per array."""
-        y_l, y_r, x_c = self.raw_geometry(k, v_sl, v_sr)
-        if isinstance(y_l, (ca.SX, ca.MX)) or isinstance(x_c, (ca.SX, ca.MX)):  # symbolic k
-            return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
-        y_l, y_r, x_c = np.asarray(y_l), np.asarray(y_r), np.asarray(x_c)
-        if not (np.isfinite(y_l).all() and np.isfinite(y_r).all() and np.isfinite(x_c).all()):
-            finite = np.isfinite(y_l) & np.isfinite(y_r) & np.isfinite(x_c)
-            half = 0.5 * self.track_gauge_m  # a NaN k: the ideal geometry, never a NaN model
-            y_l, y_r, x_c = (
-                np.where(finite, y_l, half),
-                np.where(finite, y_r, -half),
-                np.where(finite, x_c, 0.0),
-            )
-        return ICR.trusted(*self._project(y_l, y_r, x_c, _np_clip, np.maximum))
 
     def yaw_rate_gain(self, k: Any, v_sl: Any, v_sr: Any) -> Any:
         """``B / (y_l - y_r)`` of the projected geometry (NumPy): the model's yaw rate over the
@@ -278,7 +261,7 @@ class SlipMap(Validated):
 
     def _turning_ratio_np(self, v_sl: float, v_sr: float) -> float:
         """:meth:`turning_ratio` of two floats with NumPy's tanh (the value the NumPy path
-        gives; ``math.tanh`` differs from it in the last bit for a quarter of arguments)."""
+        gives; ``math.tanh`` differs from it in the last bit for many arguments)."""
         s = float(v_sl) + float(v_sr)
         denom = self.rho_max * math.sqrt(s * s + self.speed_epsilon_mps**2)
         return float(self.rho_max * np.tanh((float(v_sl) - float(v_sr)) / denom))

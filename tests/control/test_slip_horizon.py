@@ -3,12 +3,9 @@
 import numpy as np
 import pytest
 
-from fakeclock import FakeClock
-from trackmpc.control.controller import TrackingController
 from trackmpc.control.slip_horizon import SlipHorizon
 from trackmpc.feedforward import feedforward_speeds
 from trackmpc.kinematics import ICR, body_velocity
-from trackmpc.run import controller_config, prepare, run_setup
 from trackmpc.slip import SlipMap
 
 B, NP, NC = 0.68, 19, 3
@@ -32,9 +29,13 @@ def _same_bits(a, b):
 
 @pytest.mark.parametrize("vmax", [0.6, np.inf])
 @pytest.mark.parametrize(
-    "slip_map", [SlipMap(), SlipMap(max_yaw_rate_gain=1.0)], ids=["default", "gain-bound"]
+    "slip_map",
+    [SlipMap(), SlipMap(max_yaw_rate_gain=5.0)],
+    ids=["spread-bound-binds", "spread-bound-slack"],
 )
 def test_the_compiled_horizon_is_the_numpy_path_bit_for_bit(slip_map, vmax):
+    # both branches of the projection: the yaw-rate gain bound widens the spread, or not
+    assert (slip_map.min_spread_m > 2.0 * slip_map.y_min_m) == (slip_map == SlipMap())
     horizon = SlipHorizon(slip_map, B, vmax, NP, NC)
     rng = np.random.default_rng(21)
     for trial in range(1500):
@@ -73,22 +74,12 @@ def test_a_zero_speed_limit_or_a_bad_nc_is_refused():
         SlipHorizon(SlipMap(), B, 0.6, 2, 3)
 
 
-@pytest.mark.parametrize("variant", ["adaptive", "improved-plus"])
-def test_a_closed_loop_with_and_without_the_fast_path_is_identical(variant):
-    _, setup = prepare("paper-sim")
-    config = controller_config(setup, variant)
-    logs = []
-    for fast in (True, False):
-        c = TrackingController(setup.controller_vehicle, config, setup.reference, clock=FakeClock())
-        assert c._law._slip_horizon is not None
-        if not fast:
-            c._law._slip_horizon = None
-        logs.append(run_setup(setup, c, duration_s=15.0).log)
-    for name, values in logs[0].columns.items():
-        if name in ("solve_ms", "step_ms", "deadline_missed"):
-            continue
-        other = logs[1].columns[name]
-        if values.dtype == object:
-            assert list(values) == list(other), name
-        else:
-            assert np.array_equal(values, other, equal_nan=True), name
+def test_results_are_copies_not_views_of_the_evaluation_buffers():
+    """The law keeps them (OcpParameters, the fallback) while the next step evaluates again."""
+    horizon = SlipHorizon(SlipMap(), B, 0.6, NP, NC)
+    rng = np.random.default_rng(22)
+    first = horizon(rng.uniform(0.1, 0.5, NP + 1), rng.normal(0, 1, NP + 1), np.zeros(6), True)
+    kept = [np.copy(a) for a in first]
+    horizon(rng.uniform(0.1, 0.5, NP + 1), rng.normal(0, 1, NP + 1), rng.normal(0, 0.1, 6), True)
+    for a, b in zip(first, kept):
+        assert np.array_equal(a, b)

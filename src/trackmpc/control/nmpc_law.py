@@ -143,7 +143,6 @@ class NmpcLaw:
                 config.ocp.control_steps,
             )
             if config.input_reference is InputReference.CURVATURE_SLIP_AWARE
-            and config.ocp.limits.max_speed_mps != 0.0
             else None
         )
         # a transient larger than the largest shift is not a bias (module offset)

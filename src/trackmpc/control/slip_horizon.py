@@ -17,9 +17,10 @@ At the M = Np + 1 horizon samples, with desired speed v_d and curvature kappa, t
 In NumPy these are some thirty small array operations; here they are two compiled CasADi calls,
 ``tanh`` and ``arctan2`` evaluated by NumPy between and after them.  That split is deliberate:
 NumPy's vectorised ``tanh`` and ``arctan2`` round differently from the C library on x86-64 with
-AVX-512 (27 % and 8 % of random arguments), and this path must give the NumPy path's numbers
-bit for bit, so that recorded runs do not change.  Every other operation is IEEE-exact (+, -, *,
-/, sqrt, min, max), written in the NumPy path's order, and compiled without FMA contraction
+AVX-512 (for a quarter to a half of the arguments of ``tanh``, depending on their spread, and
+5-8 % of those of ``arctan2``), and this path must give the NumPy path's numbers bit for bit,
+so that recorded runs do not change.  Every other operation is IEEE-exact (+, -, *, /, sqrt,
+min, max), written in the NumPy path's order, and compiled without FMA contraction
 (:mod:`trackmpc.fastfn`); the tests compare both paths bit for bit.
 
 Inputs the compiled clips would treat differently from NumPy's -- a non-finite speed, curvature
@@ -55,9 +56,10 @@ def _count_finite(*values: ca.SX) -> ca.SX:
 
 @functools.lru_cache(maxsize=16)
 def _stage_feedforward(
-    m: int, track_gauge_m: float, max_speed_mps: float, slip_map: SlipMap
+    m: int, track_gauge_m: float, max_speed_mps: float, rho_max: float, speed_epsilon_mps: float
 ) -> ca.Function:
-    """``(v_d, kappa) -> (ff_l, ff_r, tanh argument, finite count)``, vectors of length m."""
+    """``(v_d, kappa) -> (ff_l, ff_r, tanh argument, finite count)``, vectors of length m
+    (the slip map enters through its ``rho_max`` and ``speed_epsilon_mps`` only)."""
     v_d, kappa = ca.SX.sym("v_d", m), ca.SX.sym("kappa", m)
     omega = v_d * kappa  # Eq. 7
     v_l, v_r = track_speeds_for(v_d, omega, ICR.ideal(track_gauge_m))  # Eqs. 8-10
@@ -68,7 +70,7 @@ def _stage_feedforward(
     )
     # SlipMap.turning_ratio up to its tanh (NumPy evaluates that, see the module docstring)
     s = ff_l + ff_r
-    denom = slip_map.rho_max * ca.sqrt(s * s + slip_map.speed_epsilon_mps**2)
+    denom = rho_max * ca.sqrt(s * s + speed_epsilon_mps**2)
     arg = (ff_l - ff_r) / denom
     fn = ca.Function("slip_horizon_ff", [v_d, kappa], [ff_l, ff_r, arg, finite])
     return compile_function(fn)
@@ -102,6 +104,7 @@ class SlipHorizon:
     Parameters
     ----------
     slip_map : SlipMap
+        The Eq. 5 map of the law (its turning-ratio regularisation and physical set).
     track_gauge_m : float
         B of the feed-forward (m).
     max_speed_mps : float
@@ -118,16 +121,19 @@ class SlipHorizon:
         horizon_steps: int,
         control_steps: int,
     ) -> None:
-        if max_speed_mps == 0.0 or not 0 < control_steps <= horizon_steps:
+        if not max_speed_mps > 0.0 or not 0 < control_steps <= horizon_steps:
             raise ValueError(
                 f"max_speed_mps = {max_speed_mps!r}, control_steps = {control_steps!r}, "
                 f"horizon_steps = {horizon_steps!r} are not allowed: the fast path needs a "
-                "non-zero speed limit and 0 < Nc <= Np"
+                "speed limit > 0 (NumPy's clip at a zero or NaN bound differs from C's) and "
+                "0 < Nc <= Np"
             )
         m = horizon_steps + 1
         self._m, self._nc = m, control_steps
         gauge, vmax = float(track_gauge_m), float(max_speed_mps)
-        self._ff = FastFunction(_stage_feedforward(m, gauge, vmax, slip_map))
+        self._ff = FastFunction(
+            _stage_feedforward(m, gauge, vmax, slip_map.rho_max, slip_map.speed_epsilon_mps)
+        )
         self._geo = FastFunction(_stage_geometry(m, control_steps, gauge, vmax, slip_map))
         self._ff_in = [self._ff.input_buffer(i) for i in range(2)]
         self._geo_in = [self._geo.input_buffer(i) for i in range(6)]
