@@ -214,7 +214,7 @@ class SlipMap(Validated):
                 v_sl, v_sr = float(v_sl), float(v_sr)
         y_l, y_r, x_c = self.raw_geometry(k, v_sl, v_sr)
         if any(isinstance(v, (ca.SX, ca.MX)) for v in (y_l, y_r, x_c)):
-            return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
+            return self.projected(y_l, y_r, x_c)
         # projected: finite, y_l >= lo > 0 > -lo >= y_r, so the ICR checks cannot fail
         if not arrays and np.ndim(y_l) == 0 and np.ndim(y_r) == 0 and np.ndim(x_c) == 0:
             y_l, y_r, x_c = float(y_l), float(y_r), float(x_c)
@@ -237,11 +237,10 @@ class SlipMap(Validated):
             )
         return ICR.trusted(*self._project(y_l, y_r, x_c, _np_clip, np.maximum))
 
-    def icr_at_ratio(self, k: Any, rho: Any) -> ICR:
-        """Eq. 5 at the turning ratio ``rho``, projected onto the physical set, for CasADi
-        expressions (:mod:`trackmpc.control.slip_horizon` compiles it; NumPy callers use
-        :meth:`icr`, which also maps a NaN k to the ideal geometry)."""
-        y_l, y_r, x_c = self.raw_geometry_at_ratio(k, rho)
+    def projected(self, y_l: Any, y_r: Any, x_c: Any) -> ICR:
+        """The raw Eq. 5 geometry of CasADi expressions projected onto the physical set
+        (:mod:`trackmpc.control.slip_horizon` compiles it; NumPy callers use :meth:`icr`,
+        which also maps a NaN k to the ideal geometry)."""
         return ICR(*self._project(y_l, y_r, x_c, _ca_clip, ca.fmax))
 
     def yaw_rate_gain(self, k: Any, v_sl: Any, v_sr: Any) -> Any:
@@ -254,17 +253,11 @@ class SlipMap(Validated):
         """True when the raw Eq. 5 geometry lies in the physical set for all given speeds."""
         if type(v_sl) is not float or type(v_sr) is not float:
             if type(v_sl) is np.float64 and type(v_sr) is np.float64:
-                # NumPy scalars (an estimator's sample): NumPy's tanh, as for arrays, on floats
-                return self.is_physical_at_ratio(k, self._turning_ratio_np(v_sl, v_sr))
+                # NumPy scalars (an estimator's sample): turning_ratio's NumPy path, whose tanh
+                # is the arrays' (math.tanh differs in the last bit for many arguments)
+                return self.is_physical_at_ratio(k, float(self.turning_ratio(v_sl, v_sr)))
             v_sl, v_sr = np.asarray(v_sl, dtype=float), np.asarray(v_sr, dtype=float)
         return self.is_physical_at_ratio(k, self.turning_ratio(v_sl, v_sr))
-
-    def _turning_ratio_np(self, v_sl: float, v_sr: float) -> float:
-        """:meth:`turning_ratio` of two floats with NumPy's tanh (the value the NumPy path
-        gives; ``math.tanh`` differs from it in the last bit for many arguments)."""
-        s = float(v_sl) + float(v_sr)
-        denom = self.rho_max * math.sqrt(s * s + self.speed_epsilon_mps**2)
-        return float(self.rho_max * np.tanh((float(v_sl) - float(v_sr)) / denom))
 
     def is_physical_at_ratio(self, k: np.ndarray, rho: Any) -> bool:
         """True when the raw Eq. 5 geometry lies in the physical set at all given turning

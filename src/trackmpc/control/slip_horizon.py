@@ -77,14 +77,15 @@ def _stage_feedforward(
 
 
 @functools.lru_cache(maxsize=16)
-def _stage_geometry(m: int, nc: int, track_gauge_m: float, max_speed_mps: float, slip_map: SlipMap):
+def _stage_geometry(m: int, nc: int, max_speed_mps: float, slip_map: SlipMap) -> ca.Function:
     """``(tanh(arg), k, ff_l, ff_r, v_d[:nc], kappa[:nc]) -> (u_l, u_r, v_x, v_y, finite)``."""
     th, k = ca.SX.sym("tanh_arg", m), ca.SX.sym("k", 6)
     ff_l, ff_r = ca.SX.sym("ff_l", m), ca.SX.sym("ff_r", m)
     v_d, kappa = ca.SX.sym("v_d", nc), ca.SX.sym("kappa", nc)
     rho = slip_map.rho_max * th  # the last line of SlipMap.turning_ratio
-    finite = _count_finite(*slip_map.raw_geometry_at_ratio(k, rho))  # Eq. 5 before projection
-    icr = slip_map.icr_at_ratio(k, rho)
+    raw = slip_map.raw_geometry_at_ratio(k, rho)  # Eq. 5
+    finite = _count_finite(*raw)  # before the projection, whose clips would hide a NaN
+    icr = slip_map.projected(*raw)
     y_l, y_r, x_c = icr.y_l, icr.y_r, icr.x_c
     head = ICR.trusted(y_l[:nc], y_r[:nc], x_c[:nc])
     u_l, u_r = track_speeds_for(v_d, v_d * kappa, head)  # feedforward_speeds with the estimate
@@ -134,7 +135,7 @@ class SlipHorizon:
         self._ff = FastFunction(
             _stage_feedforward(m, gauge, vmax, slip_map.rho_max, slip_map.speed_epsilon_mps)
         )
-        self._geo = FastFunction(_stage_geometry(m, control_steps, gauge, vmax, slip_map))
+        self._geo = FastFunction(_stage_geometry(m, control_steps, vmax, slip_map))
         self._ff_in = [self._ff.input_buffer(i) for i in range(2)]
         self._geo_in = [self._geo.input_buffer(i) for i in range(6)]
 

@@ -296,12 +296,17 @@ class Reference:
         n_cols = len(COLUMNS)
         return seg[:n_cols] + (qc - seg[key]) * seg[n_cols:], qc
 
-    def _row(self, key: int, q: float) -> tuple[np.ndarray, float]:
-        """:meth:`_rows` for one finite query: the columns (10,) and the clamped query, with a
-        ``bisect`` on a list for the ``searchsorted`` (same segment, same arithmetic)."""
+    def _segment(self, key: int, q: float) -> tuple[np.ndarray, float]:
+        """The table segment (20,) of one finite query of column ``key`` and the clamped query,
+        with a ``bisect`` on a list for :meth:`_rows`'s ``searchsorted`` (same segment)."""
         first, last, _, stacked = self._lookup[key]
         qc = min(max(q, first), last)
-        seg = stacked[:, bisect_right(self._interior[key], qc)]
+        return stacked[:, bisect_right(self._interior[key], qc)], qc
+
+    def _row(self, key: int, q: float) -> tuple[np.ndarray, float]:
+        """:meth:`_rows` for one finite query: the columns (10,) and the clamped query (same
+        segment, same arithmetic)."""
+        seg, qc = self._segment(key, q)
         return seg[:N_COLS] + (qc - seg[key]) * seg[N_COLS:], qc
 
     def _pack(self, cols: np.ndarray, shape: tuple[int, ...]) -> ReferenceSample:
@@ -338,9 +343,7 @@ class Reference:
         if isinstance(t_s, _REAL):
             q = float(t_s)
             if math.isfinite(q):
-                first, last, _, stacked = self._lookup[T]
-                qc = min(max(q, first), last)
-                seg = stacked[:, bisect_right(self._interior[T], qc)]
+                seg, qc = self._segment(T, q)
                 return float(seg[S] + (qc - seg[T]) * seg[N_COLS + S])  # _row's arithmetic
         return float(self.sample(t_s).s_m)
 
