@@ -116,6 +116,10 @@ def test_budget_command_writes_table_json_and_figure(tmp_path, capsys):
         ".trackmpc-manifest.json",
     }
     assert main(["budget", str(path), "--seeds", "0"]) == 2
+    capsys.readouterr()
+    args = ["budget", str(path), "--seeds", "1", "--duration", "2", "--quiet", "--out", str(out)]
+    assert main([*args, "--overwrite"]) == 0
+    assert f"written to {out}" in capsys.readouterr().out  # the folder, not an object's repr
 
 
 def test_every_disturbance_has_a_description():

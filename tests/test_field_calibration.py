@@ -2,7 +2,8 @@
 the conventional NMPC, the only controller they were calibrated with -- inside the calibration
 band of the paper's field tables (docs/field-calibration.md).
 
-The band test is slow (6 seeds of the three full runs, ~5 min on one core): ``pytest -m slow``.
+The band test (``trackmpc calibration``: 6 seeds of the three full runs) takes ~35 s here; it is
+marked slow (``pytest -m slow`` runs it alone).
 The fast version checks one seed of the first 30 s of each run against a wide sanity band.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trackmpc.calibration import check_calibration
 from trackmpc.experiments import PAPER_TABLES
 from trackmpc.run import run
 from trackmpc.sim.simulate import simulate
@@ -70,15 +72,13 @@ def test_calibrated_runs_are_far_harder_than_the_clean_ones(name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_conventional_lands_in_the_calibration_band(name):
-    metrics = [run(name, controller="conventional", seed=s).metrics for s in range(1, 7)]
-    lateral = float(np.mean([m.measured_lateral_cm.mean for m in metrics]))
-    heading = float(np.mean([m.measured_heading_rad.mean for m in metrics]))
-    for what, ours, paper in (
-        ("lateral", lateral, PAPER[name][0]),
-        ("heading", heading, PAPER[name][1]),
+    """``trackmpc calibration`` (seeds 1-6, the NumPy kernel of every recorded result)."""
+    (row,) = check_calibration([name], "conventional", seeds=6, band=BAND).rows
+    for what, ratio, inside in (
+        ("lateral", row.lateral_ratio, row.lateral_in_band),
+        ("heading", row.heading_ratio, row.heading_in_band),
     ):
-        ratio = ours / paper
         if (name, what) in OUTSIDE:
-            assert 0.5 <= ratio < BAND[0], (what, ratio)  # documented shortfall, not worse
+            assert 0.5 <= ratio < BAND[0] and not inside, (what, ratio)  # documented shortfall
         else:
-            assert BAND[0] <= ratio <= BAND[1], (what, ratio)
+            assert inside and BAND[0] <= ratio <= BAND[1], (what, ratio)

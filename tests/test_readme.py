@@ -54,6 +54,7 @@ SHORTER: dict[tuple[str, ...], list[str] | str] = {
     # a later --duration / --seeds wins over the README's
     ("trackmpc", "tune"): ["--duration", "3", "--seeds", "1", "--quiet"],
     ("trackmpc", "budget"): ["--duration", "3", "--seeds", "1", "--quiet"],
+    ("trackmpc", "calibration"): ["--seeds", "1", "--set", "duration_s=3", "--quiet"],
     ("trackmpc", "faults"): ["--quiet"],
 }
 #: Commands too long for the test suite even shortened (none yet).

@@ -12,13 +12,37 @@ import logging
 import sys
 
 from trackmpc import __version__
-from trackmpc.cli import budget, campaigns, controllers, logs, ros, runs, schema, sets, tools, tune
+from trackmpc.cli import (
+    budget,
+    calibration,
+    campaigns,
+    controllers,
+    logs,
+    ros,
+    runs,
+    schema,
+    sets,
+    tools,
+    tune,
+)
 from trackmpc.cli.common import EXIT_USAGE, CliError, Parser
 
 __all__ = ["build_parser", "main"]
 
 #: The command modules, in the order their commands are listed by ``trackmpc --help``.
-_COMMAND_MODULES = (runs, controllers, tools, campaigns, budget, tune, sets, schema, logs, ros)
+_COMMAND_MODULES = (
+    runs,
+    controllers,
+    tools,
+    campaigns,
+    budget,
+    calibration,
+    tune,
+    sets,
+    schema,
+    logs,
+    ros,
+)
 
 
 def build_parser() -> Parser:

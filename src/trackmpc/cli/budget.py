@@ -72,7 +72,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
     console = get_console(stderr=False)
     console.print(table)
     if out is not None:
-        console.print(f"table, JSON and bar chart written to {out}")
+        console.print(f"table, JSON and bar chart written to {out.root}", soft_wrap=True)
     return 0
 
 

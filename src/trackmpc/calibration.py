@@ -1,0 +1,329 @@
+"""Calibration check: a controller's measured field deviations against the paper's field tables.
+
+The simulated orchard (``field-noload``, ``field-50kg``, ``field-100kg``) is calibrated with the
+**conventional** NMPC only against the paper's conventional means (Tables 4-6; issue 13,
+``docs/field-calibration.md``).  :func:`check_calibration` runs a controller on each scenario for
+seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports, the kind of the
+paper's field tables, :class:`trackmpc.metrics.RunMetrics`) beside the target::
+
+    ratio_lateral = mean_s(L_s) / L_target        L_s = measured lateral mean of seed s (cm)
+    ratio_heading = mean_s(H_s) / H_target        H_s = measured heading mean of seed s (rad)
+    in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5], issue 13)
+
+Seed 1..N is each run's noise seed (as in :mod:`trackmpc.budget`): the calibration is over seeds
+because one run scatters by more than the band is wide.
+
+Two shape diagnostics say *why* a scenario misses the band, for the target and for ours:
+
+* ``spread = std / mean`` of the measured lateral deviation (per run, averaged over the seeds).
+  The absolute value of a slowly varying zero-mean offset (half-normal) has
+  ``sqrt(pi/2 - 1) = 0.76``; a deviation that is small most of the time with short excursions
+  (an error the controller removes between bursts) has more than 1.
+* ``lateral / heading`` (m): mean lateral over mean heading deviation.  For a lateral wander of
+  frequency omega at speed v the heading that goes with it is ``A omega / v``, so this length is
+  ``v / omega``: a slow wander has a long one.
+
+The targets default to the paper's conventional means (:data:`trackmpc.experiments.tables.
+PAPER_TABLES`); for a controller the paper also reports (``improved``) its own row is used, and
+any scenario can be given its own target (a user's own field data).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trackmpc.errors import InvalidParameterError
+from trackmpc.experiments.tables import MEASURED_TABLES, PAPER_TABLES
+
+__all__ = [
+    "DEFAULT_BAND",
+    "FIELD_SCENARIOS",
+    "CalibrationResult",
+    "CalibrationRow",
+    "FieldTarget",
+    "check_calibration",
+    "paper_target",
+]
+
+_LOG = logging.getLogger(__name__)
+
+#: Issue 13: the conventional means must land within [0.67x, 1.5x] of the paper's.
+DEFAULT_BAND: tuple[float, float] = (0.67, 1.5)
+
+#: The calibrated field scenarios, in the order of the paper's Tables 4-6.
+FIELD_SCENARIOS: tuple[str, ...] = ("field-noload", "field-50kg", "field-100kg")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FieldTarget:
+    """What one field run is calibrated against: means (and std) of the measured deviations.
+
+    Parameters
+    ----------
+    lateral_cm : float
+        Mean measured lateral deviation (cm), > 0.
+    heading_rad : float
+        Mean measured heading deviation (rad), > 0.
+    lateral_std_cm : float
+        Standard deviation of the measured lateral deviation (cm); NaN when unknown.
+    source : str
+        Where the numbers come from.
+    """
+
+    lateral_cm: float
+    heading_rad: float
+    lateral_std_cm: float = math.nan
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("lateral_cm", "heading_rad"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InvalidParameterError(
+                    f"FieldTarget.{name} = {value!r} is not allowed: it must be a finite number > 0"
+                )
+
+
+def paper_target(scenario: str, controller: str = "conventional") -> FieldTarget:
+    """The paper's measured means for ``scenario`` (Tables 4-6): ``controller``'s row when the
+    paper reports it (``conventional``, ``improved``), else the conventional row.
+
+    Raises
+    ------
+    InvalidParameterError
+        When ``scenario`` is not one of the paper's field tables.
+    """
+    if scenario not in MEASURED_TABLES:
+        raise InvalidParameterError(
+            f"check_calibration.scenario = {scenario!r} has no paper target: the paper's field "
+            f"tables are {', '.join(FIELD_SCENARIOS)} (give targets for other scenarios)"
+        )
+    table = PAPER_TABLES[scenario]
+    lateral = table["indicators"]["lateral_cm"]
+    heading = table["indicators"]["heading_rad"]
+    row = controller if controller in lateral else "conventional"
+    return FieldTarget(
+        lateral_cm=lateral[row][0],
+        heading_rad=heading[row][0],
+        lateral_std_cm=lateral[row][1],
+        source=f"{table['table']}, {row} NMPC",
+    )
+
+
+@dataclass(frozen=True)
+class CalibrationRow:
+    """One scenario: per-seed measured/true means, their means, ratios to the target, shape.
+
+    Per-seed lists are in the order of :attr:`CalibrationResult.seeds`; deviations in cm and
+    rad; ``spread`` and ``lateral_over_heading_m`` as in the module docstring.
+    """
+
+    scenario: str
+    target: FieldTarget
+    measured_lateral_cm: list[float]
+    measured_heading_rad: list[float]
+    true_lateral_cm: list[float]
+    true_heading_rad: list[float]
+    rtk_fixed_fraction: list[float]
+    spread: list[float]
+    lateral_ratio: float
+    heading_ratio: float
+    lateral_in_band: bool
+    heading_in_band: bool
+    lateral_over_heading_m: float
+    target_spread: float
+    target_lateral_over_heading_m: float
+
+    @property
+    def in_band(self) -> bool:
+        """Both the lateral and the heading ratio inside the band."""
+        return self.lateral_in_band and self.heading_in_band
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """:func:`check_calibration`'s answer: one row per scenario."""
+
+    controller: str
+    seeds: tuple[int, ...]
+    band: tuple[float, float]
+    overrides: dict[str, Any]
+    rows: list[CalibrationRow]
+
+    @property
+    def in_band(self) -> bool:
+        """Every scenario inside the band in lateral and heading."""
+        return all(r.in_band for r in self.rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict (JSON-ready), with the per-row and overall ``in_band``."""
+        out = asdict(self)
+        for row, data in zip(self.rows, out["rows"], strict=True):
+            data["in_band"] = row.in_band
+        out["in_band"] = self.in_band
+        return out
+
+    def markdown(self) -> str:
+        """The check as a Markdown table (means over the seeds, multiples of the target)."""
+        low, high = self.band
+        lines = [
+            f"Calibration of {self.controller} over seeds {', '.join(map(str, self.seeds))}: "
+            f"measured means against the target, band [{low:g}x, {high:g}x].",
+            "",
+            "| scenario | measured lateral cm (x target) | measured heading rad (x target) | "
+            "in band | true lateral cm | true heading rad | RTK fixed | spread (target) | "
+            "lateral/heading m (target) |",
+            "|" + "---|" * 9,
+        ]
+        for r in self.rows:
+            lines.append(
+                f"| {r.scenario} | {np.mean(r.measured_lateral_cm):.2f} "
+                f"({r.lateral_ratio:.2f}x of {r.target.lateral_cm:g}) | "
+                f"{np.mean(r.measured_heading_rad):.4f} "
+                f"({r.heading_ratio:.2f}x of {r.target.heading_rad:g}) | "
+                f"{'yes' if r.in_band else 'no'} | {np.mean(r.true_lateral_cm):.2f} | "
+                f"{np.mean(r.true_heading_rad):.4f} | {np.mean(r.rtk_fixed_fraction):.2f} | "
+                f"{np.mean(r.spread):.2f} ({r.target_spread:.2f}) | "
+                f"{r.lateral_over_heading_m:.2f} ({r.target_lateral_over_heading_m:.2f}) |"
+            )
+        return "\n".join(lines) + "\n"
+
+
+def _row(
+    scenario: str, target: FieldTarget, metrics: Sequence[Any], band: tuple[float, float]
+) -> CalibrationRow:
+    lateral = [float(m.measured_lateral_cm.mean) for m in metrics]
+    heading = [float(m.measured_heading_rad.mean) for m in metrics]
+    spread = [
+        float(m.measured_lateral_cm.std / m.measured_lateral_cm.mean)
+        if m.measured_lateral_cm.mean > 0
+        else math.nan
+        for m in metrics
+    ]
+    mean_lateral = float(np.mean(lateral))
+    mean_heading = float(np.mean(heading))
+    lat_ratio = mean_lateral / target.lateral_cm
+    head_ratio = mean_heading / target.heading_rad
+    low, high = band
+    return CalibrationRow(
+        scenario=scenario,
+        target=target,
+        measured_lateral_cm=lateral,
+        measured_heading_rad=heading,
+        true_lateral_cm=[float(m.lateral_cm.mean) for m in metrics],
+        true_heading_rad=[float(m.heading_rad.mean) for m in metrics],
+        rtk_fixed_fraction=[float(m.rtk_fixed_fraction) for m in metrics],
+        spread=spread,
+        lateral_ratio=lat_ratio,
+        heading_ratio=head_ratio,
+        # in the target's units, so a mean of exactly low x or high x the target is inside
+        lateral_in_band=bool(low * target.lateral_cm <= mean_lateral <= high * target.lateral_cm),
+        heading_in_band=bool(low * target.heading_rad <= mean_heading <= high * target.heading_rad),
+        lateral_over_heading_m=(
+            0.01 * mean_lateral / mean_heading if mean_heading > 0 else math.nan
+        ),
+        target_spread=target.lateral_std_cm / target.lateral_cm,
+        target_lateral_over_heading_m=0.01 * target.lateral_cm / target.heading_rad,
+    )
+
+
+def _check_band(band: Any) -> tuple[float, float]:
+    try:
+        low, high = (float(b) for b in band)
+    except (TypeError, ValueError):
+        low = high = math.nan
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
+        raise InvalidParameterError(
+            f"check_calibration.band = {band!r} is not allowed: it must be two finite numbers "
+            "0 < low < high (multiples of the target)"
+        )
+    return low, high
+
+
+def check_calibration(
+    scenarios: Sequence[str | Path] = FIELD_SCENARIOS,
+    controller: str = "conventional",
+    *,
+    seeds: int = 6,
+    band: tuple[float, float] = DEFAULT_BAND,
+    targets: Mapping[str, FieldTarget] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> CalibrationResult:
+    """Run ``controller`` on each scenario for seeds 1..``seeds`` against its target.
+
+    Parameters
+    ----------
+    scenarios : sequence of str or Path
+        Built-in names or YAML paths (default: the three calibrated field scenarios).
+    controller : str
+        Controller name (anything :func:`trackmpc.run.run` takes by name); the calibration
+        itself is made with ``conventional``.
+    seeds : int
+        Number of noise seeds (1, 2, ..., seeds), >= 1.
+    band : (float, float)
+        Allowed multiples of the target, 0 < low < high.
+    targets : mapping of scenario name to FieldTarget, optional
+        Targets instead of the paper's (required for a scenario that is not one of the paper's
+        field tables, keyed by the scenario's ``name``).
+    overrides : mapping, optional
+        Scenario changes applied to every scenario (e.g. a trial level,
+        ``{"sensors": {"canopy": {"float_rate_per_m": 0.35}}}``).
+    progress : callable, optional
+        ``progress(label, fraction)`` after every run.
+
+    Raises
+    ------
+    InvalidParameterError
+        For ``seeds < 1``, a bad band, no scenarios, or a scenario without a target.
+    """
+    from trackmpc.run import prepare, run
+
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InvalidParameterError(
+            f"check_calibration.seeds = {seeds!r} is not allowed: it must be an integer >= 1"
+        )
+    low_high = _check_band(band)
+    if isinstance(scenarios, str | Path) or not scenarios:
+        raise InvalidParameterError(
+            f"check_calibration.scenarios = {scenarios!r} is not allowed: give a non-empty "
+            "list of scenario names or paths"
+        )
+    changes = dict(overrides or {})
+    # every scenario and the overrides are checked before the first run
+    prepared = [prepare(s, overrides=changes)[0] for s in scenarios]
+    given = dict(targets or {})
+    chosen = {
+        sc.name: given[sc.name] if sc.name in given else paper_target(sc.name, controller)
+        for sc in prepared
+    }
+    seed_list = tuple(range(1, seeds + 1))
+    total = len(prepared) * len(seed_list)
+    rows = []
+    done = 0
+    for sc in prepared:
+        metrics = []
+        for seed in seed_list:
+            metrics.append(run(sc, controller, seed=seed).metrics)
+            done += 1
+            if progress is not None:
+                progress(sc.name, done / total)
+        row = _row(sc.name, chosen[sc.name], metrics, low_high)
+        _LOG.info(
+            "calibration %s %s: lateral %.2fx, heading %.2fx",
+            sc.name,
+            controller,
+            row.lateral_ratio,
+            row.heading_ratio,
+        )
+        rows.append(row)
+    return CalibrationResult(
+        controller=controller, seeds=seed_list, band=low_high, overrides=changes, rows=rows
+    )

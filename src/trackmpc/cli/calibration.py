@@ -1,0 +1,161 @@
+"""``trackmpc calibration``: a controller's measured field deviations against the paper's
+(:mod:`trackmpc.calibration`)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import TYPE_CHECKING
+
+from trackmpc.cli.common import (
+    CliError,
+    check_variants,
+    fmt,
+    get_console,
+    positive_int,
+    progress,
+    scenario_settings,
+)
+
+if TYPE_CHECKING:
+    from trackmpc.calibration import FieldTarget
+
+__all__ = ["register"]
+
+
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
+
+
+def _targets(args: argparse.Namespace) -> dict[str, FieldTarget] | None:
+    if args.target is None:
+        return None
+    from trackmpc.calibration import FieldTarget
+    from trackmpc.run import prepare
+
+    if len(args.scenarios) != 1:
+        raise CliError(
+            f"--target is not allowed with {len(args.scenarios)} scenarios: give exactly one "
+            "SCENARIO with it"
+        )
+    lateral, heading = args.target
+    for name, value in (("LATERAL_CM", lateral), ("HEADING_RAD", heading)):
+        if not (math.isfinite(value) and value > 0):
+            raise CliError(f"--target {name} = {value} is not allowed: it must be > 0")
+    name = prepare(args.scenarios[0])[0].name
+    return {name: FieldTarget(lateral_cm=lateral, heading_rad=heading, source="--target")}
+
+
+def cmd_calibration(args: argparse.Namespace) -> int:
+    from trackmpc.calibration import FIELD_SCENARIOS, check_calibration
+
+    check_variants((args.variant,))
+    args.scenarios = args.scenarios or list(FIELD_SCENARIOS)
+    low, high = args.band
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
+        raise CliError(f"--band {low} {high} is not allowed: it must be 0 < LOW < HIGH")
+    targets = _targets(args)
+    out = None
+    if args.out is not None:
+        from trackmpc.experiments import prepare_output
+
+        out = prepare_output(args.out, args.overwrite)
+    with progress(not args.json and not args.quiet, "calibration") as update:
+        result = check_calibration(
+            args.scenarios,
+            args.variant,
+            seeds=args.seeds,
+            band=(low, high),
+            targets=targets,
+            overrides=scenario_settings(args.set),
+            progress=update,
+        )
+    code = 1 if args.strict and not result.in_band else 0
+    if out is not None:
+        out.write_text("calibration.md", result.markdown())
+        out.write_json("calibration.json", result.to_dict())
+    if args.json:
+        from trackmpc.fileio import to_json_text
+
+        print(to_json_text(result.to_dict()))
+        return code
+    from rich.table import Table
+
+    table = Table(
+        title=f"calibration of {result.controller} over seeds 1-{len(result.seeds)}: "
+        f"measured means, band [{low:g}x, {high:g}x] of the target"
+    )
+    for col in (
+        "scenario",
+        "lateral cm (x target)",
+        "heading rad (x target)",
+        "in band",
+        "spread (target)",
+        "lat/head m (target)",
+    ):
+        table.add_column(col, justify="left" if col == "scenario" else "right")
+    for r in result.rows:
+        table.add_row(
+            r.scenario,
+            f"{fmt(_mean(r.measured_lateral_cm))} ({r.lateral_ratio:.2f}x)",
+            f"{fmt(_mean(r.measured_heading_rad), 4)} ({r.heading_ratio:.2f}x)",
+            "yes" if r.in_band else "no",
+            f"{_mean(r.spread):.2f} ({r.target_spread:.2f})",
+            f"{r.lateral_over_heading_m:.2f} ({r.target_lateral_over_heading_m:.2f})",
+        )
+    console = get_console(stderr=False)
+    console.print(table)
+    if out is not None:
+        console.print(f"table and JSON written to {out.root}", soft_wrap=True)
+    return code
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this module's commands to the ``trackmpc`` parser."""
+    c = sub.add_parser(
+        "calibration",
+        help="a controller's measured field deviations (seeds 1..N) against the paper's "
+        "Tables 4-6 and the calibration band",
+    )
+    c.add_argument(
+        "scenarios",
+        nargs="*",
+        metavar="SCENARIO",
+        help="built-in names or YAML paths (default: field-noload field-50kg field-100kg)",
+    )
+    c.add_argument("--variant", default="conventional", help="controller (default: conventional)")
+    c.add_argument("--seeds", type=positive_int, default=6, help="seeds 1..N per scenario")
+    c.add_argument(
+        "--band",
+        type=float,
+        nargs=2,
+        default=(0.67, 1.5),
+        metavar=("LOW", "HIGH"),
+        help="allowed multiples of the target (default: 0.67 1.5, issue 13)",
+    )
+    c.add_argument(
+        "--target",
+        type=float,
+        nargs=2,
+        metavar=("LATERAL_CM", "HEADING_RAD"),
+        help="your own field means for the one SCENARIO (default: the paper's)",
+    )
+    c.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario key in every scenario (dotted, YAML value; repeatable), e.g. "
+        "--set sensors.canopy.float_rate_per_m=0.35 --set plant.kernel=compiled",
+    )
+    c.add_argument(
+        "--strict", action="store_true", help="exit with 1 when a scenario is outside the band"
+    )
+    c.add_argument("--out", help="folder for calibration.md and calibration.json")
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace what trackmpc wrote in --out before (never other files)",
+    )
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.add_argument("--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(func=cmd_calibration)

@@ -1,0 +1,177 @@
+"""The calibration check (trackmpc.calibration, ``trackmpc calibration``): its numbers against
+runs made and reduced here, the paper's targets, the band's edges, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from trackmpc.calibration import (
+    DEFAULT_BAND,
+    FIELD_SCENARIOS,
+    FieldTarget,
+    check_calibration,
+    paper_target,
+)
+from trackmpc.cli import main
+from trackmpc.errors import InvalidParameterError
+from trackmpc.metrics import Stats
+from trackmpc.run import run
+
+#: Short, compiled-kernel runs: the plumbing, not the calibration (tests/test_field_calibration).
+QUICK = {"duration_s": 6.0, "plant": {"kernel": "compiled"}}
+
+
+def test_rows_are_the_runs_reduced_independently():
+    result = check_calibration(["field-50kg"], seeds=2, overrides=QUICK)
+    metrics = [run("field-50kg", "conventional", seed=s, overrides=QUICK).metrics for s in (1, 2)]
+    (row,) = result.rows
+    assert result.seeds == (1, 2) and result.controller == "conventional"
+    lateral = [m.measured_lateral_cm.mean for m in metrics]
+    heading = [m.measured_heading_rad.mean for m in metrics]
+    assert row.measured_lateral_cm == lateral
+    assert row.measured_heading_rad == heading
+    assert row.true_lateral_cm == [m.lateral_cm.mean for m in metrics]
+    assert row.true_heading_rad == [m.heading_rad.mean for m in metrics]
+    assert row.rtk_fixed_fraction == [m.rtk_fixed_fraction for m in metrics]
+    assert row.lateral_ratio == pytest.approx((lateral[0] + lateral[1]) / 2 / 16.52, rel=1e-12)
+    assert row.heading_ratio == pytest.approx((heading[0] + heading[1]) / 2 / 0.054, rel=1e-12)
+    assert row.spread == pytest.approx(
+        [m.measured_lateral_cm.std / m.measured_lateral_cm.mean for m in metrics], rel=1e-12
+    )
+    assert row.lateral_over_heading_m == pytest.approx(
+        0.01 * sum(lateral) / sum(heading), rel=1e-12
+    )
+    # the paper's 50 kg row: 16.52 cm (std 11.24) and 0.054 rad
+    assert row.target_spread == pytest.approx(11.24 / 16.52)
+    assert row.target_lateral_over_heading_m == pytest.approx(0.1652 / 0.054)
+    assert row.in_band == (0.67 <= row.lateral_ratio <= 1.5 and 0.67 <= row.heading_ratio <= 1.5)
+    again = check_calibration(["field-50kg"], seeds=2, overrides=QUICK)
+    assert again.to_dict() == result.to_dict()  # seeded: the same numbers every time
+
+
+def _metrics(lateral: float, heading: float, std: float) -> SimpleNamespace:
+    """The fields of a RunMetrics the check reads."""
+    s = Stats(lateral, std, 3 * lateral, lateral)
+    h = Stats(heading, heading, 3 * heading, heading)
+    return SimpleNamespace(
+        measured_lateral_cm=s,
+        measured_heading_rad=h,
+        lateral_cm=s,
+        heading_rad=h,
+        rtk_fixed_fraction=0.5,
+    )
+
+
+def test_band_edges_are_inside_and_the_targets_are_the_papers(monkeypatch):
+    """A closed form: runs whose means are exactly 0.67x and 1.5x of the paper's are in band,
+    a hair beyond is not."""
+    import trackmpc.run as run_module
+
+    target = paper_target("field-100kg")
+    assert (target.lateral_cm, target.heading_rad, target.lateral_std_cm) == (14.79, 0.06, 9.07)
+    assert paper_target("field-100kg", "improved").lateral_cm == 12.84
+    assert paper_target("field-100kg", "kanayama").lateral_cm == 14.79  # not in the paper
+
+    def fake(lateral_x: float, heading_x: float):
+        done = SimpleNamespace(metrics=_metrics(lateral_x * 14.79, heading_x * 0.06, 1.0))
+        return lambda *args, **kwargs: done
+
+    for lat_x, head_x, inside in (
+        (0.67, 1.5, True),
+        (1.5, 0.67, True),
+        (0.6699, 1.0, False),
+        (1.0, 1.5001, False),
+    ):
+        monkeypatch.setattr(run_module, "run", fake(lat_x, head_x))
+        # one seed: the mean of one run is that run's mean exactly
+        (row,) = check_calibration(["field-100kg"], seeds=1).rows
+        assert row.in_band is inside, (lat_x, head_x, row.lateral_ratio, row.heading_ratio)
+        assert row.lateral_ratio == pytest.approx(lat_x) and row.spread == pytest.approx(
+            [1.0 / (lat_x * 14.79)]
+        )
+
+
+def test_own_target_for_a_scenario_outside_the_paper():
+    with pytest.raises(InvalidParameterError, match="'orchard-uturns' has no paper target"):
+        check_calibration(["orchard-uturns"], seeds=1, overrides=QUICK)
+    mine = FieldTarget(lateral_cm=2.0, heading_rad=0.02, source="my field")
+    (row,) = check_calibration(
+        ["orchard-uturns"], seeds=1, targets={"orchard-uturns": mine}, overrides=QUICK
+    ).rows
+    assert row.target is mine and math.isnan(row.target_spread)
+    assert row.lateral_ratio == pytest.approx(row.measured_lateral_cm[0] / 2.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"seeds": 0}, "seeds = 0"),
+        ({"seeds": True}, "seeds = True"),
+        ({"band": (1.5, 0.67)}, "band"),
+        ({"band": (0.0, 1.0)}, "band"),
+        ({"band": (0.5, math.inf)}, "band"),
+        ({"band": "ab"}, "band"),
+        ({"scenarios": []}, "scenarios"),
+        ({"scenarios": "field-50kg"}, "scenarios"),
+    ],
+)
+def test_bad_arguments_name_the_field(kwargs, match):
+    with pytest.raises(InvalidParameterError, match=match):
+        check_calibration(**kwargs)
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, "1"])
+def test_a_target_must_be_positive(value):
+    with pytest.raises(InvalidParameterError, match="FieldTarget.lateral_cm"):
+        FieldTarget(lateral_cm=value, heading_rad=0.1)  # type: ignore[arg-type]
+
+
+def test_defaults():
+    assert FIELD_SCENARIOS == ("field-noload", "field-50kg", "field-100kg")
+    assert DEFAULT_BAND == (0.67, 1.5)
+
+
+def test_command_json_table_strict_and_out(tmp_path, capsys):
+    common = ["calibration", "field-noload", "--seeds", "1", "--set", "duration_s=6"]
+    common += ["--set", "plant.kernel=compiled", "--quiet"]
+    assert main([*common, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["seeds"] == [1] and data["rows"][0]["scenario"] == "field-noload"
+    assert data["rows"][0]["target"]["lateral_cm"] == 8.67
+    assert data["in_band"] == data["rows"][0]["in_band"]
+    # --strict: 1 outside the band, 0 inside it
+    assert main([*common, "--json", "--strict", "--band", "100", "200"]) == 1
+    assert json.loads(capsys.readouterr().out)["in_band"] is False
+    assert main([*common, "--strict", "--band", "0.001", "1000", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "yes" in text and f"written to {tmp_path}" in text
+    assert "| field-noload |" in (tmp_path / "calibration.md").read_text()
+    saved = json.loads((tmp_path / "calibration.json").read_text())
+    assert saved["rows"][0]["lateral_ratio"] == pytest.approx(data["rows"][0]["lateral_ratio"])
+    # an own target for one scenario
+    assert main([*common, "--json", "--target", "2", "0.02"]) == 0
+    mine = json.loads(capsys.readouterr().out)["rows"][0]
+    assert mine["target"]["lateral_cm"] == 2.0
+    assert mine["lateral_ratio"] == pytest.approx(np.mean(mine["measured_lateral_cm"]) / 2.0)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--band", "2", "1"], "--band 2.0 1.0 is not allowed"),
+        (["--seeds", "0"], "--seeds"),
+        (["field-50kg", "--target", "2", "0.02"], "--target is not allowed with 2 scenarios"),
+        (["--target", "0", "0.02"], "--target LATERAL_CM = 0.0 is not allowed"),
+        (["--variant", "nope"], "unknown variant"),
+        (["--set", "sensors.nope=1"], "nope"),
+    ],
+)
+def test_command_refuses_bad_input_with_one_line(extra, message, capsys):
+    assert main(["calibration", "field-noload", *extra, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
