@@ -31,9 +31,14 @@ def test_rows_are_the_runs_reduced_independently():
     metrics = [run("field-50kg", "conventional", seed=s, overrides=QUICK).metrics for s in (1, 2)]
     (row,) = result.rows
     assert result.seeds == (1, 2) and result.controller == "conventional"
-    lateral = [m.measured_lateral_cm.mean for m in metrics]
+    # the paper's lateral is |E_y| of the measured error in the global frame (32 deg here)
+    lateral = [m.measured_global_y_cm.mean for m in metrics]
     heading = [m.measured_heading_rad.mean for m in metrics]
+    assert row.site_azimuth_deg == 32.0
     assert row.measured_lateral_cm == lateral
+    assert row.measured_longitudinal_cm == [m.measured_global_x_cm.mean for m in metrics]
+    assert row.path_lateral_cm == [m.measured_lateral_cm.mean for m in metrics]
+    assert row.path_lateral_cm != lateral
     assert row.measured_heading_rad == heading
     assert row.true_lateral_cm == [m.lateral_cm.mean for m in metrics]
     assert row.true_heading_rad == [m.heading_rad.mean for m in metrics]
@@ -41,7 +46,7 @@ def test_rows_are_the_runs_reduced_independently():
     assert row.lateral_ratio == pytest.approx((lateral[0] + lateral[1]) / 2 / 16.52, rel=1e-12)
     assert row.heading_ratio == pytest.approx((heading[0] + heading[1]) / 2 / 0.054, rel=1e-12)
     assert row.spread == pytest.approx(
-        [m.measured_lateral_cm.std / m.measured_lateral_cm.mean for m in metrics], rel=1e-12
+        [m.measured_global_y_cm.std / m.measured_global_y_cm.mean for m in metrics], rel=1e-12
     )
     assert row.lateral_over_heading_m == pytest.approx(
         0.01 * sum(lateral) / sum(heading), rel=1e-12
@@ -59,6 +64,8 @@ def _metrics(lateral: float, heading: float, std: float) -> SimpleNamespace:
     s = Stats(lateral, std, 3 * lateral, lateral)
     h = Stats(heading, heading, 3 * heading, heading)
     return SimpleNamespace(
+        measured_global_y_cm=s,
+        measured_global_x_cm=s,
         measured_lateral_cm=s,
         measured_heading_rad=h,
         lateral_cm=s,
@@ -74,6 +81,7 @@ def test_band_edges_are_inside_and_the_targets_are_the_papers(monkeypatch):
 
     target = paper_target("field-100kg")
     assert (target.lateral_cm, target.heading_rad, target.lateral_std_cm) == (14.79, 0.06, 9.07)
+    assert target.longitudinal_cm == 14.62
     assert paper_target("field-100kg", "improved").lateral_cm == 12.84
     assert paper_target("field-100kg", "kanayama").lateral_cm == 14.79  # not in the paper
 

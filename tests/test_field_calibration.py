@@ -28,9 +28,6 @@ PAPER = {
     )
     for name in SCENARIOS
 }
-#: Where the calibration cannot reach the band (docs/field-calibration.md, "What does not fit"):
-#: the loaded runs' measured lateral mean stays near 0.6 x while their heading is in the band.
-OUTSIDE = {("field-50kg", "lateral"), ("field-100kg", "lateral")}
 
 
 def test_same_scenario_and_seed_give_a_bit_identical_log():
@@ -72,13 +69,17 @@ def test_calibrated_runs_are_far_harder_than_the_clean_ones(name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_conventional_lands_in_the_calibration_band(name):
-    """``trackmpc calibration`` (seeds 1-6, the NumPy kernel of every recorded result)."""
+    """``trackmpc calibration`` (seeds 1-6, the NumPy kernel of every recorded result): the
+    paper's lateral |E_y| (global frame) and heading means within [0.67x, 1.5x]."""
     (row,) = check_calibration([name], "conventional", seeds=6, band=BAND).rows
-    for what, ratio, inside in (
-        ("lateral", row.lateral_ratio, row.lateral_in_band),
-        ("heading", row.heading_ratio, row.heading_in_band),
-    ):
-        if (name, what) in OUTSIDE:
-            assert 0.5 <= ratio < BAND[0] and not inside, (what, ratio)  # documented shortfall
-        else:
-            assert inside and BAND[0] <= ratio <= BAND[1], (what, ratio)
+    assert row.lateral_in_band and BAND[0] <= row.lateral_ratio <= BAND[1], row.lateral_ratio
+    assert row.heading_in_band and BAND[0] <= row.heading_ratio <= BAND[1], row.heading_ratio
+    # the azimuth pin: the measured |E_y| / |E_x| is the paper's lateral / longitudinal split
+    # where an azimuth can give it (50 and 100 kg; at no load no azimuth gets near the paper's
+    # 0.21 and the rows stay along the global x axis)
+    ours = float(np.mean(row.measured_lateral_cm) / np.mean(row.measured_longitudinal_cm))
+    paper = row.target.lateral_cm / row.target.longitudinal_cm
+    if name == "field-noload":
+        assert row.site_azimuth_deg == 0.0 and ours > 2 * paper
+    else:
+        assert ours == pytest.approx(paper, abs=0.02)

@@ -145,3 +145,37 @@ def test_the_transient_lasts_until_the_start_ramp_ends_plus_the_settling_time():
     assert start_transient_s(ramped) == pytest.approx(0.9 + START_SETTLE_S, abs=0.02)
     flat = Reference.from_waypoints([[0.0, 0.0], [20.0, 0.0]], 0.4, start_at_rest=False)
     assert start_transient_s(flat, settle_s=1.5) == 1.5
+
+
+def test_global_components_rotate_the_site_frame_into_the_global_one(line):
+    """E = R(alpha) (p - p_ref): on a straight row along the site's x axis with the row at 30 deg
+    in the global frame, an error (along, across) = (a, c) has E_x = a cos30 - c sin30 and
+    E_y = a sin30 + c cos30 (closed form); at 0 deg the components are the site's."""
+    along = np.array([0.2, -0.1, 0.0, 0.3])
+    across = np.array([0.05, -0.05, 0.10, 0.0])
+    log = straight_log(across, longitudinal=along)
+    at_zero = deviations(log, line)
+    np.testing.assert_allclose(at_zero.global_x_m, along, atol=1e-12)
+    np.testing.assert_allclose(at_zero.global_y_m, across, atol=1e-12)
+    a = np.radians(30.0)
+    dev = deviations(log, line, azimuth_rad=a)
+    np.testing.assert_allclose(dev.global_x_m, along * np.cos(a) - across * np.sin(a), atol=1e-12)
+    np.testing.assert_allclose(dev.global_y_m, along * np.sin(a) + across * np.cos(a), atol=1e-12)
+    # a rotation keeps the error's length
+    np.testing.assert_allclose(
+        dev.global_x_m**2 + dev.global_y_m**2, along**2 + across**2, atol=1e-12
+    )
+    # a quarter turn swaps the components (E_x = -across, E_y = along)
+    quarter = deviations(log, line, azimuth_rad=0.5 * np.pi)
+    np.testing.assert_allclose(quarter.global_x_m, -across, atol=1e-12)
+    np.testing.assert_allclose(quarter.global_y_m, along, atol=1e-12)
+    # compute_metrics takes the azimuth from the run's metadata (deg); none = the global frame
+    assert compute_metrics(log, line).global_y_cm.mean == pytest.approx(5.0)
+    log.metadata["site_azimuth_deg"] = 30.0
+    m = compute_metrics(log, line)
+    assert m.global_x_cm.mean == pytest.approx(100 * np.mean(np.abs(dev.global_x_m)))
+    assert m.global_y_cm.mean == pytest.approx(100 * np.mean(np.abs(dev.global_y_m)))
+    assert m.lateral_cm.mean == pytest.approx(5.0)  # the path-frame deviations do not move
+    for bad in (float("nan"), "north", None, True):
+        log.metadata["site_azimuth_deg"] = bad
+        assert np.isnan(compute_metrics(log, line).global_y_cm.mean), bad

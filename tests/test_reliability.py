@@ -263,3 +263,33 @@ def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
     pd_testing.assert_frame_equal(
         two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
     )
+
+
+def test_fault_campaign_is_the_same_on_a_dask_cluster(campaign_runs):
+    """The dask backend (trackmpc.campaign.executors.dask_client, shared with the Monte-Carlo
+    campaigns) gives the rows of the in-process run."""
+    distributed = pytest.importorskip("distributed")
+    from trackmpc.reliability import run_fault_campaign
+
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        two = run_fault_campaign(
+            {**SMALL_CAMPAIGN, "seeds": {"count": 1, "base": 5}},
+            cases=["heading_flip"],
+            fault_start_s=FAULT_START_S,
+            after_s=14.0,
+            backend="dask",
+            scheduler=client,
+        )
+    mine = campaign_runs[
+        (campaign_runs["seed_index"] == 0) & campaign_runs["case"].isin(["none", "heading_flip"])
+    ]
+    columns = ["case", "violations", "stop_s", "recovered", "recovery_s", "mean_cm", "max_cm"]
+    pd_testing = pytest.importorskip("pandas.testing")
+    pd_testing.assert_frame_equal(
+        two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
+    )

@@ -56,6 +56,7 @@ def test_calibrated_field_scenarios_switch_the_disturbances_on(name):
     spec = load_scenario(name).model_dump(mode="json")
     clean = load_scenario(f"{name}-clean").model_dump(mode="json")
     assert spec["reference"] == clean["reference"] and spec["seed"] == clean["seed"]
+    assert spec["site_azimuth_deg"] == clean["site_azimuth_deg"]  # the same rows
     assert spec["payload"]["mass_kg"] == clean["payload"]["mass_kg"]
     on = {d.name for d in active_disturbances(spec)}
     assert {
@@ -176,6 +177,14 @@ def test_merge_specs_rules():
             "controller.variant",
         ),
         ("name: x\nreference: {shape: circle, waypoints: [[0, 0], [1, 1]]}\n", "reference"),
+        (
+            "name: x\nreference: {shape: circle, params: {radius_m: 2}}\nsite_azimuth_deg: 200\n",
+            "site_azimuth_deg",
+        ),
+        (
+            "name: x\nreference: {shape: circle, params: {radius_m: 2}}\nsite_azimuth_deg: .nan\n",
+            "site_azimuth_deg",
+        ),
     ],
 )
 def test_bad_fields_are_named(tmp_path, text, field):

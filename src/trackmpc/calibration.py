@@ -6,20 +6,24 @@ The simulated orchard (``field-noload``, ``field-50kg``, ``field-100kg``) is cal
 seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports, the kind of the
 paper's field tables, :class:`trackmpc.metrics.RunMetrics`) beside the target::
 
-    ratio_lateral = mean_s(L_s) / L_target        L_s = measured lateral mean of seed s (cm)
-    ratio_heading = mean_s(H_s) / H_target        H_s = measured heading mean of seed s (rad)
+    ratio_lateral = mean_s(L_s) / L_target        L_s = mean |E_y| of seed s, measured (cm)
+    ratio_heading = mean_s(H_s) / H_target        H_s = mean |E_theta| of seed s, measured (rad)
     in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5], issue 13)
 
+``E`` is the paper's tracking error ``S_r - S`` in the global frame (Sec. 2.3; the scenario's
+``site_azimuth_deg`` places its rows in that frame): its lateral deviation is ``|E_y|``, its
+longitudinal one ``|E_x|`` (``measured_global_y_cm`` / ``measured_global_x_cm``, see
+:mod:`trackmpc.metrics`); the deviations across and along the path are reported beside them.
 Seed 1..N is each run's noise seed (as in :mod:`trackmpc.budget`): the calibration is over seeds
 because one run scatters by more than the band is wide.
 
 Two shape diagnostics say *why* a scenario misses the band, for the target and for ours:
 
-* ``spread = std / mean`` of the measured lateral deviation (per run, averaged over the seeds).
+* ``spread = std / mean`` of the measured ``|E_y|`` (per run, averaged over the seeds).
   The absolute value of a slowly varying zero-mean offset (half-normal) has
   ``sqrt(pi/2 - 1) = 0.76``; a deviation that is small most of the time with short excursions
   (an error the controller removes between bursts) has more than 1.
-* ``lateral / heading`` (m): mean lateral over mean heading deviation.  For a lateral wander of
+* ``lateral / heading`` (m): mean ``|E_y|`` over mean heading deviation.  For a lateral wander of
   frequency omega at speed v the heading that goes with it is ``A omega / v``, so this length is
   ``v / omega``: a slow wander has a long one.
 
@@ -73,6 +77,8 @@ class FieldTarget:
         Mean measured heading deviation (rad), > 0.
     lateral_std_cm : float
         Standard deviation of the measured lateral deviation (cm); NaN when unknown.
+    longitudinal_cm : float
+        Mean measured longitudinal deviation (cm); NaN when unknown.
     source : str
         Where the numbers come from.
     """
@@ -80,6 +86,7 @@ class FieldTarget:
     lateral_cm: float
     heading_rad: float
     lateral_std_cm: float = math.nan
+    longitudinal_cm: float = math.nan
     source: str = ""
 
     def __post_init__(self) -> None:
@@ -108,11 +115,13 @@ def paper_target(scenario: str, controller: str = "conventional") -> FieldTarget
     table = PAPER_TABLES[scenario]
     lateral = table["indicators"]["lateral_cm"]
     heading = table["indicators"]["heading_rad"]
+    longitudinal = table["indicators"]["longitudinal_cm"]
     row = controller if controller in lateral else "conventional"
     return FieldTarget(
         lateral_cm=lateral[row][0],
         heading_rad=heading[row][0],
         lateral_std_cm=lateral[row][1],
+        longitudinal_cm=longitudinal[row][0],
         source=f"{table['table']}, {row} NMPC",
     )
 
@@ -122,12 +131,17 @@ class CalibrationRow:
     """One scenario: per-seed measured/true means, their means, ratios to the target, shape.
 
     Per-seed lists are in the order of :attr:`CalibrationResult.seeds`; deviations in cm and
-    rad; ``spread`` and ``lateral_over_heading_m`` as in the module docstring.
+    rad.  ``measured_lateral_cm`` / ``measured_longitudinal_cm`` are the paper's kind (``|E_y|``,
+    ``|E_x|`` in the global frame), ``path_lateral_cm`` the measured deviation across the path;
+    ``spread`` and ``lateral_over_heading_m`` as in the module docstring.
     """
 
     scenario: str
+    site_azimuth_deg: float
     target: FieldTarget
     measured_lateral_cm: list[float]
+    measured_longitudinal_cm: list[float]
+    path_lateral_cm: list[float]
     measured_heading_rad: list[float]
     true_lateral_cm: list[float]
     true_heading_rad: list[float]
@@ -175,20 +189,24 @@ class CalibrationResult:
         low, high = self.band
         lines = [
             f"Calibration of {self.controller} over seeds {', '.join(map(str, self.seeds))}: "
-            f"measured means against the target, band [{low:g}x, {high:g}x].",
+            f"measured means against the target, band [{low:g}x, {high:g}x].  Lateral and "
+            "longitudinal are the paper's |E_y| and |E_x| (global frame, the site's x axis at "
+            "the azimuth given); 'across path' is the measured deviation from the path.",
             "",
-            "| scenario | measured lateral cm (x target) | measured heading rad (x target) | "
-            "in band | true lateral cm | true heading rad | RTK fixed | spread (target) | "
-            "lateral/heading m (target) |",
-            "|" + "---|" * 9,
+            "| scenario | azimuth deg | lateral cm (x target) | heading rad (x target) | in band "
+            "| longitudinal cm (target) | across path cm | true lateral cm | true heading rad "
+            "| RTK fixed | spread (target) | lateral/heading m (target) |",
+            "|" + "---|" * 12,
         ]
         for r in self.rows:
             lines.append(
-                f"| {r.scenario} | {np.mean(r.measured_lateral_cm):.2f} "
+                f"| {r.scenario} | {r.site_azimuth_deg:g} | {np.mean(r.measured_lateral_cm):.2f} "
                 f"({r.lateral_ratio:.2f}x of {r.target.lateral_cm:g}) | "
                 f"{np.mean(r.measured_heading_rad):.4f} "
                 f"({r.heading_ratio:.2f}x of {r.target.heading_rad:g}) | "
-                f"{'yes' if r.in_band else 'no'} | {np.mean(r.true_lateral_cm):.2f} | "
+                f"{'yes' if r.in_band else 'no'} | "
+                f"{np.mean(r.measured_longitudinal_cm):.2f} ({r.target.longitudinal_cm:g}) | "
+                f"{np.mean(r.path_lateral_cm):.2f} | {np.mean(r.true_lateral_cm):.2f} | "
                 f"{np.mean(r.true_heading_rad):.4f} | {np.mean(r.rtk_fixed_fraction):.2f} | "
                 f"{np.mean(r.spread):.2f} ({r.target_spread:.2f}) | "
                 f"{r.lateral_over_heading_m:.2f} ({r.target_lateral_over_heading_m:.2f}) |"
@@ -197,13 +215,13 @@ class CalibrationResult:
 
 
 def _row(
-    scenario: str, target: FieldTarget, metrics: Sequence[Any], band: tuple[float, float]
+    scenario: Any, target: FieldTarget, metrics: Sequence[Any], band: tuple[float, float]
 ) -> CalibrationRow:
-    lateral = [float(m.measured_lateral_cm.mean) for m in metrics]
+    lateral = [float(m.measured_global_y_cm.mean) for m in metrics]
     heading = [float(m.measured_heading_rad.mean) for m in metrics]
     spread = [
-        float(m.measured_lateral_cm.std / m.measured_lateral_cm.mean)
-        if m.measured_lateral_cm.mean > 0
+        float(m.measured_global_y_cm.std / m.measured_global_y_cm.mean)
+        if m.measured_global_y_cm.mean > 0
         else math.nan
         for m in metrics
     ]
@@ -213,9 +231,12 @@ def _row(
     head_ratio = mean_heading / target.heading_rad
     low, high = band
     return CalibrationRow(
-        scenario=scenario,
+        scenario=scenario.name,
+        site_azimuth_deg=float(scenario.site_azimuth_deg),
         target=target,
         measured_lateral_cm=lateral,
+        measured_longitudinal_cm=[float(m.measured_global_x_cm.mean) for m in metrics],
+        path_lateral_cm=[float(m.measured_lateral_cm.mean) for m in metrics],
         measured_heading_rad=heading,
         true_lateral_cm=[float(m.lateral_cm.mean) for m in metrics],
         true_heading_rad=[float(m.heading_rad.mean) for m in metrics],
@@ -315,7 +336,7 @@ def check_calibration(
             done += 1
             if progress is not None:
                 progress(sc.name, done / total)
-        row = _row(sc.name, chosen[sc.name], metrics, low_high)
+        row = _row(sc, chosen[sc.name], metrics, low_high)
         _LOG.info(
             "calibration %s %s: lateral %.2fx, heading %.2fx",
             sc.name,

@@ -25,7 +25,15 @@ The deviations:
 * lateral / longitudinal deviation (Tables 4-6): the position error at the *same time*
   expressed in the reference's frame, ``e = R(theta_ref)^T (p - p_ref)``: longitudinal = |e_x|
   (along the reference heading), lateral = |e_y|;
-* heading deviation: ``|wrap(theta - theta_ref)|``.
+* heading deviation: ``|wrap(theta - theta_ref)|``;
+* global components (``global_x_cm``, ``global_y_cm``): the same position error in the global
+  frame {XOY} the GNSS reports in (east, north), ``E = R(alpha) (p - p_ref)`` with ``alpha`` the
+  direction of the scenario's x axis in that frame (``site_azimuth_deg``, run metadata; 0: the
+  scenario's frame is the global one).  The paper's tracking error is ``E = S_r - S =
+  [E_x, E_y, E_theta]`` in that frame (Sec. 2.3) and its field tables report lateral,
+  longitudinal and heading deviation -- read as ``|E_y|``, ``|E_x|``, ``|E_theta|``: at 50 and
+  100 kg the paper's lateral and longitudinal means agree to 1-3 % for both controllers, which
+  components along the path and across it would not (docs/field-calibration.md).
 
 Each is summarised by mean, standard deviation, maximum and RMS of the absolute values (the
 paper reports non-negative means), over the whole run and separately over the start transient
@@ -53,12 +61,14 @@ from trackmpc.reference import Reference
 from trackmpc.sim.runlog import RunLog
 
 __all__ = [
+    "NAN_STATS",
     "Deviations",
     "PhaseStats",
     "RunMetrics",
     "Stats",
     "compute_metrics",
     "deviations",
+    "site_azimuth_rad",
     "start_transient_s",
 ]
 
@@ -76,11 +86,26 @@ class Deviations:
     lateral_m: np.ndarray  # e_y in the reference frame at the same time
     longitudinal_m: np.ndarray  # e_x in the reference frame (+ = ahead of the reference)
     heading_rad: np.ndarray  # wrap(theta - theta_ref)
+    global_x_m: np.ndarray  # E_x of p - p_ref in the global frame {XOY} (east)
+    global_y_m: np.ndarray  # E_y of p - p_ref in the global frame {XOY} (north)
 
 
-def deviations(log: RunLog, reference: Reference, measured: bool = False) -> Deviations:
+def site_azimuth_rad(log: RunLog) -> float:
+    """The direction of the log's x axis in the global frame (rad; its metadata's
+    ``site_azimuth_deg``, 0 when absent: the log's frame is the global one).  NaN when the
+    metadata holds something that is not a finite number."""
+    value = log.metadata.get("site_azimuth_deg", 0.0)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        return float("nan")
+    return float(np.radians(value))
+
+
+def deviations(
+    log: RunLog, reference: Reference, measured: bool = False, azimuth_rad: float = 0.0
+) -> Deviations:
     """Deviations of every logged step (see the module docstring): true, or ``measured`` from
-    the ``meas_*`` columns (NaN where the measurement is)."""
+    the ``meas_*`` columns (NaN where the measurement is); ``azimuth_rad`` is the direction of
+    the log's x axis in the global frame (:func:`site_azimuth_rad`)."""
     prefix = "meas_" if measured else "true_"
     x, y = log[f"{prefix}x_m"], log[f"{prefix}y_m"]
     dx, dy = x - log["ref_x_m"], y - log["ref_y_m"]
@@ -90,11 +115,14 @@ def deviations(log: RunLog, reference: Reference, measured: bool = False) -> Dev
     finite = np.isfinite(x) & np.isfinite(y)
     if finite.any():  # global search: robust when far off the path
         cross[finite] = reference.project(x[finite], y[finite])[1]
+    ca, sa = np.cos(azimuth_rad), np.sin(azimuth_rad)
     return Deviations(
         tracking_m=cross,
         lateral_m=-s * dx + c * dy,
         longitudinal_m=c * dx + s * dy,
         heading_rad=np.asarray(wrap_angle(log[f"{prefix}theta_rad"] - th)),
+        global_x_m=ca * dx - sa * dy,
+        global_y_m=sa * dx + ca * dy,
     )
 
 
@@ -114,6 +142,10 @@ class Stats:
         if a.size == 0:
             return cls(np.nan, np.nan, np.nan, np.nan)
         return cls(float(a.mean()), float(a.std()), float(a.max()), float(np.sqrt(np.mean(a**2))))
+
+
+#: The statistics of nothing (a deviation that could not be computed).
+NAN_STATS = Stats(np.nan, np.nan, np.nan, np.nan)
 
 
 @dataclass(frozen=True)
@@ -149,7 +181,9 @@ class RunMetrics:
     """All indicators of one run (see the module docstring).
 
     ``tracking_cm`` .. ``heading_rad`` are the true deviations (Table 3's kind);
-    ``measured_*`` the deviations the vehicle's GNSS/INS measured (Tables 4-6's kind).
+    ``measured_*`` the deviations the vehicle's GNSS/INS measured (Tables 4-6's kind);
+    ``global_x_cm`` / ``global_y_cm`` (and their ``measured_`` kind) the components of the
+    position error in the global frame, the paper's E_x / E_y (module docstring).
     """
 
     tracking_cm: Stats
@@ -172,6 +206,10 @@ class RunMetrics:
     start_transient_s: float = 0.0
     start_transient: PhaseStats | None = None
     steady_state: PhaseStats | None = None
+    global_x_cm: Stats = NAN_STATS
+    global_y_cm: Stats = NAN_STATS
+    measured_global_x_cm: Stats = NAN_STATS
+    measured_global_y_cm: Stats = NAN_STATS
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (JSON-ready)."""
@@ -211,8 +249,9 @@ def compute_metrics(
 ) -> RunMetrics:
     """Indicators of a run; ``skip_s`` leaves out the start (s) for the deviation statistics;
     ``transient_s`` is the start transient's duration (default :func:`start_transient_s`)."""
-    dev = deviations(log, reference)
-    meas = deviations(log, reference, measured=True)
+    azimuth = site_azimuth_rad(log)
+    dev = deviations(log, reference, azimuth_rad=azimuth)
+    meas = deviations(log, reference, measured=True, azimuth_rad=azimuth)
     t = log["t_s"]
     keep = t >= skip_s
     whole = PhaseStats.of(dev, keep)
@@ -241,4 +280,8 @@ def compute_metrics(
         start_transient_s=transient,
         start_transient=PhaseStats.of(dev, start),
         steady_state=PhaseStats.of(dev, keep & ~start),
+        global_x_cm=Stats.of(dev.global_x_m[keep], 100.0),
+        global_y_cm=Stats.of(dev.global_y_m[keep], 100.0),
+        measured_global_x_cm=Stats.of(meas.global_x_m[keep], 100.0),
+        measured_global_y_cm=Stats.of(meas.global_y_m[keep], 100.0),
     )

@@ -148,6 +148,16 @@ class Scenario(_Strict):
         None, gt=0, le=86400, description="simulated time (null: the reference's duration + 3 s)"
     )
     seed: int = Field(0, ge=0, description="noise seed (numpy SeedSequence)")
+    site_azimuth_deg: float = Field(
+        0.0,
+        ge=-180.0,
+        le=180.0,
+        description="direction of the scenario's x axis in the global frame {XOY} the GNSS "
+        "reports in (east-north), counter-clockwise from east: the frame of the paper's tracking "
+        "error E = S_r - S (Sec. 2.3), whose components the field tables report (the global_* "
+        "metrics). The simulated GNSS errors are the same along every horizontal axis, so nothing "
+        "but those metrics depends on it",
+    )
     reference: ReferenceSpec
     terrain: TerrainSpec = Field(default_factory=TerrainSpec)
     payload: PayloadSpec = Field(default_factory=PayloadSpec)
@@ -347,6 +357,7 @@ def build(scenario: Scenario) -> SimulationSetup:
         limits=limits,
         controller=choice,
         controller_common=scenario.controller.common(),
+        site_azimuth_deg=scenario.site_azimuth_deg,
         spec=json.loads(scenario.model_dump_json()),
         description=scenario.description,
     )

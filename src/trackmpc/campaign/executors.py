@@ -206,8 +206,16 @@ def dask_client(workers: int = 1, scheduler: Any = None) -> Iterator[Any]:
             ) from None
         own.append(client)
     else:
+        # silence_logs: the workers' own log lines are noise on the console; worse, a worker
+        # whose heartbeat meets the closing scheduler logs a harmless ERROR with a traceback
+        # at shutdown now and then (dask/distributed#7105).  A run that fails still reaches
+        # the table as a failed row (its exception through the future).
         cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.CRITICAL,
         )
         client = Client(cluster)
         own += [client, cluster]

@@ -87,7 +87,7 @@ def cmd_calibration(args: argparse.Namespace) -> int:
     )
     for col in (
         "scenario",
-        "lateral cm (x target)",
+        "lateral |E_y| cm (x target)",
         "heading rad (x target)",
         "in band",
         "spread (target)",

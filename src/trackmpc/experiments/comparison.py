@@ -82,6 +82,10 @@ class Comparison:
                         "measured_lateral_cm",
                         "measured_longitudinal_cm",
                         "measured_heading_rad",
+                        "global_x_cm",
+                        "global_y_cm",
+                        "measured_global_x_cm",
+                        "measured_global_y_cm",
                     )
                 },
                 "rtk_fixed_fraction": m.rtk_fixed_fraction,

@@ -167,8 +167,9 @@ def reproduce(
         f"trackmpc {__version__}; {mode}.",
         "",
         "Tables 4-6 compare the deviations the vehicle's own GNSS/INS *measured* (the only "
-        "kind a field test has) with the paper's; the *true* lateral and heading "
-        "deviations the simulator knows follow them.",
+        "kind a field test has) with the paper's: its tracking error E = S_r - S in the global "
+        "frame (Sec. 2.3), lateral |E_y|, longitudinal |E_x|, heading |E_theta|; the measured "
+        "deviation across the path and the *true* deviations the simulator knows follow them.",
         "",
     ]
     for name in REPRODUCE_SCENARIOS:

@@ -8,7 +8,9 @@ variant, with the change of the mean against the comparison's baseline, ours and
 
 :func:`table_markdown` and :func:`table_csv` write those rows.  The paper's field tables (4-6,
 :data:`MEASURED_TABLES`) are what the vehicle's GNSS/INS measured, so there the measured
-deviations are compared and the true lateral and heading deviations follow.  Units: deviations
+deviations are compared -- the tracking error E = S_r - S in the global frame, whose |E_y| and
+|E_x| the paper calls lateral and longitudinal (:data:`FIELD_INDICATORS`) -- and the measured
+deviation across the path and the true ones follow (:data:`FIELD_EXTRAS`).  Units: deviations
 in cm, heading deviation in rad, solve and step times in ms.
 """
 
@@ -21,7 +23,15 @@ from typing import Any
 
 from trackmpc.experiments.comparison import Comparison
 
-__all__ = ["MEASURED_TABLES", "PAPER_TABLES", "table_csv", "table_markdown", "table_rows"]
+__all__ = [
+    "FIELD_EXTRAS",
+    "FIELD_INDICATORS",
+    "MEASURED_TABLES",
+    "PAPER_TABLES",
+    "table_csv",
+    "table_markdown",
+    "table_rows",
+]
 
 #: The paper's results (Tables 3-6): indicator -> variant -> (mean, std, max).
 PAPER_TABLES: dict[str, dict[str, Any]] = {
@@ -92,6 +102,27 @@ _UNITS.update(
         if not k.startswith("measured_") and not k.endswith("_ms")
     }
 )
+# the field tables' rows (FIELD_INDICATORS, FIELD_EXTRAS)
+_UNITS.update(
+    {
+        "measured_global_y_cm": "Lateral deviation (cm), measured (E_y)",
+        "measured_global_x_cm": "Longitudinal deviation (cm), measured (E_x)",
+        "measured_lateral_cm": "Deviation across the path (cm), measured",
+        "true_lateral_cm": "Deviation across the path (cm), true",
+    }
+)
+
+#: The paper's field indicators and ours: the measured tracking error E = S_r - S in the global
+#: frame (Sec. 2.3), lateral = |E_y|, longitudinal = |E_x| (trackmpc.metrics, "global
+#: components"), and the measured heading deviation.
+FIELD_INDICATORS: dict[str, str] = {
+    "lateral_cm": "measured_global_y_cm",
+    "longitudinal_cm": "measured_global_x_cm",
+    "heading_rad": "measured_heading_rad",
+}
+#: Ours only, after them in a field table: the measured deviation across the path and the true
+#: ones (what the simulator knows).
+FIELD_EXTRAS: tuple[str, ...] = ("measured_lateral_cm", "true_lateral_cm", "true_heading_rad")
 
 #: The paper's field tables (4-6) are what the vehicle's own GNSS/INS measured (there is no
 #: other truth in a field), so ours compare the measured deviations with them and add the true
@@ -118,10 +149,10 @@ def table_rows(comp: Comparison) -> list[dict[str, Any]]:
     if "step_ms" not in names:
         names = [*names, "step_ms"]  # every controller's whole step (screen, law, shaping)
     measured = comp.scenario.name in MEASURED_TABLES
-    if measured:  # the paper's field numbers are measured ones (MEASURED_TABLES)
-        paper = {(f"measured_{k}" if not k.endswith("_ms") else k): v for k, v in paper.items()}
-        names = [f"measured_{n}" if not n.endswith("_ms") else n for n in names]
-        names = [*names[:-1], "true_lateral_cm", "true_heading_rad", names[-1]]
+    if measured:  # the paper's field numbers are measured ones, E in the global frame
+        paper = {FIELD_INDICATORS.get(k, k): v for k, v in paper.items()}
+        names = [FIELD_INDICATORS.get(n, n) for n in names]
+        names = [*names[:-1], *FIELD_EXTRAS, names[-1]]
     rows = []
     for name in names:
         for variant in comp.results:

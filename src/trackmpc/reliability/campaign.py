@@ -194,28 +194,15 @@ def _execute(
             progress(done, len(tasks))
 
     if backend == "dask":
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import as_completed
 
-        own = (
-            []
-            if scheduler is not None
-            else [
-                LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-                )
-            ]
-        )
-        client = scheduler if isinstance(scheduler, Client) else Client(scheduler or own[0])
-        try:
+        from trackmpc.campaign.executors import dask_client
+
+        with dask_client(workers, scheduler) as client:
             futures = client.map(run_fault_task, list(tasks), pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             for future in as_completed(futures):
                 finished(index[future.key], future.result())
-        finally:
-            if not isinstance(scheduler, Client):
-                client.close()
-            for cluster in own:
-                cluster.close()
     elif workers > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor

@@ -6,6 +6,10 @@ description: >-
   headlands are open sky).  Calibrated with the conventional NMPC only; see
   docs/field-calibration.md.
 extends: field-noload
+# The rows' direction in the GNSS's global frame, pinned by the split of the paper's position
+# error into E_y / E_x (its lateral / longitudinal means, 14.79 / 14.62 = 1.01): the conventional
+# NMPC's measured |E_y| / |E_x| over seeds 1-6 is 1.01 at this azimuth (docs/field-calibration.md).
+site_azimuth_deg: 43
 seed: 4
 reference:
   shape: orchard_rows

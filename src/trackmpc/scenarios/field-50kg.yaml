@@ -5,6 +5,10 @@ description: >-
   RTK-float episodes start at 0.3 per metre along the two rows (the headland is open sky).
   Calibrated with the conventional NMPC only; see docs/field-calibration.md.
 extends: field-noload
+# The rows' direction in the GNSS's global frame, pinned by the split of the paper's position
+# error into E_y / E_x (its lateral / longitudinal means, 16.52 / 16.91 = 0.98): the conventional
+# NMPC's measured |E_y| / |E_x| over seeds 1-6 is 0.98 at this azimuth (docs/field-calibration.md).
+site_azimuth_deg: 32
 seed: 3
 reference:
   shape: orchard_rows

@@ -53,6 +53,9 @@ class SimulationSetup:
     controller_common : mapping
         The controller settings of the scenario that apply to any variant run on it (the
         supervisor's and, for the NMPC presets, the NMPC's); see :meth:`choice_for`.
+    site_azimuth_deg : float
+        Direction of the scenario's x axis in the global (east-north) frame, counter-clockwise
+        from east (deg): only the ``global_*`` metrics depend on it (:mod:`trackmpc.metrics`).
     spec : mapping
         The resolved scenario as JSON (run metadata).
     description : str
@@ -72,6 +75,7 @@ class SimulationSetup:
     limits: InputLimits = field(default_factory=InputLimits)
     controller: ControllerChoice = field(default_factory=lambda: ControllerChoice(name="improved"))
     controller_common: Mapping[str, Any] = field(default_factory=dict)
+    site_azimuth_deg: float = 0.0
     spec: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
 

@@ -156,6 +156,7 @@ def metadata(setup: SimulationSetup, controller: _Named) -> dict[str, Any]:
         "max_speed_mps": limits.max_speed_mps,
         "max_increment_mps": limits.max_increment_mps,
         "period_s": setup.period_s,
+        "site_azimuth_deg": setup.site_azimuth_deg,
         "deadline_ms": 1e3 * (deadline if deadline is not None else setup.period_s),
         "controller": describe(controller),
         "spec": dict(setup.spec),
