@@ -183,3 +183,80 @@ def test_command_refuses_bad_input_with_one_line(extra, message, capsys):
     assert main(["calibration", "field-noload", *extra, "--quiet"]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+# ------------------------------------------------------------------ the azimuth pin
+
+
+def test_pin_is_the_crossing_nearest_zero():
+    from trackmpc.calibration import _pin
+
+    a = np.array([-90.0, -45.0, 0.0, 45.0])
+    # linear between grid points: 0.5 -> 1.5 between 0 and 45 crosses 1.0 at 22.5
+    assert _pin(a, np.array([2.0, 1.2, 0.5, 1.5]), 1.0) == pytest.approx(22.5)
+    # three crossings (-67.5, -22.5, 22.5): the smallest |azimuth|, the first of a tie
+    assert _pin(a, np.array([0.0, 2.0, 0.0, 2.0]), 1.0) == pytest.approx(-22.5)
+    assert _pin(a, np.array([2.0, 1.0, 0.5, 0.8]), 1.0) == pytest.approx(-45.0)  # a grid point
+    assert _pin(a, np.array([2.0, 1.0, 0.5, 1.5]), 1.0) == pytest.approx(22.5)  # nearer zero
+    assert _pin(a, np.array([2.0, 3.0, 2.5, 4.0]), 1.0) is None
+
+
+def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
+    """The scan's |E_y| / |E_x| at an azimuth = the global_* metrics of the same runs made with
+    that site_azimuth_deg (trackmpc.metrics, computed the other way: through the metadata)."""
+    from trackmpc.calibration import scan_azimuth
+
+    scan = scan_azimuth("field-50kg", seeds=2, step_deg=45.0, overrides=QUICK)
+    assert scan.azimuths_deg == [-90.0, -45.0, 0.0, 45.0]
+    assert scan.site_azimuth_deg == 32.0 and scan.target_ratio == pytest.approx(16.52 / 16.91)
+    for i, azimuth in enumerate(scan.azimuths_deg):
+        runs = [
+            run(
+                "field-50kg",
+                "conventional",
+                seed=s,
+                overrides={**QUICK, "site_azimuth_deg": azimuth},
+            )
+            for s in (1, 2)
+        ]
+        lat = np.mean([r.metrics.measured_global_y_cm.mean for r in runs])
+        lon = np.mean([r.metrics.measured_global_x_cm.mean for r in runs])
+        assert scan.lateral_cm[i] == pytest.approx(lat, rel=1e-12), azimuth
+        assert scan.longitudinal_cm[i] == pytest.approx(lon, rel=1e-12), azimuth
+    # a quarter turn swaps the components
+    assert scan.lateral_cm[0] == pytest.approx(scan.longitudinal_cm[2], rel=1e-12)
+    # the scenario's own azimuth does not enter the scan
+    again = scan_azimuth(
+        "field-50kg", seeds=2, step_deg=45.0, overrides={**QUICK, "site_azimuth_deg": -10}
+    )
+    assert again.ratio == scan.ratio and again.site_azimuth_deg == -10.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"seeds": 0}, "seeds = 0"),
+        ({"step_deg": 7.0}, "step_deg = 7.0"),
+        ({"step_deg": 0.0}, "step_deg = 0.0"),
+        ({"step_deg": 90.0}, "step_deg = 90.0"),
+        ({"target": FieldTarget(lateral_cm=1.0, heading_rad=0.1)}, "longitudinal_cm"),
+    ],
+)
+def test_scan_refuses_bad_arguments(kwargs, match):
+    from trackmpc.calibration import scan_azimuth
+
+    with pytest.raises(InvalidParameterError, match=match):
+        scan_azimuth("field-50kg", **kwargs)
+
+
+def test_pin_azimuth_command(capsys):
+    common = ["calibration", "field-50kg", "--pin-azimuth", "--seeds", "1", "--step", "30"]
+    common += ["--set", "duration_s=6", "--set", "plant.kernel=compiled", "--quiet"]
+    assert main([*common, "--json"]) == 0
+    (scan,) = json.loads(capsys.readouterr().out)["scans"]
+    assert scan["azimuths_deg"] == [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]
+    assert scan["target_ratio"] == pytest.approx(16.52 / 16.91)
+    assert main([*common, "--target", "10", "5"]) == 0  # own lateral / longitudinal split
+    assert "target lateral/longitudinal 2.000" in capsys.readouterr().out
+    assert main([*common, "--step", "7"]) == 2
+    assert "--step 7.0 is not allowed" in capsys.readouterr().err

@@ -83,3 +83,20 @@ def test_conventional_lands_in_the_calibration_band(name):
         assert row.site_azimuth_deg == 0.0 and ours > 2 * paper
     else:
         assert ours == pytest.approx(paper, abs=0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_the_site_azimuth_is_the_pinned_one(name):
+    """``trackmpc calibration --pin-azimuth``: each scenario's site_azimuth_deg is the pin,
+    rounded to a degree (no pin at no load: the rows stay along the global x axis)."""
+    from trackmpc.calibration import scan_azimuth
+    from trackmpc.scenario import load_scenario
+
+    scan = scan_azimuth(name, "conventional", seeds=6)
+    azimuth = load_scenario(name).site_azimuth_deg
+    if scan.pinned_deg is None:
+        assert name == "field-noload" and azimuth == 0.0
+        assert abs(scan.closest_deg) <= 10.0  # where it comes nearest: within 10 deg of x
+    else:
+        assert round(scan.pinned_deg) == azimuth

@@ -27,6 +27,13 @@ Two shape diagnostics say *why* a scenario misses the band, for the target and f
   frequency omega at speed v the heading that goes with it is ``A omega / v``, so this length is
   ``v / omega``: a slow wander has a long one.
 
+The rows' direction in the global frame (``site_azimuth_deg``) is pinned, not by the band, by
+the split of the paper's position error: :func:`scan_azimuth` runs the seeds once and evaluates
+the measured ``|E_y| / |E_x|`` at every azimuth in [-90, 90) deg (the absolute components repeat
+every 180 deg); the pin is the smallest ``|azimuth|`` at which it equals the target's
+lateral / longitudinal ratio (linear interpolation between grid points), or none when no
+azimuth reaches it (then :attr:`AzimuthScan.closest_deg` is where it comes nearest).
+
 The targets default to the paper's conventional means (:data:`trackmpc.experiments.tables.
 PAPER_TABLES`); for a controller the paper also reports (``improved``) its own row is used, and
 any scenario can be given its own target (a user's own field data).
@@ -48,12 +55,14 @@ from trackmpc.experiments.tables import MEASURED_TABLES, PAPER_TABLES
 
 __all__ = [
     "DEFAULT_BAND",
+    "AzimuthScan",
     "FIELD_SCENARIOS",
     "CalibrationResult",
     "CalibrationRow",
     "FieldTarget",
     "check_calibration",
     "paper_target",
+    "scan_azimuth",
 ]
 
 _LOG = logging.getLogger(__name__)
@@ -347,4 +356,130 @@ def check_calibration(
         rows.append(row)
     return CalibrationResult(
         controller=controller, seeds=seed_list, band=low_high, overrides=changes, rows=rows
+    )
+
+
+@dataclass(frozen=True)
+class AzimuthScan:
+    """:func:`scan_azimuth`'s answer for one scenario (module docstring).
+
+    ``lateral_cm`` / ``longitudinal_cm``: the mean over the seeds of the measured ``|E_y|`` /
+    ``|E_x|`` means at each of ``azimuths_deg``; ``ratio`` their quotient; ``target_ratio`` the
+    target's lateral / longitudinal; ``pinned_deg`` the smallest ``|azimuth|`` where ``ratio``
+    equals it (None: nowhere); ``closest_deg`` the grid azimuth nearest to it;
+    ``site_azimuth_deg`` the scenario's own.
+    """
+
+    scenario: str
+    controller: str
+    seeds: tuple[int, ...]
+    site_azimuth_deg: float
+    azimuths_deg: list[float]
+    lateral_cm: list[float]
+    longitudinal_cm: list[float]
+    ratio: list[float]
+    target_ratio: float
+    pinned_deg: float | None
+    closest_deg: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python dict (JSON-ready)."""
+        return asdict(self)
+
+
+def _pin(azimuths: np.ndarray, ratio: np.ndarray, target: float) -> float | None:
+    """The smallest ``|azimuth|`` where the piecewise-linear ``ratio(azimuth)`` crosses
+    ``target`` (a grid point that equals it counts), None when it never does."""
+    diff = ratio - target
+    found: list[float] = [float(a) for a, d in zip(azimuths, diff, strict=True) if d == 0.0]
+    for i in range(len(azimuths) - 1):
+        d0, d1 = diff[i], diff[i + 1]
+        if d0 * d1 < 0.0:
+            found.append(float(azimuths[i] + (azimuths[i + 1] - azimuths[i]) * d0 / (d0 - d1)))
+    return min(found, key=abs) if found else None
+
+
+def scan_azimuth(
+    scenario: str | Path,
+    controller: str = "conventional",
+    *,
+    seeds: int = 6,
+    step_deg: float = 5.0,
+    target: FieldTarget | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> AzimuthScan:
+    """The measured ``|E_y| / |E_x|`` of ``controller`` on ``scenario`` against the azimuth of its
+    rows, and the azimuth that gives the target's split (module docstring).
+
+    Parameters
+    ----------
+    scenario : str or Path
+        A built-in name or a YAML path.
+    controller : str
+        Controller name; the calibration is made with ``conventional``.
+    seeds : int
+        Number of noise seeds (1..seeds), >= 1; each runs once.
+    step_deg : float
+        Grid step of the azimuths in [-90, 90) (deg), in (0, 45] and dividing 180.
+    target : FieldTarget, optional
+        With ``longitudinal_cm``; default the paper's (:func:`paper_target`).
+    overrides : mapping, optional
+        Scenario changes (as :func:`check_calibration`).
+    progress : callable, optional
+        ``progress(label, fraction)`` after every run.
+
+    Raises
+    ------
+    InvalidParameterError
+        For ``seeds < 1``, a bad step, or a target without a longitudinal mean.
+    """
+    from trackmpc.metrics import Stats, global_components, position_error
+    from trackmpc.run import prepare, run
+
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise InvalidParameterError(
+            f"scan_azimuth.seeds = {seeds!r} is not allowed: it must be an integer >= 1"
+        )
+    steps = 180.0 / step_deg if isinstance(step_deg, int | float) and step_deg > 0 else math.nan
+    if not (0 < step_deg <= 45 and abs(steps - round(steps)) < 1e-9):
+        raise InvalidParameterError(
+            f"scan_azimuth.step_deg = {step_deg!r} is not allowed: it must be in (0, 45] and "
+            "divide 180"
+        )
+    sc = prepare(scenario, overrides=dict(overrides or {}))[0]
+    goal = paper_target(sc.name, controller) if target is None else target
+    if not (math.isfinite(goal.longitudinal_cm) and goal.longitudinal_cm > 0):
+        raise InvalidParameterError(
+            f"scan_azimuth.target.longitudinal_cm = {goal.longitudinal_cm!r} is not allowed: the "
+            "pin needs the target's longitudinal mean (> 0)"
+        )
+    azimuths = np.arange(-90.0, 90.0, step_deg)
+    seed_list = tuple(range(1, seeds + 1))
+    lateral = np.zeros(len(azimuths))
+    longitudinal = np.zeros(len(azimuths))
+    for done, seed in enumerate(seed_list, start=1):
+        log = run(sc, controller, seed=seed).log
+        dx, dy = position_error(log, measured=True)
+        for i, azimuth in enumerate(azimuths):
+            ex, ey = global_components(dx, dy, math.radians(azimuth))
+            # cm, absolute values, finite steps: the statistics of RunMetrics
+            lateral[i] += Stats.of(ey, 100.0).mean / seeds
+            longitudinal[i] += Stats.of(ex, 100.0).mean / seeds
+        if progress is not None:
+            progress(sc.name, done / seeds)
+    ratio = lateral / longitudinal
+    target_ratio = goal.lateral_cm / goal.longitudinal_cm
+    return AzimuthScan(
+        scenario=sc.name,
+        controller=controller,
+        seeds=seed_list,
+        site_azimuth_deg=float(sc.site_azimuth_deg),
+        azimuths_deg=[float(a) for a in azimuths],
+        lateral_cm=[float(v) for v in lateral],
+        longitudinal_cm=[float(v) for v in longitudinal],
+        ratio=[float(v) for v in ratio],
+        target_ratio=target_ratio,
+        pinned_deg=_pin(azimuths, ratio, target_ratio),
+        closest_deg=float(azimuths[int(np.argmin(np.abs(ratio - target_ratio)))]),
     )

@@ -68,6 +68,8 @@ __all__ = [
     "Stats",
     "compute_metrics",
     "deviations",
+    "global_components",
+    "position_error",
     "site_azimuth_rad",
     "start_transient_s",
 ]
@@ -100,6 +102,22 @@ def site_azimuth_rad(log: RunLog) -> float:
     return float(np.radians(value))
 
 
+def position_error(log: RunLog, measured: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``p - p_ref`` of every logged step in the log's frame (m): true, or ``measured``."""
+    prefix = "meas_" if measured else "true_"
+    return log[f"{prefix}x_m"] - log["ref_x_m"], log[f"{prefix}y_m"] - log["ref_y_m"]
+
+
+def global_components(
+    dx: np.ndarray, dy: np.ndarray, azimuth_rad: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(E_x, E_y) = R(azimuth) (dx, dy)``: a position error in the log's frame as components in
+    the global frame, the log's x axis pointing ``azimuth_rad`` counter-clockwise from the
+    global x axis (east) (m)."""
+    ca, sa = np.cos(azimuth_rad), np.sin(azimuth_rad)
+    return ca * dx - sa * dy, sa * dx + ca * dy
+
+
 def deviations(
     log: RunLog, reference: Reference, measured: bool = False, azimuth_rad: float = 0.0
 ) -> Deviations:
@@ -108,21 +126,21 @@ def deviations(
     the log's x axis in the global frame (:func:`site_azimuth_rad`)."""
     prefix = "meas_" if measured else "true_"
     x, y = log[f"{prefix}x_m"], log[f"{prefix}y_m"]
-    dx, dy = x - log["ref_x_m"], y - log["ref_y_m"]
+    dx, dy = position_error(log, measured)
     th = log["ref_theta_rad"]
     c, s = np.cos(th), np.sin(th)
     cross = np.full(len(x), np.nan)
     finite = np.isfinite(x) & np.isfinite(y)
     if finite.any():  # global search: robust when far off the path
         cross[finite] = reference.project(x[finite], y[finite])[1]
-    ca, sa = np.cos(azimuth_rad), np.sin(azimuth_rad)
+    global_x, global_y = global_components(dx, dy, azimuth_rad)
     return Deviations(
         tracking_m=cross,
         lateral_m=-s * dx + c * dy,
         longitudinal_m=c * dx + s * dy,
         heading_rad=np.asarray(wrap_angle(log[f"{prefix}theta_rad"] - th)),
-        global_x_m=ca * dx - sa * dy,
-        global_y_m=sa * dx + ca * dy,
+        global_x_m=global_x,
+        global_y_m=global_y,
     )
 
 

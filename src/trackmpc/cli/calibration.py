@@ -27,7 +27,8 @@ def _mean(values: list[float]) -> float:
     return sum(values) / len(values)
 
 
-def _targets(args: argparse.Namespace) -> dict[str, FieldTarget] | None:
+def _targets(args: argparse.Namespace, longitudinal: bool = False) -> dict[str, FieldTarget] | None:
+    """``--target`` (lateral and heading; with ``longitudinal``, lateral and longitudinal)."""
     if args.target is None:
         return None
     from trackmpc.calibration import FieldTarget
@@ -38,12 +39,61 @@ def _targets(args: argparse.Namespace) -> dict[str, FieldTarget] | None:
             f"--target is not allowed with {len(args.scenarios)} scenarios: give exactly one "
             "SCENARIO with it"
         )
-    lateral, heading = args.target
-    for name, value in (("LATERAL_CM", lateral), ("HEADING_RAD", heading)):
+    lateral, second = args.target
+    what = "LONGITUDINAL_CM" if longitudinal else "HEADING_RAD"
+    for name, value in (("LATERAL_CM", lateral), (what, second)):
         if not (math.isfinite(value) and value > 0):
             raise CliError(f"--target {name} = {value} is not allowed: it must be > 0")
     name = prepare(args.scenarios[0])[0].name
-    return {name: FieldTarget(lateral_cm=lateral, heading_rad=heading, source="--target")}
+    if longitudinal:  # the heading does not enter the azimuth pin
+        target = FieldTarget(
+            lateral_cm=lateral, heading_rad=1.0, longitudinal_cm=second, source="--target"
+        )
+    else:
+        target = FieldTarget(lateral_cm=lateral, heading_rad=second, source="--target")
+    return {name: target}
+
+
+def _pin_azimuth(args: argparse.Namespace) -> int:
+    """``--pin-azimuth``: the azimuth scan of every scenario (trackmpc.calibration.scan_azimuth)."""
+    from trackmpc.calibration import scan_azimuth
+
+    targets = _targets(args, longitudinal=True)
+    overrides = scenario_settings(args.set)
+    with progress(not args.json and not args.quiet, "azimuth scan") as update:
+        scans = [
+            scan_azimuth(
+                name,
+                args.variant,
+                seeds=args.seeds,
+                step_deg=args.step,
+                target=None if targets is None else next(iter(targets.values())),
+                overrides=overrides,
+                progress=update,
+            )
+            for name in args.scenarios
+        ]
+    if args.json:
+        from trackmpc.fileio import to_json_text
+
+        print(to_json_text({"scans": [scan.to_dict() for scan in scans]}))
+        return 0
+    console = get_console(stderr=False)
+    for scan in scans:
+        where = (
+            f"pinned at {scan.pinned_deg:.1f} deg"
+            if scan.pinned_deg is not None
+            else f"no azimuth reaches it (closest {scan.closest_deg:g} deg, "
+            f"ratio {min(scan.ratio, key=lambda r: abs(r - scan.target_ratio)):.2f})"
+        )
+        console.print(
+            f"{scan.scenario} ({scan.controller}, seeds 1-{len(scan.seeds)}): target "
+            f"lateral/longitudinal {scan.target_ratio:.3f}, measured |E_y|/|E_x| "
+            f"{min(scan.ratio):.2f}-{max(scan.ratio):.2f}; {where}; the scenario's "
+            f"site_azimuth_deg is {scan.site_azimuth_deg:g}",
+            soft_wrap=True,
+        )
+    return 0
 
 
 def cmd_calibration(args: argparse.Namespace) -> int:
@@ -51,6 +101,12 @@ def cmd_calibration(args: argparse.Namespace) -> int:
 
     check_variants((args.variant,))
     args.scenarios = args.scenarios or list(FIELD_SCENARIOS)
+    if args.pin_azimuth:
+        if not 0 < args.step <= 45 or abs(180 / args.step - round(180 / args.step)) > 1e-9:
+            raise CliError(
+                f"--step {args.step} is not allowed: it must be in (0, 45] and divide 180"
+            )
+        return _pin_azimuth(args)
     low, high = args.band
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
         raise CliError(f"--band {low} {high} is not allowed: it must be 0 < LOW < HIGH")
@@ -138,7 +194,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         nargs=2,
         metavar=("LATERAL_CM", "HEADING_RAD"),
-        help="your own field means for the one SCENARIO (default: the paper's)",
+        help="your own field means for the one SCENARIO (default: the paper's); with "
+        "--pin-azimuth the second is LONGITUDINAL_CM",
     )
     c.add_argument(
         "--set",
@@ -149,6 +206,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     c.add_argument(
         "--strict", action="store_true", help="exit with 1 when a scenario is outside the band"
+    )
+    c.add_argument(
+        "--pin-azimuth",
+        action="store_true",
+        help="instead of the check: the rows' azimuth (site_azimuth_deg) at which the measured "
+        "|E_y|/|E_x| is the target's lateral/longitudinal split (--target LATERAL_CM "
+        "LONGITUDINAL_CM with it)",
+    )
+    c.add_argument(
+        "--step", type=float, default=5.0, help="azimuth grid step of --pin-azimuth (deg)"
     )
     c.add_argument("--out", help="folder for calibration.md and calibration.json")
     c.add_argument(
