@@ -48,6 +48,24 @@ def test_compare_json_has_the_contract_keys(capsys):
         assert isinstance(v["deadline_misses"], int) and v["constraint_violations"] == 0
 
 
+def test_compare_of_a_field_scenario_shows_the_papers_kind_beside_the_truth(capsys):
+    """Field tables: the measured |E_y|, |E_x| and heading (the paper's kind, with its means)
+    in the console table and the JSON, beside the true indicators."""
+    args = ["compare", "field-50kg", "--duration", "4", "--set", "plant.kernel=compiled"]
+    assert main([*args, "--json", "--quiet"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for v in data["variants"].values():
+        assert {
+            "measured_global_x_cm",
+            "measured_global_y_cm",
+            "global_x_cm",
+            "global_y_cm",
+        } <= set(v)
+    assert main([*args, "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "measured_global_y_cm" in text and "16.52" in text and "0.054" in text
+
+
 def test_simulate_writes_a_log_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
     assert (

@@ -36,16 +36,20 @@ _INDICATORS = ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "s
 
 
 def _print_comparison(console: Any, comp: Any) -> None:
-    from trackmpc.experiments import table_rows
+    from trackmpc.experiments import MEASURED_TABLES, table_rows
+    from trackmpc.experiments.tables import FIELD_INDICATORS
 
     paper = {(r["indicator"], r["variant"]): r["paper_mean"] for r in table_rows(comp)}
+    names = list(_INDICATORS)
+    if comp.scenario.name in MEASURED_TABLES:  # the paper's field kind beside the truth
+        names[-2:-2] = list(FIELD_INDICATORS.values())
     with_paper = any(math.isfinite(v) for v in paper.values())
     header = ["indicator", "controller", "mean", "std", "max", f"change vs {comp.baseline} (%)"] + (
         ["paper mean"] if with_paper else []
     )
     rows = []
-    for name in _INDICATORS:
-        digits = 3 if name in ("heading_rad", "step_ms") else 2
+    for name in names:
+        digits = 3 if name.endswith("heading_rad") or name == "step_ms" else 2
         for variant in comp.results:
             ind = comp.indicator(variant, name)
             change = (
