@@ -133,10 +133,21 @@ def test_bad_arguments_name_the_field(kwargs, match):
         check_calibration(**kwargs)
 
 
-@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, "1"])
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf, "1", True])
 def test_a_target_must_be_positive(value):
     with pytest.raises(InvalidParameterError, match="FieldTarget.lateral_cm"):
         FieldTarget(lateral_cm=value, heading_rad=0.1)  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="FieldTarget.longitudinal_cm"):
+        FieldTarget(lateral_cm=1.0, heading_rad=0.1, longitudinal_cm=-1.0)
+    assert math.isnan(FieldTarget(lateral_cm=1.0, heading_rad=0.1).longitudinal_cm)
+
+
+def test_targets_must_name_a_scenario_of_the_check():
+    mine = FieldTarget(lateral_cm=2.0, heading_rad=0.02)
+    with pytest.raises(InvalidParameterError, match="'field-5Okg', which is not a scenario"):
+        check_calibration(["field-50kg"], seeds=1, targets={"field-5Okg": mine})
+    with pytest.raises(InvalidParameterError, match=r"targets\['field-50kg'\] = \(2.0, 0.02\)"):
+        check_calibration(["field-50kg"], seeds=1, targets={"field-50kg": (2.0, 0.02)})  # type: ignore[dict-item]
 
 
 def test_defaults():
@@ -199,6 +210,14 @@ def test_pin_is_the_crossing_nearest_zero():
     assert _pin(a, np.array([2.0, 1.0, 0.5, 0.8]), 1.0) == pytest.approx(-45.0)  # a grid point
     assert _pin(a, np.array([2.0, 1.0, 0.5, 1.5]), 1.0) == pytest.approx(22.5)  # nearer zero
     assert _pin(a, np.array([2.0, 3.0, 2.5, 4.0]), 1.0) is None
+    # not at a midpoint: 3.0 -> 0.5 over -45..0 reaches 1.0 at -45 + 45 * 2 / 2.5 = -9
+    # (the other crossing, 0.5 -> 2.5 over 0..45, is at 11.25)
+    assert _pin(a, np.array([3.0, 3.0, 0.5, 2.5]), 1.0) == pytest.approx(-9.0)
+    # the wrap-around interval 45 -> 90 (= -90 again): 1.5 -> 0.5 crosses 1.0 at 67.5, nearer
+    # zero than the crossing at -81 inside the grid
+    assert _pin(a, np.array([0.5, 3.0, 3.0, 1.5]), 1.0) == pytest.approx(67.5)
+    # +90 is -90
+    assert _pin(a, np.array([1.0, 3.0, 3.0, 3.0]), 1.0) == pytest.approx(-90.0)
 
 
 def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
@@ -223,6 +242,9 @@ def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
         lon = np.mean([r.metrics.measured_global_x_cm.mean for r in runs])
         assert scan.lateral_cm[i] == pytest.approx(lat, rel=1e-12), azimuth
         assert scan.longitudinal_cm[i] == pytest.approx(lon, rel=1e-12), azimuth
+    # closest_deg: the grid azimuth with the ratio nearest the target
+    errors = np.abs(np.array(scan.ratio) - scan.target_ratio)
+    assert scan.closest_deg == scan.azimuths_deg[int(np.argmin(errors))]
     # a quarter turn swaps the components
     assert scan.lateral_cm[0] == pytest.approx(scan.longitudinal_cm[2], rel=1e-12)
     # the scenario's own azimuth does not enter the scan
@@ -239,6 +261,9 @@ def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
         ({"step_deg": 7.0}, "step_deg = 7.0"),
         ({"step_deg": 0.0}, "step_deg = 0.0"),
         ({"step_deg": 90.0}, "step_deg = 90.0"),
+        ({"step_deg": "5"}, "step_deg = '5'"),
+        ({"step_deg": True}, "step_deg = True"),
+        ({"step_deg": 1e-9}, "step_deg = 1e-09"),
         ({"target": FieldTarget(lateral_cm=1.0, heading_rad=0.1)}, "longitudinal_cm"),
     ],
 )
@@ -249,14 +274,40 @@ def test_scan_refuses_bad_arguments(kwargs, match):
         scan_azimuth("field-50kg", **kwargs)
 
 
-def test_pin_azimuth_command(capsys):
+def test_pin_azimuth_command(capsys, tmp_path):
     common = ["calibration", "field-50kg", "--pin-azimuth", "--seeds", "1", "--step", "30"]
     common += ["--set", "duration_s=6", "--set", "plant.kernel=compiled", "--quiet"]
     assert main([*common, "--json"]) == 0
     (scan,) = json.loads(capsys.readouterr().out)["scans"]
     assert scan["azimuths_deg"] == [-90.0, -60.0, -30.0, 0.0, 30.0, 60.0]
     assert scan["target_ratio"] == pytest.approx(16.52 / 16.91)
+    assert main([*common, "--out", str(tmp_path)]) == 0
+    assert f"scan written to {tmp_path}" in capsys.readouterr().out
+    saved = json.loads((tmp_path / "azimuth.json").read_text())
+    assert saved["scans"][0]["ratio"] == scan["ratio"]
     assert main([*common, "--target", "10", "5"]) == 0  # own lateral / longitudinal split
     assert "target lateral/longitudinal 2.000" in capsys.readouterr().out
     assert main([*common, "--step", "7"]) == 2
     assert "--step 7.0 is not allowed" in capsys.readouterr().err
+    for extra in (["--strict"], ["--band", "0.5", "2"]):
+        assert main([*common, *extra]) == 2
+        assert "is not allowed with --pin-azimuth" in capsys.readouterr().err
+    assert main(["calibration", "field-50kg", "--step", "5", "--quiet"]) == 2
+    assert "--step is not allowed without --pin-azimuth" in capsys.readouterr().err
+
+
+def test_the_azimuth_changes_no_run_only_the_global_metrics():
+    """The GNSS errors are isotropic in the model: two runs that differ only in
+    site_azimuth_deg have the same log (every column but the wall-clock timings)."""
+    a = run("field-50kg", "conventional", seed=1, overrides=QUICK)
+    b = run("field-50kg", "conventional", seed=1, overrides={**QUICK, "site_azimuth_deg": -61.0})
+    for name, values in a.log.columns.items():
+        if name in ("solve_ms", "step_ms"):
+            continue
+        other = b.log.columns[name]
+        if values.dtype.kind == "f":
+            assert np.array_equal(values, other, equal_nan=True), name
+        else:
+            assert list(values) == list(other), name
+    assert a.metrics.measured_lateral_cm == b.metrics.measured_lateral_cm
+    assert a.metrics.measured_global_y_cm != b.metrics.measured_global_y_cm

@@ -11,8 +11,9 @@ paper's field tables, :class:`trackmpc.metrics.RunMetrics`) beside the target::
     in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5], issue 13)
 
 ``E`` is the paper's tracking error ``S_r - S`` in the global frame (Sec. 2.3; the scenario's
-``site_azimuth_deg`` places its rows in that frame): its lateral deviation is ``|E_y|``, its
-longitudinal one ``|E_x|`` (``measured_global_y_cm`` / ``measured_global_x_cm``, see
+``site_azimuth_deg`` places its rows in that frame); this project reads the paper's lateral
+deviation as ``|E_y|`` and its longitudinal one as ``|E_x|`` (a hypothesis the paper does not
+state; docs/field-calibration.md) (``measured_global_y_cm`` / ``measured_global_x_cm``, see
 :mod:`trackmpc.metrics`); the deviations across and along the path are reported beside them.
 Seed 1..N is each run's noise seed (as in :mod:`trackmpc.budget`): the calibration is over seeds
 because one run scatters by more than the band is wide.
@@ -99,11 +100,16 @@ class FieldTarget:
     source: str = ""
 
     def __post_init__(self) -> None:
-        for name in ("lateral_cm", "heading_rad"):
+        for name in ("lateral_cm", "heading_rad", "lateral_std_cm", "longitudinal_cm"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            optional = name in ("lateral_std_cm", "longitudinal_cm")
+            number = isinstance(value, int | float) and not isinstance(value, bool)
+            if number and optional and math.isnan(value):
+                continue
+            if not (number and math.isfinite(value) and value > 0):
+                allowed = "a finite number > 0" + (" or NaN (unknown)" if optional else "")
                 raise InvalidParameterError(
-                    f"FieldTarget.{name} = {value!r} is not allowed: it must be a finite number > 0"
+                    f"FieldTarget.{name} = {value!r} is not allowed: it must be {allowed}"
                 )
 
 
@@ -330,6 +336,19 @@ def check_calibration(
     # every scenario and the overrides are checked before the first run
     prepared = [prepare(s, overrides=changes)[0] for s in scenarios]
     given = dict(targets or {})
+    names = {sc.name for sc in prepared}
+    unknown = sorted(set(given) - names)
+    if unknown:
+        raise InvalidParameterError(
+            f"check_calibration.targets has {', '.join(map(repr, unknown))}, which is not a "
+            f"scenario of this check: the keys must be among {', '.join(sorted(names))}"
+        )
+    for key, value in given.items():
+        if not isinstance(value, FieldTarget):
+            raise InvalidParameterError(
+                f"check_calibration.targets[{key!r}] = {value!r} is not allowed: it must be a "
+                "trackmpc.calibration.FieldTarget"
+            )
     chosen = {
         sc.name: given[sc.name] if sc.name in given else paper_target(sc.name, controller)
         for sc in prepared
@@ -366,8 +385,9 @@ class AzimuthScan:
     ``lateral_cm`` / ``longitudinal_cm``: the mean over the seeds of the measured ``|E_y|`` /
     ``|E_x|`` means at each of ``azimuths_deg``; ``ratio`` their quotient; ``target_ratio`` the
     target's lateral / longitudinal; ``pinned_deg`` the smallest ``|azimuth|`` where ``ratio``
-    equals it (None: nowhere); ``closest_deg`` the grid azimuth nearest to it;
-    ``site_azimuth_deg`` the scenario's own.
+    equals it (None: nowhere); ``closest_deg`` the grid azimuth whose ratio is nearest the
+    target (the answer when nothing is pinned; with two crossings it can lie at the other one
+    than the pin); ``site_azimuth_deg`` the scenario's own.
     """
 
     scenario: str
@@ -389,13 +409,18 @@ class AzimuthScan:
 
 def _pin(azimuths: np.ndarray, ratio: np.ndarray, target: float) -> float | None:
     """The smallest ``|azimuth|`` where the piecewise-linear ``ratio(azimuth)`` crosses
-    ``target`` (a grid point that equals it counts), None when it never does."""
+    ``target`` (a grid point that equals it counts), None when it never does.  ``azimuths``
+    is the grid of [-90, 90); the interval from its last point to +90 deg, where the ratio is
+    the one at -90 again (the absolute components repeat every 180 deg), is included."""
+    azimuths = np.append(azimuths, azimuths[0] + 180.0)
+    ratio = np.append(ratio, ratio[0])
     diff = ratio - target
     found: list[float] = [float(a) for a, d in zip(azimuths, diff, strict=True) if d == 0.0]
     for i in range(len(azimuths) - 1):
         d0, d1 = diff[i], diff[i + 1]
         if d0 * d1 < 0.0:
             found.append(float(azimuths[i] + (azimuths[i + 1] - azimuths[i]) * d0 / (d0 - d1)))
+    found = [a - 180.0 if a >= 90.0 else a for a in found]  # +90 deg is -90 deg
     return min(found, key=abs) if found else None
 
 
@@ -421,7 +446,7 @@ def scan_azimuth(
     seeds : int
         Number of noise seeds (1..seeds), >= 1; each runs once.
     step_deg : float
-        Grid step of the azimuths in [-90, 90) (deg), in (0, 45] and dividing 180.
+        Grid step of the azimuths in [-90, 90) (deg), in [0.1, 45] and dividing 180.
     target : FieldTarget, optional
         With ``longitudinal_cm``; default the paper's (:func:`paper_target`).
     overrides : mapping, optional
@@ -441,11 +466,12 @@ def scan_azimuth(
         raise InvalidParameterError(
             f"scan_azimuth.seeds = {seeds!r} is not allowed: it must be an integer >= 1"
         )
-    steps = 180.0 / step_deg if isinstance(step_deg, int | float) and step_deg > 0 else math.nan
-    if not (0 < step_deg <= 45 and abs(steps - round(steps)) < 1e-9):
+    number = isinstance(step_deg, int | float) and not isinstance(step_deg, bool)
+    steps = 180.0 / step_deg if number and 0.1 <= step_deg <= 45 else math.nan
+    if not (math.isfinite(steps) and abs(steps - round(steps)) < 1e-9):
         raise InvalidParameterError(
-            f"scan_azimuth.step_deg = {step_deg!r} is not allowed: it must be in (0, 45] and "
-            "divide 180"
+            f"scan_azimuth.step_deg = {step_deg!r} is not allowed: it must be a number in "
+            "[0.1, 45] that divides 180"
         )
     sc = prepare(scenario, overrides=dict(overrides or {}))[0]
     goal = paper_target(sc.name, controller) if target is None else target

@@ -27,13 +27,14 @@ The deviations:
   (along the reference heading), lateral = |e_y|;
 * heading deviation: ``|wrap(theta - theta_ref)|``;
 * global components (``global_x_cm``, ``global_y_cm``): the same position error in the global
-  frame {XOY} the GNSS reports in (east, north), ``E = R(alpha) (p - p_ref)`` with ``alpha`` the
-  direction of the scenario's x axis in that frame (``site_azimuth_deg``, run metadata; 0: the
-  scenario's frame is the global one).  The paper's tracking error is ``E = S_r - S =
-  [E_x, E_y, E_theta]`` in that frame (Sec. 2.3) and its field tables report lateral,
-  longitudinal and heading deviation -- read as ``|E_y|``, ``|E_x|``, ``|E_theta|``: at 50 and
-  100 kg the paper's lateral and longitudinal means agree to 1-3 % for both controllers, which
-  components along the path and across it would not (docs/field-calibration.md).
+  frame {XOY} the GNSS reports in (east, north), ``R(alpha) (p - p_ref)`` with ``alpha`` the
+  direction of the scenario's x axis in that frame, counter-clockwise from east
+  (``site_azimuth_deg``, run metadata; absent: the scenario's frame is the global one).  The
+  paper's tracking error is ``E = S_r - S = [E_x, E_y, E_theta]`` (Sec. 2.3; the opposite sign,
+  which the absolute values drop) and its field tables report lateral, longitudinal and heading
+  deviation; this project reads them as ``|E_y|``, ``|E_x|``, ``|E_theta|`` -- a hypothesis the
+  paper does not state, consistent with its 50 and 100 kg tables, whose lateral and
+  longitudinal means agree to 1-3 % (docs/field-calibration.md, "What the tables measure").
 
 Each is summarised by mean, standard deviation, maximum and RMS of the absolute values (the
 paper reports non-negative means), over the whole run and separately over the start transient
@@ -49,6 +50,7 @@ command smoothness (mean |du| per step, m/s); and the share of steps with an RTK
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -74,6 +76,8 @@ __all__ = [
     "start_transient_s",
 ]
 
+_LOG = logging.getLogger(__name__)
+
 #: A slack above this counts as an activation (m/s).
 SLACK_TOL = 1e-9
 #: Settling time added to the reference's start ramp for the start transient (s).
@@ -98,6 +102,11 @@ def site_azimuth_rad(log: RunLog) -> float:
     metadata holds something that is not a finite number."""
     value = log.metadata.get("site_azimuth_deg", 0.0)
     if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        _LOG.warning(
+            "run metadata site_azimuth_deg = %r is not a finite number: the global_* metrics "
+            "of this run are NaN",
+            value,
+        )
         return float("nan")
     return float(np.radians(value))
 
@@ -201,7 +210,7 @@ class RunMetrics:
     ``tracking_cm`` .. ``heading_rad`` are the true deviations (Table 3's kind);
     ``measured_*`` the deviations the vehicle's GNSS/INS measured (Tables 4-6's kind);
     ``global_x_cm`` / ``global_y_cm`` (and their ``measured_`` kind) the components of the
-    position error in the global frame, the paper's E_x / E_y (module docstring).
+    position error in the global frame, our reading of the paper's E_x / E_y (module docstring).
     """
 
     tracking_cm: Stats

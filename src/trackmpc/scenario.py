@@ -153,9 +153,11 @@ class Scenario(_Strict):
         ge=-180.0,
         le=180.0,
         description="direction of the scenario's x axis in the global frame {XOY} the GNSS "
-        "reports in (east-north), counter-clockwise from east: the frame of the paper's tracking "
-        "error E = S_r - S (Sec. 2.3), whose components the field tables report (the global_* "
-        "metrics). The simulated GNSS errors are the same along every horizontal axis, so nothing "
+        "reports in (east-north), counter-clockwise from east -- not a compass bearing (a "
+        "bearing b clockwise from north is 90 - b here). The global_* metrics take the position "
+        "error's components in that frame, this project's reading of the paper's tracking error "
+        "E = S_r - S (Sec. 2.3) and of its field tables. The simulated GNSS errors are "
+        "statistically the same along every horizontal axis (the model's assumption), so nothing "
         "but those metrics depends on it",
     )
     reference: ReferenceSpec

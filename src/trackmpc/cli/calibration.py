@@ -60,6 +60,11 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
 
     targets = _targets(args, longitudinal=True)
     overrides = scenario_settings(args.set)
+    out = None
+    if args.out is not None:
+        from trackmpc.experiments import prepare_output
+
+        out = prepare_output(args.out, args.overwrite)
     with progress(not args.json and not args.quiet, "azimuth scan") as update:
         scans = [
             scan_azimuth(
@@ -73,10 +78,13 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
             )
             for name in args.scenarios
         ]
+    data = {"scans": [scan.to_dict() for scan in scans]}
+    if out is not None:
+        out.write_json("azimuth.json", data)
     if args.json:
         from trackmpc.fileio import to_json_text
 
-        print(to_json_text({"scans": [scan.to_dict() for scan in scans]}))
+        print(to_json_text(data))
         return 0
     console = get_console(stderr=False)
     for scan in scans:
@@ -93,6 +101,8 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
             f"site_azimuth_deg is {scan.site_azimuth_deg:g}",
             soft_wrap=True,
         )
+    if out is not None:
+        console.print(f"scan written to {out.root}", soft_wrap=True)
     return 0
 
 
@@ -102,11 +112,17 @@ def cmd_calibration(args: argparse.Namespace) -> int:
     check_variants((args.variant,))
     args.scenarios = args.scenarios or list(FIELD_SCENARIOS)
     if args.pin_azimuth:
-        if not 0 < args.step <= 45 or abs(180 / args.step - round(180 / args.step)) > 1e-9:
-            raise CliError(
-                f"--step {args.step} is not allowed: it must be in (0, 45] and divide 180"
-            )
+        for flag, given in (("--strict", args.strict), ("--band", args.band is not None)):
+            if given:
+                raise CliError(f"{flag} is not allowed with --pin-azimuth: it has no band")
+        step = 5.0 if args.step is None else args.step
+        if not 0.1 <= step <= 45 or abs(180 / step - round(180 / step)) > 1e-9:
+            raise CliError(f"--step {step} is not allowed: it must be in [0.1, 45] and divide 180")
+        args.step = step
         return _pin_azimuth(args)
+    if args.step is not None:
+        raise CliError("--step is not allowed without --pin-azimuth: it is the scan's grid step")
+    args.band = (0.67, 1.5) if args.band is None else args.band
     low, high = args.band
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
         raise CliError(f"--band {low} {high} is not allowed: it must be 0 < LOW < HIGH")
@@ -185,7 +201,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--band",
         type=float,
         nargs=2,
-        default=(0.67, 1.5),
         metavar=("LOW", "HIGH"),
         help="allowed multiples of the target (default: 0.67 1.5, issue 13)",
     )
@@ -214,10 +229,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "|E_y|/|E_x| is the target's lateral/longitudinal split (--target LATERAL_CM "
         "LONGITUDINAL_CM with it)",
     )
+    c.add_argument("--step", type=float, help="azimuth grid step of --pin-azimuth (deg, default 5)")
     c.add_argument(
-        "--step", type=float, default=5.0, help="azimuth grid step of --pin-azimuth (deg)"
+        "--out", help="folder for calibration.md and calibration.json (the scan: azimuth.json)"
     )
-    c.add_argument("--out", help="folder for calibration.md and calibration.json")
     c.add_argument(
         "--overwrite",
         action="store_true",

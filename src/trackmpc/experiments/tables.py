@@ -9,7 +9,8 @@ variant, with the change of the mean against the comparison's baseline, ours and
 :func:`table_markdown` and :func:`table_csv` write those rows.  The paper's field tables (4-6,
 :data:`MEASURED_TABLES`) are what the vehicle's GNSS/INS measured, so there the measured
 deviations are compared -- the tracking error E = S_r - S in the global frame, whose |E_y| and
-|E_x| the paper calls lateral and longitudinal (:data:`FIELD_INDICATORS`) -- and the measured
+|E_x| we read as the paper's lateral and longitudinal (:data:`FIELD_INDICATORS`; a reading the
+paper does not state, docs/field-calibration.md) -- and the measured
 deviation across the path and the true ones follow (:data:`FIELD_EXTRAS`).  Units: deviations
 in cm, heading deviation in rad, solve and step times in ms.
 """
@@ -112,9 +113,9 @@ _UNITS.update(
     }
 )
 
-#: The paper's field indicators and ours: the measured tracking error E = S_r - S in the global
-#: frame (Sec. 2.3), lateral = |E_y|, longitudinal = |E_x| (trackmpc.metrics, "global
-#: components"), and the measured heading deviation.
+#: The paper's field indicators and ours, in this project's reading: the measured tracking error
+#: E = S_r - S in the global frame (Sec. 2.3), lateral = |E_y|, longitudinal = |E_x|
+#: (trackmpc.metrics, "global components"), and the measured heading deviation.
 FIELD_INDICATORS: dict[str, str] = {
     "lateral_cm": "measured_global_y_cm",
     "longitudinal_cm": "measured_global_x_cm",

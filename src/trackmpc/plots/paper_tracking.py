@@ -261,9 +261,10 @@ def field_figure(
 ) -> Figure:
     """Figs. 9-11 analogue: a field run's tracking and its deviations.
 
-    (a) XY tracking, (b) lateral and (c) longitudinal deviation (cm; the position error at the
-    same time in the reference frame, + left / + ahead) and (d) heading deviation (rad), against
-    time.  ``title`` defaults to the scenario name and payload.
+    (a) XY tracking, (b) the true deviation across and (c) along the path (cm; the position
+    error at the same time in the reference frame, + left / + ahead -- not the global |E_y| /
+    |E_x| of the field tables) and (d) heading deviation (rad), against time.  ``title``
+    defaults to the scenario name and payload.
     """
     logs = _check_logs(logs)
     colours = _colours(list(logs))
@@ -275,10 +276,16 @@ def field_figure(
         colours,
         "Tracking in the XY plane",
         (
-            ("Lateral deviation (+ left)", "Lateral deviation (cm)", "lateral_m", 100.0, "b"),
             (
-                "Longitudinal deviation (+ ahead)",
-                "Longitudinal deviation (cm)",
+                "Deviation across the path, true (+ left)",
+                "Across the path (cm)",
+                "lateral_m",
+                100.0,
+                "b",
+            ),
+            (
+                "Deviation along the path, true (+ ahead)",
+                "Along the path (cm)",
                 "longitudinal_m",
                 100.0,
                 "c",

@@ -1,7 +1,9 @@
 """Sensor models of the vehicle (paper Sec. 2.4.1, Table 1): RTK GNSS, dual-antenna heading, IMU,
 sprocket encoders -- with noise, quantisation and injectable faults -- producing ``Measurement``.
 
-Channels at each sample (nominally 10 Hz), world frame X east, Y north, Z up::
+Channels at each sample (nominally 10 Hz), in the world frame (the scenario's own: X, Y
+horizontal, Z up; its ``site_azimuth_deg`` says where X points in the east-north frame of the
+receiver, which only the ``global_*`` metrics use)::
 
     x, y  = true position + N(0, s_pos^2) per axis            RTK, s_pos = 1 cm
     z     = true height   + N(0, s_z^2)                       s_z = 2 cm (RTK vertical ~ 2x)
