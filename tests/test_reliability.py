@@ -245,6 +245,18 @@ def test_fault_campaign_outputs(campaign_runs, tmp_path):
     assert paths["figure"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def _assert_same_rows(two, campaign_runs):
+    """``two`` (seed 0, case heading_flip and its fault-free pair) = the in-process rows."""
+    mine = campaign_runs[
+        (campaign_runs["seed_index"] == 0) & campaign_runs["case"].isin(["none", "heading_flip"])
+    ]
+    columns = ["case", "violations", "stop_s", "recovered", "recovery_s", "mean_cm", "max_cm"]
+    pd_testing = pytest.importorskip("pandas.testing")
+    pd_testing.assert_frame_equal(
+        two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
+    )
+
+
 def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
     from trackmpc.reliability import run_fault_campaign
 
@@ -255,14 +267,7 @@ def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
         after_s=14.0,
         workers=2,
     )
-    mine = campaign_runs[
-        (campaign_runs["seed_index"] == 0) & campaign_runs["case"].isin(["none", "heading_flip"])
-    ]
-    columns = ["case", "violations", "stop_s", "recovered", "recovery_s", "mean_cm", "max_cm"]
-    pd_testing = pytest.importorskip("pandas.testing")
-    pd_testing.assert_frame_equal(
-        two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
-    )
+    _assert_same_rows(two, campaign_runs)
 
 
 def test_fault_campaign_is_the_same_on_a_dask_cluster(campaign_runs):
@@ -285,11 +290,4 @@ def test_fault_campaign_is_the_same_on_a_dask_cluster(campaign_runs):
             backend="dask",
             scheduler=client,
         )
-    mine = campaign_runs[
-        (campaign_runs["seed_index"] == 0) & campaign_runs["case"].isin(["none", "heading_flip"])
-    ]
-    columns = ["case", "violations", "stop_s", "recovered", "recovery_s", "mean_cm", "max_cm"]
-    pd_testing = pytest.importorskip("pandas.testing")
-    pd_testing.assert_frame_equal(
-        two[columns].reset_index(drop=True), mine[columns].reset_index(drop=True)
-    )
+    _assert_same_rows(two, campaign_runs)
