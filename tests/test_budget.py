@@ -69,9 +69,13 @@ def test_budget_shares_are_the_relative_drops(tmp_path):
         "drive_gain_mismatch",
     ]
     base = result.all_on["measured_lateral_cm"]
+    base_y = result.all_on["measured_global_y_cm"]  # the paper's kind (azimuth 0 here)
     for r in result.rows:
         assert r.share["measured_lateral_cm"] == pytest.approx(
             (base - r.without["measured_lateral_cm"]) / base
+        )
+        assert r.share["measured_global_y_cm"] == pytest.approx(
+            (base_y - r.without["measured_global_y_cm"]) / base_y
         )
         assert r.alone is not None
     # every disturbance here adds error, alone and together

@@ -5,8 +5,9 @@ A scenario with the field disturbances switched on (``field-noload``, ``field-50
 for each of its disturbances with that one switched off ("all but X"), and optionally with only
 that one on ("X alone", everything else off), always with the same seeds: each disturbance has
 its own random stream (:mod:`trackmpc.sim.gnss`), so a run differs from "all on" only by the
-disturbance taken away.  For an indicator E (the mean measured lateral and heading deviation,
-and the true ones)::
+disturbance taken away.  For an indicator E (the mean measured lateral -- across the path, where
+a disturbance acts -- and heading deviation, the true ones, and the measured ``|E_y|`` of the
+global frame, the paper's lateral as :mod:`trackmpc.metrics` reads it)::
 
     share(X)  = (E_all - E_all_but_X) / E_all            how much of E goes away without X
     alone(X)  = E_X_alone - E_none                       what X does on its own
@@ -52,6 +53,7 @@ _LOG = logging.getLogger(__name__)
 #: Indicators of the budget: RunMetrics attribute -> label.
 INDICATORS: dict[str, str] = {
     "measured_lateral_cm": "measured lateral (cm)",
+    "measured_global_y_cm": "measured |E_y|, the paper's lateral as read here (cm)",
     "measured_heading_rad": "measured heading (rad)",
     "lateral_cm": "true lateral (cm)",
     "heading_rad": "true heading (rad)",
@@ -88,7 +90,7 @@ class BudgetResult:
         """The budget as a Markdown table (shares of the measured and true lateral/heading)."""
         head = (
             "| disturbance | meas. lateral cm without | share | meas. heading rad without "
-            "| share | true lateral share | true heading share |"
+            "| share | true lateral share | true heading share | meas. E_y share |"
         )
         lines = [
             f"Error budget of {self.scenario} ({self.controller}, seeds "
@@ -99,7 +101,7 @@ class BudgetResult:
             f"{self.all_on['heading_rad']:.4f} rad.",
             "",
             head,
-            "|" + "---|" * 7,
+            "|" + "---|" * 8,
         ]
         for r in self.rows:
             lines.append(
@@ -108,7 +110,8 @@ class BudgetResult:
                 f"{r.without['measured_heading_rad']:.4f} | "
                 f"{100 * r.share['measured_heading_rad']:+.0f} % | "
                 f"{100 * r.share['lateral_cm']:+.0f} % | "
-                f"{100 * r.share['heading_rad']:+.0f} % |"
+                f"{100 * r.share['heading_rad']:+.0f} % | "
+                f"{100 * r.share['measured_global_y_cm']:+.0f} % |"
             )
         if self.none is not None:
             lines += [

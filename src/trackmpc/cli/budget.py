@@ -57,6 +57,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
         "share",
         "true lateral share",
         "true heading share",
+        "E_y share",
     ):
         table.add_column(col, justify="left" if col == "disturbance" else "right")
     for r in result.rows:
@@ -68,6 +69,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
             f"{100 * r.share['measured_heading_rad']:+.0f} %",
             f"{100 * r.share['lateral_cm']:+.0f} %",
             f"{100 * r.share['heading_rad']:+.0f} %",
+            f"{100 * r.share['measured_global_y_cm']:+.0f} %",
         )
     console = get_console(stderr=False)
     console.print(table)
