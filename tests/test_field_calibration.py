@@ -12,21 +12,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trackmpc.calibration import check_calibration
-from trackmpc.experiments import PAPER_TABLES
+from trackmpc.calibration import DEFAULT_BAND, FIELD_SCENARIOS, check_calibration, paper_target
 from trackmpc.run import run
 from trackmpc.sim.simulate import simulate
 
-SCENARIOS = ("field-noload", "field-50kg", "field-100kg")
+SCENARIOS = FIELD_SCENARIOS
 #: The calibration band of the issue: [0.67, 1.5] x the paper's conventional means.
-BAND = (0.67, 1.5)
+BAND = DEFAULT_BAND
 #: Conventional-NMPC means of the paper's field tables (Tables 4-6): lateral cm, heading rad.
 PAPER = {
-    name: (
-        PAPER_TABLES[name]["indicators"]["lateral_cm"]["conventional"][0],
-        PAPER_TABLES[name]["indicators"]["heading_rad"]["conventional"][0],
-    )
-    for name in SCENARIOS
+    name: (paper_target(name).lateral_cm, paper_target(name).heading_rad) for name in SCENARIOS
 }
 
 

@@ -107,7 +107,7 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
 
 
 def cmd_calibration(args: argparse.Namespace) -> int:
-    from trackmpc.calibration import FIELD_SCENARIOS, check_calibration
+    from trackmpc.calibration import DEFAULT_BAND, FIELD_SCENARIOS, check_calibration
 
     check_variants((args.variant,))
     args.scenarios = args.scenarios or list(FIELD_SCENARIOS)
@@ -122,7 +122,7 @@ def cmd_calibration(args: argparse.Namespace) -> int:
         return _pin_azimuth(args)
     if args.step is not None:
         raise CliError("--step is not allowed without --pin-azimuth: it is the scan's grid step")
-    args.band = (0.67, 1.5) if args.band is None else args.band
+    args.band = DEFAULT_BAND if args.band is None else args.band
     low, high = args.band
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low < high):
         raise CliError(f"--band {low} {high} is not allowed: it must be 0 < LOW < HIGH")
