@@ -74,11 +74,9 @@ def _metrics(lateral: float, heading: float, std: float) -> SimpleNamespace:
     )
 
 
-def test_band_edges_are_inside_and_the_targets_are_the_papers(monkeypatch):
+def test_band_edges_are_inside_and_the_targets_are_the_papers():
     """A closed form: runs whose means are exactly 0.67x and 1.5x of the paper's are in band,
     a hair beyond is not."""
-    import trackmpc.run as run_module
-
     target = paper_target("field-100kg")
     assert (target.lateral_cm, target.heading_rad, target.lateral_std_cm) == (14.79, 0.06, 9.07)
     assert target.longitudinal_cm == 14.62
@@ -95,9 +93,8 @@ def test_band_edges_are_inside_and_the_targets_are_the_papers(monkeypatch):
         (0.6699, 1.0, False),
         (1.0, 1.5001, False),
     ):
-        monkeypatch.setattr(run_module, "run", fake(lat_x, head_x))
         # one seed: the mean of one run is that run's mean exactly
-        (row,) = check_calibration(["field-100kg"], seeds=1).rows
+        (row,) = check_calibration(["field-100kg"], seeds=1, runner=fake(lat_x, head_x)).rows
         assert row.in_band is inside, (lat_x, head_x, row.lateral_ratio, row.heading_ratio)
         assert row.lateral_ratio == pytest.approx(lat_x) and row.spread == pytest.approx(
             [1.0 / (lat_x * 14.79)]

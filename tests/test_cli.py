@@ -182,22 +182,10 @@ def test_tables_never_cut_names_at_80_columns(monkeypatch, capsys, piped_width):
 
 
 def test_faults_prints_a_table_on_screen_and_markdown_in_the_file(monkeypatch, tmp_path, capsys):
-    import functools
-
-    import trackmpc.reliability as reliability
-
-    monkeypatch.setattr(
-        reliability,
-        "run_fault_study",
-        functools.partial(
-            reliability.run_fault_study,
-            duration_s=12.0,
-            fault_start_s=4.0,
-            cases=["gnss_dropout_1s", "timestamp_out_of_order"],
-        ),
-    )
     monkeypatch.setenv("COLUMNS", "80")
-    assert main(["faults", "--out", str(tmp_path / "f"), "--quiet"]) == 0
+    study = ["--duration", "12", "--fault-start", "4"]
+    cases = ["--cases", "gnss_dropout_1s,timestamp_out_of_order"]
+    assert main(["faults", *study, *cases, "--out", str(tmp_path / "f"), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "|---" not in text and "| case |" not in text  # no raw Markdown on screen
     assert "timestamp_out_of_order" in text and "…" not in text
@@ -205,6 +193,12 @@ def test_faults_prints_a_table_on_screen_and_markdown_in_the_file(monkeypatch, t
     md = (tmp_path / "f" / "fault_study.md").read_text()
     assert md.startswith("| case | mean dev. (cm) | max dev. (cm) | mean change (%) |")
     assert (tmp_path / "f" / "fault_study.png").is_file()
+    # bad cases or timing: one line, exit 2, and no folder made
+    assert main(["faults", "--cases", "gnss_dropout_1s,nope", "--out", str(tmp_path / "g")]) == 2
+    _one_error_line(capsys, "--cases", "['nope'] are not fault cases")
+    assert main(["faults", *study[:2], "--fault-start", "12", "--out", str(tmp_path / "g")]) == 2
+    _one_error_line(capsys, "--fault-start 12", "--duration 12")
+    assert not (tmp_path / "g").exists()
 
 
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, capsys):

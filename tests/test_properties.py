@@ -129,7 +129,9 @@ def check_command(cmd, previous):
 def test_step_returns_finite_commands_inside_both_limits_for_any_input(data, variant):
     reference = data.draw(references())
     try:
-        ctrl = TrackingController(VEH, ControllerConfig.preset(variant), reference)
+        ctrl = TrackingController(
+            VEH, ControllerConfig.preset(variant), reference, clock=FakeClock()
+        )
     except InvalidReferenceError:
         assume(False)  # a cusp: rejected at construction, by design
     previous = np.zeros(2)
@@ -166,7 +168,7 @@ def test_step_returns_finite_commands_inside_both_limits_for_any_input(data, var
     )
 )
 def test_step_survives_garbage_objects_and_all_garbage_fields(items):
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), _CIRCLE)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), _CIRCLE, clock=FakeClock())
     previous = np.zeros(2)
     for item in items:
         cmd = ctrl.step(item)

@@ -31,6 +31,7 @@ _BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
 SHORTER: dict[tuple[str, ...], list[str] | str] = {
     ("pip", "install"): "installs the package: the tests run in the installed package",
     ("python", "-m", "pytest"): "the test suite itself",
+    ("python", "tests/golden.py"): "the bit-exact golden check: holds only with the lock",
     ("ruff", "check"): "the linter: .ci/run runs it",
     ("ruff", "format"): "the formatter check: .ci/run runs it",
     ("mypy",): "the type checker: .ci/run runs it",

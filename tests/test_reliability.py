@@ -154,12 +154,12 @@ def test_command_violations_counts_a_too_large_step():
     assert command_violations(bad) == 2  # the jump up and the jump back
 
 
-def test_five_minute_run_has_no_deadline_miss_no_leak_and_bounded_state():
-    # on a fake clock: a loaded CI machine must not make a step late (the wall-clock figure is
-    # benchmarks/bench_long_run.py's)
+def test_five_minute_run_has_no_leak_and_bounded_state():
+    # on a fake clock, so that a loaded machine cannot make a step late; deadline behaviour is
+    # tested with a clock that does make steps late (test_deadline_overrun_uses_the_shifted_plan
+    # in tests/control/test_controller.py); the wall-clock figure is benchmarks/bench_long_run.py's
     r = long_run(300.0, warmup_s=30.0, clock=FakeClock())
     assert r.steps == 3000
-    assert r.deadline_misses == 0
     assert r.violations == 0
     assert r.memory_growth_bytes < 1 * 2**20  # Python heap after warm-up (measured: ~5 kB)
     assert r.max_window_length <= 20

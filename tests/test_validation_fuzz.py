@@ -4,7 +4,8 @@ The dataclasses deriving from :class:`trackmpc._validate.Validated` are discover
 the package, so a new one is covered without editing this test.  For each field with a declared
 constraint, each of the constraint's own invalid examples must raise an InvalidParameterError
 (a ValueError) whose message names ``Class.field``; the constraint's valid example must be
-accepted.  Required fields are filled with their constraint's valid example.
+accepted, or -- for the fields listed in ``_CROSS_FIELD_REJECTIONS`` -- rejected by the rule
+named there.  Required fields are filled with their constraint's valid example.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import dataclasses
 import importlib
 import inspect
 import pkgutil
+import re
 
 import pytest
 
@@ -21,7 +23,7 @@ from trackmpc._validate import Validated, constraint_of
 from trackmpc.errors import InvalidParameterError
 
 #: Modules that need an optional extra (ROS 2) and are imported only when it is installed.
-_OPTIONAL = ("trackmpc.ros.node", "trackmpc.ros.simnode", "trackmpc.ros.sim_node")
+_OPTIONAL = ("trackmpc.ros.",)
 
 
 def _validated_classes() -> list[type]:
@@ -32,7 +34,7 @@ def _validated_classes() -> list[type]:
         try:
             module = importlib.import_module(info.name)
         except ImportError:
-            if info.name.startswith(_OPTIONAL) or info.name.startswith("trackmpc.ros."):
+            if info.name.startswith(_OPTIONAL):
                 continue
             raise
         for _, obj in inspect.getmembers(module, inspect.isclass):
@@ -56,6 +58,25 @@ _REQUIRED_EXAMPLES = {
     "WorldRectangle": {"x_min_m": 0.0, "x_max_m": 1.0, "y_min_m": 0.0, "y_max_m": 1.0},
     "CanopyZone": {"x_min_m": 0.0, "x_max_m": 1.0, "y_min_m": 0.0, "y_max_m": 1.0},
     "RutTerrain": {"lines": (((0.0, 0.0), (5.0, 0.0)),)},
+}
+
+
+#: Fields whose constraint's valid example breaks a rule across fields (or a rule of the class
+#: the constraint cannot state), with what the rejection must say.  Every other valid example
+#: must be accepted.
+_CROSS_FIELD_REJECTIONS = {
+    ("OcpConfig", "horizon_steps"): "must be <= horizon_steps",
+    ("IdentifyConfig", "bootstrap_samples"): "when bootstrap_samples = 0",
+    ("WorldRectangle", "x_min_m"): "must be > x_min_m",
+    ("WorldRectangle", "y_min_m"): "must be > y_min_m",
+    ("CanopyZone", "x_min_m"): "must be > x_min_m",
+    ("CanopyZone", "y_min_m"): "must be > y_min_m",
+    ("SoilPatch", "x_min_m"): "must be > x_min_m",
+    ("SoilPatch", "y_min_m"): "must be > y_min_m",
+    ("SensorConfig", "epoch_offset_s"): "must be < the sample period",
+    ("Iso8608Terrain", "resolution_m"): "Nyquist frequency",
+    ("RutTerrain", "lines"): "consecutive points differ",
+    ("VehicleParams", "track_width_m"): "must be < track_gauge_m",
 }
 
 
@@ -100,10 +121,12 @@ def test_every_declared_constraint_is_enforced_with_the_projects_message(cls):
         constraint = constraint_of(f)
         if constraint is None:
             continue
-        try:
-            cls(**{**base, f.name: constraint.valid_example()})
-        except InvalidParameterError as exc:  # a cross-field rule may reject the example
-            assert f"{cls.__name__}." in str(exc)
+        rule = _CROSS_FIELD_REJECTIONS.get((cls.__name__, f.name))
+        if rule is None:
+            cls(**{**base, f.name: constraint.valid_example()})  # accepted
+        else:
+            with pytest.raises(InvalidParameterError, match=re.escape(rule)):
+                cls(**{**base, f.name: constraint.valid_example()})
         for bad in constraint.invalid_examples():
             with pytest.raises(InvalidParameterError) as info:
                 cls(**{**base, f.name: bad})
@@ -112,3 +135,13 @@ def test_every_declared_constraint_is_enforced_with_the_projects_message(cls):
             checked += 1
     has_fields = any(f.init for f in dataclasses.fields(cls))
     assert checked > 0 or not has_fields, f"{cls.__name__} declares no constraint"
+
+
+def test_every_listed_cross_field_rejection_names_a_declared_field():
+    declared = {
+        (cls.__name__, f.name)
+        for cls in CLASSES
+        for f in dataclasses.fields(cls)
+        if constraint_of(f) is not None
+    }
+    assert set(_CROSS_FIELD_REJECTIONS) <= declared

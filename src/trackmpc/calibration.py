@@ -292,6 +292,7 @@ def check_calibration(
     targets: Mapping[str, FieldTarget] | None = None,
     overrides: Mapping[str, Any] | None = None,
     progress: Callable[[str, float], None] | None = None,
+    runner: Callable[..., Any] | None = None,
 ) -> CalibrationResult:
     """Run ``controller`` on each scenario for seeds 1..``seeds`` against its target.
 
@@ -314,6 +315,9 @@ def check_calibration(
         ``{"sensors": {"canopy": {"float_rate_per_m": 0.35}}}``).
     progress : callable, optional
         ``progress(label, fraction)`` after every run.
+    runner : callable, optional
+        What runs one seeded scenario, called as ``runner(scenario, controller, seed=seed)``
+        and returning an object with ``metrics`` (default :func:`trackmpc.run.run`).
 
     Raises
     ------
@@ -321,6 +325,8 @@ def check_calibration(
         For ``seeds < 1``, a bad band, no scenarios, or a scenario without a target.
     """
     from trackmpc.run import prepare, run
+
+    run_one = run if runner is None else runner
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise InvalidParameterError(
@@ -360,7 +366,7 @@ def check_calibration(
     for sc in prepared:
         metrics = []
         for seed in seed_list:
-            metrics.append(run(sc, controller, seed=seed).metrics)
+            metrics.append(run_one(sc, controller, seed=seed).metrics)
             done += 1
             if progress is not None:
                 progress(sc.name, done / total)

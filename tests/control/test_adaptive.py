@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import START_STEPS, run_closed_loop
+from fakeclock import FakeClock
 from trackmpc import (
     ControllerConfig,
     Measurement,
@@ -52,7 +53,7 @@ class RecordingLaw:
 def supervised(config: SupervisorConfig, law, ref=None) -> SupervisedController:
     ref = ref if ref is not None else Reference.from_shape("straight", 0.4, length_m=20.0)
     limits = ControllerConfig().ocp.limits
-    return SupervisedController(VEH, config, ref, law, limits, 0.1)
+    return SupervisedController(VEH, config, ref, law, limits, 0.1, clock=FakeClock())
 
 
 def straight_measurements(n, speed=0.4, fix=FixQuality.RTK_FIXED):
@@ -75,7 +76,7 @@ def test_the_preset_is_registered_and_passes_the_controller_check():
     assert cfg.name == "adaptive" and isinstance(cfg.estimator, EkfConfig)
     assert cfg.lever_arm_compensation and cfg.estimator_fix_only and cfg.delay_compensation_s > 0
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
-    controller = TrackingController(VEH, cfg, ref)
+    controller = TrackingController(VEH, cfg, ref, clock=FakeClock())
     assert isinstance(controller.estimator, EkfSlipEstimator)
     check_controller(controller)
 
@@ -122,6 +123,7 @@ def test_fix_only_gating_keeps_float_fixes_away_from_the_estimator(estimator):
                 estimator=estimator, estimator_fix_only=gate, estimator_guard=False
             ),
             ref,
+            clock=FakeClock(),
         )
 
         def hook(k, m, ctrl=ctrl, gate=gate):
@@ -136,7 +138,7 @@ def test_fix_only_gating_keeps_float_fixes_away_from_the_estimator(estimator):
 def test_the_ekf_reports_the_standard_deviation_of_k_and_the_lm_does_not():
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     # the filter's documented defaults (the preset's tuned random walk lets k move faster)
-    ekf = TrackingController(VEH, adaptive_config(estimator=EkfConfig()), ref)
+    ekf = TrackingController(VEH, adaptive_config(estimator=EkfConfig()), ref, clock=FakeClock())
     out = run_closed_loop(ekf, k_true=K_PLANT, steps=60)
     std = out["cmd"][-1].slip_k_std
     assert std.shape == (6,) and np.all(np.isfinite(std)) and np.all(std > 0)
@@ -148,7 +150,7 @@ def test_the_ekf_reports_the_standard_deviation_of_k_and_the_lm_does_not():
     d_std = math.sqrt(c @ ekf.estimator.covariance @ c)
     assert d_std < 0.6 * EkfConfig().initial_k_sigma * np.linalg.norm(c)
     np.testing.assert_allclose(std, ekf.estimator.k_std)
-    lm = TrackingController(VEH, ControllerConfig.improved(), ref)
+    lm = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     out = run_closed_loop(lm, k_true=K_PLANT, steps=30)
     assert np.all(np.isnan(out["cmd"][-1].slip_k_std))
 
@@ -157,7 +159,9 @@ def test_the_adaptive_preset_learns_the_slip_and_tracks_an_eq5_plant():
     """Closed loop on the Eq. 5 plant with known k: the EKF's k reproduces the plant's ICR at
     the circle's inputs and the tracking error settles at millimetres."""
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
-    ctrl = TrackingController(VEH, adaptive_config(delay_compensation_s=0.0), ref)
+    ctrl = TrackingController(
+        VEH, adaptive_config(delay_compensation_s=0.0), ref, clock=FakeClock()
+    )
     out = run_closed_loop(ctrl, k_true=K_PLANT, steps=300)
     u = out["u"][-1]
     est = ctrl.slip_map.icr(ctrl.slip_k, u[0], u[1]).as_array()
@@ -261,7 +265,7 @@ def _drifting_row(gain, steps=500):
     cfg = adaptive_config(
         offset_integral_gain_per_s=gain, delay_compensation_s=0.0, slip_estimation=False
     )
-    ctrl = TrackingController(VEH, cfg, ref)
+    ctrl = TrackingController(VEH, cfg, ref, clock=FakeClock())
     icr = ICR.ideal(VEH.track_gauge_m)
     pose, u, out = np.zeros(3), np.zeros(2), []
     for k in range(steps):

@@ -58,7 +58,7 @@ def assert_constraints(cmds, limit=0.6, inc=0.1):
 @pytest.mark.parametrize("variant", ["conventional", "improved", "improved-plus"])
 def test_constraints_hold_on_every_closed_loop_step(variant, figure_eight, closed_loop):
     out = closed_loop(
-        TrackingController(VEH, ControllerConfig.preset(variant), figure_eight),
+        TrackingController(VEH, ControllerConfig.preset(variant), figure_eight, clock=FakeClock()),
         k_true=[0.05, 0.06, 0.04, -0.06, 0.03, 0.02],
         start_offset=(0.3, -0.2, 0.3),
     )
@@ -70,7 +70,10 @@ def test_improved_settles_lower_than_conventional_on_an_offset_icr_plant(figure_
     errors = {}
     for variant in ("conventional", "improved", "improved-plus"):
         out = closed_loop(
-            TrackingController(VEH, ControllerConfig.preset(variant), figure_eight), k_true=k_true
+            TrackingController(
+                VEH, ControllerConfig.preset(variant), figure_eight, clock=FakeClock()
+            ),
+            k_true=k_true,
         )
         errors[variant] = float(np.mean(out["cte"][100:-20]))
     # Measured: conventional 1.6 cm, improved 1.2 cm.  With x_c != 0 the vehicle crabs, and the
@@ -82,7 +85,7 @@ def test_improved_settles_lower_than_conventional_on_an_offset_icr_plant(figure_
 
 def test_estimator_runs_inside_the_step_and_converges_to_the_plant(figure_eight, closed_loop):
     k_true = np.array([0.0, 0.10, 0.0, -0.10, 0.0, 0.06])
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), figure_eight)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), figure_eight, clock=FakeClock())
     out = closed_loop(ctrl, k_true=k_true, steps=300)
     icr_true = ctrl.slip_map.icr(k_true, 0.3, 0.45).as_array()
     icr_est = ctrl.slip_map.icr(ctrl.slip_k, 0.3, 0.45).as_array()
@@ -158,7 +161,7 @@ def test_bad_measurements_give_finite_bounded_commands_and_name_the_fault(
 
 
 def test_garbage_object_instead_of_measurement_does_not_raise(circle):
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), circle)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), circle, clock=FakeClock())
     cmd = ctrl.step(None)
     assert isinstance(cmd, Command) and np.all(np.isfinite(cmd.u))
     assert cmd.status in (Status.STOPPED, Status.STOPPING)
@@ -175,7 +178,7 @@ def test_solver_failure_falls_back_to_the_shifted_plan_then_feedforward_then_sto
         ),
         fail_calls=range(30 - START_STEPS, 10_000),
     )
-    ctrl = TrackingController(VEH, config, circle, ocp=ocp)
+    ctrl = TrackingController(VEH, config, circle, ocp=ocp, clock=FakeClock())
     closed_loop(ctrl, steps=30)
     m = Measurement(
         t_s=3.0,
@@ -232,10 +235,13 @@ def test_configuration_errors_raise_at_construction(circle):
     with pytest.raises(ValueError, match="variant"):
         ControllerConfig.preset("fancy")
     with pytest.raises(ValueError, match="reference"):
-        TrackingController(VEH, ControllerConfig.improved(), None)
+        TrackingController(VEH, ControllerConfig.improved(), None, clock=FakeClock())
     with pytest.raises(ValueError, match="period"):
         TrackingController(
-            VehicleParams(control_period_s=0.05), ControllerConfig.improved(), circle
+            VehicleParams(control_period_s=0.05),
+            ControllerConfig.improved(),
+            circle,
+            clock=FakeClock(),
         )
 
 

@@ -61,7 +61,7 @@ def test_sharp_corner_keeps_commands_bounded_and_the_vehicle_gets_round(spacing_
     ref = Reference.from_waypoints(corner_waypoints(spacing_m), 0.4)
     assert np.max(np.abs(ref.curvature_per_m)) > 4.0  # a curvature spike: R < 25 cm
     out = closed_loop(
-        TrackingController(VEH, ControllerConfig.improved(), ref),
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock()),
         k_true=K_PLANT,
         steps=int(ref.duration_s / 0.1) + 60,
     )
@@ -78,7 +78,7 @@ def test_sharp_corner_keeps_commands_bounded_and_the_vehicle_gets_round(spacing_
 def test_vehicle_comes_to_rest_at_the_end_of_the_path_and_stays_there(closed_loop):
     ref = Reference.from_shape("straight", 0.4, length_m=4.0)
     n_path = int(ref.duration_s / 0.1)
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     out = closed_loop(ctrl, k_true=K_PLANT, steps=n_path + 150)
     assert_limits(out["cmd"])
     statuses = [c.status for c in out["cmd"]]
@@ -90,7 +90,7 @@ def test_vehicle_comes_to_rest_at_the_end_of_the_path_and_stays_there(closed_loo
 
 def test_a_vehicle_that_lags_at_the_end_still_drives_to_the_end_point(closed_loop):
     ref = Reference.from_shape("straight", 0.4, length_m=3.0)
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     out = closed_loop(ctrl, steps=int(ref.duration_s / 0.1) + 100, start_offset=(-1.5, 0.0, 0.0))
     assert_limits(out["cmd"])
     assert end_distance(ref, out["pose"][-1]) < 0.25
@@ -118,7 +118,9 @@ def test_start_far_off_the_path_or_backwards_converges_within_the_limits(
     offset, resync, limit_s, closed_loop
 ):
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)  # offsets point away from the centre
-    ctrl = TrackingController(VEH, ControllerConfig.improved(resync_distance_m=resync), ref)
+    ctrl = TrackingController(
+        VEH, ControllerConfig.improved(resync_distance_m=resync), ref, clock=FakeClock()
+    )
     out = closed_loop(ctrl, k_true=K_PLANT, steps=int(ref.duration_s / 0.1), start_offset=offset)
     assert_limits(out["cmd"])
     # measured: 3 m lateral settles in 14 s with the re-sync, 32 s chasing the time-indexed
@@ -132,7 +134,7 @@ def held_then_released(config, hold_steps=60, steps=300):
     """Orchard U-turn; the vehicle is held at the start for ``hold_steps`` (stuck, or waiting for
     an operator) while the controller runs, then released."""
     ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=3.0, row_spacing_m=3.0)
-    ctrl = TrackingController(VEH, config, ref)
+    ctrl = TrackingController(VEH, config, ref, clock=FakeClock())
     pose = np.zeros(3)
     cmds, cte = [], []
     for k in range(steps):
@@ -166,9 +168,13 @@ def test_resync_keeps_a_held_back_vehicle_from_cutting_the_next_turn():
 
 def test_resync_is_inactive_in_normal_tracking(closed_loop):
     ref = Reference.from_shape("figure_eight", 0.4, radius_m=3.0)
-    a = closed_loop(TrackingController(VEH, ControllerConfig.improved(), ref), k_true=K_PLANT)
+    a = closed_loop(
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock()), k_true=K_PLANT
+    )
     b = closed_loop(
-        TrackingController(VEH, ControllerConfig.improved(resync_distance_m=None), ref),
+        TrackingController(
+            VEH, ControllerConfig.improved(resync_distance_m=None), ref, clock=FakeClock()
+        ),
         k_true=K_PLANT,
     )
     np.testing.assert_array_equal(a["u"], b["u"])  # the paper's behaviour, bit for bit
@@ -183,20 +189,21 @@ REVERSING = {
 }
 
 
+#: What each must give: a cusp the controller refuses (its message names where), or a loop.
+REVERSING_OUTCOME = {"collinear": "cusp", "overlapping-legs": "cusp", "u-turn-0.5m": "loop"}
+
+
 @pytest.mark.parametrize("name", sorted(REVERSING))
-def test_reversing_waypoints_are_rejected_or_become_a_drivable_loop(name, closed_loop):
-    """The reference always drives forwards.  Waypoints that double back must either be
-    rejected (by Reference or, for a cusp, by the controller) or give a forward loop that the
-    vehicle tracks within the limits -- never a silent reversal."""
-    try:
-        ref = Reference.from_waypoints(REVERSING[name], 0.4)
-    except InvalidReferenceError:
+def test_reversing_waypoints_are_refused_as_a_cusp_or_become_a_drivable_loop(name, closed_loop):
+    """The reference always drives forwards.  Waypoints that double back are refused at
+    construction with the reversal point named, or give a forward loop that the vehicle tracks
+    within the limits -- never a silent reversal."""
+    ref = Reference.from_waypoints(REVERSING[name], 0.4)
+    if REVERSING_OUTCOME[name] == "cusp":
+        with pytest.raises(InvalidReferenceError, match=r"\(a cusp: the path reverses there\)"):
+            TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
         return
-    try:
-        ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
-    except InvalidReferenceError as exc:
-        assert "cusp" in str(exc) and "s = " in str(exc)
-        return
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     assert np.max(np.abs(np.diff(ref.theta_rad))) < math.radians(170.0)  # a loop, no cusp
     out = closed_loop(ctrl, steps=int(ref.duration_s / 0.1) + 50)
     assert_limits(out["cmd"])
@@ -206,7 +213,7 @@ def test_reversing_waypoints_are_rejected_or_become_a_drivable_loop(name, closed
 def test_cusp_detection_names_the_reversal_point():
     ref = Reference.from_waypoints(REVERSING["collinear"], 0.4)
     with pytest.raises(InvalidReferenceError, match=r"180 deg at s = 5\.0\d m \(a cusp"):
-        TrackingController(VEH, ControllerConfig.improved(), ref)
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
 
 
 # ------------------------------------------------------------------ screen: gates reopen,
@@ -337,7 +344,7 @@ def test_open_loop_fallbacks_are_bounded_in_time_then_stop_then_recover(closed_l
 
 def test_reset_sanitises_the_last_command():
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0)
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     ctrl.reset(last_command=np.array([math.nan, 7.0]))
     cmd = ctrl.step(Measurement(t_s=0.0, x_m=math.nan, y_m=0.0, theta_rad=0.0))
     assert np.all(np.isfinite(cmd.u)) and np.all(np.abs(cmd.u) <= 0.6)

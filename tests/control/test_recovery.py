@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import run_closed_loop
+from fakeclock import FakeClock
 from trackmpc import (
     ControllerConfig,
     Measurement,
@@ -59,7 +60,7 @@ def lockout_controller(ref):
     slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m)
     estimator = BadEstimator(slip_map, config.estimator)
     estimator.reset()
-    return TrackingController(VEH, config, ref, estimator=estimator)
+    return TrackingController(VEH, config, ref, estimator=estimator, clock=FakeClock())
 
 
 def test_the_lockout_sequence_of_issue_14_recovers_with_healthy_gnss():
@@ -183,7 +184,9 @@ def test_the_controller_holds_still_until_the_first_fixes_agree(closed_loop):
         )
 
     out = closed_loop(
-        TrackingController(VEH, ControllerConfig.improved(), ref), steps=40, measurement_hook=hook
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock()),
+        steps=40,
+        measurement_hook=hook,
     )
     n = ScreenConfig().initial_fix_samples
     assert np.all(out["u"][:n] == 0.0)
@@ -214,7 +217,7 @@ def test_a_heading_flipped_at_start_up_is_corrected_once_the_vehicle_moves(close
 
     steps = int(ref.duration_s / 0.1) + 150
     out = closed_loop(
-        TrackingController(VEH, ControllerConfig.improved(), ref),
+        TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock()),
         steps=steps,
         measurement_hook=hook,
     )
@@ -230,7 +233,7 @@ def test_dead_reckoning_integrates_over_the_measurement_timestamps():
     """A controller called every 0.2 s (a slow loop) during a GNSS outage: the dead-reckoned
     pose advances by the timestamps' 0.2 s, not by the nominal 0.1 s period."""
     ref = Reference.from_shape("straight", 0.4, length_m=20.0)
-    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref)
+    ctrl = TrackingController(VEH, ControllerConfig.improved(), ref, clock=FakeClock())
     slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m)
     pose, u, t, dt = np.zeros(3), np.zeros(2), 0.0, 0.1
     errors = []

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import START_STEPS, run_closed_loop
+from fakeclock import FakeClock
 from trackmpc import (
     ControllerConfig,
     Measurement,
@@ -56,7 +57,7 @@ def lateral_start(reaction, steps=200, **overrides):
         tracking_loss_reaction=reaction, resync_distance_m=None, **overrides
     )
     return run_closed_loop(
-        TrackingController(VEH, config, ref),
+        TrackingController(VEH, config, ref, clock=FakeClock()),
         k_true=K_PLANT,
         steps=steps,
         start_offset=(0.0, -3.0, 0.0),
@@ -109,7 +110,10 @@ def test_stop_holds_the_vehicle_while_lost_and_resumes_when_the_pose_is_back():
         )
 
     out = run_closed_loop(
-        TrackingController(VEH, config, ref), k_true=K_PLANT, steps=200, measurement_hook=hook
+        TrackingController(VEH, config, ref, clock=FakeClock()),
+        k_true=K_PLANT,
+        steps=200,
+        measurement_hook=hook,
     )
     statuses = [c.status for c in out["cmd"]]
     assert "tracking_lost" in out["cmd"][60].faults
@@ -219,7 +223,9 @@ def test_a_diverging_estimate_never_reaches_the_model():
     ref = Reference.from_shape("orchard_rows", 0.4, n_rows=2, row_length_m=5.0, row_spacing_m=3.0)
     config = ControllerConfig.preset("improved-paper-lm", estimator_guard=True)
     slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m, contact_length_m=VEH.contact_length_m)
-    ctrl = TrackingController(VEH, config, ref, estimator=WildEstimator(slip_map, config.estimator))
+    ctrl = TrackingController(
+        VEH, config, ref, estimator=WildEstimator(slip_map, config.estimator), clock=FakeClock()
+    )
     out = run_closed_loop(ctrl, k_true=K_PLANT, steps=int(ref.duration_s / 0.1) + 30)
     used = np.array([c.slip_k for c in out["cmd"]])
     assert not np.any(np.all(used == WildEstimator.WILD, axis=1))

@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from trackmpc.cli.common import fmt, get_console, positive_int, print_table, progress
+from trackmpc.cli.common import (
+    fmt,
+    get_console,
+    positive_float,
+    positive_int,
+    print_table,
+    progress,
+)
+from trackmpc.errors import InvalidParameterError
 
 __all__ = ["register"]
 
@@ -53,6 +61,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_faults(args: argparse.Namespace) -> int:
     from trackmpc.experiments import prepare_output
     from trackmpc.reliability import (
+        FAULT_CASES,
         FAULT_TABLE_HEADER,
         fault_table_markdown,
         fault_table_rows,
@@ -60,12 +69,29 @@ def cmd_faults(args: argparse.Namespace) -> int:
         run_fault_study,
     )
 
+    cases = None if args.cases is None else [c.strip() for c in args.cases.split(",")]
+    unknown = [c for c in cases or () if c not in FAULT_CASES]
+    if unknown:
+        raise InvalidParameterError(
+            f"--cases {args.cases!r}: {unknown} are not fault cases; allowed: "
+            f"{', '.join(FAULT_CASES)}"
+        )
+    if args.fault_start >= args.duration:
+        raise InvalidParameterError(
+            f"--fault-start {args.fault_start:g}: must be before the end of the run "
+            f"(--duration {args.duration:g})"
+        )
     out = prepare_output(args.out, args.overwrite)
     if args.campaign is not None:
         return _fault_campaign(args, out)
     with progress(not args.quiet, "faults") as update:
         results = run_fault_study(
-            args.scenario, seed=args.seed, progress=lambda name: update(name, 1.0)
+            args.scenario,
+            seed=args.seed,
+            duration_s=args.duration,
+            fault_start_s=args.fault_start,
+            cases=cases,
+            progress=lambda name: update(name, 1.0),
         )
     out.write_text("fault_study.md", fault_table_markdown(results))
     figure = plot_fault_study(results, out.claim("fault_study.png"))
@@ -134,6 +160,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="built-in scenario name or YAML path (default: paper-sim)",
     )
     c.add_argument("--seed", type=int, help="noise seed (default: the scenario's)")
+    c.add_argument(
+        "--cases",
+        metavar="A,B",
+        help="the fault cases to run, comma-separated (default: all of them)",
+    )
+    c.add_argument(
+        "--duration",
+        type=positive_float,
+        default=60.0,
+        metavar="S",
+        help="simulated seconds of each run (default: 60)",
+    )
+    c.add_argument(
+        "--fault-start",
+        type=positive_float,
+        default=33.0,
+        metavar="S",
+        help="when the faults start (s; default: 33, just before paper-sim's first U-turn)",
+    )
     c.add_argument(
         "--campaign",
         nargs="?",
