@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from fakeclock import FakeClock
 from trackmpc.run import make_controller
 from trackmpc.scenario import build, load_scenario
 from trackmpc.sim.runlog import COLUMNS, RunLog
@@ -76,7 +77,7 @@ class _ExplodingController:
 
 def test_controller_exception_ends_the_run_with_a_reason():
     setup = build(load_scenario("paper-sim").with_overrides({"duration_s": 3.0}))
-    inner = make_controller(setup)
+    inner = make_controller(setup, clock=FakeClock())
     log = closed_loop(setup, _ExplodingController(inner))
     assert len(log) == 10 and "boom" in log.end_reason
 
