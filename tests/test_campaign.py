@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pandas as pd
@@ -14,6 +13,7 @@ from trackmpc import campaign as cmp
 from trackmpc.campaign import TIMING_COLUMNS, CampaignError, executors
 from trackmpc.campaign.expansion import _group_words
 from trackmpc.campaign.store import _normalise
+from trackmpc.errors import OutputExistsError
 
 #: A tiny campaign: 2 payloads x 2 seeds x 2 variants of 6 s runs = 8 runs.
 TINY = {
@@ -355,7 +355,7 @@ def test_interrupt_with_worker_processes(reference_run, tiny_spec, tmp_path):
     pd.testing.assert_frame_equal(_comparable(df), _comparable(ref))
 
 
-def test_refuses_to_overwrite(reference_run, tiny_spec, tmp_path):
+def test_refuses_to_overwrite_and_never_touches_a_users_files(tiny_spec, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
@@ -366,24 +366,45 @@ def test_refuses_to_overwrite(reference_run, tiny_spec, tmp_path):
     cmp.run_campaign(one, out)
     assert (out / "notes.txt").read_text() == "mine"
     with pytest.raises(
-        CampaignError,
-        match="already holds campaign results .*campaign.json.*resume=True.*overwrite=True",
+        OutputExistsError, match="already holds results written by trackmpc .*--resume or --overw"
     ):
         cmp.run_campaign(tiny_spec, out)
-    for name in ("campaign.json", "results.parquet"):
-        (out / name).unlink()
-    shutil.rmtree(out / "runs")
     with pytest.raises(CampaignError, match="contradict"):
         cmp.run_campaign(tiny_spec, out, resume=True, overwrite=True)
-    # overwrite replaces the campaign's own files only
-    ref_out, _, _ = reference_run
-    for name in ("campaign.json", "results.parquet"):
-        (out / name).write_bytes((ref_out / name).read_bytes())
-    (out / "runs").mkdir()
-    (out / "runs" / "0123456789abcdef.parquet").write_bytes(b"stale")
+    # the user's own report, table, figure and a stray run file, beside the campaign's
+    mine = {
+        "report.md": "my report",
+        "summary.csv": "my,table",
+        "figures/my-plot.png": "my figure",
+        "runs/0123456789abcdef.parquet": "not a run of trackmpc",
+    }
+    for rel, text in mine.items():
+        (out / rel).parent.mkdir(exist_ok=True)
+        (out / rel).write_text(text)
+
+    def untouched():
+        return all((out / rel).read_text() == text for rel, text in mine.items())
+
     df = cmp.run_campaign(one, out, overwrite=True)
-    assert len(df) == 1 and (out / "notes.txt").read_text() == "mine"
-    assert sorted(p.stem for p in (out / "runs").glob("*.parquet")) == list(df["run_id"])
+    assert len(df) == 1 and untouched() and (out / "notes.txt").read_text() == "mine"
+    # the report would replace the user's report.md: refused before any statistics, no file
+    # of the report written
+    with pytest.raises(OutputExistsError, match="summary.csv exists and trackmpc did not write"):
+        cmp.campaign_report(out)
+    assert untouched() and not list((out / "figures").glob("00-*.png"))
+    for rel in ("report.md", "summary.csv"):  # the user moves their two files aside
+        (out / rel).rename(out / f"{rel}.mine")
+        mine[f"{rel}.mine"] = mine.pop(rel)
+    report = cmp.campaign_report(out)
+    assert report.read_text().startswith("# Campaign") and untouched()
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert "my-plot.png" in figures and len(figures) > 1
+    assert cmp.campaign_report(out) == report  # its own report is replaced by the next one
+    # overwrite removes exactly what trackmpc wrote: the report's files too, none of the user's
+    cmp.run_campaign(one, out, overwrite=True)
+    assert not report.exists() and (out / "figures" / "my-plot.png").read_text() == "my figure"
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["my-plot.png"]
+    assert untouched()
     # resuming a folder of another campaign is refused
     with pytest.raises(CampaignError, match="holds campaign 'tiny', not 'other'"):
         cmp.run_campaign(dict(TINY, name="other"), out, resume=True)
@@ -391,6 +412,16 @@ def test_refuses_to_overwrite(reference_run, tiny_spec, tmp_path):
         cmp.run_campaign(one, tmp_path / "x", backend="spark")
     with pytest.raises(CampaignError, match="workers"):
         cmp.run_campaign(one, tmp_path / "x", workers=0)
+
+
+def test_a_users_campaign_json_is_refused_before_any_run(tiny_spec, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "campaign.json").write_text('{"mine": true}')
+    with pytest.raises(OutputExistsError, match="campaign.json exists and trackmpc did not"):
+        cmp.run_campaign(tiny_spec, out)
+    assert (out / "campaign.json").read_text() == '{"mine": true}'
+    assert not (out / "runs").exists() and not (out / "results.parquet").exists()  # no run
 
 
 # -- statistics ----------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from trackmpc.campaign.store import (
     load_results,
 )
 from trackmpc.errors import CampaignError
-from trackmpc.fileio import atomic_write_bytes, atomic_write_text
+from trackmpc.fileio import OutputFolder
 from trackmpc.formatting import format_number
 
 __all__ = ["campaign_report"]
@@ -80,19 +80,21 @@ def campaign_report(
     report's path.
 
     The results come from ``results.parquet`` (consolidated from the run files first if it is
-    missing).  The baseline is the spec's (``campaign.json``).
+    missing).  The baseline is the spec's (``campaign.json``).  The files join the folder's
+    manifest: a report written before is replaced, a file trackmpc did not write (a user's own
+    ``report.md``) is refused before any statistics are computed, and never replaced.
     """
-    out = Path(out_dir)
+    out = OutputFolder(out_dir, resume=True)
     meta: dict[str, Any] = {}
-    if (out / _META).is_file():
-        meta = json.loads((out / _META).read_text())
-    if not (out / _RESULTS).is_file():
+    if (out.root / _META).is_file():  # read, whoever wrote it; only writing needs a claim
+        meta = json.loads((out.root / _META).read_text())
+    if not (out.root / _RESULTS).is_file():
         if not meta:
-            raise CampaignError(f"{out} holds no campaign results ({_RESULTS} or {_META})")
+            raise CampaignError(f"{out.root} holds no campaign results ({_RESULTS} or {_META})")
         _consolidate(out, expand(_spec_from_meta(meta)))
-    df = load_results(out)
+    df = load_results(out.root)
     if df.empty:
-        raise CampaignError(f"{out / _RESULTS} has no runs yet")
+        raise CampaignError(f"{out.root / _RESULTS} has no runs yet")
     grid = grid_columns(df)
     spec_variants = (meta.get("spec") or {}).get("variants") or []
     variants = [v for v in spec_variants if v in set(df["variant"])] + [
@@ -104,8 +106,19 @@ def campaign_report(
     if baseline not in variants:
         baseline = variants[0]
     indicators = [i for i in indicators if i in df.columns]
+    figs = [i for i in figure_indicators if i in df.columns]
+    scenarios = list(dict.fromkeys(df["scenario"]))
+    ok_df = df[df["status"] == "ok"]
+    figures = {
+        (scenario, ind): f"{_FIGURES}/{s_i:02d}-{_slug(str(scenario))}-{ind}.png"
+        for s_i, scenario in enumerate(scenarios)
+        if not ok_df[ok_df["scenario"] == scenario].empty
+        for ind in figs
+    }
+    for rel in (_SUMMARY, _REPORT, *figures.values()):  # every clash before any computing
+        out.claim(rel)
     summary = summarise(df, baseline=baseline, indicators=indicators, n_boot=n_boot, seed=seed)
-    atomic_write_text(out / _SUMMARY, summary.to_csv(index=False))
+    out.write_text(_SUMMARY, summary.to_csv(index=False))
 
     name = meta.get("name") or "campaign"
     n_ok = int((df["status"] == "ok").sum())
@@ -249,7 +262,6 @@ def campaign_report(
             ),
             "",
         ]
-    figs = [i for i in figure_indicators if i in df.columns]
     if figs:
         from trackmpc.plots.campaign import campaign_distribution_png, indicator_label
 
@@ -258,17 +270,10 @@ def campaign_report(
             "dot, per variant; one panel per grid point."
         )
         lines += ["## Distributions", "", caption, ""]
-        ok_df = df[df["status"] == "ok"]
-        for s_i, scenario in enumerate(dict.fromkeys(df["scenario"])):
+        for (scenario, ind), rel in figures.items():
             sub = ok_df[ok_df["scenario"] == scenario]
-            if sub.empty:
-                continue
-            for ind in figs:
-                rel = f"{_FIGURES}/{s_i:02d}-{_slug(str(scenario))}-{ind}.png"
-                label = indicator_label(ind)
-                png = campaign_distribution_png(sub, grid, variants, ind, f"{scenario}: {label}")
-                atomic_write_bytes(out / rel, png)
-                lines += [f"![{scenario}: {label}]({rel})", ""]
-    path = out / _REPORT
-    atomic_write_text(path, "\n".join(lines).rstrip() + "\n")
-    return path
+            label = indicator_label(ind)
+            png = campaign_distribution_png(sub, grid, variants, ind, f"{scenario}: {label}")
+            out.write_bytes(rel, png)
+            lines += [f"![{scenario}: {label}]({rel})", ""]
+    return out.write_text(_REPORT, "\n".join(lines).rstrip() + "\n")

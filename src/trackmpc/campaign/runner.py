@@ -27,12 +27,12 @@ from trackmpc.campaign.store import (
     _finished_ids,
     _grid_types,
     _normalise,
-    _prepare_out_dir,
     _read_meta,
     _record_session,
     _restore_parts,
     _write_meta,
     _write_part,
+    open_campaign_folder,
 )
 from trackmpc.errors import CampaignError
 
@@ -64,7 +64,8 @@ def run_campaign(
     scheduler : Dask only: a scheduler address (``"tcp://host:8786"``) or a
         ``distributed.Client`` to use as is (e.g. on an in-process ``LocalCluster``).
     resume : skip the runs whose results are already in ``out_dir``.
-    overwrite : delete the campaign results in ``out_dir`` first (other files are left alone).
+    overwrite : delete the files the campaign and its report wrote in ``out_dir`` first (those
+        its manifest lists; a file trackmpc did not write is never deleted or replaced).
     progress : called in this process as ``progress(done, total)`` once at the start (``done``
         counts the runs skipped by ``resume``) and after every finished run.
 
@@ -82,11 +83,11 @@ def run_campaign(
         raise CampaignError("scheduler is only used by backend='dask'")
     if backend == "dask" and isinstance(scheduler, str):
         check_scheduler(scheduler)  # before anything is written
-    out = Path(out_dir)
     tasks = expand(spec)
     started = time.perf_counter()
-    _prepare_out_dir(out, spec, resume, overwrite)
-    _write_meta(out, spec, tasks, _read_meta(out).get("sessions", []) if resume else ())
+    out = open_campaign_folder(out_dir, spec, resume=resume, overwrite=overwrite)
+    sessions = _read_meta(out.root).get("sessions", []) if resume else ()
+    _write_meta(out, spec, tasks, sessions)
     if resume:
         _restore_parts(out)
     done_ids = _finished_ids(out) if resume else set()
@@ -130,7 +131,7 @@ def run_campaign(
         try:
             _consolidate(out, tasks)
         except Exception:  # do not mask the interruption
-            _LOG.exception("could not consolidate %s", out / _RESULTS)
+            _LOG.exception("could not consolidate %s", out.root / _RESULTS)
         raise
     df = _consolidate(out, tasks)
     _record_session(out, time.perf_counter() - started, len(todo), backend, workers)

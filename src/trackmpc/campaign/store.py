@@ -15,6 +15,11 @@ its worker), then the metrics of :func:`trackmpc.metrics.compute_metrics` flatte
 ``end_reason`` and ``warnings`` (the plausibility findings of :mod:`trackmpc.sim.plausibility`,
 ``"; "``-joined; None when there are none).
 
+The folder follows the one rule of every trackmpc output folder (:class:`trackmpc.fileio.
+OutputFolder`): its manifest lists the files the campaign and its report wrote; ``overwrite``
+removes exactly those, ``resume`` keeps them, and a file trackmpc did not write (a user's own
+``report.md`` or ``figures/my-plot.png``) is never deleted or replaced.
+
 Every finished run is written as its own part file at once (atomically), so an interruption loses
 only the runs in flight; :func:`_consolidate` collects the part files into ``results.parquet``
 in expansion order, with stable column order and dtypes (:func:`_normalise`).
@@ -34,7 +39,7 @@ import pandas as pd
 
 from trackmpc.campaign.spec import CampaignSpec
 from trackmpc.errors import CampaignError
-from trackmpc.fileio import atomic_write_bytes, atomic_write_text, to_json_text
+from trackmpc.fileio import OutputFolder, to_json_text
 
 if TYPE_CHECKING:
     from trackmpc.campaign.expansion import RunTask
@@ -173,16 +178,25 @@ def _read_part(path: Path) -> pd.DataFrame | None:
         return None
 
 
-def _finished_ids(out: Path) -> set[str]:
-    runs = out / _RUNS
-    return {p.stem for p in runs.glob("*.parquet")} if runs.is_dir() else set()
+def _part(run_id: str) -> str:
+    return f"{_RUNS}/{run_id}.parquet"
 
 
-def _restore_parts(out: Path) -> None:
+def _finished_ids(out: OutputFolder) -> set[str]:
+    """The runs whose part files this campaign wrote and that still exist."""
+    prefix = f"{_RUNS}/"
+    return {
+        Path(rel).stem
+        for rel in out.files
+        if rel.startswith(prefix) and rel.endswith(".parquet") and out.has(rel)
+    }
+
+
+def _restore_parts(out: OutputFolder) -> None:
     """Rows of an existing results.parquet whose part files are gone become part files again."""
-    path = out / _RESULTS
-    if not path.is_file():
+    if not out.has(_RESULTS):
         return
+    path = out.root / _RESULTS
     try:
         df = pd.read_parquet(path)
     except Exception as exc:
@@ -195,28 +209,28 @@ def _restore_parts(out: Path) -> None:
             _write_part(out, run_id, df[df["run_id"] == run_id])
 
 
-def _write_part(out: Path, run_id: str, part: pd.DataFrame) -> None:
+def _write_part(out: OutputFolder, run_id: str, part: pd.DataFrame) -> None:
     """Write the part file of one run (atomically)."""
-    atomic_write_bytes(out / _RUNS / f"{run_id}.parquet", _to_parquet_bytes(part))
+    out.write_bytes(_part(run_id), _to_parquet_bytes(part))
 
 
-def _consolidate(out: Path, tasks: Sequence[RunTask]) -> pd.DataFrame:
+def _consolidate(out: OutputFolder, tasks: Sequence[RunTask]) -> pd.DataFrame:
     """Collect the part files of ``tasks`` into results.parquet (atomic); return the table."""
     grid, grid_types = _grid_types(tasks)
     index_of = {t.run_id: t.index for t in tasks}
     frames = []
+    finished = _finished_ids(out)
     for run_id in index_of:
-        path = out / _RUNS / f"{run_id}.parquet"
-        if path.is_file():
-            part = _read_part(path)
+        if run_id in finished:
+            part = _read_part(out.root / _part(run_id))
             if part is not None and len(part):
                 frames.append(part)
-    stale = _finished_ids(out) - set(index_of)
+    stale = finished - set(index_of)
     if stale:
         _LOG.warning(
             "%d run files in %s are not runs of this campaign spec; they are left out of %s",
             len(stale),
-            out / _RUNS,
+            out.root / _RUNS,
             _RESULTS,
         )
     if frames:
@@ -228,65 +242,39 @@ def _consolidate(out: Path, tasks: Sequence[RunTask]) -> pd.DataFrame:
     else:
         df = pd.DataFrame({c: [] for c in (*_FIXED_INPUTS, *_AFTER_GRID)})
     df = _normalise(df, grid, grid_types)
-    atomic_write_bytes(out / _RESULTS, _to_parquet_bytes(df))
-    return pd.read_parquet(out / _RESULTS)
+    path = out.write_bytes(_RESULTS, _to_parquet_bytes(df))
+    return pd.read_parquet(path)
 
 
-_OWN_FILES = (_RESULTS, _META, _REPORT, _SUMMARY)
+def open_campaign_folder(
+    out_dir: str | Path, spec: CampaignSpec, *, resume: bool, overwrite: bool
+) -> OutputFolder:
+    """The campaign's output folder, checked before any run (module docstring).
 
-
-def _prepare_out_dir(out: Path, spec: CampaignSpec, resume: bool, overwrite: bool) -> None:
+    Raises
+    ------
+    CampaignError
+        For ``resume`` and ``overwrite`` together, or ``resume`` in a folder of another campaign.
+    OutputExistsError
+        When the folder holds results and neither ``resume`` nor ``overwrite`` is given, or a
+        file the campaign would write exists and trackmpc did not write it.
+    """
     if resume and overwrite:
         raise CampaignError("resume=True and overwrite=True contradict each other: choose one")
-    if out.exists() and not out.is_dir():
-        raise CampaignError(f"output folder {out} is a file")
-    # Only the campaign's own files make a folder "hold results"; other files (a user's notes)
-    # are neither a reason to refuse the folder nor ever removed.
-    own = {*_OWN_FILES, _RUNS, _FIGURES}
-    entries = sorted(p.name for p in out.iterdir() if p.name in own) if out.is_dir() else []
-    if entries and not (resume or overwrite):
-        raise CampaignError(
-            f"output folder {out} already holds campaign results "
-            f"({', '.join(entries)}): pass resume=True to continue the campaign "
-            "there, overwrite=True to replace its results, or choose another "
-            "folder"
-        )
-    if resume and (out / _META).is_file():
-        try:
-            previous = json.loads((out / _META).read_text()).get("name")
-        except (OSError, ValueError):
-            previous = None
+    out = OutputFolder(
+        out_dir, overwrite=overwrite, resume=resume, option_hint="--resume or --overwrite"
+    )
+    if resume and out.has(_META):
+        previous = _read_meta(out.root).get("name")
         if previous is not None and previous != spec.name:
             raise CampaignError(
-                f"output folder {out} holds campaign {previous!r}, not "
+                f"output folder {out.root} holds campaign {previous!r}, not "
                 f"{spec.name!r}: resume it with its own spec, or use "
                 "overwrite=True or another folder"
             )
-    if overwrite and entries:
-        removed = 0
-        for name in _OWN_FILES:
-            if (out / name).is_file():
-                (out / name).unlink()
-                removed += 1
-        for folder, pattern in ((_RUNS, "*.parquet"), (_FIGURES, "*.png")):
-            if (out / folder).is_dir():
-                for path in (out / folder).glob(pattern):
-                    path.unlink()
-                    removed += 1
-                for path in (out / folder).glob(".*.tmp"):
-                    path.unlink()
-                if not any((out / folder).iterdir()):
-                    (out / folder).rmdir()
-        foreign = sorted(p.name for p in out.iterdir())
-        _LOG.info("overwrite: removed %d campaign files from %s", removed, out)
-        if foreign:
-            _LOG.warning(
-                "overwrite: left %d files in %s that are not campaign results: %s",
-                len(foreign),
-                out,
-                ", ".join(foreign[:5]),
-            )
-    (out / _RUNS).mkdir(parents=True, exist_ok=True)
+    out.claim(_META)  # a user's campaign.json is refused here, before any run
+    out.claim(_RESULTS)
+    return out
 
 
 def _read_meta(out: Path) -> dict[str, Any]:
@@ -298,7 +286,7 @@ def _read_meta(out: Path) -> dict[str, Any]:
 
 
 def _write_meta(
-    out: Path,
+    out: OutputFolder,
     spec: CampaignSpec,
     tasks: Sequence[RunTask],
     sessions: Sequence[Mapping[str, Any]] = (),
@@ -319,13 +307,15 @@ def _write_meta(
         "trackmpc_version": __version__,
         "sessions": list(sessions),
     }
-    atomic_write_text(out / _META, to_json_text(meta) + "\n")
+    out.write_text(_META, to_json_text(meta) + "\n")
 
 
-def _record_session(out: Path, wall_s: float, runs: int, backend: str, workers: int) -> None:
+def _record_session(
+    out: OutputFolder, wall_s: float, runs: int, backend: str, workers: int
+) -> None:
     """Add one session (the elapsed wall time of one call that ran ``runs`` runs) to
     ``campaign.json``; the report's wall time is the sum over sessions."""
-    meta = _read_meta(out)
+    meta = _read_meta(out.root)
     if not meta:
         return
     sessions = list(meta.get("sessions") or [])
@@ -333,7 +323,7 @@ def _record_session(out: Path, wall_s: float, runs: int, backend: str, workers: 
         {"wall_s": float(wall_s), "runs": int(runs), "backend": backend, "workers": int(workers)}
     )
     meta["sessions"] = sessions
-    atomic_write_text(out / _META, to_json_text(meta) + "\n")
+    out.write_text(_META, to_json_text(meta) + "\n")
 
 
 def _spec_from_meta(meta: Mapping[str, Any]) -> CampaignSpec:
