@@ -94,6 +94,21 @@ def test_simulate_writes_a_log_and_refuses_to_overwrite(tmp_path, capsys):
     )
 
 
+def test_simulate_refuses_a_clash_with_a_users_file_before_it_runs(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "paper-sim_conventional.parquet").write_text("mine")
+    mcap = tmp_path / "mine.mcap"
+    mcap.write_text("my mcap")
+    argv = ["simulate", "paper-sim", "--variant", "conventional", "--quiet", *QUICK]
+    assert main([*argv, "--out", str(out)]) == 2
+    _one_error_line(capsys, "paper-sim_conventional.parquet exists and trackmpc did not write it")
+    assert main([*argv, "--mcap", str(mcap)]) == 2
+    _one_error_line(capsys, "mine.mcap", "never replaces a file")
+    assert (out / "paper-sim_conventional.parquet").read_text() == "mine"
+    assert mcap.read_text() == "my mcap" and not (out / "metrics.json").exists()
+
+
 @pytest.mark.parametrize(
     "argv,message",
     [

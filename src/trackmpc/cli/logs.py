@@ -18,12 +18,32 @@ from trackmpc.cli.common import CliError, check_variants, fmt, get_console
 __all__ = ["register", "write_run_mcap"]
 
 
+def check_mcap_target(path: str) -> None:
+    """``--mcap PATH`` is usable: a new ``.mcap`` file, and the ``mcap`` extra installed.
+
+    Checked before any work, so that nothing computed is lost to a refusal afterwards.
+    """
+    import importlib.util
+
+    if not path.endswith(".mcap"):
+        raise CliError(f"--mcap {path} is not allowed: the file name must end in .mcap")
+    if Path(path).exists():
+        raise CliError(
+            f"--mcap {path} is not allowed: the file exists, and trackmpc never replaces a file "
+            "(move it or choose another name)"
+        )
+    if any(importlib.util.find_spec(m) is None for m in ("mcap", "mcap_ros2")):
+        raise CliError(
+            "--mcap needs the optional extra 'mcap': pip install -e '.[mcap]' in a clone, "
+            "or pip install 'trackmpc[mcap]'"
+        )
+
+
 def write_run_mcap(log: Any, path: str) -> Path:
     """``simulate --mcap``: write a run's log as MCAP with ROS 2 schemas."""
     from trackmpc.logs import write_mcap
 
-    if not path.endswith(".mcap"):
-        raise CliError(f"--mcap {path} is not allowed: the file name must end in .mcap")
+    check_mcap_target(path)
     return write_mcap(log, path)
 
 

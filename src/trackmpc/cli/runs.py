@@ -113,16 +113,27 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from trackmpc.experiments import prepare_output
-    from trackmpc.run import prepare, run_setup
+    from trackmpc.run import make_controller, prepare, run_setup
 
     if args.variant:
         check_variants((args.variant,))
     _need_out(args)
     sc, setup = prepare(args.scenario, overrides=overrides(args))
+    if args.mcap:  # every refusal before the run
+        from trackmpc.cli.logs import check_mcap_target
+
+        check_mcap_target(args.mcap)
+    controller = make_controller(setup, args.variant)
+    name = controller.name
     out = prepare_output(args.out, args.overwrite) if args.out else None
+    stem = f"{sc.name}_{name}"
+    if out is not None:  # a clash with a user's file is refused now, not after the run
+        log_path = out.claim_log(f"{stem}.{args.format}")
+        figure_path = out.claim(f"{stem}.{args.plot}") if args.plot else None
+        out.claim("metrics.json")
     with progress(not args.json and not args.quiet, "simulate") as update:
-        ran = run_setup(setup, args.variant, progress=lambda f: update(sc.name, f))
-    log, metrics, name = ran.log, ran.metrics, ran.controller_name
+        ran = run_setup(setup, controller, progress=lambda f: update(sc.name, f))
+    log, metrics = ran.log, ran.metrics
     result: dict[str, Any] = {
         "scenario": sc.name,
         "variant": name,
@@ -131,10 +142,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         "warnings": list(log.metadata.get("warnings") or ()),
     }
     if out is not None:
-        stem = f"{sc.name}_{name}"
-        result["log"] = str(log.save(out.claim_log(f"{stem}.{args.format}")))
-        if args.plot:
-            result["figure"] = str(_plot_runs(out, stem, {name: log}, setup, args.plot))
+        result["log"] = str(log.save(log_path))
+        if figure_path is not None:
+            from trackmpc.plots import plot_run
+
+            result["figure"] = str(plot_run({name: log}, setup.reference, figure_path))
         out.write_json("metrics.json", result)
     if args.mcap:  # MCAP with ROS 2 schemas (cli/logs.py)
         from trackmpc.cli.logs import write_run_mcap
