@@ -1,6 +1,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -394,3 +395,30 @@ def test_bad_set_items_are_one_line_naming_the_key(item, message, capsys):
     assert main(["simulate", "field-50kg", "--set", item, "--duration", "1", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "module,argv,extra",
+    [
+        (
+            "optuna",
+            ["tune", "kanayama", "--set", "tune", "--trials", "1", "--out", "{out}"],
+            "tune",
+        ),
+        ("mcap_ros2", ["simulate", "paper-sim", "--mcap", "{out}.mcap"], "mcap"),
+        ("mcap_ros2", ["identify", "{log}"], "mcap"),
+        ("distributed", ["campaign", "smoke", "--backend", "dask", "--out", "{out}"], "dask"),
+    ],
+    ids=["tune", "simulate-mcap", "identify-mcap", "campaign-dask"],
+)
+def test_a_missing_extra_is_one_line_naming_it_before_any_work(
+    module, argv, extra, tmp_path, capsys, monkeypatch
+):
+    log = tmp_path / "vehicle.mcap"
+    log.write_bytes(b"\x89MCAP0\r\n")  # never read: the extra is checked first
+    monkeypatch.setitem(sys.modules, module, None)  # what an absent package looks like to import
+    out = tmp_path / "out"
+    args = [a.format(out=out, log=log) for a in argv]
+    assert main(args) == 2
+    _one_error_line(capsys, f"optional extra '{extra}'", f"pip install -e '.[{extra}]'")
+    assert not out.exists() and not Path(f"{out}.mcap").exists()

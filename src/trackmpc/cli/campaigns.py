@@ -6,7 +6,14 @@ import argparse
 import re
 from pathlib import Path
 
-from trackmpc.cli.common import CliError, get_console, positive_int, print_table, progress
+from trackmpc.cli.common import (
+    CliError,
+    get_console,
+    positive_int,
+    print_table,
+    progress,
+    require_extra,
+)
 
 __all__ = ["register"]
 
@@ -47,6 +54,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from trackmpc.campaign import load_campaign, run_campaign
     from trackmpc.errors import CampaignError
 
+    if args.backend == "dask":
+        require_extra("dask", ("distributed",), "trackmpc campaign --backend dask")
     try:
         spec = load_campaign(args.spec)
         with progress(not args.quiet, "campaign") as update:

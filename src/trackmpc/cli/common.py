@@ -28,6 +28,7 @@ __all__ = [
     "positive_int",
     "print_table",
     "progress",
+    "require_extra",
     "scenario_settings",
     "variant_help",
 ]
@@ -37,6 +38,39 @@ EXIT_USAGE = 2
 
 class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+def require_extra(extra: str, modules: Sequence[str], what: str) -> None:
+    """Refuse, before any work, a command that needs an optional extra which is not installed.
+
+    Parameters
+    ----------
+    extra : str
+        The extra of pyproject.toml that brings ``modules`` (``"tune"``, ``"mcap"``, ...).
+    modules : sequence of str
+        Importable module names the command needs.
+    what : str
+        The command or option, for the message (``"trackmpc tune"``).
+
+    Raises
+    ------
+    CliError
+        One line naming the extra and how to install it from a clone and from the index.
+    """
+    import importlib
+
+    missing = []
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            missing.append(name)
+    if missing:
+        raise CliError(
+            f"{what} needs the optional extra '{extra}' ({', '.join(missing)} is not "
+            f"installed): pip install -e '.[{extra}]' in a clone of trackmpc, or "
+            f"pip install 'trackmpc[{extra}]'"
+        )
 
 
 class Parser(argparse.ArgumentParser):

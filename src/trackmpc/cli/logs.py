@@ -13,9 +13,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from trackmpc.cli.common import CliError, check_variants, fmt, get_console
+from trackmpc.cli.common import CliError, check_variants, fmt, get_console, require_extra
 
-__all__ = ["register", "write_run_mcap"]
+__all__ = ["MCAP_MODULES", "check_mcap_target", "register", "write_run_mcap"]
+
+#: What the ``mcap`` extra brings: MCAP files with ROS 2 message schemas.
+MCAP_MODULES = ("mcap", "mcap_ros2")
 
 
 def check_mcap_target(path: str) -> None:
@@ -23,8 +26,6 @@ def check_mcap_target(path: str) -> None:
 
     Checked before any work, so that nothing computed is lost to a refusal afterwards.
     """
-    import importlib.util
-
     if not path.endswith(".mcap"):
         raise CliError(f"--mcap {path} is not allowed: the file name must end in .mcap")
     if Path(path).exists():
@@ -32,11 +33,7 @@ def check_mcap_target(path: str) -> None:
             f"--mcap {path} is not allowed: the file exists, and trackmpc never replaces a file "
             "(move it or choose another name)"
         )
-    if any(importlib.util.find_spec(m) is None for m in ("mcap", "mcap_ros2")):
-        raise CliError(
-            "--mcap needs the optional extra 'mcap': pip install -e '.[mcap]' in a clone, "
-            "or pip install 'trackmpc[mcap]'"
-        )
+    require_extra("mcap", MCAP_MODULES, "--mcap")
 
 
 def write_run_mcap(log: Any, path: str) -> Path:
@@ -52,6 +49,8 @@ def _load(path: str) -> Any:
 
     if not Path(path).is_file():
         raise CliError(f"log {path} is not allowed: no such file")
+    if path.endswith(".mcap"):
+        require_extra("mcap", MCAP_MODULES, f"reading the MCAP log {path}")
     return load_log(path)
 
 

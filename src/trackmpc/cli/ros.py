@@ -27,7 +27,8 @@ def _environment(args: argparse.Namespace) -> None:
 
     if not rclpy_available():
         raise CliError(
-            "rclpy is not importable: install the ROS 2 extra with pip install 'trackmpc[ros]'"
+            "this command needs the optional extra 'ros' (rclpy is not importable): "
+            "pip install -e '.[ros]' in a clone of trackmpc, or pip install 'trackmpc[ros]'"
         )
     if args.network == "localhost":
         env = ros_environment(args.domain_id)

@@ -12,6 +12,7 @@ from trackmpc.cli.common import (
     positive_int,
     print_table,
     progress,
+    require_extra,
 )
 from trackmpc.errors import InvalidParameterError
 
@@ -81,6 +82,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
             f"--fault-start {args.fault_start:g}: must be before the end of the run "
             f"(--duration {args.duration:g})"
         )
+    if args.campaign is not None and args.backend == "dask":
+        require_extra("dask", ("distributed",), "trackmpc faults --backend dask")
     out = prepare_output(args.out, args.overwrite)
     if args.campaign is not None:
         return _fault_campaign(args, out)

@@ -9,7 +9,14 @@ import math
 from pathlib import Path
 from typing import Any
 
-from trackmpc.cli.common import CliError, check_variants, fmt, get_console, progress
+from trackmpc.cli.common import (
+    CliError,
+    check_variants,
+    fmt,
+    get_console,
+    progress,
+    require_extra,
+)
 from trackmpc.cli.sets import _sets_table
 from trackmpc.cli.sets import cmd_sets as cmd_sets  # importable here
 
@@ -322,6 +329,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return _run_comparison(args)
     if args.validate:
         return _run_validation(args)
+    require_extra("tune", ("optuna",), "trackmpc tune (a study)")
     return _run_study(args)
 
 
