@@ -235,3 +235,97 @@ def test_outcomes_are_mirrored_when_the_first_controller_changes(comparison):
         ours = comparison.outcome(ind, "paper-2s", "poor")
         assert mirror.outcome(ind, "paper-2s", "conventional") == flip[ours]
     assert "## At a glance" in comparison_markdown(comparison)
+
+
+def test_smallest_p_value_is_the_exact_tests_closed_form():
+    from trackmpc.tune.comparison import smallest_p_value
+
+    # all n differences of one sign: the exact two-sided signed-rank p is 2 / 2**n
+    for n in (6, 7, 8, 12):
+        assert smallest_p_value(n) == pytest.approx(2.0 / 2**n, rel=1e-12)
+    assert np.isnan(smallest_p_value(5)) and np.isnan(smallest_p_value(0))
+
+
+def test_a_verdict_says_why_it_is_not_a_win(comparison):
+    from trackmpc.tune import comparison_from_runs
+
+    # six seeds can never reach p < 0.01: the reason is the seeds, whatever the runs say
+    assert comparison.why_not("paper-2s") == (
+        "6 paired seeds cannot give p < 0.01 (at best 0.031); it takes >= 8"
+    )
+    loose = comparison_from_runs(
+        comparison.runs,
+        comparison.choices,
+        comparison.labels,
+        comparison.scenario_set,
+        alpha=0.05,
+    )
+    reason = loose.why_not("paper-2s")
+    for ind in ("lateral_cm_mean", "heading_rad_mean"):
+        word = {"better": None, "tie": "ties", "worse": "loses to"}[
+            loose.outcome(ind, "paper-2s", "poor")
+        ]
+        assert (word is None) is (f"{ind.split('_')[0]} {word} poor" not in reason)
+
+
+def test_progress_counts_runs_and_each_finished_controller_is_handed_over(six_set):
+    calls: list[tuple[int, int]] = []
+    handed: list[tuple[str, int]] = []
+    compare_on_set(
+        ["conventional", "feedforward-only"],
+        six_set,
+        seeds=2,
+        on_run=lambda done, total: calls.append((done, total)),
+        on_controller=lambda label, runs: handed.append((label, len(runs))),
+    )
+    assert calls[0] == (0, 4) and calls[-1] == (4, 4)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls) and {t for _, t in calls} == {4}
+    assert handed == [("conventional", 2), ("feedforward-only", 4)]
+
+
+class InterruptingController:
+    """A controller whose first step is a Ctrl-C: an interrupted comparison, in process."""
+
+    name = "interrupting"
+
+    def reset(self, last_command=None):
+        pass
+
+    def step(self, measurement):
+        raise KeyboardInterrupt
+
+
+def interrupting(context):
+    return InterruptingController()
+
+
+def test_an_interrupted_cli_comparison_keeps_what_finished_and_resumes(six_set, tmp_path, capsys):
+    from trackmpc.cli import main
+
+    out = tmp_path / "cmp"
+    common = ["--set", str(six_set), "--seeds", "2", "--out", str(out), "--quiet"]
+    argv = ["tune", "--compare", f"conventional,{__name__}:interrupting", *common]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert "the runs of conventional are in" in err and "--resume runs only the others" in err
+    first = pd.read_csv(out / "runs.csv")
+    assert list(first["variant"]) == ["conventional", "conventional"]
+    # without --resume or --overwrite the folder is refused; a user's file is never replaced
+    assert main(["tune", "--compare", "conventional,feedforward-only", *common]) == 2
+    assert "already holds results written by trackmpc" in capsys.readouterr().err
+    assert main(["tune", "--compare", "conventional,feedforward-only", *common, "--resume"]) == 0
+    capsys.readouterr()
+    done = pd.read_csv(out / "runs.csv")
+    assert list(done["variant"]) == ["conventional"] * 2 + ["feedforward-only"] * 2
+    # the conventional runs were kept, not made again (their wall times are the first session's)
+    kept = done[done["variant"] == "conventional"]["wall_s"].to_numpy()
+    np.testing.assert_array_equal(kept, first["wall_s"].to_numpy())
+    (out / "notes.md").write_text("mine")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "comparison.md").write_text("my comparison")
+    argv = ["tune", "--compare", "conventional,feedforward-only", *common[:-3], "--out", str(mine)]
+    assert main([*argv, "--quiet"]) == 2
+    assert "comparison.md exists and trackmpc did not write it" in capsys.readouterr().err
+    assert (mine / "comparison.md").read_text() == "my comparison"
+    assert not (mine / "runs.csv").exists()  # refused before any run

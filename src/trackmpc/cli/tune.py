@@ -4,8 +4,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -114,6 +114,14 @@ def _run_study(args: argparse.Namespace) -> int:
     if not args.controller:
         raise CliError("give the CONTROLLER to tune (or --validate PRESET, or --list-sets)")
     check_variants((args.controller,))
+    from trackmpc.fileio import OutputFolder
+    from trackmpc.tune.report import STUDY_FILES
+
+    # a study folder resumes (running again adds trials); a clash with a user's file is
+    # refused here, before the first trial
+    out = OutputFolder(args.out, resume=True)
+    for rel in (*STUDY_FILES.values(), *(() if args.storage else ("study.db",))):
+        out.claim(rel)
     lines = get_console()
     _quiet_optuna(args.verbose)
     with progress(not args.quiet, "trial") as update:
@@ -139,7 +147,9 @@ def _run_study(args: argparse.Namespace) -> int:
 
 
 def _run_validation(args: argparse.Namespace) -> int:
+    from trackmpc.fileio import OutputFolder, to_json_text
     from trackmpc.tune import load_preset, validate, validation_table, write_validation
+    from trackmpc.tune.report import VALIDATION_FILES
 
     source = Path(args.validate)
     choice: Any = (
@@ -147,6 +157,9 @@ def _run_validation(args: argparse.Namespace) -> int:
         if source.suffix in (".yaml", ".yml") or source.exists()
         else check_variants((args.validate,))[0]
     )
+    out = OutputFolder(args.out, overwrite=args.overwrite)
+    for rel in VALIDATION_FILES.values():  # a clash with a user's file is refused before a run
+        out.claim(rel)
     with progress(not args.quiet, "validate") as update:
         result = validate(
             choice,
@@ -155,20 +168,18 @@ def _run_validation(args: argparse.Namespace) -> int:
             settings=_settings(args, 0),
             on_run=lambda done, total: update("runs", done / max(total, 1)),
         )
-    paths = write_validation(result, args.out)
+    paths = write_validation(result, out)
     table = validation_table(result)
     if args.json:
         print(
-            json.dumps(
+            to_json_text(
                 {
                     "controller": result.choice.name,
                     "params": dict(result.choice.params),
                     "set": result.scenario_set.name,
                     "objective": result.value,
                     "entries": table.to_dict(orient="records"),
-                },
-                indent=2,
-                default=str,
+                }
             )
         )
         return 0
@@ -198,42 +209,67 @@ def _compare_choices(spec: str) -> tuple[list[Any], list[str]]:
 
 
 def _run_comparison(args: argparse.Namespace) -> int:
+    from trackmpc.fileio import OutputFolder, to_json_text
     from trackmpc.tune import compare_on_set, write_comparison
+    from trackmpc.tune.compare_report import COMPARISON_FILES
 
     choices, labels = _compare_choices(args.compare)
+    out = OutputFolder(
+        args.out,
+        overwrite=args.overwrite,
+        resume=args.resume,
+        option_hint="--resume or --overwrite",
+    )
+    for rel in COMPARISON_FILES.values():  # a clash with a user's file is refused before a run
+        out.claim(rel)
+    runs_file = COMPARISON_FILES["runs"]
     reuse = None
-    previous = Path(args.out) / "runs.csv"
-    if args.resume and previous.is_file():
+    if args.resume and out.has(runs_file):
         import pandas as pd
 
-        reuse = pd.read_csv(previous, dtype={"run_id": str, "params": str})
-    with progress(not args.quiet, "compare") as update:
-        result = compare_on_set(
-            choices,
-            args.set,
-            labels=labels,
-            seeds=args.seeds,
-            duration_s=args.duration,
-            deadline_s=args.deadline_s,
-            backend=args.backend,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            alpha=args.alpha,
-            reuse=reuse,
-            on_run=lambda done, _t: update("runs", done),
+        reuse = pd.read_csv(out.root / runs_file, dtype={"run_id": str, "params": str})
+    saved: list[str] = []
+
+    def checkpoint(label: str, runs: Any) -> None:  # what --resume continues from
+        out.write_text(runs_file, runs.to_csv(index=False))
+        saved.append(label)
+
+    try:
+        with progress(not args.quiet, "compare") as update:
+            result = compare_on_set(
+                choices,
+                args.set,
+                labels=labels,
+                seeds=args.seeds,
+                duration_s=args.duration,
+                deadline_s=args.deadline_s,
+                backend=args.backend,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                alpha=args.alpha,
+                reuse=reuse,
+                on_run=lambda done, total: update("runs", done / total if total else 1.0),
+                on_controller=checkpoint,
+            )
+    except KeyboardInterrupt:
+        kept = (
+            f"the runs of {', '.join(saved)} are in {out.root / runs_file}; --resume runs "
+            "only the others"
+            if saved
+            else "no controller had finished its runs, so none were saved"
         )
-    paths = write_comparison(result, args.out)
+        print(f"trackmpc: interrupted; {kept}", file=sys.stderr)
+        return 130
+    paths = write_comparison(result, out)
     if args.json:
         print(
-            json.dumps(
+            to_json_text(
                 {
                     "set": result.scenario_set.name,
                     "controllers": list(result.labels),
                     "verdict": result.verdict().to_dict(orient="records"),
                     "summary": result.summary.to_dict(orient="records"),
-                },
-                indent=2,
-                default=str,
+                }
             )
         )
         return 0
@@ -272,11 +308,7 @@ def _verdict_table(result: Any) -> Any:
             for i in ("lateral_cm_mean", "heading_rad_mean")
             for o in result.labels[1:]
         ]
-        cells.append(
-            "yes"
-            if all(wins)
-            else ("not followable" if not result.followable(entry.name) else "no")
-        )
+        cells.append("yes" if all(wins) else f"no: {result.why_not(entry.name)}")
         out.add_row(*cells)
     return out
 
@@ -445,6 +477,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="--compare: keep the runs of OUT/runs.csv whose controller, parameters "
         "and runs match, run only the others",
+    )
+    c.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="--validate / --compare: replace the results trackmpc wrote in --out before "
+        "(other files are never touched)",
     )
     c.add_argument("--list-sets", action="store_true", help="list the scenario sets and exit")
     c.add_argument(

@@ -60,6 +60,7 @@ def compare_on_set(
     indicators: Sequence[str] = INDICATORS,
     reuse: pd.DataFrame | None = None,
     on_run: Callable[[int, int], None] | None = None,
+    on_controller: Callable[[str, pd.DataFrame], None] | None = None,
 ) -> SetComparison:
     """Run every controller on every entry x seed of a set and summarise (module docstring).
 
@@ -78,6 +79,13 @@ def compare_on_set(
         The ``runs`` of an earlier comparison (``runs.csv``): a controller whose label, name,
         parameters and runs (entries x seeds, duration, deadline) are all there is not run
         again (an interrupted or extended comparison continues).
+    on_run : callable, optional
+        ``on_run(done, total)``: once before the first run (``done = 0``) and after every
+        finished run; ``total`` counts the runs to make (those in ``reuse`` are not made).
+    on_controller : callable, optional
+        ``on_controller(label, runs)`` after each controller's runs are complete, with every run
+        so far (the reused ones too), so that a caller can save them: an interrupted
+        comparison then resumes from there (``reuse``).
     """
     sset = scenario_set if isinstance(scenario_set, ScenarioSet) else load_set(scenario_set)
     picked = tuple(ControllerChoice(name=c) if isinstance(c, str) else c for c in choices)
@@ -92,8 +100,7 @@ def compare_on_set(
         raise TuneError(f"alpha = {alpha!r} is not allowed: it must be in (0, 1)")
     for c in picked:
         resolve(c.name)
-    total = 0
-    frames = []
+    plans = []  # (label, choice, params, batch, rows kept from ``reuse`` or None)
     for label, choice in zip(names, picked):
         batch = set_batch(
             sset,
@@ -104,20 +111,34 @@ def compare_on_set(
             deadline_s=deadline_s,
         )
         params = _params_key(choice, sset)
-        kept = _reusable(reuse, label, choice.name, params, batch, sset)
+        plans.append(
+            (
+                label,
+                choice,
+                params,
+                batch,
+                _reusable(reuse, label, choice.name, params, batch, sset),
+            )
+        )
+    total = sum(batch.n_runs for *_, batch, kept in plans if kept is None)
+    done = 0
+    if on_run is not None:
+        on_run(0, total)
+    frames = []
+    for label, choice, params, batch, kept in plans:
         if kept is not None:
             frames.append(kept)
             continue
-        offset = total
-        total += batch.n_runs
+        offset = done
 
-        def progress(done: int, _n: int, offset: int = offset) -> None:
+        def progress(finished: int, _n: int, offset: int = offset) -> None:
             if on_run is not None:
-                on_run(offset + done, -1)
+                on_run(offset + finished, total)
 
         rows = run_batch(
             batch, backend=backend, workers=workers, scheduler=scheduler, run_done=progress
         )
+        done += batch.n_runs
         for entry, entry_rows in zip(sset.entries, rows):
             frames.append(
                 pd.DataFrame(
@@ -133,6 +154,8 @@ def compare_on_set(
                     ]
                 )
             )
+        if on_controller is not None:
+            on_controller(label, pd.concat(frames, ignore_index=True))
     runs = pd.concat(frames, ignore_index=True)
     summary = summarise(runs, baseline=names[0], indicators=tuple(indicators), by=["entry"])
     return SetComparison(

@@ -8,10 +8,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from trackmpc.fileio import atomic_write_text
+from trackmpc.fileio import OutputFolder
 from trackmpc.tune.comparison import VERDICT_INDICATORS, SetComparison
 
-__all__ = ["comparison_markdown", "write_comparison"]
+__all__ = ["COMPARISON_FILES", "comparison_markdown", "write_comparison"]
 
 
 def _cell(mean: float, lo: float, hi: float, digits: int) -> str:
@@ -147,17 +147,25 @@ def _glance(c: SetComparison) -> list[str]:
     return lines
 
 
-def write_comparison(c: SetComparison, out_dir: str | Path) -> dict[str, Path]:
-    """``comparison.md``, ``summary.csv``, ``verdict.csv`` and ``runs.csv`` (atomic)."""
-    out = Path(out_dir)
-    paths = {
-        "report": out / "comparison.md",
-        "summary": out / "summary.csv",
-        "verdict": out / "verdict.csv",
-        "runs": out / "runs.csv",
+#: The files of a comparison, by kind.
+COMPARISON_FILES = {
+    "report": "comparison.md",
+    "summary": "summary.csv",
+    "verdict": "verdict.csv",
+    "runs": "runs.csv",
+}
+
+
+def write_comparison(c: SetComparison, out_dir: str | Path | OutputFolder) -> dict[str, Path]:
+    """``comparison.md``, ``summary.csv``, ``verdict.csv`` and ``runs.csv`` (atomic), in an
+    output folder whose manifest they join (a file trackmpc did not write is never replaced)."""
+    out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
+    for rel in COMPARISON_FILES.values():  # every clash before the first file is written
+        out.claim(rel)
+    texts = {
+        "runs": c.runs.to_csv(index=False),
+        "summary": c.summary.to_csv(index=False),
+        "verdict": c.verdict().to_csv(index=False),
+        "report": comparison_markdown(c),
     }
-    atomic_write_text(paths["runs"], c.runs.to_csv(index=False))
-    atomic_write_text(paths["summary"], c.summary.to_csv(index=False))
-    atomic_write_text(paths["verdict"], c.verdict().to_csv(index=False))
-    atomic_write_text(paths["report"], comparison_markdown(c))
-    return paths
+    return {kind: out.write_text(COMPARISON_FILES[kind], texts[kind]) for kind in texts}

@@ -22,7 +22,7 @@ from trackmpc.campaign.stats import paired_wilcoxon
 from trackmpc.registry import ControllerChoice
 from trackmpc.tune.sets import ScenarioSet
 
-__all__ = ["INDICATORS", "VERDICT_INDICATORS", "SetComparison"]
+__all__ = ["INDICATORS", "VERDICT_INDICATORS", "SetComparison", "smallest_p_value"]
 
 #: Indicators of the comparison (RunMetrics columns): the paper's two, then the controller's.
 INDICATORS: tuple[str, ...] = (
@@ -34,6 +34,14 @@ INDICATORS: tuple[str, ...] = (
 )
 #: The indicators a win is decided on.
 VERDICT_INDICATORS: tuple[str, ...] = ("lateral_cm_mean", "heading_rad_mean")
+
+
+def smallest_p_value(pairs: int) -> float:
+    """The smallest two-sided p-value the paired test can give with ``pairs`` pairs: that of
+    differences all of one sign (NaN below the test's 6 pairs)."""
+    if pairs < 1:
+        return math.nan
+    return float(paired_wilcoxon(np.arange(1.0, pairs + 1.0))[0])
 
 
 @dataclass(frozen=True)
@@ -128,6 +136,30 @@ class SetComparison:
     def wins(self, indicator: str, entry: str, other: str) -> bool:
         """The first controller beats ``other`` on ``entry`` (:meth:`outcome` is "better")."""
         return self.outcome(indicator, entry, other) == "better"
+
+    def why_not(self, entry: str) -> str:
+        """Why the first controller does not beat every other one on ``entry`` in every verdict
+        indicator ("" when it does): the entry is not followable, the seeds are too few for any
+        ``p < alpha``, or the pairs it ties or loses."""
+        if not self.followable(entry):
+            return "not followable"
+        others = list(self.labels[1:])
+        pairs = [self._paired(ind, entry, o) for ind in VERDICT_INDICATORS for o in others]
+        n = min((d.size for d in pairs if d is not None), default=0)
+        best_p = smallest_p_value(n)
+        if not (math.isfinite(best_p) and best_p < self.alpha):
+            needed = next(k for k in range(6, 64) if smallest_p_value(k) < self.alpha)
+            return (
+                f"{n} paired seeds cannot give p < {self.alpha:g} (at best "
+                f"{best_p:.2g}); it takes >= {needed}"
+            )
+        lost = [
+            f"{ind.split('_')[0]} {self.outcome(ind, entry, o).replace('tie', 'ties')} {o}"
+            for ind in VERDICT_INDICATORS
+            for o in others
+            if not self.wins(ind, entry, o)
+        ]
+        return "; ".join(x.replace(" worse ", " loses to ") for x in lost)
 
     def verdict(self) -> pd.DataFrame:
         """Per entry: followable, and for each verdict indicator whether the first controller

@@ -29,11 +29,13 @@ import pandas as pd
 import yaml
 
 from trackmpc.errors import TuneError
-from trackmpc.fileio import atomic_write_bytes, atomic_write_text
+from trackmpc.fileio import OutputFolder
 from trackmpc.registry import ControllerChoice
 from trackmpc.tune.preset import write_preset
 
 __all__ = [
+    "STUDY_FILES",
+    "VALIDATION_FILES",
     "best_choice",
     "history_png",
     "importance",
@@ -377,29 +379,43 @@ def _settings_lines(study: Any, s: Mapping[str, Any], storage: str, level: float
     ]
 
 
-def write_outputs(study: Any, out_dir: str | Path, storage: str) -> dict[str, Path]:
+#: The files of a study, by kind (``preset``, ``history`` and ``importance`` once a trial is
+#: complete).
+STUDY_FILES = {
+    "summary": "summary.md",
+    "trials": "trials.csv",
+    "space": "space.yaml",
+    "preset": "preset.yaml",
+    "history": "history.png",
+    "importance": "importance.md",
+}
+
+
+def write_outputs(study: Any, out_dir: str | Path | OutputFolder, storage: str) -> dict[str, Path]:
     """Write the study's files (module docstring); returns them by kind.  Without a complete
-    trial only ``trials.csv`` and ``summary.md`` are written."""
+    trial only ``trials.csv``, ``space.yaml`` and ``summary.md`` are written.  They join the
+    folder's manifest: the files of an earlier session of the study are replaced, a file
+    trackmpc did not write is never replaced."""
     from trackmpc import __version__
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
+    complete = _complete(study)
+    kinds = [k for k in STUDY_FILES if complete or k in ("summary", "trials", "space")]
+    for kind in kinds:  # every clash before the first file is written
+        out.claim(STUDY_FILES[kind])
     s = _settings(study)
     paths = {
-        "summary": out / "summary.md",
-        "trials": out / "trials.csv",
-        "space": out / "space.yaml",
+        "trials": out.write_text(STUDY_FILES["trials"], _trials_frame(study).to_csv(index=False)),
+        "space": out.write_text(
+            STUDY_FILES["space"],
+            yaml.safe_dump({"controller": s["controller"], **s["space"]}, sort_keys=False),
+        ),
     }
-    atomic_write_text(paths["trials"], _trials_frame(study).to_csv(index=False))
-    atomic_write_text(
-        paths["space"],
-        yaml.safe_dump({"controller": s["controller"], **s["space"]}, sort_keys=False),
-    )
-    if _complete(study):
+    if complete:
         best = study.best_trial
         obj = s["objective"]
         paths["preset"] = write_preset(
-            out / "preset.yaml",
+            out.claim(STUDY_FILES["preset"]),
             best_choice(study),
             name=f"{s['controller']}-tuned",
             description=f"{s['controller']} tuned by trackmpc tune on set {s['set']} "
@@ -419,11 +435,11 @@ def write_outputs(study: Any, out_dir: str | Path, storage: str) -> dict[str, Pa
                 "trackmpc": __version__,
             },
         )
-        paths["history"] = out / "history.png"
-        atomic_write_bytes(paths["history"], history_png(study))
-        paths["importance"] = out / "importance.md"
-        atomic_write_text(paths["importance"], _importance_md(study, s) + "\n")
-    atomic_write_text(paths["summary"], _summary(study, storage, out))
+        paths["history"] = out.write_bytes(STUDY_FILES["history"], history_png(study))
+        paths["importance"] = out.write_text(
+            STUDY_FILES["importance"], _importance_md(study, s) + "\n"
+        )
+    paths["summary"] = out.write_text(STUDY_FILES["summary"], _summary(study, storage, out.root))
     return paths
 
 
@@ -458,18 +474,20 @@ def validation_table(v: Any) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write_validation(v: Any, out_dir: str | Path) -> dict[str, Path]:
-    """``validation.md``, ``validation.csv`` and ``runs.csv`` of a validation (atomic)."""
-    out = Path(out_dir)
+#: The files of a validation, by kind.
+VALIDATION_FILES = {"table": "validation.csv", "report": "validation.md", "runs": "runs.csv"}
+
+
+def write_validation(v: Any, out_dir: str | Path | OutputFolder) -> dict[str, Path]:
+    """``validation.md``, ``validation.csv`` and ``runs.csv`` of a validation (atomic), in an
+    output folder whose manifest they join (a file trackmpc did not write is never replaced)."""
+    out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
+    for rel in VALIDATION_FILES.values():
+        out.claim(rel)
     table = validation_table(v)
-    paths = {
-        "table": out / "validation.csv",
-        "report": out / "validation.md",
-        "runs": out / "runs.csv",
-    }
-    atomic_write_text(paths["table"], table.to_csv(index=False))
+    paths = {"table": out.write_text(VALIDATION_FILES["table"], table.to_csv(index=False))}
     runs = pd.DataFrame([dict(r, entry=name) for name, rs in v.rows.items() for r in rs])
-    atomic_write_text(paths["runs"], runs.to_csv(index=False))
+    paths["runs"] = out.write_text(VALIDATION_FILES["runs"], runs.to_csv(index=False))
     obj = v.objective
     params = f"`{dict(v.choice.params)}`" if v.choice.params else "the controller's defaults"
     norm = f" normalised by `{obj.reference}`" if obj.reference else ""
@@ -483,5 +501,7 @@ def write_validation(v: Any, out_dir: str | Path) -> dict[str, Path]:
     body = _md_table(
         list(table.columns), [[_num(c) for c in r] for r in table.itertuples(index=False)]
     )
-    atomic_write_text(paths["report"], "\n".join(head) + "\n" + body + "\n")
+    paths["report"] = out.write_text(
+        VALIDATION_FILES["report"], "\n".join(head) + "\n" + body + "\n"
+    )
     return paths
