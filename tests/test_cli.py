@@ -105,7 +105,7 @@ def test_simulate_refuses_a_clash_with_a_users_file_before_it_runs(tmp_path, cap
     assert main([*argv, "--out", str(out)]) == 2
     _one_error_line(capsys, "paper-sim_conventional.parquet exists and trackmpc did not write it")
     assert main([*argv, "--mcap", str(mcap)]) == 2
-    _one_error_line(capsys, "mine.mcap", "never replaces a file")
+    _one_error_line(capsys, "mine.mcap exists and trackmpc did not write it", "never replaced")
     assert (out / "paper-sim_conventional.parquet").read_text() == "mine"
     assert mcap.read_text() == "my mcap" and not (out / "metrics.json").exists()
 

@@ -48,6 +48,7 @@ __all__ = [
     "OutputFolder",
     "atomic_write_bytes",
     "atomic_write_text",
+    "claim_file",
     "json_ready",
     "to_json_text",
 ]
@@ -281,3 +282,14 @@ class OutputFolder:
 
     def __repr__(self) -> str:
         return f"OutputFolder({str(self.root)!r}, {len(self._files)} files)"
+
+
+def claim_file(path: str | Path) -> Path:
+    """A single output file the user names (``--mcap run.mcap``), claimed in its folder.
+
+    The file joins the manifest of the folder it is in, like every output of trackmpc: a file
+    trackmpc wrote there before is replaced, one it did not write is refused
+    (:class:`~trackmpc.errors.OutputExistsError`) -- call this before the work that produces it.
+    """
+    path = Path(path)
+    return OutputFolder(path.parent, resume=True).claim(path.name)

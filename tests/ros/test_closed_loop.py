@@ -24,6 +24,7 @@ import json
 import os
 import signal
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -391,3 +392,56 @@ def test_bad_parameter_fails_the_configuration(tmp_path):
     )
     assert out_of_range.returncode == 2
     assert "input_timeout_s" in out_of_range.stderr
+
+
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_ros_sim_finishes_its_logs_and_prints_the_partial_metrics(
+    tmp_path, stop_signal
+):
+    """Ctrl-C or SIGTERM in the middle of a run: the MCAP log is finished (readable, no hidden
+    .part left), the run log written, the metrics of the simulated steps printed, exit 130."""
+    from trackmpc.logs import read_mcap
+    from trackmpc.sim.runlog import RunLog
+
+    mcap, log = tmp_path / "sim.mcap", tmp_path / "sim.parquet"
+    part = tmp_path / ".sim.mcap.part"
+    proc = subprocess.Popen(
+        _cli(
+            "ros-sim",
+            str(_scenario(tmp_path, 60.0)),
+            "--wait-for",
+            "",
+            "--no-lockstep",
+            "--realtime-factor",
+            "1",
+            "--mcap",
+            str(mcap),
+            "--log",
+            str(log),
+            "--json",
+            "--domain-id",
+            str(_domain(40 + int(stop_signal))),
+        ),
+        env=_env(_domain(40 + int(stop_signal))),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        for _ in range(600):  # until some steps are in the log (at most 60 s)
+            if part.exists() and part.stat().st_size > 20_000:
+                break
+            if proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        proc.send_signal(stop_signal)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted after" in err and "Traceback" not in err
+    summary = json.loads(out)
+    steps = summary["metrics"]["steps"]
+    assert 0 < steps < 600 and summary["metrics"]["end_reason"] == "interrupted"
+    assert not part.exists() and len(read_mcap(mcap)) == steps == len(RunLog.load(log))

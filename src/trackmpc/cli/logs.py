@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, check_variants, fmt, get_console, require_extra
+from trackmpc.fileio import claim_file
 
 __all__ = ["MCAP_MODULES", "check_mcap_target", "register", "write_run_mcap"]
 
@@ -22,18 +23,15 @@ MCAP_MODULES = ("mcap", "mcap_ros2")
 
 
 def check_mcap_target(path: str) -> None:
-    """``--mcap PATH`` is usable: a new ``.mcap`` file, and the ``mcap`` extra installed.
+    """``--mcap PATH`` is usable: a ``.mcap`` name that is not a user's file, and the ``mcap``
+    extra installed.
 
     Checked before any work, so that nothing computed is lost to a refusal afterwards.
     """
     if not path.endswith(".mcap"):
         raise CliError(f"--mcap {path} is not allowed: the file name must end in .mcap")
-    if Path(path).exists():
-        raise CliError(
-            f"--mcap {path} is not allowed: the file exists, and trackmpc never replaces a file "
-            "(move it or choose another name)"
-        )
     require_extra("mcap", MCAP_MODULES, "--mcap")
+    claim_file(path)  # joins its folder's manifest; a user's file is refused, never replaced
 
 
 def write_run_mcap(log: Any, path: str) -> Path:
@@ -118,6 +116,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from trackmpc.logs.identify import ErrorBars
 
     log = _load(args.log)
+    for path in (args.out, args.plot):  # a clash with a user's file is refused before the fit
+        if path:
+            claim_file(path)
     bars = ErrorBars.JACOBIAN if args.bootstrap == 0 else ErrorBars.BOOTSTRAP
     config = IdentifyConfig(
         window_samples=args.window,
@@ -131,7 +132,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.plot:
         fit_figure(result, log).savefig(args.plot, dpi=120)
     if args.json:
-        print(json.dumps(yaml.safe_load(text), indent=2))
+        from trackmpc.fileio import to_json_text
+
+        print(to_json_text(yaml.safe_load(text)))
         return 0
     from rich.table import Table
 

@@ -9,14 +9,15 @@ file (``--params``), then the options below, then ``--set NAME=VALUE`` (YAML val
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import signal
+import sys
 from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, fmt, get_console, parse_setting
+from trackmpc.fileio import claim_file
 
 __all__ = ["register"]
 
@@ -110,6 +111,8 @@ def cmd_ros_node(args: argparse.Namespace) -> int:
     if args.scenario and not args.wall_time:
         # a scenario runs against `trackmpc ros-sim`: its simulated time, in lock-step
         given.update(use_sim_time=True, input_sync_timeout_s=0.5)
+    if args.mcap:  # a clash with a user's file is refused before the node starts
+        claim_file(args.mcap)
     _init(args)
     try:
         floats = _float_names((NodeParams, ""), (TopicParams, "topics."))
@@ -140,6 +143,9 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
     }
     if args.no_lockstep:
         given["lockstep"] = False
+    for path in (args.mcap, args.log):  # a clash with a user's file is refused before the run
+        if path:
+            claim_file(path)
     _init(args)
     try:
         floats = _float_names((SimParams, ""), (TopicParams, "topics."))
@@ -151,16 +157,27 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
             )
         if not args.json:
             console.print(f"simulating {node.setup.name} for {node.setup.duration_s:.1f} s")
-        ran = node.run()
+        ran = node.run()  # an interrupt during the run ends it early, its logs finished
         node.destroy_node()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # before the first step: nothing to keep
+        print("trackmpc: interrupted before the first simulated step", file=sys.stderr)
         return 130
     finally:
         rclpy.try_shutdown()
     summary = ran.summary()
+    code = 130 if ran.metrics.end_reason == "interrupted" else 0
+    if code:
+        written = [str(p) for p in (args.mcap, args.log) if p]
+        print(
+            f"trackmpc: interrupted after {ran.metrics.steps} steps; the metrics below are of "
+            f"those steps" + (f", and {', '.join(written)} holds them" if written else ""),
+            file=sys.stderr,
+        )
     if args.json:
-        print(json.dumps(summary, indent=2, default=str))
-        return 0
+        from trackmpc.fileio import to_json_text
+
+        print(to_json_text(summary))
+        return code
     m = ran.metrics
     out = get_console(stderr=False)
     out.print(
@@ -173,7 +190,7 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
         f"mean {fmt(m.heading_rad.mean, 4)} rad; constraint violations "
         f"{m.constraint_violations}"
     )
-    return 0
+    return code
 
 
 def _common(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -361,16 +361,60 @@ class SimulatorNode(Node):
         return commands and clock and sensors
 
     def run(self) -> SimRun:
-        """Simulate the scenario's duration (module docstring) and return the run."""
+        """Simulate the scenario's duration (module docstring) and return the run.
+
+        Ctrl-C or SIGTERM (a KeyboardInterrupt) ends the run early: the MCAP and run logs are
+        finished with the steps simulated so far and the run's ``end_reason`` is
+        ``"interrupted"`` (before the first step the interrupt propagates, and no file is left).
+        """
         setup, p = self.setup, self.params
         period = setup.period_s
         n_steps = int(math.floor(setup.duration_s / period + 1e-9))
         world = SimulatedVehicle(setup)
         log = McapLogWriter(p.mcap, with_truth=True) if p.mcap is not None else None
-        rows, events, timeouts = [], [], 0
-        enabled = None
+        rows: list[dict[str, Any]] = []
+        events: list[dict[str, Any]] = []
         end_reason = "completed"
+        self._lockstep_timeouts = 0
         start = time.monotonic()
+        try:
+            self._steps(world, log, rows, events, n_steps)
+        except KeyboardInterrupt:  # Ctrl-C / SIGTERM: finish the log with what was simulated
+            end_reason = "interrupted"
+            if not rows:
+                if log is not None:
+                    log.abort()
+                raise
+        except _PlantFailure as failure:
+            end_reason = str(failure)
+        timeouts = self._lockstep_timeouts
+        wall = time.monotonic() - start
+        meta = sim_metadata(setup, f"ros:{self.topics.command}", end_reason, len(rows), events)
+        run_log = RunLog.from_rows(rows, meta)
+        if log is not None:
+            log.close(meta)
+        if p.log is not None:
+            run_log.save(p.log)
+        return SimRun(
+            log=run_log,
+            metrics=compute_metrics(run_log, setup.reference),
+            lockstep_timeouts=timeouts,
+            events=events,
+            wall_s=wall,
+        )
+
+    def _steps(
+        self,
+        world: SimulatedVehicle,
+        log: McapLogWriter | None,
+        rows: list[dict[str, Any]],
+        events: list[dict[str, Any]],
+        n_steps: int,
+    ) -> None:
+        """The simulation loop: appends a row per step to ``rows`` (kept on an interrupt)."""
+        setup, p = self.setup, self.params
+        period = setup.period_s
+        enabled = None
         for k in range(n_steps):
             t = k * period
             tick_ns = T0_NS + round(t * 1e9)
@@ -392,7 +436,7 @@ class SimulatorNode(Node):
             if p.lockstep and not self._spin_until(
                 lambda n=before: self._received > n, p.lockstep_timeout_s
             ):
-                timeouts += 1
+                self._lockstep_timeouts += 1
             if p.realtime_factor > 0:
                 self._spin_until(
                     lambda: False, tick_start + period / p.realtime_factor - time.monotonic()
@@ -404,22 +448,11 @@ class SimulatorNode(Node):
                 log.write_row(row)
             failure = world.advance(u, period)
             if failure:
-                end_reason = failure
-                break
-        wall = time.monotonic() - start
-        meta = sim_metadata(setup, f"ros:{self.topics.command}", end_reason, len(rows), events)
-        run_log = RunLog.from_rows(rows, meta)
-        if log is not None:
-            log.close(meta)
-        if p.log is not None:
-            run_log.save(p.log)
-        return SimRun(
-            log=run_log,
-            metrics=compute_metrics(run_log, setup.reference),
-            lockstep_timeouts=timeouts,
-            events=events,
-            wall_s=wall,
-        )
+                raise _PlantFailure(failure)
+
+
+class _PlantFailure(Exception):
+    """The plant ended the run (its reason is the message)."""
 
 
 def _silent(m: Measurement) -> Measurement:
