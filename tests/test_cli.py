@@ -422,3 +422,25 @@ def test_a_missing_extra_is_one_line_naming_it_before_any_work(
     assert main(args) == 2
     _one_error_line(capsys, f"optional extra '{extra}'", f"pip install -e '.[{extra}]'")
     assert not out.exists() and not Path(f"{out}.mcap").exists()
+
+
+@pytest.mark.parametrize(
+    "argv,name",
+    [
+        (["budget", "field-50kg", "--seeds", "1"], "budget.json"),
+        (["calibration", "field-50kg", "--seeds", "1"], "calibration.md"),
+        (["faults", "--cases", "gnss_dropout_1s"], "fault_study.png"),
+        (["reproduce", "--quick"], "figures/fig10_field-50kg.png"),
+        (["reproduce", "--quick"], "logs/field-100kg_adaptive.json"),
+    ],
+    ids=["budget", "calibration", "faults", "reproduce-figure", "reproduce-log"],
+)
+def test_a_clash_with_a_users_file_is_refused_before_any_work(argv, name, tmp_path, capsys):
+    out = tmp_path / "out"
+    (out / name).parent.mkdir(parents=True)
+    (out / name).write_text("mine")
+    assert main([*argv, "--out", str(out), "--quiet"]) == 2
+    _one_error_line(capsys, f"{name} exists and trackmpc did not write it")
+    assert (out / name).read_text() == "mine"
+    written = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
+    assert written == sorted([".trackmpc-manifest.json", name])  # nothing else was written

@@ -21,7 +21,9 @@ def cmd_budget(args: argparse.Namespace) -> int:
     if args.out is not None:
         from trackmpc.experiments import prepare_output
 
-        out = prepare_output(args.out, args.overwrite)
+        out = prepare_output(
+            args.out, args.overwrite, files=("budget.md", "budget.json", "budget.png")
+        )
     with progress(not args.json and not args.quiet, "budget") as update:
         result = run_budget(
             args.scenario,

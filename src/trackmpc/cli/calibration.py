@@ -64,7 +64,7 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
     if args.out is not None:
         from trackmpc.experiments import prepare_output
 
-        out = prepare_output(args.out, args.overwrite)
+        out = prepare_output(args.out, args.overwrite, files=("azimuth.json",))
     with progress(not args.json and not args.quiet, "azimuth scan") as update:
         scans = [
             scan_azimuth(
@@ -131,7 +131,7 @@ def cmd_calibration(args: argparse.Namespace) -> int:
     if args.out is not None:
         from trackmpc.experiments import prepare_output
 
-        out = prepare_output(args.out, args.overwrite)
+        out = prepare_output(args.out, args.overwrite, files=("calibration.md", "calibration.json"))
     with progress(not args.json and not args.quiet, "calibration") as update:
         result = check_calibration(
             args.scenarios,

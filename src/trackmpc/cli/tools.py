@@ -62,6 +62,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_faults(args: argparse.Namespace) -> int:
     from trackmpc.experiments import prepare_output
     from trackmpc.reliability import (
+        FAULT_CAMPAIGN_FILES,
         FAULT_CASES,
         FAULT_TABLE_HEADER,
         fault_table_markdown,
@@ -84,7 +85,8 @@ def cmd_faults(args: argparse.Namespace) -> int:
         )
     if args.campaign is not None and args.backend == "dask":
         require_extra("dask", ("distributed",), "trackmpc faults --backend dask")
-    out = prepare_output(args.out, args.overwrite)
+    names = ("fault_study.md", "fault_study.png") if args.campaign is None else FAULT_CAMPAIGN_FILES
+    out = prepare_output(args.out, args.overwrite, files=names)  # clashes refused before work
     if args.campaign is not None:
         return _fault_campaign(args, out)
     with progress(not args.quiet, "faults") as update:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,16 +55,24 @@ QUICK_DURATION_S = 25.0
 
 
 def prepare_output(
-    out_dir: str | Path, overwrite: bool = False, resume: bool = False
+    out_dir: str | Path,
+    overwrite: bool = False,
+    resume: bool = False,
+    *,
+    files: Sequence[str] = (),
 ) -> OutputFolder:
     """The output folder ``out_dir`` (created if absent), with its manifest of trackmpc's files.
 
     A folder that holds results trackmpc wrote is refused unless ``overwrite`` (then exactly
     those files are removed) or ``resume`` (then they are kept); a folder holding only other
     files is used as it is, and those files are never removed or replaced
-    (:class:`trackmpc.fileio.OutputFolder`).
+    (:class:`trackmpc.fileio.OutputFolder`).  ``files`` are the names the command will write:
+    they are claimed now, so that a clash with a user's file is refused before any work.
     """
-    return OutputFolder(out_dir, overwrite=overwrite, resume=resume)
+    out = OutputFolder(out_dir, overwrite=overwrite, resume=resume)
+    for rel in files:
+        out.claim(rel)
+    return out
 
 
 @dataclass
@@ -157,7 +165,11 @@ def reproduce(
     stopped); the summary is written again from every experiment's table.
     """
     start = time.perf_counter()
-    out = prepare_output(out_dir, overwrite, resume)
+    planned = [
+        f for name in REPRODUCE_SCENARIOS for f in _experiment_files(name, variants, figures)
+    ]
+    # every file is claimed now: a clash with a user's file is refused before the first run
+    out = prepare_output(out_dir, overwrite, resume, files=[*planned, "summary.md"])
     result = ReproduceResult(out_dir=out.root)
     duration = QUICK_DURATION_S if quick else None
     mode = f"quick mode: {QUICK_DURATION_S:g} s runs" if quick else "full runs"

@@ -26,6 +26,7 @@ importing this package does not import matplotlib.
 """
 
 from trackmpc.reliability.campaign import (
+    FAULT_CAMPAIGN_FILES,
     FaultTask,
     fault_tasks,
     run_fault_campaign,
@@ -55,6 +56,7 @@ from trackmpc.reliability.study import (
 )
 
 __all__ = [
+    "FAULT_CAMPAIGN_FILES",
     "FAULT_CASES",
     "FAULT_TABLE_HEADER",
     "MEASUREMENT_FIELDS",

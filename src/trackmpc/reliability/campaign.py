@@ -58,6 +58,7 @@ from trackmpc.reliability.study import (
 from trackmpc.scenario import load_scenario
 
 __all__ = [
+    "FAULT_CAMPAIGN_FILES",
     "FaultTask",
     "fault_table_markdown_campaign",
     "fault_tasks",
@@ -380,6 +381,15 @@ def fault_table_markdown_campaign(summary: pd.DataFrame, runs: pd.DataFrame) -> 
             f"{r.tracking_lost_runs} | {'yes' if r.passed else 'NO'} |"
         )
     return "\n".join(lines) + "\n"
+
+
+#: The files :func:`write_fault_campaign` writes.
+FAULT_CAMPAIGN_FILES = (
+    "fault_campaign.md",
+    "fault_campaign.csv",
+    "fault_campaign_runs.csv",
+    "fault_campaign.png",
+)
 
 
 def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder) -> dict[str, Path]:
