@@ -164,9 +164,10 @@ def test_compare_names_its_baseline_and_takes_another(capsys, monkeypatch):
     assert main([*argv, "--baseline", "improved"]) == 0
     text = capsys.readouterr().out
     assert "changes against improved" in text and "vs improved" in text
-    rows = [line for line in text.splitlines() if "│ tracking_cm" in line]
-    changes = {line.split("│")[2].strip(): line.split("│")[6].strip() for line in rows}
-    assert changes["improved"] == "" and changes["conventional"].startswith(("+", "-"))
+    # piped (capsys): plain aligned text, a line per row, "–" for the baseline's own change
+    rows = [line.split() for line in text.splitlines() if line.startswith("tracking_cm ")]
+    changes = {cells[1]: cells[5] for cells in rows}
+    assert changes["improved"] == "–" and changes["conventional"].startswith(("+", "-"))
     assert main([*argv[:3], "improved,improved-plus", *QUICK]) == 0  # no conventional: the first
     assert "changes against improved" in capsys.readouterr().out
     assert main([*argv, "--baseline", "stanley"]) == 2
@@ -191,7 +192,10 @@ def test_tables_never_cut_names_at_80_columns(monkeypatch, capsys, piped_width):
     text = capsys.readouterr().out
     assert "…" not in text
     assert "improved-plus " in text and "improved-paper-lm " in text
-    assert max(len(line) for line in text.splitlines()) <= 80
+    # piped: one line per row whatever the width, the name and all its numbers on it
+    rows = [line.split() for line in text.splitlines() if line.startswith("heading_rad ")]
+    assert {r[1] for r in rows} == {"improved-plus", "improved-paper-lm", "conventional"}
+    assert {len(r) for r in rows} == {len(rows[0])}
     assert main(["scenarios"]) == 0
     text = capsys.readouterr().out
     assert "figure-eight-nominal" in text and "…" not in text
@@ -444,3 +448,53 @@ def test_a_clash_with_a_users_file_is_refused_before_any_work(argv, name, tmp_pa
     assert (out / name).read_text() == "mine"
     written = sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file())
     assert written == sorted([".trackmpc-manifest.json", name])  # nothing else was written
+
+
+def _strict_json(text):
+    """json.loads that refuses NaN and Infinity (RFC 8259 has neither)."""
+
+    def refuse(constant):
+        raise AssertionError(f"non-standard JSON constant {constant}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "field-50kg", "--duration", "3"],
+        ["compare", "paper-sim", "--variants", "conventional,pure-pursuit", "--duration", "3"],
+        ["controllers"],
+        ["bench", "--steps", "10", "--no-ipopt"],
+        ["budget", "field-50kg", "--seeds", "1", "--duration", "2"],
+        ["calibration", "field-50kg", "--seeds", "1", "--set", "duration_s=2"],
+    ],
+    ids=lambda a: a[0],
+)
+def test_every_json_output_is_standard_json(argv, capsys):
+    assert main(
+        [*argv, "--json", "--quiet"] if argv[0] != "controllers" else [*argv, "--json"]
+    ) in (
+        0,
+        1,
+    )
+    assert isinstance(_strict_json(capsys.readouterr().out), dict)
+
+
+def test_without_a_terminal_progress_is_a_line_at_intervals(capsys):
+    from trackmpc.cli.common import progress
+
+    now = [0.0]
+    with progress(True, "compare", interval_s=10.0, clock=lambda: now[0]) as update:
+        for t, fraction in ((0.0, 0.0), (4.0, 0.2), (11.0, 0.5), (12.0, 0.6), (13.0, 1.0)):
+            now[0] = t
+            update("runs", fraction)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "trackmpc: compare runs: 0 %",
+        "trackmpc: compare runs: 50 %",
+        "trackmpc: compare runs: 100 %",
+    ]
+    with progress(False, "compare", interval_s=0.0) as update:  # --quiet: nothing
+        update("runs", 1.0)
+    assert capsys.readouterr().err == ""

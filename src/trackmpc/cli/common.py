@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, NoReturn
@@ -24,6 +26,7 @@ __all__ = [
     "get_console",
     "overrides",
     "parse_setting",
+    "plain_table",
     "positive_float",
     "positive_int",
     "print_table",
@@ -110,15 +113,36 @@ def get_console(stderr: bool = True) -> Any:
 
 
 @contextmanager
-def progress(enabled: bool, label: str) -> Iterator[Callable[[str, float], None]]:
+def progress(
+    enabled: bool,
+    label: str,
+    *,
+    interval_s: float = 30.0,
+    clock: Callable[[], float] = time.monotonic,
+) -> Iterator[Callable[[str, float], None]]:
     """A rich progress bar on stderr; yields ``update(task_label, fraction)``.
 
-    Drawn only when stderr is a terminal (a bar in a piped log is noise, and a transient bar
-    leaves an empty line behind there).
+    The bar is drawn only when stderr is a terminal (a bar in a piped log is noise, and a
+    transient bar leaves an empty line behind there); otherwise a plain line
+    ``trackmpc: LABEL TASK: NN %`` is printed at most every ``interval_s`` seconds of
+    ``clock`` (and when a task completes), so that a long command in CI's log or a pipe still
+    shows it is alive.
     """
     console = get_console()
-    if not enabled or not console.is_terminal:
+    if not enabled:
         yield lambda name, fraction: None
+        return
+    if not console.is_terminal:
+        last = {"printed_s": -math.inf}
+
+        def line(name: str, fraction: float) -> None:
+            now = clock()
+            if now - last["printed_s"] >= interval_s or fraction >= 1.0:
+                last["printed_s"] = now
+                pct = 100.0 * min(max(fraction, 0.0), 1.0)
+                print(f"trackmpc: {label} {name}: {pct:.0f} %", file=sys.stderr, flush=True)
+
+        yield line
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -153,12 +177,17 @@ def print_table(
 
     Numbers are right-aligned and never wrapped; the columns in ``text_columns`` (free text)
     wrap at spaces.  When even that does not fit the console's width, every row is printed as
-    one block of ``header: value`` lines instead.
+    one block of ``header: value`` lines instead.  When the console is not a terminal (a pipe,
+    a file, CI's log) the table is plain aligned text of any width, one line per row, so that
+    ``grep`` and ``column`` work on it.
     """
     from rich.measure import Measurement
     from rich.table import Table
 
     cells = [[str(c) for c in row] for row in rows]
+    if not console.is_terminal:
+        console.print(plain_table(title, header, cells, keys=keys), soft_wrap=True, markup=False)
+        return
     table = Table(title=title)
     for j, name in enumerate(header):
         widest = max((len(row[j]) for row in cells), default=0)
@@ -179,6 +208,28 @@ def print_table(
         console.print(" / ".join(row[:keys]), soft_wrap=True)
         for name, value in zip(header[keys:], row[keys:]):
             console.print(f"    {name}: {value}", soft_wrap=True)
+
+
+def plain_table(
+    title: str, header: Sequence[str], rows: Sequence[Sequence[str]], *, keys: int = 1
+) -> str:
+    """``rows`` as aligned plain text: the title, the header, a rule, a line per row; the first
+    ``keys`` columns left-aligned, the others right-aligned, two spaces between columns, an
+    empty cell shown as "–" (so that every line splits into the same columns)."""
+    rows = [[c if c.strip() else "–" for c in row] for row in rows]
+    widths = [
+        max([len(str(name)), *(len(row[j]) for row in rows)]) for j, name in enumerate(header)
+    ]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(
+            c.ljust(w) if j < keys else c.rjust(w) for j, (c, w) in enumerate(zip(cells, widths))
+        ).rstrip()
+
+    lines = [title] if title else []
+    lines += [line([str(h) for h in header]), "  ".join("-" * w for w in widths)]
+    lines += [line(row) for row in rows]
+    return "\n".join(lines)
 
 
 def fmt(x: float, digits: int = 2) -> str:

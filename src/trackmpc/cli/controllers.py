@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from trackmpc.cli.common import get_console
 
@@ -30,7 +29,9 @@ def controller_rows() -> list[dict[str, str]]:
 def cmd_controllers(args: argparse.Namespace) -> int:
     rows = controller_rows()
     if args.json:
-        print(json.dumps({"controllers": rows}, indent=2))
+        from trackmpc.fileio import to_json_text
+
+        print(to_json_text({"controllers": rows}))
         return 0
     from rich.table import Table
 

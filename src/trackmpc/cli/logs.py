@@ -8,13 +8,12 @@ Both commands read a log written by ``simulate`` (Parquet/CSV with ``--out``, MC
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, check_variants, fmt, get_console, require_extra
-from trackmpc.fileio import claim_file
+from trackmpc.fileio import claim_file, to_json_text
 
 __all__ = ["MCAP_MODULES", "check_mcap_target", "register", "write_run_mcap"]
 
@@ -62,7 +61,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     report = replay(_load(args.log), controller=args.variant, tolerance_mps=args.tolerance)
     summary = report.summary()
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(to_json_text(summary))
         return 0
     console = get_console(stderr=False)
     console.print(
@@ -132,8 +131,6 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.plot:
         fit_figure(result, log).savefig(args.plot, dpi=120)
     if args.json:
-        from trackmpc.fileio import to_json_text
-
         print(to_json_text(yaml.safe_load(text)))
         return 0
     from rich.table import Table

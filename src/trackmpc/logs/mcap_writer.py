@@ -8,7 +8,6 @@ ROS 2 nodes stream their logs), :func:`step_diagnostics` is one step's
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from trackmpc.errors import InvalidParameterError
+from trackmpc.fileio import to_json_text
 from trackmpc.logs.frames import ns_from_seconds
 from trackmpc.logs.mcap_topics import (
     _CMD_FIELDS,
@@ -182,7 +182,7 @@ class McapLogWriter:
         self._writer.add_metadata(
             METADATA_NAME,
             {
-                "json": json.dumps(metadata, default=str),
+                "json": to_json_text(metadata, indent=None),
                 "start_time_ns": str(self.start_time_ns),
                 **{
                     k: str(metadata.get(k, ""))
