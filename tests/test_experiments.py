@@ -1,5 +1,6 @@
 import json
 import math
+import re
 
 import pytest
 
@@ -147,6 +148,17 @@ def test_reproduce_quick_writes_tables_logs_and_figures(tmp_path, capsys):
     summary = (out / "summary.md").read_text()
     assert "Table 6" in summary and "| Controller step time (ms) | kanayama |" in summary
     assert "| Lateral deviation (cm), measured (E_y) | kanayama |" in summary
+    # a controller without an OCP has no solve time (not 0 ms and -100 %)
+    (solve,) = [
+        r
+        for r in summary.splitlines()
+        if r.startswith("| Optimisation solve time") and "kanayama" in r
+    ][:1]
+    assert solve.split("|")[3:6] == [" – ", " – ", " – "] and "%" not in solve.split("|")[-2]
+    # every table says its seed and run length and links to logs and figures that exist
+    links = re.findall(r"\]\(((?:logs|figures)/[^)]+)\)", summary)
+    assert len(links) == 4 * 3 + 6 and all((out / link).is_file() for link in links)
+    assert summary.count("simulated; logs:") == 4 and "This is a simulation" in summary
     # refuses to overwrite
     assert main(["reproduce", "--quick", "--out", str(out), "--quiet", *few]) == 2
     assert "--overwrite" in capsys.readouterr().err

@@ -462,3 +462,15 @@ def test_payload_bars_match_the_table():
     # relative change labels: (1.5 - 2) / 2 = -25 %
     texts = [t.get_text() for t in ax.texts]
     assert texts.count("\u221225%") == 2 and len(texts) == 2
+
+
+def test_built_in_controllers_differ_in_colour_and_the_ones_drawn_together_in_line_style():
+    colours = list(plots.VARIANT_COLORS.values())
+    assert len(set(colours)) == len(colours)
+    assert not set(colours) & set(plots.common._EXTRA_COLORS)
+    assert plots.variant_color("adaptive") != plots.variant_color("improved")
+    # the paper's figures draw these three together: three line styles
+    assert len({str(plots.variant_linestyle(v)) for v in ("conventional", "improved")}) == 2
+    baselines = ("pure-pursuit", "stanley", "kanayama", "mppi")
+    assert len({str(plots.variant_linestyle(v)) for v in baselines}) == 4
+    assert plots.variant_linestyle("my-variant", 1) != plots.variant_linestyle("my-variant", 0)

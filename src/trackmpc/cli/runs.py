@@ -37,7 +37,7 @@ _INDICATORS = ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "s
 
 def _print_comparison(console: Any, comp: Any) -> None:
     from trackmpc.experiments import MEASURED_TABLES, table_rows
-    from trackmpc.experiments.tables import FIELD_INDICATORS
+    from trackmpc.experiments.tables import FIELD_INDICATORS, solves_an_ocp
 
     paper = {(r["indicator"], r["variant"]): r["paper_mean"] for r in table_rows(comp)}
     names = list(_INDICATORS)
@@ -55,14 +55,9 @@ def _print_comparison(console: Any, comp: Any) -> None:
             change = (
                 "" if variant == comp.baseline else f"{comp.relative_change(variant, name):+.1f}"
             )
-            row = [
-                name,
-                variant,
-                fmt(ind["mean"], digits),
-                fmt(ind["std"], digits),
-                fmt(ind["max"], digits),
-                change,
-            ]
+            row = [name, variant, *(fmt(ind[k], digits) for k in ("mean", "std", "max")), change]
+            if name == "solve_ms" and not solves_an_ocp(comp, variant):
+                row[2:6] = ["–", "–", "–", ""]  # no OCP: no solve time, not 0 ms
             if with_paper:
                 row.append(fmt(paper.get((name, variant), math.nan), digits))
             rows.append(row)

@@ -183,6 +183,13 @@ def reproduce(
         "frame (Sec. 2.3), lateral |E_y|, longitudinal |E_x|, heading |E_theta|; the measured "
         "deviation across the path and the *true* deviations the simulator knows follow them.",
         "",
+        "This is a simulation, not the paper's orchard: the vehicle, its slip, the terrain and "
+        "the receiver's errors are models (the README's section on how this simulation "
+        "differs from the paper's says which, and where their levels come from), and one "
+        "seeded run per controller and experiment is not the paper's field statistics. "
+        "Controllers that solve no optimal control problem (the baselines) show '–' as their "
+        "solve time.",
+        "",
     ]
     for name in REPRODUCE_SCENARIOS:
         comp = _resumed_comparison(out, name, variants, duration, figures) if resume else None
@@ -197,7 +204,7 @@ def reproduce(
             comp = compare(name, variants, duration_s=duration, progress=cb)
             result.files += _write_experiment(out, comp, name, figures)
         result.comparisons[name] = comp
-        summary += [table_markdown(comp), ""]
+        summary += [table_markdown(comp), "", _experiment_note(comp, name, figures), ""]
     result.wall_s = time.perf_counter() - start
     summary.append(
         f"Wall time: {result.wall_s:.0f} s"
@@ -209,6 +216,20 @@ def reproduce(
     )
     result.files.append(out.write_text("summary.md", "\n".join(summary) + "\n"))
     return result
+
+
+def _experiment_note(comp: Comparison, name: str, figures: bool) -> str:
+    """The run behind a table: seed, simulated time, and links to its logs and figures."""
+    logs = ", ".join(f"[{variant}](logs/{name}_{variant}.parquet)" for variant in comp.results)
+    note = (
+        f"One run per controller, seed {comp.scenario.seed}, {comp.setup.duration_s:g} s "
+        f"simulated; logs: {logs}"
+    )
+    if figures:
+        note += "; figures: " + ", ".join(
+            f"[{fig.split('_')[0]}](figures/{fig})" for fig in _figure_names(name)
+        )
+    return note + "."
 
 
 def _figures(comp: Comparison, out: OutputFolder, name: str) -> list[Path]:

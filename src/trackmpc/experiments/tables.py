@@ -22,9 +22,12 @@ import io
 import math
 from typing import Any
 
+import numpy as np
+
 from trackmpc.experiments.comparison import Comparison
 
 __all__ = [
+    "solves_an_ocp",
     "FIELD_EXTRAS",
     "FIELD_INDICATORS",
     "MEASURED_TABLES",
@@ -137,8 +140,16 @@ def _fmt(value: float, name: str) -> str:
     return f"{value:.3f}" if name.endswith("heading_rad") else f"{value:.2f}"
 
 
+def solves_an_ocp(comp: Comparison, variant: str) -> bool:
+    """The controller solved an optimal control problem in some step (the baselines never do:
+    their solve time is no time, not 0 ms)."""
+    log = comp.results[variant].log
+    return bool(np.any(np.asarray(log["iterations"]) > 0))
+
+
 def table_rows(comp: Comparison) -> list[dict[str, Any]]:
-    """Rows (indicator, variant, ours mean/std/max, paper mean/std/max, change vs baseline)."""
+    """Rows (indicator, variant, ours mean/std/max, paper mean/std/max, change vs baseline);
+    a controller that solves no OCP has NaN solve times (shown as "–")."""
     paper = PAPER_TABLES.get(comp.scenario.name, {}).get("indicators", {})
     names = list(paper) or [
         "tracking_cm",
@@ -158,8 +169,14 @@ def table_rows(comp: Comparison) -> list[dict[str, Any]]:
     for name in names:
         for variant in comp.results:
             ours = comp.indicator(variant, name)
+            if name == "solve_ms" and not solves_an_ocp(comp, variant):
+                ours = {"mean": math.nan, "std": math.nan, "max": math.nan}  # shown as "–"
             ref = paper.get(name, {}).get(variant, (math.nan,) * 3)
-            change = comp.relative_change(variant, name) if variant != comp.baseline else math.nan
+            change = (
+                comp.relative_change(variant, name)
+                if variant != comp.baseline and math.isfinite(ours["mean"])
+                else math.nan
+            )
             paper_change = math.nan
             if (
                 variant != comp.baseline
@@ -203,9 +220,10 @@ def table_markdown(comp: Comparison) -> str:
             else f"{r['change_pct']:+.1f} % / "
             + (f"{r['paper_change_pct']:+.1f} %" if math.isfinite(r["paper_change_pct"]) else "n/a")
         )
+        no_ocp = name == "solve_ms" and not math.isfinite(r["mean"])
+        ours = ["–"] * 3 if no_ocp else [_fmt(r[k], name) for k in ("mean", "std", "max")]
         lines.append(
-            f"| {_UNITS.get(name, name)} | {r['variant']} | {_fmt(r['mean'], name)} | "
-            f"{_fmt(r['std'], name)} | {_fmt(r['max'], name)} | "
+            f"| {_UNITS.get(name, name)} | {r['variant']} | {ours[0]} | {ours[1]} | {ours[2]} | "
             f"{_fmt(r['paper_mean'], name)} | {_fmt(r['paper_std'], name)} | "
             f"{_fmt(r['paper_max'], name)} | {change} |"
         )

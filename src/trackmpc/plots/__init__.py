@@ -53,9 +53,11 @@ from trackmpc.plots.common import (
     DEFAULT_DPI,
     REFERENCE_STYLE,
     VARIANT_COLORS,
+    VARIANT_LINESTYLES,
     save_figure,
     variant_color,
     variant_label,
+    variant_linestyle,
 )
 from trackmpc.plots.paper import plot_commands, plot_field, plot_reference, plot_tracking
 from trackmpc.plots.paper_commands import commands_figure
@@ -70,6 +72,7 @@ __all__ = [
     "DEFAULT_DPI",
     "REFERENCE_STYLE",
     "VARIANT_COLORS",
+    "VARIANT_LINESTYLES",
     "campaign_distribution_png",
     "commands_figure",
     "field_figure",
@@ -86,5 +89,6 @@ __all__ = [
     "save_figure",
     "tracking_figure",
     "variant_color",
+    "variant_linestyle",
     "variant_label",
 ]

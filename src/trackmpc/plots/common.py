@@ -37,8 +37,10 @@ __all__ = [
     "DEFAULT_DPI",
     "REFERENCE_STYLE",
     "VARIANT_COLORS",
+    "VARIANT_LINESTYLES",
     "save_figure",
     "variant_color",
+    "variant_linestyle",
     "variant_label",
 ]
 
@@ -49,26 +51,48 @@ ALLOWED_FORMATS: tuple[str, ...] = ("png", "svg")
 #: Resolution of PNG files (dots per inch).
 DEFAULT_DPI = 150
 
-#: Fixed colours of the built-in controller presets (Okabe-Ito palette, colour-blind safe).
+#: Fixed colours of the built-in controllers (Okabe-Ito, then Paul Tol's muted colours: both
+#: colour-blind safe); no two are shades of one hue (the recommended preset is black).
 VARIANT_COLORS: dict[str, str] = {
     "conventional": "#D55E00",  # vermilion
     "improved": "#0072B2",  # blue
+    "adaptive": "#000000",  # black
     "improved-paper-lm": "#009E73",  # bluish green
     "improved-plus": "#CC79A7",  # reddish purple
     "feedforward-only": "#E69F00",  # orange
+    "pure-pursuit": "#882255",  # wine
+    "stanley": "#999933",  # olive
+    "kanayama": "#DDCC77",  # sand
+    "mppi": "#661100",  # brown
 }
-#: Colours handed out, in order, to variants not in :data:`VARIANT_COLORS`.
+#: Line styles of the built-in controllers: a second cue besides the colour (grey-scale print,
+#: colour vision), distinct for the controllers drawn together.
+VARIANT_LINESTYLES: dict[str, Any] = {
+    "conventional": "-",
+    "improved": "--",
+    "adaptive": "-",
+    "improved-paper-lm": ":",
+    "improved-plus": "-.",
+    "feedforward-only": (0, (3, 1, 1, 1, 1, 1)),
+    "pure-pursuit": (0, (5, 1)),
+    "stanley": (0, (1, 1)),
+    "kanayama": (0, (3, 1, 1, 1)),
+    "mppi": (0, (5, 2, 1, 2)),
+}
+#: Line styles handed out, in order, to variants not in :data:`VARIANT_LINESTYLES`.
+_EXTRA_LINESTYLES: tuple[Any, ...] = ("-", "--", "-.", ":", (0, (5, 1)), (0, (1, 1)))
+#: Colours handed out, in order, to variants not in :data:`VARIANT_COLORS` (none of those).
 _EXTRA_COLORS = (
     "#56B4E9",
-    "#882255",
     "#117733",
-    "#999933",
     "#44AA99",
     "#AA4499",
     "#332288",
-    "#661100",
     "#6699CC",
     "#888888",
+    "#F0E442",
+    "#BBBBBB",
+    "#EE7733",
 )
 _LABELS = {"conventional": "Conventional NMPC", "improved": "Improved NMPC"}
 
@@ -110,6 +134,18 @@ def variant_color(name: str, taken: Iterable[str] = ()) -> str:
 def variant_label(name: str) -> str:
     """Legend label of a variant ("Conventional NMPC", "Improved NMPC", else the name)."""
     return _LABELS.get(name, name)
+
+
+def variant_linestyle(name: str, index: int = 0) -> Any:
+    """Line style of a variant: fixed for the built-in controllers, else the ``index``-th of a
+    spare cycle."""
+    if name in VARIANT_LINESTYLES:
+        return VARIANT_LINESTYLES[name]
+    return _EXTRA_LINESTYLES[index % len(_EXTRA_LINESTYLES)]
+
+
+def _linestyles(names: Sequence[str]) -> dict[str, Any]:
+    return {n: variant_linestyle(n, i) for i, n in enumerate(names)}
 
 
 def _colours(names: Sequence[str]) -> dict[str, str]:
@@ -254,10 +290,17 @@ def _draw_xy(
     ax.plot(pts[:, 0], pts[:, 1], **REFERENCE_STYLE, zorder=3)
     _start_marker(ax, reference)
     everything = [pts]
+    styles = _linestyles(list(logs))
     for name, log in logs.items():
         x, y = log["true_x_m"], log["true_y_m"]
         ax.plot(
-            x, y, color=colours[name], linewidth=_LINE_WIDTH, label=_run_label(name, log), zorder=2
+            x,
+            y,
+            color=colours[name],
+            linestyle=styles[name],
+            linewidth=_LINE_WIDTH,
+            label=_run_label(name, log),
+            zorder=2,
         )
         if log.end_reason not in ("completed", "unknown"):
             ax.plot(x[-1], y[-1], marker="x", color=colours[name], markersize=8)
@@ -282,11 +325,13 @@ def _time_series(
     zero_line: bool = True,
 ) -> None:
     width = _line_width(logs)
+    styles = _linestyles(list(logs))
     for name, log in logs.items():
         ax.plot(
             log["t_s"],
             values[name],
             color=colours[name],
+            linestyle=styles[name],
             linewidth=width,
             label=_run_label(name, log),
         )
@@ -381,7 +426,10 @@ def _run_handles(
         style = {k: v for k, v in REFERENCE_STYLE.items() if k != "label"}
         handles.append(Line2D([], [], **style))
         labels.append(REFERENCE_STYLE["label"])
+    styles = _linestyles(list(logs))
     for name, log in logs.items():
-        handles.append(Line2D([], [], color=colours[name], linewidth=_LINE_WIDTH))
+        handles.append(
+            Line2D([], [], color=colours[name], linestyle=styles[name], linewidth=_LINE_WIDTH)
+        )
         labels.append(_run_label(name, log))
     return handles, labels

@@ -32,6 +32,7 @@ from trackmpc.plots.common import (
     _draw_xy,
     _figure_legend,
     _line_width,
+    _linestyles,
     _new_figure,
     _panel,
     _payload_text,
@@ -161,11 +162,13 @@ def _zoom_panel(
     # other (absolute coordinates in m need five or six digits at this magnification).
     ax.plot(100 * (pts[:, 0] - cx), 100 * (pts[:, 1] - cy), **REFERENCE_STYLE, zorder=3)
     width = _line_width(logs) + 0.4
+    styles = _linestyles(list(logs))
     for name, log in logs.items():
         ax.plot(
             100 * (log["true_x_m"] - cx),
             100 * (log["true_y_m"] - cy),
             color=colours[name],
+            linestyle=styles[name],
             linewidth=width,
         )
     ax.set_xlim(-100 * half, 100 * half)
