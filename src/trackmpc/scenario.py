@@ -71,6 +71,7 @@ from typing import Any
 from pydantic import Field, ValidationError
 
 from trackmpc.errors import ScenarioError
+from trackmpc.reference.feasibility import reference_findings, speed_limit_finding
 from trackmpc.scenario_blocks import (
     ActuatorsSpec,
     CanopySpec,
@@ -334,6 +335,17 @@ def build(scenario: Scenario) -> SimulationSetup:
     plant = build_plant(scenario.plant, vehicle, terrain)
     actuators = build_actuators(scenario.actuators)
     limits = build_limits(scenario.controller, controller_vehicle, reference)
+    too_fast = speed_limit_finding(reference, limits.max_speed_mps)
+    if too_fast is not None:
+        raise ScenarioError(
+            f"field reference.speed_mps = {scenario.reference.speed_mps!r}: {too_fast}"
+        )
+    findings = reference_findings(
+        reference,
+        track_gauge_m=controller_vehicle.track_gauge_m,
+        max_speed_mps=limits.max_speed_mps,
+        waypoints=scenario.reference.waypoints,
+    )
     choice = controller_choice(scenario.controller)
     duration = (
         scenario.duration_s if scenario.duration_s is not None else reference.duration_s + 3.0
@@ -362,4 +374,5 @@ def build(scenario: Scenario) -> SimulationSetup:
         site_azimuth_deg=scenario.site_azimuth_deg,
         spec=json.loads(scenario.model_dump_json()),
         description=scenario.description,
+        warnings=tuple(findings),
     )

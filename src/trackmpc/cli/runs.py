@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 from trackmpc.cli.common import (
@@ -80,6 +81,13 @@ def _print_findings(console: Any, name: str, log: Any) -> None:
         console.print(f"  [bold red]ended early[/] ({name}): {log.end_reason}", soft_wrap=True)
 
 
+def _warn_before_the_run(setup: Any) -> None:
+    """What the scenario asks that the vehicle cannot do as asked, on stderr before the run
+    (the run's log and results carry it too)."""
+    for warning in setup.warnings:
+        print(f"trackmpc: warning: {setup.name}: {warning}", file=sys.stderr)
+
+
 def _need_out(args: argparse.Namespace) -> None:
     if getattr(args, "plot", None) and not args.out:
         raise CliError("--plot writes its figure next to the logs: give --out DIR")
@@ -114,6 +122,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check_variants((args.variant,))
     _need_out(args)
     sc, setup = prepare(args.scenario, overrides=overrides(args))
+    _warn_before_the_run(setup)
     if args.mcap:  # every refusal before the run
         from trackmpc.cli.logs import check_mcap_target
 
@@ -184,6 +193,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from trackmpc.experiments import compare, prepare_output
+    from trackmpc.run import prepare
     from trackmpc.scenario import load_scenario
 
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
@@ -199,6 +209,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         )
     _need_out(args)
     sc = load_scenario(args.scenario, overrides(args))
+    _warn_before_the_run(prepare(sc)[1])
     out = prepare_output(args.out, args.overwrite) if args.out else None
     with progress(not args.json and not args.quiet, "compare") as update:
         comp = compare(sc, variants, progress=update, baseline=args.baseline)

@@ -59,6 +59,10 @@ class SimulationSetup:
     spec : mapping
         The resolved scenario as JSON (run metadata).
     description : str
+    warnings : tuple of str
+        What the scenario asks that the vehicle cannot do as asked, found before the run
+        (:func:`trackmpc.reference.feasibility.reference_findings`); every run's log carries
+        them in its metadata's ``warnings``.
     """
 
     name: str
@@ -78,6 +82,7 @@ class SimulationSetup:
     site_azimuth_deg: float = 0.0
     spec: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
+    warnings: tuple[str, ...] = ()
 
     @property
     def period_s(self) -> float:

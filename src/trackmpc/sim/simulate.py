@@ -207,7 +207,7 @@ def closed_loop(
         if progress is not None and k % 10 == 9:
             progress((k + 1) / n_steps)
     meta["end_reason"] = end_reason
-    meta["warnings"] = monitor.warnings()
+    meta["warnings"] = [*setup.warnings, *monitor.warnings()]
     for warning in meta["warnings"]:
         _LOG.warning("run %s: %s", setup.name, warning)
     meta["steps"] = len(rows)
