@@ -474,3 +474,11 @@ def test_built_in_controllers_differ_in_colour_and_the_ones_drawn_together_in_li
     baselines = ("pure-pursuit", "stanley", "kanayama", "mppi")
     assert len({str(plots.variant_linestyle(v)) for v in baselines}) == 4
     assert plots.variant_linestyle("my-variant", 1) != plots.variant_linestyle("my-variant", 0)
+
+
+def test_the_deviation_definitions_figure_is_written(tmp_path):
+    fig = plots.deviation_definitions_figure()
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert any(t.startswith("tracking") for t in texts) and any("lateral |e_y|" in t for t in texts)
+    out = plots.plot_deviation_definitions(tmp_path / "dev.png")
+    assert out.stat().st_size > 10_000

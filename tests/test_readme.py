@@ -1,4 +1,5 @@
-"""Every code block of README.md runs as written, so the documentation cannot rot.
+"""Every code block of README.md and of its how-to pages (:data:`PAGES`) runs as written, so the
+documentation cannot rot.
 
 Fenced ``python`` blocks run as programs, ``yaml`` blocks are loaded (and run briefly) as
 scenarios, and every command of the ``bash`` blocks runs -- long ones with a smaller size
@@ -23,8 +24,13 @@ import yaml
 from trackmpc.run import prepare, run
 from trackmpc.scenario import load_scenario
 
+#: The commands build on each other (a campaign, then its report): one worker runs them in order.
+pytestmark = pytest.mark.xdist_group("readme")
+
 ROOT = Path(__file__).resolve().parents[1]
-README = (ROOT / "README.md").read_text()
+#: The README and the how-to pages it sends a newcomer to: their blocks run in this order.
+PAGES = ("README.md", "docs/using.md", "docs/scenarios.md", "docs/cli.md", "docs/results.md")
+README = "\n".join((ROOT / page).read_text() for page in PAGES)
 _BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
 
 #: Command prefix -> arguments appended to run it smaller; None: not run here (and why).
@@ -173,3 +179,16 @@ def test_readme_numbers_of_the_paper_sim_terrain_match_the_reference():
     assert float(match.group(2)) == pytest.approx(
         np.degrees(np.abs(reference.roll_rad).max()), abs=0.05
     )
+
+
+def test_the_readme_is_short_and_its_links_resolve():
+    """A newcomer's page: at most ~250 lines with a table of contents, and every relative link
+    of the README and its pages points at a file of the repository."""
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) <= 250 and "**Contents:**" in text
+    for page in PAGES:
+        body = (ROOT / page).read_text()
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", body):
+            if target.startswith(("http://", "https://")):
+                continue
+            assert (ROOT / page).parent.joinpath(target).exists(), f"{page}: {target}"

@@ -32,6 +32,8 @@ writer / builder              figure
 ``payload_summary_figure``
 ``campaign_distribution_png`` a campaign report's box + strip plots (PNG bytes)
 ``plot_fault_study``          the fault study: deviation with and without each fault
+``plot_deviation_definitions`` what tracking, lateral and longitudinal deviation measure, on
+``deviation_definitions_figure`` one drawn pose (the README's figure)
 ============================  ======================================================================
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
@@ -59,6 +61,7 @@ from trackmpc.plots.common import (
     variant_label,
     variant_linestyle,
 )
+from trackmpc.plots.explain import deviation_definitions_figure, plot_deviation_definitions
 from trackmpc.plots.paper import plot_commands, plot_field, plot_reference, plot_tracking
 from trackmpc.plots.paper_commands import commands_figure
 from trackmpc.plots.paper_reference import reference_figure
@@ -68,6 +71,8 @@ from trackmpc.plots.reliability import plot_fault_study
 from trackmpc.plots.runs import plot_run, run_figure
 
 __all__ = [
+    "deviation_definitions_figure",
+    "plot_deviation_definitions",
     "ALLOWED_FORMATS",
     "DEFAULT_DPI",
     "REFERENCE_STYLE",
