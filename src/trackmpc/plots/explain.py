@@ -43,15 +43,21 @@ def deviation_definitions_figure() -> Figure:
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(pts[:, 0], pts[:, 1], **REFERENCE_STYLE)
     ax.plot(*p_ref, "o", color="black")
-    ax.annotate("p_ref(t): the reference\nat the same time", p_ref, p_ref + (0.25, -0.75))
+
+    def xy(v: np.ndarray) -> tuple[float, float]:
+        return float(v[0]), float(v[1])
+
+    ax.annotate("p_ref(t): the reference\nat the same time", xy(p_ref), xy(p_ref + (0.25, -0.75)))
     ax.plot(*p, "s", color="#D55E00")
-    ax.annotate("vehicle p(t)", p, p + (-1.45, 0.25), color="#D55E00")
-    ax.arrow(*p, 0.7 * math.cos(heading), 0.7 * math.sin(heading), color="#D55E00", width=0.02)
+    ax.annotate("vehicle p(t)", xy(p), xy(p + (-1.45, 0.25)), color="#D55E00")
+    ax.arrow(*xy(p), 0.7 * math.cos(heading), 0.7 * math.sin(heading), color="#D55E00", width=0.02)
 
     def span(a: np.ndarray, b: np.ndarray, colour: str, label: str, at: tuple[float, float],
              style: str = "-") -> None:  # fmt: skip
-        ax.annotate("", b, a, arrowprops={"arrowstyle": "<->", "color": colour, "ls": style})
-        ax.annotate(label, 0.5 * (a + b), 0.5 * (a + b) + at, color=colour, fontsize=9)
+        arrow = {"arrowstyle": "<->", "color": colour, "ls": style}
+        ax.annotate("", xy(b), xy(a), arrowprops=arrow)
+        mid = 0.5 * (a + b)
+        ax.annotate(label, xy(mid), xy(mid + at), color=colour, fontsize=9)
 
     span(
         p,
