@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -131,7 +132,7 @@ def test_closed_loop_over_dds_matches_the_in_process_run(tmp_path):
             timeout=TIMEOUT_S,
         )
     finally:
-        _, node_err = _stop(node)
+        node_out, node_err = _stop(node)
     assert sim.returncode == 0, sim.stderr[-3000:]
     assert node.returncode == 0, node_err[-3000:]
     summary = json.loads(sim.stdout)
@@ -164,6 +165,12 @@ def test_closed_loop_over_dds_matches_the_in_process_run(tmp_path):
     assert set(node_log["status"][gate:]) <= {"ok", "end_of_path"}
     assert not any("input_watchdog" in f for f in node_log["faults"])
     assert node_log.metadata["source"] == "trackmpc ros-node"
+    # stopped by SIGTERM, the node printed what its log holds: the measured deviations
+    match = re.search(
+        r"(\d+) control steps in .*node\.mcap; measured lateral mean ([\d.]+) cm", node_out
+    )
+    assert match and int(match.group(1)) == len(ros), node_out
+    assert float(match.group(2)) == pytest.approx(inproc.metrics.measured_lateral_cm.mean, abs=0.01)
     # the simulator's MCAP opens with the MCAP reader and carries the truth
     sim_log = read_mcap(tmp_path / "sim.mcap")
     np.testing.assert_array_equal(sim_log["true_x_m"], ros["true_x_m"])

@@ -96,7 +96,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print("trackmpc: interrupted; finished results were kept", file=sys.stderr)
+        # every file is written atomically: what was written is complete, nothing is half
+        print(
+            "trackmpc: interrupted; the files already written are complete (where a command "
+            "has --resume, it continues from them)",
+            file=sys.stderr,
+        )
         return 130
     except (CliError, ValueError, OSError) as exc:
         if args.verbose:

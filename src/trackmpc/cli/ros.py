@@ -120,9 +120,28 @@ def cmd_ros_node(args: argparse.Namespace) -> int:
         code = spin_node(node, autostart=False if args.no_autostart else None)
         if code:
             raise CliError(f"the node could not be configured: {node.configure_error}")
-        return code
     finally:
         rclpy.try_shutdown()
+    _node_summary(node.closed_log)
+    return code
+
+
+def _node_summary(closed: tuple[Path, Any] | None) -> None:
+    """After Ctrl-C / SIGTERM: what the node's MCAP log holds, and its measured deviations (the
+    only kind a vehicle has) over the steps it controlled."""
+    if closed is None:
+        return
+    from trackmpc.logs import read_mcap
+    from trackmpc.metrics import compute_metrics
+
+    path, reference = closed
+    m = compute_metrics(read_mcap(path), reference)
+    get_console(stderr=False).print(
+        f"{m.steps} control steps in {path}; measured lateral mean "
+        f"{fmt(m.measured_lateral_cm.mean)} cm, heading mean "
+        f"{fmt(m.measured_heading_rad.mean, 4)} rad",
+        soft_wrap=True,
+    )
 
 
 def cmd_ros_sim(args: argparse.Namespace) -> int:

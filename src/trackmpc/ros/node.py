@@ -44,6 +44,7 @@ and MCAP log); this module holds the lifecycle, the parameter callback and the c
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,9 @@ class TrackingNode(NodeInputs, NodeOutputs):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.configure_error: str | None = None
         self._active = False
+        #: The last MCAP log the node finished and the reference it tracked (path, Reference);
+        #: kept through shutdown, for `trackmpc ros-node`'s summary.
+        self.closed_log: tuple[Path, Any] | None = None
         self._reset_runtime()
 
     # -- parameters ------------------------------------------------------------------------

@@ -10,6 +10,7 @@ and that writes the MCAP log row by row and finishes it.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,9 @@ _NODE_STATUS = "trackmpc: node"
 
 class NodeOutputs(NodeState):
     """The node's publishers, diagnostics and MCAP log (module docstring)."""
+
+    #: The last MCAP log the node finished and the reference it tracked (set by the node).
+    closed_log: tuple[Path, Any] | None
 
     # -- set-up ------------------------------------------------------------------------------
     def _create_publishers(self) -> None:
@@ -155,4 +159,6 @@ class NodeOutputs(NodeState):
         meta = node_metadata(self.control, self.controller, reason, self._log.steps)
         path = self._log.close(meta)
         self._log = None
+        if self.controller is not None:  # what `trackmpc ros-node` summarises after a stop
+            self.closed_log = (path, self.controller.reference)
         self.get_logger().info(f"MCAP log written to {path}")
