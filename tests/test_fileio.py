@@ -141,3 +141,16 @@ def test_run_metadata_is_standard_json_and_the_spec_reloads(tmp_path, capsys):
     path = log.save(tmp_path / "odd.parquet")
     assert _strict_json(path.with_suffix(".json").read_text())["odd"] is None
     assert RunLog.load(path).metadata["odd"] is None
+
+
+def test_claim_all_checks_every_path_before_it_lists_any(tmp_path):
+    from trackmpc.fileio import OutputFolder
+
+    folder = OutputFolder(tmp_path / "out")
+    (folder.root / "c.txt").write_text("mine")
+    with pytest.raises(OutputExistsError, match="c.txt exists and trackmpc did not write it"):
+        folder.claim_all(["a.txt", "b/b.txt", "c.txt"])
+    assert folder.files == () and OutputFolder(folder.root, resume=True).files == ()
+    paths = folder.claim_all(["a.txt", "b/b.txt", "a.txt"])
+    assert paths == [folder.root / "a.txt", folder.root / "b" / "b.txt", folder.root / "a.txt"]
+    assert OutputFolder(folder.root, resume=True).files == ("a.txt", "b/b.txt")

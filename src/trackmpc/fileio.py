@@ -244,17 +244,24 @@ class OutputFolder:
         OutputExistsError
             When the file exists and trackmpc did not write it.
         """
-        key = self._key(rel)
-        path = self.root / key
-        if key not in self._files:
-            if path.exists():
+        return self.claim_all([rel])[0]
+
+    def claim_all(self, rels: Iterable[str | PurePath]) -> list[Path]:
+        """:meth:`claim` for many paths, checked all before any is listed and listed with one
+        write of the manifest (a campaign claims thousands of run files)."""
+        keys = [self._key(rel) for rel in rels]
+        for key in keys:
+            path = self.root / key
+            if key not in self._files and path.exists():
                 raise OutputExistsError(
                     f"{path} exists and trackmpc did not write it (it is not in "
                     f"{MANIFEST_NAME}); it is never replaced: move it or choose another --out"
                 )
-            self._files.append(key)
+        new = [key for key in dict.fromkeys(keys) if key not in self._files]
+        if new:
+            self._files.extend(new)
             self._save()
-        return path
+        return [self.root / key for key in keys]
 
     def claim_log(self, rel: str | PurePath) -> Path:
         """:meth:`claim` for a run log: its table and its ``.json`` metadata."""

@@ -115,8 +115,7 @@ def campaign_report(
         if not ok_df[ok_df["scenario"] == scenario].empty
         for ind in figs
     }
-    for rel in (_SUMMARY, _REPORT, *figures.values()):  # every clash before any computing
-        out.claim(rel)
+    out.claim_all([_SUMMARY, _REPORT, *figures.values()])  # every clash before any computing
     summary = summarise(df, baseline=baseline, indicators=indicators, n_boot=n_boot, seed=seed)
     out.write_text(_SUMMARY, summary.to_csv(index=False))
 

@@ -85,7 +85,9 @@ def run_campaign(
         check_scheduler(scheduler)  # before anything is written
     tasks = expand(spec)
     started = time.perf_counter()
-    out = open_campaign_folder(out_dir, spec, resume=resume, overwrite=overwrite)
+    out = open_campaign_folder(
+        out_dir, spec, resume=resume, overwrite=overwrite, run_ids=[t.run_id for t in tasks]
+    )
     sessions = _read_meta(out.root).get("sessions", []) if resume else ()
     _write_meta(out, spec, tasks, sessions)
     if resume:

@@ -247,9 +247,15 @@ def _consolidate(out: OutputFolder, tasks: Sequence[RunTask]) -> pd.DataFrame:
 
 
 def open_campaign_folder(
-    out_dir: str | Path, spec: CampaignSpec, *, resume: bool, overwrite: bool
+    out_dir: str | Path,
+    spec: CampaignSpec,
+    *,
+    resume: bool,
+    overwrite: bool,
+    run_ids: Sequence[str] = (),
 ) -> OutputFolder:
-    """The campaign's output folder, checked before any run (module docstring).
+    """The campaign's output folder, checked before any run (module docstring); the part files
+    of ``run_ids`` are claimed with it, in one write of the manifest.
 
     Raises
     ------
@@ -272,8 +278,8 @@ def open_campaign_folder(
                 f"{spec.name!r}: resume it with its own spec, or use "
                 "overwrite=True or another folder"
             )
-    out.claim(_META)  # a user's campaign.json is refused here, before any run
-    out.claim(_RESULTS)
+    # a user's campaign.json (or a file named like a run's) is refused here, before any run
+    out.claim_all([_META, _RESULTS, *(_part(run_id) for run_id in run_ids)])
     return out
 
 

@@ -120,8 +120,7 @@ def _run_study(args: argparse.Namespace) -> int:
     # a study folder resumes (running again adds trials); a clash with a user's file is
     # refused here, before the first trial
     out = OutputFolder(args.out, resume=True)
-    for rel in (*STUDY_FILES.values(), *(() if args.storage else ("study.db",))):
-        out.claim(rel)
+    out.claim_all([*STUDY_FILES.values(), *(() if args.storage else ("study.db",))])
     lines = get_console()
     _quiet_optuna(args.verbose)
     with progress(not args.quiet, "trial") as update:
@@ -158,8 +157,7 @@ def _run_validation(args: argparse.Namespace) -> int:
         else check_variants((args.validate,))[0]
     )
     out = OutputFolder(args.out, overwrite=args.overwrite)
-    for rel in VALIDATION_FILES.values():  # a clash with a user's file is refused before a run
-        out.claim(rel)
+    out.claim_all(VALIDATION_FILES.values())  # a clash with a user's file: refused before a run
     with progress(not args.quiet, "validate") as update:
         result = validate(
             choice,
@@ -220,8 +218,7 @@ def _run_comparison(args: argparse.Namespace) -> int:
         resume=args.resume,
         option_hint="--resume or --overwrite",
     )
-    for rel in COMPARISON_FILES.values():  # a clash with a user's file is refused before a run
-        out.claim(rel)
+    out.claim_all(COMPARISON_FILES.values())  # a clash with a user's file: refused before a run
     runs_file = COMPARISON_FILES["runs"]
     reuse = None
     if args.resume and out.has(runs_file):

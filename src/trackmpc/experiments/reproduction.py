@@ -70,8 +70,7 @@ def prepare_output(
     they are claimed now, so that a clash with a user's file is refused before any work.
     """
     out = OutputFolder(out_dir, overwrite=overwrite, resume=resume)
-    for rel in files:
-        out.claim(rel)
+    out.claim_all(files)
     return out
 
 

@@ -160,8 +160,7 @@ def write_comparison(c: SetComparison, out_dir: str | Path | OutputFolder) -> di
     """``comparison.md``, ``summary.csv``, ``verdict.csv`` and ``runs.csv`` (atomic), in an
     output folder whose manifest they join (a file trackmpc did not write is never replaced)."""
     out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
-    for rel in COMPARISON_FILES.values():  # every clash before the first file is written
-        out.claim(rel)
+    out.claim_all(COMPARISON_FILES.values())  # every clash before the first file is written
     texts = {
         "runs": c.runs.to_csv(index=False),
         "summary": c.summary.to_csv(index=False),

@@ -401,8 +401,7 @@ def write_outputs(study: Any, out_dir: str | Path | OutputFolder, storage: str) 
     out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
     complete = _complete(study)
     kinds = [k for k in STUDY_FILES if complete or k in ("summary", "trials", "space")]
-    for kind in kinds:  # every clash before the first file is written
-        out.claim(STUDY_FILES[kind])
+    out.claim_all(STUDY_FILES[kind] for kind in kinds)  # every clash before the first write
     s = _settings(study)
     paths = {
         "trials": out.write_text(STUDY_FILES["trials"], _trials_frame(study).to_csv(index=False)),
@@ -482,8 +481,7 @@ def write_validation(v: Any, out_dir: str | Path | OutputFolder) -> dict[str, Pa
     """``validation.md``, ``validation.csv`` and ``runs.csv`` of a validation (atomic), in an
     output folder whose manifest they join (a file trackmpc did not write is never replaced)."""
     out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
-    for rel in VALIDATION_FILES.values():
-        out.claim(rel)
+    out.claim_all(VALIDATION_FILES.values())
     table = validation_table(v)
     paths = {"table": out.write_text(VALIDATION_FILES["table"], table.to_csv(index=False))}
     runs = pd.DataFrame([dict(r, entry=name) for name, rs in v.rows.items() for r in rs])
