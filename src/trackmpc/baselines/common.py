@@ -148,6 +148,11 @@ class BaselineLaw:
     def reset(self) -> None:
         """Nothing to forget (a law with state overrides this)."""
 
+    def set_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from the next step on (a law that derives data from the path
+        overrides this and calls it)."""
+        self.reference = reference
+
 
 class BodyCommandLaw(BaselineLaw):
     """A tracking law that computes a body command ``(v, omega)`` from the situation and the

@@ -36,7 +36,7 @@ from trackmpc.baselines.common import (
     scheduled_speed,
 )
 from trackmpc.control.supervisor import Situation
-from trackmpc.reference import ReferenceSample
+from trackmpc.reference import Reference, ReferenceSample
 
 __all__ = ["Lookahead", "PurePursuitConfig", "PurePursuitController", "PurePursuitLaw"]
 
@@ -89,10 +89,14 @@ class PurePursuitLaw(BodyCommandLaw):
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
-        ref = self.reference
-        self._points = np.ascontiguousarray(ref.points)
-        self._s = np.ascontiguousarray(ref.s_m)
-        self._end_heading = float(ref.theta_rad[-1])
+        self.set_reference(self.reference)
+
+    def set_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from the next step on (its points for the goal search)."""
+        super().set_reference(reference)
+        self._points = np.ascontiguousarray(reference.points)
+        self._s = np.ascontiguousarray(reference.s_m)
+        self._end_heading = float(reference.theta_rad[-1])
 
     def lookahead_distance(self, v: float) -> float:
         """L_d (m) at body speed ``v``."""

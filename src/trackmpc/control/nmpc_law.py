@@ -157,6 +157,11 @@ class NmpcLaw:
         """Forget the lateral offset (the warm start is the supervisor's shifted plan)."""
         self.offset.reset()
 
+    def set_reference(self, reference: Reference) -> None:
+        """Track ``reference`` from the next step on; the lateral offset integral, an estimate
+        of a persistent disturbance (a cross-slope), is kept."""
+        self.reference = reference
+
     def feedforward(self, ref: Any) -> np.ndarray:
         """The paper's feed-forward (Eqs. 7-10) at every horizon sample, shape (Np + 1, 2).
 

@@ -45,8 +45,8 @@ replaced a dead-reckoned heading it contradicts), ``imu_nonfinite | imu_spike | 
 Measurement), ``no_usable_pose`` (dead-reckoning limit reached: stopping),
 ``estimator_diverged | estimator_failed`` (estimate rejected: last good k or the prior),
 ``tracking_lost``, ``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping),
-``recovered`` (tracking again after a stop), ``reference_resynced``, ``law_exception`` (the law
-raised),
+``recovered`` (tracking again after a stop), ``reference_resynced``, ``reference_replaced``
+(:meth:`SupervisedController.set_reference`), ``law_exception`` (the law raised),
 ``internal_error:<Exception>`` (the step itself failed: stopping); the law adds its own (the
 NMPC: ``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
 ``observer_failed``).
@@ -258,6 +258,60 @@ class SupervisedController:
         self._law.reset()
         if self._estimator is not None:
             self._estimator.reset()
+
+    def set_reference(self, reference: Reference) -> None:
+        """Track a new path from the next step on, like Nav2's ``setPlan``.
+
+        Kept: the slip estimate, the command being applied (the next one is rate-limited from
+        it), the pose estimate and the measurement screen (no second start-up gate), the law's
+        warm start and offset integral.  New: the reference clock starts at the new path's
+        beginning -- a path that starts far from the vehicle is handled as at a new start, by
+        the clock's re-sync rules -- and the end-of-path, tracking-loss and fallback-plan state
+        of the old path are cleared.
+
+        Raises
+        ------
+        InvalidParameterError
+            For something that is not a Reference, or a law that cannot take a new path.
+        InvalidReferenceError
+            For a path that reverses (a cusp), as at construction.
+        """
+        if not isinstance(reference, Reference):
+            raise InvalidParameterError(
+                f"reference = {reference!r} is not allowed: a Reference is needed"
+            )
+        check_drivable_forwards(reference, self.config.max_reference_heading_step_rad)
+        law_update = getattr(self._law, "set_reference", None)
+        if law_update is not None:
+            law_update(reference)
+        elif hasattr(self._law, "reference"):  # a user's law that keeps the path as attribute
+            self._law.reference = reference
+        else:
+            raise InvalidParameterError(
+                f"the tracking law {type(self._law).__name__} takes no new path: give it a "
+                "set_reference(reference) method (or a 'reference' attribute)"
+            )
+        cfg = self.config
+        self.reference = reference
+        self._tracking = TrackingLossMonitor(
+            reference,
+            cfg.tracking_loss_cross_track_m,
+            cfg.tracking_loss_heading_rad,
+            cfg.tracking_loss_time_s,
+            cfg.resync_window_m,
+        )
+        if cfg.guard_turning_ratio is None:
+            self._guard_ratio = path_turning_ratio(
+                reference.curvature_per_m, self.vehicle.track_gauge_m
+            )
+        self._clock_ref = ReferenceClock(
+            reference, self._period, cfg.resync_distance_m, cfg.resync_window_m
+        )
+        st = self._state
+        st.finished = False
+        st.plan = PlanMemory()
+        st.fallback_s = 0.0
+        st.notes.append("reference_replaced")
 
     @property
     def estimator(self) -> SlipEstimator | None:

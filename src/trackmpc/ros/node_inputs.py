@@ -4,7 +4,8 @@
 the configured sensor topics (odometry or NavSatFix with a heading, IMU, joint states; QoS from
 :mod:`trackmpc.ros.messages`) and puts each message's values into the input channels of the
 :class:`~trackmpc.ros.inputs.InputAssembler` (then tries the pending control step), and that
-turns a ``nav_msgs/Path`` on the reference topic into a new reference and controller.
+turns a ``nav_msgs/Path`` on the reference topic into the controller's reference (the first one
+builds the controller, later ones update it with ``set_reference``, as Nav2's setPlan does).
 """
 
 from __future__ import annotations
@@ -139,7 +140,10 @@ class NodeInputs(NodeState):
             reference = reference_from_poses(
                 positions, orientations, stamps, self._node_params.reference_speed_mps
             )
-            self.controller = self._node_control.build(reference, self._last_u)
+            if self.controller is None:  # the first path: the controller is built for it
+                self.controller = self._node_control.build(reference, self._last_u)
+            else:  # a path update keeps the estimate, the command and the start-up state
+                self.controller.set_reference(reference)
         except ValueError as exc:  # InvalidParameterError and the reference's own checks
             self.get_logger().error(f"reference path rejected: {exc}")
             return
