@@ -131,3 +131,25 @@ def test_simulated_run_is_fitted_better_than_the_ideal_geometry():
     fit = identify_slip(log, IdentifyConfig(window_samples=20)).overall
     assert fit.rms_position_m < fit.ideal_rms_position_m
     assert fit.rms_heading_rad < fit.ideal_rms_heading_rad
+
+
+@pytest.mark.parametrize("name", ["adaptive", "improved", "conventional", "kanayama"])
+def test_a_prior_starts_every_slip_estimator_lm_and_ekf(name):
+    """apply_prior goes through the estimator protocol: the EKF of the recommended preset takes
+    k as the LM window does; a controller without an estimator says it cannot."""
+    from fakeclock import FakeClock
+    from trackmpc.logs import SlipPrior, apply_prior
+    from trackmpc.reference import Reference
+    from trackmpc.registry import ControllerContext, build_controller
+    from trackmpc.vehicle import VehicleParams
+
+    reference = Reference.from_shape("straight", 0.4, length_m=5.0)
+    context = ControllerContext(vehicle=VehicleParams(), reference=reference, clock=FakeClock())
+    controller = build_controller(name, context)
+    k = np.array([0.03, 0.01, -0.02, 0.005, 0.01, -0.004])
+    prior = SlipPrior(k=k, std=np.full(6, 0.01), segments={}, document={})
+    took = apply_prior(controller, prior)
+    assert took is (controller.estimator is not None)
+    assert took is (name != "conventional" and name != "kanayama")
+    if took:
+        np.testing.assert_array_equal(controller.slip_k, k)

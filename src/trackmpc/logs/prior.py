@@ -17,7 +17,7 @@ import yaml
 
 from trackmpc.errors import InvalidParameterError
 from trackmpc.fileio import atomic_write_text
-from trackmpc.slip import N_PARAMS, LMSlipEstimator
+from trackmpc.slip import N_PARAMS
 
 if TYPE_CHECKING:
     from trackmpc.logs.identify import Identification, SlipFit
@@ -115,16 +115,17 @@ def load_prior(source: str | Path) -> SlipPrior:
 def apply_prior(controller: Any, prior: SlipPrior, segment: str | None = None) -> bool:
     """Start a controller's online slip estimator from a prior's k (Eq. 5).
 
-    Through the estimator's own API, ``controller.estimator.reset(k)``: the LM window is
-    cleared and k becomes the warm start of the next fit (and the centre of its random-walk
-    prior).  A controller's ``reset()`` sets k back to 0, so apply the prior again after one.
+    Through the estimator's own API (:class:`~trackmpc.slip.SlipEstimator`),
+    ``controller.estimator.reset(k)``: the LM window is cleared and k becomes the warm start of
+    the next fit (and the centre of its random-walk prior); the EKF restarts its state at k with
+    its prior covariance.  A controller's ``reset()`` sets k back to 0, so apply the prior again
+    after one.
 
     Parameters
     ----------
     controller : Controller
-        Any controller; only one with an ``estimator`` attribute holding a
-        :class:`~trackmpc.slip.LMSlipEstimator` (a supervised controller with
-        ``slip_estimation`` on) uses k.
+        Any controller; one with an ``estimator`` (a supervised controller with
+        ``slip_estimation`` on: the LM window or the EKF) uses k.
     prior : SlipPrior
     segment : str, optional
         Use this labelled segment's k instead of the overall fit.
@@ -145,7 +146,7 @@ def apply_prior(controller: Any, prior: SlipPrior, segment: str | None = None) -
             f"{', '.join(sorted(prior.segments)) or 'no segments'}"
         )
     estimator = getattr(controller, "estimator", None)
-    if not isinstance(estimator, LMSlipEstimator):
+    if estimator is None or not callable(getattr(estimator, "reset", None)):
         return False
-    estimator.reset(np.asarray(k, dtype=float))
+    estimator.reset(np.asarray(k, dtype=float))  # the SlipEstimator protocol: LM and EKF
     return True
