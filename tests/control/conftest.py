@@ -21,18 +21,28 @@ def run_closed_loop(
     steps=None,
     start_offset=(0.0, 0.0, 0.0),
     measurement_hook=None,
+    *,
+    continue_from=None,
 ):
-    """Run ``controller`` against an Eq. 5 plant; returns a dict of per-step arrays."""
+    """Run ``controller`` against an Eq. 5 plant; returns a dict of per-step arrays.
+
+    ``continue_from`` is the dict of an earlier call: the plant goes on from its last pose,
+    command and time (instead of the reference's start).
+    """
     if k_true is None:  # the ideal geometry
         k_true = np.zeros(6)
     ref = controller.reference
     slip_map = SlipMap(track_gauge_m=controller.vehicle.track_gauge_m)
-    s0 = ref.sample(ref.start_time_s)
-    pose = np.array([s0.x_m, s0.y_m, s0.theta_rad], float) + np.asarray(start_offset, float)
-    u = np.zeros(2)
+    if continue_from is None:
+        s0 = ref.sample(ref.start_time_s)
+        pose = np.array([s0.x_m, s0.y_m, s0.theta_rad], float) + np.asarray(start_offset, float)
+        u, first = np.zeros(2), 0
+    else:
+        pose, u = continue_from["pose"][-1].copy(), continue_from["u"][-1].copy()
+        first = continue_from["next_step"]
     n = steps if steps is not None else int(ref.duration_s / 0.1)
-    out = {"cte": [], "u": [], "cmd": [], "pose": []}
-    for k in range(n):
+    out = {"cte": [], "u": [], "cmd": [], "pose": [], "next_step": first + n}
+    for k in range(first, first + n):
         m = Measurement(
             t_s=k * 0.1,
             x_m=pose[0],

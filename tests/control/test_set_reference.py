@@ -7,42 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from conftest import run_closed_loop
 from fakeclock import FakeClock
-from trackmpc import Measurement
 from trackmpc.errors import InvalidParameterError, InvalidReferenceError
 from trackmpc.interfaces import Status
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
 from trackmpc.reference import Reference
 from trackmpc.registry import ControllerContext, build_controller, controller_names
-from trackmpc.slip import SlipMap
 from trackmpc.vehicle import VehicleParams
 
 VEH = VehicleParams()
 K_PLANT = np.array([0.02, 0.01, 0.03, -0.01, 0.01, 0.0])  # a plant with some slip (Eq. 5)
 LIMITS_INC = 0.1  # Table 2's increment limit (m/s per step)
-
-
-def _drive(controller, pose, u, t0_step, steps):
-    """Steps of an Eq. 5 plant (RK4 at 100 Hz) under ``controller``; returns the state and the
-    commands."""
-    slip_map = SlipMap(track_gauge_m=VEH.track_gauge_m)
-    commands = []
-    for k in range(t0_step, t0_step + steps):
-        m = Measurement(
-            t_s=k * 0.1,
-            x_m=pose[0],
-            y_m=pose[1],
-            theta_rad=float(wrap_angle(pose[2])),
-            v_sl_mps=u[0],
-            v_sr_mps=u[1],
-        )
-        cmd = controller.step(m)
-        u = cmd.u
-        icr = slip_map.icr(K_PLANT, u[0], u[1])
-        for _ in range(10):
-            pose = discrete_step(pose, u, icr, 0.01, integrator=Integrator.RK4)
-        commands.append(cmd)
-    return pose, u, commands
 
 
 def _build(name, reference):
@@ -54,7 +29,8 @@ def _build(name, reference):
 def test_a_new_path_keeps_the_estimate_the_command_and_the_start_up_state(name):
     first = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)  # turning: k moves
     controller = _build(name, first)
-    pose, u, before = _drive(controller, np.zeros(3), np.zeros(2), 0, 80)
+    first_leg = run_closed_loop(controller, K_PLANT, steps=80)
+    before, pose, u = first_leg["cmd"], first_leg["pose"][-1], first_leg["u"][-1]
     assert before[-1].status is Status.OK and np.max(np.abs(u)) > 0.2  # moving, tracking
     k = controller.slip_k.copy()
     if controller.estimator is not None:
@@ -68,12 +44,14 @@ def test_a_new_path_keeps_the_estimate_the_command_and_the_start_up_state(name):
     controller.set_reference(second)
     np.testing.assert_array_equal(controller.slip_k, k)  # the estimate is kept
     assert controller.reference is second
-    pose, u2, after = _drive(controller, pose, u, 80, int(second.duration_s / 0.1) + 40)
+    steps = int(second.duration_s / 0.1) + 40
+    second_leg = run_closed_loop(controller, K_PLANT, steps=steps, continue_from=first_leg)
+    after, pose = second_leg["cmd"], second_leg["pose"][-1]
     # no second start-up: the next command goes on from the applied one, within the limits
     assert after[0].status is not Status.STOPPED
     assert np.max(np.abs(after[0].u - u)) <= LIMITS_INC + 1e-12
-    steps = np.abs(np.diff(np.array([c.u for c in after]), axis=0))
-    assert np.max(steps) <= LIMITS_INC + 1e-12
+    increments = np.abs(np.diff(np.array([c.u for c in after]), axis=0))
+    assert np.max(increments) <= LIMITS_INC + 1e-12
     assert "reference_replaced" in after[0].faults
     end = second.points[-1]
     assert np.hypot(pose[0] - end[0], pose[1] - end[1]) < 0.35  # it drove the new path
@@ -82,12 +60,15 @@ def test_a_new_path_keeps_the_estimate_the_command_and_the_start_up_state(name):
 def test_a_path_that_starts_far_away_is_taken_like_a_new_start():
     first = Reference.from_shape("straight", 0.4, length_m=12.0)
     controller = _build("conventional", first)
-    pose, u, _ = _drive(controller, np.zeros(3), np.zeros(2), 0, 40)
-    far = Reference.from_shape("straight", 0.4, length_m=6.0, origin_m=(float(pose[0]), 3.0))
+    first_leg = run_closed_loop(controller, K_PLANT, steps=40)
+    x = float(first_leg["pose"][-1][0])
+    far = Reference.from_shape("straight", 0.4, length_m=6.0, origin_m=(x, 3.0))
     controller.set_reference(far)
-    pose, _, after = _drive(controller, pose, u, 40, int(far.duration_s / 0.1) + 200)
-    steps = np.abs(np.diff(np.array([c.u for c in after]), axis=0))
-    assert np.max(steps) <= LIMITS_INC + 1e-12
+    steps = int(far.duration_s / 0.1) + 200
+    second_leg = run_closed_loop(controller, K_PLANT, steps=steps, continue_from=first_leg)
+    after, pose = second_leg["cmd"], second_leg["pose"][-1]
+    increments = np.abs(np.diff(np.array([c.u for c in after]), axis=0))
+    assert np.max(increments) <= LIMITS_INC + 1e-12
     end = far.points[-1]
     assert np.hypot(pose[0] - end[0], pose[1] - end[1]) < 0.35
 
