@@ -258,3 +258,42 @@ def test_dead_reckoning_integrates_over_the_measurement_timestamps():
         pose = discrete_step(pose, u, icr, dt, integrator=Integrator.RK4)
         t += dt
     assert max(errors) < 0.01  # with a fixed 0.1 s step it lagged 4 cm per step
+
+
+@pytest.mark.parametrize(
+    "limit_mps,given,speed,implausible",
+    [
+        (0.6, None, 2.9, False),  # Table 2's limit: 5 x 0.6 = 3 m/s, as before
+        (0.6, None, 3.1, True),
+        (2.0, None, 4.0, False),  # a faster vehicle's encoders are not rejected
+        (2.0, None, 10.5, True),
+        (2.0, 3.0, 4.0, True),  # an explicit limit wins
+    ],
+)
+def test_the_encoder_plausibility_limit_follows_the_track_speed_limit(
+    limit_mps, given, speed, implausible
+):
+    from trackmpc.control.safety import PLAUSIBLE_SPEED_FACTOR
+
+    screen = MeasurementScreen(ScreenConfig(max_track_speed_mps=given), 0.1, limit_mps)
+    expected = given if given is not None else PLAUSIBLE_SPEED_FACTOR * limit_mps
+    assert screen.max_track_speed_mps == expected
+    r = screen.screen(screen_m(0.0, v=speed), None)
+    assert ("encoder_implausible" in r.faults) is implausible
+
+
+def test_a_controller_for_a_faster_vehicle_takes_its_encoders():
+    """The supervisor hands its own track speed limit to the screen: 4 m/s encoders are
+    plausible for tracks limited to 2 m/s, not for Table 2's 0.6 m/s."""
+    from fakeclock import FakeClock
+    from trackmpc.limits import InputLimits
+    from trackmpc.reference import Reference
+    from trackmpc.registry import ControllerContext, build_controller
+
+    ref = Reference.from_shape("straight", 0.4, length_m=5.0)
+    for limit, flagged in ((2.0, False), (0.6, True)):
+        limits = InputLimits(max_speed_mps=limit, max_increment_mps=0.1)
+        context = ControllerContext(vehicle=VEH, reference=ref, limits=limits, clock=FakeClock())
+        controller = build_controller("kanayama", context)
+        cmd = controller.step(screen_m(0.0, v=4.0))
+        assert ("encoder_implausible" in cmd.faults) is flagged

@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from trackmpc._validate import POSITIVE, POSITIVE_INT, Real, Validated, param
+from trackmpc._validate import POSITIVE, POSITIVE_INT, Maybe, Real, Validated, param
 from trackmpc.control.dead_reckoning import dead_reckon
 from trackmpc.control.fixes import Fix, FixHistory
 from trackmpc.interfaces import Measurement
@@ -67,6 +67,7 @@ from trackmpc.kinematics import wrap_angle
 from trackmpc.limits import InputLimits, enforce
 
 __all__ = [
+    "PLAUSIBLE_SPEED_FACTOR",
     "ScreenConfig",
     "ScreenResult",
     "MeasurementScreen",
@@ -75,6 +76,11 @@ __all__ = [
     "rate_limit",
     "stop_command",
 ]
+
+
+#: Encoder speeds above this multiple of the tracks' speed limit are implausible (the drives
+#: cannot exceed their limit by that much; a glitching encoder can).
+PLAUSIBLE_SPEED_FACTOR = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -94,8 +100,10 @@ class ScreenConfig(Validated):
         |pitch| or |roll| above this is implausible for the vehicle (IMU spike).
     max_attitude_jump_rad : float
         A change of pitch or roll larger than this within one period is a spike.
-    max_track_speed_mps : float
-        Encoder speeds above this are implausible.
+    max_track_speed_mps : float or None
+        Encoder speeds above this are implausible; None: :data:`PLAUSIBLE_SPEED_FACTOR` times
+        the track speed limit the screen is given (3 m/s at Table 2's 0.6 m/s), so that a
+        faster vehicle's encoders are not rejected.
     timestamp_jump_factor : float
         A timestamp more than this many periods after the previous one is a jump.
     encoder_freeze_samples : int
@@ -126,7 +134,9 @@ class ScreenConfig(Validated):
     gate_reacquire_samples: int = param(5, POSITIVE_INT)
     max_attitude_rad: float = param(math.radians(35.0), POSITIVE)
     max_attitude_jump_rad: float = param(math.radians(8.0), POSITIVE)
-    max_track_speed_mps: float = param(3.0, POSITIVE)
+    max_track_speed_mps: float | None = param(
+        None, Maybe(POSITIVE, f"{PLAUSIBLE_SPEED_FACTOR:g} x the track speed limit")
+    )
     timestamp_jump_factor: float = param(3.0, POSITIVE)
     encoder_freeze_samples: int = param(5, POSITIVE_INT)
     encoder_freeze_command_mps: float = param(0.03, POSITIVE)
@@ -187,9 +197,19 @@ def finite(*values: Any) -> bool:
 class MeasurementScreen:
     """Field-by-field screening of measurements (stateful: last timestamp, gate counters)."""
 
-    def __init__(self, config: ScreenConfig | None = None, period_s: float = 0.1) -> None:
+    def __init__(
+        self,
+        config: ScreenConfig | None = None,
+        period_s: float = 0.1,
+        track_speed_limit_mps: float = InputLimits().max_speed_mps,
+    ) -> None:
         self.config = config if config is not None else ScreenConfig()
         self.period_s = period_s
+        given = self.config.max_track_speed_mps
+        #: Encoder speeds above this are implausible (m/s; ScreenConfig.max_track_speed_mps).
+        self.max_track_speed_mps = (
+            float(given) if given is not None else PLAUSIBLE_SPEED_FACTOR * track_speed_limit_mps
+        )
         n = self.config.gate_reacquire_samples
         self._last_t: float | None = None
         self._stale_t: deque[float] = deque(maxlen=n)
@@ -273,7 +293,7 @@ class MeasurementScreen:
             faults.append("encoder_nonfinite")
             return None
         v_sl, v_sr = float(m.v_sl_mps), float(m.v_sr_mps)
-        if max(abs(v_sl), abs(v_sr)) > self.config.max_track_speed_mps:
+        if max(abs(v_sl), abs(v_sr)) > self.max_track_speed_mps:
             faults.append("encoder_implausible")
             return None
         speeds = np.array([v_sl, v_sr])

@@ -200,7 +200,7 @@ class SupervisedController:
         if estimator is None and config.slip_estimation:
             estimator = build_estimator(self.slip_map, config.estimator)
         self._estimator = estimator if config.slip_estimation else None
-        self._screen = MeasurementScreen(config.screen, self._period)
+        self._screen = MeasurementScreen(config.screen, self._period, limits.max_speed_mps)
         self._tracking = TrackingLossMonitor(
             reference,
             config.tracking_loss_cross_track_m,
