@@ -434,10 +434,14 @@ def test_a_missing_extra_is_one_line_naming_it_before_any_work(
         (["budget", "field-50kg", "--seeds", "1"], "budget.json"),
         (["calibration", "field-50kg", "--seeds", "1"], "calibration.md"),
         (["faults", "--cases", "gnss_dropout_1s"], "fault_study.png"),
+        (
+            ["compare", "paper-sim", "--variants", "conventional,improved"],
+            "paper-sim_improved.json",
+        ),
         (["reproduce", "--quick"], "figures/fig10_field-50kg.png"),
         (["reproduce", "--quick"], "logs/field-100kg_adaptive.json"),
     ],
-    ids=["budget", "calibration", "faults", "reproduce-figure", "reproduce-log"],
+    ids=["budget", "calibration", "faults", "compare", "reproduce-figure", "reproduce-log"],
 )
 def test_a_clash_with_a_users_file_is_refused_before_any_work(argv, name, tmp_path, capsys):
     out = tmp_path / "out"

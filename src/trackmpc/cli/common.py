@@ -133,12 +133,13 @@ def progress(
         yield lambda name, fraction: None
         return
     if not console.is_terminal:
-        last = {"printed_s": -math.inf}
+        printed_s = -math.inf
 
         def line(name: str, fraction: float) -> None:
+            nonlocal printed_s
             now = clock()
-            if now - last["printed_s"] >= interval_s or fraction >= 1.0:
-                last["printed_s"] = now
+            if now - printed_s >= interval_s or fraction >= 1.0:
+                printed_s = now
                 pct = 100.0 * min(max(fraction, 0.0), 1.0)
                 print(f"trackmpc: {label} {name}: {pct:.0f} %", file=sys.stderr, flush=True)
 

@@ -93,12 +93,6 @@ def _need_out(args: argparse.Namespace) -> None:
         raise CliError("--plot writes its figure next to the logs: give --out DIR")
 
 
-def _plot_runs(out: Any, stem: str, logs: dict[str, Any], setup: Any, fmt_: str) -> Any:
-    from trackmpc.plots import plot_run
-
-    return plot_run(logs, setup.reference, out.claim(f"{stem}.{fmt_}"))
-
-
 # -- commands -----------------------------------------------------------------------------------
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from trackmpc.scenario import builtin_scenarios
@@ -211,22 +205,23 @@ def cmd_compare(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario, overrides(args))
     _warn_before_the_run(prepare(sc)[1])
     out = prepare_output(args.out, args.overwrite) if args.out else None
+    figure_path = None
+    if out is not None:  # a clash with a user's file is refused now, not after the runs
+        for variant in variants:
+            out.claim_log(f"{sc.name}_{variant}.{args.format}")
+        figure_path = out.claim(f"{sc.name}_compare.{args.plot}") if args.plot else None
+        out.claim("metrics.json")
     with progress(not args.json and not args.quiet, "compare") as update:
         comp = compare(sc, variants, progress=update, baseline=args.baseline)
     data = comp.to_json()
     if out is not None:
-        for variant, res in comp.results.items():
+        for variant, res in comp.results.items():  # a plug-in's own name is claimed here
             res.log.save(out.claim_log(f"{sc.name}_{variant}.{args.format}"))
-        if args.plot:
-            data["figure"] = str(
-                _plot_runs(
-                    out,
-                    f"{sc.name}_compare",
-                    {v: r.log for v, r in comp.results.items()},
-                    comp.setup,
-                    args.plot,
-                )
-            )
+        if figure_path is not None:
+            from trackmpc.plots import plot_run
+
+            logs = {v: r.log for v, r in comp.results.items()}
+            data["figure"] = str(plot_run(logs, comp.setup.reference, figure_path))
         out.write_json("metrics.json", data)
     if args.json:
         from trackmpc.fileio import to_json_text

@@ -374,19 +374,16 @@ class SimulatorNode(Node):
         log = McapLogWriter(p.mcap, with_truth=True) if p.mcap is not None else None
         rows: list[dict[str, Any]] = []
         events: list[dict[str, Any]] = []
-        end_reason = "completed"
         self._lockstep_timeouts = 0
         start = time.monotonic()
         try:
-            self._steps(world, log, rows, events, n_steps)
+            end_reason = self._steps(world, log, rows, events, n_steps)
         except KeyboardInterrupt:  # Ctrl-C / SIGTERM: finish the log with what was simulated
             end_reason = "interrupted"
             if not rows:
                 if log is not None:
                     log.abort()
                 raise
-        except _PlantFailure as failure:
-            end_reason = str(failure)
         timeouts = self._lockstep_timeouts
         wall = time.monotonic() - start
         meta = sim_metadata(setup, f"ros:{self.topics.command}", end_reason, len(rows), events)
@@ -410,8 +407,9 @@ class SimulatorNode(Node):
         rows: list[dict[str, Any]],
         events: list[dict[str, Any]],
         n_steps: int,
-    ) -> None:
-        """The simulation loop: appends a row per step to ``rows`` (kept on an interrupt)."""
+    ) -> str:
+        """The simulation loop: appends a row per step to ``rows`` (kept on an interrupt) and
+        returns the end reason ("completed", or the plant's failure)."""
         setup, p = self.setup, self.params
         period = setup.period_s
         enabled = None
@@ -448,11 +446,8 @@ class SimulatorNode(Node):
                 log.write_row(row)
             failure = world.advance(u, period)
             if failure:
-                raise _PlantFailure(failure)
-
-
-class _PlantFailure(Exception):
-    """The plant ended the run (its reason is the message)."""
+                return failure
+        return "completed"
 
 
 def _silent(m: Measurement) -> Measurement:

@@ -148,10 +148,10 @@ class SetComparison:
         n = min((d.size for d in pairs if d is not None), default=0)
         best_p = smallest_p_value(n)
         if not (math.isfinite(best_p) and best_p < self.alpha):
-            needed = next(k for k in range(6, 64) if smallest_p_value(k) < self.alpha)
+            needed = next((k for k in range(6, 64) if smallest_p_value(k) < self.alpha), None)
+            takes = f"it takes >= {needed}" if needed is not None else "no count below 64 can"
             return (
-                f"{n} paired seeds cannot give p < {self.alpha:g} (at best "
-                f"{best_p:.2g}); it takes >= {needed}"
+                f"{n} paired seeds cannot give p < {self.alpha:g} (at best {best_p:.2g}); {takes}"
             )
         lost = [
             f"{ind.split('_')[0]} {self.outcome(ind, entry, o).replace('tie', 'ties')} {o}"
