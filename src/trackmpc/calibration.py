@@ -1,14 +1,14 @@
 """Calibration check: a controller's measured field deviations against the paper's field tables.
 
 The simulated orchard (``field-noload``, ``field-50kg``, ``field-100kg``) is calibrated with the
-**conventional** NMPC only against the paper's conventional means (Tables 4-6; issue 13,
+**conventional** NMPC only against the paper's conventional means (Tables 4-6;
 ``docs/field-calibration.md``).  :func:`check_calibration` runs a controller on each scenario for
 seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports, the kind of the
 paper's field tables, :class:`trackmpc.metrics.RunMetrics`) beside the target::
 
     ratio_lateral = mean_s(L_s) / L_target        L_s = mean |E_y| of seed s, measured (cm)
     ratio_heading = mean_s(H_s) / H_target        H_s = mean |E_theta| of seed s, measured (rad)
-    in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5], issue 13)
+    in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5])
 
 ``E`` is the paper's tracking error ``S_r - S`` in the global frame (Sec. 2.3; the scenario's
 ``site_azimuth_deg`` places its rows in that frame); this project reads the paper's lateral
@@ -68,7 +68,7 @@ __all__ = [
 
 _LOG = logging.getLogger(__name__)
 
-#: Issue 13: the conventional means must land within [0.67x, 1.5x] of the paper's.
+#: The calibration band: the conventional means must land within [0.67x, 1.5x] of the paper's.
 DEFAULT_BAND: tuple[float, float] = (0.67, 1.5)
 
 #: The calibrated field scenarios, in the order of the paper's Tables 4-6.

@@ -13,7 +13,7 @@ Feed-forward for a desired speed ``v_d`` (Eqs. 7-10)::
     omega_ff = v_d kappa
     v_l,ff = v_d - (B/2) omega_ff,      v_r,ff = v_d + (B/2) omega_ff
 
-The slip-aware variant inverts the ICR model with the estimated geometry (DESIGN.md)::
+The slip-aware variant inverts the ICR model (Eq. 3) with the estimated geometry::
 
     v_l = v_x - y_l omega,               v_r = v_x - y_r omega
 

@@ -166,8 +166,8 @@ def track_speeds_for(v_x: Any, omega: Any, icr: ICR) -> tuple[Any, Any]:
     """Invert :func:`body_velocity`: track speeds that give forward speed ``v_x`` and yaw rate
     ``omega``.
 
-    ``v_sl = v_x - y_l omega``, ``v_sr = v_x - y_r omega`` (DESIGN.md); with the ideal geometry this
-    is the paper's feed-forward of Eqs. 9-10.
+    ``v_sl = v_x - y_l omega``, ``v_sr = v_x - y_r omega`` (Eq. 3 inverted); with the ideal
+    geometry this is the paper's feed-forward of Eqs. 9-10.
     """
     return v_x - icr.y_l * omega, v_x - icr.y_r * omega
 

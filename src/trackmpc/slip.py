@@ -13,9 +13,9 @@ measured pose; the residual ``p_i = p_m,i - p_e,i`` (heading wrapped), stacked i
     stop: ||H^T P||_inf <= 1e-8, or 50 iterations, or ||h|| <= 1e-6 (||m|| + 1e-6)
 
 A step that raises the cost or takes the raw Eq. 5 geometry out of the physical set (including the
-yaw-rate gain bound) at any sample of the window is rejected (DESIGN.md, Reliability).  The first
-estimate starts from m0 = 0 (ideal geometry, Sec. 2.2.3), each later one from the previous cycle's
-estimate.
+yaw-rate gain bound) at any sample of the window is rejected (the supervisor's reliability
+rules).  The first estimate starts from m0 = 0 (ideal geometry, Sec. 2.2.3), each later one
+from the previous cycle's estimate.
 
 Inputs between samples.  The encoder speed reported at sample i+1 is the pulse count over
 (t_i, t_i+1], so it is the input of the interval from sample i to i+1; the attitude is the
@@ -466,7 +466,7 @@ class LMSlipEstimator:
             k_new = k + step
             lam_if_accepted = lam * cfg.damping_decrease
             cost_new, g_new, step_new, margin_new = evaluate(k_new, lam_if_accepted)
-            # A step that raises J or leaves the physical set is rejected (Sec. 2.2.3, DESIGN.md).
+            # A step that raises J or leaves the physical set is rejected (Sec. 2.2.3).
             # A warm start that the new window's speeds put outside the set may move back in.
             physical = margin_new >= 0.0 or margin_new > margin
             if physical and cost_new < cost and np.all(np.isfinite(step_new)):

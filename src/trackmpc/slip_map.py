@@ -9,7 +9,7 @@ The track ICRs move with the turning ratio ``rho = (v_sl - v_sr) / (v_sl + v_sr)
     y_r = -B/2 + k3 rho + k4
     x_c =        k5 rho + k6
 
-(DESIGN.md: the garbled text shows two ratio terms for x_c; as printed k5 and k6 would be
+(The paper's extracted text shows two ratio terms for x_c; as printed k5 and k6 would be
 indistinguishable, so k6 is read as an offset like k2 and k4.)
 
 Regularisation of rho.  At a pivot turn ``v_sl + v_sr -> 0`` and rho diverges, with a sign that

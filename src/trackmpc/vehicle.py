@@ -1,6 +1,6 @@
 """Vehicle parameters of the tracked platform (paper Table 1) and payload mass properties.
 
-Frames follow DESIGN.md: body x forward, y left, z up, origin at the geometric centre of the
+Frames (REP 103): body x forward, y left, z up, origin at the geometric centre of the
 vehicle on the ground plane between the two contact patches.  The left track centre line lies at
 y = +B/2, the right one at y = -B/2.
 

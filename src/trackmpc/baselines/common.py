@@ -7,8 +7,8 @@ command ``(v, omega)``; :class:`~trackmpc.control.shaping.TrackShaper` (turning-
 ideal or slip-corrected ICR inversion, curvature-preserving amplitude scaling) turns it into
 track speeds, and the supervisor applies the increment limit.
 
-Errors against the reference (frames of DESIGN.md), with ``p`` the pose estimate and ``p_r``
-the reference point the step tracks (time-indexed, ``tau``):
+Errors against the reference (REP 103 frames: x forward, y left), with ``p`` the pose
+estimate and ``p_r`` the reference point the step tracks (time-indexed, ``tau``):
 
 * along-track lag ``e_along = cos(theta_r) (x_r - x) + sin(theta_r) (y_r - y)``: how far the
   vehicle is behind the reference point along the reference heading (m, > 0 behind);
@@ -23,7 +23,7 @@ The along-track speed loop of pure pursuit and Stanley keeps them on the schedul
     v = clip(v_r + k_along e_along, 0, v_max)
 
 (textbook pure pursuit and Stanley run at the reference speed and fall 0.3-2.4 m behind the
-time-indexed reference on the built-in scenarios, issue 12).
+time-indexed reference on the built-in scenarios).
 """
 
 from __future__ import annotations

@@ -202,7 +202,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         nargs=2,
         metavar=("LOW", "HIGH"),
-        help="allowed multiples of the target (default: 0.67 1.5, issue 13)",
+        help="allowed multiples of the target (default: 0.67 1.5)",
     )
     c.add_argument(
         "--target",

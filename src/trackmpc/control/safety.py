@@ -2,7 +2,7 @@
 
 On the vehicle ``TrackingController.step`` must never raise for sensor data and must always
 return a finite command inside the amplitude limits (Eq. 21) and the increment limits (Eq. 22)
-(DESIGN.md, Reliability rules).  This module holds the pieces that make that true:
+(the supervisor's reliability rules).  This module holds the pieces that make that true:
 
 * :class:`MeasurementScreen` checks each :class:`~trackmpc.interfaces.Measurement` field by field
   (finite values, timestamps that advance, GNSS innovation gates against the dead-reckoned pose,

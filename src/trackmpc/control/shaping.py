@@ -14,7 +14,7 @@ three steps, element-wise on scalars or arrays:
    Eqs. 2 and 23 (:func:`trackmpc.limits.derive_limits`), and never below ``B/2``, the turn in
    which the inner track stands still: tighter turns run the inner track backwards, and
    Nikitin's turning resistance (Eq. 2) grows without bound towards a pivot;
-2. ICR inversion (DESIGN.md, :func:`trackmpc.kinematics.track_speeds_for`)::
+2. ICR inversion (:func:`trackmpc.kinematics.track_speeds_for`)::
 
        v_l = v - y_l omega,      v_r = v - y_r omega
 

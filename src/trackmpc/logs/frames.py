@@ -1,6 +1,6 @@
 """Conversions between trackmpc's angles and times and the ROS 2 message representations.
 
-Frames (REP 103, DESIGN.md): world X east, Y north, Z up (``map``); body x forward, y left, z up
+Frames (REP 103): world X east, Y north, Z up (``map``); body x forward, y left, z up
 (``base_link``).  Attitude is the Z-Y-X (yaw theta, pitch beta, roll gamma) Euler sequence,
 intrinsic, so a positive pitch (about body +y, left) puts the nose down and a positive roll (about
 body +x) lifts the left side -- the project's convention, and ROS's.  The unit quaternion

@@ -11,12 +11,12 @@ Each case of :data:`FAULT_CASES` injects one fault into an otherwise normal run 
   divergence, non-finite measurement fields).
 
 Fault times in the cases are relative: ``t_start_s = 0`` means "at ``fault_start_s``" of
-:func:`run_fault_study`.  For every case the study checks the reliability rules of DESIGN.md on
-every step (finite commands inside the amplitude limit and the increment limit, stops included)
-and reports the tracking-deviation cost against the fault-free run, the steps spent in each
-:class:`~trackmpc.interfaces.Status`, the fault names the controller reported, whether the
-vehicle was brought to a stop and whether it recovered (tracking again, ``OK``) after the fault
-cleared.
+:func:`run_fault_study`.  For every case the study checks the supervisor's reliability rules
+(:mod:`trackmpc.control.supervisor`) on every step (finite commands inside the amplitude limit
+and the increment limit, stops included) and reports the tracking-deviation cost against the
+fault-free run, the steps spent in each :class:`~trackmpc.interfaces.Status`, the fault names
+the controller reported, whether the vehicle was brought to a stop and whether it recovered
+(tracking again, ``OK``) after the fault cleared.
 
 Outputs: :func:`fault_table_markdown` (a Markdown table) and :func:`plot_fault_study` (one
 summary figure, written atomically).

@@ -1,7 +1,7 @@
 name: field-100kg-clean
 description: >-
   Benign version of field-100kg (white RTK/IMU noise only and none of the calibrated orchard's
-  disturbances: the scenario before issue 13).
+  disturbances: the scenario before the field calibration).
   Paper Sec. 3.2.3 / Table 6 analogue: three 10 m rows joined by 2 m-radius U-turns (slowed to
   0.3 m/s) with a 100 kg payload, dynamic plant on compacted orchard soil with undulation.
 extends: field-noload-clean

@@ -1,7 +1,7 @@
 name: field-50kg-clean
 description: >-
   Benign version of field-50kg (white RTK/IMU noise only and none of the calibrated orchard's
-  disturbances: the scenario before issue 13).
+  disturbances: the scenario before the field calibration).
   Paper Sec. 3.2.2 / Table 5 analogue: two 12 m rows joined by a 2.5 m-radius headland turn with a
   50 kg payload, dynamic plant on compacted orchard soil with smooth random
   undulation.

@@ -1,7 +1,7 @@
 name: field-noload-clean
 description: >-
   Benign version of field-noload (white RTK/IMU noise only and none of the calibrated orchard's
-  disturbances: the scenario before issue 13).
+  disturbances: the scenario before the field calibration).
   Paper Sec. 3.2.1 / Table 4 analogue: a near-straight, low-curvature 30 m run with no load on
   compacted orchard soil, dynamic track-terrain plant, mild slope with random undulation.
 seed: 2

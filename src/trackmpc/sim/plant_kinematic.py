@@ -9,7 +9,7 @@ given by :class:`HiddenSlipLaw` at the current pose, attitude and track speeds::
     pose_{k+1} = RK4(Eq. 4; pose_k, u_eff, ICR_law, pitch_k, roll_k, h)
     z, pitch, roll = terrain footprint plane at pose_{k+1}   (Terrain.resting_pose / attitude)
 
-Frames (DESIGN.md): world X east, Y north, Z up; body x forward, y left; positive pitch is nose
+Frames (REP 103): world X east, Y north, Z up; body x forward, y left; positive pitch is nose
 down (uphill travel gives negative pitch), positive roll is left side up.
 
 Hidden slip law (deliberately *not* the paper's Eq. 5 family)

@@ -1,6 +1,6 @@
 """Terrain height fields and the attitude of a tracked vehicle resting on them.
 
-Frames (DESIGN.md): world X east, Y north, Z up; body x forward, y left, z up; Z-Y-X Euler angles
+Frames (REP 103): world X east, Y north, Z up; body x forward, y left, z up; Z-Y-X Euler angles
 yaw theta, pitch beta, roll gamma.  A terrain is a height field ``z = h(X, Y)`` (m) with gradient
 ``(dh/dX, dh/dY)`` (dimensionless rise over run).
 

@@ -1,6 +1,6 @@
 """The :class:`Terrain` interface: a height field and the attitude of a vehicle resting on it.
 
-Frames (DESIGN.md): world X east, Y north, Z up; body x forward, y left, z up; Z-Y-X Euler angles
+Frames (REP 103): world X east, Y north, Z up; body x forward, y left, z up; Z-Y-X Euler angles
 yaw theta, pitch beta, roll gamma.  A terrain is a height field ``z = h(X, Y)`` (m) with gradient
 ``(dh/dX, dh/dY)`` (dimensionless rise over run).
 
