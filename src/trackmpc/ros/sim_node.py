@@ -31,7 +31,11 @@ written as MCAP (the same topics as ``simulate --mcap``) and Parquet.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -363,9 +367,11 @@ class SimulatorNode(Node):
     def run(self) -> SimRun:
         """Simulate the scenario's duration (module docstring) and return the run.
 
-        Ctrl-C or SIGTERM (a KeyboardInterrupt) ends the run early: the MCAP and run logs are
-        finished with the steps simulated so far and the run's ``end_reason`` is
-        ``"interrupted"`` (before the first step the interrupt propagates, and no file is left).
+        Ctrl-C or SIGTERM ends the run early, between two steps (called from the main thread,
+        the signals only set a flag while the run lasts, so that no log record is cut in half;
+        elsewhere a KeyboardInterrupt does the same): the MCAP and run logs are finished with
+        the steps simulated so far and the run's ``end_reason`` is ``"interrupted"``.  Before
+        the first step a KeyboardInterrupt propagates, and no file is left.
         """
         setup, p = self.setup, self.params
         period = setup.period_s
@@ -375,10 +381,14 @@ class SimulatorNode(Node):
         rows: list[dict[str, Any]] = []
         events: list[dict[str, Any]] = []
         self._lockstep_timeouts = 0
+        self._stop_requested = False
         start = time.monotonic()
         try:
-            end_reason = self._steps(world, log, rows, events, n_steps)
-        except KeyboardInterrupt:  # Ctrl-C / SIGTERM: finish the log with what was simulated
+            with self._stop_on_signals():
+                end_reason = self._steps(world, log, rows, events, n_steps)
+            if not rows and end_reason == "interrupted":
+                raise KeyboardInterrupt
+        except KeyboardInterrupt:  # finish the log with what was simulated
             end_reason = "interrupted"
             if not rows:
                 if log is not None:
@@ -400,6 +410,26 @@ class SimulatorNode(Node):
             wall_s=wall,
         )
 
+    @contextmanager
+    def _stop_on_signals(self) -> Iterator[None]:
+        """While the run lasts, SIGINT and SIGTERM request a stop at the next step (main thread
+        only: signal handlers cannot be set elsewhere)."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def request_stop(signum: int, frame: Any) -> None:
+            self._stop_requested = True
+
+        previous = {
+            sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)
+        }
+        try:
+            yield
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
     def _steps(
         self,
         world: SimulatedVehicle,
@@ -414,6 +444,8 @@ class SimulatorNode(Node):
         period = setup.period_s
         enabled = None
         for k in range(n_steps):
+            if self._stop_requested:
+                return "interrupted"
             t = k * period
             tick_ns = T0_NS + round(t * 1e9)
             tick_start = time.monotonic()
