@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _stats import format_row, summary_ms
 
-from trackmpc.run import run
+from trackmpc.scenario.run import run
 
 CONTROLLERS = ("improved", "pure-pursuit", "stanley", "kanayama", "mppi")
 MPPI_P99_TARGET_MS = 10.0

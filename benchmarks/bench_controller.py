@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _stats import format_row  # noqa: E402
+from _stats import format_row
 
-from trackmpc.bench import run_benchmark  # noqa: E402
+from trackmpc.analysis.bench import run_benchmark
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -27,12 +27,17 @@ def main(argv: list[str] | None = None) -> dict:
     if args.json:
         print(json.dumps(result, indent=2))
         return result
-    for key, label in (("ocp_ms", "OCP (Gauss-Newton SQP + DAQP)"), ("step_ms", "whole step"),
-                       ("ipopt_ocp_ms", "OCP (IPOPT, same problems)")):
+    for key, label in (
+        ("ocp_ms", "OCP (Gauss-Newton SQP + DAQP)"),
+        ("step_ms", "whole step"),
+        ("ipopt_ocp_ms", "OCP (IPOPT, same problems)"),
+    ):
         print(format_row(label, {**result[key], "n": result["steps"]}))
-    print(f"deadline misses {result['deadline_misses']}, mean iterations "
-          f"{result['iterations']['mean']:.1f} (IPOPT {result['ipopt_iterations']['mean']:.1f}), "
-          f"median relative cost gap to IPOPT {result['relative_cost_gap_vs_ipopt']['median']:.1e}")
+    print(
+        f"deadline misses {result['deadline_misses']}, mean iterations "
+        f"{result['iterations']['mean']:.1f} (IPOPT {result['ipopt_iterations']['mean']:.1f}), "
+        f"median relative cost gap to IPOPT {result['relative_cost_gap_vs_ipopt']['median']:.1e}"
+    )
     return result
 
 

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _stats import format_row, summary_ms  # noqa: E402
+from _stats import format_row, summary_ms
 
-from trackmpc.kinematics import Integrator, discrete_step  # noqa: E402
-from trackmpc.slip import LMConfig, LMSlipEstimator, SlipMap, SlipSample, WindowData  # noqa: E402
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap, SlipSample, WindowData
+from trackmpc.model.kinematics import Integrator, discrete_step
 
 
 def synthetic_samples(n: int, seed: int = 0) -> list[SlipSample]:
@@ -49,8 +49,10 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     samples = synthetic_samples(args.updates + 20)
     results = {}
-    for label, config in (("paper (prior_weight=0)", LMConfig()),
-                          ("robust (prior_weight=0.1)", LMConfig(prior_weight=0.1))):
+    for label, config in (
+        ("paper (prior_weight=0)", LMConfig()),
+        ("robust (prior_weight=0.1)", LMConfig(prior_weight=0.1)),
+    ):
         est = LMSlipEstimator(SlipMap(), config)
         est.fit(WindowData.from_samples(samples[:20]))  # compile outside the timing
         warm, iterations = [], []
@@ -64,12 +66,15 @@ def main(argv: list[str] | None = None) -> dict:
                 iterations.append(r.iterations)
         cold = []
         for i in range(0, len(samples) - 20, 10):
-            data = WindowData.from_samples(samples[i:i + 20])
+            data = WindowData.from_samples(samples[i : i + 20])
             t0 = time.perf_counter()
             est.fit(data)
             cold.append(time.perf_counter() - t0)
-        results[label] = {"warm_update_ms": summary_ms(warm), "cold_fit_ms": summary_ms(cold),
-                          "mean_iterations": float(np.mean(iterations))}
+        results[label] = {
+            "warm_update_ms": summary_ms(warm),
+            "cold_fit_ms": summary_ms(cold),
+            "mean_iterations": float(np.mean(iterations)),
+        }
     if args.json:
         print(json.dumps(results, indent=2))
     else:

@@ -20,10 +20,10 @@ import time
 
 import numpy as np
 
-from trackmpc.scenario import build, load_scenario
+from trackmpc.model.vehicle import VehicleParams
+from trackmpc.scenario.spec import build, load_scenario
 from trackmpc.sim.plant_dynamic import DynamicPlant
 from trackmpc.terrain import FlatTerrain, SinusoidTerrain
-from trackmpc.vehicle import VehicleParams
 
 
 def track_speeds(t_s: float) -> np.ndarray:
@@ -51,9 +51,14 @@ def run_case(plant: DynamicPlant, duration_s: float, dt_s: float) -> dict[str, f
     wall = time.perf_counter() - wall0
     if not state.is_finite():
         raise RuntimeError("plant state became non-finite")
-    return {"dt_s": dt_s, "substeps_per_call": n_sub, "median_us": float(np.median(samples)),
-            "p99_us": float(np.percentile(samples, 99)), "max_us": float(np.max(samples)),
-            "realtime_factor": duration_s / wall}
+    return {
+        "dt_s": dt_s,
+        "substeps_per_call": n_sub,
+        "median_us": float(np.median(samples)),
+        "p99_us": float(np.percentile(samples, 99)),
+        "max_us": float(np.max(samples)),
+        "realtime_factor": duration_s / wall,
+    }
 
 
 def main() -> None:
@@ -81,8 +86,10 @@ def main() -> None:
         return
     print(f"DynamicPlant, {args.duration:g} s turning manoeuvre per case, 500 Hz sub-steps")
     for key, r in results.items():
-        print(f"{key:<24s} per sub-step: median {r['median_us']:6.1f} us  p99 {r['p99_us']:6.1f} us"
-              f"  max {r['max_us']:7.1f} us   real-time factor {r['realtime_factor']:6.1f}x")
+        print(
+            f"{key:<24s} per sub-step: median {r['median_us']:6.1f} us  p99 {r['p99_us']:6.1f} us"
+            f"  max {r['max_us']:7.1f} us   real-time factor {r['realtime_factor']:6.1f}x"
+        )
 
 
 if __name__ == "__main__":

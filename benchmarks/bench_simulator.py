@@ -8,7 +8,8 @@ and actuators -- the calibrated ones (``field-noload``, ``field-50kg``, ``field-
 every disturbance on: lever arm, correlated RTK error, latency, float episodes, ISO 8608
 roughness, ruts, patchy soil evaluated per contact element, drive imperfections.  Reported:
 
-* the real-time factor of the whole closed loop (``trackmpc.run.run_setup``: controller, world,
+* the real-time factor of the whole closed loop (``trackmpc.scenario.run.run_setup``: controller,
+world,
   logging), from wall time and from process CPU time (the machine is shared: the load average
   at the start is printed, and CPU time is the better measure of this program's own cost);
 * per control step (0.1 s simulated), wall time median / p99 / max, split into the controller
@@ -34,11 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from trackmpc.run import make_controller, prepare, run_setup
+from trackmpc.scenario.run import make_controller, prepare, run_setup
 from trackmpc.sim.world import SimulatedVehicle
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _stats import summary_ms  # noqa: E402
+from _stats import summary_ms
 
 
 def timed_loop(setup, variant: str) -> dict[str, np.ndarray]:
@@ -73,11 +74,20 @@ def measure(scenario: str, duration_s: float, variant: str, kernel: str) -> dict
     steps = timed_loop(setup, variant)
     total = steps["controller"] + steps["world"]
     return {
-        "scenario": scenario, "plant": sc.plant.model, "kernel": kernel, "variant": variant,
-        "simulated_s": sim_time, "load_average": load,
-        "closed_loop": {"wall_s": wall, "cpu_s": cpu, "realtime_factor": sim_time / wall,
-                        "realtime_factor_cpu": sim_time / cpu},
-        "step_ms": summary_ms(total), "controller_ms": summary_ms(steps["controller"]),
+        "scenario": scenario,
+        "plant": sc.plant.model,
+        "kernel": kernel,
+        "variant": variant,
+        "simulated_s": sim_time,
+        "load_average": load,
+        "closed_loop": {
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "realtime_factor": sim_time / wall,
+            "realtime_factor_cpu": sim_time / cpu,
+        },
+        "step_ms": summary_ms(total),
+        "controller_ms": summary_ms(steps["controller"]),
         "world_ms": summary_ms(steps["world"]),
         "world_realtime_factor": sim_time / float(np.sum(steps["world"])),
     }
@@ -85,19 +95,31 @@ def measure(scenario: str, duration_s: float, variant: str, kernel: str) -> dict
 
 def report(result: dict) -> None:
     """Print one measurement."""
-    cl, s, c, w = result["closed_loop"], result["step_ms"], result["controller_ms"], \
-        result["world_ms"]
-    print(f"{result['scenario']} ({result['plant']} plant, kernel {result['kernel']}, "
-          f"{result['variant']}), {result['simulated_s']:.0f} s simulated, load average "
-          f"{result['load_average']:.1f} on {os.cpu_count()} cores")
-    print(f"  closed loop: {cl['wall_s']:.1f} s wall -> real-time factor "
-          f"{cl['realtime_factor']:.1f} ({cl['realtime_factor_cpu']:.1f} from CPU time "
-          f"{cl['cpu_s']:.1f} s)")
-    print(f"  per control step: median {s['median']:.2f} ms, p99 {s['p99']:.2f} ms, max "
-          f"{s['max']:.2f} ms (controller median {c['median']:.2f} ms, world median "
-          f"{w['median']:.2f} ms)")
-    print(f"  world alone (plant + sensors + actuators): real-time factor "
-          f"{result['world_realtime_factor']:.1f}")
+    cl, s, c, w = (
+        result["closed_loop"],
+        result["step_ms"],
+        result["controller_ms"],
+        result["world_ms"],
+    )
+    print(
+        f"{result['scenario']} ({result['plant']} plant, kernel {result['kernel']}, "
+        f"{result['variant']}), {result['simulated_s']:.0f} s simulated, load average "
+        f"{result['load_average']:.1f} on {os.cpu_count()} cores"
+    )
+    print(
+        f"  closed loop: {cl['wall_s']:.1f} s wall -> real-time factor "
+        f"{cl['realtime_factor']:.1f} ({cl['realtime_factor_cpu']:.1f} from CPU time "
+        f"{cl['cpu_s']:.1f} s)"
+    )
+    print(
+        f"  per control step: median {s['median']:.2f} ms, p99 {s['p99']:.2f} ms, max "
+        f"{s['max']:.2f} ms (controller median {c['median']:.2f} ms, world median "
+        f"{w['median']:.2f} ms)"
+    )
+    print(
+        f"  world alone (plant + sensors + actuators): real-time factor "
+        f"{result['world_realtime_factor']:.1f}"
+    )
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -105,8 +127,12 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--scenario", default="field-100kg")
     parser.add_argument("--duration", type=float, default=120.0)
     parser.add_argument("--variant", default="improved")
-    parser.add_argument("--kernel", choices=["numpy", "compiled", "both"], default="both",
-                        help="dynamic plant kernel(s) to measure (plant.kernel)")
+    parser.add_argument(
+        "--kernel",
+        choices=["numpy", "compiled", "both"],
+        default="both",
+        help="dynamic plant kernel(s) to measure (plant.kernel)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     kernels = ["numpy", "compiled"] if args.kernel == "both" else [args.kernel]
@@ -115,8 +141,9 @@ def main(argv: list[str] | None = None) -> dict:
     results = {k: measure(args.scenario, args.duration, args.variant, k) for k in kernels}
     out: dict = {"runs": results}
     if len(results) == 2:
-        out["world_speedup_compiled"] = (results["compiled"]["world_realtime_factor"]
-                                         / results["numpy"]["world_realtime_factor"])
+        out["world_speedup_compiled"] = (
+            results["compiled"]["world_realtime_factor"] / results["numpy"]["world_realtime_factor"]
+        )
     if args.json:
         print(json.dumps(out, indent=2))
         return out
@@ -125,6 +152,7 @@ def main(argv: list[str] | None = None) -> dict:
     if "world_speedup_compiled" in out:
         print(f"compiled / numpy world speed: {out['world_speedup_compiled']:.2f}x")
     return out
+
 
 if __name__ == "__main__":
     main()

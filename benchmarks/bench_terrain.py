@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import reference_from_shape
 from trackmpc.terrain import (
     CompositeTerrain,
@@ -28,13 +29,17 @@ from trackmpc.terrain import (
     RandomTerrain,
     SinusoidTerrain,
 )
-from trackmpc.vehicle import VehicleParams
 
 
 def terrains() -> dict[str, object]:
     rng = np.random.default_rng(0)
-    sinus = SinusoidTerrain(components=[(0.05, 8.0, 13.0, 0.3), (0.02, 3.0, float("inf"), 1.0),
-                                        (0.03, float("inf"), 5.0, 0.0)])
+    sinus = SinusoidTerrain(
+        components=[
+            (0.05, 8.0, 13.0, 0.3),
+            (0.02, 3.0, float("inf"), 1.0),
+            (0.03, float("inf"), 5.0, 0.0),
+        ]
+    )
     return {
         "flat": FlatTerrain(),
         "plane": PlaneTerrain(slope_x=0.08, slope_y=-0.05, height_m=0.4),
@@ -60,13 +65,19 @@ def time_calls(fn, args_list) -> np.ndarray:
 
 def stats_us(samples_s: np.ndarray, scale: float = 1e6) -> dict[str, float]:
     v = scale * np.asarray(samples_s)
-    return {"median": float(np.median(v)), "p99": float(np.percentile(v, 99)),
-            "max": float(np.max(v)), "n": int(v.size)}
+    return {
+        "median": float(np.median(v)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(np.max(v)),
+        "n": int(v.size),
+    }
 
 
 def row(name: str, st: dict[str, float], unit: str = "us") -> str:
-    return (f"{name:<52s} median {st['median']:9.2f} {unit}  p99 {st['p99']:9.2f} {unit}  "
-            f"max {st['max']:9.2f} {unit}  (n={st['n']})")
+    return (
+        f"{name:<52s} median {st['median']:9.2f} {unit}  p99 {st['p99']:9.2f} {unit}  "
+        f"max {st['max']:9.2f} {unit}  (n={st['n']})"
+    )
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -77,28 +88,37 @@ def main(argv: list[str] | None = None) -> dict:
     n = args.calls
     rng = np.random.default_rng(1)
     vehicle = VehicleParams()
-    poses = [(float(x), float(y), float(t)) for x, y, t in
-             zip(rng.uniform(-40, 40, n), rng.uniform(-40, 40, n), rng.uniform(-4, 4, n))]
+    poses = [
+        (float(x), float(y), float(t))
+        for x, y, t in zip(rng.uniform(-40, 40, n), rng.uniform(-40, 40, n), rng.uniform(-4, 4, n))
+    ]
     results: dict[str, dict[str, float]] = {}
     lines = []
 
     for name, terrain in terrains().items():
         for method in ("patch_plane", "corners"):
             label = f"resting_pose {name} [{method}]"
-            results[label] = stats_us(time_calls(
-                lambda x, y, t, terrain=terrain, method=method:
-                terrain.resting_pose(x, y, t, vehicle, method), poses))
+            results[label] = stats_us(
+                time_calls(
+                    lambda x, y, t, terrain=terrain, method=method: terrain.resting_pose(
+                        x, y, t, vehicle, method
+                    ),
+                    poses,
+                )
+            )
             lines.append(row(label, results[label]))
         label = f"attitude {name}"
-        results[label] = stats_us(time_calls(
-            lambda x, y, t, terrain=terrain: terrain.attitude(x, y, t, vehicle), poses))
+        results[label] = stats_us(
+            time_calls(lambda x, y, t, terrain=terrain: terrain.attitude(x, y, t, vehicle), poses)
+        )
         lines.append(row(label, results[label]))
 
-    ref = reference_from_shape("orchard_rows", 1.0, n_rows=6, row_length_m=50.0,
-                               row_spacing_m=3.0)
+    ref = reference_from_shape("orchard_rows", 1.0, n_rows=6, row_length_m=50.0, row_spacing_m=3.0)
     t_query = [(float(t),) for t in rng.uniform(ref.start_time_s - 1, ref.end_time_s + 1, n)]
-    for label, fn in (("Reference.sample (scalar)", lambda t: ref.sample(t)),
-                      ("Reference.horizon (12 steps)", lambda t: ref.horizon(t, 12, 0.1))):
+    for label, fn in (
+        ("Reference.sample (scalar)", lambda t: ref.sample(t)),
+        ("Reference.horizon (12 steps)", lambda t: ref.horizon(t, 12, 0.1)),
+    ):
         results[label] = stats_us(time_calls(fn, t_query))
         lines.append(row(label, results[label]))
 
@@ -110,11 +130,16 @@ def main(argv: list[str] | None = None) -> dict:
     hint = s_true + rng.normal(0.0, 0.1, n)
     proj_args = [(float(a), float(b), float(h)) for a, b, h in zip(qx, qy, hint)]
     for label, fn in (
-            ("Reference.project (scalar, hint, 5 m window)",
-             lambda x, y, h: ref.project(x, y, s_hint_m=h)),
-            ("Reference.project (scalar, hint, 1 m window)",
-             lambda x, y, h: ref.project(x, y, s_hint_m=h, window_m=1.0)),
-            ("Reference.project (scalar, global)", lambda x, y, h: ref.project(x, y))):
+        (
+            "Reference.project (scalar, hint, 5 m window)",
+            lambda x, y, h: ref.project(x, y, s_hint_m=h),
+        ),
+        (
+            "Reference.project (scalar, hint, 1 m window)",
+            lambda x, y, h: ref.project(x, y, s_hint_m=h, window_m=1.0),
+        ),
+        ("Reference.project (scalar, global)", lambda x, y, h: ref.project(x, y)),
+    ):
         results[label] = stats_us(time_calls(fn, proj_args))
         lines.append(row(label, results[label]))
 
@@ -122,8 +147,9 @@ def main(argv: list[str] | None = None) -> dict:
     bx, by, bh = qx[:m], qy[:m], hint[:m]
     reps = 30
     for label, fn in (
-            ("Reference.project (2000 pts, hints)", lambda: ref.project(bx, by, s_hint_m=bh)),
-            ("Reference.project (2000 pts, global)", lambda: ref.project(bx, by))):
+        ("Reference.project (2000 pts, hints)", lambda: ref.project(bx, by, s_hint_m=bh)),
+        ("Reference.project (2000 pts, global)", lambda: ref.project(bx, by)),
+    ):
         results[label] = stats_us(time_calls(fn, [()] * reps), scale=1e3)
         lines.append(row(label, results[label], unit="ms"))
 

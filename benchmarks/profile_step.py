@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from trackmpc.control.controller import TrackingController
-from trackmpc.run import controller_config, prepare, run_setup
+from trackmpc.control.nmpc.controller import TrackingController
+from trackmpc.scenario.run import controller_config, prepare, run_setup
 
 
 def _timed(owner: Any, name: str, label: str, store: dict[str, list[float]]) -> None:
@@ -102,9 +102,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     print(f"{'part':45s} {'calls/step':>10s} {'median ms':>10s} {'p99 ms':>8s}")
     for label, p in out["parts"].items():
-        print(
-            f"{label:45s} {p['calls_per_step']:10.2f} {p['median_ms']:10.4f} {p['p99_ms']:8.4f}"
-        )
+        print(f"{label:45s} {p['calls_per_step']:10.2f} {p['median_ms']:10.4f} {p['p99_ms']:8.4f}")
     return out
 
 

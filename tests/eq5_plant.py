@@ -15,14 +15,14 @@ def eq5_log(
     """A log of a plant whose slip IS the Eq. 5 map with ``k_true`` (so identify can recover it).
 
     Open-loop excitation: mean speed and turn rate are sums of sines, attitude varies slowly.
-    The plant integrates Eq. 4 with RK4 at 40 Hz (``trackmpc.kinematics``) with the interval's
+    The plant integrates Eq. 4 with RK4 at 40 Hz (``trackmpc.model.kinematics``) with the interval's
     mean attitude; the sensors add seeded white noise to pose and attitude (encoders exact).
     """
     import numpy as np
 
-    from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
-    from trackmpc.sim.runlog import COLUMNS, RunLog
-    from trackmpc.slip import SlipMap
+    from trackmpc.estimation.lm import SlipMap
+    from trackmpc.io.runlog import COLUMNS, RunLog
+    from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 
     slip_map = SlipMap()
     half = 0.5 * slip_map.track_gauge_m

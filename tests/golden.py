@@ -69,7 +69,7 @@ def record(
     machine (a missed deadline changes the status and the command of that step).
     """
     from fakeclock import FakeClock
-    from trackmpc.run import run
+    from trackmpc.scenario.run import run
 
     log = run(scenario, variant, duration_s=duration_s, overrides=overrides, clock=FakeClock()).log
     out = {}

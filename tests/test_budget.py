@@ -1,5 +1,5 @@
 """The error budget: which disturbances a scenario has, that switching one off switches only that
-one off, and the shares (trackmpc.budget, ``trackmpc budget``)."""
+one off, and the shares (trackmpc.analysis.budget, ``trackmpc budget``)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,16 @@ import json
 
 import pytest
 
-from trackmpc.budget import DISTURBANCES, active_disturbances, plot_budget, run_budget, switch_off
+from trackmpc.analysis.budget import (
+    DISTURBANCES,
+    active_disturbances,
+    plot_budget,
+    run_budget,
+    switch_off,
+)
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
-from trackmpc.scenario import build, load_scenario
+from trackmpc.scenario.spec import build, load_scenario
 
 
 @pytest.mark.parametrize("name", ["field-noload", "field-50kg", "field-100kg"])

@@ -1,4 +1,5 @@
-"""The calibration check (trackmpc.calibration, ``trackmpc calibration``): its numbers against
+"""The calibration check (trackmpc.analysis.calibration, ``trackmpc calibration``): its numbers
+against
 runs made and reduced here, the paper's targets, the band's edges, bad input."""
 
 from __future__ import annotations
@@ -10,17 +11,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from trackmpc.calibration import (
+from trackmpc.analysis.calibration import (
     DEFAULT_BAND,
     FIELD_SCENARIOS,
     FieldTarget,
     check_calibration,
     paper_target,
 )
+from trackmpc.analysis.metrics import Stats
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
-from trackmpc.metrics import Stats
-from trackmpc.run import run
+from trackmpc.scenario.run import run
 
 #: Short, compiled-kernel runs: the plumbing, not the calibration (tests/test_field_calibration).
 QUICK = {"duration_s": 6.0, "plant": {"kernel": "compiled"}}
@@ -197,7 +198,7 @@ def test_command_refuses_bad_input_with_one_line(extra, message, capsys):
 
 
 def test_pin_is_the_crossing_nearest_zero():
-    from trackmpc.calibration import _pin
+    from trackmpc.analysis.calibration import _pin
 
     a = np.array([-90.0, -45.0, 0.0, 45.0])
     # linear between grid points: 0.5 -> 1.5 between 0 and 45 crosses 1.0 at 22.5
@@ -219,8 +220,9 @@ def test_pin_is_the_crossing_nearest_zero():
 
 def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
     """The scan's |E_y| / |E_x| at an azimuth = the global_* metrics of the same runs made with
-    that site_azimuth_deg (trackmpc.metrics, computed the other way: through the metadata)."""
-    from trackmpc.calibration import scan_azimuth
+    that site_azimuth_deg (trackmpc.analysis.metrics, computed the other way: through the
+    metadata)."""
+    from trackmpc.analysis.calibration import scan_azimuth
 
     scan = scan_azimuth("field-50kg", seeds=2, step_deg=45.0, overrides=QUICK)
     assert scan.azimuths_deg == [-90.0, -45.0, 0.0, 45.0]
@@ -265,7 +267,7 @@ def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
     ],
 )
 def test_scan_refuses_bad_arguments(kwargs, match):
-    from trackmpc.calibration import scan_azimuth
+    from trackmpc.analysis.calibration import scan_azimuth
 
     with pytest.raises(InvalidParameterError, match=match):
         scan_azimuth("field-50kg", **kwargs)

@@ -9,10 +9,10 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from trackmpc import campaign as cmp
-from trackmpc.campaign import TIMING_COLUMNS, CampaignError, executors
-from trackmpc.campaign.expansion import _group_words
-from trackmpc.campaign.store import _normalise
+from trackmpc.analysis import campaign as cmp
+from trackmpc.analysis.campaign import TIMING_COLUMNS, CampaignError, executors
+from trackmpc.analysis.campaign.expansion import _group_words
+from trackmpc.analysis.campaign.store import _normalise
 from trackmpc.errors import OutputExistsError
 
 #: A tiny campaign: 2 payloads x 2 seeds x 2 variants of 6 s runs = 8 runs.
@@ -221,8 +221,8 @@ def test_in_process_run_table(reference_run, tiny_spec):
     assert sorted(p.stem for p in (out / "runs").glob("*.parquet")) == sorted(df["run_id"])
     pd.testing.assert_frame_equal(df, pd.read_parquet(out / "results.parquet"))
     # the same run outside the campaign gives the same metrics (oracle: simulate + metrics)
-    from trackmpc.metrics import compute_metrics
-    from trackmpc.scenario import build, load_scenario
+    from trackmpc.analysis.metrics import compute_metrics
+    from trackmpc.scenario.spec import build, load_scenario
     from trackmpc.sim.simulate import simulate
 
     row = df.iloc[5]

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from trackmpc import Command, Measurement, check_controller
-from trackmpc.baselines import BASELINES
-from trackmpc.checks import ViolationKind, default_reference
-from trackmpc.control.controller import PRESETS
+from trackmpc.control.baselines import BASELINES
+from trackmpc.control.check import ViolationKind, default_reference
+from trackmpc.control.nmpc.controller import PRESETS
+from trackmpc.control.registry import resolve
 from trackmpc.errors import ControllerCheckError, InvalidParameterError, TrackmpcError
-from trackmpc.registry import resolve
 
 
 @pytest.mark.parametrize("name", [*PRESETS, *BASELINES])
@@ -25,8 +25,8 @@ def test_every_registered_controller_passes(name):
 
 def test_a_ready_controller_and_a_factory_pass_too():
     entry = resolve("kanayama")
-    from trackmpc.registry import ControllerContext
-    from trackmpc.vehicle import VehicleParams
+    from trackmpc.control.registry import ControllerContext
+    from trackmpc.model.vehicle import VehicleParams
 
     ticks = iter(range(1, 10**9))
     context = ControllerContext(

@@ -327,7 +327,7 @@ def _actions(parser):
 
 def test_every_option_has_help_and_variant_lists_the_controllers():
     from trackmpc.cli import build_parser
-    from trackmpc.registry import controller_names
+    from trackmpc.control.registry import controller_names
 
     parser = build_parser()
     missing = [name for name, text in _actions(parser) if not text or not text.strip()]

@@ -4,8 +4,7 @@ import re
 
 import pytest
 
-from trackmpc.cli import main
-from trackmpc.experiments import (
+from trackmpc.analysis.experiments import (
     PAPER_TABLES,
     OutputExistsError,
     ablate,
@@ -15,6 +14,7 @@ from trackmpc.experiments import (
     table_markdown,
     table_rows,
 )
+from trackmpc.cli import main
 
 
 @pytest.fixture(scope="module")

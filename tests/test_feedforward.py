@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from trackmpc.feedforward import curvature, feedforward_speeds
-from trackmpc.kinematics import ICR, body_velocity
+from trackmpc.model.feedforward import curvature, feedforward_speeds
+from trackmpc.model.kinematics import ICR, body_velocity
 
 
 def circle(radius, n=400, arc=1.5 * np.pi, clockwise=False, rng=None):

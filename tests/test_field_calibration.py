@@ -12,8 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trackmpc.calibration import DEFAULT_BAND, FIELD_SCENARIOS, check_calibration, paper_target
-from trackmpc.run import run
+from trackmpc.analysis.calibration import (
+    DEFAULT_BAND,
+    FIELD_SCENARIOS,
+    check_calibration,
+    paper_target,
+)
+from trackmpc.scenario.run import run
 from trackmpc.sim.simulate import simulate
 
 SCENARIOS = FIELD_SCENARIOS
@@ -85,8 +90,8 @@ def test_conventional_lands_in_the_calibration_band(name):
 def test_the_site_azimuth_is_the_pinned_one(name):
     """``trackmpc calibration --pin-azimuth``: each scenario's site_azimuth_deg is the pin,
     rounded to a degree (no pin at no load: the rows stay along the global x axis)."""
-    from trackmpc.calibration import scan_azimuth
-    from trackmpc.scenario import load_scenario
+    from trackmpc.analysis.calibration import scan_azimuth
+    from trackmpc.scenario.spec import load_scenario
 
     scan = scan_azimuth(name, "conventional", seeds=6)
     azimuth = load_scenario(name).site_azimuth_deg

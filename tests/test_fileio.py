@@ -11,11 +11,17 @@ import stat
 import numpy as np
 import pytest
 
+from trackmpc.analysis.replay import setup_from_log
 from trackmpc.cli import main
 from trackmpc.errors import OutputExistsError
-from trackmpc.fileio import MANIFEST_NAME, OutputFolder, atomic_write_text, json_ready, to_json_text
-from trackmpc.logs.replay import setup_from_log
-from trackmpc.sim.runlog import RunLog
+from trackmpc.io.files import (
+    MANIFEST_NAME,
+    OutputFolder,
+    atomic_write_text,
+    json_ready,
+    to_json_text,
+)
+from trackmpc.io.runlog import RunLog
 
 QUICK = ["--duration", "2", "--quiet"]
 
@@ -144,7 +150,7 @@ def test_run_metadata_is_standard_json_and_the_spec_reloads(tmp_path, capsys):
 
 
 def test_claim_all_checks_every_path_before_it_lists_any(tmp_path):
-    from trackmpc.fileio import OutputFolder
+    from trackmpc.io.files import OutputFolder
 
     folder = OutputFolder(tmp_path / "out")
     (folder.root / "c.txt").write_text("mine")

@@ -4,7 +4,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trackmpc.kinematics import ICR, Integrator, body_velocity, discrete_step, pose_rate, wrap_angle
+from trackmpc.model.kinematics import (
+    ICR,
+    Integrator,
+    body_velocity,
+    discrete_step,
+    pose_rate,
+    wrap_angle,
+)
 
 B = 0.68
 speeds = st.floats(-0.6, 0.6)

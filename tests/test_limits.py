@@ -3,14 +3,14 @@ import math
 import numpy as np
 import pytest
 
-from trackmpc.limits import (
+from trackmpc.model.limits import (
     DynamicsLimitParams,
     InputLimits,
     derive_limits,
     enforce,
     steady_turn_forces,
 )
-from trackmpc.vehicle import VehicleParams
+from trackmpc.model.vehicle import VehicleParams
 
 G = 9.81
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from trackmpc import plots
-from trackmpc.scenario import build, load_scenario
+from trackmpc.scenario.spec import build, load_scenario
 from trackmpc.sim.simulate import simulate
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -216,8 +216,8 @@ def test_campaign_and_reliability_import_matplotlib_only_to_draw():
     """Their figures live in trackmpc.plots; importing the packages leaves matplotlib alone."""
     code = (
         "import sys\n"
-        "import trackmpc.campaign, trackmpc.reliability\n"
-        "from trackmpc.reliability import plot_fault_study\n"
+        "import trackmpc.analysis.campaign, trackmpc.analysis.reliability\n"
+        "from trackmpc.analysis.reliability import plot_fault_study\n"
         "assert 'matplotlib' not in sys.modules, 'matplotlib imported'\n"
         "import trackmpc.plots.reliability\n"
         "assert 'matplotlib' in sys.modules\n"

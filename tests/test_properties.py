@@ -22,12 +22,12 @@ from hypothesis import strategies as st
 
 from fakeclock import FakeClock
 from trackmpc import Measurement, Reference, Status, TrackingController, VehicleParams
-from trackmpc.control.controller import ControllerConfig
-from trackmpc.control.safety import rate_limit, stop_command
-from trackmpc.limits import InputLimits
+from trackmpc.control.nmpc.controller import ControllerConfig
+from trackmpc.control.supervisor.screen import rate_limit, stop_command
+from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.limits import InputLimits
 from trackmpc.reference import InvalidReferenceError
-from trackmpc.scenario import ScenarioError, build, load_scenario
-from trackmpc.slip import SlipMap
+from trackmpc.scenario.spec import ScenarioError, build, load_scenario
 
 VEH = VehicleParams()
 LIMITS = InputLimits()
@@ -183,7 +183,7 @@ _CIRCLE = Reference.from_shape("circle", 0.4, radius_m=3.0)
 @given(start=st.integers(0, 120), n_bad=st.integers(1, 60), seed=st.integers(0, 2**16))
 def test_commands_stay_limited_through_a_fault_and_tracking_resumes(start, n_bad, seed):
     """Closed loop on an ideal plant: a burst of garbage at a random time, then clean data."""
-    from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
+    from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 
     rng = np.random.default_rng(seed)
     ctrl = TrackingController(VEH, ControllerConfig.improved(), _CIRCLE, clock=FakeClock())

@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from trackmpc.run import prepare, run
-from trackmpc.scenario import load_scenario
+from trackmpc.scenario.run import prepare, run
+from trackmpc.scenario.spec import load_scenario
 
 #: The commands build on each other (a campaign, then its report): one worker runs them in order.
 pytestmark = pytest.mark.xdist_group("readme")

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import (
     InvalidReferenceError,
     Reference,
@@ -18,7 +19,6 @@ from trackmpc.reference import (
     shape_waypoints,
 )
 from trackmpc.terrain import AttitudeMethod, PlaneTerrain
-from trackmpc.vehicle import VehicleParams
 
 #: The look-up and geometry tests use a constant speed (no start/stop ramps).
 CONSTANT_SPEED = {"start_at_rest": False, "stop_at_rest": False}
@@ -180,7 +180,7 @@ def test_start_and_stop_at_rest_ramp_at_the_longitudinal_limit():
 
 
 def test_the_default_ramp_acceleration_is_half_the_increment_limited_rate():
-    from trackmpc.limits import InputLimits
+    from trackmpc.model.limits import InputLimits
     from trackmpc.reference import (
         DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2,
         increment_limited_acceleration,

@@ -11,8 +11,8 @@ import pytest
 from trackmpc.errors import ScenarioError
 from trackmpc.reference import Reference
 from trackmpc.reference.feasibility import overshoot_m, reference_findings
-from trackmpc.run import prepare, run
-from trackmpc.scenario import load_scenario
+from trackmpc.scenario.run import prepare, run
+from trackmpc.scenario.spec import load_scenario
 
 B = 0.68  # Table 1's track gauge (m)
 

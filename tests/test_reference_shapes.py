@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from trackmpc.errors import InvalidReferenceError
-from trackmpc.feedforward import curvature
+from trackmpc.model.feedforward import curvature
 from trackmpc.reference import keyhole_angle_rad, reference_from_shape, shape_waypoints, slalom_arcs
 
 

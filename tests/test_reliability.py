@@ -1,4 +1,4 @@
-"""The fault study (trackmpc.reliability) and a 5-minute long run of the controller.
+"""The fault study (trackmpc.analysis.reliability) and a 5-minute long run of the controller.
 
 Every fault case runs in the full closed loop (simulator sensors, actuators, kinematic plant of
 ``paper-sim``) for 20 s with the fault at 6 s, and must: keep every command finite and inside the
@@ -14,8 +14,7 @@ import numpy as np
 import pytest
 
 from fakeclock import FakeClock
-from trackmpc.interfaces import Status
-from trackmpc.reliability import (
+from trackmpc.analysis.reliability import (
     FAULT_CASES,
     ControllerFault,
     FaultInjectingController,
@@ -26,8 +25,9 @@ from trackmpc.reliability import (
     run_closed_loop,
     run_fault_study,
 )
-from trackmpc.run import controller_config
-from trackmpc.scenario import build, load_scenario
+from trackmpc.interfaces import Status
+from trackmpc.scenario.run import controller_config
+from trackmpc.scenario.spec import build, load_scenario
 from trackmpc.sim.simulate import simulate
 
 DURATION_S, FAULT_START_S = 20.0, 6.0
@@ -181,7 +181,7 @@ SMALL_CASES = ["gnss_dropout_5s", "heading_flip", "solver_failure", "gnss_dropou
 
 @pytest.fixture(scope="module")
 def campaign_runs():
-    from trackmpc.reliability import run_fault_campaign
+    from trackmpc.analysis.reliability import run_fault_campaign
 
     return run_fault_campaign(
         SMALL_CAMPAIGN, cases=SMALL_CASES, fault_start_s=FAULT_START_S, after_s=14.0
@@ -189,9 +189,9 @@ def campaign_runs():
 
 
 def test_the_built_in_fault_campaign_covers_every_case_scenario_mass_and_ten_seeds():
-    from trackmpc.campaign import load_campaign
-    from trackmpc.reliability import fault_tasks
-    from trackmpc.scenario import builtin_scenarios
+    from trackmpc.analysis.campaign import load_campaign
+    from trackmpc.analysis.reliability import fault_tasks
+    from trackmpc.scenario.spec import builtin_scenarios
 
     spec = load_campaign("faults")
     # the paper's scenarios (Tables 3-6) and the noise-free figure-eight
@@ -207,7 +207,7 @@ def test_the_built_in_fault_campaign_covers_every_case_scenario_mass_and_ten_see
 
 
 def test_fault_campaign_rows_are_safe_and_paired(campaign_runs):
-    from trackmpc.reliability import summarise
+    from trackmpc.analysis.reliability import summarise
 
     df = campaign_runs
     assert len(df) == 2 * (len(SMALL_CASES) + 1) and df["error"].isna().all()
@@ -233,7 +233,7 @@ def test_fault_campaign_rows_are_safe_and_paired(campaign_runs):
 def test_fault_campaign_outputs(campaign_runs, tmp_path):
     import pandas as pd
 
-    from trackmpc.reliability import summarise, write_fault_campaign
+    from trackmpc.analysis.reliability import summarise, write_fault_campaign
 
     paths = write_fault_campaign(campaign_runs, tmp_path)
     table = paths["table"].read_text()
@@ -258,7 +258,7 @@ def _assert_same_rows(two, campaign_runs):
 
 
 def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
-    from trackmpc.reliability import run_fault_campaign
+    from trackmpc.analysis.reliability import run_fault_campaign
 
     two = run_fault_campaign(
         {**SMALL_CAMPAIGN, "seeds": {"count": 1, "base": 5}},
@@ -271,10 +271,11 @@ def test_fault_campaign_is_the_same_in_worker_processes(campaign_runs):
 
 
 def test_fault_campaign_is_the_same_on_a_dask_cluster(campaign_runs):
-    """The dask backend (trackmpc.campaign.executors.dask_client, shared with the Monte-Carlo
+    """The dask backend (trackmpc.analysis.campaign.executors.dask_client, shared with the
+    Monte-Carlo
     campaigns) gives the rows of the in-process run."""
     distributed = pytest.importorskip("distributed")
-    from trackmpc.reliability import run_fault_campaign
+    from trackmpc.analysis.reliability import run_fault_campaign
 
     with (
         distributed.LocalCluster(

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import trackmpc
-from trackmpc.run import Run, prepare, run
+from trackmpc.scenario.run import Run, prepare, run
 
 
 def test_the_package_attribute_is_the_run_function():
@@ -17,12 +17,12 @@ def test_the_package_attribute_is_the_run_function():
     same = run("paper-sim", controller="kanayama", duration_s=2.0, seed=3)
     assert isinstance(result, Run)
     assert result.metrics.lateral_cm.mean == same.metrics.lateral_cm.mean
-    assert trackmpc.run.prepare is prepare and trackmpc.run.run is run
+    assert trackmpc.scenario.run.prepare is prepare and trackmpc.scenario.run.run is run
 
 
 def test_a_fresh_interpreter_gets_it_without_importing_the_module_first():
     code = (
-        "import trackmpc, sys; assert 'trackmpc.run' not in sys.modules; "
+        "import trackmpc, sys; assert 'trackmpc.scenario.run' not in sys.modules; "
         "r = trackmpc.run('paper-sim', controller='stanley', duration_s=1.0); "
         "print(r.log.end_reason)"
     )

@@ -10,7 +10,7 @@ from pydantic import BaseModel
 from trackmpc.cli import main
 from trackmpc.cli.schema import scenario_reference
 from trackmpc.reference import ReferenceShape
-from trackmpc.scenario import Scenario, TerrainSpec
+from trackmpc.scenario.spec import Scenario, TerrainSpec
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenario-reference.md"
 

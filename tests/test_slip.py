@@ -4,8 +4,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
-from trackmpc.kinematics import Integrator, discrete_step
-from trackmpc.slip import (
+from trackmpc.estimation.lm import (
     LMConfig,
     LMSlipEstimator,
     SlipMap,
@@ -14,6 +13,7 @@ from trackmpc.slip import (
     WindowData,
     predict_window,
 )
+from trackmpc.model.kinematics import Integrator, discrete_step
 
 SLIP_MAP = SlipMap()
 DEFAULT_LM = LMConfig()

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from eq5_plant import eq5_log
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
-from trackmpc.slip import LMConfig, LMSlipEstimator, SlipMap, SlipSample
-from trackmpc.slip_ekf import EkfConfig, EkfSlipEstimator
+from trackmpc.estimation.ekf import EkfConfig, EkfSlipEstimator
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap, SlipSample
+from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 
 K_TRUE = np.array([0.06, 0.05, 0.05, -0.04, 0.03, 0.02])
 

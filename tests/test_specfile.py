@@ -1,4 +1,5 @@
-"""Spec-file plumbing shared by scenarios and campaigns (trackmpc.specfile): YAML parsing with
+"""Spec-file plumbing shared by scenarios and campaigns (trackmpc.scenario.specfile): YAML parsing
+with
 duplicate-key detection, built-in-or-path loading, strict models and one-line error messages."""
 
 from __future__ import annotations
@@ -9,9 +10,9 @@ import pytest
 import yaml
 from pydantic import Field, ValidationError
 
-from trackmpc.campaign import CampaignError, load_campaign
-from trackmpc.scenario import ScenarioError, load_scenario
-from trackmpc.specfile import (
+from trackmpc.analysis.campaign import CampaignError, load_campaign
+from trackmpc.scenario.spec import ScenarioError, load_scenario
+from trackmpc.scenario.specfile import (
     StrictModel,
     builtin_specs,
     format_validation_error,
@@ -200,7 +201,7 @@ def test_strip_value_error_drops_pydantic_s_prefix_of_validator_messages():
 def test_load_model_reads_a_mapping_or_a_file_and_names_the_bad_field(tmp_path):
     from pydantic import Field
 
-    from trackmpc.specfile import StrictModel, load_model
+    from trackmpc.scenario.specfile import StrictModel, load_model
 
     class Thing(StrictModel):
         name: str

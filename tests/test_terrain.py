@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from trackmpc._validate import constraint_of
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain import (
     AttitudeMethod,
     CompositeTerrain,
@@ -23,7 +24,6 @@ from trackmpc.terrain import (
     footprint_points,
     terrain_from_spec,
 )
-from trackmpc.vehicle import VehicleParams
 
 VEHICLE = VehicleParams()
 METHODS = list(AttitudeMethod)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.soil import SoilVariation
 from trackmpc.terrain import (
     Iso8608Terrain,
@@ -18,7 +19,6 @@ from trackmpc.terrain import (
     class_psd_m3,
     terrain_from_spec,
 )
-from trackmpc.vehicle import VehicleParams
 
 
 # ------------------------------------------------------------------ ISO 8608

@@ -23,7 +23,7 @@ from trackmpc._validate import Validated, constraint_of
 from trackmpc.errors import InvalidParameterError
 
 #: Modules that need an optional extra (ROS 2) and are imported only when it is installed.
-_OPTIONAL = ("trackmpc.ros.",)
+_OPTIONAL = ("trackmpc.integrations.ros.",)
 
 
 def _validated_classes() -> list[type]:

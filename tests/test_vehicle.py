@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from trackmpc.vehicle import InvalidParameterError, Payload, VehicleParams
+from trackmpc.model.vehicle import InvalidParameterError, Payload, VehicleParams
 
 
 def test_defaults_are_table_1():

@@ -12,20 +12,24 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
-from trackmpc.checks import check_controller
-from trackmpc.control.controller import ControllerConfig, TrackingController
+from trackmpc import _moved
+from trackmpc.control.check import check_controller
+from trackmpc.control.nmpc.controller import ControllerConfig, TrackingController
 from trackmpc.interfaces import Command, Measurement, Status
+from trackmpc.model.vehicle import Payload, VehicleParams
 from trackmpc.reference import Reference
-from trackmpc.vehicle import Payload, VehicleParams
+
+_moved.install()
 
 
 def __getattr__(name: str) -> object:
-    # ``trackmpc.run(...)``: the callable module trackmpc.run, imported on first use (it pulls in
+    # ``trackmpc.run(...)``: the callable module trackmpc.scenario.run, imported on first use (it
+    # pulls in
     # the simulator, which a vehicle integration does not need)
     if name == "run":
         import importlib
 
-        return importlib.import_module("trackmpc.run")
+        return importlib.import_module("trackmpc.scenario.run")
     raise AttributeError(f"module 'trackmpc' has no attribute {name!r}")
 
 

@@ -77,7 +77,7 @@ class ControllerCheckError(TrackmpcError):
     """A controller broke the safety contract of :func:`trackmpc.check_controller`.
 
     The message lists every violation; ``report`` is the
-    :class:`~trackmpc.checks.CheckReport`.
+    :class:`~trackmpc.control.check.CheckReport`.
     """
 
     def __init__(self, report: object) -> None:

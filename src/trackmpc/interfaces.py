@@ -146,7 +146,7 @@ class Command:
         The step overran its deadline (the command is a fallback).
     slip_k_std : ndarray, shape (6,)
         Standard deviation of each k_i (m) from an estimator that tracks its covariance (the
-        EKF of :mod:`trackmpc.slip_ekf`); NaN otherwise.
+        EKF of :mod:`trackmpc.estimation.ekf`); NaN otherwise.
     """
 
     v_sl_mps: float

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from trackmpc import Measurement
-from trackmpc.control.safety import ScreenConfig
-from trackmpc.kinematics import ICR, Integrator, discrete_step, wrap_angle
+from trackmpc.control.supervisor.screen import ScreenConfig
+from trackmpc.model.kinematics import ICR, Integrator, discrete_step, wrap_angle
 from trackmpc.reference import Reference
 
 #: The closed-form oracles assume the first fix is used at once (the screen's start-up gate waits

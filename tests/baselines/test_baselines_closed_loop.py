@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 from baseline_harness import TickClock
 
-from trackmpc.baselines import (
+from trackmpc.control.baselines import (
     BASELINES,
     KanayamaConfig,
     MppiConfig,
     PurePursuitConfig,
     StanleyConfig,
 )
-from trackmpc.control.safety import ScreenConfig
+from trackmpc.control.registry import ControllerChoice, ControllerContext, controller_names, resolve
+from trackmpc.control.supervisor.screen import ScreenConfig
 from trackmpc.errors import InvalidParameterError
-from trackmpc.registry import ControllerChoice, ControllerContext, controller_names, resolve
-from trackmpc.run import controller_config, prepare, run
+from trackmpc.scenario.run import controller_config, prepare, run
 
 NAMES = ("pure-pursuit", "stanley", "kanayama", "mppi")
 CONFIGS = {
@@ -70,7 +70,7 @@ def test_each_baseline_follows_paper_sim(name):
     assert set(result.log["status"][gate:]) <= {"ok"}
     meta = result.log.metadata["controller"]
     assert meta["name"] == name
-    assert meta["class"].startswith("trackmpc.baselines.")
+    assert meta["class"].startswith("trackmpc.control.baselines.")
     assert meta["params"]["name"] == name
 
 
@@ -95,7 +95,7 @@ def test_the_turning_radius_limit_holds_in_closed_loop(name):
     """With R_min = 2 m (tighter than paper-sim's 1.5 m U-turns) no law output turns tighter
     than 2 m, and the limit is what shapes the turn (the increment limit, applied after it by
     the supervisor, may still cut a command)."""
-    from trackmpc.run import make_controller, run_setup
+    from trackmpc.scenario.run import make_controller, run_setup
 
     _, setup = prepare("paper-sim", duration_s=50.0)
     ctrl = make_controller(

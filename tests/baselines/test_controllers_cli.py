@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 from trackmpc.cli import main
-from trackmpc.control.controller import PRESETS
-from trackmpc.registry import controller_names
+from trackmpc.control.nmpc.controller import PRESETS
+from trackmpc.control.registry import controller_names
 
 
 def test_controllers_json_lists_every_registered_name(capsys):

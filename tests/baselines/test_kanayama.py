@@ -9,8 +9,8 @@ import pytest
 from baseline_harness import IMMEDIATE, run_ideal, sampled_lateral_loop, straight_reference
 
 from trackmpc import VehicleParams
-from trackmpc.baselines import KanayamaConfig, KanayamaController
-from trackmpc.control.supervisor import Situation
+from trackmpc.control.baselines import KanayamaConfig, KanayamaController
+from trackmpc.control.supervisor.controller import Situation
 from trackmpc.reference import Reference
 
 V = 0.4

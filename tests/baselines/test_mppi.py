@@ -10,10 +10,10 @@ import pytest
 from baseline_harness import IMMEDIATE, TickClock, straight_reference
 
 from trackmpc import Status, VehicleParams
-from trackmpc.baselines import MppiConfig, MppiController
-from trackmpc.control.supervisor import Situation
-from trackmpc.kinematics import ICR, Integrator, discrete_step
-from trackmpc.limits import InputLimits, command_violations
+from trackmpc.control.baselines import MppiConfig, MppiController
+from trackmpc.control.supervisor.controller import Situation
+from trackmpc.model.kinematics import ICR, Integrator, discrete_step
+from trackmpc.model.limits import InputLimits, command_violations
 from trackmpc.reference import Reference
 
 

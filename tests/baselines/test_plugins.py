@@ -9,10 +9,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from trackmpc.checks import check_controller
-from trackmpc.experiments import compare, table_rows
-from trackmpc.registry import ENTRY_POINT_GROUP, controller_names, resolve
-from trackmpc.run import run
+from trackmpc.analysis.experiments import compare, table_rows
+from trackmpc.control.check import check_controller
+from trackmpc.control.registry import ENTRY_POINT_GROUP, controller_names, resolve
+from trackmpc.scenario.run import run
 
 #: A user's module: only trackmpc's public names (Command, Measurement, limits.enforce,
 #: the ControllerContext it is given).  A proportional heading/offset law on the time-indexed
@@ -24,7 +24,7 @@ USER_MODULE = textwrap.dedent('''
     import numpy as np
 
     from trackmpc import Command, Measurement, Status
-    from trackmpc.limits import enforce
+    from trackmpc.model.limits import enforce
 
 
     class MyTracker:

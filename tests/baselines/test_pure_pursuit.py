@@ -9,8 +9,8 @@ import pytest
 from baseline_harness import straight_reference
 
 from trackmpc import VehicleParams
-from trackmpc.baselines import Lookahead, PurePursuitConfig, PurePursuitController
-from trackmpc.control.supervisor import Situation
+from trackmpc.control.baselines import Lookahead, PurePursuitConfig, PurePursuitController
+from trackmpc.control.supervisor.controller import Situation
 from trackmpc.reference import Reference
 
 

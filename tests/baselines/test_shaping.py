@@ -1,4 +1,5 @@
-"""The one body-command -> track-speed mapping of the baselines (trackmpc.control.shaping)."""
+"""The one body-command -> track-speed mapping of the baselines
+(trackmpc.control.supervisor.shaping)."""
 
 from __future__ import annotations
 
@@ -7,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from trackmpc.control.shaping import TrackShaper, min_turn_radius_m
+from trackmpc.control.supervisor.shaping import TrackShaper, min_turn_radius_m
 from trackmpc.errors import InvalidParameterError
-from trackmpc.feedforward import feedforward_speeds
-from trackmpc.kinematics import body_velocity
-from trackmpc.limits import derive_limits
-from trackmpc.slip import SlipMap
-from trackmpc.vehicle import VehicleParams
+from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.feedforward import feedforward_speeds
+from trackmpc.model.kinematics import body_velocity
+from trackmpc.model.limits import derive_limits
+from trackmpc.model.vehicle import VehicleParams
 
 B = 0.68
 

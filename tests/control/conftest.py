@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from trackmpc import Measurement, TrackingController
-from trackmpc.control.safety import ScreenConfig
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
-from trackmpc.slip import SlipMap
+from trackmpc.control.supervisor.screen import ScreenConfig
+from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 
 #: Steps the start-up gate holds the vehicle still while the first fixes confirm each other.
 START_STEPS = ScreenConfig().initial_fix_samples - 1

@@ -19,14 +19,14 @@ from trackmpc import (
     VehicleParams,
     check_controller,
 )
-from trackmpc.control.controller import PRESETS, adaptive_config
-from trackmpc.control.supervisor import LawOutput, SupervisedController, SupervisorConfig
+from trackmpc.analysis.tune.space import default_space
+from trackmpc.control.nmpc.controller import PRESETS, adaptive_config
+from trackmpc.control.registry import nmpc_config
+from trackmpc.control.supervisor.controller import LawOutput, SupervisedController, SupervisorConfig
 from trackmpc.errors import InvalidParameterError
+from trackmpc.estimation.ekf import EkfConfig, EkfSlipEstimator
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator
 from trackmpc.interfaces import FixQuality
-from trackmpc.registry import nmpc_config
-from trackmpc.slip import LMConfig, LMSlipEstimator
-from trackmpc.slip_ekf import EkfConfig, EkfSlipEstimator
-from trackmpc.tune.space import default_space
 
 VEH = VehicleParams()
 K_PLANT = np.array([0.05, 0.06, 0.04, -0.06, 0.03, 0.02])
@@ -216,7 +216,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
     the code must be exactly that trial (README: the study reproduces the preset)."""
     from pathlib import Path
 
-    from trackmpc.tune import load_preset
+    from trackmpc.analysis.tune import load_preset
 
     path = Path(__file__).resolve().parents[2] / "docs" / "tuning" / "adaptive" / "preset.yaml"
     choice = load_preset(path)
@@ -228,7 +228,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
 
 
 def test_the_offset_integral_follows_its_difference_equation():
-    from trackmpc.control.offset import LateralOffsetIntegrator
+    from trackmpc.control.nmpc.offset import LateralOffsetIntegrator
 
     integ = LateralOffsetIntegrator(0.5, 0.15, 0.3)
     s = 0.0
@@ -247,7 +247,7 @@ def test_the_offset_integral_follows_its_difference_equation():
 
 
 def test_shift_moves_points_along_the_left_normal():
-    from trackmpc.control.offset import shift_laterally
+    from trackmpc.control.nmpc.offset import shift_laterally
 
     x, y = shift_laterally(
         np.array([0.0, 1.0]), np.array([0.0, 0.0]), np.array([0.0, 0.5 * math.pi]), 0.1
@@ -259,7 +259,7 @@ def test_shift_moves_points_along_the_left_normal():
 def _drifting_row(gain, steps=500):
     """A straight row on the ideal-geometry plant with a steady drift of 1 cm/s to the right
     (a cross-slope the model does not know); returns the signed cross-track error per step."""
-    from trackmpc.kinematics import ICR, Integrator, discrete_step
+    from trackmpc.model.kinematics import ICR, Integrator, discrete_step
 
     ref = Reference.from_shape("straight", 0.4, length_m=80.0)
     cfg = adaptive_config(
@@ -298,7 +298,7 @@ def test_offset_free_tracking_removes_the_steady_offset_of_a_drift():
 
 def test_the_ekf_restart_keeps_what_it_learnt_of_k():
     est = EkfSlipEstimator()
-    from trackmpc.slip import SlipSample
+    from trackmpc.estimation.lm import SlipSample
 
     for i in range(30):
         est.add_sample(
@@ -315,7 +315,7 @@ def test_the_ekf_restart_keeps_what_it_learnt_of_k():
 
 
 def test_a_fix_quality_given_as_text_counts_like_the_enum():
-    from trackmpc.control.pose_input import rtk_fixed as _rtk_fixed
+    from trackmpc.control.supervisor.pose_input import rtk_fixed as _rtk_fixed
 
     base = Measurement(t_s=0.0, x_m=0.0, y_m=0.0, theta_rad=0.0)
     assert _rtk_fixed(base) and _rtk_fixed(replace(base, fix_quality="rtk_fixed"))

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from trackmpc.control.dead_reckoning import DeadReckoner, dead_reckon
-from trackmpc.slip import SlipMap
+from trackmpc.control.supervisor.dead_reckoning import DeadReckoner, dead_reckon
+from trackmpc.estimation.lm import SlipMap
 
 SLIP_MAP = SlipMap(track_gauge_m=0.68, contact_length_m=0.95)
 

@@ -22,11 +22,11 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.ocp import TrackingOcp
-from trackmpc.control.safety import MeasurementScreen, ScreenConfig
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.control.nmpc.ocp import TrackingOcp
+from trackmpc.control.supervisor.screen import MeasurementScreen, ScreenConfig
+from trackmpc.estimation.lm import LMSlipEstimator, SlipMap
+from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 from trackmpc.reference import InvalidReferenceError
-from trackmpc.slip import LMSlipEstimator, SlipMap
 
 VEH = VehicleParams()
 K_PLANT = [0.05, 0.06, 0.04, -0.06, 0.03, 0.02]

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from trackmpc.control.ocp import OcpConfig, OcpParameters, SolverKind, TrackingOcp
-from trackmpc.limits import InputLimits
+from trackmpc.control.nmpc.ocp import OcpConfig, OcpParameters, SolverKind, TrackingOcp
+from trackmpc.model.limits import InputLimits
 
 NP, NC = 12, 3
 
@@ -51,7 +51,7 @@ def test_casadi_sqpmethod_agrees_too(ocp):
 
 
 def test_cost_matches_an_independent_numpy_evaluation(ocp):
-    from trackmpc.kinematics import body_velocity
+    from trackmpc.model.kinematics import body_velocity
 
     rng = np.random.default_rng(3)
     params, guess = random_problem(rng)
@@ -153,8 +153,8 @@ def test_compiled_and_virtual_machine_functions_agree():
 
 def test_the_ocp_bounds_and_the_violation_rule_define_the_same_feasible_set(ocp):
     """One source of the limits: a plan satisfies the OCP's Eq. 21-22 rows with zero slack exactly
-    when trackmpc.limits.command_violations finds nothing wrong with it."""
-    from trackmpc.limits import command_violations
+    when trackmpc.model.limits.command_violations finds nothing wrong with it."""
+    from trackmpc.model.limits import command_violations
 
     rng = np.random.default_rng(3)
     lim = InputLimits()

@@ -1,4 +1,5 @@
-"""The offset integral in its two frames (trackmpc.control.offset), against hand computation."""
+"""The offset integral in its two frames (trackmpc.control.nmpc.offset), against hand
+computation."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import pytest
 
-from trackmpc.control.offset import LateralOffsetIntegrator, OffsetFrame
+from trackmpc.control.nmpc.offset import LateralOffsetIntegrator, OffsetFrame
 
 
 @pytest.mark.parametrize("frame", list(OffsetFrame))

@@ -21,9 +21,9 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.safety import MeasurementScreen, ScreenConfig
-from trackmpc.kinematics import Integrator, discrete_step, wrap_angle
-from trackmpc.slip import LMSlipEstimator, SlipEstimate, SlipMap, StopReason
+from trackmpc.control.supervisor.screen import MeasurementScreen, ScreenConfig
+from trackmpc.estimation.lm import LMSlipEstimator, SlipEstimate, SlipMap, StopReason
+from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
 
 VEH = VehicleParams()
 #: A bad slip estimate: y_l - y_r = 0.17 m, the model yaws 4x faster than an ideal vehicle.
@@ -273,7 +273,7 @@ def test_dead_reckoning_integrates_over_the_measurement_timestamps():
 def test_the_encoder_plausibility_limit_follows_the_track_speed_limit(
     limit_mps, given, speed, implausible
 ):
-    from trackmpc.control.safety import PLAUSIBLE_SPEED_FACTOR
+    from trackmpc.control.supervisor.screen import PLAUSIBLE_SPEED_FACTOR
 
     screen = MeasurementScreen(ScreenConfig(max_track_speed_mps=given), 0.1, limit_mps)
     expected = given if given is not None else PLAUSIBLE_SPEED_FACTOR * limit_mps
@@ -286,9 +286,9 @@ def test_a_controller_for_a_faster_vehicle_takes_its_encoders():
     """The supervisor hands its own track speed limit to the screen: 4 m/s encoders are
     plausible for tracks limited to 2 m/s, not for Table 2's 0.6 m/s."""
     from fakeclock import FakeClock
-    from trackmpc.limits import InputLimits
+    from trackmpc.control.registry import ControllerContext, build_controller
+    from trackmpc.model.limits import InputLimits
     from trackmpc.reference import Reference
-    from trackmpc.registry import ControllerContext, build_controller
 
     ref = Reference.from_shape("straight", 0.4, length_m=5.0)
     for limit, flagged in ((2.0, False), (0.6, True)):

@@ -1,4 +1,4 @@
-"""The measurement screen's helpers (trackmpc.control.safety)."""
+"""The measurement screen's helpers (trackmpc.control.supervisor.screen)."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 
 
 def test_the_screens_mean_speed_of_two_floats_is_numpys_mean():
-    from trackmpc.control.safety import _mean_speed
+    from trackmpc.control.supervisor.screen import _mean_speed
 
     rng = np.random.default_rng(9)
     pairs = [rng.normal(0.0, 0.4, 2) for _ in range(2000)]

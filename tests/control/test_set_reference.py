@@ -9,11 +9,11 @@ import pytest
 
 from conftest import run_closed_loop
 from fakeclock import FakeClock
+from trackmpc.control.registry import ControllerContext, build_controller, controller_names
 from trackmpc.errors import InvalidParameterError, InvalidReferenceError
 from trackmpc.interfaces import Status
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
-from trackmpc.registry import ControllerContext, build_controller, controller_names
-from trackmpc.vehicle import VehicleParams
 
 VEH = VehicleParams()
 K_PLANT = np.array([0.02, 0.01, 0.03, -0.01, 0.01, 0.0])  # a plant with some slip (Eq. 5)

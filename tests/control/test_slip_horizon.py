@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from trackmpc.control.slip_horizon import SlipHorizon
-from trackmpc.feedforward import feedforward_speeds
-from trackmpc.kinematics import ICR, body_velocity
-from trackmpc.slip import SlipMap
+from trackmpc.control.nmpc.slip_horizon import SlipHorizon
+from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.feedforward import feedforward_speeds
+from trackmpc.model.kinematics import ICR, body_velocity
 
 B, NP, NC = 0.68, 19, 3
 

@@ -18,11 +18,18 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.estimate_guard import estimate_problem, fallback_estimate, path_turning_ratio
-from trackmpc.control.supervisor import TrackingLossReaction
-from trackmpc.control.tracking_loss import TrackingLossMonitor, slow_down
-from trackmpc.kinematics import Integrator, discrete_step
-from trackmpc.slip import LMSlipEstimator, SlipEstimate, SlipMap, SlipSample, StopReason, WindowData
+from trackmpc.control.supervisor.controller import TrackingLossReaction
+from trackmpc.control.supervisor.tracking_loss import TrackingLossMonitor, slow_down
+from trackmpc.estimation.guard import estimate_problem, fallback_estimate, path_turning_ratio
+from trackmpc.estimation.lm import (
+    LMSlipEstimator,
+    SlipEstimate,
+    SlipMap,
+    SlipSample,
+    StopReason,
+    WindowData,
+)
+from trackmpc.model.kinematics import Integrator, discrete_step
 
 VEH = VehicleParams()
 SLIP_MAP = SlipMap(

@@ -9,7 +9,8 @@ import pytest
 
 from eq5_plant import eq5_log
 from trackmpc.cli import main
-from trackmpc.logs import load_prior, read_mcap
+from trackmpc.estimation.prior import load_prior
+from trackmpc.io.mcap import read_mcap
 
 K_TRUE = np.array([0.05, 0.08, -0.04, -0.06, 0.02, 0.03])
 
@@ -54,7 +55,7 @@ def test_simulate_mcap_opens_with_the_mcap_reader_and_replays_exactly(scenario, 
     assert {"/trackmpc/cmd", "/trackmpc/odom/true", "/trackmpc/diagnostics"} <= topics
     assert set(counts.values()) == {60}  # one message of each topic per control step
     log = read_mcap(path)
-    from trackmpc.sim.runlog import RunLog
+    from trackmpc.io.runlog import RunLog
 
     saved = RunLog.load(out["log"])
     np.testing.assert_array_equal(log["cmd_v_sl_mps"], saved["cmd_v_sl_mps"])

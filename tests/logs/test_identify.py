@@ -13,18 +13,17 @@ import pytest
 from scipy import optimize
 
 from eq5_plant import eq5_log
-from trackmpc.logs.identify import (
+from trackmpc.estimation.identify import (
     ErrorBars,
     IdentifyConfig,
     batch_residual,
     fit_figure,
     identify_slip,
-    load_prior,
     log_windows,
-    prior_to_yaml,
 )
-from trackmpc.sim.runlog import RunLog
-from trackmpc.slip import LMConfig, LMSlipEstimator, SlipMap
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap
+from trackmpc.estimation.prior import load_prior, prior_to_yaml
+from trackmpc.io.runlog import RunLog
 
 K_TRUE = np.array([0.05, 0.08, -0.04, -0.06, 0.02, 0.03])
 K_OTHER = np.array([0.10, 0.12, -0.08, -0.10, 0.05, 0.06])  # a heavier payload, softer soil
@@ -138,10 +137,10 @@ def test_a_prior_starts_every_slip_estimator_lm_and_ekf(name):
     """apply_prior goes through the estimator protocol: the EKF of the recommended preset takes
     k as the LM window does; a controller without an estimator says it cannot."""
     from fakeclock import FakeClock
-    from trackmpc.logs import SlipPrior, apply_prior
+    from trackmpc.control.registry import ControllerContext, build_controller
+    from trackmpc.estimation.prior import SlipPrior, apply_prior
+    from trackmpc.model.vehicle import VehicleParams
     from trackmpc.reference import Reference
-    from trackmpc.registry import ControllerContext, build_controller
-    from trackmpc.vehicle import VehicleParams
 
     reference = Reference.from_shape("straight", 0.4, length_m=5.0)
     context = ControllerContext(vehicle=VehicleParams(), reference=reference, clock=FakeClock())

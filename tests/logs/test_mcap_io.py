@@ -11,10 +11,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from scipy.spatial.transform import Rotation
 
-from trackmpc.logs.frames import euler_from_quaternion, quaternion_from_euler
-from trackmpc.logs.mcap_io import TOPICS, MeasurementSource, load_log, read_mcap, write_mcap
-from trackmpc.logs.msgdefs import embedded_definitions, installed_definition, message_definition
-from trackmpc.sim.runlog import COLUMNS, RunLog
+from trackmpc.io.mcap import TOPICS, MeasurementSource, load_log, read_mcap, write_mcap
+from trackmpc.io.msgdefs import embedded_definitions, installed_definition, message_definition
+from trackmpc.io.ros_frames import euler_from_quaternion, quaternion_from_euler
+from trackmpc.io.runlog import COLUMNS, RunLog
 
 ANGLES = [
     c
@@ -184,7 +184,7 @@ def test_embedded_definitions_equal_the_installed_ones():
 
 def test_fix_quality_and_sigma_round_trip(tmp_path):
     """The receiver's flag and sigma ride on /trackmpc/diagnostics (``trackmpc: gnss``)."""
-    from trackmpc.run import run
+    from trackmpc.scenario.run import run
 
     log = run(
         "field-noload",

@@ -2,7 +2,7 @@
 is reported where it first diverges.
 
 The recorded runs use ``controller.deadline_s = 30`` so that no step can overrun its deadline on a
-loaded machine (the one wall-clock influence on the controller: see trackmpc.logs.replay).
+loaded machine (the one wall-clock influence on the controller: see trackmpc.analysis.replay).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import importlib.util
 import numpy as np
 import pytest
 
-from trackmpc.logs.replay import log_measurements, replay
-from trackmpc.registry import ControllerChoice
-from trackmpc.scenario import load_scenario
-from trackmpc.sim.runlog import RunLog
+from trackmpc.analysis.replay import log_measurements, replay
+from trackmpc.control.registry import ControllerChoice
+from trackmpc.io.runlog import RunLog
+from trackmpc.scenario.spec import load_scenario
 from trackmpc.sim.simulate import simulate
 
 HAS_MCAP = importlib.util.find_spec("mcap_ros2") is not None
@@ -52,7 +52,7 @@ def test_replay_from_parquet(recorded, tmp_path):
 
 @pytest.mark.skipif(not HAS_MCAP, reason="mcap-ros2-support is not installed (extra 'mcap')")
 def test_replay_from_mcap(recorded, tmp_path):
-    from trackmpc.logs.mcap_io import read_mcap, write_mcap
+    from trackmpc.io.mcap import read_mcap, write_mcap
 
     path = write_mcap(recorded, tmp_path / "run.mcap")
     _assert_identical(replay(read_mcap(path)), recorded)

@@ -33,7 +33,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray
 
-from trackmpc.ros.sim_node import T0_NS
+from trackmpc.integrations.ros.sim_node import T0_NS
 
 
 class _Stop(Exception):

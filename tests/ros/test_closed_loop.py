@@ -1,10 +1,12 @@
 """The node and the simulator node as separate processes, in closed loop over a real ROS 2 graph.
 
-Every process runs under :func:`trackmpc.ros.env.ros_environment` (loopback-only DDS) with a
+Every process runs under :func:`trackmpc.integrations.ros.env.ros_environment` (loopback-only DDS)
+with a
 ROS domain of its own test, so concurrent test runs on this machine do not cross-talk.
 
 Agreement with the in-process loop.  The simulator node runs the same SimulatedVehicle as
-``trackmpc.run`` and the node the same controller; in lock-step on simulated time every control
+``trackmpc.scenario.run`` and the node the same controller; in lock-step on simulated time every
+control
 step of the node uses the sensor data of its own instant and every command is applied for the
 same period as in process.  The only differences are the message conversions: heading and
 attitude pass through quaternions (about 1e-16 rad) and stamps through integer nanoseconds
@@ -33,8 +35,8 @@ import numpy as np
 import pytest
 
 import trackmpc
-from trackmpc.control.safety import ScreenConfig
-from trackmpc.ros.env import rclpy_available, ros_environment
+from trackmpc.control.supervisor.screen import ScreenConfig
+from trackmpc.integrations.ros.env import rclpy_available, ros_environment
 
 pytestmark = pytest.mark.skipif(
     not rclpy_available(), reason="rclpy is not importable: the 'ros' extra is not installed"
@@ -87,9 +89,9 @@ def _tracks(log) -> np.ndarray:
 
 
 def test_closed_loop_over_dds_matches_the_in_process_run(tmp_path):
-    from trackmpc.logs import read_mcap
-    from trackmpc.run import run
-    from trackmpc.sim.runlog import RunLog
+    from trackmpc.io.mcap import read_mcap
+    from trackmpc.io.runlog import RunLog
+    from trackmpc.scenario.run import run
 
     scenario = _scenario(tmp_path, 20.0)
     domain = _domain(1)
@@ -188,8 +190,8 @@ def test_watchdog_lifecycle_and_parameters_over_dds(tmp_path):
     """NavSatFix + IMU heading, per-track Float64 commands, the reference as a nav_msgs/Path
     from the simulator; sensors stopped and restarted; deactivate / activate; parameter
     validation; outputs (paths, diagnostics, twist); zero on shutdown."""
-    from trackmpc.logs import read_mcap
-    from trackmpc.sim.runlog import RunLog
+    from trackmpc.io.mcap import read_mcap
+    from trackmpc.io.runlog import RunLog
 
     scenario = _scenario(tmp_path, 17.0)
     domain = _domain(2)
@@ -407,8 +409,8 @@ def test_an_interrupted_ros_sim_finishes_its_logs_and_prints_the_partial_metrics
 ):
     """Ctrl-C or SIGTERM in the middle of a run: the MCAP log is finished (readable, no hidden
     .part left), the run log written, the metrics of the simulated steps printed, exit 130."""
-    from trackmpc.logs import read_mcap
-    from trackmpc.sim.runlog import RunLog
+    from trackmpc.io.mcap import read_mcap
+    from trackmpc.io.runlog import RunLog
 
     mcap, log = tmp_path / "sim.mcap", tmp_path / "sim.parquet"
     part = tmp_path / ".sim.mcap.part"

@@ -13,10 +13,7 @@ import numpy as np
 import pytest
 
 from trackmpc.errors import InvalidParameterError, InvalidReferenceError
-from trackmpc.interfaces import FixQuality
-from trackmpc.kinematics import ICR, track_speeds_for
-from trackmpc.reference import reference_from_shape
-from trackmpc.ros.convert import (
+from trackmpc.integrations.ros.convert import (
     NAVSAT_STATUS,
     LocalFrame,
     fix_quality,
@@ -25,6 +22,9 @@ from trackmpc.ros.convert import (
     read_waypoints,
     reference_from_poses,
 )
+from trackmpc.interfaces import FixQuality
+from trackmpc.model.kinematics import ICR, track_speeds_for
+from trackmpc.reference import reference_from_shape
 
 A_WGS84, F_WGS84 = 6378137.0, 1 / 298.257223563
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from trackmpc.ros.env import fastdds_profile_path, rclpy_available, ros_environment
+from trackmpc.integrations.ros.env import fastdds_profile_path, rclpy_available, ros_environment
 
 pytestmark = pytest.mark.skipif(
     not rclpy_available(), reason="rclpy is not importable: the 'ros' extra is not installed"

@@ -7,8 +7,8 @@ import math
 import pytest
 
 from trackmpc.errors import InvalidParameterError
+from trackmpc.integrations.ros.inputs import Channel, InputAssembler
 from trackmpc.interfaces import FixQuality
-from trackmpc.ros.inputs import Channel, InputAssembler
 
 S = 1_000_000_000  # ns per s
 POSE = {

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from trackmpc.errors import InvalidParameterError, UnknownControllerError
-from trackmpc.logs import load_prior
-from trackmpc.ros.control import node_control
-from trackmpc.ros.params import (
+from trackmpc.estimation.prior import load_prior
+from trackmpc.integrations.ros.control import node_control
+from trackmpc.integrations.ros.params import (
     NodeParams,
     SimParams,
     TopicParams,
@@ -106,7 +106,7 @@ def test_the_example_parameter_file_is_valid():
 
     import yaml
 
-    text = resources.files("trackmpc.ros").joinpath("params.example.yaml").read_text()
+    text = resources.files("trackmpc.integrations.ros").joinpath("params.example.yaml").read_text()
     doc = yaml.safe_load(text)
     shared = doc["/**"]["ros__parameters"]
     own = doc["trackmpc_node"]["ros__parameters"]
@@ -117,7 +117,7 @@ def test_the_example_parameter_file_is_valid():
         from rclpy.parameter import parameter_dict_from_yaml_file
     except ImportError:
         return
-    path = resources.files("trackmpc.ros").joinpath("params.example.yaml")
+    path = resources.files("trackmpc.integrations.ros").joinpath("params.example.yaml")
     parsed = parameter_dict_from_yaml_file(
         str(path), use_wildcard=True, target_nodes=["trackmpc_node"]
     )

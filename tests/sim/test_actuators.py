@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.actuators import (
     ActuatorConfig,
     ActuatorModel,
@@ -14,7 +15,6 @@ from trackmpc.sim.actuators import (
     back_emf_si,
     derived_gear_ratio,
 )
-from trackmpc.vehicle import VehicleParams
 
 VEHICLE = VehicleParams()
 R = VEHICLE.sprocket_radius_m

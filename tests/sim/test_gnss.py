@@ -15,6 +15,7 @@ import pytest
 
 from trackmpc.errors import InvalidParameterError
 from trackmpc.interfaces import FixQuality
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.gnss import (
     STREAM_CORRELATED,
@@ -25,7 +26,6 @@ from trackmpc.sim.gnss import (
     stream,
 )
 from trackmpc.sim.sensors import SensorConfig, SensorSuite
-from trackmpc.vehicle import VehicleParams
 
 SEQ = np.random.SeedSequence(7)
 VEHICLE = VehicleParams()
@@ -186,7 +186,7 @@ def test_epoch_offset_must_be_inside_one_period():
 
 def test_delayed_fix_reports_the_vehicle_where_it_was():
     """A noise-free vehicle driving straight at constant speed: the fix lags by the age."""
-    from trackmpc.scenario import build, load_scenario
+    from trackmpc.scenario.spec import build, load_scenario
 
     sc = load_scenario(
         "figure-eight-nominal",

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from trackmpc.kinematics import ICR, Integrator, discrete_step
+from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.kinematics import ICR, Integrator, discrete_step
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.plant_kinematic import (
     GRAVITY_MPS2,
@@ -17,9 +19,7 @@ from trackmpc.sim.plant_kinematic import (
     SoilPatch,
     TrackResistance,
 )
-from trackmpc.slip import SlipMap
 from trackmpc.terrain import FlatTerrain, PlaneTerrain
-from trackmpc.vehicle import VehicleParams
 
 VEHICLE = VehicleParams()
 B = VEHICLE.track_gauge_m

@@ -12,7 +12,7 @@ import pytest
 import trackmpc.sim.plausibility as plausibility
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
-from trackmpc.run import prepare, run, run_setup
+from trackmpc.scenario.run import prepare, run, run_setup
 from trackmpc.sim.base import PlantState, PlantStep
 from trackmpc.sim.plausibility import PlausibilityMonitor, check_setup, turning_ratio
 

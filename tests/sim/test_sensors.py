@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from trackmpc.kinematics import wrap_angle
+from trackmpc.model.kinematics import wrap_angle
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.sensors import FaultKind, SensorConfig, SensorFault, SensorSuite
-from trackmpc.vehicle import VehicleParams
 
 VEHICLE = VehicleParams()
 DEFAULT_CONFIG = SensorConfig()

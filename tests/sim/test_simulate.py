@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from fakeclock import FakeClock
-from trackmpc.run import make_controller
-from trackmpc.scenario import build, load_scenario
-from trackmpc.sim.runlog import COLUMNS, RunLog
+from trackmpc.io.runlog import COLUMNS, RunLog
+from trackmpc.scenario.run import make_controller
+from trackmpc.scenario.spec import build, load_scenario
 from trackmpc.sim.simulate import closed_loop, simulate
 
 
@@ -85,7 +85,7 @@ def test_controller_exception_ends_the_run_with_a_reason():
 def test_fix_quality_and_sigma_are_logged_and_round_trip(tmp_path):
     """An RTK-float episode on every metre: the log carries the receiver's flag and sigma, and
     files written before these columns existed still load (as RTK fixed, sigma NaN)."""
-    from trackmpc.run import run
+    from trackmpc.scenario.run import run
 
     log = run(
         "field-noload",

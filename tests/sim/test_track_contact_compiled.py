@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from trackmpc.errors import ScenarioError
-from trackmpc.run import prepare, run_setup
+from trackmpc.model.vehicle import VehicleParams
+from trackmpc.scenario.run import prepare, run_setup
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.plant_dynamic import DynamicPlant, DynamicPlantConfig, PlantKernel
 from trackmpc.sim.soil import SoilVariation, soil_preset
 from trackmpc.terrain import PlaneTerrain, RandomTerrain
-from trackmpc.vehicle import VehicleParams
 
 SOIL = soil_preset("compacted_orchard")
 TERRAIN = PlaneTerrain(slope_x=0.03, slope_y=-0.04)

@@ -1,4 +1,4 @@
-"""Several controllers on a set with paired statistics (trackmpc.tune.compare)."""
+"""Several controllers on a set with paired statistics (trackmpc.analysis.tune.compare)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ import pytest
 import yaml
 from scipy.stats import wilcoxon
 
+from trackmpc.analysis.tune import compare_on_set, comparison_markdown, load_set, write_comparison
+from trackmpc.control.registry import ControllerChoice
 from trackmpc.errors import TuneError
-from trackmpc.registry import ControllerChoice
-from trackmpc.tune import compare_on_set, comparison_markdown, load_set, write_comparison
 
 #: One short entry with 6 seeds: enough pairs for a Wilcoxon test.
 SIX = {
@@ -161,7 +161,7 @@ def test_the_cli_compares_names_and_preset_files(six_set, tmp_path):
 
 
 def test_an_extended_comparison_reuses_the_matching_runs(six_set, comparison, monkeypatch):
-    import trackmpc.tune.compare as compare_module
+    import trackmpc.analysis.tune.compare as compare_module
 
     ran: list[str] = []
     real = compare_module.run_batch
@@ -196,7 +196,7 @@ def test_an_extended_comparison_reuses_the_matching_runs(six_set, comparison, mo
 
 
 def test_a_comparison_is_recomputed_from_its_runs(comparison):
-    from trackmpc.tune import comparison_from_runs
+    from trackmpc.analysis.tune import comparison_from_runs
 
     again = comparison_from_runs(
         comparison.runs, comparison.choices, comparison.labels, comparison.scenario_set
@@ -225,7 +225,7 @@ def test_a_win_needs_mean_median_and_the_test(comparison):
 
 
 def test_outcomes_are_mirrored_when_the_first_controller_changes(comparison):
-    from trackmpc.tune import comparison_from_runs
+    from trackmpc.analysis.tune import comparison_from_runs
 
     mirror = comparison_from_runs(
         comparison.runs, comparison.choices[::-1], comparison.labels[::-1], comparison.scenario_set
@@ -238,7 +238,7 @@ def test_outcomes_are_mirrored_when_the_first_controller_changes(comparison):
 
 
 def test_smallest_p_value_is_the_exact_tests_closed_form():
-    from trackmpc.tune.comparison import smallest_p_value
+    from trackmpc.analysis.tune.comparison import smallest_p_value
 
     # all n differences of one sign: the exact two-sided signed-rank p is 2 / 2**n
     for n in (6, 7, 8, 12):
@@ -247,7 +247,7 @@ def test_smallest_p_value_is_the_exact_tests_closed_form():
 
 
 def test_a_verdict_says_why_it_is_not_a_win(comparison):
-    from trackmpc.tune import comparison_from_runs
+    from trackmpc.analysis.tune import comparison_from_runs
 
     # six seeds can never reach p < 0.01: the reason is the seeds, whatever the runs say
     assert comparison.why_not("paper-2s") == (

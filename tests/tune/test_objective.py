@@ -7,8 +7,8 @@ import math
 
 import pytest
 
+from trackmpc.analysis.tune import Objective, Term, parse_objective
 from trackmpc.errors import TuneError
-from trackmpc.tune import Objective, Term, parse_objective
 
 
 def row(lat, head, *, violations=0, deadline=0, status="ok", end="completed"):

@@ -9,7 +9,7 @@ import optuna
 import pytest
 from matplotlib.image import imread
 
-from trackmpc.tune import history_png, importance
+from trackmpc.analysis.tune import history_png, importance
 
 SETTINGS = {
     "controller": "conventional",

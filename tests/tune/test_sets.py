@@ -6,9 +6,16 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from trackmpc.campaign import derive_seed
+from trackmpc.analysis.campaign import derive_seed
+from trackmpc.analysis.tune import (
+    SetRole,
+    builtin_sets,
+    check_disjoint,
+    load_set,
+    run_pairs,
+    set_batch,
+)
 from trackmpc.errors import TuneError
-from trackmpc.tune import SetRole, builtin_sets, check_disjoint, load_set, run_pairs, set_batch
 
 PAPER = ("paper-sim", "field-noload", "field-50kg", "field-100kg")
 
@@ -97,7 +104,7 @@ def test_seeds_are_the_campaigns_and_what_a_batch_runs(sets):
 
 
 def test_a_batch_deadline_reaches_the_controller_of_every_run(sets):
-    from trackmpc.run import controller_config, prepare
+    from trackmpc.scenario.run import controller_config, prepare
 
     batch = set_batch(sets["tune"], "improved", {"horizon_steps": 9}, seeds=1, deadline_s=1.0)
     for tasks in batch.tasks:

@@ -9,10 +9,17 @@ import pytest
 import yaml
 
 from trackmpc._validate import Integer, Real, Validated, param
-from trackmpc.control.controller import PRESETS
-from trackmpc.control.supervisor import SupervisorConfig
+from trackmpc.analysis.tune import (
+    DimensionKind,
+    SearchSpace,
+    default_space,
+    load_set,
+    load_space,
+    space_for,
+)
+from trackmpc.control.nmpc.controller import PRESETS
+from trackmpc.control.supervisor.controller import SupervisorConfig
 from trackmpc.errors import TuneError
-from trackmpc.tune import DimensionKind, SearchSpace, default_space, load_set, load_space, space_for
 
 
 def dims(space):

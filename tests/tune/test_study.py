@@ -10,9 +10,7 @@ import optuna
 import pytest
 
 import trackmpc
-from trackmpc.cli import main
-from trackmpc.errors import TuneError
-from trackmpc.tune import (
+from trackmpc.analysis.tune import (
     StudySettings,
     load_preset,
     load_set,
@@ -22,6 +20,8 @@ from trackmpc.tune import (
     tune,
     validate,
 )
+from trackmpc.cli import main
+from trackmpc.errors import TuneError
 
 QUICK = StudySettings(trials=2, startup_trials=1)
 
@@ -152,8 +152,8 @@ def test_a_preset_runs_and_validation_reproduces_its_trial(tiny_set_file, tmp_pa
     sset = load_set(tiny_set_file)
     entry = sset.entries[0]
     seed = sset.entry_seeds(entry)[0]
-    direct = trackmpc.run.run(entry.source, controller=choice, seed=seed, duration_s=1.0)
-    merged = trackmpc.run.run(
+    direct = trackmpc.scenario.run.run(entry.source, controller=choice, seed=seed, duration_s=1.0)
+    merged = trackmpc.scenario.run.run(
         entry.source, seed=seed, duration_s=1.0, overrides=preset_overrides(preset)
     )
     assert direct.controller_name == merged.controller_name == "conventional"

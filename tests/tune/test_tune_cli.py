@@ -6,9 +6,9 @@ import json
 
 import pandas as pd
 
+from trackmpc.analysis.tune import write_preset
 from trackmpc.cli import main
-from trackmpc.registry import ControllerChoice
-from trackmpc.tune import write_preset
+from trackmpc.control.registry import ControllerChoice
 
 
 def test_sets_lists_the_sets_and_the_entries_of_one(capsys):

@@ -1,5 +1,5 @@
 # trackmpc controller preset, written by `trackmpc tune`.
-# Python: trackmpc.run(scenario, controller=trackmpc.tune.load_preset(PATH));
+# Python: trackmpc.run(scenario, controller=trackmpc.analysis.tune.load_preset(PATH));
 # a scenario: paste the controller block (or pass it as overrides).
 name: adaptive-tuned
 description: adaptive tuned by trackmpc tune on set tune (trial 14 of study adaptive@tune)

@@ -1,5 +1,5 @@
 # trackmpc controller preset, written by `trackmpc tune`.
-# Python: trackmpc.run(scenario, controller=trackmpc.tune.load_preset(PATH));
+# Python: trackmpc.run(scenario, controller=trackmpc.analysis.tune.load_preset(PATH));
 # a scenario: paste the controller block (or pass it as overrides).
 name: mppi-tuned
 description: mppi tuned by trackmpc tune on set tune (trial 15 of study mppi@tune)

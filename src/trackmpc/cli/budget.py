@@ -1,4 +1,5 @@
-"""``trackmpc budget``: the error budget of a scenario's disturbances (:mod:`trackmpc.budget`)."""
+"""``trackmpc budget``: the error budget of a scenario's disturbances
+(:mod:`trackmpc.analysis.budget`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ __all__ = ["register"]
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
-    from trackmpc.budget import plot_budget, run_budget
+    from trackmpc.analysis.budget import plot_budget, run_budget
 
     check_variants((args.variant,))
     if args.seeds < 1:
@@ -19,7 +20,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
         raise CliError(f"--duration {args.duration} is not allowed: it must be > 0 seconds")
     out = None
     if args.out is not None:
-        from trackmpc.experiments import prepare_output
+        from trackmpc.analysis.experiments import prepare_output
 
         out = prepare_output(
             args.out, args.overwrite, files=("budget.md", "budget.json", "budget.png")
@@ -38,7 +39,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
         out.write_json("budget.json", result.to_dict())
         plot_budget(result, out.claim("budget.png"))
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(result.to_dict()))
         return 0

@@ -1,5 +1,5 @@
 """``trackmpc calibration``: a controller's measured field deviations against the paper's
-(:mod:`trackmpc.calibration`)."""
+(:mod:`trackmpc.analysis.calibration`)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from trackmpc.cli.common import (
 )
 
 if TYPE_CHECKING:
-    from trackmpc.calibration import FieldTarget
+    from trackmpc.analysis.calibration import FieldTarget
 
 __all__ = ["register"]
 
@@ -31,8 +31,8 @@ def _targets(args: argparse.Namespace, longitudinal: bool = False) -> dict[str, 
     """``--target`` (lateral and heading; with ``longitudinal``, lateral and longitudinal)."""
     if args.target is None:
         return None
-    from trackmpc.calibration import FieldTarget
-    from trackmpc.run import prepare
+    from trackmpc.analysis.calibration import FieldTarget
+    from trackmpc.scenario.run import prepare
 
     if len(args.scenarios) != 1:
         raise CliError(
@@ -55,14 +55,15 @@ def _targets(args: argparse.Namespace, longitudinal: bool = False) -> dict[str, 
 
 
 def _pin_azimuth(args: argparse.Namespace) -> int:
-    """``--pin-azimuth``: the azimuth scan of every scenario (trackmpc.calibration.scan_azimuth)."""
-    from trackmpc.calibration import scan_azimuth
+    """``--pin-azimuth``: the azimuth scan of every scenario
+    (trackmpc.analysis.calibration.scan_azimuth)."""
+    from trackmpc.analysis.calibration import scan_azimuth
 
     targets = _targets(args, longitudinal=True)
     overrides = scenario_settings(args.set)
     out = None
     if args.out is not None:
-        from trackmpc.experiments import prepare_output
+        from trackmpc.analysis.experiments import prepare_output
 
         out = prepare_output(args.out, args.overwrite, files=("azimuth.json",))
     with progress(not args.json and not args.quiet, "azimuth scan") as update:
@@ -82,7 +83,7 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
     if out is not None:
         out.write_json("azimuth.json", data)
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(data))
         return 0
@@ -107,7 +108,7 @@ def _pin_azimuth(args: argparse.Namespace) -> int:
 
 
 def cmd_calibration(args: argparse.Namespace) -> int:
-    from trackmpc.calibration import DEFAULT_BAND, FIELD_SCENARIOS, check_calibration
+    from trackmpc.analysis.calibration import DEFAULT_BAND, FIELD_SCENARIOS, check_calibration
 
     check_variants((args.variant,))
     args.scenarios = args.scenarios or list(FIELD_SCENARIOS)
@@ -129,7 +130,7 @@ def cmd_calibration(args: argparse.Namespace) -> int:
     targets = _targets(args)
     out = None
     if args.out is not None:
-        from trackmpc.experiments import prepare_output
+        from trackmpc.analysis.experiments import prepare_output
 
         out = prepare_output(args.out, args.overwrite, files=("calibration.md", "calibration.json"))
     with progress(not args.json and not args.quiet, "calibration") as update:
@@ -147,7 +148,7 @@ def cmd_calibration(args: argparse.Namespace) -> int:
         out.write_text("calibration.md", result.markdown())
         out.write_json("calibration.json", result.to_dict())
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(result.to_dict()))
         return code

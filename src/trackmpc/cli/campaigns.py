@@ -34,7 +34,7 @@ def cli_wording(message: str) -> str:
 
 
 def cmd_campaigns(args: argparse.Namespace) -> int:
-    from trackmpc.campaign import builtin_campaigns, load_campaign
+    from trackmpc.analysis.campaign import builtin_campaigns, load_campaign
 
     rows = []
     for name, description in builtin_campaigns().items():
@@ -51,7 +51,7 @@ def cmd_campaigns(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from trackmpc.campaign import load_campaign, run_campaign
+    from trackmpc.analysis.campaign import load_campaign, run_campaign
     from trackmpc.errors import CampaignError
 
     if args.backend == "dask":
@@ -82,7 +82,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def cmd_campaign_report(args: argparse.Namespace) -> int:
-    from trackmpc.campaign import campaign_report
+    from trackmpc.analysis.campaign import campaign_report
     from trackmpc.errors import CampaignError
 
     try:

@@ -242,14 +242,14 @@ def fmt(x: float, digits: int = 2) -> str:
 
 def variant_help(what: str) -> str:
     """Help text of an option naming controllers: lists the registered names."""
-    from trackmpc.registry import controller_names
+    from trackmpc.control.registry import controller_names
 
     return f"{what}: one of {', '.join(controller_names())}, or module:Class"
 
 
 def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
     """Every name is a registered controller or an importable module:Class."""
-    from trackmpc.registry import controller_names, unknown_controllers
+    from trackmpc.control.registry import controller_names, unknown_controllers
 
     unknown = unknown_controllers(variants)
     if unknown:

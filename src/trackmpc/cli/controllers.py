@@ -10,11 +10,11 @@ __all__ = ["controller_rows", "register"]
 
 
 def controller_rows() -> list[dict[str, str]]:
-    """``{"name", "kind", "description"}`` of every name :func:`trackmpc.registry.resolve`
+    """``{"name", "kind", "description"}`` of every name :func:`trackmpc.control.registry.resolve`
     knows without a ``module:Class`` string, in look-up order.  A plug-in whose entry point
     fails to load is listed with the reason as its description."""
+    from trackmpc.control.registry import controller_names, resolve
     from trackmpc.errors import UnknownControllerError
-    from trackmpc.registry import controller_names, resolve
 
     rows = []
     for name, kind in controller_names().items():
@@ -29,7 +29,7 @@ def controller_rows() -> list[dict[str, str]]:
 def cmd_controllers(args: argparse.Namespace) -> int:
     rows = controller_rows()
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text({"controllers": rows}))
         return 0

@@ -2,7 +2,7 @@
 
 Both commands read a log written by ``simulate`` (Parquet/CSV with ``--out``, MCAP with
 ``--mcap``), by ``trackmpc ros-node --mcap`` or by ``trackmpc ros-sim --mcap``
-(:func:`trackmpc.logs.load_log`).
+(:func:`trackmpc.io.mcap.load_log`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, check_variants, fmt, get_console, require_extra
-from trackmpc.fileio import claim_file, to_json_text
+from trackmpc.io.files import claim_file, to_json_text
 
 __all__ = ["MCAP_MODULES", "check_mcap_target", "register", "write_run_mcap"]
 
@@ -35,14 +35,14 @@ def check_mcap_target(path: str) -> None:
 
 def write_run_mcap(log: Any, path: str) -> Path:
     """``simulate --mcap``: write a run's log as MCAP with ROS 2 schemas."""
-    from trackmpc.logs import write_mcap
+    from trackmpc.io.mcap import write_mcap
 
     check_mcap_target(path)
     return write_mcap(log, path)
 
 
 def _load(path: str) -> Any:
-    from trackmpc.logs import load_log
+    from trackmpc.io.mcap import load_log
 
     if not Path(path).is_file():
         raise CliError(f"log {path} is not allowed: no such file")
@@ -52,7 +52,7 @@ def _load(path: str) -> Any:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from trackmpc.logs import replay
+    from trackmpc.analysis.replay import replay
 
     if args.variant:
         check_variants((args.variant,))
@@ -99,8 +99,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def _slip_map(log: Any) -> Any:
     """The Eq. 5 map of the vehicle the log was made with (Table 1 when it does not say)."""
-    from trackmpc.logs.replay import setup_from_log
-    from trackmpc.slip import SlipMap
+    from trackmpc.analysis.replay import setup_from_log
+    from trackmpc.estimation.lm import SlipMap
 
     if not isinstance(log.metadata.get("spec"), dict):
         return SlipMap()
@@ -111,8 +111,8 @@ def _slip_map(log: Any) -> Any:
 def cmd_identify(args: argparse.Namespace) -> int:
     import yaml
 
-    from trackmpc.logs import IdentifyConfig, fit_figure, identify_slip, prior_to_yaml
-    from trackmpc.logs.identify import ErrorBars
+    from trackmpc.estimation.identify import ErrorBars, IdentifyConfig, fit_figure, identify_slip
+    from trackmpc.estimation.prior import prior_to_yaml
 
     log = _load(args.log)
     for path in (args.out, args.plot):  # a clash with a user's file is refused before the fit

@@ -1,7 +1,7 @@
 """``trackmpc ros-node | ros-sim``: the ROS 2 node and the simulator node (extra ``ros``).
 
 Both keep DDS traffic on this machine unless told otherwise (``--network system``): they start
-rclpy under :func:`trackmpc.ros.env.ros_environment` (``ROS_AUTOMATIC_DISCOVERY_RANGE=
+rclpy under :func:`trackmpc.integrations.ros.env.ros_environment` (``ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST`` and the loopback-only Fast DDS profile).  Parameters come from a ROS 2 parameter
 file (``--params``), then the options below, then ``--set NAME=VALUE`` (YAML values), last wins.
 """
@@ -17,14 +17,14 @@ from pathlib import Path
 from typing import Any
 
 from trackmpc.cli.common import CliError, fmt, get_console, parse_setting
-from trackmpc.fileio import claim_file
+from trackmpc.io.files import claim_file
 
 __all__ = ["register"]
 
 
 def _environment(args: argparse.Namespace) -> None:
     """The process environment rclpy will read (before rclpy is initialised)."""
-    from trackmpc.ros.env import rclpy_available, ros_environment
+    from trackmpc.integrations.ros.env import rclpy_available, ros_environment
 
     if not rclpy_available():
         raise CliError(
@@ -99,8 +99,8 @@ def cmd_ros_node(args: argparse.Namespace) -> int:
     _environment(args)
     import rclpy
 
-    from trackmpc.ros.node import TrackingNode, spin_node
-    from trackmpc.ros.params import NodeParams, TopicParams
+    from trackmpc.integrations.ros.node import TrackingNode, spin_node
+    from trackmpc.integrations.ros.params import NodeParams, TopicParams
 
     given: dict[str, Any] = {
         "scenario": args.scenario,
@@ -131,8 +131,8 @@ def _node_summary(closed: tuple[Path, Any] | None) -> None:
     only kind a vehicle has) over the steps it controlled."""
     if closed is None:
         return
-    from trackmpc.logs import read_mcap
-    from trackmpc.metrics import compute_metrics
+    from trackmpc.analysis.metrics import compute_metrics
+    from trackmpc.io.mcap import read_mcap
 
     path, reference = closed
     m = compute_metrics(read_mcap(path), reference)
@@ -148,8 +148,8 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
     _environment(args)
     import rclpy
 
-    from trackmpc.ros.params import SimParams, TopicParams
-    from trackmpc.ros.sim_node import SimulatorNode
+    from trackmpc.integrations.ros.params import SimParams, TopicParams
+    from trackmpc.integrations.ros.sim_node import SimulatorNode
 
     given: dict[str, Any] = {
         "scenario": args.scenario,
@@ -193,7 +193,7 @@ def cmd_ros_sim(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(summary))
         return code

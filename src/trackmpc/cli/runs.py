@@ -21,7 +21,8 @@ from trackmpc.cli.common import (
 
 __all__ = ["register"]
 
-#: The controllers of ``reproduce`` (trackmpc.experiments.REPRODUCE_VARIANTS, without importing
+#: The controllers of ``reproduce`` (trackmpc.analysis.experiments.REPRODUCE_VARIANTS, without
+# importing
 #: the experiments module when the CLI starts).
 REPRODUCE_VARIANTS = (
     "conventional",
@@ -37,8 +38,8 @@ _INDICATORS = ("tracking_cm", "lateral_cm", "longitudinal_cm", "heading_rad", "s
 
 
 def _print_comparison(console: Any, comp: Any) -> None:
-    from trackmpc.experiments import MEASURED_TABLES, table_rows
-    from trackmpc.experiments.tables import FIELD_INDICATORS, solves_an_ocp
+    from trackmpc.analysis.experiments import MEASURED_TABLES, table_rows
+    from trackmpc.analysis.experiments.tables import FIELD_INDICATORS, solves_an_ocp
 
     paper = {(r["indicator"], r["variant"]): r["paper_mean"] for r in table_rows(comp)}
     names = list(_INDICATORS)
@@ -95,7 +96,7 @@ def _need_out(args: argparse.Namespace) -> None:
 
 # -- commands -----------------------------------------------------------------------------------
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from trackmpc.scenario import builtin_scenarios
+    from trackmpc.scenario.spec import builtin_scenarios
 
     print_table(
         get_console(stderr=False),
@@ -109,8 +110,8 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from trackmpc.experiments import prepare_output
-    from trackmpc.run import make_controller, prepare, run_setup
+    from trackmpc.analysis.experiments import prepare_output
+    from trackmpc.scenario.run import make_controller, prepare, run_setup
 
     if args.variant:
         check_variants((args.variant,))
@@ -151,7 +152,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
         result["mcap"] = str(write_run_mcap(log, args.mcap))
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(result))
         return 0
@@ -186,9 +187,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from trackmpc.experiments import compare, prepare_output
-    from trackmpc.run import prepare
-    from trackmpc.scenario import load_scenario
+    from trackmpc.analysis.experiments import compare, prepare_output
+    from trackmpc.scenario.run import prepare
+    from trackmpc.scenario.spec import load_scenario
 
     variants = tuple(v.strip() for v in args.variants.split(",") if v.strip())
     if not variants:
@@ -224,7 +225,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             data["figure"] = str(plot_run(logs, comp.setup.reference, figure_path))
         out.write_json("metrics.json", data)
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(data))
         return 0
@@ -240,14 +241,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
-    from trackmpc.experiments import ablate, ablation_json
-    from trackmpc.scenario import load_scenario
+    from trackmpc.analysis.experiments import ablate, ablation_json
+    from trackmpc.scenario.spec import load_scenario
 
     sc = load_scenario(args.scenario, overrides(args))
     with progress(not args.json and not args.quiet, "ablate") as update:
         bases, rows = ablate(sc, progress=update)
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(ablation_json(sc.name, bases, rows)))
         return 0
@@ -283,7 +284,7 @@ def _variant_list(text: str) -> tuple[str, ...]:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from trackmpc.experiments import reproduce
+    from trackmpc.analysis.experiments import reproduce
 
     with progress(not args.quiet, "reproduce") as update:
         result = reproduce(

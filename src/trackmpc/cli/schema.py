@@ -1,6 +1,6 @@
 """``trackmpc schema``: the scenario reference, generated from the schema itself.
 
-:func:`scenario_reference` walks the pydantic models of :mod:`trackmpc.scenario` (every key of
+:func:`scenario_reference` walks the pydantic models of :mod:`trackmpc.scenario.spec` (every key of
 every block, its type, default, unit and allowed range) and the parameter dataclasses behind
 the free-form sub-blocks (terrain kinds, reference shapes, the kinematic plant's slip law, the
 controllers' own ``params``), whose constraints describe themselves
@@ -251,9 +251,9 @@ def _dataclass_rows(cls: type, prefix: str = "", skip: Iterable[str] = ()) -> li
 
 def _controller_presets() -> dict[str, str]:
     """The improved preset's value of each flat controller key (their defaults are null)."""
-    from trackmpc.limits import InputLimits
-    from trackmpc.registry import nmpc_config
-    from trackmpc.scenario import ControllerSpec
+    from trackmpc.control.registry import nmpc_config
+    from trackmpc.model.limits import InputLimits
+    from trackmpc.scenario.spec import ControllerSpec
 
     config = nmpc_config("improved", {})
     limits = InputLimits()
@@ -279,7 +279,7 @@ def _controller_presets() -> dict[str, str]:
 
 
 def _terrain_section() -> list[str]:
-    from trackmpc.scenario import TerrainSpec
+    from trackmpc.scenario.spec import TerrainSpec
     from trackmpc.terrain import PlaneTerrain, RandomTerrain
     from trackmpc.terrain.sinusoid import SinusoidComponent
 
@@ -364,10 +364,10 @@ def _plant_section() -> list[str]:
 
 
 def _controller_params_section() -> list[str]:
-    from trackmpc.control.controller import ControllerConfig
-    from trackmpc.registry import controller_names
-    from trackmpc.slip import LMConfig
-    from trackmpc.slip_ekf import EkfConfig
+    from trackmpc.control.nmpc.controller import ControllerConfig
+    from trackmpc.control.registry import controller_names
+    from trackmpc.estimation.ekf import EkfConfig
+    from trackmpc.estimation.lm import LMConfig
 
     names = controller_names()
     nmpc = ", ".join(f"`{n}`" for n, kind in names.items() if kind == "nmpc")
@@ -376,15 +376,15 @@ def _controller_params_section() -> list[str]:
         "### `controller.params`",
         "",
         f"For the NMPC presets ({nmpc}) `params` may set these fields of "
-        "`trackmpc.control.controller.ControllerConfig` (the nested OCP and estimator "
+        "`trackmpc.control.nmpc.controller.ControllerConfig` (the nested OCP and estimator "
         "settings through the flat keys above):",
         "",
         *_table(_dataclass_rows(ControllerConfig, "params.", skip=("estimator", "screen", "ocp"))),
         "and `params.estimator_<field>` sets a field of the preset's slip estimator: of "
-        "the LM window (`trackmpc.slip.LMConfig`, every preset but `adaptive`):",
+        "the LM window (`trackmpc.estimation.lm.LMConfig`, every preset but `adaptive`):",
         "",
         *_table(_dataclass_rows(LMConfig, "params.estimator_")),
-        "or of the EKF of `adaptive` (`trackmpc.slip_ekf.EkfConfig`):",
+        "or of the EKF of `adaptive` (`trackmpc.estimation.ekf.EkfConfig`):",
         "",
         *_table(_dataclass_rows(EkfConfig, "params.estimator_")),
     ]
@@ -400,7 +400,7 @@ def _controller_params_section() -> list[str]:
 
 def scenario_reference() -> str:
     """The Markdown reference of every scenario key (module docstring)."""
-    from trackmpc.scenario import Scenario
+    from trackmpc.scenario.spec import Scenario
 
     lines = [
         "# Scenario reference",
@@ -410,7 +410,7 @@ def scenario_reference() -> str:
         "its default says *required*; an unknown key is an error that names the closest "
         "allowed one, and a key given twice in one mapping is an error.",
         "",
-        "Merging (`extends`, and the overrides of campaigns and of `trackmpc.run`): "
+        "Merging (`extends`, and the overrides of campaigns and of `trackmpc.scenario.run`): "
         "mappings merge key by key, lists and scalars replace.  A block that comes in "
         "kinds is replaced, not merged, when the child changes its kind: `terrain.kind`, "
         "`plant.model`, `actuators.model`; `reference.waypoints` replaces a `shape` and "
@@ -462,8 +462,8 @@ def scenario_reference() -> str:
 
 def _vehicle_rows() -> list[list[str]]:
     """The vehicle block: its keys are VehicleParams fields, with their Table 1 defaults."""
-    from trackmpc.scenario import VehicleSpec
-    from trackmpc.vehicle import VehicleParams
+    from trackmpc.model.vehicle import VehicleParams
+    from trackmpc.scenario.spec import VehicleSpec
 
     keys = {f"vehicle.{k}" for k in VehicleSpec.model_fields}
     return [row for row in _dataclass_rows(VehicleParams, "vehicle.") if row[0].strip("`") in keys]

@@ -1,4 +1,4 @@
-"""``trackmpc sets``: the scenario sets (:mod:`trackmpc.tune.sets`), or the entries of one;
+"""``trackmpc sets``: the scenario sets (:mod:`trackmpc.analysis.tune.sets`), or the entries of one;
 ``trackmpc tune --list-sets`` prints the same table.
 """
 
@@ -15,7 +15,7 @@ __all__ = ["register"]
 def _sets_table(title: str = "scenario sets") -> Any:
     from rich.table import Table
 
-    from trackmpc.tune import builtin_sets, load_set
+    from trackmpc.analysis.tune import builtin_sets, load_set
 
     table = Table(title=title)
     for col in ("set", "role", "entries", "seeds", "description"):
@@ -31,7 +31,7 @@ def _entries_table(name: str) -> Any:
     from rich import box
     from rich.table import Table
 
-    from trackmpc.tune import load_set
+    from trackmpc.analysis.tune import load_set
 
     s = load_set(name)
     counts = sorted({s.seeds_of(e).count for e in s.entries})

@@ -20,7 +20,7 @@ __all__ = ["register"]
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from trackmpc.bench import run_benchmark
+    from trackmpc.analysis.bench import run_benchmark
 
     with progress(not args.json and not args.quiet, "bench") as update:
         result = run_benchmark(
@@ -30,7 +30,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             progress=lambda f: update("closed loop", f),
         )
     if args.json:
-        from trackmpc.fileio import to_json_text
+        from trackmpc.io.files import to_json_text
 
         print(to_json_text(result))
         return 0
@@ -60,8 +60,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_faults(args: argparse.Namespace) -> int:
-    from trackmpc.experiments import prepare_output
-    from trackmpc.reliability import (
+    from trackmpc.analysis.experiments import prepare_output
+    from trackmpc.analysis.reliability import (
         FAULT_CAMPAIGN_FILES,
         FAULT_CASES,
         FAULT_TABLE_HEADER,
@@ -115,7 +115,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
 
 
 def _fault_campaign(args: argparse.Namespace, out: Any) -> int:
-    from trackmpc.reliability import run_fault_campaign, summarise, write_fault_campaign
+    from trackmpc.analysis.reliability import run_fault_campaign, summarise, write_fault_campaign
 
     with progress(not args.quiet, "fault campaign") as update:
         runs = run_fault_campaign(
@@ -134,7 +134,7 @@ def _fault_campaign(args: argparse.Namespace, out: Any) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    from trackmpc.registry import controller_names
+    from trackmpc.control.registry import controller_names
 
     c = sub.add_parser("bench", help="controller solve-time benchmark")
     c.add_argument(

@@ -24,7 +24,7 @@ __all__ = ["register"]
 
 
 def _settings(args: argparse.Namespace, trials: int) -> Any:
-    from trackmpc.tune import StudySettings
+    from trackmpc.analysis.tune import StudySettings
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration {args.duration} is not allowed: it must be > 0 seconds")
@@ -44,7 +44,7 @@ def _settings(args: argparse.Namespace, trials: int) -> Any:
 
 
 def _objective(args: argparse.Namespace) -> Any:
-    from trackmpc.tune import parse_objective
+    from trackmpc.analysis.tune import parse_objective
 
     reference = None if args.reference.lower() == "none" else args.reference
     if reference is not None:
@@ -82,7 +82,7 @@ def _trial_line(report: Any) -> str:
 def _print_best(console: Any, study: Any) -> None:
     from rich.table import Table
 
-    from trackmpc.tune import importance
+    from trackmpc.analysis.tune import importance
 
     best = study.best_trial
     table = Table(title=f"best trial {best.number}: objective {best.value:.4g}")
@@ -109,13 +109,13 @@ def _print_best(console: Any, study: Any) -> None:
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from trackmpc.tune import tune
+    from trackmpc.analysis.tune import tune
 
     if not args.controller:
         raise CliError("give the CONTROLLER to tune (or --validate PRESET, or --list-sets)")
     check_variants((args.controller,))
-    from trackmpc.fileio import OutputFolder
-    from trackmpc.tune.report import STUDY_FILES
+    from trackmpc.analysis.tune.report import STUDY_FILES
+    from trackmpc.io.files import OutputFolder
 
     # a study folder resumes (running again adds trials); a clash with a user's file is
     # refused here, before the first trial
@@ -146,9 +146,9 @@ def _run_study(args: argparse.Namespace) -> int:
 
 
 def _run_validation(args: argparse.Namespace) -> int:
-    from trackmpc.fileio import OutputFolder, to_json_text
-    from trackmpc.tune import load_preset, validate, validation_table, write_validation
-    from trackmpc.tune.report import VALIDATION_FILES
+    from trackmpc.analysis.tune import load_preset, validate, validation_table, write_validation
+    from trackmpc.analysis.tune.report import VALIDATION_FILES
+    from trackmpc.io.files import OutputFolder, to_json_text
 
     source = Path(args.validate)
     choice: Any = (
@@ -189,7 +189,7 @@ def _run_validation(args: argparse.Namespace) -> int:
 
 def _compare_choices(spec: str) -> tuple[list[Any], list[str]]:
     """``a,b,path.yaml`` -> (choices, labels): names checked, presets labelled by their name."""
-    from trackmpc.tune import load_preset, preset_name
+    from trackmpc.analysis.tune import load_preset, preset_name
 
     choices: list[Any] = []
     labels: list[str] = []
@@ -207,9 +207,9 @@ def _compare_choices(spec: str) -> tuple[list[Any], list[str]]:
 
 
 def _run_comparison(args: argparse.Namespace) -> int:
-    from trackmpc.fileio import OutputFolder, to_json_text
-    from trackmpc.tune import compare_on_set, write_comparison
-    from trackmpc.tune.compare_report import COMPARISON_FILES
+    from trackmpc.analysis.tune import compare_on_set, write_comparison
+    from trackmpc.analysis.tune.compare_report import COMPARISON_FILES
+    from trackmpc.io.files import OutputFolder, to_json_text
 
     choices, labels = _compare_choices(args.compare)
     out = OutputFolder(
@@ -315,7 +315,7 @@ def _validation_console_table(result: Any, table: Any) -> Any:
     from rich import box
     from rich.table import Table
 
-    from trackmpc.tune.study import reference_level
+    from trackmpc.analysis.tune.study import reference_level
 
     obj = result.objective
     title = f"{result.choice.name} on set {result.scenario_set.name}: objective {result.value:.4g}"
@@ -374,7 +374,7 @@ def _alpha(text: str) -> float:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this module's commands to the ``trackmpc`` parser."""
-    from trackmpc.tune import DEFAULT_OBJECTIVE
+    from trackmpc.analysis.tune import DEFAULT_OBJECTIVE
 
     c = sub.add_parser(
         "tune",

@@ -1,8 +1,9 @@
 """The interface between the safety supervisor and a tracking law.
 
-A law (the NMPC of :mod:`trackmpc.control.controller`, a baseline of :mod:`trackmpc.baselines`,
+A law (the NMPC of :mod:`trackmpc.control.nmpc.controller`, a baseline of
+:mod:`trackmpc.control.baselines`,
 a user's) sees a :class:`Situation` each step and returns a :class:`LawOutput`; the supervisor
-(:mod:`trackmpc.control.supervisor`) does everything else.
+(:mod:`trackmpc.control.supervisor.controller`) does everything else.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ class Situation:
         there is none.
     cross_track_m : float
         Signed cross-track error of the measured pose against the path (m, left positive;
-        :mod:`trackmpc.control.tracking_loss`), NaN when unknown.
+        :mod:`trackmpc.control.supervisor.tracking_loss`), NaN when unknown.
     rtk_fixed : bool
         The pose comes from an RTK-fixed GNSS solution of this step (not dead reckoning, not a
         float or single-point fix).

@@ -5,7 +5,8 @@ Each ``plot_*`` function draws one figure, writes it to ``path`` and returns the
 :class:`~pathlib.Path` written.  Format: PNG (``dpi`` 150) unless the path ends in ``.svg`` or
 ``fmt="svg"`` is given; a path without a suffix gets ``.png`` (or ``.svg``); any other format
 raises :class:`ValueError`.  Files are rendered into memory first and then written with
-:func:`trackmpc.fileio.atomic_write_bytes`, so an interrupted call never leaves a truncated figure.
+:func:`trackmpc.io.files.atomic_write_bytes`, so an interrupted call never leaves a truncated
+figure.
 Each has a ``*_figure`` twin that returns the :class:`matplotlib.figure.Figure` instead (for
 notebooks, or to adjust before :func:`save_figure`).
 
@@ -37,15 +38,18 @@ writer / builder              figure
 ============================  ======================================================================
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
-deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.metrics.deviations` (signed).
+deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.analysis.metrics.deviations`
+(signed).
 Each controller variant has one colour in every figure (:func:`variant_color`; colour-blind-safe
 Okabe-Ito colours); the reference is always black dashed.
 
 Modules: ``common`` (colours, labels, files, shared drawing helpers), ``paper`` (the writers of
 Figs. 6-11), ``paper_reference`` (Fig. 6), ``paper_tracking`` (Figs. 7 and 9-11),
 ``paper_commands`` (Fig. 8), ``runs`` (the figure of a user's runs), ``payload`` (the payload
-summary), ``campaign``, ``reliability`` and ``budget`` (the figures of :mod:`trackmpc.campaign`,
-:mod:`trackmpc.reliability` and :mod:`trackmpc.budget`, which import them only when drawing).
+summary), ``campaign``, ``reliability`` and ``budget`` (the figures of
+:mod:`trackmpc.analysis.campaign`,
+:mod:`trackmpc.analysis.reliability` and :mod:`trackmpc.analysis.budget`, which import them only
+when drawing).
 Importing this package imports matplotlib.
 """
 

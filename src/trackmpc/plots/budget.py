@@ -1,10 +1,10 @@
-"""The figure of the error budget (:mod:`trackmpc.budget`): each disturbance's share.
+"""The figure of the error budget (:mod:`trackmpc.analysis.budget`): each disturbance's share.
 
 Two panels (lateral and heading deviation) with a pair of horizontal bars per disturbance: the
 share of the error that goes away without it, ``share(X) = (E_all - E_all_but_X) / E_all`` in %,
 of the measured (GNSS/INS) deviation and of the true one (hatched).
-:func:`trackmpc.budget.plot_budget` imports this module only when drawing, so importing
-:mod:`trackmpc.budget` leaves matplotlib alone.
+:func:`trackmpc.analysis.budget.plot_budget` imports this module only when drawing, so importing
+:mod:`trackmpc.analysis.budget` leaves matplotlib alone.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from trackmpc.budget import BudgetResult
+from trackmpc.analysis.budget import BudgetResult
 from trackmpc.plots.common import save_figure
 
 __all__ = ["plot_budget"]

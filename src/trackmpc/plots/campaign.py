@@ -1,5 +1,6 @@
 """The figure of a campaign report: the distribution of one indicator per variant, one panel per
-grid point (:func:`campaign_distribution_png`, used by :func:`trackmpc.campaign.campaign_report`).
+grid point (:func:`campaign_distribution_png`, used by
+:func:`trackmpc.analysis.campaign.campaign_report`).
 
 Axes and titles name the indicator in words (:func:`indicator_label`: ``tracking_cm_mean`` ->
 "Mean tracking deviation (cm)"), not by its column name.

@@ -4,7 +4,7 @@
   (:func:`variant_color`; colour-blind-safe Okabe-Ito colours) and one legend label
   (:func:`variant_label`); the reference is always black dashed (:data:`REFERENCE_STYLE`).
 - Files: :func:`save_figure` renders a figure in memory and writes it with
-  :func:`trackmpc.fileio.atomic_write_bytes` (PNG or SVG, :data:`ALLOWED_FORMATS`), so an
+  :func:`trackmpc.io.files.atomic_write_bytes` (PNG or SVG, :data:`ALLOWED_FORMATS`), so an
   interrupted call never leaves a truncated figure.
 - Helpers: the panels, axes, time series and legends the figure modules draw with.
 
@@ -27,10 +27,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from trackmpc.fileio import atomic_write_bytes
-from trackmpc.metrics import deviations
+from trackmpc.analysis.metrics import deviations
+from trackmpc.io.files import atomic_write_bytes
+from trackmpc.io.runlog import RunLog
 from trackmpc.reference import Reference
-from trackmpc.sim.runlog import RunLog
 
 __all__ = [
     "ALLOWED_FORMATS",

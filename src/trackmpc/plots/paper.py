@@ -9,7 +9,8 @@ Fig. 6 (:func:`reference_figure`): the reference over its terrain; Fig. 7
 9-11) and :mod:`trackmpc.plots.paper_commands` (Fig. 8); their builders are re-exported here.
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
-deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.metrics.deviations` (signed).
+deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.analysis.metrics.deviations`
+(signed).
 """
 
 from __future__ import annotations
@@ -18,12 +19,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from trackmpc.io.runlog import RunLog
 from trackmpc.plots.common import DEFAULT_DPI, _resolve_path, _save
 from trackmpc.plots.paper_commands import commands_figure
 from trackmpc.plots.paper_reference import reference_figure
 from trackmpc.plots.paper_tracking import field_figure, tracking_figure
 from trackmpc.reference import Reference
-from trackmpc.sim.runlog import RunLog
 
 __all__ = [
     "commands_figure",

@@ -43,7 +43,7 @@ def reference_figure(setup: Any, *, title: str | None = None, grid_points: int =
 
     Parameters
     ----------
-    setup : trackmpc.scenario.SimulationSetup
+    setup : trackmpc.scenario.spec.SimulationSetup
         Uses ``setup.reference``, ``setup.terrain`` and ``setup.name``.
     """
     from matplotlib import colormaps

@@ -6,7 +6,8 @@ the step deadline.  :func:`field_figure` (Figs. 9-11, field): XY tracking and th
 longitudinal and heading deviations.  The file writers are in :mod:`trackmpc.plots.paper`.
 
 Frames and units: world XY in m (the zoom panel: offsets from its centre in cm).  Deviations are
-:func:`trackmpc.metrics.deviations`, signed, in cm: the tracking deviation is the cross-track
+:func:`trackmpc.analysis.metrics.deviations`, signed, in cm: the tracking deviation is the
+cross-track
 distance to the path (+ left); the lateral (+ left) and longitudinal (+ ahead) ones are the
 position error at the same time in the reference's frame.  Heading in deg (unwrapped), heading
 deviation in rad, solve time in ms (log scale), time in s.
@@ -23,6 +24,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from trackmpc.io.runlog import RunLog
 from trackmpc.plots.common import (
     REFERENCE_STYLE,
     _check_logs,
@@ -45,7 +47,6 @@ from trackmpc.plots.common import (
     variant_label,
 )
 from trackmpc.reference import Reference
-from trackmpc.sim.runlog import RunLog
 
 __all__ = ["field_figure", "tracking_figure"]
 

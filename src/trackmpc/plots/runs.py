@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from trackmpc.io.runlog import RunLog
 from trackmpc.plots.common import (
     _LIMIT_STYLE,
     DEFAULT_DPI,
@@ -37,7 +38,6 @@ from trackmpc.plots.common import (
     _xy_and_deviation_panels,
 )
 from trackmpc.reference import Reference
-from trackmpc.sim.runlog import RunLog
 
 __all__ = ["plot_run", "run_figure"]
 

@@ -10,7 +10,8 @@
    ends overshoot on sparse waypoints).
 3. The curve is resampled evenly in horizontal arc length ``s`` (spacing ``<= sample_spacing_m``).
 4. Heading ``theta(s) = atan2(y', x')`` from the spline derivative, unwrapped (continuous, not
-   wrapped to (-pi, pi]); curvature ``kappa(s)`` by Eq. 6 (:func:`trackmpc.feedforward.curvature`,
+   wrapped to (-pi, pi]); curvature ``kappa(s)`` by Eq. 6
+   (:func:`trackmpc.model.feedforward.curvature`,
    positive for left turns).
 5. Speed ``v(s) = min(v_d, sqrt(a_lat / |kappa|))`` when a lateral-acceleration limit is given,
    with ``v = 0`` at the first sample (``start_at_rest``) and at the last (``stop_at_rest``),
@@ -25,7 +26,8 @@ Why ``a_long = 0.5 m/s^2`` by default.  The vehicle standing still, a reference 
 ``v_d`` is a step the vehicle cannot follow: the command may change by at most
 ``max_increment_mps`` per control period (Eq. 22; Table 2: 0.1 m/s per 0.1 s, i.e. the track
 set-points can accelerate at 1 m/s^2), and the drives themselves could give 4.2 m/s^2 (torque,
-Eqs. 23-25 via :func:`trackmpc.limits.derive_limits` for Table 1) -- so the increment limit binds.
+Eqs. 23-25 via :func:`trackmpc.model.limits.derive_limits` for Table 1) -- so the increment limit
+binds.
 The reference ramps at half that rate (:func:`increment_limited_acceleration` with
 ``share = 0.5``), leaving the other half of the authority to the feedback: 0.4 m/s is reached
 in 0.8 s over 16 cm, and the start is no longer the largest deviation of a run.
@@ -44,9 +46,9 @@ import numpy as np
 from scipy.interpolate import BSpline, CubicSpline, make_interp_spline, splprep
 
 from trackmpc.errors import InvalidReferenceError
-from trackmpc.feedforward import curvature
+from trackmpc.model.feedforward import curvature
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain import AttitudeMethod, Terrain
-from trackmpc.vehicle import VehicleParams
 
 __all__ = [
     "DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2",

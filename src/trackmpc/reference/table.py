@@ -20,12 +20,12 @@ import numpy as np
 
 from trackmpc._validate import FLAG, InstanceOf, Integer, Maybe, Real, check
 from trackmpc.errors import InvalidReferenceError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference.build import DEFAULT_MAX_LONGITUDINAL_ACCEL_MPS2, path_table
 from trackmpc.reference.projection import PathProjector
 from trackmpc.reference.sample import COLUMNS, N_COLS, SPEED, ReferenceSample, S, T, new_sample
 from trackmpc.reference.shapes import ReferenceShape, shape_waypoints
 from trackmpc.terrain import AttitudeMethod, Terrain
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["Reference", "reference_from_shape"]
 

@@ -4,7 +4,7 @@ description: >-
   Every choice of weights, gains and options is made here: orchard rows with U-turns, slaloms and
   keyhole headland turns at 0/50/100 kg, compacted orchard soil and (on a gentle slalom) loose
   sand, the field's mild slope and a 4 % one, dynamic and kinematic plants.
-# Seed i of an entry: trackmpc.campaign.derive_seed(1000, scenario, {}, i).
+# Seed i of an entry: trackmpc.analysis.campaign.derive_seed(1000, scenario, {}, i).
 # Only paths the vehicle can follow are here: on the dynamic plant's Wong soils (lete_sand,
 # sandy_loam, heavy_clay) no controller turns tighter than a few metres (docs/tuning.md).
 seeds: {count: 5, base: 1000}

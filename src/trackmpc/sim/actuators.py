@@ -97,7 +97,7 @@ from trackmpc._validate import (
     param,
 )
 from trackmpc.errors import InvalidParameterError
-from trackmpc.vehicle import VehicleParams
+from trackmpc.model.vehicle import VehicleParams
 
 __all__ = ["ActuatorConfig", "ActuatorModel", "TrackActuators", "back_emf_si", "derived_gear_ratio"]
 

@@ -20,7 +20,7 @@ coefficient (default 1.05; it scales only the longitudinal inertia, as in Eq. 1;
 parts' inertia is the actuators' business since the track speed is an input here, so keep it
 small).  m, J and G = (c1, c2, h) come from :meth:`VehicleParams.mass_properties` and include the
 payload.  :class:`PlantState` velocities refer to the geometric centre o (the point whose pose
-is integrated, as in ``trackmpc.kinematics``): ``v_o = v_G - omega x r_G``.
+is integrated, as in ``trackmpc.model.kinematics``): ``v_o = v_G - omega x r_G``.
 
 The pose of o is integrated in the world frame through the terrain attitude with the same
 rotation as the paper's Eq. 4 (``track_contact.world_velocity``), ``theta' = omega``.
@@ -138,12 +138,12 @@ from trackmpc._validate import (
     param,
 )
 from trackmpc.errors import InvalidParameterError
+from trackmpc.model.vehicle import GRAVITY_MPS2, MassProperties, VehicleParams
 from trackmpc.sim.base import PlantState, PlantStep
 from trackmpc.sim.soil import SoilField, SoilParams, SoilVariation, soil_preset
 from trackmpc.sim.track_contact import make_kernels
 from trackmpc.sim.track_contact_compiled import make_compiled_advance
 from trackmpc.terrain import FlatTerrain
-from trackmpc.vehicle import GRAVITY_MPS2, MassProperties, VehicleParams
 
 if TYPE_CHECKING:
     from trackmpc.terrain import Terrain

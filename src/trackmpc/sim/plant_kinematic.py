@@ -1,7 +1,7 @@
 """Kinematic truth plant: the paper's Eq. 4 kinematics driven by a hidden ground-truth slip law.
 
 This is the plant of the paper's simulation study (Sec. 3.1).  Each sub-step integrates the
-terrain-aware ICR kinematics of Eq. 4 (``trackmpc.kinematics``, classical RK4, at
+terrain-aware ICR kinematics of Eq. 4 (``trackmpc.model.kinematics``, classical RK4, at
 ``substep_s <= 0.01 s``, i.e. >= 100 Hz) with the ICR geometry and the longitudinal slip ratio
 given by :class:`HiddenSlipLaw` at the current pose, attitude and track speeds::
 
@@ -81,9 +81,9 @@ from trackmpc._validate import (
     check,
     param,
 )
-from trackmpc.kinematics import ICR, Integrator, body_velocity, discrete_step
+from trackmpc.model.kinematics import ICR, Integrator, body_velocity, discrete_step
+from trackmpc.model.vehicle import GRAVITY_MPS2, MassProperties, VehicleParams
 from trackmpc.sim.base import PlantState, PlantStep, WorldRectangle
-from trackmpc.vehicle import GRAVITY_MPS2, MassProperties, VehicleParams
 
 if TYPE_CHECKING:  # the terrain module is only needed for its interface here
     from trackmpc.terrain import Terrain

@@ -33,7 +33,8 @@ GNSS beyond white noise (all off by default; :mod:`trackmpc.sim.gnss` for the er
     t_e         = epoch_offset + T floor((t_k - latency - epoch_offset) / T)
 
 * lever arm: the receiver reports the antenna, at body offset ``r_ant`` =
-  ``VehicleParams.gnss_antenna_m`` of the *true* vehicle (``trackmpc.kinematics.body_to_world``,
+  ``VehicleParams.gnss_antenna_m`` of the *true* vehicle
+  (``trackmpc.model.kinematics.body_to_world``,
   the rotation of Eq. 4): a 1 m mast rolled by 6 deg is 10 cm to the side;
 * latency and epoch: at control instant t_k the newest fix is that of receiver epoch t_e, the
   last epoch (period T = 1 / rate_hz, phase ``epoch_offset_s``) at least ``latency_s`` old:
@@ -93,10 +94,10 @@ from trackmpc._validate import (
 )
 from trackmpc.errors import InvalidParameterError
 from trackmpc.interfaces import FixQuality, Measurement
-from trackmpc.kinematics import body_to_world, wrap_angle
+from trackmpc.model.kinematics import body_to_world, wrap_angle
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.gnss import CanopyConfig, GnssErrors
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["FaultKind", "SensorConfig", "SensorFault", "SensorSuite"]
 

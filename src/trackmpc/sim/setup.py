@@ -1,6 +1,6 @@
 """Everything one closed-loop run needs, built: :class:`SimulationSetup`.
 
-A scenario file (:mod:`trackmpc.scenario`) is validated and turned into a setup; the loop
+A scenario file (:mod:`trackmpc.scenario.spec`) is validated and turned into a setup; the loop
 (:mod:`trackmpc.sim.simulate`) runs a setup and never sees the YAML schema.  A setup is plain
 data (frozen): the same setup can be run with any controller, any number of times.
 """
@@ -11,21 +11,21 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from trackmpc.limits import InputLimits
+from trackmpc.control.registry import ControllerChoice
+from trackmpc.model.limits import InputLimits
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
-from trackmpc.registry import ControllerChoice
 from trackmpc.sim.actuators import ActuatorConfig
 from trackmpc.sim.base import Plant
 from trackmpc.sim.sensors import SensorConfig
 from trackmpc.terrain import Terrain
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["SimulationSetup"]
 
 
 @dataclass(frozen=True, kw_only=True)
 class SimulationSetup:
-    """A built scenario, ready for :func:`trackmpc.run.run_setup`.
+    """A built scenario, ready for :func:`trackmpc.scenario.run.run_setup`.
 
     Attributes
     ----------
@@ -55,7 +55,8 @@ class SimulationSetup:
         supervisor's and, for the NMPC presets, the NMPC's); see :meth:`choice_for`.
     site_azimuth_deg : float
         Direction of the scenario's x axis in the global (east-north) frame, counter-clockwise
-        from east (deg): only the ``global_*`` metrics depend on it (:mod:`trackmpc.metrics`).
+        from east (deg): only the ``global_*`` metrics depend on it
+        (:mod:`trackmpc.analysis.metrics`).
     spec : mapping
         The resolved scenario as JSON (run metadata).
     description : str
@@ -98,10 +99,10 @@ class SimulationSetup:
         """The choice that runs controller ``name`` on this scenario.
 
         The scenario's own controller keeps its parameters; another one gets the scenario's
-        common settings that its kind takes (:func:`trackmpc.registry.common_params`).
+        common settings that its kind takes (:func:`trackmpc.control.registry.common_params`).
         """
         if name == self.controller.name:
             return self.controller
-        from trackmpc.registry import common_params
+        from trackmpc.control.registry import common_params
 
         return ControllerChoice(name=name, params=common_params(name, self.controller_common))

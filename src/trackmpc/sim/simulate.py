@@ -11,7 +11,8 @@ refuses set-ups the simulator cannot represent before the run and watches it: it
 the metadata's ``warnings``, and a diverging simulation ends it (``end_reason = "implausible:
 ..."``).
 
-Most users call :func:`trackmpc.run` (scenario in, log and metrics out); :func:`simulate` is
+Most users call :func:`trackmpc.scenario.run` (scenario in, log and metrics out); :func:`simulate`
+is
 the older shorthand for ``trackmpc.run(...).log``.
 """
 
@@ -25,11 +26,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from trackmpc import __version__
-from trackmpc.control.supervisor import describe
+from trackmpc.control.supervisor.controller import describe
 from trackmpc.interfaces import Command, Controller, Measurement
+from trackmpc.io.runlog import RunLog
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.plausibility import PlausibilityMonitor, check_setup
-from trackmpc.sim.runlog import RunLog
 from trackmpc.sim.setup import SimulationSetup
 from trackmpc.sim.world import SimulatedVehicle
 
@@ -57,13 +58,13 @@ def simulate(
     seed : int, optional
         Noise seed instead of the scenario's.
     controller : optional
-        Anything :func:`trackmpc.run` takes as ``controller`` (overrides ``variant``).
+        Anything :func:`trackmpc.scenario.run` takes as ``controller`` (overrides ``variant``).
     progress : callable, optional
         Called with the completed fraction (0..1) every simulated second.
     duration_s : float, optional
         Shorter (or longer) run than the scenario's.
     """
-    from trackmpc.run import run
+    from trackmpc.scenario.run import run
 
     chosen = controller if controller is not None else variant
     return run(scenario, controller=chosen, seed=seed, duration_s=duration_s, progress=progress).log

@@ -45,7 +45,8 @@ def world_velocity(
     """World-frame horizontal velocity of a body velocity ``(v_x, v_y)`` in the tilted body plane.
 
     The first two rows of ``Rz(theta) Ry(pitch) Rx(roll)`` applied to ``(v_x, v_y, 0)``: the same
-    projection as the paper's Eq. 4 (``trackmpc.kinematics.pose_rate_expr``), for a body velocity
+    projection as the paper's Eq. 4 (``trackmpc.model.kinematics.pose_rate_expr``), for a body
+    velocity
     that is not produced by an ICR model.
     """
     ct, st = math.cos(theta), math.sin(theta)

@@ -30,7 +30,7 @@ from collections import deque
 import numpy as np
 
 from trackmpc.interfaces import Measurement
-from trackmpc.kinematics import ICR, track_speeds_for
+from trackmpc.model.kinematics import ICR, track_speeds_for
 from trackmpc.sim.actuators import TrackActuators
 from trackmpc.sim.base import Plant, PlantState
 from trackmpc.sim.sensors import SensorSuite
@@ -142,7 +142,7 @@ def interpolate_state(before: PlantState, after: PlantState, fraction: float) ->
 
 def _track_ground_speeds(state: PlantState, ideal: ICR) -> np.ndarray:
     """Ground speed of the body at the left/right track centre lines (m/s): the ideal-ICR
-    inversion of the body velocity (:func:`trackmpc.kinematics.track_speeds_for`)."""
+    inversion of the body velocity (:func:`trackmpc.model.kinematics.track_speeds_for`)."""
     return np.array(track_speeds_for(state.v_x_mps, state.omega_radps, ideal))
 
 

@@ -15,9 +15,9 @@ import numpy as np
 
 from trackmpc._validate import Real, Validated, param
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.base import Terrain, as_result
 from trackmpc.terrain.footprint import AttitudeMethod
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["FlatTerrain", "PlaneTerrain"]
 

@@ -27,6 +27,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.footprint import (
     CACHE_MAX,
     AttitudeMethod,
@@ -34,7 +35,6 @@ from trackmpc.terrain.footprint import (
     parse_method,
     scalar_footprint,
 )
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["Terrain", "as_result", "nan_safe"]
 

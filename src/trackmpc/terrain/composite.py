@@ -9,10 +9,10 @@ import numpy as np
 
 from trackmpc._validate import InstanceOf, Validated, Vector, param
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.analytic import FlatTerrain
 from trackmpc.terrain.base import Terrain, as_result
 from trackmpc.terrain.footprint import AttitudeMethod
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["CompositeTerrain"]
 

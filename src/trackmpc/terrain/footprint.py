@@ -23,7 +23,7 @@ import numpy as np
 
 from trackmpc._validate import Choice, check
 from trackmpc.errors import InvalidTerrainError
-from trackmpc.vehicle import VehicleParams
+from trackmpc.model.vehicle import VehicleParams
 
 __all__ = [
     "PATCH_SAMPLES_ACROSS",

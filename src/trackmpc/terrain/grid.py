@@ -13,9 +13,9 @@ from scipy import ndimage
 
 from trackmpc._validate import Constraint, Real, Validated, Vector, param
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.base import Terrain, as_result, nan_safe
 from trackmpc.terrain.footprint import AttitudeMethod
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["GridTerrain"]
 

@@ -42,10 +42,10 @@ import numpy as np
 
 from trackmpc._validate import FINITE, Integer, Maybe, Real, Validated, Vector, param
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.base import Terrain, as_result, nan_safe
 from trackmpc.terrain.footprint import AttitudeMethod
 from trackmpc.terrain.grid import GridTerrain
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["RutTerrain"]
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from trackmpc._validate import Constraint, InstanceOf, Real, Validated, Vector, param
 from trackmpc.errors import InvalidTerrainError
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.base import Terrain, as_result
 from trackmpc.terrain.footprint import AttitudeMethod
-from trackmpc.vehicle import VehicleParams
 
 __all__ = ["SinusoidComponent", "SinusoidTerrain"]
 

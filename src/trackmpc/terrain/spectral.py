@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.terrain.base import Terrain, as_result, nan_safe
 from trackmpc.terrain.footprint import AttitudeMethod
-from trackmpc.vehicle import VehicleParams
 
 __all__ = [
     "MAX_RANDOM_GRID_NODES",

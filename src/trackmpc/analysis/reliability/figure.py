@@ -1,0 +1,78 @@
+"""The fault-campaign figure (:func:`plot_fault_campaign`; matplotlib is imported here only).
+
+One row per fault case: the time to a safe stop (from the fault start) and the time to recover
+(after the fault cleared) of every run, and the increase of its mean cross-track deviation over
+its paired fault-free run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["plot_fault_campaign"]
+
+
+def plot_fault_campaign(
+    runs: pd.DataFrame, summary: pd.DataFrame, path: str | Path, dpi: float = 120.0
+) -> Path:
+    """Draw the figure (module docstring) and write it atomically as PNG to ``path``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from trackmpc.analysis.reliability.campaign import NONE, run_keys
+    from trackmpc.plots.common import save_figure
+
+    cases = [c for c in summary["case"] if c != NONE]
+    keys = run_keys(runs)
+    base = runs[runs["case"] == NONE].set_index(keys)["mean_cm"].rename("base_cm")
+    paired = runs.join(base, on=keys)
+    fig = Figure(figsize=(10.0, 0.42 * len(cases) + 1.4), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    times, cost = fig.subplots(1, 2, sharey=True)
+    rng = np.random.default_rng(0)  # jitter only, for legibility
+    for row, case in enumerate(cases):
+        part = paired[paired["case"] == case]
+        jitter = row + 0.25 * (rng.random(len(part)) - 0.5)
+        times.scatter(
+            part["stop_s"],
+            jitter,
+            s=9,
+            color="tab:red",
+            alpha=0.5,
+            linewidths=0,
+            label="to a safe stop (from the fault start)" if row == 0 else None,
+        )
+        times.scatter(
+            part["recovery_s"],
+            jitter,
+            s=9,
+            color="tab:green",
+            alpha=0.5,
+            linewidths=0,
+            label="to recover (after the fault cleared)" if row == 0 else None,
+        )
+        cost.scatter(
+            part["mean_cm"] - part["base_cm"],
+            jitter,
+            s=9,
+            color="tab:blue",
+            alpha=0.5,
+            linewidths=0,
+        )
+    times.set_yticks(range(len(cases)), cases, fontsize=7)
+    times.invert_yaxis()
+    times.set_xlabel("time (s)")
+    times.legend(fontsize=7, loc="lower right")
+    cost.set_xlabel("mean cross-track deviation - paired fault-free run (cm)")
+    cost.axvline(0.0, color="0.6", linewidth=0.8)
+    for ax in (times, cost):
+        ax.grid(True, axis="x", alpha=0.3)
+    fig.suptitle(
+        f"fault campaign: {len(runs)} runs, "
+        f"{runs['scenario'].nunique()} scenarios, {runs['seed_index'].nunique()} seeds",
+        fontsize=9,
+    )
+    return save_figure(fig, Path(path), dpi=dpi)

@@ -1,0 +1,133 @@
+"""Tuning without fooling ourselves: scenario sets, Optuna studies over any registered
+controller's parameters, presets.
+
+The protocol (docs/tuning.md): every choice of weights, gains and options is made on a set whose
+role is ``tune``; a choice is checked on ``validate``; ``test`` is reported, never used for a
+choice.  Baselines get the same procedure and trial budget as the NMPC.
+
+Typical use::
+
+    from trackmpc.analysis.tune import StudySettings, load_preset, tune, validate
+
+    result = tune("improved", "tune", out_dir="runs/improved",   # study in runs/improved/study.db
+                  settings=StudySettings(trials=40, seeds=3, workers=2))
+    result.best_choice, result.outputs["preset"]
+    check = validate(load_preset("runs/improved/preset.yaml"), "validate")
+
+The package, one concept per module (every public name is importable from here):
+
+====================  ==============================================================================
+module                what it holds
+====================  ==============================================================================
+``sets``              scenario sets (:func:`load_set`, roles, seeds, the disjointness check)
+``dimensions``        the search-space model (:class:`Dimension`, :class:`SearchSpace`)
+``space``             search-space files (:func:`load_space`)
+``default_spaces``    the controllers' default search spaces (:func:`default_space`)
+``objective``         the objective: metric terms, per-entry normalisation, penalties
+``batch``             one controller on a whole set, as campaign runs (:func:`set_batch`)
+``settings``          how a study searches and runs (:class:`StudySettings`)
+``storage``           a study's Optuna storage, sampler, pruner and recorded settings
+``trials``            the runs of a study's trials (:class:`TrialReport`) and of a validation
+``study``             :func:`tune` (an Optuna study) and :func:`validate`
+``preset``            preset files (:func:`load_preset`, :func:`write_preset`)
+``compare``           several controllers on one set with paired tests (:func:`compare_on_set`)
+``comparison``        its result and win rule (:class:`SetComparison`)
+``compare_report``    its Markdown report and files (:func:`write_comparison`)
+``report``            the study's output files (:func:`write_outputs`) and validation reports
+====================  ==============================================================================
+
+Optuna is an optional dependency (``pip install 'trackmpc[tune]'``); importing this package does
+not import it.
+"""
+
+from trackmpc.analysis.tune.batch import Batch, run_batch, set_batch
+from trackmpc.analysis.tune.compare import (
+    SetComparison,
+    compare_on_set,
+    comparison_from_runs,
+    comparison_markdown,
+    write_comparison,
+)
+from trackmpc.analysis.tune.objective import DEFAULT_OBJECTIVE, Objective, Term, parse_objective
+from trackmpc.analysis.tune.preset import load_preset, preset_name, preset_overrides, write_preset
+from trackmpc.analysis.tune.report import (
+    best_choice,
+    history_png,
+    importance,
+    validation_table,
+    write_outputs,
+    write_validation,
+)
+from trackmpc.analysis.tune.sets import (
+    EntryInfo,
+    ScenarioSet,
+    SetEntry,
+    SetRole,
+    builtin_sets,
+    check_disjoint,
+    load_set,
+    run_pairs,
+)
+from trackmpc.analysis.tune.space import (
+    Dimension,
+    DimensionKind,
+    SearchSpace,
+    default_space,
+    load_space,
+)
+from trackmpc.analysis.tune.study import (
+    StudySettings,
+    TrialReport,
+    TuneResult,
+    Validation,
+    space_for,
+    tune,
+    validate,
+)
+from trackmpc.errors import TuneError
+
+__all__ = [
+    "DEFAULT_OBJECTIVE",
+    "Batch",
+    "Dimension",
+    "DimensionKind",
+    "EntryInfo",
+    "Objective",
+    "ScenarioSet",
+    "SearchSpace",
+    "SetEntry",
+    "SetComparison",
+    "SetRole",
+    "StudySettings",
+    "Term",
+    "TrialReport",
+    "TuneError",
+    "TuneResult",
+    "Validation",
+    "best_choice",
+    "builtin_sets",
+    "check_disjoint",
+    "compare_on_set",
+    "comparison_from_runs",
+    "comparison_markdown",
+    "default_space",
+    "history_png",
+    "importance",
+    "load_preset",
+    "load_set",
+    "load_space",
+    "parse_objective",
+    "preset_name",
+    "preset_overrides",
+    "run_batch",
+    "run_pairs",
+    "set_batch",
+    "write_comparison",
+    "space_for",
+    "tune",
+    "validate",
+    "validation_table",
+    "write_outputs",
+    "write_preset",
+    "write_validation",
+]

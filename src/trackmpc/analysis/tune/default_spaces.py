@@ -1,0 +1,255 @@
+"""The default search space of a controller (:func:`default_space`), used when no space file
+is given (:mod:`trackmpc.analysis.tune.space`); derived from the configuration the controller runs
+with.
+
+* NMPC presets: the heading weight of Q, the input weight R and the increment weight S
+  (Eq. 11; log-uniform over a decade either side of Table 2's values; the left/right components
+  tied, the position components of Q fixed at Table 2's value: the cost is invariant to a common
+  scale of Q, R and S apart from the slack terms, so one weight is held), the prediction horizon
+  Np (6..25 steps) and, for presets with the LM estimator, its window (10..60 samples) and, when
+  the preset has one, the weight of its random-walk prior (log-uniform 1e-3..10); for presets
+  with the EKF (``adaptive``), its random walk of k and its pose process noise (a decade either
+  side), for presets with delay compensation, the compensated delay (0..0.25 s), and for
+  presets with offset-free tracking its integral gain (log-uniform 0.01..1 per second).
+* Any other controller with a configuration dataclass (the baselines): every real-valued field
+  beyond the supervisor's common settings with a positive default (log-uniform over a decade
+  either side, inside the field's declared bounds) and every integer field with a positive
+  default (half to twice the default); and, as the ``adaptive`` NMPC has them, the supervisor's
+  GNSS lever-arm compensation (fixed on) and delay compensation (0..0.25 s), so that a tuned
+  baseline is compared with the same sensor handling and the comparison is of tracking laws.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import fields, is_dataclass
+from typing import Any
+
+from trackmpc._validate import Integer, Real, constraint_of
+from trackmpc.analysis.tune.dimensions import Dimension, DimensionKind, SearchSpace
+from trackmpc.errors import TuneError
+from trackmpc.estimation.ekf import EkfConfig
+
+__all__ = ["default_space"]
+
+
+def _log_decade(
+    name: str,
+    targets: Sequence[str],
+    value: float,
+    low: float | None = None,
+    high: float | None = None,
+) -> Dimension:
+    lo, hi = value / 10.0, value * 10.0
+    if low is not None:
+        lo = max(lo, low)
+    if high is not None:
+        hi = min(hi, high)
+    return Dimension(
+        name=name,
+        kind=DimensionKind.FLOAT,
+        low=lo,
+        high=hi,
+        log=True,
+        targets=tuple(targets),
+        default=float(value),
+    )
+
+
+def _weight_dims(
+    prefix: str, key: str, values: Sequence[float], names: Sequence[str]
+) -> tuple[list[Dimension], dict[str, Any]]:
+    """Dimensions for a weight vector: equal components share one dimension; zero components
+    (switched-off terms) are fixed."""
+    dims: list[Dimension] = []
+    fixed: dict[str, Any] = {}
+    groups: dict[float, list[int]] = {}
+    for i, v in enumerate(values):
+        groups.setdefault(float(v), []).append(i)
+    for value, idx in groups.items():
+        targets = [f"{key}.{i}" for i in idx]
+        if value <= 0.0:
+            fixed.update({t: value for t in targets})
+            continue
+        label = prefix if len(groups) == 1 else f"{prefix}_{'_'.join(names[i] for i in idx)}"
+        dims.append(_log_decade(label, targets, value))
+    return dims, fixed
+
+
+def _nmpc_space(config: Any) -> SearchSpace:
+    ocp = config.ocp
+    q = tuple(float(v) for v in ocp.q_weights)
+    fixed: dict[str, Any] = {"q_weights.0": q[0], "q_weights.1": q[1]}
+    dims: list[Dimension] = []
+    if q[2] > 0:
+        dims.append(_log_decade("q_heading", ["q_weights.2"], q[2]))
+    else:
+        fixed["q_weights.2"] = q[2]
+    for prefix, key, values in (
+        ("r", "r_weights", ocp.r_weights),
+        ("s", "s_weights", ocp.s_weights),
+    ):
+        d, f = _weight_dims(prefix, key, values, ("left", "right"))
+        dims += d
+        fixed.update(f)
+    dims.append(
+        Dimension(
+            name="horizon_steps",
+            kind=DimensionKind.INT,
+            low=max(6, ocp.control_steps),
+            high=25,
+            targets=("horizon_steps",),
+            default=int(ocp.horizon_steps),
+        )
+    )
+    if config.slip_estimation and isinstance(config.estimator, EkfConfig):
+        est = config.estimator
+        dims.append(
+            _log_decade(
+                "estimator_k_random_walk_sigma",
+                ["estimator_k_random_walk_sigma"],
+                est.k_random_walk_sigma,
+            )
+        )
+        dims.append(
+            _log_decade(
+                "estimator_pose_process_sigma",
+                ["estimator_pose_process_sigma"],
+                est.pose_process_sigma,
+            )
+        )
+    elif config.slip_estimation:
+        est = config.estimator
+        dims.append(
+            Dimension(
+                name="estimator_window_samples",
+                kind=DimensionKind.INT,
+                low=10,
+                high=60,
+                targets=("estimator_window_samples",),
+                default=int(est.window_samples),
+            )
+        )
+        if est.prior_weight > 0:
+            dims.append(
+                Dimension(
+                    name="estimator_prior_weight",
+                    kind=DimensionKind.FLOAT,
+                    low=1e-3,
+                    high=10.0,
+                    log=True,
+                    targets=("estimator_prior_weight",),
+                    default=float(est.prior_weight),
+                )
+            )
+    if config.delay_compensation_s > 0:
+        dims.append(
+            Dimension(
+                name="delay_compensation_s",
+                kind=DimensionKind.FLOAT,
+                low=0.0,
+                high=0.25,
+                targets=("delay_compensation_s",),
+                default=float(config.delay_compensation_s),
+            )
+        )
+    if config.offset_integral_gain_per_s > 0:
+        dims.append(
+            Dimension(
+                name="offset_integral_gain_per_s",
+                kind=DimensionKind.FLOAT,
+                low=0.01,
+                high=1.0,
+                log=True,
+                targets=("offset_integral_gain_per_s",),
+                default=float(config.offset_integral_gain_per_s),
+            )
+        )
+    return SearchSpace(tuple(dims), fixed)
+
+
+def _bounds(constraint: Any) -> tuple[float | None, float | None]:
+    low = getattr(constraint, "low", None)
+    high = getattr(constraint, "high", None)
+    return (None if low is None else float(low), None if high is None else float(high))
+
+
+def _generic_space(name: str, config: Any) -> SearchSpace:
+    from trackmpc.control.supervisor.controller import SupervisorConfig
+
+    common = {f.name for f in fields(SupervisorConfig)}
+    dims: list[Dimension] = []
+    for f in fields(config):
+        if f.name in common:
+            continue
+        value = getattr(config, f.name)
+        constraint = constraint_of(f)
+        low, high = _bounds(constraint)
+        if (
+            isinstance(constraint, Real)
+            and isinstance(value, float)
+            and math.isfinite(value)
+            and value > 0
+        ):
+            dims.append(_log_decade(f.name, [f.name], value, low, high))
+        elif (
+            isinstance(constraint, Integer)
+            and isinstance(value, int)
+            and not isinstance(value, bool)
+            and value > 0
+        ):
+            lo = max(int(low) if low is not None else 1, value // 2 or 1)
+            hi = min(int(high), 2 * value) if high is not None else 2 * value
+            dims.append(
+                Dimension(
+                    name=f.name,
+                    kind=DimensionKind.INT,
+                    low=lo,
+                    high=hi,
+                    targets=(f.name,),
+                    default=value,
+                )
+            )
+    if not dims:
+        raise TuneError(
+            f"controller {name!r} has no numeric parameter to search by default: "
+            "give a search space file (--space)"
+        )
+    if not isinstance(config, SupervisorConfig):  # a plug-in with its own configuration
+        return SearchSpace(tuple(dims), {})
+    # the supervisor's measurement compensations, as the recommended NMPC preset has them:
+    # a tuned baseline competes with the same sensor handling (module docstring)
+    dims.append(
+        Dimension(
+            name="delay_compensation_s",
+            kind=DimensionKind.FLOAT,
+            low=0.0,
+            high=0.25,
+            targets=("delay_compensation_s",),
+            default=float(config.delay_compensation_s),
+        )
+    )
+    return SearchSpace(tuple(dims), {"lever_arm_compensation": True})
+
+
+def default_space(name: str, kind: str, config: Any) -> SearchSpace:
+    """The default search space of controller ``name`` (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The registered name.
+    kind : str
+        Its registry kind (``"nmpc"``, ``"baseline"``, ``"plugin"``).
+    config : dataclass instance or None
+        The configuration it runs with (``ControllerEntry.config``).
+    """
+    if kind == "nmpc":
+        return _nmpc_space(config)
+    if config is None or not is_dataclass(config):
+        raise TuneError(
+            f"controller {name!r} has no configuration dataclass to derive a search "
+            "space from: give a search space file (--space)"
+        )
+    return _generic_space(name, config)

@@ -1,0 +1,102 @@
+"""Settings of the NMPC problem (Table 2 of the paper): :class:`OcpConfig` and its solver options.
+
+The problem itself is stated in :mod:`trackmpc.control.nmpc.ocp`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+from trackmpc._validate import (
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_INT,
+    Choice,
+    InstanceOf,
+    Validated,
+    Vector,
+    param,
+)
+from trackmpc.fastfn import JitMode
+from trackmpc.model.kinematics import Integrator
+from trackmpc.model.limits import InputLimits
+
+__all__ = ["OcpConfig", "QpSolver", "SolverKind"]
+
+
+class SolverKind(str, Enum):
+    """How the OCP is solved."""
+
+    GAUSS_NEWTON = "gauss_newton"  # Gauss-Newton SQP + DAQP, converged (real-time default)
+    RTI = "rti"  # one Gauss-Newton SQP iteration per control step
+    SQP = "sqp"  # CasADi sqpmethod, exact Hessian
+    IPOPT = "ipopt"  # reference interior-point solver
+
+
+class QpSolver(str, Enum):
+    """QP solvers shipped with the CasADi wheel that suit this dense 7-variable QP."""
+
+    DAQP = "daqp"
+    QRQP = "qrqp"
+    OSQP = "osqp"
+    QPOASES = "qpoases"
+
+
+@dataclass(frozen=True, kw_only=True)
+class OcpConfig(Validated):
+    """Settings of the NMPC problem; defaults are the paper's Table 2 unless noted.
+
+    Parameters
+    ----------
+    horizon_steps : int
+        Np = 12 (Table 2).
+    control_steps : int
+        Nc = 3 (Table 2); inputs are held after Nc.
+    period_s : float
+        Ts = 0.1 s (Table 2).
+    q_weights, r_weights, s_weights : tuple of float
+        diag(Q) = (50, 50, 10), diag(R) = (2, 2), diag(S) = (5, 5) (Table 2).
+    limits : InputLimits
+        Eq. 21-22 bounds, Table 2 (0.6 m/s, 0.1 m/s per period).
+    slack_weight : float
+        rho of Eq. 11 (quadratic slack penalty).
+    slack_linear_weight : float
+        rho_1, the exact-penalty term (beyond the paper, see the module docstring).
+    integrator : Integrator
+        Prediction discretisation; forward Euler is Eq. 13.
+    solver : SolverKind
+    qp_solver : QpSolver
+        QP solver of the Gauss-Newton SQP / RTI and of ``sqp``.
+    max_iterations : int
+        Iteration cap of the SQP methods (IPOPT: 200).
+    step_tolerance : float
+        Gauss-Newton stops when the largest change of an input is below this (m/s).
+    jit : JitMode
+    """
+
+    horizon_steps: int = param(12, POSITIVE_INT)  # Table 2: Np
+    control_steps: int = param(3, POSITIVE_INT)  # Table 2: Nc
+    period_s: float = param(0.1, POSITIVE)  # Table 2: Ts
+    q_weights: tuple[float, float, float] = param((50.0, 50.0, 10.0), Vector(NON_NEGATIVE, 3))
+    r_weights: tuple[float, float] = param((2.0, 2.0), Vector(NON_NEGATIVE, 2))  # Table 2
+    s_weights: tuple[float, float] = param((5.0, 5.0), Vector(NON_NEGATIVE, 2))  # Table 2
+    limits: InputLimits = param(constraint=InstanceOf(InputLimits), factory=InputLimits)
+    slack_weight: float = param(1e3, POSITIVE)
+    slack_linear_weight: float = param(1e5, POSITIVE)
+    integrator: Integrator = param(Integrator.EULER, Choice(Integrator))  # Eq. 13
+    solver: SolverKind = param(SolverKind.GAUSS_NEWTON, Choice(SolverKind))
+    qp_solver: QpSolver = param(QpSolver.DAQP, Choice(QpSolver))
+    max_iterations: int = param(30, POSITIVE_INT)
+    step_tolerance: float = param(1e-9, POSITIVE)
+    jit: JitMode = param(JitMode.AUTO, Choice(JitMode))
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.control_steps > self.horizon_steps:
+            self._reject("control_steps", f"<= horizon_steps = {self.horizon_steps}")
+
+    @property
+    def n_decision(self) -> int:
+        """Number of decision variables: 2 Nc inputs + the slack."""
+        return 2 * self.control_steps + 1

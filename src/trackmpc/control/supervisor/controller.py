@@ -1,0 +1,601 @@
+"""The part of every tracking controller that is not the tracking law: the safety supervisor.
+
+A :class:`SupervisedController` turns one :class:`~trackmpc.interfaces.Measurement` into one
+:class:`~trackmpc.interfaces.Command` every control period.  It owns everything a controller on a
+vehicle must do whatever its law (the NMPC of :mod:`trackmpc.control.nmpc.controller`, or a baseline
+of :mod:`trackmpc.control.baselines`):
+
+1. screen the measurement (:mod:`trackmpc.control.supervisor.screen`); a missing or rejected pose is
+   replaced by dead reckoning with the slip-corrected model over the time between the
+   measurements' timestamps (the control period when a stamp is stale, non-finite or jumps; a
+   rejected heading alone by the dead-reckoned heading at the measured position), for at most
+   ``dead_reckoning_limit_s``, then the vehicle is brought to a controlled stop.  Consistent
+   fixes re-initialise a wrong pose estimate whatever dead reckoning says, so no sensor fault
+   locks the controller out once the sensors are healthy again (the screen's docstring);
+2. feed the GNSS/IMU/encoder sample to the Levenberg-Marquardt slip estimator (Sec. 2.2) when
+   ``slip_estimation`` is on, and hand its k1..k6 to the law -- with ``estimator_guard`` only
+   estimates that pass :mod:`trackmpc.estimation.guard`, else the last good one or the
+   prior;
+3. keep the reference clock (below), detect the end of the path and supervise the tracking
+   (:mod:`trackmpc.control.supervisor.tracking_loss`: cross-track or heading error beyond
+   ``tracking_loss_*`` bounds for ``tracking_loss_time_s`` is ``TRACKING_LOST``, with the
+   configured reaction);
+4. ask the :class:`TrackingLaw` for track speeds; when it fails or overruns the deadline use the
+   shifted previous plan, else the law's fallback (the feed-forward), else stop -- and stop in any
+   case once the controller has run open loop on these fallbacks for ``fallback_limit_s``;
+5. shape the command into the amplitude and increment limits and report everything.  Every
+   command, stops included, is inside both limits relative to the previous command.
+
+Reference clock.  As in the paper the reference is tracked in time (step k tracks the reference
+at ``t0 + k * Ts``); :mod:`trackmpc.control.supervisor.reference_clock` holds the clock and the
+rules that
+keep it meaningful when the vehicle cannot follow it (follow the vehicle while stopping, re-sync
+when the reference point is more than ``resync_distance_m`` away).  End of path: once the
+reference has ended and the vehicle is within ``end_of_path_tolerance_m`` of the last point (or
+past it), the controller decelerates to rest within the increment limit and holds zero
+(``END_OF_PATH``) until :meth:`reset`.
+
+Fault names in ``Command.faults`` (the status says what the step did, the faults say why):
+measurement screen (:mod:`trackmpc.control.supervisor.screen`) -- ``timestamp_nonfinite | _repeated
+|
+_out_of_order | _jump | _resynced``, ``gnss_initialising`` (start-up: the first fixes do not
+agree yet), ``gnss_position_nonfinite | _implausible | _outlier``, ``gnss_heading_nonfinite |
+_outlier | _course_mismatch``, ``gnss_reacquired``, ``gnss_reinitialised`` (a heading more than
+90 deg from the dead-reckoned one adopted), ``heading_from_course`` (the course over ground
+replaced a dead-reckoned heading it contradicts), ``imu_nonfinite | imu_spike | imu_reacquired``,
+``encoder_nonfinite | _implausible | _frozen``; supervisor -- ``measurement_invalid`` (not a
+Measurement), ``no_usable_pose`` (dead-reckoning limit reached: stopping),
+``estimator_diverged | estimator_failed`` (estimate rejected: last good k or the prior),
+``tracking_lost``, ``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping),
+``recovered`` (tracking again after a stop), ``reference_resynced``, ``reference_replaced``
+(:meth:`SupervisedController.set_reference`), ``law_exception`` (the law raised),
+``internal_error:<Exception>`` (the step itself failed: stopping); the law adds its own (the
+NMPC: ``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
+``observer_failed``).
+
+The reference must be drivable forwards: a reference whose heading jumps by more than
+``max_reference_heading_step_rad`` between consecutive samples (a cusp: the path reverses) is
+rejected at construction, because the controllers only drive forwards.
+
+Time.  Every duration the supervisor measures (deadline, step time) comes from the ``clock``
+given at construction (default :func:`time.perf_counter`), so tests can run it on a fake clock
+and a loaded machine cannot make them fail.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import cast
+
+import numpy as np
+
+from trackmpc.control.describe import describe
+from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
+from trackmpc.control.supervisor.config import SupervisorConfig
+from trackmpc.control.supervisor.dead_reckoning import DeadReckoner
+from trackmpc.control.supervisor.estimate import build_estimator, estimator_sample, guarded_update
+from trackmpc.control.supervisor.plan_memory import PlanMemory
+from trackmpc.control.supervisor.pose_input import (
+    EMPTY_MEASUREMENT,
+    antenna_to_centre,
+    heading_spread,
+    prediction_dt,
+    rtk_fixed,
+)
+from trackmpc.control.supervisor.reference_clock import ReferenceClock, check_drivable_forwards
+from trackmpc.control.supervisor.screen import (
+    MeasurementScreen,
+    ScreenResult,
+    rate_limit,
+    stop_command,
+)
+from trackmpc.control.supervisor.tracking_loss import (
+    TrackingLossMonitor,
+    TrackingLossReaction,
+    slow_down,
+)
+from trackmpc.errors import InvalidParameterError
+from trackmpc.estimation.guard import path_turning_ratio
+from trackmpc.estimation.lm import SlipEstimate, SlipEstimator, SlipMap
+from trackmpc.interfaces import Command, Measurement, Status
+from trackmpc.model.limits import InputLimits
+from trackmpc.model.vehicle import VehicleParams
+from trackmpc.reference import Reference
+
+__all__ = [
+    "Clock",
+    "LawOutput",
+    "SupervisedController",
+    "SupervisorConfig",
+    "Situation",
+    "TrackingLaw",
+    "TrackingLossReaction",
+    "build_estimator",
+    "describe",
+]
+
+_LOG = logging.getLogger(__name__)
+
+
+@dataclass
+class _State:
+    """Mutable state of the supervisor between steps."""
+
+    step_index: int = 0
+    last_u: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    plan: PlanMemory = field(default_factory=PlanMemory)  # the last good plan
+    pose: np.ndarray | None = None  # last pose estimate (measured or dead-reckoned)
+    attitude: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    time_without_fix_s: float = 0.0
+    pose_t_s: float | None = None  # measurement time the pose estimate refers to (s)
+    fallback_s: float = 0.0  # time on fallbacks since the last usable law output
+    stop_reason: str | None = None  # why a controlled stop is in progress (None: tracking)
+    finished: bool = False  # end of path reached: hold zero until reset()
+    notes: list[str] = field(default_factory=list)  # faults to report with the next command
+    estimate: SlipEstimate | None = None
+
+
+class SupervisedController:
+    """A tracking law inside the safety supervisor (module docstring).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        What the controller knows of the vehicle (gauge, contact length, control period).
+    config : SupervisorConfig
+        Supervisor settings (a law's config derives from it).
+    reference : Reference
+        The trajectory to track.
+    law : TrackingLaw or None
+        Computes the track speeds from the pose estimate.  None only for a subclass that builds
+        its law from the supervisor's parts (slip map, clock) and sets ``_law`` in its
+        ``__init__``.
+    limits : InputLimits
+        Amplitude and increment limits every command respects.
+    period_s : float
+        Control period (s); must equal ``vehicle.control_period_s``.
+    estimator : SlipEstimator, optional
+        The slip estimator to use (built from ``config.estimator`` when ``slip_estimation`` is on
+        and none is given: :func:`build_estimator`); inject one to study or fault it.
+    clock : callable, optional
+        Monotonic clock in seconds (default ``time.perf_counter``).
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleParams,
+        config: SupervisorConfig,
+        reference: Reference,
+        law: TrackingLaw | None,
+        limits: InputLimits,
+        period_s: float,
+        *,
+        estimator: SlipEstimator | None = None,
+        clock: Clock | None = None,
+    ) -> None:
+        if not isinstance(vehicle, VehicleParams):
+            raise InvalidParameterError(
+                f"vehicle = {vehicle!r} is not allowed: it must be a VehicleParams"
+            )
+        if not isinstance(reference, Reference):
+            raise InvalidParameterError(
+                f"reference = {reference!r} is not allowed: a Reference is needed"
+            )
+        if not isinstance(config, SupervisorConfig):
+            raise InvalidParameterError(
+                f"config = {config!r} is not allowed: it must be a {SupervisorConfig.__name__}"
+            )
+        if abs(period_s - vehicle.control_period_s) > 1e-12:
+            raise InvalidParameterError(
+                f"{type(config).__name__} period_s = {period_s} is not allowed: it must equal "
+                f"the vehicle's control period {vehicle.control_period_s} s"
+            )
+        self.vehicle = vehicle
+        self.config = config
+        self.reference = reference
+        check_drivable_forwards(reference, config.max_reference_heading_step_rad)
+        self.slip_map = SlipMap(
+            track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
+        )
+        self._dead_reckon = DeadReckoner(self.slip_map)
+        self._law: TrackingLaw = law  # type: ignore[assignment]
+        self._period = float(period_s)
+        if estimator is None and config.slip_estimation:
+            estimator = build_estimator(self.slip_map, config.estimator)
+        self._estimator = estimator if config.slip_estimation else None
+        self._screen = MeasurementScreen(config.screen, self._period, limits.max_speed_mps)
+        self._tracking = TrackingLossMonitor(
+            reference,
+            config.tracking_loss_cross_track_m,
+            config.tracking_loss_heading_rad,
+            config.tracking_loss_time_s,
+            config.resync_window_m,
+        )
+        self._guard_ratio = (
+            config.guard_turning_ratio
+            if config.guard_turning_ratio is not None
+            else path_turning_ratio(reference.curvature_per_m, vehicle.track_gauge_m)
+        )
+        self._limits = limits
+        self._deadline = config.deadline_s if config.deadline_s is not None else self._period
+        self._clock: Clock = clock if clock is not None else time.perf_counter
+        self._clock_ref = ReferenceClock(
+            reference, self._period, config.resync_distance_m, config.resync_window_m
+        )
+        self._state = self._new_state()
+
+    @property
+    def name(self) -> str:
+        """The controller's label (its configuration's name)."""
+        return self.config.name
+
+    @property
+    def limits(self) -> InputLimits:
+        """The amplitude and increment limits every command respects."""
+        return self._limits
+
+    @property
+    def period_s(self) -> float:
+        """Control period (s)."""
+        return self._period
+
+    def _new_state(self) -> _State:
+        return _State()
+
+    # -- public ---------------------------------------------------------------------------
+    def reset(self, last_command: np.ndarray | None = None) -> None:
+        """Restart at the beginning of the reference (estimator, law and history cleared).
+
+        ``last_command`` is the command currently applied (m/s, shape (2,)), from which the next
+        commands are rate-limited; non-finite entries count as 0 and it is clipped to the
+        amplitude limits.
+        """
+        self._state = self._new_state()
+        self._clock_ref.reset()
+        if last_command is not None:
+            last = np.asarray(last_command, dtype=float).reshape(2)
+            vmax = self._limits.max_speed_mps
+            self._state.last_u = np.clip(np.where(np.isfinite(last), last, 0.0), -vmax, vmax)
+        self._screen.reset()
+        self._tracking.reset()
+        self._law.reset()
+        if self._estimator is not None:
+            self._estimator.reset()
+
+    def set_reference(self, reference: Reference) -> None:
+        """Track a new path from the next step on, like Nav2's ``setPlan``.
+
+        Kept: the slip estimate, the command being applied (the next one is rate-limited from
+        it), the pose estimate and the measurement screen (no second start-up gate), the law's
+        warm start and offset integral.  New: the reference clock starts at the new path's
+        beginning -- a path that starts far from the vehicle is handled as at a new start, by
+        the clock's re-sync rules -- and the end-of-path, tracking-loss and fallback-plan state
+        of the old path are cleared.
+
+        Raises
+        ------
+        InvalidParameterError
+            For something that is not a Reference, or a law that cannot take a new path.
+        InvalidReferenceError
+            For a path that reverses (a cusp), as at construction.
+        """
+        if not isinstance(reference, Reference):
+            raise InvalidParameterError(
+                f"reference = {reference!r} is not allowed: a Reference is needed"
+            )
+        check_drivable_forwards(reference, self.config.max_reference_heading_step_rad)
+        law_update = getattr(self._law, "set_reference", None)
+        if law_update is not None:
+            law_update(reference)
+        elif hasattr(self._law, "reference"):  # a user's law that keeps the path as attribute
+            self._law.reference = reference
+        else:
+            raise InvalidParameterError(
+                f"the tracking law {type(self._law).__name__} takes no new path: give it a "
+                "set_reference(reference) method (or a 'reference' attribute)"
+            )
+        cfg = self.config
+        self.reference = reference
+        self._tracking = TrackingLossMonitor(
+            reference,
+            cfg.tracking_loss_cross_track_m,
+            cfg.tracking_loss_heading_rad,
+            cfg.tracking_loss_time_s,
+            cfg.resync_window_m,
+        )
+        if cfg.guard_turning_ratio is None:
+            self._guard_ratio = path_turning_ratio(
+                reference.curvature_per_m, self.vehicle.track_gauge_m
+            )
+        self._clock_ref = ReferenceClock(
+            reference, self._period, cfg.resync_distance_m, cfg.resync_window_m
+        )
+        st = self._state
+        st.finished = False
+        st.plan = PlanMemory()
+        st.fallback_s = 0.0
+        st.notes.append("reference_replaced")
+
+    @property
+    def estimator(self) -> SlipEstimator | None:
+        """The slip estimator (None without slip estimation); for diagnostics, do not mutate."""
+        return self._estimator
+
+    @property
+    def slip_k(self) -> np.ndarray:
+        """The slip parameters k1..k6 in use (zeros without estimation)."""
+        return self._estimator.k.copy() if self._estimator is not None else np.zeros(6)
+
+    @property
+    def slip_k_std(self) -> np.ndarray:
+        """Standard deviation of k1..k6 (m) from an estimator that tracks its covariance (the
+        EKF), else NaN; shape (6,)."""
+        std = getattr(self._estimator, "k_std", None)
+        return np.asarray(std, dtype=float).copy() if std is not None else np.full(6, math.nan)
+
+    @property
+    def reference_time_s(self) -> float:
+        """Reference time the next step will track (s) (module docstring: reference clock)."""
+        return self._clock_ref.time_s
+
+    def step(self, measurement: Measurement) -> Command:
+        """One control step.  Never raises for sensor data; always returns a safe command."""
+        start = self._clock()
+        try:
+            command = self._step(measurement, start)
+        except Exception as exc:  # the vehicle must get a command regardless
+            _LOG.exception("controller step failed; commanding a controlled stop")
+            command = self._emergency(start, f"internal_error:{type(exc).__name__}")
+        self._state.last_u = command.u
+        self._state.step_index += 1
+        try:
+            st = self._state
+            if self._clock_ref.advance(command.status, st.pose, st.finished):
+                st.notes.append("reference_resynced")
+        except Exception:  # keep the clock running as in the paper
+            _LOG.exception("reference clock update failed; advancing by one period")
+            self._clock_ref.tick()
+        return command
+
+    # -- the step ---------------------------------------------------------------------------
+    def _step(self, m: Measurement, start: float) -> Command:
+        st, cfg = self._state, self.config
+        tau = self.reference_time_s
+        if cfg.lever_arm_compensation:
+            m = antenna_to_centre(m, self.vehicle.gnss_antenna_m, st.pose, st.attitude)
+        dt = prediction_dt(m, st.pose_t_s, self._period, cfg.screen.timestamp_jump_factor)
+        predicted = None
+        if st.pose is not None:
+            predicted = self._dead_reckon(st.pose, st.last_u, self.slip_k, st.attitude, dt)
+        screen = self._screen.screen(
+            m if isinstance(m, Measurement) else EMPTY_MEASUREMENT,
+            predicted,
+            st.last_u,
+            heading_spread(self.slip_map, st.last_u, dt),
+        )
+        if screen.fresh:
+            st.pose_t_s = float(m.t_s)
+        elif st.pose_t_s is not None:
+            st.pose_t_s += dt
+        faults = st.notes + list(screen.faults)
+        st.notes = []
+        if not isinstance(m, Measurement):
+            faults.append("measurement_invalid")
+        if "timestamp_resynced" in screen.faults and self._estimator is not None:
+            self._estimator.restart()  # its window / last sample holds the old time base
+        if screen.attitude is not None:
+            st.attitude = screen.attitude
+        # an RTK-fixed full fix (the estimator's and the offset integral's gate), tested once
+        fixed = screen.full_fix and isinstance(m, Measurement) and rtk_fixed(m)
+        if screen.full_fix:
+            pose = cast(np.ndarray, screen.pose)  # a full fix has a pose
+            st.time_without_fix_s = 0.0
+            self._update_estimator(m, screen, faults, fixed)
+        elif st.time_without_fix_s < cfg.dead_reckoning_limit_s and (
+            screen.pose is not None or predicted is not None
+        ):
+            pose = screen.pose if screen.pose is not None else cast(np.ndarray, predicted)
+            st.time_without_fix_s += self._period
+        else:
+            st.pose = screen.pose if screen.pose is not None else predicted
+            if st.pose is not None:
+                st.time_without_fix_s += self._period
+            if st.finished:
+                return self._finish(start, faults, tau)
+            if st.pose is None:  # no pose yet (start-up): hold still, nothing to recover from
+                return self._stop(start, faults, None, tau)
+            return self._stop(start, faults + ["no_usable_pose"], "no_usable_pose", tau)
+        st.pose = pose
+        if st.finished or (tau >= self.reference.end_time_s and self._at_end(pose)):
+            st.finished = True
+            return self._finish(start, faults, tau)
+        lost = self._tracking.update(pose, tau, dt)
+        if lost:
+            faults.append("tracking_lost")
+            if cfg.tracking_loss_reaction is TrackingLossReaction.STOP:
+                return self._stop(start, faults, "tracking_lost", tau)
+        return self._track(
+            pose, tau, start, faults, dead_reckoning=not screen.full_fix, lost=lost, rtk_fixed=fixed
+        )
+
+    def _at_end(self, pose: np.ndarray) -> bool:
+        """Within the end-of-path tolerance of the last path point, or past it."""
+        end = self.reference.sample(self.reference.end_time_s)
+        dx, dy = pose[0] - float(end.x_m), pose[1] - float(end.y_m)
+        th = float(end.theta_rad)
+        along = math.cos(th) * dx + math.sin(th) * dy
+        return math.hypot(dx, dy) <= self.config.end_of_path_tolerance_m or along >= 0.0
+
+    def _update_estimator(
+        self, m: Measurement, screen: ScreenResult, faults: list[str], rtk_fixed: bool
+    ) -> None:
+        if self._estimator is None:
+            return
+        sample = estimator_sample(m, screen, self.config.estimator_fix_only, rtk_fixed)
+        if sample is None:
+            return
+        estimate, fault = guarded_update(
+            self._estimator, sample, self.slip_map, self.config, self._guard_ratio
+        )
+        if fault is not None:
+            faults.append(fault)
+        if estimate is not None:
+            self._state.estimate = estimate
+
+    def _shifted_plan(self) -> np.ndarray | None:
+        """The last good plan advanced to the current step (held at its end), or None."""
+        return self._state.plan.shifted(self._state.step_index)
+
+    def _track(
+        self,
+        pose: np.ndarray,
+        tau: float,
+        start: float,
+        faults: list[str],
+        dead_reckoning: bool,
+        lost: bool = False,
+        rtk_fixed: bool = False,
+    ) -> Command:
+        st, cfg = self._state, self.config
+        if cfg.delay_compensation_s > 0.0:
+            pose = self._dead_reckon(
+                pose, st.last_u, self.slip_k, st.attitude, cfg.delay_compensation_s
+            )
+        situation = Situation(
+            pose=pose,
+            attitude=st.attitude,
+            tau_s=tau + cfg.reference_advance_s,
+            last_u=st.last_u,
+            slip_k=self.slip_k,
+            dead_reckoning=dead_reckoning,
+            deadline_s=start + self._deadline,
+            shifted_plan=self._shifted_plan(),
+            cross_track_m=self._tracking.last_cross_track_m,
+            rtk_fixed=rtk_fixed,
+        )
+        out = self._law.compute(situation)
+        faults.extend(out.faults)
+        missed = self._clock() - start > self._deadline
+        if out.u is not None and not missed:
+            status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
+            good = out.plan if out.plan is not None else np.asarray(out.u, dtype=float)[None, :]
+            st.plan.store(good, st.step_index)
+            plan: np.ndarray | None = good
+            st.fallback_s = 0.0
+            u = np.asarray(out.u, dtype=float)
+            if st.stop_reason is not None and not dead_reckoning:
+                st.stop_reason = None  # the fault cleared: resume tracking
+                faults.append("recovered")
+        else:
+            if missed:
+                faults.append("deadline_overrun")
+            st.fallback_s += self._period
+            if st.fallback_s > cfg.fallback_limit_s + 1e-9:
+                return self._stop(start, faults + ["fallback_limit"], "fallback_limit", tau, out)
+            u, status = self._fallback(out.fallback, faults)
+            plan = self._shifted_plan() if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
+        if tau >= self.reference.end_time_s and status is Status.OK:
+            status = Status.END_OF_PATH
+        if lost:
+            status = Status.TRACKING_LOST if status is Status.OK else status
+            if cfg.tracking_loss_reaction is TrackingLossReaction.SLOW_DOWN:
+                u = slow_down(u, cfg.tracking_loss_speed_mps)
+        return self._command(
+            u,
+            status,
+            faults,
+            start,
+            out,
+            missed,
+            tau,
+            plan if plan is not None else np.zeros((0, 2)),
+        )
+
+    def _fallback(
+        self, fallback: np.ndarray | None, faults: list[str]
+    ) -> tuple[np.ndarray, Status]:
+        shifted = self._shifted_plan()
+        missed = "deadline_overrun" in faults
+        if shifted is not None:
+            return shifted[0], (Status.SOLVER_SLOW_PLAN if missed else Status.SOLVER_FAILED_PLAN)
+        if fallback is not None and np.all(np.isfinite(fallback)):
+            return np.asarray(fallback, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
+        return stop_command(self._state.last_u, self._limits), Status.STOPPING
+
+    def _stop(
+        self,
+        start: float,
+        faults: list[str],
+        reason: str | None,
+        tau: float,
+        out: LawOutput | None = None,
+    ) -> Command:
+        """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
+        st = self._state
+        st.stop_reason = reason
+        st.plan.clear()
+        u = stop_command(st.last_u, self._limits)
+        status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
+        return self._command(u, status, faults, start, out, False, tau, np.zeros((0, 2)))
+
+    def _finish(self, start: float, faults: list[str], tau: float) -> Command:
+        """End of path: come to rest within the increment limit and stay there."""
+        st = self._state
+        st.plan.clear()
+        u = stop_command(st.last_u, self._limits)
+        return self._command(
+            u, Status.END_OF_PATH, faults, start, None, False, tau, np.zeros((0, 2))
+        )
+
+    def _emergency(self, start: float, fault: str) -> Command:
+        """The step failed internally: one step of a controlled stop, nothing else trusted."""
+        st = self._state
+        last = st.last_u if np.all(np.isfinite(st.last_u)) else np.zeros(2)
+        u = stop_command(last, self._limits)
+        st.plan.clear()
+        st.stop_reason = "internal_error"
+        status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
+        return Command(
+            v_sl_mps=float(u[0]),
+            v_sr_mps=float(u[1]),
+            status=status,
+            faults=(fault,),
+            step_time_ms=1e3 * (self._clock() - start),
+            reference_time_s=self.reference_time_s,
+        )
+
+    def _command(
+        self,
+        u: np.ndarray,
+        status: Status,
+        faults: list[str],
+        start: float,
+        out: LawOutput | None,
+        missed: bool,
+        tau: float,
+        plan: np.ndarray,
+    ) -> Command:
+        u = rate_limit(np.asarray(u, dtype=float), self._state.last_u, self._limits)
+        k = self.slip_k
+        v_sl, v_sr = float(u[0]), float(u[1])
+        icr = self.slip_map.icr(k, v_sl, v_sr).as_array()
+        return Command(
+            v_sl_mps=v_sl,
+            v_sr_mps=v_sr,
+            status=status,
+            faults=tuple(faults),
+            solve_time_ms=out.solve_time_ms if out is not None else 0.0,
+            step_time_ms=1e3 * (self._clock() - start),
+            iterations=out.iterations if out is not None else 0,
+            slack=out.slack if out is not None else 0.0,
+            predicted_poses=out.predicted_poses if out is not None else np.zeros((0, 3)),
+            planned_inputs=plan,
+            slip_k=k,
+            icr=icr,
+            reference_time_s=tau,
+            deadline_missed=missed,
+            slip_k_std=self.slip_k_std,
+        )

@@ -1,0 +1,1 @@
+"""Integrations with robot middleware (optional extras)."""

@@ -1,0 +1,262 @@
+"""The simulator blocks of the scenario schema: ``plant``, ``sensors``, ``actuators``.
+
+Each block is a strict pydantic model (an unknown key is an error) and a builder that turns it
+into the simulator's parameter dataclasses; ranges the dataclasses declare themselves are
+checked there (the error names the dataclass field), so they are written once.  Part of
+:mod:`trackmpc.scenario.spec`, which re-exports the models::
+
+    plant:
+      model: kinematic | dynamic
+      soil: compacted_orchard         # dynamic plant: a soil preset
+      soil_variation: {sigma: 0.25, correlation_length_m: 3, seed: 5}   # dynamic: patchy soil
+      kernel: numpy                   # dynamic: or compiled (same equations, ~2x faster)
+      slip: {turning_shift_m: 0.12}   # kinematic plant: HiddenSlipLaw fields
+      patches: [{x_min_m: 0, x_max_m: 10, y_min_m: -5, y_max_m: 5, scale: 1.5}]
+    sensors:
+      noise: true                     # false: every noise source (white, correlated, float,
+                                      # baseline) is zero; latency and lever arm stay
+      position_sigma_m: 0.01          # white, per axis
+      heading_sigma_deg: 0.2          # white, unless antenna_baseline_m is given
+      correlated_sigma_m: 0.0         # Gauss-Markov RTK error, with correlated_tau_s
+      latency_s: 0.0                  # receiver latency; epoch_offset_s: epoch phase
+      antenna_baseline_m: null        # dual antenna: heading noise from baseline_sigma_m
+      canopy: {float_rate_per_m: 0.0, mean_float_s: 8, float_sigma_m: 0.15, zones: [...]}
+      faults: [{kind: gnss_dropout, t_start_s: 20, duration_s: 5}]
+    actuators:
+      model: first_order              # or dc_motor
+      time_constant_s: 0.15
+      transport_delay_s: 0.005
+      rated_torque_nm: null           # drive torque / power limits: the vehicle's by default
+      command_quantum_mps: 0.0        # drive imperfections (trackmpc.sim.actuators)
+      dead_band_mps: 0.0
+      gain_mismatch: [0.0, 0.0]
+      ripple_amplitude: 0.0
+
+Defaults leave every disturbance off (``trackmpc.sim.sensors`` / ``actuators`` / ``soil`` give
+each one's source and the values a real vehicle would see).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Literal
+
+from pydantic import Field, field_validator
+
+from trackmpc.errors import InvalidParameterError, ScenarioError
+from trackmpc.model.vehicle import VehicleParams
+from trackmpc.scenario.specfile import StrictModel as _Strict
+from trackmpc.scenario.specfile import closest_key
+from trackmpc.sim.actuators import ActuatorConfig, ActuatorModel
+from trackmpc.sim.gnss import CanopyConfig, CanopyZone
+from trackmpc.sim.plant_dynamic import DynamicPlant, DynamicPlantConfig, PlantKernel
+from trackmpc.sim.plant_kinematic import HiddenSlipLaw, KinematicSlipPlant, SoilPatch
+from trackmpc.sim.sensors import SensorConfig, SensorFault
+from trackmpc.sim.soil import SOIL_PRESETS, SoilVariation
+from trackmpc.terrain import Terrain
+
+__all__ = [
+    "ActuatorsSpec",
+    "CanopySpec",
+    "FaultSpec",
+    "PatchSpec",
+    "PlantSpec",
+    "SensorsSpec",
+    "SoilVariationSpec",
+    "ZoneSpec",
+    "build_actuators",
+    "build_plant",
+    "build_sensors",
+]
+
+
+class PatchSpec(_Strict):
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+    scale: float = Field(gt=0)
+
+
+class SoilVariationSpec(_Strict):
+    """:class:`~trackmpc.sim.soil.SoilVariation` fields (its ranges)."""
+
+    sigma: float = 0.0
+    correlation_length_m: float = 3.0
+    seed: int = 0
+    cohesion_exponent: float = 1.0
+    friction_exponent: float = 1.0
+    shear_modulus_exponent: float = -1.0
+    extent_m: float = 60.0
+    centre_m: tuple[float, float] = (0.0, 0.0)
+    resolution_m: float | None = None
+
+
+class PlantSpec(_Strict):
+    model: Literal["kinematic", "dynamic"] = "kinematic"
+    soil: str = "compacted_orchard"
+    soil_variation: SoilVariationSpec | None = None
+    kernel: PlantKernel = PlantKernel.NUMPY
+    slip: dict[str, float] = Field(default_factory=dict)
+    patches: list[PatchSpec] = Field(default_factory=list)
+
+    @field_validator("soil")
+    @classmethod
+    def _known_soil(cls, value: str) -> str:
+        if value not in SOIL_PRESETS:
+            raise ValueError(
+                f"soil {value!r} is not known: choose one of {', '.join(sorted(SOIL_PRESETS))}"
+            )
+        return value
+
+
+class FaultSpec(_Strict):
+    kind: str
+    t_start_s: float
+    duration_s: float = Field(ge=0)
+    magnitude: float = Field(0.0, ge=0)
+    probability: float = Field(1.0, ge=0, le=1)
+
+
+class ZoneSpec(_Strict):
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+
+
+class CanopySpec(_Strict):
+    """:class:`~trackmpc.sim.gnss.CanopyConfig` fields (its ranges)."""
+
+    float_rate_per_m: float = 0.0
+    mean_float_s: float = 8.0
+    float_sigma_m: float = 0.15
+    float_tau_s: float = 3.0
+    float_baseline_sigma_m: float = 0.01
+    zones: list[ZoneSpec] = Field(default_factory=list)
+
+
+class SensorsSpec(_Strict):
+    noise: bool = True
+    position_sigma_m: float = Field(0.01, ge=0, le=10)
+    heading_sigma_deg: float = Field(0.2, ge=0, le=90)
+    imu_static_sigma_deg: float = Field(0.1, ge=0, le=90)
+    imu_dynamic_sigma_deg: float = Field(0.5, ge=0, le=90)
+    encoder_ppr: int = Field(1024, gt=0)
+    faults: list[FaultSpec] = Field(default_factory=list)
+    # GNSS beyond white noise (SensorConfig's ranges)
+    correlated_sigma_m: float = 0.0
+    correlated_tau_s: float = 60.0
+    latency_s: float = 0.0
+    epoch_offset_s: float = 0.0
+    antenna_baseline_m: float | None = None
+    baseline_sigma_m: float = 0.0012
+    canopy: CanopySpec = Field(default_factory=CanopySpec)
+
+
+class ActuatorsSpec(_Strict):
+    model: ActuatorModel = ActuatorModel.FIRST_ORDER
+    time_constant_s: float = Field(0.15, gt=0, le=10)
+    transport_delay_s: float = Field(0.005, ge=0, le=1)
+    rated_torque_nm: float | None = None  # None: the vehicle's (Table 1: 60 N m)
+    max_power_w: float | None = None  # None: the vehicle's (Table 1: 1600 W)
+    # drive imperfections (ActuatorConfig's ranges)
+    command_quantum_mps: float = 0.0
+    dead_band_mps: float = 0.0
+    gain_mismatch: tuple[float, float] = (0.0, 0.0)
+    ripple_amplitude: float = 0.0
+    sprocket_teeth: int = 10
+    ripple_phase_rad: tuple[float, float] = (0.0, 0.5 * math.pi)
+
+
+def build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> Any:
+    """The plant of a ``plant`` block on ``terrain`` for the true ``vehicle``."""
+    try:
+        if spec.model == "dynamic":
+            if spec.slip or spec.patches:
+                raise ScenarioError(
+                    "field plant: 'slip' and 'patches' belong to the kinematic "
+                    "plant; the dynamic plant's slip comes from its soil"
+                )
+            variation = (
+                None
+                if spec.soil_variation is None
+                else SoilVariation(**spec.soil_variation.model_dump())
+            )
+            config = DynamicPlantConfig(kernel=spec.kernel)
+            return DynamicPlant(vehicle, terrain, spec.soil, config, variation=variation)
+        if spec.kernel is not PlantKernel.NUMPY:
+            raise ScenarioError(
+                f"field plant.kernel = {spec.kernel.value!r} is not allowed with the kinematic "
+                "plant: 'kernel' chooses the dynamic plant's implementation"
+            )
+        if spec.soil_variation is not None:
+            raise ScenarioError(
+                "field plant: 'soil_variation' belongs to the dynamic plant; "
+                "the kinematic plant's soil comes from 'patches'"
+            )
+        patches = tuple(SoilPatch(**p.model_dump()) for p in spec.patches)
+        law = HiddenSlipLaw(**spec.slip, patches=patches)
+        return KinematicSlipPlant(vehicle, terrain, law)
+    except TypeError as exc:
+        allowed = [f.name for f in dataclasses.fields(HiddenSlipLaw) if f.name != "patches"]
+        unknown = [k for k in spec.slip if k not in allowed]
+        if unknown:
+            guess = closest_key(unknown[0], allowed)
+            hint = f"did you mean {guess!r}? " if guess else ""
+            raise ScenarioError(
+                f"field plant.slip.{unknown[0]}: unknown field; {hint}(allowed: "
+                f"{', '.join(allowed)})"
+            ) from None
+        raise ScenarioError(f"field plant.slip: {exc}") from None
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(f"field plant: {exc}") from None
+
+
+def build_sensors(spec: SensorsSpec) -> SensorConfig:
+    """The :class:`SensorConfig` of a ``sensors`` block (``noise: false`` zeroes every noise)."""
+    scale = 1.0 if spec.noise else 0.0
+    try:
+        faults = tuple(SensorFault(**f.model_dump()) for f in spec.faults)
+    except ValueError as exc:
+        raise ScenarioError(f"field sensors.faults: {exc}") from None
+    try:
+        canopy = spec.canopy
+        zones = tuple(CanopyZone(**z.model_dump()) for z in canopy.zones)
+        canopy_config = CanopyConfig(
+            float_rate_per_m=scale * canopy.float_rate_per_m,
+            mean_float_s=canopy.mean_float_s,
+            float_sigma_m=canopy.float_sigma_m,
+            float_tau_s=canopy.float_tau_s,
+            float_baseline_sigma_m=canopy.float_baseline_sigma_m,
+            zones=zones,
+        )
+        return SensorConfig(
+            position_sigma_m=scale * spec.position_sigma_m,
+            height_sigma_m=scale * 2.0 * spec.position_sigma_m,
+            heading_sigma_rad=scale * math.radians(spec.heading_sigma_deg),
+            imu_static_sigma_rad=scale * math.radians(spec.imu_static_sigma_deg),
+            imu_dynamic_sigma_rad=scale * math.radians(spec.imu_dynamic_sigma_deg),
+            encoder_ppr=spec.encoder_ppr,
+            faults=faults,
+            correlated_sigma_m=scale * spec.correlated_sigma_m,
+            correlated_tau_s=spec.correlated_tau_s,
+            latency_s=spec.latency_s,
+            epoch_offset_s=spec.epoch_offset_s,
+            antenna_baseline_m=spec.antenna_baseline_m,
+            baseline_sigma_m=scale * spec.baseline_sigma_m,
+            canopy=canopy_config,
+        )
+    except InvalidParameterError as exc:
+        raise ScenarioError(f"field sensors: {exc}") from None
+
+
+def build_actuators(spec: ActuatorsSpec) -> ActuatorConfig:
+    """The :class:`ActuatorConfig` of an ``actuators`` block."""
+    try:
+        return ActuatorConfig(**spec.model_dump())
+    except InvalidParameterError as exc:
+        raise ScenarioError(f"field actuators: {exc}") from None
