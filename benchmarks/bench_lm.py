@@ -20,8 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _stats import format_row, summary_ms
 
-from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap, SlipSample, WindowData
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipSample, WindowData
 from trackmpc.model.kinematics import Integrator, discrete_step
+from trackmpc.model.slip_map import SlipMap
 
 
 def synthetic_samples(n: int, seed: int = 0) -> list[SlipSample]:

@@ -20,9 +20,9 @@ def eq5_log(
     """
     import numpy as np
 
-    from trackmpc.estimation.lm import SlipMap
     from trackmpc.io.runlog import COLUMNS, RunLog
     from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+    from trackmpc.model.slip_map import SlipMap
 
     slip_map = SlipMap()
     half = 0.5 * slip_map.track_gauge_m

@@ -7,15 +7,11 @@ import json
 
 import pytest
 
-from trackmpc.analysis.budget import (
-    DISTURBANCES,
-    active_disturbances,
-    plot_budget,
-    run_budget,
-    switch_off,
-)
+from trackmpc.analysis.budget import run_budget
+from trackmpc.analysis.budget_disturbances import DISTURBANCES, active_disturbances, switch_off
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
+from trackmpc.plots.budget import plot_budget
 from trackmpc.scenario.spec import build, load_scenario
 
 

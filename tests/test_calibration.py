@@ -18,10 +18,10 @@ from trackmpc.analysis.calibration import (
     check_calibration,
     paper_target,
 )
-from trackmpc.analysis.metrics import Stats
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
 from trackmpc.scenario.run import run
+from trackmpc.sim.metrics import Stats
 
 #: Short, compiled-kernel runs: the plumbing, not the calibration (tests/test_field_calibration).
 QUICK = {"duration_s": 6.0, "plant": {"kernel": "compiled"}}
@@ -220,7 +220,7 @@ def test_pin_is_the_crossing_nearest_zero():
 
 def test_scan_matches_the_metrics_of_runs_at_each_azimuth():
     """The scan's |E_y| / |E_x| at an azimuth = the global_* metrics of the same runs made with
-    that site_azimuth_deg (trackmpc.analysis.metrics, computed the other way: through the
+    that site_azimuth_deg (trackmpc.sim.metrics, computed the other way: through the
     metadata)."""
     from trackmpc.analysis.calibration import scan_azimuth
 

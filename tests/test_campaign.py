@@ -14,6 +14,7 @@ from trackmpc.analysis.campaign import TIMING_COLUMNS, CampaignError, executors
 from trackmpc.analysis.campaign.expansion import _group_words
 from trackmpc.analysis.campaign.store import _normalise
 from trackmpc.errors import OutputExistsError
+from trackmpc.plots.campaign import campaign_distribution_png
 
 #: A tiny campaign: 2 payloads x 2 seeds x 2 variants of 6 s runs = 8 runs.
 TINY = {
@@ -221,13 +222,13 @@ def test_in_process_run_table(reference_run, tiny_spec):
     assert sorted(p.stem for p in (out / "runs").glob("*.parquet")) == sorted(df["run_id"])
     pd.testing.assert_frame_equal(df, pd.read_parquet(out / "results.parquet"))
     # the same run outside the campaign gives the same metrics (oracle: simulate + metrics)
-    from trackmpc.analysis.metrics import compute_metrics
+    from trackmpc.scenario.run import run
     from trackmpc.scenario.spec import build, load_scenario
-    from trackmpc.sim.simulate import simulate
+    from trackmpc.sim.metrics import compute_metrics
 
     row = df.iloc[5]
     sc = load_scenario("field-50kg", {"payload": {"mass_kg": 50}, **TINY["overrides"]})
-    log = simulate(sc, variant="improved", seed=int(row["seed"]), duration_s=6)
+    log = run(sc, controller="improved", seed=int(row["seed"]), duration_s=6).log
     m = compute_metrics(log, build(sc).reference).to_dict()
     assert row["tracking_cm_mean"] == m["tracking_cm"]["mean"]
     assert row["lateral_cm_max"] == m["lateral_cm"]["max"]
@@ -390,16 +391,18 @@ def test_refuses_to_overwrite_and_never_touches_a_users_files(tiny_spec, tmp_pat
     # the report would replace the user's report.md: refused before any statistics, no file
     # of the report written
     with pytest.raises(OutputExistsError, match="summary.csv exists and trackmpc did not write"):
-        cmp.campaign_report(out)
+        cmp.campaign_report(out, figure=campaign_distribution_png)
     assert untouched() and not list((out / "figures").glob("00-*.png"))
     for rel in ("report.md", "summary.csv"):  # the user moves their two files aside
         (out / rel).rename(out / f"{rel}.mine")
         mine[f"{rel}.mine"] = mine.pop(rel)
-    report = cmp.campaign_report(out)
+    report = cmp.campaign_report(out, figure=campaign_distribution_png)
     assert report.read_text().startswith("# Campaign") and untouched()
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert "my-plot.png" in figures and len(figures) > 1
-    assert cmp.campaign_report(out) == report  # its own report is replaced by the next one
+    assert (
+        cmp.campaign_report(out, figure=campaign_distribution_png) == report
+    )  # its own report is replaced by the next one
     # overwrite removes exactly what trackmpc wrote: the report's files too, none of the user's
     cmp.run_campaign(one, out, overwrite=True)
     assert not report.exists() and (out / "figures" / "my-plot.png").read_text() == "my figure"
@@ -533,7 +536,7 @@ def test_summarise_mixed_signs_pairing_and_edge_cases():
 # -- report --------------------------------------------------------------------------------
 def test_report(reference_run):
     out, _, _ = reference_run
-    path = cmp.campaign_report(out, n_boot=500)
+    path = cmp.campaign_report(out, n_boot=500, figure=campaign_distribution_png)
     assert path == out / "report.md"
     text = path.read_text()
     assert text.startswith("# Campaign `tiny`")
@@ -596,7 +599,9 @@ def test_report_two_grid_keys_from_a_results_table(tmp_path):
         {"payload.mass_kg": "int64", "plant.soil": "str"},
     )
     df.to_parquet(tmp_path / "results.parquet", index=False)
-    text = cmp.campaign_report(tmp_path, indicators=["tracking_cm_mean"], n_boot=200).read_text()
+    text = cmp.campaign_report(
+        tmp_path, indicators=["tracking_cm_mean"], n_boot=200, figure=campaign_distribution_png
+    ).read_text()
     assert "| my/field.yaml | 100 | heavy_clay | improved | 6 |" in text
     assert "ScenarioError: boom" in text and "(47 ok, 1 failed)" in text
     pngs = sorted((tmp_path / "figures").glob("*.png"))

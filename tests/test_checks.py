@@ -9,8 +9,9 @@ import pytest
 
 from trackmpc import Command, Measurement, check_controller
 from trackmpc.control.baselines import BASELINES
-from trackmpc.control.check import ViolationKind, default_reference
-from trackmpc.control.nmpc.controller import PRESETS
+from trackmpc.control.check import default_reference
+from trackmpc.control.check_report import ViolationKind
+from trackmpc.control.nmpc.presets import PRESETS
 from trackmpc.control.registry import resolve
 from trackmpc.errors import ControllerCheckError, InvalidParameterError, TrackmpcError
 

@@ -262,14 +262,14 @@ def test_an_unreachable_dask_scheduler_fails_at_once_naming_the_address(tmp_path
     assert not out.exists()  # nothing written before the check
 
 
-def test_simulate_accepts_a_path_object(tmp_path):
+def test_run_accepts_a_path_object(tmp_path):
     from pathlib import Path
 
-    from trackmpc.sim.simulate import simulate
+    from trackmpc.scenario.run import run
 
     spec = tmp_path / "x.yaml"
     spec.write_text("extends: paper-sim\nduration_s: 1\n")
-    log = simulate(Path(spec))
+    log = run(Path(spec)).log
     assert len(log) == 10 and log.metadata["scenario"] == "x"  # named after its file
 
 

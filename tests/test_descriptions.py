@@ -7,12 +7,12 @@ import re
 import numpy as np
 import pytest
 
-import trackmpc.analysis.metrics
+import trackmpc.sim.metrics
 from trackmpc.analysis.experiments import compare
-from trackmpc.analysis.metrics import deviations
 from trackmpc.io.runlog import RunLog
 from trackmpc.scenario.run import run
 from trackmpc.scenario.spec import builtin_scenarios, load_scenario
+from trackmpc.sim.metrics import deviations
 
 #: Terrain words of a description -> the terrain kinds that justify them.
 TERRAIN_WORDS = {
@@ -56,7 +56,7 @@ def test_figure_eight_description_matches_its_runs():
 
 
 def test_metrics_use_the_reference_at_the_same_simulated_time():
-    doc = " ".join(trackmpc.analysis.metrics.__doc__.split())
+    doc = " ".join(trackmpc.sim.metrics.__doc__.split())
     assert "same simulated time" in doc and "ref_t_s = start + t_k" in doc
     assert "the time the step tracked" not in doc  # the old, wrong wording
     result = run("paper-sim", duration_s=5.0)

@@ -19,7 +19,6 @@ from trackmpc.analysis.calibration import (
     paper_target,
 )
 from trackmpc.scenario.run import run
-from trackmpc.sim.simulate import simulate
 
 SCENARIOS = FIELD_SCENARIOS
 #: The calibration band of the issue: [0.67, 1.5] x the paper's conventional means.
@@ -31,9 +30,9 @@ PAPER = {
 
 
 def test_same_scenario_and_seed_give_a_bit_identical_log():
-    a = simulate("field-noload", variant="conventional", duration_s=8.0, seed=5)
-    b = simulate("field-noload", variant="conventional", duration_s=8.0, seed=5)
-    c = simulate("field-noload", variant="conventional", duration_s=8.0, seed=6)
+    a = run("field-noload", controller="conventional", duration_s=8.0, seed=5).log
+    b = run("field-noload", controller="conventional", duration_s=8.0, seed=5).log
+    c = run("field-noload", controller="conventional", duration_s=8.0, seed=6).log
     for name, values in a.columns.items():
         if name in ("solve_ms", "step_ms", "deadline_missed"):
             continue

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from trackmpc.analysis.metrics import Stats, compute_metrics, deviations
 from trackmpc.io.runlog import COLUMNS, RunLog
 from trackmpc.reference import Reference
+from trackmpc.sim.metrics import Stats, compute_metrics, deviations
 
 
 def straight_log(lateral, longitudinal, heading=0.0, u=None):
@@ -137,7 +137,7 @@ def test_the_start_transient_is_reported_apart_from_the_steady_state(line):
 
 
 def test_the_transient_lasts_until_the_start_ramp_ends_plus_the_settling_time():
-    from trackmpc.analysis.metrics import START_SETTLE_S, start_transient_s
+    from trackmpc.sim.metrics import START_SETTLE_S, start_transient_s
 
     ramped = Reference.from_waypoints([[0.0, 0.0], [20.0, 0.0]], 0.4)  # from rest at 0.5 m/s^2
     # v = a t reaches 0.4 m/s after 0.8 s and 0.16 m; the first sample at full speed is the one

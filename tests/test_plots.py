@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from trackmpc import plots
+from trackmpc.scenario.run import run
 from trackmpc.scenario.spec import build, load_scenario
-from trackmpc.sim.simulate import simulate
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DURATION_S = 15.0
@@ -29,7 +29,7 @@ def paper():
     """paper-sim: the built setup and 15 s runs of both variants."""
     setup = build(load_scenario("paper-sim"))
     logs = {
-        v: simulate("paper-sim", variant=v, duration_s=DURATION_S)
+        v: run("paper-sim", controller=v, duration_s=DURATION_S).log
         for v in ("conventional", "improved")
     }
     return setup, logs
@@ -40,7 +40,7 @@ def field():
     """field-50kg (dynamic plant): the reference and 15 s runs of both variants."""
     setup = build(load_scenario("field-50kg"))
     logs = {
-        v: simulate("field-50kg", variant=v, duration_s=DURATION_S)
+        v: run("field-50kg", controller=v, duration_s=DURATION_S).log
         for v in ("conventional", "improved")
     }
     return setup.reference, logs
@@ -217,7 +217,6 @@ def test_campaign_and_reliability_import_matplotlib_only_to_draw():
     code = (
         "import sys\n"
         "import trackmpc.analysis.campaign, trackmpc.analysis.reliability\n"
-        "from trackmpc.analysis.reliability import plot_fault_study\n"
         "assert 'matplotlib' not in sys.modules, 'matplotlib imported'\n"
         "import trackmpc.plots.reliability\n"
         "assert 'matplotlib' in sys.modules\n"
@@ -394,7 +393,8 @@ def test_run_figure_draws_paths_deviations_and_commands_with_limits(paper, tmp_p
 
 
 def test_campaign_axes_name_the_indicator_in_words():
-    from trackmpc.plots.campaign import campaign_distribution_figure, indicator_label
+    from trackmpc.analysis.campaign.labels import indicator_label
+    from trackmpc.plots.campaign import campaign_distribution_figure
 
     assert indicator_label("tracking_cm_mean") == "Mean tracking deviation (cm)"
     assert indicator_label("lateral_cm_max") == "Maximum lateral deviation (cm)"

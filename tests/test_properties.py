@@ -22,12 +22,13 @@ from hypothesis import strategies as st
 
 from fakeclock import FakeClock
 from trackmpc import Measurement, Reference, Status, TrackingController, VehicleParams
-from trackmpc.control.nmpc.controller import ControllerConfig
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.control.supervisor.screen import rate_limit, stop_command
-from trackmpc.estimation.lm import SlipMap
+from trackmpc.errors import ScenarioError
 from trackmpc.model.limits import InputLimits
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.reference import InvalidReferenceError
-from trackmpc.scenario.spec import ScenarioError, build, load_scenario
+from trackmpc.scenario.spec import build, load_scenario
 
 VEH = VehicleParams()
 LIMITS = InputLimits()

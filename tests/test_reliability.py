@@ -21,14 +21,14 @@ from trackmpc.analysis.reliability import (
     command_violations,
     fault_table_markdown,
     long_run,
-    plot_fault_study,
     run_closed_loop,
     run_fault_study,
 )
 from trackmpc.interfaces import Status
-from trackmpc.scenario.run import controller_config
+from trackmpc.plots.fault_campaign import plot_fault_campaign
+from trackmpc.plots.reliability import plot_fault_study
+from trackmpc.scenario.run import controller_config, run
 from trackmpc.scenario.spec import build, load_scenario
-from trackmpc.sim.simulate import simulate
 
 DURATION_S, FAULT_START_S = 20.0, 6.0
 
@@ -122,7 +122,7 @@ def test_table_and_figure(study, tmp_path):
 def test_closed_loop_helper_reproduces_the_simulator():
     sc = load_scenario("paper-sim", {"duration_s": 4.0})
     ours = run_closed_loop(build(sc))
-    theirs = simulate(sc)
+    theirs = run(sc).log
     for column in theirs.columns:
         if theirs[column].dtype == object or column.endswith("_ms"):
             continue  # strings compared below; wall times differ
@@ -235,7 +235,7 @@ def test_fault_campaign_outputs(campaign_runs, tmp_path):
 
     from trackmpc.analysis.reliability import summarise, write_fault_campaign
 
-    paths = write_fault_campaign(campaign_runs, tmp_path)
+    paths = write_fault_campaign(campaign_runs, tmp_path, figure=plot_fault_campaign)
     table = paths["table"].read_text()
     assert table.count("\n| ") == len(SMALL_CASES) + 2  # the header, fault-free and the cases
     assert "| heading_flip | 2 | 0 | 0 |" in table

@@ -3,14 +3,9 @@ import math
 import pytest
 import yaml
 
+from trackmpc.errors import ScenarioError
 from trackmpc.scenario.run import make_controller
-from trackmpc.scenario.spec import (
-    ScenarioError,
-    build,
-    builtin_scenarios,
-    load_scenario,
-    merge_specs,
-)
+from trackmpc.scenario.spec import build, builtin_scenarios, load_scenario, merge_specs
 
 BUILTINS = (
     "paper-sim",
@@ -57,7 +52,7 @@ def test_field_scenarios_use_the_dynamic_plant_and_the_paper_payloads():
 def test_calibrated_field_scenarios_switch_the_disturbances_on(name):
     """Each calibrated scenario is its clean one (same path, payload, seed) plus the field
     disturbances; the clean one has none of them."""
-    from trackmpc.analysis.budget import active_disturbances
+    from trackmpc.analysis.budget_disturbances import active_disturbances
 
     spec = load_scenario(name).model_dump(mode="json")
     clean = load_scenario(f"{name}-clean").model_dump(mode="json")

@@ -10,7 +10,8 @@ from pydantic import BaseModel
 from trackmpc.cli import main
 from trackmpc.cli.schema import scenario_reference
 from trackmpc.reference import ReferenceShape
-from trackmpc.scenario.spec import Scenario, TerrainSpec
+from trackmpc.scenario.course_blocks import TerrainSpec
+from trackmpc.scenario.spec import Scenario
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenario-reference.md"
 

@@ -7,13 +7,13 @@ from scipy.optimize import least_squares
 from trackmpc.estimation.lm import (
     LMConfig,
     LMSlipEstimator,
-    SlipMap,
     SlipSample,
     StopReason,
     WindowData,
     predict_window,
 )
 from trackmpc.model.kinematics import Integrator, discrete_step
+from trackmpc.model.slip_map import SlipMap
 
 SLIP_MAP = SlipMap()
 DEFAULT_LM = LMConfig()

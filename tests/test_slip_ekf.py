@@ -10,8 +10,9 @@ import pytest
 
 from eq5_plant import eq5_log
 from trackmpc.estimation.ekf import EkfConfig, EkfSlipEstimator
-from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap, SlipSample
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipSample
 from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 K_TRUE = np.array([0.06, 0.05, 0.05, -0.04, 0.03, 0.02])
 

@@ -11,7 +11,8 @@ import yaml
 from pydantic import Field, ValidationError
 
 from trackmpc.analysis.campaign import CampaignError, load_campaign
-from trackmpc.scenario.spec import ScenarioError, load_scenario
+from trackmpc.errors import ScenarioError
+from trackmpc.scenario.spec import load_scenario
 from trackmpc.scenario.specfile import (
     StrictModel,
     builtin_specs,

@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from trackmpc.model.vehicle import InvalidParameterError, Payload, VehicleParams
+from trackmpc.errors import InvalidParameterError
+from trackmpc.model.vehicle import Payload, VehicleParams
 
 
 def test_defaults_are_table_1():

@@ -5,16 +5,12 @@ After Zeng et al., "Trajectory Tracking Control of an Agricultural Tracked Vehic
 Nonlinear Model Predictive Control", Agriculture 2026, 16(7), 816.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("trackmpc")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
-
 from trackmpc import _moved
+from trackmpc._version import __version__
 from trackmpc.control.check import check_controller
-from trackmpc.control.nmpc.controller import ControllerConfig, TrackingController
+from trackmpc.control.nmpc.controller import TrackingController
+from trackmpc.control.nmpc.presets import ControllerConfig
+from trackmpc.control.registry import register
 from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.model.vehicle import Payload, VehicleParams
 from trackmpc.reference import Reference
@@ -44,4 +40,5 @@ __all__ = [
     "VehicleParams",
     "__version__",
     "check_controller",
+    "register",
 ]

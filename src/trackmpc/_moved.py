@@ -57,7 +57,7 @@ MOVED_MODULES: dict[str, str] = {
     "logs.msgdefs": "io.msgdefs",
     "logs.prior": "estimation.prior",
     "logs.replay": "analysis.replay",
-    "metrics": "analysis.metrics",
+    "metrics": "sim.metrics",
     "registry": "control.registry",
     "run": "scenario.run",
     "scenario_blocks": "scenario.simulator_blocks",
@@ -68,6 +68,7 @@ MOVED_MODULES: dict[str, str] = {
     "slip": "estimation.lm",
     "slip_ekf": "estimation.ekf",
     "slip_map": "model.slip_map",
+    "tune.preset": "scenario.preset",
     "specfile": "scenario.specfile",
     "vehicle": "model.vehicle",
 }

@@ -36,7 +36,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from enum import Enum
 from typing import Any, ClassVar, NoReturn
 
@@ -44,6 +44,7 @@ from trackmpc.errors import InvalidParameterError
 
 __all__ = [
     "Choice",
+    "config_with",
     "Constraint",
     "Flag",
     "InstanceOf",
@@ -433,3 +434,19 @@ class Validated:
     def _reject(self, name: str, allowed: str) -> NoReturn:
         """A cross-field rule failed for ``name``."""
         reject(type(self).__name__, name, getattr(self, name), allowed, self._error)
+
+
+def config_with(
+    base: Any, params: Mapping[str, Any], owner: str, allowed: list[str] | None = None
+) -> Any:
+    """``dataclasses.replace(base, **params)`` with an error naming an unknown key and the known
+    ones (``allowed``, else every field of ``base``); ``owner`` names the controller."""
+    names = {f.name for f in dataclasses.fields(base)}
+    unknown = sorted(set(params) - names)
+    if unknown:
+        shown = allowed if allowed is not None else sorted(names)
+        raise InvalidParameterError(
+            f"controller {owner!r} does not take parameter(s) {unknown}: it takes "
+            f"{', '.join(shown)}"
+        )
+    return dataclasses.replace(base, **params) if params else base

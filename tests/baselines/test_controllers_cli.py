@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from trackmpc.cli import main
-from trackmpc.control.nmpc.controller import PRESETS
+from trackmpc.control.nmpc.presets import PRESETS
 from trackmpc.control.registry import controller_names
 
 

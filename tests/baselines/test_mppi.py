@@ -11,7 +11,7 @@ from baseline_harness import IMMEDIATE, TickClock, straight_reference
 
 from trackmpc import Status, VehicleParams
 from trackmpc.control.baselines import MppiConfig, MppiController
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.model.kinematics import ICR, Integrator, discrete_step
 from trackmpc.model.limits import InputLimits, command_violations
 from trackmpc.reference import Reference

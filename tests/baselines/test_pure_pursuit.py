@@ -10,7 +10,7 @@ from baseline_harness import straight_reference
 
 from trackmpc import VehicleParams
 from trackmpc.control.baselines import Lookahead, PurePursuitConfig, PurePursuitController
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.reference import Reference
 
 

@@ -10,10 +10,10 @@ import pytest
 
 from trackmpc.control.supervisor.shaping import TrackShaper, min_turn_radius_m
 from trackmpc.errors import InvalidParameterError
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.feedforward import feedforward_speeds
 from trackmpc.model.kinematics import body_velocity
 from trackmpc.model.limits import derive_limits
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 
 B = 0.68

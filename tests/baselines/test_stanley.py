@@ -10,7 +10,7 @@ from baseline_harness import IMMEDIATE, run_ideal, sampled_lateral_loop, straigh
 
 from trackmpc import VehicleParams
 from trackmpc.control.baselines import StanleyConfig, StanleyController
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.reference import Reference
 
 V = 0.4

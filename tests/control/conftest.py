@@ -8,8 +8,8 @@ import pytest
 
 from trackmpc import Measurement, TrackingController
 from trackmpc.control.supervisor.screen import ScreenConfig
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 #: Steps the start-up gate holds the vehicle still while the first fixes confirm each other.
 START_STEPS = ScreenConfig().initial_fix_samples - 1

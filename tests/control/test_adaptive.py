@@ -19,10 +19,12 @@ from trackmpc import (
     VehicleParams,
     check_controller,
 )
-from trackmpc.analysis.tune.space import default_space
-from trackmpc.control.nmpc.controller import PRESETS, adaptive_config
+from trackmpc.analysis.tune.default_spaces import default_space
+from trackmpc.control.law import LawOutput
+from trackmpc.control.nmpc.presets import PRESETS, adaptive_config
 from trackmpc.control.registry import nmpc_config
-from trackmpc.control.supervisor.controller import LawOutput, SupervisedController, SupervisorConfig
+from trackmpc.control.supervisor.config import SupervisorConfig
+from trackmpc.control.supervisor.controller import SupervisedController
 from trackmpc.errors import InvalidParameterError
 from trackmpc.estimation.ekf import EkfConfig, EkfSlipEstimator
 from trackmpc.estimation.lm import LMConfig, LMSlipEstimator

@@ -14,9 +14,9 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.nmpc.controller import InputReference, PredictionModel
 from trackmpc.control.nmpc.ocp import TrackingOcp
-from trackmpc.estimation.lm import SlipMap
+from trackmpc.control.nmpc.options import InputReference, PredictionModel
+from trackmpc.model.slip_map import SlipMap
 
 VEH = VehicleParams()
 
@@ -251,7 +251,7 @@ def test_presets_are_what_the_paper_describes():
     from dataclasses import replace
 
     conv, imp = ControllerConfig.preset("conventional"), ControllerConfig.preset("improved")
-    from trackmpc.control.nmpc.controller import InitialGuess
+    from trackmpc.control.nmpc.options import InitialGuess
 
     upgraded = replace(
         conv,

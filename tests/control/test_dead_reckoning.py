@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from trackmpc.control.supervisor.dead_reckoning import DeadReckoner, dead_reckon
-from trackmpc.estimation.lm import SlipMap
+from trackmpc.model.slip_map import SlipMap
 
 SLIP_MAP = SlipMap(track_gauge_m=0.68, contact_length_m=0.95)
 

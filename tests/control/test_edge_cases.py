@@ -24,8 +24,9 @@ from trackmpc import (
 )
 from trackmpc.control.nmpc.ocp import TrackingOcp
 from trackmpc.control.supervisor.screen import MeasurementScreen, ScreenConfig
-from trackmpc.estimation.lm import LMSlipEstimator, SlipMap
+from trackmpc.estimation.lm import LMSlipEstimator
 from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.reference import InvalidReferenceError
 
 VEH = VehicleParams()

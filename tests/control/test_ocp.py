@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from trackmpc.control.nmpc.ocp import OcpConfig, OcpParameters, SolverKind, TrackingOcp
+from trackmpc.control.nmpc.config import OcpConfig, SolverKind
+from trackmpc.control.nmpc.ocp import OcpParameters, TrackingOcp
 from trackmpc.model.limits import InputLimits
 
 NP, NC = 12, 3

@@ -22,8 +22,9 @@ from trackmpc import (
     VehicleParams,
 )
 from trackmpc.control.supervisor.screen import MeasurementScreen, ScreenConfig
-from trackmpc.estimation.lm import LMSlipEstimator, SlipEstimate, SlipMap, StopReason
+from trackmpc.estimation.lm import LMSlipEstimator, SlipEstimate, StopReason
 from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 VEH = VehicleParams()
 #: A bad slip estimate: y_l - y_r = 0.17 m, the model yaws 4x faster than an ideal vehicle.

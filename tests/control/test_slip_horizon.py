@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from trackmpc.control.nmpc.slip_horizon import SlipHorizon
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.feedforward import feedforward_speeds
 from trackmpc.model.kinematics import ICR, body_velocity
+from trackmpc.model.slip_map import SlipMap
 
 B, NP, NC = 0.68, 19, 3
 

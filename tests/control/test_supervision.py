@@ -18,18 +18,15 @@ from trackmpc import (
     TrackingController,
     VehicleParams,
 )
-from trackmpc.control.supervisor.controller import TrackingLossReaction
-from trackmpc.control.supervisor.tracking_loss import TrackingLossMonitor, slow_down
-from trackmpc.estimation.guard import estimate_problem, fallback_estimate, path_turning_ratio
-from trackmpc.estimation.lm import (
-    LMSlipEstimator,
-    SlipEstimate,
-    SlipMap,
-    SlipSample,
-    StopReason,
-    WindowData,
+from trackmpc.control.supervisor.tracking_loss import (
+    TrackingLossMonitor,
+    TrackingLossReaction,
+    slow_down,
 )
+from trackmpc.estimation.guard import estimate_problem, fallback_estimate, path_turning_ratio
+from trackmpc.estimation.lm import LMSlipEstimator, SlipEstimate, SlipSample, StopReason, WindowData
 from trackmpc.model.kinematics import Integrator, discrete_step
+from trackmpc.model.slip_map import SlipMap
 
 VEH = VehicleParams()
 SLIP_MAP = SlipMap(

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from trackmpc.sim.simulate import simulate
+from trackmpc.scenario.run import run
 
 
 @pytest.fixture(scope="session")
 def paper_run():
     """5 s of the paper-sim scenario (seeded), the log every MCAP test writes."""
-    return simulate("paper-sim", duration_s=5)
+    return run("paper-sim", duration_s=5).log

@@ -17,13 +17,14 @@ from trackmpc.estimation.identify import (
     ErrorBars,
     IdentifyConfig,
     batch_residual,
-    fit_figure,
     identify_slip,
     log_windows,
 )
-from trackmpc.estimation.lm import LMConfig, LMSlipEstimator, SlipMap
+from trackmpc.estimation.lm import LMConfig, LMSlipEstimator
 from trackmpc.estimation.prior import load_prior, prior_to_yaml
 from trackmpc.io.runlog import RunLog
+from trackmpc.model.slip_map import SlipMap
+from trackmpc.plots.identification import fit_figure
 
 K_TRUE = np.array([0.05, 0.08, -0.04, -0.06, 0.02, 0.03])
 K_OTHER = np.array([0.10, 0.12, -0.08, -0.10, 0.05, 0.06])  # a heavier payload, softer soil
@@ -124,9 +125,9 @@ def test_too_few_windows_is_an_error():
 
 def test_simulated_run_is_fitted_better_than_the_ideal_geometry():
     """The simulator's kinematic plant is outside the Eq. 5 family: no true k, but a better fit."""
-    from trackmpc.sim.simulate import simulate
+    from trackmpc.scenario.run import run
 
-    log = simulate("paper-sim", duration_s=60)
+    log = run("paper-sim", duration_s=60).log
     fit = identify_slip(log, IdentifyConfig(window_samples=20)).overall
     assert fit.rms_position_m < fit.ideal_rms_position_m
     assert fit.rms_heading_rad < fit.ideal_rms_heading_rad

@@ -15,8 +15,8 @@ import pytest
 from trackmpc.analysis.replay import log_measurements, replay
 from trackmpc.control.registry import ControllerChoice
 from trackmpc.io.runlog import RunLog
+from trackmpc.scenario.run import run
 from trackmpc.scenario.spec import load_scenario
-from trackmpc.sim.simulate import simulate
 
 HAS_MCAP = importlib.util.find_spec("mcap_ros2") is not None
 
@@ -26,7 +26,7 @@ def recorded():
     scenario = load_scenario(
         "paper-sim", overrides={"duration_s": 8.0, "controller": {"deadline_s": 30.0}}
     )
-    log = simulate(scenario)
+    log = run(scenario).log
     assert not np.any(log["deadline_missed"])
     return log
 
@@ -90,7 +90,7 @@ def test_adaptive_on_the_calibrated_field_replays_exactly_with_its_fix_quality()
         "field-noload",
         overrides={"duration_s": 25.0, "controller": {"variant": "adaptive", "deadline_s": 30.0}},
     )
-    log = simulate(scenario)
+    log = run(scenario).log
     measured = log_measurements(log)
     assert [m.fix_quality.value for m in measured] == [str(v) for v in log["meas_fix_quality"]]
     assert {m.fix_quality.value for m in measured} >= {"rtk_fixed"}

@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from trackmpc.errors import InvalidParameterError, UnknownSoilError
 from trackmpc.model.kinematics import ICR, body_velocity, pose_rate_expr
-from trackmpc.model.vehicle import InvalidParameterError, VehicleParams
+from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.plant_dynamic import DynamicPlant, DynamicPlantConfig, ShearDisplacement
-from trackmpc.sim.soil import SOIL_PRESETS, SoilParams, SoilVariation, UnknownSoilError, soil_preset
+from trackmpc.sim.soil import SOIL_PRESETS, SoilParams, SoilVariation, soil_preset
 from trackmpc.sim.track_contact import world_velocity
 from trackmpc.terrain import FlatTerrain, PlaneTerrain
 

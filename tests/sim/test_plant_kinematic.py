@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.kinematics import ICR, Integrator, discrete_step
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.sim.base import PlantState
 from trackmpc.sim.plant_kinematic import (

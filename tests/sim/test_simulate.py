@@ -5,12 +5,13 @@ from fakeclock import FakeClock
 from trackmpc.io.runlog import COLUMNS, RunLog
 from trackmpc.scenario.run import make_controller
 from trackmpc.scenario.spec import build, load_scenario
-from trackmpc.sim.simulate import closed_loop, simulate
+from trackmpc.scenario.run import run
+from trackmpc.sim.simulate import closed_loop
 
 
 @pytest.fixture(scope="module")
 def short_logs():
-    return {seed: simulate("paper-sim", seed=seed, duration_s=8.0) for seed in (1, 2)}
+    return {seed: run("paper-sim", seed=seed, duration_s=8.0).log for seed in (1, 2)}
 
 
 def test_log_has_every_column_and_the_right_length(short_logs):
@@ -21,7 +22,7 @@ def test_log_has_every_column_and_the_right_length(short_logs):
 
 
 def test_same_seed_same_log_other_seed_other_noise(short_logs):
-    again = simulate("paper-sim", seed=1, duration_s=8.0)
+    again = run("paper-sim", seed=1, duration_s=8.0).log
     for name in COLUMNS:
         if name in ("solve_ms", "step_ms"):
             continue  # wall-clock timings
@@ -51,7 +52,7 @@ def test_log_round_trips_through_parquet_and_csv(short_logs, tmp_path):
 
 
 def test_dynamic_plant_run_completes():
-    log = simulate("field-50kg-clean", duration_s=5.0)
+    log = run("field-50kg-clean", duration_s=5.0).log
     assert log.end_reason == "completed" and len(log) == 50
     assert np.all(np.isfinite(log["true_x_m"]))
 

@@ -165,8 +165,8 @@ def test_kernels_agree_at_the_clamp_and_without_weight(state):
     variation = SoilVariation(sigma=0.5, correlation_length_m=0.8, seed=4)
     for var in (None, variation):
         plant, _ = _pair(DynamicPlantConfig(), payload=(100.0, (0.5, 0.0, 0.8)), variation=var)
-        numpy_advance = make_kernels(plant)[2]
-        compiled_advance = make_compiled_advance(plant)
+        _, _, numpy_advance, soil_at = make_kernels(plant)
+        compiled_advance = make_compiled_advance(plant, soil_at)
         args = (0.5, -0.2, 0.0, 0.3, beta, gamma, u, w, om, vs_l, vs_r, 0.002, 10, 10)
         a, b = np.array(numpy_advance(*args)), np.array(compiled_advance(*args))
         assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))

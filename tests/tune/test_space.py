@@ -17,8 +17,8 @@ from trackmpc.analysis.tune import (
     load_space,
     space_for,
 )
-from trackmpc.control.nmpc.controller import PRESETS
-from trackmpc.control.supervisor.controller import SupervisorConfig
+from trackmpc.control.nmpc.presets import PRESETS
+from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.errors import TuneError
 
 

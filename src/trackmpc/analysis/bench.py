@@ -24,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from trackmpc._validate import reject
+from trackmpc.control.nmpc.config import SolverKind
 from trackmpc.control.nmpc.controller import TrackingController
-from trackmpc.control.nmpc.ocp import OcpParameters, OcpSolution, SolverKind, TrackingOcp
+from trackmpc.control.nmpc.ocp import OcpParameters, OcpSolution, TrackingOcp
 from trackmpc.fastfn import jit_available
 from trackmpc.scenario.run import controller_config, prepare, run_setup
 
@@ -136,7 +137,7 @@ def _checked_duration(setup: Any, steps: int, scenario: str) -> float:
 
 
 def _slip_map(setup: Any) -> Any:
-    from trackmpc.estimation.lm import SlipMap
+    from trackmpc.model.slip_map import SlipMap
 
     v = setup.controller_vehicle
     return SlipMap(track_gauge_m=v.track_gauge_m, contact_length_m=v.contact_length_m)

@@ -7,7 +7,7 @@ that one on ("X alone", everything else off), always with the same seeds: each d
 its own random stream (:mod:`trackmpc.sim.gnss`), so a run differs from "all on" only by the
 disturbance taken away.  For an indicator E (the mean measured lateral -- across the path, where
 a disturbance acts -- and heading deviation, the true ones, and the measured ``|E_y|`` of the
-global frame, the paper's lateral as :mod:`trackmpc.analysis.metrics` reads it)::
+global frame, the paper's lateral as :mod:`trackmpc.sim.metrics` reads it)::
 
     share(X)  = (E_all - E_all_but_X) / E_all            how much of E goes away without X
     alone(X)  = E_X_alone - E_none                       what X does on its own
@@ -20,9 +20,7 @@ scenario with every listed disturbance off.
 The disturbances (:data:`DISTURBANCES`, :class:`Disturbance`, :func:`active_disturbances`,
 :func:`switch_off`) are in :mod:`trackmpc.analysis.budget_disturbances`, by the scenario keys of
 :mod:`trackmpc.scenario.simulator_blocks` and :mod:`trackmpc.scenario.spec`; one is listed for a
-scenario only if
-it is on there.  The figure (:func:`plot_budget`) is drawn by :mod:`trackmpc.plots.budget`, which
-is imported (with matplotlib) only when drawing.
+scenario only if it is on there.  The figure is :func:`trackmpc.plots.budget.plot_budget`.
 """
 
 from __future__ import annotations
@@ -36,22 +34,15 @@ from typing import Any
 import numpy as np
 
 from trackmpc.analysis.budget_disturbances import (
-    DISTURBANCES,
-    Disturbance,
     active_disturbances,
     switch_off,
 )
 from trackmpc.errors import InvalidParameterError
 
 __all__ = [
-    "DISTURBANCES",
     "BudgetResult",
     "BudgetRow",
-    "Disturbance",
-    "active_disturbances",
-    "plot_budget",
     "run_budget",
-    "switch_off",
 ]
 
 _LOG = logging.getLogger(__name__)
@@ -228,12 +219,3 @@ def run_budget(
     return BudgetResult(
         scenario=sc.name, controller=controller, seeds=seed_list, all_on=base, none=none, rows=rows
     )
-
-
-def plot_budget(result: BudgetResult, path: str | Path) -> Path:
-    """Horizontal bar chart of the shares (measured lateral and heading; true ones hatched),
-    written atomically as PNG or SVG; returns the path.  See
-    :func:`trackmpc.plots.budget.plot_budget` (matplotlib is imported only here)."""
-    from trackmpc.plots.budget import plot_budget as draw
-
-    return draw(result, path)

@@ -4,7 +4,7 @@ The simulated orchard (``field-noload``, ``field-50kg``, ``field-100kg``) is cal
 **conventional** NMPC only against the paper's conventional means (Tables 4-6;
 ``docs/field-calibration.md``).  :func:`check_calibration` runs a controller on each scenario for
 seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports, the kind of the
-paper's field tables, :class:`trackmpc.analysis.metrics.RunMetrics`) beside the target::
+paper's field tables, :class:`trackmpc.sim.metrics.RunMetrics`) beside the target::
 
     ratio_lateral = mean_s(L_s) / L_target        L_s = mean |E_y| of seed s, measured (cm)
     ratio_heading = mean_s(H_s) / H_target        H_s = mean |E_theta| of seed s, measured (rad)
@@ -14,7 +14,7 @@ paper's field tables, :class:`trackmpc.analysis.metrics.RunMetrics`) beside the 
 ``site_azimuth_deg`` places its rows in that frame); this project reads the paper's lateral
 deviation as ``|E_y|`` and its longitudinal one as ``|E_x|`` (a hypothesis the paper does not
 state; docs/field-calibration.md) (``measured_global_y_cm`` / ``measured_global_x_cm``, see
-:mod:`trackmpc.analysis.metrics`); the deviations across and along the path are reported beside
+:mod:`trackmpc.sim.metrics`); the deviations across and along the path are reported beside
 them.
 Seed 1..N is each run's noise seed (as in :mod:`trackmpc.analysis.budget`): the calibration is over
 seeds
@@ -467,8 +467,8 @@ def scan_azimuth(
     InvalidParameterError
         For ``seeds < 1``, a bad step, or a target without a longitudinal mean.
     """
-    from trackmpc.analysis.metrics import Stats, global_components, position_error
     from trackmpc.scenario.run import prepare, run
+    from trackmpc.sim.metrics import Stats, global_components, position_error
 
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise InvalidParameterError(

@@ -28,7 +28,8 @@ from pydantic import ValidationError
 from trackmpc.errors import InvalidParameterError, ScenarioError
 from trackmpc.interfaces import Command, FixQuality, Measurement
 from trackmpc.io.runlog import RunLog
-from trackmpc.scenario.spec import Scenario, SimulationSetup, build
+from trackmpc.scenario.spec import Scenario, build
+from trackmpc.sim.setup import SimulationSetup
 
 __all__ = ["ReplayReport", "log_measurements", "replay", "setup_from_log"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import sys
 
-from trackmpc import __version__
+from trackmpc._version import __version__
 from trackmpc.cli import (
     budget,
     calibration,

@@ -11,7 +11,8 @@ __all__ = ["register"]
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
-    from trackmpc.analysis.budget import plot_budget, run_budget
+    from trackmpc.analysis.budget import run_budget
+    from trackmpc.plots.budget import plot_budget
 
     check_variants((args.variant,))
     if args.seeds < 1:

@@ -84,9 +84,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 def cmd_campaign_report(args: argparse.Namespace) -> int:
     from trackmpc.analysis.campaign import campaign_report
     from trackmpc.errors import CampaignError
+    from trackmpc.plots.campaign import campaign_distribution_png
 
     try:
-        path = campaign_report(args.dir)
+        path = campaign_report(args.dir, figure=campaign_distribution_png)
     except CampaignError as exc:
         raise CliError(cli_wording(str(exc))) from None
     get_console(stderr=False).print(f"report written to {path}", soft_wrap=True)

@@ -248,14 +248,18 @@ def variant_help(what: str) -> str:
 
 
 def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
-    """Every name is a registered controller or an importable module:Class."""
-    from trackmpc.control.registry import controller_names, unknown_controllers
+    """Every name is a registered controller, an importable module:Class or a preset file."""
+    from trackmpc.control.registry import controller_names, did_you_mean, unknown_controllers
+    from trackmpc.scenario.preset import is_preset_path, load_preset
 
-    unknown = unknown_controllers(variants)
+    for name in variants:
+        if is_preset_path(name):
+            load_preset(name)  # a missing or invalid file: one line naming it
+    unknown = unknown_controllers([v for v in variants if not is_preset_path(v)])
     if unknown:
         raise CliError(
-            f"unknown variant(s) {', '.join(unknown)}: choose from "
-            f"{', '.join(controller_names())} or give module:Class"
+            f"unknown variant(s) {', '.join(unknown)}: {did_you_mean(unknown[0])}choose from "
+            f"{', '.join(controller_names())}, give module:Class or a preset file (trackmpc tune)"
         )
     return variants
 

@@ -100,7 +100,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def _slip_map(log: Any) -> Any:
     """The Eq. 5 map of the vehicle the log was made with (Table 1 when it does not say)."""
     from trackmpc.analysis.replay import setup_from_log
-    from trackmpc.estimation.lm import SlipMap
+    from trackmpc.model.slip_map import SlipMap
 
     if not isinstance(log.metadata.get("spec"), dict):
         return SlipMap()
@@ -111,8 +111,9 @@ def _slip_map(log: Any) -> Any:
 def cmd_identify(args: argparse.Namespace) -> int:
     import yaml
 
-    from trackmpc.estimation.identify import ErrorBars, IdentifyConfig, fit_figure, identify_slip
+    from trackmpc.estimation.identify import ErrorBars, IdentifyConfig, identify_slip
     from trackmpc.estimation.prior import prior_to_yaml
+    from trackmpc.plots.identification import fit_figure
 
     log = _load(args.log)
     for path in (args.out, args.plot):  # a clash with a user's file is refused before the fit

@@ -131,8 +131,8 @@ def _node_summary(closed: tuple[Path, Any] | None) -> None:
     only kind a vehicle has) over the steps it controlled."""
     if closed is None:
         return
-    from trackmpc.analysis.metrics import compute_metrics
     from trackmpc.io.mcap import read_mcap
+    from trackmpc.sim.metrics import compute_metrics
 
     path, reference = closed
     m = compute_metrics(read_mcap(path), reference)

@@ -285,10 +285,12 @@ def _variant_list(text: str) -> tuple[str, ...]:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from trackmpc.analysis.experiments import reproduce
+    from trackmpc.plots.paper import experiment_figure
 
     with progress(not args.quiet, "reproduce") as update:
         result = reproduce(
             args.out,
+            figures=experiment_figure,
             quick=args.quick,
             overwrite=args.overwrite,
             resume=args.resume,

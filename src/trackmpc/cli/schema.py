@@ -253,7 +253,7 @@ def _controller_presets() -> dict[str, str]:
     """The improved preset's value of each flat controller key (their defaults are null)."""
     from trackmpc.control.registry import nmpc_config
     from trackmpc.model.limits import InputLimits
-    from trackmpc.scenario.spec import ControllerSpec
+    from trackmpc.scenario.controller_block import ControllerSpec
 
     config = nmpc_config("improved", {})
     limits = InputLimits()
@@ -279,7 +279,7 @@ def _controller_presets() -> dict[str, str]:
 
 
 def _terrain_section() -> list[str]:
-    from trackmpc.scenario.spec import TerrainSpec
+    from trackmpc.scenario.course_blocks import TerrainSpec
     from trackmpc.terrain import PlaneTerrain, RandomTerrain
     from trackmpc.terrain.sinusoid import SinusoidComponent
 
@@ -364,7 +364,7 @@ def _plant_section() -> list[str]:
 
 
 def _controller_params_section() -> list[str]:
-    from trackmpc.control.nmpc.controller import ControllerConfig
+    from trackmpc.control.nmpc.presets import ControllerConfig
     from trackmpc.control.registry import controller_names
     from trackmpc.estimation.ekf import EkfConfig
     from trackmpc.estimation.lm import LMConfig
@@ -376,7 +376,7 @@ def _controller_params_section() -> list[str]:
         "### `controller.params`",
         "",
         f"For the NMPC presets ({nmpc}) `params` may set these fields of "
-        "`trackmpc.control.nmpc.controller.ControllerConfig` (the nested OCP and estimator "
+        "`trackmpc.control.nmpc.presets.ControllerConfig` (the nested OCP and estimator "
         "settings through the flat keys above):",
         "",
         *_table(_dataclass_rows(ControllerConfig, "params.", skip=("estimator", "screen", "ocp"))),
@@ -463,7 +463,7 @@ def scenario_reference() -> str:
 def _vehicle_rows() -> list[list[str]]:
     """The vehicle block: its keys are VehicleParams fields, with their Table 1 defaults."""
     from trackmpc.model.vehicle import VehicleParams
-    from trackmpc.scenario.spec import VehicleSpec
+    from trackmpc.scenario.vehicle_blocks import VehicleSpec
 
     keys = {f"vehicle.{k}" for k in VehicleSpec.model_fields}
     return [row for row in _dataclass_rows(VehicleParams, "vehicle.") if row[0].strip("`") in keys]

@@ -67,9 +67,9 @@ def cmd_faults(args: argparse.Namespace) -> int:
         FAULT_TABLE_HEADER,
         fault_table_markdown,
         fault_table_rows,
-        plot_fault_study,
         run_fault_study,
     )
+    from trackmpc.plots.reliability import plot_fault_study
 
     cases = None if args.cases is None else [c.strip() for c in args.cases.split(",")]
     unknown = [c for c in cases or () if c not in FAULT_CASES]
@@ -116,6 +116,7 @@ def cmd_faults(args: argparse.Namespace) -> int:
 
 def _fault_campaign(args: argparse.Namespace, out: Any) -> int:
     from trackmpc.analysis.reliability import run_fault_campaign, summarise, write_fault_campaign
+    from trackmpc.plots.fault_campaign import plot_fault_campaign
 
     with progress(not args.quiet, "fault campaign") as update:
         runs = run_fault_campaign(
@@ -125,7 +126,7 @@ def _fault_campaign(args: argparse.Namespace, out: Any) -> int:
             backend=args.backend,
             progress=lambda done, total: update("runs", done / total),
         )
-    paths = write_fault_campaign(runs, out)
+    paths = write_fault_campaign(runs, out, figure=plot_fault_campaign)
     console = get_console(stderr=False)
     console.print(paths["table"].read_text(), soft_wrap=True)
     console.print(f"tables and figure written to {out.root}", soft_wrap=True)

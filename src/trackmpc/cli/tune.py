@@ -315,7 +315,7 @@ def _validation_console_table(result: Any, table: Any) -> Any:
     from rich import box
     from rich.table import Table
 
-    from trackmpc.analysis.tune.study import reference_level
+    from trackmpc.analysis.tune.objective import reference_level
 
     obj = result.objective
     title = f"{result.choice.name} on set {result.scenario_set.name}: objective {result.value:.4g}"

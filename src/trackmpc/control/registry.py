@@ -4,13 +4,18 @@ Every command (``simulate``, ``compare``, ``ablate``, ``campaign``, ``faults``, 
 ``tune``) and the ROS node build their controller here, so a name means the same controller
 everywhere.  Names, in the order they are looked up:
 
-* the NMPC presets of :data:`trackmpc.control.nmpc.controller.PRESETS` (``conventional``,
+* the NMPC presets of :data:`trackmpc.control.nmpc.presets.PRESETS` (``conventional``,
   ``improved``, ``improved-paper-lm``, ``improved-plus``, ``feedforward-only``, ``adaptive``);
 * the baselines of :mod:`trackmpc.control.baselines` (``pure-pursuit``, ``stanley``, ``kanayama``,
   ``mppi``);
+* the names registered in this process with :func:`register` (``trackmpc.register``);
 * entry points in the group ``trackmpc.controllers`` of any installed distribution
   (``my-tracker = my_package.module:MyTracker``);
 * a ``module:Class`` (or ``module:function``) string, imported on demand.
+
+An unknown name is an error that suggests the closest known names.  A preset file written by
+``trackmpc tune`` is accepted wherever a name is by the commands and :func:`trackmpc.run`
+(:mod:`trackmpc.scenario.preset` reads it into a :class:`ControllerChoice`).
 
 A user's controller is a class (or factory function) taking ``(context, **params)``, or with a
 ``from_context(context, **params)`` classmethod, where ``context`` is a
@@ -18,7 +23,7 @@ A user's controller is a class (or factory function) taking ``(context, **params
 ``step(Measurement) -> Command`` (:class:`trackmpc.interfaces.Controller`).
 
 Parameters.  A :class:`ControllerChoice` pairs a name with keyword parameters.  For an NMPC
-preset they override the preset's :class:`~trackmpc.control.nmpc.controller.ControllerConfig`
+preset they override the preset's :class:`~trackmpc.control.nmpc.presets.ControllerConfig`
 fields,
 the :class:`~trackmpc.control.nmpc.ocp.OcpConfig` fields ``horizon_steps, control_steps, q_weights,
 r_weights, s_weights, solver``, and ``estimator_<field>`` for any field of the preset's estimator
@@ -33,11 +38,13 @@ from __future__ import annotations
 import importlib
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import metadata
 from typing import Any
 
-from trackmpc.control.supervisor.controller import Clock
+from trackmpc._validate import config_with
+from trackmpc.control.baselines import BASELINES, BaselineController
+from trackmpc.control.law import Clock
 from trackmpc.errors import InvalidParameterError, UnknownControllerError
 from trackmpc.interfaces import Controller
 from trackmpc.model.limits import InputLimits
@@ -52,7 +59,9 @@ __all__ = [
     "build_controller",
     "common_params",
     "controller_names",
+    "did_you_mean",
     "nmpc_config",
+    "register",
     "resolve",
     "unknown_controllers",
 ]
@@ -151,7 +160,7 @@ def nmpc_config(
 ) -> Any:
     """The :class:`ControllerConfig` of an NMPC preset with ``params`` applied (module
     docstring) and the context's limits and period in its OCP."""
-    from trackmpc.control.nmpc.controller import PRESETS, ControllerConfig
+    from trackmpc.control.nmpc.presets import PRESETS, ControllerConfig
 
     base = PRESETS[preset]
     params = dict(params)
@@ -189,21 +198,6 @@ def unknown_controllers(names: Any) -> list[str]:
     return unknown
 
 
-def config_with(
-    base: Any, params: Mapping[str, Any], owner: str, allowed: list[str] | None = None
-) -> Any:
-    """``dataclasses.replace(base, **params)`` with an error naming an unknown key."""
-    names = {f.name for f in fields(base)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        shown = allowed if allowed is not None else sorted(names)
-        raise InvalidParameterError(
-            f"controller {owner!r} does not take parameter(s) {unknown}: it takes "
-            f"{', '.join(shown)}"
-        )
-    return replace(base, **params) if params else base
-
-
 def _nmpc_entry(name: str) -> ControllerEntry:
     from trackmpc.control.nmpc.controller import TrackingController
 
@@ -215,7 +209,7 @@ def _nmpc_entry(name: str) -> ControllerEntry:
             context.vehicle, config(context, params), context.reference, clock=context.clock
         )
 
-    from trackmpc.control.nmpc.controller import PRESET_DESCRIPTIONS
+    from trackmpc.control.nmpc.presets import PRESET_DESCRIPTIONS
 
     return ControllerEntry(
         name=name,
@@ -278,25 +272,109 @@ def _entry_points() -> dict[str, metadata.EntryPoint]:
     return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
-def _builtin_baselines() -> dict[str, ControllerEntry]:
-    from trackmpc.control import baselines
+def _baseline_entry(name: str, cls: type[BaselineController]) -> ControllerEntry:
+    def config(context: ControllerContext, params: Mapping[str, Any]) -> Any:
+        return cls.configure({"name": name, **params})
 
-    return {e.name: e for e in baselines.registry_entries()}
+    def factory(context: ControllerContext, params: Mapping[str, Any]) -> Controller:
+        return cls.from_context(context, **{"name": name, **params})
+
+    doc = (cls.__doc__ or "").strip().split("\n\n")[0]
+    return ControllerEntry(
+        name=name,
+        kind="baseline",
+        description=" ".join(doc.split()).rstrip("."),
+        factory=factory,
+        config=config,
+    )
+
+
+class _Registered:
+    """The controllers registered in this process with :func:`register` (like Gymnasium's
+    registry: a plug-in registers on import, every command then knows the name)."""
+
+    def __init__(self) -> None:
+        self.entries: dict[str, ControllerEntry] = {}
+
+
+_REGISTERED = _Registered()
+
+
+def register(
+    name: str,
+    factory: Callable[..., Controller],
+    *,
+    description: str | None = None,
+    config: Callable[[ControllerContext, Mapping[str, Any]], Any] | None = None,
+    replace_existing: bool = False,
+) -> ControllerEntry:
+    """Register a controller under ``name`` for every command of this process.
+
+    Parameters
+    ----------
+    name : str
+        The name (not one of the built-in NMPC presets or baselines, nor ``module:Class``).
+    factory : callable
+        A class or function taking ``(context, **params)`` (or a class with a
+        ``from_context(context, **params)`` classmethod) and returning a controller.
+    description : str, optional
+        One line for ``trackmpc controllers`` (default: the first line of the docstring).
+    config : callable, optional
+        ``config(context, params)`` -> the configuration the controller would run with.
+    replace_existing : bool
+        Replace a name registered before (else that is an error).
+
+    Returns
+    -------
+    ControllerEntry
+    """
+    from trackmpc.control.nmpc.presets import PRESETS
+
+    if not isinstance(name, str) or not name or ":" in name or name != name.strip():
+        raise InvalidParameterError(
+            f"register(name={name!r}) is not allowed: give a non-empty name without ':' or "
+            "surrounding spaces"
+        )
+    if name in PRESETS or name in BASELINES:
+        raise InvalidParameterError(
+            f"register(name={name!r}) is not allowed: it is a built-in controller"
+        )
+    if name in _REGISTERED.entries and not replace_existing:
+        raise InvalidParameterError(
+            f"register(name={name!r}) is not allowed: the name is registered already "
+            "(pass replace_existing=True to replace it)"
+        )
+    entry = _plugin_entry(name, factory)
+    if description is not None:
+        entry = replace(entry, description=description)
+    if config is not None:
+        entry = replace(entry, config=config)
+    _REGISTERED.entries[name] = entry
+    return entry
 
 
 def controller_names() -> dict[str, str]:
     """Every name that :func:`resolve` knows without a ``module:Class`` string -> its kind."""
-    from trackmpc.control.nmpc.controller import PRESETS
+    from trackmpc.control.nmpc.presets import PRESETS
 
     out = {name: "nmpc" for name in PRESETS}
-    out.update({name: "baseline" for name in _builtin_baselines()})
+    out.update({name: "baseline" for name in BASELINES})
+    out.update({name: "plugin" for name in _REGISTERED.entries})
     out.update({name: "plugin" for name in _entry_points() if name not in out})
     return out
 
 
+def did_you_mean(name: str) -> str:
+    """``"did you mean 'stanley'? "`` for the known names closest to ``name`` ("" if none is)."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(controller_names()), n=3, cutoff=0.6)
+    return f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
+
+
 def resolve(name: str) -> ControllerEntry:
     """The registry entry of ``name`` (module docstring for the look-up order)."""
-    from trackmpc.control.nmpc.controller import PRESETS
+    from trackmpc.control.nmpc.presets import PRESETS
 
     if not isinstance(name, str) or not name:
         raise UnknownControllerError(
@@ -304,9 +382,10 @@ def resolve(name: str) -> ControllerEntry:
         )
     if name in PRESETS:
         return _nmpc_entry(name)
-    baselines = _builtin_baselines()
-    if name in baselines:
-        return baselines[name]
+    if name in BASELINES:
+        return _baseline_entry(name, BASELINES[name])
+    if name in _REGISTERED.entries:
+        return _REGISTERED.entries[name]
     points = _entry_points()
     if name in points:
         try:
@@ -320,8 +399,8 @@ def resolve(name: str) -> ControllerEntry:
     if ":" in name:
         return _plugin_entry(name, _import_target(name))
     raise UnknownControllerError(
-        f"controller {name!r} is not known: choose one of {', '.join(controller_names())} or "
-        "give module:Class"
+        f"controller {name!r} is not known: {did_you_mean(name)}choose one of "
+        f"{', '.join(controller_names())}, give module:Class or a preset file (trackmpc tune)"
     )
 
 
@@ -329,12 +408,12 @@ def common_params(name: str, common: Mapping[str, Any]) -> dict[str, Any]:
     """The part of a scenario's shared controller settings that controller ``name`` takes:
     everything for an NMPC preset, the supervisor's fields for a baseline, nothing for a
     plug-in (whose parameters only its own ``params`` block sets)."""
-    from trackmpc.control.nmpc.controller import PRESETS
-    from trackmpc.control.supervisor.controller import SupervisorConfig
+    from trackmpc.control.nmpc.presets import PRESETS
+    from trackmpc.control.supervisor.config import SupervisorConfig
 
     if name in PRESETS:
         return dict(common)
-    if name in _builtin_baselines():
+    if name in BASELINES:
         keys = {f.name for f in fields(SupervisorConfig)} - {"name"}
         return {k: v for k, v in common.items() if k in keys}
     return {}
@@ -346,8 +425,3 @@ def build_controller(choice: ControllerChoice | str, context: ControllerContext)
         choice = ControllerChoice(name=choice)
     entry = resolve(choice.name)
     return entry.factory(context, choice.params)
-
-
-def is_config(value: Any) -> bool:
-    """True for a configuration dataclass instance (not a class)."""
-    return is_dataclass(value) and not isinstance(value, type)

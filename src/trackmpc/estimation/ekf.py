@@ -36,9 +36,10 @@ import casadi as ca
 import numpy as np
 
 from trackmpc._validate import NON_NEGATIVE, POSITIVE, Choice, Real, Validated, param
-from trackmpc.estimation.lm import N_PARAMS, SlipEstimate, SlipMap, SlipSample, StopReason
+from trackmpc.estimation.lm import N_PARAMS, SlipEstimate, SlipSample, StopReason
 from trackmpc.fastfn import FastFunction, JitMode, compile_function
 from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = ["EkfConfig", "EkfSlipEstimator"]
 

@@ -36,8 +36,9 @@ import math
 
 import numpy as np
 
-from trackmpc.estimation.lm import N_PARAMS, SlipEstimate, SlipMap, WindowData
+from trackmpc.estimation.lm import N_PARAMS, SlipEstimate, WindowData
 from trackmpc.model.kinematics import wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = ["estimate_problem", "fallback_estimate", "path_turning_ratio"]
 

@@ -32,10 +32,9 @@ percentile interval is also returned).  Per-segment fits: a label per row (a ``s
 another column, or an array) fits each label's windows separately (a window belongs to a label
 only if all its samples do).
 
-Output: :func:`prior_to_yaml` writes the fit as a YAML prior (k, std, covariance, fit quality)
-that :func:`load_prior` reads back and :func:`apply_prior` starts a controller's estimator from
-(:mod:`trackmpc.estimation.prior`, re-exported here); :func:`fit_figure` draws the goodness of fit
-(predicted vs measured pose increment over each window, ideal geometry k = 0 for comparison).
+Output: :mod:`trackmpc.estimation.prior` writes the fit as a YAML prior (k, std, covariance, fit
+quality) that a controller's estimator starts from; :func:`trackmpc.plots.identification.fit_figure`
+draws the goodness of fit.
 """
 
 from __future__ import annotations
@@ -55,13 +54,13 @@ from trackmpc.estimation.lm import (
     N_PARAMS,
     LMConfig,
     LMSlipEstimator,
-    SlipMap,
     SlipSample,
     WindowData,
     predict_window,
 )
 from trackmpc.io.runlog import RunLog
 from trackmpc.model.kinematics import wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = [
     "ErrorBars",
@@ -69,7 +68,6 @@ __all__ = [
     "IdentifyConfig",
     "SlipFit",
     "batch_residual",
-    "fit_figure",
     "fit_windows",
     "identify_slip",
     "log_windows",
@@ -443,49 +441,3 @@ def window_increments(
             dx, dy = end[0] - data.poses[0, 0], end[1] - data.poses[0, 1]
             out.append([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(end[2] - th0))])
     return np.array(measured), np.array(predicted)
-
-
-def fit_figure(result: Identification, log: RunLog) -> Any:
-    """Goodness of fit: predicted vs measured window increments, fitted k and ideal k = 0.
-
-    Returns a ``matplotlib.figure.Figure`` (no pyplot state); save it with ``savefig``.
-    """
-    from matplotlib.figure import Figure
-
-    estimator = LMSlipEstimator(
-        result.slip_map, LMConfig(window_samples=result.config.window_samples)
-    )
-    windows = [
-        w
-        for w, _ in log_windows(
-            log, result.config.window_samples, estimator, None, result.config.require_excitation
-        )
-    ]
-    measured, fitted = window_increments(windows, result.slip_map, result.overall.k)
-    _, ideal = window_increments(windows, result.slip_map, np.zeros(N_PARAMS))
-    fig = Figure(figsize=(11, 3.8), layout="constrained")
-    axes = fig.subplots(1, 3)
-    titles = ("forward increment (m)", "lateral increment (m)", "heading change (rad)")
-    for j, ax in enumerate(axes):
-        lo = float(min(measured[:, j].min(), fitted[:, j].min(), ideal[:, j].min()))
-        hi = float(max(measured[:, j].max(), fitted[:, j].max(), ideal[:, j].max()))
-        ax.plot([lo, hi], [lo, hi], color="0.6", lw=1, label="measured = predicted")
-        ax.scatter(
-            measured[:, j], ideal[:, j], s=8, color="tab:red", alpha=0.5, label="ideal ICR (k = 0)"
-        )
-        ax.scatter(
-            measured[:, j], fitted[:, j], s=8, color="tab:blue", alpha=0.7, label="identified k"
-        )
-        ax.set_xlabel(f"measured {titles[j]}")
-        ax.set_ylabel("predicted")
-    axes[0].legend(loc="upper left", fontsize=8)
-    fit = result.overall
-    fig.suptitle(
-        f"Slip identification over {fit.windows} windows of "
-        f"{result.config.window_samples} samples\nRMS position residual "
-        f"{100 * fit.rms_position_m:.2f} cm (ideal {100 * fit.ideal_rms_position_m:.2f}"
-        f" cm), heading {math.degrees(fit.rms_heading_rad):.2f} deg "
-        f"(ideal {math.degrees(fit.ideal_rms_heading_rad):.2f} deg)",
-        fontsize=10,
-    )
-    return fig

@@ -55,7 +55,6 @@ __all__ = [
     "LMSlipEstimator",
     "SlipEstimate",
     "SlipEstimator",
-    "SlipMap",
     "SlipSample",
     "StopReason",
     "WindowData",

@@ -38,7 +38,7 @@ writer / builder              figure
 ============================  ======================================================================
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
-deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.analysis.metrics.deviations`
+deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.sim.metrics.deviations`
 (signed).
 Each controller variant has one colour in every figure (:func:`variant_color`; colour-blind-safe
 Okabe-Ito colours); the reference is always black dashed.

@@ -3,8 +3,6 @@
 Two panels (lateral and heading deviation) with a pair of horizontal bars per disturbance: the
 share of the error that goes away without it, ``share(X) = (E_all - E_all_but_X) / E_all`` in %,
 of the measured (GNSS/INS) deviation and of the true one (hatched).
-:func:`trackmpc.analysis.budget.plot_budget` imports this module only when drawing, so importing
-:mod:`trackmpc.analysis.budget` leaves matplotlib alone.
 """
 
 from __future__ import annotations

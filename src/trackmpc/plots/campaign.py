@@ -2,8 +2,8 @@
 grid point (:func:`campaign_distribution_png`, used by
 :func:`trackmpc.analysis.campaign.campaign_report`).
 
-Axes and titles name the indicator in words (:func:`indicator_label`: ``tracking_cm_mean`` ->
-"Mean tracking deviation (cm)"), not by its column name.
+Axes and titles name the indicator in words
+(:func:`~trackmpc.analysis.campaign.labels.indicator_label`), not by its column name.
 """
 
 from __future__ import annotations
@@ -18,43 +18,9 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-__all__ = ["campaign_distribution_figure", "campaign_distribution_png", "indicator_label"]
+from trackmpc.analysis.campaign.labels import indicator_label
 
-_QUANTITIES = {
-    "tracking_cm": "tracking deviation (cm)",
-    "lateral_cm": "lateral deviation (cm)",
-    "longitudinal_cm": "longitudinal deviation (cm)",
-    "heading_rad": "heading deviation (rad)",
-    "solve_ms": "OCP solve time (ms)",
-    "step_ms": "controller step time (ms)",
-}
-_STATISTICS = {
-    "mean": "Mean",
-    "std": "Standard deviation of the",
-    "max": "Maximum",
-    "rms": "RMS",
-    "p99": "99th-percentile",
-    "median": "Median",
-}
-_COUNTS = {
-    "deadline_misses": "Deadline misses (steps)",
-    "slack_activations": "Slack activations (steps)",
-    "constraint_violations": "Constraint violations (steps)",
-    "smoothness_mps": "Mean command change per step (m/s)",
-    "steps": "Control steps",
-    "wall_s": "Wall time of the run (s)",
-    "cpu_s": "CPU time of the run (s)",
-}
-
-
-def indicator_label(column: str) -> str:
-    """An indicator column of the results table in words (the column itself if unknown)."""
-    if column in _COUNTS:
-        return _COUNTS[column]
-    quantity, _, statistic = column.rpartition("_")
-    if quantity in _QUANTITIES and statistic in _STATISTICS:
-        return f"{_STATISTICS[statistic]} {_QUANTITIES[quantity]}"
-    return column
+__all__ = ["campaign_distribution_figure", "campaign_distribution_png"]
 
 
 def campaign_distribution_png(
@@ -74,7 +40,7 @@ def campaign_distribution_figure(
 
     ``df`` holds the rows of one scenario (the results table's columns); with two grid keys the
     panels are a grid (columns: the first key's values, rows: the second's).  The y axis is
-    labelled :func:`indicator_label` of ``indicator``.
+    labelled with the indicator in words.
     """
     uniq = {k: list(dict.fromkeys(df[k])) for k in grid}
     if len(grid) == 2:  # rows: the second key (e.g. soil), columns: the first (e.g. payload)

@@ -27,10 +27,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from trackmpc.analysis.metrics import deviations
 from trackmpc.io.files import atomic_write_bytes
 from trackmpc.io.runlog import RunLog
 from trackmpc.reference import Reference
+from trackmpc.sim.metrics import deviations
 
 __all__ = [
     "ALLOWED_FORMATS",

@@ -1,4 +1,4 @@
-"""A figure that explains the deviations of :mod:`trackmpc.analysis.metrics` on one vehicle pose.
+"""A figure that explains the deviations of :mod:`trackmpc.sim.metrics` on one vehicle pose.
 
 The vehicle at p lags behind the reference point p_ref(t) of the same time and is off the path:
 

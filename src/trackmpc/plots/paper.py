@@ -9,7 +9,7 @@ Fig. 6 (:func:`reference_figure`): the reference over its terrain; Fig. 7
 9-11) and :mod:`trackmpc.plots.paper_commands` (Fig. 8); their builders are re-exported here.
 
 Units follow the paper: positions in m, position deviations in cm, heading in deg and heading
-deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.analysis.metrics.deviations`
+deviation in rad, solve time in ms.  Deviations are :func:`trackmpc.sim.metrics.deviations`
 (signed).
 """
 
@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from trackmpc.analysis.experiments.comparison import Comparison
 from trackmpc.io.runlog import RunLog
 from trackmpc.plots.common import DEFAULT_DPI, _resolve_path, _save
 from trackmpc.plots.paper_commands import commands_figure
@@ -27,14 +28,11 @@ from trackmpc.plots.paper_tracking import field_figure, tracking_figure
 from trackmpc.reference import Reference
 
 __all__ = [
-    "commands_figure",
-    "field_figure",
+    "experiment_figure",
     "plot_commands",
     "plot_field",
     "plot_reference",
     "plot_tracking",
-    "reference_figure",
-    "tracking_figure",
 ]
 
 
@@ -92,3 +90,25 @@ def plot_field(
     """Write the Figs. 9-11 analogue (:func:`field_figure`) to ``path``."""
     out, fmt = _resolve_path(path, fmt)
     return _save(field_figure(logs, reference, title), out, fmt, dpi)
+
+
+def experiment_figure(figure: str, comp: Comparison, path: str | Path) -> Path:
+    """One figure of a reproduced experiment (``trackmpc reproduce``), written to ``path``.
+
+    ``figure`` is its file name: ``fig6_reference.png``, ``fig7_tracking.png`` and
+    ``fig8_commands.png`` of the simulation experiment, ``fig9..11_<scenario>.png`` (Figs. 9-11)
+    of a field experiment.  The paper's figures compare its two controllers; the recommended
+    one is drawn beside them (every controller's numbers are in the tables; seven in one figure
+    are unreadable).
+    """
+    paper_and_ours: tuple[str, ...] = ("conventional", "improved", "adaptive")
+    shown = [v for v in paper_and_ours if v in comp.results] or list(comp.results)
+    logs = {v: comp.results[v].log for v in shown}
+    ref = comp.setup.reference
+    if figure == "fig6_reference.png":
+        return plot_reference(comp.setup, path)
+    if figure == "fig7_tracking.png":
+        return plot_tracking(logs, ref, path)
+    if figure == "fig8_commands.png":
+        return plot_commands(logs, path)
+    return plot_field(logs, ref, path)

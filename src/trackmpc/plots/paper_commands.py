@@ -3,7 +3,7 @@
 :func:`commands_figure` draws small multiples, one row pair per variant: the left and right track
 speed commands ``v_sl``, ``v_sr`` (m/s) against ``±max_speed_mps``, and their increments per
 control step ``Δv_k = v_k - v_(k-1)`` (m/s, from 0 before the first step, as
-:mod:`trackmpc.analysis.metrics`
+:mod:`trackmpc.sim.metrics`
 counts them) against ``±max_increment_mps`` (both limits from each log's metadata; Table 2
 defaults 0.6 and 0.1 m/s); time in s.  The file writer is in :mod:`trackmpc.plots.paper`.
 """
@@ -49,7 +49,7 @@ def commands_figure(logs: Mapping[str, RunLog], *, title: str | None = None) -> 
     Small multiples, so that no variant hides another: for each variant (in the order of
     ``logs``) one row with its left and right track speed command (m/s) and ``±max_speed_mps``,
     and one row with its left and right increment per control step ``Δv_k = v_k - v_(k-1)``
-    (from 0 before the first step, as :mod:`trackmpc.analysis.metrics` counts it) and
+    (from 0 before the first step, as :mod:`trackmpc.sim.metrics` counts it) and
     ``±max_increment_mps``.  Panels are lettered row by row; rows of the same kind share their
     y-axis limits.  The limits come from each log's metadata (defaults 0.6 and 0.1 m/s, Table 2).
     """

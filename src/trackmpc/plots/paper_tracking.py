@@ -6,7 +6,7 @@ the step deadline.  :func:`field_figure` (Figs. 9-11, field): XY tracking and th
 longitudinal and heading deviations.  The file writers are in :mod:`trackmpc.plots.paper`.
 
 Frames and units: world XY in m (the zoom panel: offsets from its centre in cm).  Deviations are
-:func:`trackmpc.analysis.metrics.deviations`, signed, in cm: the tracking deviation is the
+:func:`trackmpc.sim.metrics.deviations`, signed, in cm: the tracking deviation is the
 cross-track
 distance to the path (+ left); the lateral (+ left) and longitudinal (+ ahead) ones are the
 position error at the same time in the reference's frame.  Heading in deg (unwrapped), heading

@@ -1,5 +1,5 @@
 """The fault-study figure: per case, the tracking deviation over time with and without the fault
-(:func:`plot_fault_study`; :func:`trackmpc.analysis.reliability.plot_fault_study` calls it)."""
+(:func:`plot_fault_study`)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from trackmpc.analysis.metrics import deviations
-from trackmpc.analysis.reliability.study import TRACKING_STATUSES, FaultResult
+from trackmpc.analysis.reliability.evaluate import TRACKING_STATUSES, FaultResult
 from trackmpc.formatting import format_number
 from trackmpc.plots.common import _save
+from trackmpc.sim.metrics import deviations
 
 __all__ = ["plot_fault_study"]
 

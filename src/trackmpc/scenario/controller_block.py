@@ -23,13 +23,13 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, field_validator
 
-from trackmpc.control.nmpc.controller import (
+from trackmpc.control.nmpc.config import SolverKind
+from trackmpc.control.nmpc.options import (
     AttitudeSource,
     InitialGuess,
     InputReference,
     PredictionModel,
 )
-from trackmpc.control.nmpc.ocp import SolverKind
 from trackmpc.control.registry import ControllerChoice, resolve
 from trackmpc.errors import InvalidParameterError, ScenarioError
 from trackmpc.model.limits import InputLimits, derive_limits

@@ -14,7 +14,7 @@ controller name give the same controller, the same plant and the same noise ever
   the scenario's common controller settings (limits, supervisor and, for NMPC presets, NMPC
   settings; see :meth:`trackmpc.sim.setup.SimulationSetup.choice_for`);
 * a :class:`~trackmpc.control.registry.ControllerChoice` -- a name with explicit parameters;
-* a :class:`~trackmpc.control.nmpc.controller.ControllerConfig` -- an NMPC configuration, used as
+* a :class:`~trackmpc.control.nmpc.presets.ControllerConfig` -- an NMPC configuration, used as
   given (its own limits included);
 * a callable ``factory(context) -> Controller`` (a class taking a
   :class:`~trackmpc.control.registry.ControllerContext` qualifies);
@@ -31,13 +31,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
-from trackmpc.analysis.metrics import RunMetrics, compute_metrics
-from trackmpc.control.nmpc.controller import ControllerConfig, TrackingController
+from trackmpc.control.law import Clock
+from trackmpc.control.nmpc.controller import TrackingController
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.control.registry import ControllerChoice, ControllerContext, build_controller, resolve
-from trackmpc.control.supervisor.controller import Clock
 from trackmpc.errors import InvalidParameterError
 from trackmpc.interfaces import Controller
 from trackmpc.io.runlog import RunLog
+from trackmpc.sim.metrics import RunMetrics, compute_metrics
 from trackmpc.sim.setup import SimulationSetup
 from trackmpc.sim.simulate import closed_loop
 
@@ -136,9 +137,15 @@ def make_controller(
     setup: SimulationSetup, controller: Any = None, clock: Clock | None = None
 ) -> Controller:
     """Build ``controller`` (module docstring for what it may be) for ``setup``."""
+    from trackmpc.scenario.preset import is_preset_path
+
     context = context_for(setup, clock)
     if controller is None:
         return build_controller(setup.controller, context)
+    if is_preset_path(controller):
+        from trackmpc.scenario.preset import load_preset
+
+        return build_controller(load_preset(controller), context)
     if isinstance(controller, str):
         return build_controller(setup.choice_for(controller), context)
     if isinstance(controller, ControllerChoice):

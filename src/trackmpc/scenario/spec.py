@@ -87,13 +87,8 @@ from trackmpc.scenario.course_blocks import (  # MAX_EXTENT_M: importable here a
 )
 from trackmpc.scenario.simulator_blocks import (
     ActuatorsSpec,
-    CanopySpec,
-    FaultSpec,
-    PatchSpec,
     PlantSpec,
     SensorsSpec,
-    SoilVariationSpec,
-    ZoneSpec,
     build_actuators,
     build_plant,
     build_sensors,
@@ -110,26 +105,9 @@ from trackmpc.scenario.vehicle_blocks import PayloadSpec, VehicleSpec, build_veh
 from trackmpc.sim.setup import SimulationSetup
 
 __all__ = [
-    "ActuatorsSpec",
-    "CanopySpec",
-    "ControllerSpec",
-    "FaultSpec",
-    "PatchSpec",
-    "PayloadSpec",
-    "PlantSpec",
-    "ReferenceSpec",
     "Scenario",
-    "ScenarioError",
-    "SensorsSpec",
-    "SimulationSetup",
-    "SoilVariationSpec",
-    "StartSpec",
-    "TerrainSpec",
-    "VehicleSpec",
-    "ZoneSpec",
     "build",
     "builtin_scenarios",
-    "controller_choice",
     "load_scenario",
     "merge_specs",
 ]

@@ -324,7 +324,7 @@ class DynamicPlant:
         self._x = length * (0.5 - (np.arange(n) + 0.5) / n)  # element centres, front first
         self._contact, self._path, self._advance, self._soil_at = make_kernels(self)
         if config.kernel is PlantKernel.COMPILED:
-            self._advance = make_compiled_advance(self)
+            self._advance = make_compiled_advance(self, self._soil_at)
 
     # ------------------------------------------------------------------ public interface
 
@@ -347,7 +347,7 @@ class DynamicPlant:
     def initial_state(self, pose: np.ndarray, t_s: float = 0.0) -> PlantState:
         """A resting state at ``pose = [x, y, theta]`` on the terrain."""
         x, y, theta = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
-        z, pitch, roll = self._resting_pose(x, y, theta)
+        z, pitch, roll = self.resting_pose(x, y, theta)
         return PlantState(
             t_s=float(t_s), x_m=x, y_m=y, z_m=z, theta_rad=theta, pitch_rad=pitch, roll_rad=roll
         )
@@ -479,9 +479,8 @@ class DynamicPlant:
             element_x_m=self._x.copy(),
         )
 
-    # ------------------------------------------------------------------ internals
-
-    def _resting_pose(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+    def resting_pose(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        """``(z, pitch, roll)`` of the vehicle resting on the terrain at ``(x, y, theta)``."""
         if self._flat:  # z = 0 and level: exact, and skips the generic footprint fit
             return 0.0, 0.0, 0.0
         z, pitch, roll = self.terrain.resting_pose(x, y, theta, self.vehicle)

@@ -56,7 +56,7 @@ class SimulationSetup:
     site_azimuth_deg : float
         Direction of the scenario's x axis in the global (east-north) frame, counter-clockwise
         from east (deg): only the ``global_*`` metrics depend on it
-        (:mod:`trackmpc.analysis.metrics`).
+        (:mod:`trackmpc.sim.metrics`).
     spec : mapping
         The resolved scenario as JSON (run metadata).
     description : str

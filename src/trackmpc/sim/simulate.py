@@ -11,9 +11,8 @@ refuses set-ups the simulator cannot represent before the run and watches it: it
 the metadata's ``warnings``, and a diverging simulation ends it (``end_reason = "implausible:
 ..."``).
 
-Most users call :func:`trackmpc.scenario.run` (scenario in, log and metrics out); :func:`simulate`
-is
-the older shorthand for ``trackmpc.run(...).log``.
+Most users call :func:`trackmpc.scenario.run.run` (scenario in, log and metrics out), which
+builds the set-up and calls :func:`closed_loop`.
 """
 
 from __future__ import annotations
@@ -25,8 +24,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from trackmpc import __version__
-from trackmpc.control.supervisor.controller import describe
+from trackmpc._version import __version__
+from trackmpc.control.describe import describe
 from trackmpc.interfaces import Command, Controller, Measurement
 from trackmpc.io.runlog import RunLog
 from trackmpc.sim.base import PlantState
@@ -34,40 +33,9 @@ from trackmpc.sim.plausibility import PlausibilityMonitor, check_setup
 from trackmpc.sim.setup import SimulationSetup
 from trackmpc.sim.world import SimulatedVehicle
 
-__all__ = ["closed_loop", "metadata", "simulate", "step_row"]
+__all__ = ["closed_loop", "metadata", "step_row"]
 
 _LOG = logging.getLogger(__name__)
-
-
-def simulate(
-    scenario: Any,
-    variant: str | None = None,
-    seed: int | None = None,
-    controller: Any = None,
-    progress: Callable[[float], None] | None = None,
-    duration_s: float | None = None,
-) -> RunLog:
-    """Run one scenario in closed loop and return its :class:`RunLog` (``trackmpc.run(...).log``).
-
-    Parameters
-    ----------
-    scenario : Scenario, str or os.PathLike
-        A loaded scenario, a built-in name or a YAML path.
-    variant : str, optional
-        Controller name to use instead of the scenario's.
-    seed : int, optional
-        Noise seed instead of the scenario's.
-    controller : optional
-        Anything :func:`trackmpc.scenario.run` takes as ``controller`` (overrides ``variant``).
-    progress : callable, optional
-        Called with the completed fraction (0..1) every simulated second.
-    duration_s : float, optional
-        Shorter (or longer) run than the scenario's.
-    """
-    from trackmpc.scenario.run import run
-
-    chosen = controller if controller is not None else variant
-    return run(scenario, controller=chosen, seed=seed, duration_s=duration_s, progress=progress).log
 
 
 def step_row(

@@ -94,7 +94,6 @@ __all__ = [
     "SoilField",
     "SoilParams",
     "SoilVariation",
-    "UnknownSoilError",
     "soil_preset",
 ]
 

@@ -20,14 +20,34 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from trackmpc.sim.plant_dynamic import DynamicPlant
+__all__ = ["ContactPlant", "implicit_velocity_update", "make_kernels", "pose_update"]
 
-__all__ = ["implicit_velocity_update", "make_kernels", "pose_update"]
+
+class ContactPlant(Protocol):
+    """What the kernels read from the plant that owns them (the dynamic plant): its parameters
+    and its terrain and soil look-ups, fixed for the plant's life."""
+
+    @property
+    def vehicle(self) -> Any: ...  # VehicleParams
+    @property
+    def config(self) -> Any: ...  # DynamicPlantConfig
+    @property
+    def soil(self) -> Any: ...  # the plant's SoilParams
+    @property
+    def mass_properties(self) -> Any: ...  # MassProperties with the payload
+    @property
+    def element_x_m(self) -> np.ndarray: ...  # (N,) element positions along body x, m
+    @property
+    def soil_field(self) -> Any: ...  # the heterogeneous soil field, or None
+
+    def resting_pose(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        """``(z, pitch, roll)`` of the vehicle resting on the terrain at ``(x, y, theta)``."""
+        ...
+
 
 #: Largest centre-of-pressure offset allowed in the triangular distribution (fraction of L).
 MAX_ECCENTRICITY = 0.45
@@ -123,7 +143,7 @@ def pose_update(
     return x_m, y_m, th + h * om
 
 
-def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Callable]:
+def make_kernels(plant: ContactPlant) -> tuple[Callable, Callable, Callable, Callable]:
     """``(contact, path, advance, soil_at)`` of ``plant``: closures over its constants.
 
     Speed matters (the plant runs at 500 Hz inside a closed loop that must beat real time
@@ -181,7 +201,7 @@ def make_kernels(plant: DynamicPlant) -> tuple[Callable, Callable, Callable, Cal
     sqrt, sin, cos = math.sqrt, math.sin, math.cos
     np_dot, np_array, np_abs, np_sqrt = np.dot, np.array, np.abs, np.sqrt
     np_expm1, np_divide, np_negative = np.expm1, np.divide, np.negative
-    resting_pose = plant._resting_pose
+    resting_pose = plant.resting_pose
     body = (m, dm, j_z, y_l, y_r)
     soil_field = plant.soil_field
     het = soil_field is not None

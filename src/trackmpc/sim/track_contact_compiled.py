@@ -32,7 +32,6 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -40,12 +39,10 @@ import numpy as np
 from trackmpc.fastfn import FastFunction, JitMode, compile_function
 from trackmpc.sim.track_contact import (
     MAX_ECCENTRICITY,
+    ContactPlant,
     implicit_velocity_update,
     pose_update,
 )
-
-if TYPE_CHECKING:
-    from trackmpc.sim.plant_dynamic import DynamicPlant
 
 __all__ = ["make_compiled_advance"]
 
@@ -231,8 +228,12 @@ def _chunk_function(n_elements: int, n_steps: int, integrated: bool, jit: JitMod
     return ca.Function(f"plant_chunk_{n_steps}", [st, inp, con, elm], [state])
 
 
-def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> Callable:
-    """The sub-step loop of ``plant`` with the signature of the NumPy kernel's ``advance``.
+def make_compiled_advance(
+    plant: ContactPlant, soil_at: Callable, jit: JitMode = JitMode.AUTO
+) -> Callable:
+    """The sub-step loop of ``plant`` with the signature of the NumPy kernel's ``advance``;
+    ``soil_at`` is the soil look-up of the NumPy kernels
+    (:func:`~trackmpc.sim.track_contact.make_kernels`).
 
     Between two terrain reads (every ``attitude_update_s``, and at the end of the step) the
     sub-steps run in one compiled call; the terrain and the soil field are read in Python
@@ -282,8 +283,7 @@ def make_compiled_advance(plant: DynamicPlant, jit: JitMode = JitMode.AUTO) -> C
             np.full(2 * n, 1.0 / float(soil.shear_deformation_modulus_m) ** 2),
         )
     )
-    resting_pose = plant._resting_pose
-    soil_at = plant._soil_at
+    resting_pose = plant.resting_pose
     het = plant.soil_field is not None
     cache: list = [None, None]  # the soil read last converted, its element vector
     chunks: dict[int, FastFunction] = {}  # this plant's buffers, by chunk length

@@ -45,11 +45,12 @@ from trackmpc.terrain.footprint import (
     footprint_points,
 )
 from trackmpc.terrain.grid import GridTerrain
-from trackmpc.terrain.random_field import MAX_RANDOM_GRID_NODES, RandomTerrain
+from trackmpc.terrain.random_field import RandomTerrain
 from trackmpc.terrain.roughness import Iso8608Terrain, RoughnessClass, class_psd_m3
 from trackmpc.terrain.ruts import RutTerrain
 from trackmpc.terrain.sinusoid import SinusoidComponent, SinusoidTerrain
 from trackmpc.terrain.spec import terrain_from_spec
+from trackmpc.terrain.spectral import MAX_RANDOM_GRID_NODES
 
 __all__ = [
     "MAX_RANDOM_GRID_NODES",

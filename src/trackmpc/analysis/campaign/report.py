@@ -1,8 +1,8 @@
 """The report of a campaign folder: ``report.md`` (summary tables, failed runs, distribution
 figures), ``summary.csv`` and ``figures/*.png`` (:func:`campaign_report`).
 
-The figures are drawn by :mod:`trackmpc.plots.campaign`, imported (with matplotlib) only when a
-report is written.
+The figures are drawn by the ``figure`` function the caller passes (the CLI passes
+:func:`trackmpc.plots.campaign.campaign_distribution_png`); without one the report has tables only.
 """
 
 from __future__ import annotations
@@ -10,13 +10,15 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from trackmpc.analysis.campaign.expansion import expand
+from trackmpc.analysis.campaign.labels import indicator_label
 from trackmpc.analysis.campaign.stats import DEFAULT_INDICATORS, summarise
 from trackmpc.analysis.campaign.store import (
     _FIGURES,
@@ -33,7 +35,11 @@ from trackmpc.errors import CampaignError
 from trackmpc.formatting import format_number
 from trackmpc.io.files import OutputFolder
 
-__all__ = ["campaign_report"]
+#: Draws the distribution of one indicator: ``(results of one scenario, grid columns, variants,
+#: indicator, title) -> PNG bytes``.
+DistributionFigure = Callable[[pd.DataFrame, Sequence[str], Sequence[str], str, str], bytes]
+
+__all__ = ["DistributionFigure", "campaign_report"]
 
 
 def _num(value: Any) -> str:
@@ -75,9 +81,10 @@ def campaign_report(
     figure_indicators: Sequence[str] = ("tracking_cm_mean", "lateral_cm_max", "heading_rad_mean"),
     n_boot: int = 2000,
     seed: int = 0,
+    figure: DistributionFigure | None = None,
 ) -> Path:
-    """Write ``report.md`` (summary tables), ``summary.csv`` and ``figures/*.png``; return the
-    report's path.
+    """Write ``report.md`` (summary tables), ``summary.csv`` and, with ``figure``,
+    ``figures/*.png``; return the report's path.
 
     The results come from ``results.parquet`` (consolidated from the run files first if it is
     missing).  The baseline is the spec's (``campaign.json``).  The files join the folder's
@@ -106,7 +113,7 @@ def campaign_report(
     if baseline not in variants:
         baseline = variants[0]
     indicators = [i for i in indicators if i in df.columns]
-    figs = [i for i in figure_indicators if i in df.columns]
+    figs = [i for i in figure_indicators if i in df.columns] if figure is not None else []
     scenarios = list(dict.fromkeys(df["scenario"]))
     ok_df = df[df["status"] == "ok"]
     figures = {
@@ -261,9 +268,7 @@ def campaign_report(
             ),
             "",
         ]
-    if figs:
-        from trackmpc.plots.campaign import campaign_distribution_png, indicator_label
-
+    if figure is not None and figures:
         caption = (
             "Box plots (median, quartiles, whiskers at 1.5 IQR) with every run as a "
             "dot, per variant; one panel per grid point."
@@ -272,7 +277,7 @@ def campaign_report(
         for (scenario, ind), rel in figures.items():
             sub = ok_df[ok_df["scenario"] == scenario]
             label = indicator_label(ind)
-            png = campaign_distribution_png(sub, grid, variants, ind, f"{scenario}: {label}")
+            png = figure(sub, grid, variants, ind, f"{scenario}: {label}")
             out.write_bytes(rel, png)
             lines += [f"![{scenario}: {label}]({rel})", ""]
     return out.write_text(_REPORT, "\n".join(lines).rstrip() + "\n")

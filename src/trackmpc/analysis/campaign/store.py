@@ -10,7 +10,7 @@ Output folder::
 Table columns: ``run_index`` (expansion order), ``run_id``, ``scenario``, one column per grid key
 (named by its dotted path), ``variant``, ``seed_index``, ``seed``, ``duration_s``, ``status``
 (``"ok"``/``"failed"``), ``error``, ``wall_s`` and ``cpu_s`` (the run's wall-clock and CPU time in
-its worker), then the metrics of :func:`trackmpc.analysis.metrics.compute_metrics` flattened with
+its worker), then the metrics of :func:`trackmpc.sim.metrics.compute_metrics` flattened with
 ``_``
 (``tracking_cm_mean``, ``lateral_cm_max``, ``solve_ms_p99``, ..., see :data:`METRIC_COLUMNS`),
 ``end_reason`` and ``warnings`` (the plausibility findings of :mod:`trackmpc.sim.plausibility`,
@@ -299,7 +299,7 @@ def _write_meta(
     sessions: Sequence[Mapping[str, Any]] = (),
 ) -> None:
     """Write ``campaign.json``; ``sessions`` are the earlier sessions' records (resume)."""
-    from trackmpc import __version__
+    from trackmpc._version import __version__
 
     grid, _ = _grid_types(tasks)
     meta = {

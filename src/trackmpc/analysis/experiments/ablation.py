@@ -14,16 +14,16 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from trackmpc.analysis.experiments.comparison import run_variant
-from trackmpc.analysis.metrics import RunMetrics
-from trackmpc.control.nmpc.controller import (
+from trackmpc.control.nmpc.options import (
     AttitudeSource,
-    ControllerConfig,
     InitialGuess,
     InputReference,
     PredictionModel,
 )
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.scenario.run import controller_config, prepare
 from trackmpc.scenario.spec import Scenario
+from trackmpc.sim.metrics import RunMetrics
 
 __all__ = ["AblationRow", "ablate", "ablation_json"]
 

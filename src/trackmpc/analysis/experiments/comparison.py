@@ -2,7 +2,7 @@
 
 Every variant runs on the same built scenario (same plant, same noise seed), so two runs differ
 only by their controller.  A :class:`Comparison` gives each variant's indicators (mean, std, max
-and RMS of the absolute deviations of :mod:`trackmpc.analysis.metrics`; mean, std, p99 and max of
+and RMS of the absolute deviations of :mod:`trackmpc.sim.metrics`; mean, std, p99 and max of
 the
 solve and step times) and their change against the baseline variant::
 
@@ -18,11 +18,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from trackmpc.analysis.metrics import RunMetrics
 from trackmpc.errors import InvalidParameterError
 from trackmpc.io.runlog import RunLog
 from trackmpc.scenario.run import prepare, run_setup
 from trackmpc.scenario.spec import Scenario
+from trackmpc.sim.metrics import RunMetrics
 from trackmpc.sim.setup import SimulationSetup
 
 __all__ = ["Comparison", "VariantResult", "compare", "run_variant"]

@@ -21,15 +21,21 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from trackmpc import __version__
+from trackmpc._version import __version__
 from trackmpc.analysis.experiments.comparison import Comparison, VariantResult, compare
 from trackmpc.analysis.experiments.tables import table_csv, table_markdown
-from trackmpc.analysis.metrics import compute_metrics
 from trackmpc.io.files import OutputFolder
 from trackmpc.io.runlog import RunLog
 from trackmpc.scenario.run import prepare
+from trackmpc.sim.metrics import compute_metrics
+
+#: Draws one figure of an experiment: ``(file name, comparison, path) -> path written``; the file
+#: names are ``fig6_reference.png``, ``fig7_tracking.png``, ``fig8_commands.png`` and
+#: ``fig9_field-noload.png`` ... ``fig11_field-100kg.png``.
+FigureWriter = Callable[[str, Comparison, Path], Path]
 
 __all__ = [
+    "FigureWriter",
     "QUICK_DURATION_S",
     "REPRODUCE_SCENARIOS",
     "REPRODUCE_VARIANTS",
@@ -120,7 +126,7 @@ def _resumed_comparison(
 
     Logs of another run length (a ``quick`` run resumed as a full one) do not count.
     """
-    if not all(out.has(f) for f in _experiment_files(name, variants, figures)):
+    if not all(out.has(f) for f in _experiment_files(name, variants, figures is not None)):
         return None
     sc, setup = prepare(name, duration_s=duration_s)
     results = {}
@@ -135,15 +141,17 @@ def _resumed_comparison(
     return Comparison(scenario=sc, setup=setup, results=results, baseline=baseline)
 
 
-def _write_experiment(out: OutputFolder, comp: Comparison, name: str, figures: bool) -> list[Path]:
+def _write_experiment(
+    out: OutputFolder, comp: Comparison, name: str, figures: FigureWriter | None
+) -> list[Path]:
     files = []
     for variant, res in comp.results.items():
         files.append(res.log.save(out.claim_log(f"logs/{name}_{variant}.parquet")))
     files.append(out.write_text(f"{name}_table.md", table_markdown(comp)))
     files.append(out.write_text(f"{name}_table.csv", table_csv(comp)))
     files.append(out.write_json(f"{name}_metrics.json", comp.to_json()))
-    if figures:
-        files += _figures(comp, out, name)
+    if figures is not None:
+        files += _figures(comp, out, name, figures)
     return files
 
 
@@ -153,7 +161,7 @@ def reproduce(
     overwrite: bool = False,
     variants: tuple[str, ...] = REPRODUCE_VARIANTS,
     progress: Callable[[str, float], None] | None = None,
-    figures: bool = True,
+    figures: FigureWriter | None = None,
     resume: bool = False,
 ) -> ReproduceResult:
     """Run the paper's four experiments and write tables, logs and figures to ``out_dir``.
@@ -161,11 +169,15 @@ def reproduce(
     ``quick`` shortens every run to :data:`QUICK_DURATION_S`.  ``overwrite`` replaces the
     results trackmpc wrote in ``out_dir`` before (nothing else); ``resume`` keeps them and skips
     each experiment whose files are all there (an interrupted reproduction continues where it
-    stopped); the summary is written again from every experiment's table.
+    stopped); the summary is written again from every experiment's table.  ``figures`` draws
+    one figure of an experiment (the CLI passes :func:`trackmpc.plots.paper.experiment_figure`);
+    without it, no figures are written.
     """
     start = time.perf_counter()
     planned = [
-        f for name in REPRODUCE_SCENARIOS for f in _experiment_files(name, variants, figures)
+        f
+        for name in REPRODUCE_SCENARIOS
+        for f in _experiment_files(name, variants, figures is not None)
     ]
     # every file is claimed now: a clash with a user's file is refused before the first run
     out = prepare_output(out_dir, overwrite, resume, files=[*planned, "summary.md"])
@@ -191,10 +203,16 @@ def reproduce(
         "",
     ]
     for name in REPRODUCE_SCENARIOS:
-        comp = _resumed_comparison(out, name, variants, duration, figures) if resume else None
+        comp = (
+            _resumed_comparison(out, name, variants, duration, figures is not None)
+            if resume
+            else None
+        )
         if comp is not None:
             result.resumed.append(name)
-            result.files += [out.root / f for f in _experiment_files(name, variants, figures)]
+            result.files += [
+                out.root / f for f in _experiment_files(name, variants, figures is not None)
+            ]
             if progress is not None:
                 for variant in variants:
                     progress(f"{name} {variant}", 1.0)
@@ -203,7 +221,7 @@ def reproduce(
             comp = compare(name, variants, duration_s=duration, progress=cb)
             result.files += _write_experiment(out, comp, name, figures)
         result.comparisons[name] = comp
-        summary += [table_markdown(comp), "", _experiment_note(comp, name, figures), ""]
+        summary += [table_markdown(comp), "", _experiment_note(comp, name, figures is not None), ""]
     result.wall_s = time.perf_counter() - start
     summary.append(
         f"Wall time: {result.wall_s:.0f} s"
@@ -231,22 +249,5 @@ def _experiment_note(comp: Comparison, name: str, figures: bool) -> str:
     return note + "."
 
 
-def _figures(comp: Comparison, out: OutputFolder, name: str) -> list[Path]:
-    from trackmpc import plots  # matplotlib only when figures are wanted
-
-    # the paper's figures compare its two controllers; the recommended one is drawn beside
-    # them (every controller's numbers are in the tables; seven in one figure are unreadable)
-    paper_and_ours: tuple[str, ...] = ("conventional", "improved", "adaptive")
-    shown: list[str] = [v for v in paper_and_ours if v in comp.results] or list(comp.results)
-    logs = {v: comp.results[v].log for v in shown}
-    ref = comp.setup.reference
-    draw = {
-        "fig6_reference.png": lambda p: plots.plot_reference(comp.setup, p),
-        "fig7_tracking.png": lambda p: plots.plot_tracking(logs, ref, p),
-        "fig8_commands.png": lambda p: plots.plot_commands(logs, p),
-    }
-    files = []
-    for fig in _figure_names(name):
-        path = out.claim(f"figures/{fig}")
-        files.append(draw[fig](path) if fig in draw else plots.plot_field(logs, ref, path))
-    return files
+def _figures(comp: Comparison, out: OutputFolder, name: str, draw: FigureWriter) -> list[Path]:
+    return [draw(fig, comp, out.claim(f"figures/{fig}")) for fig in _figure_names(name)]

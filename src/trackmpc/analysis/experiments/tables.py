@@ -118,7 +118,7 @@ _UNITS.update(
 
 #: The paper's field indicators and ours, in this project's reading: the measured tracking error
 #: E = S_r - S in the global frame (Sec. 2.3), lateral = |E_y|, longitudinal = |E_x|
-#: (trackmpc.analysis.metrics, "global components"), and the measured heading deviation.
+#: (trackmpc.sim.metrics, "global components"), and the measured heading deviation.
 FIELD_INDICATORS: dict[str, str] = {
     "lateral_cm": "measured_global_y_cm",
     "longitudinal_cm": "measured_global_x_cm",
@@ -130,7 +130,7 @@ FIELD_EXTRAS: tuple[str, ...] = ("measured_lateral_cm", "true_lateral_cm", "true
 
 #: The paper's field tables (4-6) are what the vehicle's own GNSS/INS measured (there is no
 #: other truth in a field), so ours compare the measured deviations with them and add the true
-#: lateral and heading deviation (what the simulator knows) below (trackmpc.analysis.metrics).
+#: lateral and heading deviation (what the simulator knows) below (trackmpc.sim.metrics).
 MEASURED_TABLES = frozenset({"field-noload", "field-50kg", "field-100kg"})
 
 

@@ -45,23 +45,19 @@ import numpy as np
 import pandas as pd
 
 from trackmpc.analysis.campaign import CampaignSpec, RunTask, expand, load_campaign
-from trackmpc.analysis.metrics import compute_metrics, log_limits
-from trackmpc.analysis.reliability.study import (
-    FAULT_CASES,
-    FaultCase,
-    fault_setup,
-    recovery,
-    run_case,
-    stop_time,
-)
+from trackmpc.analysis.reliability.cases import FAULT_CASES, FaultCase
+from trackmpc.analysis.reliability.evaluate import recovery, stop_time
+from trackmpc.analysis.reliability.study import fault_setup, run_case
 from trackmpc.errors import CampaignError
 from trackmpc.formatting import format_number
 from trackmpc.io.files import OutputFolder
 from trackmpc.model.limits import command_violations
 from trackmpc.scenario.spec import load_scenario
+from trackmpc.sim.metrics import compute_metrics, log_limits
 
 __all__ = [
     "FAULT_CAMPAIGN_FILES",
+    "CampaignFigure",
     "FaultTask",
     "fault_table_markdown_campaign",
     "fault_tasks",
@@ -395,11 +391,17 @@ FAULT_CAMPAIGN_FILES = (
 )
 
 
-def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder) -> dict[str, Path]:
-    """Write the table (Markdown, CSV), the per-run CSV and the figure to folder ``out`` (an
-    :class:`~trackmpc.io.files.OutputFolder` keeps its manifest; a path is used as one)."""
-    from trackmpc.analysis.reliability.figure import plot_fault_campaign
+#: Draws the campaign's figure: ``(runs, summary, path) -> path written``
+#: (:func:`trackmpc.plots.fault_campaign.plot_fault_campaign`).
+CampaignFigure = Callable[[pd.DataFrame, pd.DataFrame, Path], Path]
 
+
+def write_fault_campaign(
+    runs: pd.DataFrame, out: str | Path | OutputFolder, figure: CampaignFigure | None = None
+) -> dict[str, Path]:
+    """Write the table (Markdown, CSV), the per-run CSV and, with ``figure``, the figure to
+    folder ``out`` (an :class:`~trackmpc.io.files.OutputFolder` keeps its manifest; a path is
+    used as one)."""
     folder = out if isinstance(out, OutputFolder) else OutputFolder(out, overwrite=True)
     summary = summarise(runs)
     paths = {
@@ -412,7 +414,7 @@ def write_fault_campaign(runs: pd.DataFrame, out: str | Path | OutputFolder) -> 
         "runs": folder.write_text(
             "fault_campaign_runs.csv", runs.to_csv(index=False, float_format="%.6g")
         ),
-        "figure": folder.claim("fault_campaign.png"),
     }
-    plot_fault_campaign(runs, summary, paths["figure"])
+    if figure is not None:
+        paths["figure"] = figure(runs, summary, folder.claim("fault_campaign.png"))
     return paths

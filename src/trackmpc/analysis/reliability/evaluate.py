@@ -20,12 +20,12 @@ from typing import Any
 
 import numpy as np
 
-from trackmpc.analysis.metrics import compute_metrics, log_limits
 from trackmpc.analysis.reliability.cases import FaultCase
 from trackmpc.interfaces import Status
 from trackmpc.io.runlog import RunLog
 from trackmpc.model.limits import command_violations as limit_violations
-from trackmpc.scenario.spec import SimulationSetup
+from trackmpc.sim.metrics import compute_metrics, log_limits
+from trackmpc.sim.setup import SimulationSetup
 
 __all__ = [
     "TRACKING_STATUSES",

@@ -19,11 +19,13 @@ from typing import Any
 import numpy as np
 
 from trackmpc._validate import FINITE, Choice, Real, Validated, param
-from trackmpc.control.nmpc.controller import ControllerConfig, TrackingController
+from trackmpc.control.nmpc.controller import TrackingController
 from trackmpc.control.nmpc.ocp import TrackingOcp
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.control.supervisor.estimate import build_estimator
-from trackmpc.estimation.lm import SlipEstimate, SlipMap, StopReason
+from trackmpc.estimation.lm import SlipEstimate, StopReason
 from trackmpc.interfaces import SENSOR_FIELDS, Command, Measurement
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
 

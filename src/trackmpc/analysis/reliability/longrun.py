@@ -111,9 +111,9 @@ def long_run(
     import gc
     import tracemalloc
 
-    from trackmpc.control.nmpc.controller import ControllerConfig
-    from trackmpc.estimation.lm import SlipMap
+    from trackmpc.control.nmpc.presets import ControllerConfig
     from trackmpc.model.kinematics import Integrator, discrete_step, wrap_angle
+    from trackmpc.model.slip_map import SlipMap
     from trackmpc.model.vehicle import VehicleParams
 
     vehicle = VehicleParams()

@@ -1,12 +1,9 @@
-"""The fault study's report: the Markdown table and the summary figure.
+"""The fault study's table.
 
 :func:`fault_table_rows` turns the :class:`~trackmpc.analysis.reliability.evaluate.FaultResult`
-list of
-:func:`~trackmpc.analysis.reliability.study.run_fault_study` into rows under
-:data:`FAULT_TABLE_HEADER`
-(the fault-free run first), :func:`fault_table_markdown` into a Markdown table;
-:func:`plot_fault_study` draws the summary figure (matplotlib is imported only when it is
-called).
+list of :func:`~trackmpc.analysis.reliability.study.run_fault_study` into rows under
+:data:`FAULT_TABLE_HEADER` (the fault-free run first), :func:`fault_table_markdown` into a
+Markdown table; the figure is :func:`trackmpc.plots.reliability.plot_fault_study`.
 """
 
 from __future__ import annotations
@@ -14,13 +11,12 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Sequence
-from pathlib import Path
 
 from trackmpc.analysis.reliability.evaluate import FaultResult
 from trackmpc.formatting import format_number
 from trackmpc.interfaces import Status
 
-__all__ = ["FAULT_TABLE_HEADER", "fault_table_markdown", "fault_table_rows", "plot_fault_study"]
+__all__ = ["FAULT_TABLE_HEADER", "fault_table_markdown", "fault_table_rows"]
 
 
 def _cell(value: float, digits: int = 2) -> str:
@@ -114,11 +110,3 @@ def fault_table_markdown(results: Sequence[FaultResult]) -> str:
     lines = ["| " + " | ".join(FAULT_TABLE_HEADER) + " |", "|" + "---|" * len(FAULT_TABLE_HEADER)]
     lines += ["| " + " | ".join(row) + " |" for row in fault_table_rows(results)]
     return "\n".join(lines) + "\n"
-
-
-def plot_fault_study(results: Sequence[FaultResult], path: str | Path, dpi: float = 120.0) -> Path:
-    """One summary figure of the study, written atomically; see
-    :func:`trackmpc.plots.reliability.plot_fault_study` (matplotlib is imported only here)."""
-    from trackmpc.plots.reliability import plot_fault_study as draw
-
-    return draw(results, path, dpi)

@@ -20,14 +20,10 @@ fault-free run, the steps spent in each :class:`~trackmpc.interfaces.Status`, th
 the controller reported, whether the vehicle was brought to a stop and whether it recovered
 (tracking again, ``OK``) after the fault cleared.
 
-Outputs: :func:`fault_table_markdown` (a Markdown table) and :func:`plot_fault_study` (one
-summary figure, written atomically).
-
 This module holds the runs (:func:`run_closed_loop`, :func:`run_case`, :func:`run_fault_case`,
-:func:`run_fault_study`); the case catalogue is :mod:`trackmpc.analysis.reliability.cases`, the
-evaluation
-against the fault-free run :mod:`trackmpc.analysis.reliability.evaluate` and the table and figure
-:mod:`trackmpc.analysis.reliability.report`.  Their public names are importable from here too.
+:func:`run_fault_study`); the case catalogue is :mod:`~trackmpc.analysis.reliability.cases`, the
+evaluation against the fault-free run :mod:`~trackmpc.analysis.reliability.evaluate`, the table
+:mod:`~trackmpc.analysis.reliability.report` and the figure :mod:`trackmpc.plots.reliability`.
 """
 
 from __future__ import annotations
@@ -35,49 +31,27 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from trackmpc.analysis.metrics import compute_metrics
 from trackmpc.analysis.reliability.cases import FAULT_CASES, FaultCase
 from trackmpc.analysis.reliability.evaluate import (
-    TRACKING_STATUSES,
     FaultResult,
     _Baseline,
     _evaluate,
     _tracked_time,
-    began_stopping,
-    command_violations,
-    recovery,
-    stop_time,
 )
 from trackmpc.analysis.reliability.inject import FaultInjectingController
-from trackmpc.analysis.reliability.report import (
-    FAULT_TABLE_HEADER,
-    fault_table_markdown,
-    fault_table_rows,
-    plot_fault_study,
-)
 from trackmpc.control.nmpc.controller import TrackingController
 from trackmpc.io.runlog import RunLog
 from trackmpc.scenario.run import controller_config, run_setup
-from trackmpc.scenario.spec import Scenario, SimulationSetup, build, load_scenario
+from trackmpc.scenario.spec import Scenario, build, load_scenario
+from trackmpc.sim.metrics import compute_metrics
+from trackmpc.sim.setup import SimulationSetup
 
 __all__ = [
-    "FAULT_CASES",
-    "FAULT_TABLE_HEADER",
-    "TRACKING_STATUSES",
-    "FaultCase",
-    "FaultResult",
-    "began_stopping",
-    "command_violations",
     "fault_setup",
-    "fault_table_markdown",
-    "fault_table_rows",
-    "plot_fault_study",
-    "recovery",
     "run_case",
     "run_closed_loop",
     "run_fault_case",
     "run_fault_study",
-    "stop_time",
 ]
 
 

@@ -41,15 +41,12 @@ not import it.
 """
 
 from trackmpc.analysis.tune.batch import Batch, run_batch, set_batch
-from trackmpc.analysis.tune.compare import (
-    SetComparison,
-    compare_on_set,
-    comparison_from_runs,
-    comparison_markdown,
-    write_comparison,
-)
+from trackmpc.analysis.tune.compare import compare_on_set, comparison_from_runs
+from trackmpc.analysis.tune.compare_report import comparison_markdown, write_comparison
+from trackmpc.analysis.tune.comparison import SetComparison
+from trackmpc.analysis.tune.default_spaces import default_space
+from trackmpc.analysis.tune.dimensions import Dimension, DimensionKind, SearchSpace
 from trackmpc.analysis.tune.objective import DEFAULT_OBJECTIVE, Objective, Term, parse_objective
-from trackmpc.analysis.tune.preset import load_preset, preset_name, preset_overrides, write_preset
 from trackmpc.analysis.tune.report import (
     best_choice,
     history_png,
@@ -68,23 +65,12 @@ from trackmpc.analysis.tune.sets import (
     load_set,
     run_pairs,
 )
-from trackmpc.analysis.tune.space import (
-    Dimension,
-    DimensionKind,
-    SearchSpace,
-    default_space,
-    load_space,
-)
-from trackmpc.analysis.tune.study import (
-    StudySettings,
-    TrialReport,
-    TuneResult,
-    Validation,
-    space_for,
-    tune,
-    validate,
-)
+from trackmpc.analysis.tune.settings import StudySettings
+from trackmpc.analysis.tune.space import load_space
+from trackmpc.analysis.tune.study import TuneResult, Validation, space_for, tune, validate
+from trackmpc.analysis.tune.trials import TrialReport
 from trackmpc.errors import TuneError
+from trackmpc.scenario.preset import load_preset, preset_name, preset_overrides, write_preset
 
 __all__ = [
     "DEFAULT_OBJECTIVE",

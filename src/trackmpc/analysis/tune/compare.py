@@ -31,7 +31,6 @@ import pandas as pd
 
 from trackmpc.analysis.campaign.stats import summarise
 from trackmpc.analysis.tune.batch import run_batch, set_batch
-from trackmpc.analysis.tune.compare_report import comparison_markdown, write_comparison
 from trackmpc.analysis.tune.comparison import INDICATORS, SetComparison
 from trackmpc.analysis.tune.comparison import (
     VERDICT_INDICATORS as VERDICT_INDICATORS,  # importable here
@@ -41,12 +40,8 @@ from trackmpc.control.registry import ControllerChoice, resolve
 from trackmpc.errors import TuneError
 
 __all__ = [
-    "INDICATORS",
-    "SetComparison",
     "compare_on_set",
     "comparison_from_runs",
-    "comparison_markdown",
-    "write_comparison",
 ]
 
 
@@ -204,9 +199,9 @@ def _params_key(choice: ControllerChoice, sset: ScenarioSet) -> str:
     set's first entry (so a changed preset is not mistaken for the old one)."""
     import hashlib
 
-    from trackmpc import __version__
-    from trackmpc.analysis.tune.preset import plain
-    from trackmpc.control.supervisor.controller import describe
+    from trackmpc._version import __version__
+    from trackmpc.control.describe import describe
+    from trackmpc.scenario.preset import plain
     from trackmpc.scenario.run import context_for, make_controller, prepare
 
     first = sset.entries[0]

@@ -176,7 +176,7 @@ def _bounds(constraint: Any) -> tuple[float | None, float | None]:
 
 
 def _generic_space(name: str, config: Any) -> SearchSpace:
-    from trackmpc.control.supervisor.controller import SupervisorConfig
+    from trackmpc.control.supervisor.config import SupervisorConfig
 
     common = {f.name for f in fields(SupervisorConfig)}
     dims: list[Dimension] = []

@@ -1,7 +1,7 @@
 """The objective of a study: a weighted sum of run metrics, normalised per scenario, with
 penalties.
 
-Terms are :class:`~trackmpc.analysis.metrics.RunMetrics` field paths (``lateral_cm.mean``,
+Terms are :class:`~trackmpc.sim.metrics.RunMetrics` field paths (``lateral_cm.mean``,
 ``heading_rad.mean``, ``solve_ms.p99``, ``smoothness_mps``; any field added to RunMetrics later
 works too) with weights, written ``"lateral_cm.mean + 0.5*heading_rad.mean"``.
 
@@ -34,10 +34,17 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, TypeGuard
 
-from trackmpc.analysis.metrics import RunMetrics
 from trackmpc.errors import TuneError
+from trackmpc.sim.metrics import RunMetrics
 
-__all__ = ["DEFAULT_OBJECTIVE", "Objective", "Term", "metric_column", "parse_objective"]
+__all__ = [
+    "DEFAULT_OBJECTIVE",
+    "Objective",
+    "Term",
+    "metric_column",
+    "parse_objective",
+    "reference_level",
+]
 
 #: The default objective: mean lateral and mean heading deviation, equally weighted.
 DEFAULT_OBJECTIVE = "lateral_cm.mean + heading_rad.mean"
@@ -263,3 +270,8 @@ def parse_objective(text: str, **options: Any) -> Objective:
         weight = float(match.group("w")) if match.group("w") else 1.0
         terms.append(Term(metric=match.group("m"), weight=weight))
     return Objective(terms=tuple(terms), **options)
+
+
+def reference_level(objective: Objective) -> float:
+    """The objective value of the reference controller (the sum of the term weights)."""
+    return math.fsum(t.weight for t in objective.terms) if objective.reference else math.nan

@@ -28,10 +28,10 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from trackmpc.analysis.tune.preset import write_preset
 from trackmpc.control.registry import ControllerChoice
 from trackmpc.errors import TuneError
 from trackmpc.io.files import OutputFolder
+from trackmpc.scenario.preset import write_preset
 
 __all__ = [
     "STUDY_FILES",
@@ -103,8 +103,7 @@ def history_png(study: Any) -> bytes:
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
-    from trackmpc.analysis.tune.objective import parse_objective
-    from trackmpc.analysis.tune.study import reference_level
+    from trackmpc.analysis.tune.objective import parse_objective, reference_level
 
     settings = _settings(study)
     obj = settings["objective"]
@@ -288,8 +287,7 @@ def _entries_md(study: Any, settings: Mapping[str, Any]) -> str:
 
 
 def _summary(study: Any, storage: str, out_dir: Path) -> str:
-    from trackmpc.analysis.tune.objective import parse_objective
-    from trackmpc.analysis.tune.study import reference_level
+    from trackmpc.analysis.tune.objective import parse_objective, reference_level
 
     s = _settings(study)
     obj = s["objective"]
@@ -396,7 +394,7 @@ def write_outputs(study: Any, out_dir: str | Path | OutputFolder, storage: str) 
     trial only ``trials.csv``, ``space.yaml`` and ``summary.md`` are written.  They join the
     folder's manifest: the files of an earlier session of the study are replaced, a file
     trackmpc did not write is never replaced."""
-    from trackmpc import __version__
+    from trackmpc._version import __version__
 
     out = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, resume=True)
     complete = _complete(study)

@@ -32,17 +32,17 @@ settings) and
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from trackmpc.analysis.tune.default_spaces import default_space
+from trackmpc.analysis.tune.dimensions import SearchSpace
 from trackmpc.analysis.tune.objective import DEFAULT_OBJECTIVE, Objective, parse_objective
-from trackmpc.analysis.tune.preset import plain
 from trackmpc.analysis.tune.sets import ScenarioSet, SetRole, load_set
 from trackmpc.analysis.tune.settings import StudySettings
-from trackmpc.analysis.tune.space import SearchSpace, default_space, load_space
+from trackmpc.analysis.tune.space import load_space
 from trackmpc.analysis.tune.storage import (
     _existing_trials,
     _optuna,
@@ -61,13 +61,11 @@ from trackmpc.analysis.tune.trials import (
 )
 from trackmpc.control.registry import ControllerChoice, resolve
 from trackmpc.errors import TuneError
+from trackmpc.scenario.preset import plain
 
 __all__ = [
-    "StudySettings",
-    "TrialReport",
     "TuneResult",
     "Validation",
-    "reference_level",
     "space_for",
     "tune",
     "validate",
@@ -131,11 +129,6 @@ def space_for(
     _, setup = prepare(first.source, overrides=first.overrides)
     config = controller_config(setup, controller) if entry.config is not None else None
     return default_space(controller, entry.kind, config)
-
-
-def reference_level(objective: Objective) -> float:
-    """The objective value of the reference controller (the sum of the term weights)."""
-    return math.fsum(t.weight for t in objective.terms) if objective.reference else math.nan
 
 
 def tune(

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from trackmpc.analysis.tune.batch import run_batch, set_batch
+from trackmpc.analysis.tune.dimensions import SearchSpace
 from trackmpc.analysis.tune.objective import Objective
-from trackmpc.analysis.tune.preset import plain
 from trackmpc.analysis.tune.sets import ScenarioSet, SetEntry
 from trackmpc.analysis.tune.settings import StudySettings
-from trackmpc.analysis.tune.space import SearchSpace
 from trackmpc.analysis.tune.storage import _optuna
+from trackmpc.scenario.preset import plain
 
 __all__ = ["TrialReport"]
 

@@ -6,7 +6,7 @@ screen, dead reckoning, reference clock, limits and stop rules as the NMPC) arou
 tracking law, with the one command shaping of :mod:`trackmpc.control.supervisor.shaping`
 (turning-radius
 limit, ideal or slip-corrected ICR inversion, curvature-preserving amplitude scaling), and
-registered in :mod:`trackmpc.control.registry` by :func:`registry_entries`::
+registered by name in :mod:`trackmpc.control.registry` (:data:`BASELINES`)::
 
     trackmpc.run("paper-sim", controller="stanley")
     trackmpc.run("paper-sim", controller=ControllerChoice(name="mppi", params={"samples": 2000}))
@@ -20,9 +20,6 @@ registered in :mod:`trackmpc.control.registry` by :func:`registry_entries`::
 """
 
 from __future__ import annotations
-
-from collections.abc import Mapping
-from typing import Any
 
 from trackmpc.control.baselines.common import BaselineConfig, BaselineController
 from trackmpc.control.baselines.kanayama import KanayamaConfig, KanayamaController
@@ -47,7 +44,6 @@ __all__ = [
     "PurePursuitController",
     "StanleyConfig",
     "StanleyController",
-    "registry_entries",
 ]
 
 #: Registered name -> controller class, in the order of ``trackmpc controllers``.
@@ -57,27 +53,3 @@ BASELINES: dict[str, type[BaselineController]] = {
     "kanayama": KanayamaController,
     "mppi": MppiController,
 }
-
-
-def _entry(name: str, cls: type[BaselineController]) -> Any:
-    from trackmpc.control.registry import ControllerEntry
-
-    def config(context: Any, params: Mapping[str, Any]) -> Any:
-        return cls.configure({"name": name, **params})
-
-    def factory(context: Any, params: Mapping[str, Any]) -> Any:
-        return cls.from_context(context, **{"name": name, **params})
-
-    doc = (cls.__doc__ or "").strip().split("\n\n")[0]
-    return ControllerEntry(
-        name=name,
-        kind="baseline",
-        description=" ".join(doc.split()).rstrip("."),
-        factory=factory,
-        config=config,
-    )
-
-
-def registry_entries() -> list[Any]:
-    """The baselines' :class:`~trackmpc.control.registry.ControllerEntry` objects."""
-    return [_entry(name, cls) for name, cls in BASELINES.items()]

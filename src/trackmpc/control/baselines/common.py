@@ -39,14 +39,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from trackmpc._validate import NON_NEGATIVE, POSITIVE, Maybe, Text, param
-from trackmpc.control.supervisor.controller import (
-    Clock,
-    LawOutput,
-    Situation,
-    SupervisedController,
-    SupervisorConfig,
-)
+from trackmpc._validate import NON_NEGATIVE, POSITIVE, Maybe, Text, config_with, param
+from trackmpc.control.law import Clock, LawOutput, Situation
+from trackmpc.control.supervisor.config import SupervisorConfig
+from trackmpc.control.supervisor.controller import SupervisedController
 from trackmpc.control.supervisor.shaping import TrackShaper
 from trackmpc.errors import InvalidParameterError
 from trackmpc.model.kinematics import wrap_angle
@@ -238,8 +234,6 @@ class BaselineController(SupervisedController):
     def configure(cls, params: Mapping[str, Any] | None = None) -> Any:
         """The default configuration with ``params`` applied (an unknown key is an error that
         lists the known ones)."""
-        from trackmpc.control.registry import config_with
-
         base = cls.config_class()
         return config_with(base, dict(params or {}), base.name)
 

@@ -27,7 +27,7 @@ from trackmpc.control.baselines.common import (
     BodyCommandLaw,
     vehicle_frame_errors,
 )
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.reference import ReferenceSample
 
 __all__ = ["KanayamaConfig", "KanayamaController", "KanayamaLaw"]

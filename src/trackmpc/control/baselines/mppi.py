@@ -64,7 +64,7 @@ from trackmpc.control.baselines.common import (
     BaselineLaw,
     feedforward,
 )
-from trackmpc.control.supervisor.controller import LawOutput, Situation
+from trackmpc.control.law import LawOutput, Situation
 from trackmpc.model.kinematics import ICR, body_velocity, pose_rate_expr, wrap_angle
 from trackmpc.model.limits import enforce
 from trackmpc.reference import ReferenceSample

@@ -35,7 +35,7 @@ from trackmpc.control.baselines.common import (
     BodyCommandLaw,
     scheduled_speed,
 )
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.reference import Reference, ReferenceSample
 
 __all__ = ["Lookahead", "PurePursuitConfig", "PurePursuitController", "PurePursuitLaw"]

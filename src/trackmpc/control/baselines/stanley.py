@@ -34,7 +34,7 @@ from trackmpc.control.baselines.common import (
     BodyCommandLaw,
     scheduled_speed,
 )
-from trackmpc.control.supervisor.controller import Situation
+from trackmpc.control.law import Situation
 from trackmpc.model.kinematics import wrap_angle
 from trackmpc.reference import ReferenceSample
 

@@ -14,39 +14,38 @@ One step of :class:`NmpcLaw`, given the supervisor's pose estimate and k1..k6:
    real-time iteration practice), is used; anything else is a failure for the supervisor, with
    the feed-forward as the fallback.
 
-The law's configuration is :class:`trackmpc.control.nmpc.controller.ControllerConfig`; the
-vehicle-facing controller (the law inside the supervisor) is
-:class:`trackmpc.control.nmpc.controller.TrackingController`.
+The law's configuration is :class:`~trackmpc.control.nmpc.presets.ControllerConfig` (its options
+are the enums of :mod:`~trackmpc.control.nmpc.options`); the vehicle-facing controller (the law
+inside the supervisor) is :class:`~trackmpc.control.nmpc.controller.TrackingController`.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from enum import Enum
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from trackmpc.control.law import Clock, LawOutput, Situation
 from trackmpc.control.nmpc.ocp import OcpParameters, OcpSolution, TrackingOcp
 from trackmpc.control.nmpc.offset import LateralOffsetIntegrator, shift_laterally
+from trackmpc.control.nmpc.options import (
+    AttitudeSource,
+    InitialGuess,
+    InputReference,
+    PredictionModel,
+)
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.control.nmpc.slip_horizon import SlipHorizon
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.feedforward import feedforward_speeds
 from trackmpc.model.kinematics import ICR, body_velocity
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
 
-if TYPE_CHECKING:
-    from trackmpc.control.nmpc.controller import ControllerConfig
-
 __all__ = [
-    "AttitudeSource",
-    "InitialGuess",
-    "InputReference",
     "NmpcLaw",
-    "PredictionModel",
     "SolveObserver",
 ]
 
@@ -54,36 +53,6 @@ _LOG = logging.getLogger(__name__)
 
 #: Called after every OCP solve with (parameters, initial guess, solution).
 SolveObserver = Callable[[OcpParameters, np.ndarray, OcpSolution], None]
-
-
-class PredictionModel(str, Enum):
-    """Kinematic model inside the NMPC."""
-
-    PLANAR = "planar"  # Eq. 3
-    TERRAIN = "terrain"  # Eq. 4
-
-
-class AttitudeSource(str, Enum):
-    """Roll/pitch over the horizon for the terrain-aware model."""
-
-    MEASURED = "measured"  # the IMU's current values, held over the horizon
-    PREVIEW = "preview"  # the reference's terrain preview at each horizon step
-
-
-class InputReference(str, Enum):
-    """u_ref of the R-weighted term of Eq. 11."""
-
-    ZERO = "zero"  # the paper's conventional NMPC ("input amplitude weight")
-    STRAIGHT = "straight"  # v_d on both tracks
-    CURVATURE = "curvature"  # the paper's feed-forward, Eqs. 7-10
-    CURVATURE_SLIP_AWARE = "curvature_slip_aware"  # feed-forward through the estimated ICR
-
-
-class InitialGuess(str, Enum):
-    """Initial guess of the OCP solver."""
-
-    SHIFTED = "shifted"  # the previous solution shifted by one step
-    FEEDFORWARD = "feedforward"  # the curvature feed-forward (the paper's improved NMPC)
 
 
 def _columns(*columns: np.ndarray) -> np.ndarray:

@@ -52,8 +52,8 @@ import numpy as np
 
 from trackmpc.control.nmpc.config import OcpConfig, QpSolver, SolverKind
 from trackmpc.control.nmpc.problem import Layout, compiled_functions, qp_options
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.fastfn import FastFunction
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = ["OcpConfig", "OcpParameters", "OcpSolution", "QpSolver", "SolverKind", "TrackingOcp"]
 

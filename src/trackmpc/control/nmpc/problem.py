@@ -21,9 +21,10 @@ import casadi as ca
 import numpy as np
 
 from trackmpc.control.nmpc.config import OcpConfig, QpSolver
-from trackmpc.estimation.lm import N_PARAMS, SlipMap
+from trackmpc.estimation.lm import N_PARAMS
 from trackmpc.fastfn import compile_function
 from trackmpc.model.kinematics import discrete_step, wrap_angle
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = [
     "Layout",

@@ -1,6 +1,6 @@
 """The settings every supervised controller shares (:class:`SupervisorConfig`).
 
-The NMPC's :class:`~trackmpc.control.nmpc.controller.ControllerConfig` and the baselines' configs
+The NMPC's :class:`~trackmpc.control.nmpc.presets.ControllerConfig` and the baselines' configs
 derive from it; :mod:`trackmpc.control.supervisor.controller` explains what each setting does.
 """
 

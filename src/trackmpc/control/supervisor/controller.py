@@ -72,7 +72,6 @@ from typing import cast
 
 import numpy as np
 
-from trackmpc.control.describe import describe
 from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
 from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.control.supervisor.dead_reckoning import DeadReckoner
@@ -99,22 +98,15 @@ from trackmpc.control.supervisor.tracking_loss import (
 )
 from trackmpc.errors import InvalidParameterError
 from trackmpc.estimation.guard import path_turning_ratio
-from trackmpc.estimation.lm import SlipEstimate, SlipEstimator, SlipMap
+from trackmpc.estimation.lm import SlipEstimate, SlipEstimator
 from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.model.limits import InputLimits
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
 
 __all__ = [
-    "Clock",
-    "LawOutput",
     "SupervisedController",
-    "SupervisorConfig",
-    "Situation",
-    "TrackingLaw",
-    "TrackingLossReaction",
-    "build_estimator",
-    "describe",
 ]
 
 _LOG = logging.getLogger(__name__)

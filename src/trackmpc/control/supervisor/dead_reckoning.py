@@ -23,9 +23,9 @@ import math
 import casadi as ca
 import numpy as np
 
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.fastfn import FastFunction, compile_function
 from trackmpc.model.kinematics import Integrator, discrete_step, pose_rate_expr
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = ["DeadReckoner", "dead_reckon"]
 

@@ -24,10 +24,10 @@ from trackmpc.estimation.lm import (
     LMSlipEstimator,
     SlipEstimate,
     SlipEstimator,
-    SlipMap,
     SlipSample,
 )
 from trackmpc.interfaces import Measurement
+from trackmpc.model.slip_map import SlipMap
 
 if TYPE_CHECKING:
     from trackmpc.control.supervisor.screen import ScreenResult

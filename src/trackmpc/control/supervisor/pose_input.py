@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from trackmpc.control.supervisor.screen import finite
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.interfaces import FixQuality, Measurement
 from trackmpc.model.kinematics import body_to_world
+from trackmpc.model.slip_map import SlipMap
 
 __all__ = [
     "EMPTY_MEASUREMENT",

@@ -61,7 +61,6 @@ from typing import Any
 import numpy as np
 
 from trackmpc._validate import POSITIVE, POSITIVE_INT, Maybe, Real, Validated, param
-from trackmpc.control.supervisor.dead_reckoning import dead_reckon
 from trackmpc.control.supervisor.fixes import Fix, FixHistory
 from trackmpc.interfaces import Measurement
 from trackmpc.model.kinematics import wrap_angle
@@ -72,7 +71,6 @@ __all__ = [
     "ScreenConfig",
     "ScreenResult",
     "MeasurementScreen",
-    "dead_reckon",
     "finite",
     "rate_limit",
     "stop_command",

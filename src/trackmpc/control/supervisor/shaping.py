@@ -43,9 +43,9 @@ from typing import Any
 import numpy as np
 
 from trackmpc.errors import InvalidParameterError
-from trackmpc.estimation.lm import SlipMap
 from trackmpc.model.kinematics import ICR, track_speeds_for
 from trackmpc.model.limits import DynamicsLimitParams, derive_limits
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
 
 __all__ = ["TrackShaper", "min_turn_radius_m"]

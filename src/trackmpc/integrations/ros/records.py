@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from trackmpc import __version__
-from trackmpc.control.supervisor.controller import describe
+from trackmpc._version import __version__
+from trackmpc.control.describe import describe
 from trackmpc.interfaces import Command, Measurement
 from trackmpc.io import ros_messages as msgs
 from trackmpc.model.limits import InputLimits

@@ -24,7 +24,7 @@ time: ``ros2 param set /trackmpc_sim sensors_enabled false``) the sensor message
 the clock, plant and commands go on: the node's watchdog test.
 
 The run's log (truth, what the sensors published, the commands received) is the in-process
-RunLog's, so :func:`trackmpc.analysis.metrics.compute_metrics` gives the same indicators, and it
+RunLog's, so :func:`trackmpc.sim.metrics.compute_metrics` gives the same indicators, and it
 can be
 written as MCAP (the same topics as ``simulate --mcap``) and Parquet.
 """
@@ -44,7 +44,6 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from trackmpc.analysis.metrics import RunMetrics, compute_metrics
 from trackmpc.integrations.ros.convert import NAVSAT_STATUS, LocalFrame, ideal_twist
 from trackmpc.integrations.ros.messages import (
     command_qos,
@@ -67,6 +66,7 @@ from trackmpc.interfaces import FixQuality, Measurement
 from trackmpc.io import ros_messages as msgs
 from trackmpc.io.mcap import McapLogWriter
 from trackmpc.io.runlog import RunLog
+from trackmpc.sim.metrics import RunMetrics, compute_metrics
 from trackmpc.sim.world import SimulatedVehicle
 
 __all__ = ["SIM_NODE_NAME", "T0_NS", "SimRun", "SimulatorNode"]

@@ -38,10 +38,17 @@ from pydantic import Field, model_validator
 from trackmpc.control.registry import ControllerChoice
 from trackmpc.errors import TuneError
 from trackmpc.io.files import atomic_write_text
-from trackmpc.scenario.spec import ControllerSpec, controller_choice
+from trackmpc.scenario.controller_block import ControllerSpec, controller_choice
 from trackmpc.scenario.specfile import StrictModel, load_model
 
-__all__ = ["load_preset", "plain", "preset_name", "preset_overrides", "write_preset"]
+__all__ = [
+    "is_preset_path",
+    "load_preset",
+    "plain",
+    "preset_name",
+    "preset_overrides",
+    "write_preset",
+]
 
 _HEADER = (
     "# trackmpc controller preset, written by `trackmpc tune`.\n"
@@ -103,6 +110,12 @@ def write_preset(
 def _read(source: str | Path | Mapping[str, Any]) -> _Preset:
     preset, _ = load_model(source, _Preset, kind="preset", folder="presets", error=TuneError)
     return preset
+
+
+def is_preset_path(name: object) -> bool:
+    """True for a controller given as a preset file (a ``.yaml`` or ``.yml`` path), which every
+    command and :func:`trackmpc.run` accept wherever a controller name is."""
+    return isinstance(name, (str, Path)) and str(name).lower().endswith((".yaml", ".yml"))
 
 
 def load_preset(path: str | Path) -> ControllerChoice:

@@ -1,4 +1,4 @@
-"""The fault-campaign figure (:func:`plot_fault_campaign`; matplotlib is imported here only).
+"""The fault-campaign figure (:func:`plot_fault_campaign`).
 
 One row per fault case: the time to a safe stop (from the fault start) and the time to recover
 (after the fault cleared) of every run, and the increase of its mean cross-track deviation over

@@ -1,0 +1,210 @@
+"""The NMPC variants: :class:`ControllerConfig` (everything that defines one) and the named
+presets of the registry (:data:`PRESETS`, :data:`PRESET_DESCRIPTIONS`).
+
+``conventional``: planar model (Eq. 3), ideal ICR, u_ref = 0, no estimator, warm start from the
+shifted previous solution.  ``improved``: terrain-aware model (Eq. 4) with the measured
+roll/pitch, the LM slip estimate, the curvature feed-forward as u_ref and as the initial guess.
+Every feature can be switched on its own for ablations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from trackmpc._validate import FLAG, NON_NEGATIVE, POSITIVE, Choice, InstanceOf, Text, param
+from trackmpc.control.nmpc.config import OcpConfig
+from trackmpc.control.nmpc.offset import OffsetFrame
+from trackmpc.control.nmpc.options import (
+    AttitudeSource,
+    InitialGuess,
+    InputReference,
+    PredictionModel,
+)
+from trackmpc.control.supervisor.config import SupervisorConfig
+from trackmpc.errors import UnknownControllerError
+from trackmpc.estimation.ekf import EkfConfig
+from trackmpc.estimation.lm import LMConfig
+
+__all__ = ["PRESETS", "PRESET_DESCRIPTIONS", "ControllerConfig", "adaptive_config"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerConfig(SupervisorConfig):
+    """Everything that defines an NMPC variant (the supervisor's settings are inherited from
+    :class:`~trackmpc.control.supervisor.config.SupervisorConfig`).
+
+    Parameters
+    ----------
+    name : str
+        Label used in logs and result tables.
+    model : PredictionModel
+    attitude : AttitudeSource
+        Only used with the terrain model.
+    slip_estimation : bool
+        Run the LM estimator and use its k1..k6 in the model (else the ideal ICR).
+    input_reference : InputReference
+    initial_guess : InitialGuess
+    ocp : OcpConfig
+        The optimal-control problem (Table 2 defaults).
+    sideslip_compensation : bool
+        Beyond the paper: subtract the crab angle ``atan2(v_y, v_x)`` that the estimated ICR
+        geometry (x_c != 0) gives at the feed-forward inputs from the reference heading.  The
+        paper's cost asks the body heading to equal the path tangent, which a vehicle that
+        side-slips cannot do while staying on the path; Q then trades a lateral offset against
+        the heading error.
+    offset_integral_gain_per_s : float
+        Beyond the paper: offset-free tracking, the gain k_i (1/s) of the integral of the
+        cross-track error that shifts the reference laterally (:mod:`trackmpc.control.nmpc.offset`:
+        cross-slopes, ruts, drive mismatch leave a steady offset otherwise); 0 = off.
+    offset_limit_m : float
+        Largest lateral shift of the reference by the integral (m).
+    offset_frame : OffsetFrame
+        ``path`` (default) or ``world``: the frame the offset integral is kept in
+        (:mod:`trackmpc.control.nmpc.offset`).
+
+    The estimator (``LMConfig`` or ``EkfConfig``), the measurement screen and the supervisor's
+    limits and reactions are :class:`~trackmpc.control.supervisor.config.SupervisorConfig`'s.
+    """
+
+    name: str = param("improved", Text())
+    model: PredictionModel = param(PredictionModel.TERRAIN, Choice(PredictionModel))
+    attitude: AttitudeSource = param(AttitudeSource.MEASURED, Choice(AttitudeSource))
+    slip_estimation: bool = param(True, FLAG)
+    input_reference: InputReference = param(InputReference.CURVATURE, Choice(InputReference))
+    initial_guess: InitialGuess = param(InitialGuess.FEEDFORWARD, Choice(InitialGuess))
+    ocp: OcpConfig = param(constraint=InstanceOf(OcpConfig), factory=OcpConfig)
+    sideslip_compensation: bool = param(False, FLAG)
+    offset_integral_gain_per_s: float = param(0.0, NON_NEGATIVE)
+    offset_limit_m: float = param(0.15, POSITIVE)
+    offset_frame: OffsetFrame = param(OffsetFrame.PATH, Choice(OffsetFrame))
+
+    @classmethod
+    def conventional(cls, **overrides: Any) -> ControllerConfig:
+        """The paper's conventional NMPC: planar, ideal ICR, u_ref = 0, shifted warm start."""
+        base = dict(
+            name="conventional",
+            model=PredictionModel.PLANAR,
+            slip_estimation=False,
+            input_reference=InputReference.ZERO,
+            initial_guess=InitialGuess.SHIFTED,
+        )
+        return cls(**{**base, **overrides})
+
+    @classmethod
+    def improved(cls, **overrides: Any) -> ControllerConfig:
+        """The paper's improved NMPC: terrain model, LM slip estimate, curvature feed-forward."""
+        return cls(**{"name": "improved", **overrides})
+
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> ControllerConfig:
+        """A named preset (see :data:`PRESETS`) with field overrides."""
+        try:
+            base = PRESETS[name]
+        except KeyError:
+            raise UnknownControllerError(
+                f"controller variant {name!r} is not known: choose one "
+                f"of {', '.join(sorted(PRESETS))}"
+            ) from None
+        return replace(base, **overrides) if overrides else base
+
+    @property
+    def period_s(self) -> float:
+        """Control period Ts of the OCP (s)."""
+        return self.ocp.period_s
+
+
+def _presets() -> dict[str, ControllerConfig]:
+    conv = ControllerConfig.conventional()
+    imp = ControllerConfig.improved()
+    return {
+        "conventional": conv,
+        "improved": imp,
+        # the paper's improved NMPC with the paper-exact estimator (no random-walk prior)
+        "improved-paper-lm": replace(imp, name="improved-paper-lm", estimator=LMConfig()),
+        # beyond the paper: slip-aware feed-forward and terrain preview
+        "improved-plus": replace(
+            imp,
+            name="improved-plus",
+            input_reference=InputReference.CURVATURE_SLIP_AWARE,
+            attitude=AttitudeSource.PREVIEW,
+            sideslip_compensation=True,
+        ),
+        "feedforward-only": replace(
+            conv,
+            name="feedforward-only",
+            input_reference=InputReference.CURVATURE,
+            initial_guess=InitialGuess.FEEDFORWARD,
+        ),
+        "adaptive": adaptive_config(),
+    }
+
+
+def adaptive_config(**overrides: Any) -> ControllerConfig:
+    """The project's recommended preset (``adaptive``): the improved NMPC plus everything
+    that measurably helps on the tune set (docs/tuning.md, "The recommended preset"):
+
+    * the EKF slip estimator (:mod:`trackmpc.estimation.ekf`) instead of the 2 s LM window: it keeps
+      the information of every past sample, does not over-fit RTK noise and reports the
+      covariance of k (``Command.slip_k_std``); fed only with RTK-fixed samples;
+    * slip-aware feed-forward (the input reference through the estimated ICR), the terrain
+      preview of roll/pitch over the horizon and the side-slip-compensated reference heading;
+    * GNSS lever-arm compensation with the measured heading, roll and pitch;
+    * delay compensation: the pose is predicted over the receiver's and the drives' known
+      delays before the OCP;
+    * offset-free tracking: the integral of the RTK-fixed cross-track error shifts the
+      reference laterally (:mod:`trackmpc.control.nmpc.offset`);
+    * a Gauss-Newton stopping tolerance matched to what the drives can execute.
+
+    The weights and the estimator's noise levels are the tune-set study's
+    (``trackmpc tune adaptive``; docs/tuning.md).
+    """
+    # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 14 of adaptive@tune:
+    # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
+    # the conventional NMPC, search space docs/tuning/adaptive/space.yaml); the test
+    # tests/control/test_adaptive.py checks the two agree.
+    ocp = OcpConfig(
+        horizon_steps=19,
+        q_weights=(50.0, 50.0, 97.9402601285109),
+        r_weights=(0.8468970398074924, 0.8468970398074924),
+        s_weights=(8.375435362765046, 8.375435362765046),
+        # Gauss-Newton stops once a step changes no track speed by more than
+        # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
+        # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives
+        # can execute and costs 3-4 extra iterations per step.
+        step_tolerance=1e-4,
+    )
+    base = dict(
+        name="adaptive",
+        input_reference=InputReference.CURVATURE_SLIP_AWARE,
+        attitude=AttitudeSource.PREVIEW,
+        sideslip_compensation=True,
+        lever_arm_compensation=True,
+        estimator_fix_only=True,
+        estimator=EkfConfig(
+            k_random_walk_sigma=0.021676134307601933, pose_process_sigma=0.013134294394503945
+        ),
+        delay_compensation_s=0.06708017565385271,
+        offset_integral_gain_per_s=0.06267750487330472,
+        ocp=ocp,
+    )
+    return ControllerConfig(**{**base, **overrides})
+
+
+#: Named controller variants.
+PRESETS: dict[str, ControllerConfig] = _presets()
+
+#: One line per preset, for ``trackmpc controllers`` and the README.
+PRESET_DESCRIPTIONS: dict[str, str] = {
+    "conventional": "the paper's conventional NMPC: planar model, ideal ICR, input weight "
+    "towards zero",
+    "improved": "the paper's improved NMPC: terrain model, LM slip estimate (with a prior), "
+    "curvature feed-forward",
+    "improved-paper-lm": "improved NMPC with the estimator exactly as in the paper (no prior)",
+    "improved-plus": "improved + slip-aware feed-forward, terrain preview, side-slip-compensated "
+    "heading",
+    "feedforward-only": "conventional + the curvature feed-forward (no estimator, planar)",
+    "adaptive": "recommended: improved-plus with the EKF slip estimator (RTK-fixed samples "
+    "only), GNSS lever-arm and delay compensation, offset-free (integral) lateral "
+    "tracking",
+}
