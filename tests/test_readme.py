@@ -41,6 +41,7 @@ SHORTER: dict[tuple[str, ...], list[str] | str] = {
     ("ruff", "check"): "the linter: .ci/run runs it",
     ("ruff", "format"): "the formatter check: .ci/run runs it",
     ("mypy",): "the type checker: .ci/run runs it",
+    ("lint-imports",): "the import contracts of docs/architecture.md: .ci/run runs them",
     ("trackmpc", "reproduce"): ["--quick", "--quiet"],
     ("trackmpc", "simulate"): ["--duration", "3", "--quiet"],
     ("trackmpc", "compare"): ["--duration", "3", "--quiet"],

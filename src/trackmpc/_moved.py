@@ -15,7 +15,7 @@ import sys
 import warnings
 from types import ModuleType
 
-__all__ = ["MOVED_MODULES", "MOVED_PACKAGES", "install", "new_name"]
+__all__ = ["MOVED_MODULES", "MOVED_PACKAGES", "REMOVED_PACKAGES", "forward", "install", "new_name"]
 
 MOVED_MODULES: dict[str, str] = {
     "bench": "analysis.bench",
@@ -80,6 +80,28 @@ MOVED_PACKAGES: dict[str, str] = {
     "ros": "integrations.ros",
     "tune": "analysis.tune",
 }
+#: Packages of earlier releases that are gone: their names and where each lives now.
+REMOVED_PACKAGES: dict[str, dict[str, str]] = {
+    "logs": {
+        "Identification": "estimation.identify",
+        "IdentifyConfig": "estimation.identify",
+        "SlipFit": "estimation.identify",
+        "identify_slip": "estimation.identify",
+        "SlipPrior": "estimation.prior",
+        "apply_prior": "estimation.prior",
+        "load_prior": "estimation.prior",
+        "prior_to_yaml": "estimation.prior",
+        "fit_figure": "plots.identification",
+        "McapLogWriter": "io.mcap",
+        "MeasurementSource": "io.mcap",
+        "load_log": "io.mcap",
+        "read_mcap": "io.mcap",
+        "write_mcap": "io.mcap",
+        "ReplayReport": "analysis.replay",
+        "log_measurements": "analysis.replay",
+        "replay": "analysis.replay",
+    },
+}
 _PREFIX = "trackmpc."
 
 
@@ -108,10 +130,44 @@ class _Alias(importlib.abc.Loader):
         return None
 
 
+class _RemovedPackage(importlib.abc.Loader):
+    """A gone package: the parent of its moved modules, and its names from their new homes."""
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
+        module = ModuleType(spec.name)
+        module.__path__ = []  # a package: its submodules are found by the finder
+        names = REMOVED_PACKAGES[spec.name[len(_PREFIX) :]]
+
+        def forward(name: str) -> object:
+            if name not in names:
+                raise AttributeError(f"module {spec.name!r} has no attribute {name!r}")
+            home = importlib.import_module(_PREFIX + names[name])
+            warnings.warn(
+                f"{spec.name}.{name} moved to {home.__name__}.{name}; the old path goes in the "
+                "next release",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return getattr(home, name)
+
+        module.__getattr__ = forward  # type: ignore[method-assign]
+        return module
+
+    def exec_module(self, module: ModuleType) -> None:
+        return None
+
+
 class _MovedFinder(importlib.abc.MetaPathFinder):
     def find_spec(
         self, fullname: str, path: object = None, target: object = None
     ) -> importlib.machinery.ModuleSpec | None:
+        if fullname.startswith(_PREFIX) and fullname[len(_PREFIX) :] in REMOVED_PACKAGES:
+            warnings.warn(
+                f"{fullname} is gone: its modules moved (docs/architecture.md has the map)",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return importlib.machinery.ModuleSpec(fullname, _RemovedPackage(), is_package=True)
         new = new_name(fullname)
         if new is None:
             return None

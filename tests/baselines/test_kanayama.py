@@ -23,8 +23,8 @@ def test_lateral_error_decays_at_the_rate_its_gains_predict(k_y, k_theta):
     ref = straight_reference(V)
     ctrl = KanayamaController(
         VehicleParams(),
-        ref,
         KanayamaConfig(k_y_per_m2=k_y, k_theta_per_m=k_theta, screen=IMMEDIATE),
+        ref,
     )
     d0, steps = 0.02, 150  # small: the increment limit does not act
     poses, _ = run_ideal(ctrl, steps, [0.0, d0, 0.0], start_u=(V, V))
@@ -49,7 +49,7 @@ def test_continuous_decay_rate_of_the_critically_damped_gains():
 def test_along_track_error_decays_geometrically(k_x):
     """e_x' = -k_x e_x on a straight line; sampled at T: e_x,k = e_x,0 (1 - k_x T)^k."""
     ref = straight_reference(V)
-    ctrl = KanayamaController(VehicleParams(), ref, KanayamaConfig(k_x_per_s=k_x, screen=IMMEDIATE))
+    ctrl = KanayamaController(VehicleParams(), KanayamaConfig(k_x_per_s=k_x, screen=IMMEDIATE), ref)
     e0, steps = 0.1, 40
     poses, _ = run_ideal(ctrl, steps, [-e0, 0.0, 0.0], start_u=(V + k_x * e0,) * 2)
     t = np.arange(steps + 1) * 0.1
@@ -59,7 +59,7 @@ def test_along_track_error_decays_geometrically(k_x):
 
 def test_on_the_reference_it_commands_the_feedforward():
     ref = Reference.from_shape("circle", 0.4, radius_m=2.0)
-    ctrl = KanayamaController(VehicleParams(), ref)
+    ctrl = KanayamaController(VehicleParams(), reference=ref)
     tau = 0.5 * ref.duration_s
     r = ref.sample(tau)
     sit = Situation(

@@ -19,7 +19,7 @@ from trackmpc.reference import Reference
 
 def law(reference=None, **params):
     ref = reference if reference is not None else Reference.from_shape("circle", 0.4, radius_m=2.0)
-    return MppiController(VehicleParams(), ref, MppiConfig(**params)).law
+    return MppiController(VehicleParams(), MppiConfig(**params), ref).law
 
 
 def situation(law_, tau, offset=(0.0, 0.0, 0.0), last_u=None, plan=None, slip_k=None):
@@ -79,8 +79,8 @@ def test_samples_respect_the_turning_radius_before_the_increment_limit():
     ref = Reference.from_shape("circle", 0.4, radius_m=2.0)
     ctrl = MppiController(
         VehicleParams(),
-        ref,
         MppiConfig(min_turn_radius_m=3.0, yaw_rate_noise_radps=1.0),
+        ref,
         limits=InputLimits(max_increment_mps=10.0),
     )
     m = ctrl.law
@@ -130,7 +130,7 @@ def test_same_seed_same_plan_and_reset_reseeds():
 def test_the_plan_is_the_supervisors_fallback():
     ref = straight_reference()
     ctrl = MppiController(
-        VehicleParams(), ref, MppiConfig(samples=100, screen=IMMEDIATE), clock=TickClock()
+        VehicleParams(), MppiConfig(samples=100, screen=IMMEDIATE), ref, clock=TickClock()
     )
     from trackmpc import Measurement
 

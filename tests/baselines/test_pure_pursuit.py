@@ -17,7 +17,7 @@ from trackmpc.reference import Reference
 def controller(reference, **params):
     """Fixed lookahead unless the test says otherwise."""
     params.setdefault("lookahead", Lookahead.FIXED)
-    return PurePursuitController(VehicleParams(), reference, PurePursuitConfig(**params))
+    return PurePursuitController(VehicleParams(), PurePursuitConfig(**params), reference)
 
 
 def situation(pose, tau):

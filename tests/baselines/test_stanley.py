@@ -28,7 +28,7 @@ def test_lateral_offset_decays_as_the_linearised_loop_predicts(k_heading, k_cros
         k_cross_per_s=k_cross,
         softening_speed_mps=v_soft,
     )
-    ctrl = StanleyController(VehicleParams(), ref, cfg)
+    ctrl = StanleyController(VehicleParams(), cfg, ref)
     d0, steps = 0.02, 150  # small: the increment limit does not act
     poses, _ = run_ideal(ctrl, steps, [0.0, d0, 0.0], start_u=(V, V))
     gain_d = k_heading * k_cross / (V + v_soft)
@@ -42,7 +42,7 @@ def test_lateral_offset_decays_as_the_linearised_loop_predicts(k_heading, k_cros
 
 def test_on_the_path_it_commands_the_curvature_feedforward():
     ref = Reference.from_shape("circle", 0.4, radius_m=2.0)
-    ctrl = StanleyController(VehicleParams(), ref)
+    ctrl = StanleyController(VehicleParams(), reference=ref)
     tau = 0.5 * ref.duration_s
     r = ref.sample(tau)
     pose = np.array([float(r.x_m), float(r.y_m), float(r.theta_rad)])
@@ -62,7 +62,7 @@ def test_on_the_path_it_commands_the_curvature_feedforward():
 def test_heading_error_alone_turns_towards_the_path_heading():
     ref = straight_reference(V)
     ctrl = StanleyController(
-        VehicleParams(), ref, StanleyConfig(k_heading_per_s=2.0, screen=IMMEDIATE)
+        VehicleParams(), StanleyConfig(k_heading_per_s=2.0, screen=IMMEDIATE), ref
     )
     r = ref.sample(5.0)
     sit = Situation(

@@ -3,9 +3,8 @@ import pytest
 
 from fakeclock import FakeClock
 from trackmpc.io.runlog import COLUMNS, RunLog
-from trackmpc.scenario.run import make_controller
+from trackmpc.scenario.run import make_controller, run
 from trackmpc.scenario.spec import build, load_scenario
-from trackmpc.scenario.run import run
 from trackmpc.sim.simulate import closed_loop
 
 

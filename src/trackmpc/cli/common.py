@@ -264,6 +264,26 @@ def check_variants(variants: tuple[str, ...]) -> tuple[str, ...]:
     return variants
 
 
+def controller_items(names: Sequence[str]) -> tuple[list[Any], list[str]]:
+    """Controllers given by name or preset file -> (what to run, labels): names are checked, a
+    preset runs its tuned parameters under its own name (its label everywhere)."""
+    from trackmpc.control.registry import ControllerChoice
+    from trackmpc.scenario.preset import is_preset_path, load_preset, preset_name
+
+    check_variants(tuple(names))
+    runs: list[Any] = []
+    labels: list[str] = []
+    for item in names:
+        if is_preset_path(item):
+            choice, label = load_preset(item), preset_name(item)
+            runs.append(ControllerChoice(name=choice.name, params={**choice.params, "name": label}))
+            labels.append(label)
+        else:
+            runs.append(item)
+            labels.append(item)
+    return runs, labels
+
+
 def parse_setting(item: str, example: str) -> tuple[str, Any]:
     """``NAME=VALUE`` of a ``--set`` option: the name and the value read as YAML (the text
     itself when it is not YAML); a CliError naming the item and ``example`` otherwise."""

@@ -11,6 +11,7 @@ from trackmpc.cli.common import (
     CliError,
     add_scenario_arguments,
     check_variants,
+    controller_items,
     fmt,
     get_console,
     overrides,
@@ -196,11 +197,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise CliError(
             "--variants is empty: give a comma-separated list such as conventional,improved"
         )
-    check_variants(variants)
-    if args.baseline is not None and args.baseline not in variants:
+    runs, labels = controller_items(variants)
+    if args.baseline is not None and args.baseline not in labels:
         raise CliError(
             f"--baseline {args.baseline} is not allowed: it must be one of --variants "
-            f"({', '.join(variants)})"
+            f"({', '.join(labels)})"
         )
     _need_out(args)
     sc = load_scenario(args.scenario, overrides(args))
@@ -208,12 +209,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = prepare_output(args.out, args.overwrite) if args.out else None
     figure_path = None
     if out is not None:  # a clash with a user's file is refused now, not after the runs
-        for variant in variants:
-            out.claim_log(f"{sc.name}_{variant}.{args.format}")
+        for label in labels:
+            out.claim_log(f"{sc.name}_{label}.{args.format}")
         figure_path = out.claim(f"{sc.name}_compare.{args.plot}") if args.plot else None
         out.claim("metrics.json")
     with progress(not args.json and not args.quiet, "compare") as update:
-        comp = compare(sc, variants, progress=update, baseline=args.baseline)
+        comp = compare(sc, tuple(runs), progress=update, baseline=args.baseline)
     data = comp.to_json()
     if out is not None:
         for variant, res in comp.results.items():  # a plug-in's own name is claimed here

@@ -12,6 +12,7 @@ from typing import Any
 from trackmpc.cli.common import (
     CliError,
     check_variants,
+    controller_items,
     fmt,
     get_console,
     progress,
@@ -189,21 +190,10 @@ def _run_validation(args: argparse.Namespace) -> int:
 
 def _compare_choices(spec: str) -> tuple[list[Any], list[str]]:
     """``a,b,path.yaml`` -> (choices, labels): names checked, presets labelled by their name."""
-    from trackmpc.analysis.tune import load_preset, preset_name
-
-    choices: list[Any] = []
-    labels: list[str] = []
-    for item in (x.strip() for x in spec.split(",")):
-        if not item:
-            raise CliError(f"--compare {spec!r} is not allowed: an empty controller in the list")
-        path = Path(item)
-        if path.suffix in (".yaml", ".yml") or path.is_file():
-            choices.append(load_preset(path))
-            labels.append(preset_name(path))
-        else:
-            choices.append(check_variants((item,))[0])
-            labels.append(item)
-    return choices, labels
+    items = [x.strip() for x in spec.split(",")]
+    if not all(items):
+        raise CliError(f"--compare {spec!r} is not allowed: an empty controller in the list")
+    return controller_items(items)
 
 
 def _run_comparison(args: argparse.Namespace) -> int:

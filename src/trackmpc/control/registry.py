@@ -64,6 +64,7 @@ __all__ = [
     "register",
     "resolve",
     "unknown_controllers",
+    "unregister",
 ]
 
 #: Entry-point group in which installed distributions register controllers.
@@ -351,6 +352,11 @@ def register(
         entry = replace(entry, config=config)
     _REGISTERED.entries[name] = entry
     return entry
+
+
+def unregister(name: str) -> None:
+    """Forget a name registered with :func:`register` (KeyError for one that is not)."""
+    del _REGISTERED.entries[name]
 
 
 def controller_names() -> dict[str, str]:

@@ -33,9 +33,10 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -187,10 +188,11 @@ class BaselineController(SupervisedController):
     ----------
     vehicle : VehicleParams
         What the controller knows of the vehicle.
-    reference : Reference
-        The trajectory to track.
     config : BaselineConfig, optional
         The law's configuration (default: its class's defaults).
+    reference : Reference
+        The trajectory to track (the order of every controller: vehicle, config, reference;
+        the earlier ``(vehicle, reference, config)`` still works and warns).
     limits : InputLimits, optional
         Amplitude and increment limits (default: Table 2).
     period_s : float, optional
@@ -205,13 +207,21 @@ class BaselineController(SupervisedController):
     def __init__(
         self,
         vehicle: VehicleParams,
-        reference: Reference,
         config: Any = None,
+        reference: Reference | None = None,
         *,
         limits: InputLimits | None = None,
         period_s: float | None = None,
         clock: Clock | None = None,
     ) -> None:
+        if isinstance(config, Reference) and not isinstance(reference, Reference):
+            warnings.warn(
+                f"{type(self).__name__}(vehicle, reference, config) is the earlier argument "
+                "order: write (vehicle, config, reference), the order of every controller",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            config, reference = reference, config
         config = config if config is not None else self.config_class()
         if not isinstance(config, self.config_class):
             raise InvalidParameterError(
@@ -219,16 +229,21 @@ class BaselineController(SupervisedController):
             )
         limits = limits if limits is not None else InputLimits()
         period = period_s if period_s is not None else getattr(vehicle, "control_period_s", 0.1)
-        super().__init__(vehicle, config, reference, None, limits, period, clock=clock)
-        self.shaper = TrackShaper.for_vehicle(
-            vehicle,
-            limits.max_speed_mps,
-            config.min_turn_radius_m,
-            config.turn_speed_floor_mps,
-            self.slip_map,
+
+        def baseline_law(sup: SupervisedController) -> Any:
+            self.shaper = TrackShaper.for_vehicle(
+                vehicle,
+                limits.max_speed_mps,
+                config.min_turn_radius_m,
+                config.turn_speed_floor_mps,
+                sup.slip_map,
+            )
+            return self.law_class(config, sup.reference, self.shaper, limits, period)
+
+        # the supervisor rejects a missing reference (InvalidParameterError)
+        super().__init__(
+            vehicle, config, cast(Reference, reference), baseline_law, limits, period, clock=clock
         )
-        self.law = self.law_class(config, reference, self.shaper, limits, period)
-        self._law = self.law
 
     @classmethod
     def configure(cls, params: Mapping[str, Any] | None = None) -> Any:
@@ -243,8 +258,8 @@ class BaselineController(SupervisedController):
         ``params``."""
         return cls(
             context.vehicle,
-            context.reference,
             cls.configure(params),
+            context.reference,
             limits=context.limits,
             period_s=context.period_s,
             clock=context.clock,

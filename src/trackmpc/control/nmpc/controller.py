@@ -78,22 +78,29 @@ class TrackingController(SupervisedController):
             raise InvalidParameterError(
                 f"config = {config!r} is not allowed: it must be a ControllerConfig"
             )
+
         # the supervisor rejects a missing reference (InvalidParameterError)
+        def nmpc_law(sup: SupervisedController) -> NmpcLaw:
+            return NmpcLaw(
+                vehicle, config, sup.reference, sup.slip_map, ocp, sup._clock, solve_observer
+            )
+
         super().__init__(
             vehicle,
             config,
             cast(Reference, reference),
-            None,
+            nmpc_law,
             config.ocp.limits,
             config.period_s,
             estimator=estimator,
             clock=clock,
         )
         self.config: ControllerConfig = config
-        self.law = NmpcLaw(
-            vehicle, config, self.reference, self.slip_map, ocp, self._clock, solve_observer
-        )
-        self._law = self.law
+
+    @property
+    def law(self) -> NmpcLaw:
+        """The NMPC law this controller runs."""
+        return cast(NmpcLaw, self._law)
 
     @property
     def ocp(self) -> TrackingOcp:

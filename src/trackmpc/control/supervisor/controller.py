@@ -67,6 +67,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import cast
 
@@ -141,10 +142,11 @@ class SupervisedController:
         Supervisor settings (a law's config derives from it).
     reference : Reference
         The trajectory to track.
-    law : TrackingLaw or None
-        Computes the track speeds from the pose estimate.  None only for a subclass that builds
-        its law from the supervisor's parts (slip map, clock) and sets ``_law`` in its
-        ``__init__``.
+    law : TrackingLaw or callable
+        Computes the track speeds from the pose estimate; or ``law(supervisor) -> TrackingLaw``,
+        called at the end of construction, for a law built from the supervisor's parts (slip
+        map, clock).  A missing law (None, or an object without ``compute``) is an error here,
+        not an emergency stop at every step.
     limits : InputLimits
         Amplitude and increment limits every command respects.
     period_s : float
@@ -161,7 +163,7 @@ class SupervisedController:
         vehicle: VehicleParams,
         config: SupervisorConfig,
         reference: Reference,
-        law: TrackingLaw | None,
+        law: TrackingLaw | Callable[[SupervisedController], TrackingLaw],
         limits: InputLimits,
         period_s: float,
         *,
@@ -193,7 +195,6 @@ class SupervisedController:
             track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m
         )
         self._dead_reckon = DeadReckoner(self.slip_map)
-        self._law: TrackingLaw = law  # type: ignore[assignment]
         self._period = float(period_s)
         if estimator is None and config.slip_estimation:
             estimator = build_estimator(self.slip_map, config.estimator)
@@ -218,6 +219,18 @@ class SupervisedController:
             reference, self._period, config.resync_distance_m, config.resync_window_m
         )
         self._state = self._new_state()
+        built = law(self) if callable(law) and not hasattr(law, "compute") else law
+        if not callable(getattr(built, "compute", None)):
+            raise InvalidParameterError(
+                f"law = {built!r} is not allowed: a TrackingLaw (compute(situation) -> "
+                "LawOutput, reset()) or a function of the supervisor returning one is needed"
+            )
+        self._law: TrackingLaw = cast(TrackingLaw, built)
+
+    @property
+    def law(self) -> TrackingLaw:
+        """The tracking law this supervisor runs."""
+        return self._law
 
     @property
     def name(self) -> str:
