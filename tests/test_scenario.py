@@ -358,8 +358,8 @@ def test_changing_a_tagged_block_kind_replaces_the_parents_block(tmp_path):
 @pytest.mark.parametrize(
     "text,field",
     [
-        ("sensors: {latency_s: 2.0}", "SensorConfig.latency_s"),
-        ("sensors: {canopy: {float_rate_per_m: -1}}", "CanopyConfig.float_rate_per_m"),
+        ("sensors: {latency_s: 2.0}", "sensors.latency_s = 2.0: .*less than or equal to 1"),
+        ("sensors: {canopy: {float_rate_per_m: -1}}", "sensors.canopy.float_rate_per_m = -1"),
         (
             "sensors: {canopy: {zones: [{x_min_m: 1, x_max_m: 0, y_min_m: 0, y_max_m: 1}]}}",
             "CanopyZone.x_max_m",

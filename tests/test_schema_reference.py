@@ -53,7 +53,7 @@ def test_every_key_of_every_block_is_there_with_type_default_unit_and_range():
         "integer or null",
         "null (preset: 12)",
         "–",
-        ">= 1, <= 100",
+        ">= 1",  # OcpConfig.horizon_steps: a positive integer
     ]
     assert rows["reference.speed_mps"][1:4] == ["0.4", "m/s", "> 0, <= 3"]
     assert rows["controller.deadline_s"][2] == "s"

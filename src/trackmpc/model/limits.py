@@ -61,7 +61,12 @@ __all__ = [
 class InputLimits(Validated):
     """Amplitude (Eq. 21) and increment (Eq. 22) limits of the track speed commands.
 
-    Defaults are Table 2: |v_s| <= 0.6 m/s and |dv_s| <= 0.1 m/s per control period.
+    Parameters
+    ----------
+    max_speed_mps : float
+        Track speed limit (m/s); Table 2: 0.6 m/s.
+    max_increment_mps : float
+        Largest change of a track speed command per control period (m/s); Table 2: 0.1 m/s.
     """
 
     max_speed_mps: float = param(0.6, POSITIVE)  # Table 2

@@ -23,18 +23,22 @@ from typing import Any, Literal
 
 from pydantic import ConfigDict, Field, field_validator
 
-from trackmpc.control.nmpc.config import SolverKind
+from trackmpc.control.nmpc.config import OcpConfig, SolverKind
 from trackmpc.control.nmpc.options import (
     AttitudeSource,
     InitialGuess,
     InputReference,
     PredictionModel,
 )
+from trackmpc.control.nmpc.presets import ControllerConfig
 from trackmpc.control.registry import ControllerChoice, resolve
+from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.errors import InvalidParameterError, ScenarioError
+from trackmpc.estimation.lm import LMConfig
 from trackmpc.model.limits import InputLimits, derive_limits
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
+from trackmpc.scenario.fields import from_field
 from trackmpc.scenario.specfile import StrictModel as _Strict
 
 __all__ = ["ControllerSpec", "build_limits", "controller_choice"]
@@ -62,72 +66,40 @@ class ControllerSpec(_Strict):
         description="table2: Table 2's 0.6 m/s and 0.1 m/s per step; derived: Eqs. "
         "23-25 from the vehicle",
     )
-    max_speed_mps: float | None = Field(
-        None, gt=0, description="track speed limit (null: from limits)"
+    # the common settings: each is a field of the controller's parameter dataclasses, which
+    # declare its range and description once (trackmpc.scenario.fields); null = the
+    # controller's own value
+    max_speed_mps: float | None = from_field(InputLimits, "max_speed_mps", override=True)
+    max_increment_mps: float | None = from_field(InputLimits, "max_increment_mps", override=True)
+    horizon_steps: int | None = from_field(OcpConfig, "horizon_steps", override=True)
+    control_steps: int | None = from_field(OcpConfig, "control_steps", override=True)
+    q_weights: tuple[float, float, float] | None = from_field(OcpConfig, "q_weights", override=True)
+    r_weights: tuple[float, float] | None = from_field(OcpConfig, "r_weights", override=True)
+    s_weights: tuple[float, float] | None = from_field(OcpConfig, "s_weights", override=True)
+    solver: SolverKind | None = from_field(OcpConfig, "solver", override=True)
+    model: PredictionModel | None = from_field(ControllerConfig, "model", override=True)
+    attitude: AttitudeSource | None = from_field(ControllerConfig, "attitude", override=True)
+    slip_estimation: bool | None = from_field(SupervisorConfig, "slip_estimation", override=True)
+    input_reference: InputReference | None = from_field(
+        ControllerConfig, "input_reference", override=True
     )
-    max_increment_mps: float | None = Field(
-        None,
-        gt=0,
-        description="largest change of a track speed command per step (null: from limits)",
+    initial_guess: InitialGuess | None = from_field(
+        ControllerConfig, "initial_guess", override=True
     )
-    horizon_steps: int | None = Field(
-        None, ge=1, le=100, description="prediction horizon Np (Eq. 11)"
+    sideslip_compensation: bool | None = from_field(
+        ControllerConfig, "sideslip_compensation", override=True
     )
-    control_steps: int | None = Field(None, ge=1, le=100, description="control horizon Nc")
-    q_weights: tuple[float, float, float] | None = Field(
-        None, description="diag(Q): weights of the x, y, heading errors (Table 2); each >= 0"
+    # estimator_<field>: a field of the LM window's configuration (the registry maps the
+    # prefix onto whichever estimator the preset has; the EKF has no window)
+    estimator_prior_weight: float | None = from_field(LMConfig, "prior_weight", override=True)
+    estimator_window_samples: int | None = from_field(LMConfig, "window_samples", override=True)
+    deadline_s: float | None = from_field(SupervisorConfig, "deadline_s", override=True)
+    dead_reckoning_limit_s: float | None = from_field(
+        SupervisorConfig, "dead_reckoning_limit_s", override=True
     )
-    r_weights: tuple[float, float] | None = Field(
-        None, description="diag(R): weights of the track speeds against their reference; each >= 0"
-    )
-    s_weights: tuple[float, float] | None = Field(
-        None, description="diag(S): weights of the track speed increments; each >= 0"
-    )
-    solver: SolverKind | None = Field(None, description="how the OCP is solved")
-    model: PredictionModel | None = Field(
-        None, description="prediction model: planar (Eq. 3) or terrain-aware (Eq. 4)"
-    )
-    attitude: AttitudeSource | None = Field(
-        None,
-        description="roll and pitch in the prediction: measured now, or previewed along "
-        "the reference",
-    )
-    slip_estimation: bool | None = Field(
-        None, description="estimate k1..k6 online by Levenberg-Marquardt (Sec. 2.2)"
-    )
-    input_reference: InputReference | None = Field(
-        None,
-        description="what R pulls the inputs towards: zero (the paper's conventional "
-        "NMPC), straight, the curvature feed-forward (Eqs. 7-10) or its "
-        "slip-aware form",
-    )
-    initial_guess: InitialGuess | None = Field(
-        None, description="OCP initial guess: the shifted previous plan or the feed-forward"
-    )
-    sideslip_compensation: bool | None = Field(
-        None, description="subtract the estimated crab angle from the heading reference"
-    )
-    estimator_prior_weight: float | None = Field(
-        None, ge=0, description="random-walk prior of the LM estimator (0: exactly the paper's)"
-    )
-    estimator_window_samples: int | None = Field(
-        None, ge=3, le=500, description="LM window length (samples)"
-    )
-    deadline_s: float | None = Field(
-        None, gt=0, description="step deadline (null: the control period)"
-    )
-    dead_reckoning_limit_s: float | None = Field(
-        None,
-        ge=0,
-        description="how long to dead-reckon through a sensor outage before a controlled stop",
-    )
-    fallback_limit_s: float | None = Field(
-        None, ge=0, description="how long solver fallbacks may act before a controlled stop"
-    )
-    resync_distance_m: float | None = Field(
-        None,
-        gt=0,
-        description="re-sync the reference clock when the vehicle is this far behind or off it",
+    fallback_limit_s: float | None = from_field(SupervisorConfig, "fallback_limit_s", override=True)
+    resync_distance_m: float | None = from_field(
+        SupervisorConfig, "resync_distance_m", override=True
     )
 
     @field_validator("variant")

@@ -46,6 +46,7 @@ from pydantic import Field, field_validator
 
 from trackmpc.errors import InvalidParameterError, ScenarioError
 from trackmpc.model.vehicle import VehicleParams
+from trackmpc.scenario.fields import from_field
 from trackmpc.scenario.specfile import StrictModel as _Strict
 from trackmpc.scenario.specfile import closest_key
 from trackmpc.sim.actuators import ActuatorConfig, ActuatorModel
@@ -127,47 +128,50 @@ class ZoneSpec(_Strict):
 
 
 class CanopySpec(_Strict):
-    """:class:`~trackmpc.sim.gnss.CanopyConfig` fields (its ranges)."""
+    """:class:`~trackmpc.sim.gnss.CanopyConfig`'s fields."""
 
-    float_rate_per_m: float = 0.0
-    mean_float_s: float = 8.0
-    float_sigma_m: float = 0.15
-    float_tau_s: float = 3.0
-    float_baseline_sigma_m: float = 0.01
+    float_rate_per_m: float = from_field(CanopyConfig, "float_rate_per_m")
+    mean_float_s: float = from_field(CanopyConfig, "mean_float_s")
+    float_sigma_m: float = from_field(CanopyConfig, "float_sigma_m")
+    float_tau_s: float = from_field(CanopyConfig, "float_tau_s")
+    float_baseline_sigma_m: float = from_field(CanopyConfig, "float_baseline_sigma_m")
     zones: list[ZoneSpec] = Field(default_factory=list)
 
 
 class SensorsSpec(_Strict):
+    """:class:`~trackmpc.sim.sensors.SensorConfig`'s fields; angles in degrees here (the
+    ``*_deg`` keys, converted when built)."""
+
     noise: bool = True
-    position_sigma_m: float = Field(0.01, ge=0, le=10)
-    heading_sigma_deg: float = Field(0.2, ge=0, le=90)
-    imu_static_sigma_deg: float = Field(0.1, ge=0, le=90)
-    imu_dynamic_sigma_deg: float = Field(0.5, ge=0, le=90)
-    encoder_ppr: int = Field(1024, gt=0)
+    position_sigma_m: float = from_field(SensorConfig, "position_sigma_m")
+    heading_sigma_deg: float = Field(0.2, ge=0, le=90)  # heading_sigma_rad, in degrees
+    imu_static_sigma_deg: float = Field(0.1, ge=0, le=90)  # imu_static_sigma_rad, in degrees
+    imu_dynamic_sigma_deg: float = Field(0.5, ge=0, le=90)  # imu_dynamic_sigma_rad, in degrees
+    encoder_ppr: int = from_field(SensorConfig, "encoder_ppr")
     faults: list[FaultSpec] = Field(default_factory=list)
-    # GNSS beyond white noise (SensorConfig's ranges)
-    correlated_sigma_m: float = 0.0
-    correlated_tau_s: float = 60.0
-    latency_s: float = 0.0
-    epoch_offset_s: float = 0.0
-    antenna_baseline_m: float | None = None
-    baseline_sigma_m: float = 0.0012
+    correlated_sigma_m: float = from_field(SensorConfig, "correlated_sigma_m")
+    correlated_tau_s: float = from_field(SensorConfig, "correlated_tau_s")
+    latency_s: float = from_field(SensorConfig, "latency_s")
+    epoch_offset_s: float = from_field(SensorConfig, "epoch_offset_s")
+    antenna_baseline_m: float | None = from_field(SensorConfig, "antenna_baseline_m")
+    baseline_sigma_m: float = from_field(SensorConfig, "baseline_sigma_m")
     canopy: CanopySpec = Field(default_factory=CanopySpec)
 
 
 class ActuatorsSpec(_Strict):
-    model: ActuatorModel = ActuatorModel.FIRST_ORDER
-    time_constant_s: float = Field(0.15, gt=0, le=10)
-    transport_delay_s: float = Field(0.005, ge=0, le=1)
-    rated_torque_nm: float | None = None  # None: the vehicle's (Table 1: 60 N m)
-    max_power_w: float | None = None  # None: the vehicle's (Table 1: 1600 W)
-    # drive imperfections (ActuatorConfig's ranges)
-    command_quantum_mps: float = 0.0
-    dead_band_mps: float = 0.0
-    gain_mismatch: tuple[float, float] = (0.0, 0.0)
-    ripple_amplitude: float = 0.0
-    sprocket_teeth: int = 10
-    ripple_phase_rad: tuple[float, float] = (0.0, 0.5 * math.pi)
+    """:class:`~trackmpc.sim.actuators.ActuatorConfig`'s fields."""
+
+    model: ActuatorModel = from_field(ActuatorConfig, "model")
+    time_constant_s: float = from_field(ActuatorConfig, "time_constant_s")
+    transport_delay_s: float = from_field(ActuatorConfig, "transport_delay_s")
+    rated_torque_nm: float | None = from_field(ActuatorConfig, "rated_torque_nm")
+    max_power_w: float | None = from_field(ActuatorConfig, "max_power_w")
+    command_quantum_mps: float = from_field(ActuatorConfig, "command_quantum_mps")
+    dead_band_mps: float = from_field(ActuatorConfig, "dead_band_mps")
+    gain_mismatch: tuple[float, float] = from_field(ActuatorConfig, "gain_mismatch")
+    ripple_amplitude: float = from_field(ActuatorConfig, "ripple_amplitude")
+    sprocket_teeth: int = from_field(ActuatorConfig, "sprocket_teeth")
+    ripple_phase_rad: tuple[float, float] = from_field(ActuatorConfig, "ripple_phase_rad")
 
 
 def build_plant(spec: PlantSpec, vehicle: VehicleParams, terrain: Terrain) -> Any:

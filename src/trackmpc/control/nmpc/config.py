@@ -55,8 +55,13 @@ class OcpConfig(Validated):
         Nc = 3 (Table 2); inputs are held after Nc.
     period_s : float
         Ts = 0.1 s (Table 2).
-    q_weights, r_weights, s_weights : tuple of float
-        diag(Q) = (50, 50, 10), diag(R) = (2, 2), diag(S) = (5, 5) (Table 2).
+    q_weights : tuple of float
+        diag(Q): weights of the x, y and heading errors, each >= 0; (50, 50, 10) (Table 2).
+    r_weights : tuple of float
+        diag(R): weights of the track speeds against their reference, each >= 0; (2, 2)
+        (Table 2).
+    s_weights : tuple of float
+        diag(S): weights of the track speed increments, each >= 0; (5, 5) (Table 2).
     limits : InputLimits
         Eq. 21-22 bounds, Table 2 (0.6 m/s, 0.1 m/s per period).
     slack_weight : float
@@ -66,6 +71,7 @@ class OcpConfig(Validated):
     integrator : Integrator
         Prediction discretisation; forward Euler is Eq. 13.
     solver : SolverKind
+        How the OCP is solved.
     qp_solver : QpSolver
         QP solver of the Gauss-Newton SQP / RTI and of ``sqp``.
     max_iterations : int

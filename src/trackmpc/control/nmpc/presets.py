@@ -39,12 +39,18 @@ class ControllerConfig(SupervisorConfig):
     name : str
         Label used in logs and result tables.
     model : PredictionModel
+        Prediction model: planar (Eq. 3) or terrain-aware (Eq. 4).
     attitude : AttitudeSource
-        Only used with the terrain model.
+        Roll and pitch over the horizon: measured now, or previewed along the reference; only
+        used with the terrain model.
     slip_estimation : bool
-        Run the LM estimator and use its k1..k6 in the model (else the ideal ICR).
+        Estimate k1..k6 online with the configured estimator (the paper's LM window or the
+        EKF) and use them in the model (else the ideal ICR).
     input_reference : InputReference
+        What R pulls the inputs towards: zero (the paper's conventional NMPC), straight, the
+        curvature feed-forward (Eqs. 7-10) or its slip-aware form.
     initial_guess : InitialGuess
+        OCP initial guess: the shifted previous plan or the feed-forward.
     ocp : OcpConfig
         The optimal-control problem (Table 2 defaults).
     sideslip_compensation : bool

@@ -39,7 +39,8 @@ class SupervisorConfig(Validated):
     name : str
         Label used in logs and result tables.
     slip_estimation : bool
-        Run the LM estimator and give its k1..k6 to the law (else the ideal ICR, k = 0).
+        Run the slip estimator of ``estimator`` (the paper's LM window or the EKF) and give its
+        k1..k6 to the law (else the ideal ICR, k = 0).
     estimator : LMConfig or EkfConfig
         The slip estimator: the paper's LM window (:class:`~trackmpc.estimation.lm.LMConfig`; the
         default
