@@ -11,7 +11,7 @@ window) differs too, and only the first divergence is a clean comparison.
 Exactness.  The controller is deterministic given its inputs, except where wall time enters: a
 step that overran its deadline (``deadline_missed``) or an OCP solve stopped by its time budget.
 A log recorded by the same controller and seed with no such step replays bit for bit (tests:
-``tests/logs/test_replay.py``, with a generous ``controller.deadline_s`` so the test does not
+``tests/analysis/test_replay.py``, with a generous ``controller.deadline_s`` so the test does not
 depend on the machine's load); steps where the recorded or the replayed run missed its deadline
 are listed in :attr:`ReplayReport.timing_dependent_steps`.
 """

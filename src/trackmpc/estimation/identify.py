@@ -93,7 +93,7 @@ class IdentifyConfig(Validated):
         (LMConfig), because offline there is no deadline and the noise of each window's first
         pose, which the residual takes as exact, weighs less against a longer window's motion
         (on the Eq. 5 test plant with RTK noise, n = 20 biases k1, k3 by about one standard
-        error, n = 50 by about 0.6; tests/logs/test_identify.py).
+        error, n = 50 by about 0.6; tests/estimation/test_identify.py).
     require_excitation : bool
         Leave out windows that fail the online estimator's minimum-excitation rule.
     error_bars : ErrorBars

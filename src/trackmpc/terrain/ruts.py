@@ -28,7 +28,7 @@ over the grooves' bounding box and bilinearly interpolated (:class:`~trackmpc.te
 zero outside): the plants read it every 20 ms at 20 footprint points, and a bilinear look-up is
 several times cheaper than the groove geometry.  The interpolation error is at most
 ``h^2/8`` times the relief's curvature, about a millimetre for 3 cm deep, 0.3 m wide grooves
-at h = 2 cm (``tests/test_terrain_disturbances.py``: < 2 mm).
+at h = 2 cm (``tests/terrain/test_terrain_disturbances.py``: < 2 mm).
 ``resolution_m = None`` evaluates the grooves exactly at every point.
 """
 

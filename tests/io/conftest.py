@@ -1,4 +1,4 @@
-"""Shared fixtures of the log tests: one short simulated run per session."""
+"""Shared fixtures of the io tests: one short simulated run per session."""
 
 from __future__ import annotations
 

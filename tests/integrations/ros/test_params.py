@@ -128,7 +128,7 @@ def test_the_example_parameter_file_is_valid():
 def test_the_user_guide_lists_every_parameter():
     from pathlib import Path
 
-    guide = Path(__file__).resolve().parents[2] / "docs" / "ros.md"
+    guide = Path(__file__).resolve().parents[3] / "docs" / "ros.md"
     if not guide.is_file():
         pytest.skip("docs/ros.md is not part of this installation")
     text = guide.read_text()

@@ -13,7 +13,7 @@ from trackmpc.reference import ReferenceShape
 from trackmpc.scenario.course_blocks import TerrainSpec
 from trackmpc.scenario.spec import Scenario
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "scenario-reference.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "scenario-reference.md"
 
 
 def test_the_docs_copy_is_up_to_date():
