@@ -12,23 +12,15 @@ Use::
     class InputLimits(Validated):
         max_speed_mps: float = param(0.6, Real(0.0, low_open=True))   # Table 2
 
-Constraints (each also knows values it must reject and one it accepts, for the fuzz test of
-every public dataclass, and a one-line description for the generated documentation):
-
-* :class:`Real` -- a real number (never a bool), finite unless ``allow_inf``, optionally bounded;
-  stored as ``float``.
-* :class:`Integer` -- an ``int`` (never a bool), optionally bounded.
-* :class:`Choice` -- a member (or the value) of an ``Enum``; stored as the member.
-* :class:`Flag` -- ``True`` or ``False`` only.
-* :class:`InstanceOf` -- an instance of the given class(es).
-* :class:`Maybe` -- ``None`` or what the inner constraint accepts.
-* :class:`Vector` -- a sequence (of a fixed length, if given) whose items the inner constraint
-  accepts; stored as a tuple.
-* :class:`Text` -- a non-empty string.
-
-A class sets ``_error`` to raise a more specific :class:`~trackmpc.errors.InvalidParameterError`
-subclass.  Cross-field rules go in the class's own ``__post_init__`` after
-``super().__post_init__()``; :func:`reject` raises them with the same message shape.
+Constraints: :class:`Real` (a real number, never a bool, finite unless ``allow_inf``, optionally
+bounded; stored as ``float``), :class:`Integer` (an ``int``, never a bool, optionally bounded),
+:class:`Choice` (a member or value of an ``Enum``; stored as the member), :class:`Flag` (``True``
+or ``False``), :class:`InstanceOf`, :class:`Maybe` (``None`` or what the inner constraint
+accepts), :class:`Vector` (a sequence, of a fixed length if given, stored as a tuple) and
+:class:`Text` (a non-empty string).  Each also knows values it must reject, one it accepts and a
+one-line description for the generated documentation.  A class sets ``_error`` to raise a more
+specific :class:`~trackmpc.errors.InvalidParameterError`; cross-field rules go in its own
+``__post_init__`` after ``super().__post_init__()`` and raise through :func:`reject`.
 """
 
 from __future__ import annotations

@@ -1,45 +1,21 @@
 """Calibration check: a controller's measured field deviations against the paper's field tables.
 
 The simulated orchard (``field-noload``, ``field-50kg``, ``field-100kg``) is calibrated with the
-**conventional** NMPC only against the paper's conventional means (Tables 4-6;
+conventional NMPC only, against the paper's conventional means (Tables 4-6;
 ``docs/field-calibration.md``).  :func:`check_calibration` runs a controller on each scenario for
-seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports, the kind of the
-paper's field tables, :class:`trackmpc.sim.metrics.RunMetrics`) beside the target::
+seeds 1..N and puts its measured deviations (what the vehicle's GNSS/INS reports,
+:class:`trackmpc.sim.metrics.RunMetrics`) beside the target T::
 
     ratio_lateral = mean_s(L_s) / L_target        L_s = mean |E_y| of seed s, measured (cm)
     ratio_heading = mean_s(H_s) / H_target        H_s = mean |E_theta| of seed s, measured (rad)
-    in band       <=>  low T <= mean_s <= high T  (T the target; band [0.67, 1.5])
+    in band       <=>  low T <= mean_s <= high T  (band [0.67, 1.5])
 
-``E`` is the paper's tracking error ``S_r - S`` in the global frame (Sec. 2.3; the scenario's
-``site_azimuth_deg`` places its rows in that frame); this project reads the paper's lateral
-deviation as ``|E_y|`` and its longitudinal one as ``|E_x|`` (a hypothesis the paper does not
-state; docs/field-calibration.md) (``measured_global_y_cm`` / ``measured_global_x_cm``, see
-:mod:`trackmpc.sim.metrics`); the deviations across and along the path are reported beside
-them.
-Seed 1..N is each run's noise seed (as in :mod:`trackmpc.analysis.budget`): the calibration is over
-seeds
-because one run scatters by more than the band is wide.
-
-Two shape diagnostics say *why* a scenario misses the band, for the target and for ours:
-
-* ``spread = std / mean`` of the measured ``|E_y|`` (per run, averaged over the seeds).
-  The absolute value of a slowly varying zero-mean offset (half-normal) has
-  ``sqrt(pi/2 - 1) = 0.76``; a deviation that is small most of the time with short excursions
-  (an error the controller removes between bursts) has more than 1.
-* ``lateral / heading`` (m): mean ``|E_y|`` over mean heading deviation.  For a lateral wander of
-  frequency omega at speed v the heading that goes with it is ``A omega / v``, so this length is
-  ``v / omega``: a slow wander has a long one.
-
-The rows' direction in the global frame (``site_azimuth_deg``) is pinned, not by the band, by
-the split of the paper's position error: :func:`scan_azimuth` runs the seeds once and evaluates
-the measured ``|E_y| / |E_x|`` at every azimuth in [-90, 90) deg (the absolute components repeat
-every 180 deg); the pin is the smallest ``|azimuth|`` at which it equals the target's
-lateral / longitudinal ratio (linear interpolation between grid points), or none when no
-azimuth reaches it (then :attr:`AzimuthScan.closest_deg` is where it comes nearest).
-
-The targets default to the paper's conventional means (:data:`trackmpc.analysis.experiments.tables.
-PAPER_TABLES`); for a controller the paper also reports (``improved``) its own row is used, and
-any scenario can be given its own target (a user's own field data).
+``E = S_r - S`` is the paper's tracking error in the global frame (Sec. 2.3), in which the
+scenario's ``site_azimuth_deg`` places its rows; lateral deviation is read as ``|E_y|``,
+longitudinal as ``|E_x|``.  Two shape diagnostics say why a scenario misses the band: ``spread``
+(std / mean of ``|E_y|``) and ``lateral / heading`` (m).  :func:`scan_azimuth` pins
+``site_azimuth_deg`` by the target's lateral / longitudinal ratio.  The targets default to
+:data:`~trackmpc.analysis.experiments.tables.PAPER_TABLES`; any scenario can have its own.
 """
 
 from __future__ import annotations

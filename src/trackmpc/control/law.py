@@ -9,6 +9,7 @@ a user's) sees a :class:`Situation` each step and returns a :class:`LawOutput`; 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -39,8 +40,9 @@ class Situation:
         Slip parameters k1..k6 in use (zeros without estimation).
     dead_reckoning : bool
         The pose is not a full GNSS fix.
-    deadline_s : float
-        The step's deadline on the supervisor's clock (s): a law that iterates stops by then.
+    deadline_at_s : float
+        The time on the supervisor's clock by which the step must be done (s): a law that
+        iterates stops by then.  (The controller's ``deadline_s`` setting is the duration.)
     shifted_plan : ndarray, shape (N, 2) or None
         The last good plan advanced to this step (held at its end), a warm start; None when
         there is none.
@@ -58,10 +60,20 @@ class Situation:
     last_u: np.ndarray
     slip_k: np.ndarray
     dead_reckoning: bool
-    deadline_s: float
+    deadline_at_s: float
     shifted_plan: np.ndarray | None = None
     cross_track_m: float = math.nan
     rtk_fixed: bool = False
+
+    @property
+    def deadline_s(self) -> float:
+        """The earlier name of :attr:`deadline_at_s` (warns)."""
+        warnings.warn(
+            "Situation.deadline_s is now Situation.deadline_at_s (a clock time, not a duration)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.deadline_at_s
 
 
 @dataclass

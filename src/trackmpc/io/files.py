@@ -1,31 +1,14 @@
-"""The files trackmpc writes: atomic, readable by others, standard JSON, and output folders that
-remember what trackmpc wrote into them.
+"""The files trackmpc writes: atomic, readable by others, standard JSON, in managed folders.
 
-Atomic writes.  A temporary file is written in the destination folder, flushed to disk and
-renamed over the destination (``os.replace`` is atomic on POSIX and Windows), so an interrupted
-run never leaves a truncated log, table, figure or campaign result behind.  The temporary file
-(created private by ``mkstemp``) gets the permissions ``open()`` would give a new file,
-``0o666 & ~umask`` (``-rw-r--r--`` under the usual umask 022), before the rename.
-
-JSON.  :func:`to_json_text` writes standard JSON (RFC 8259, which has no infinity and no NaN):
-non-finite numbers become ``null``; NumPy scalars and arrays become numbers and lists; enums their
-values; paths and other objects their text.  Every JSON file trackmpc writes goes through it.
-
-Output folders.  :class:`OutputFolder` keeps a manifest, ``.trackmpc-manifest.json``, of every
-file trackmpc wrote into a folder (paths relative to the folder).  Only those files are
-trackmpc's:
-
-* a folder *holds results* when its manifest lists a file that still exists; a folder holding
-  only other files (a user's own) does not, and is used as it is;
-* ``overwrite`` removes the listed files (and the sub-folders that become empty), never another
-  file;
-* a file that exists but is not in the manifest is never replaced: writing it raises
-  :class:`~trackmpc.errors.OutputExistsError`;
-* ``resume`` keeps the listed files, so a command can skip the work whose outputs are complete
-  (:meth:`OutputFolder.has`).
-
-A path is added to the manifest *before* its file is written, so an interrupted command leaves
-no file of its own unlisted.
+* Atomic writes (:func:`atomic_write_bytes`, :func:`atomic_write_text`): a temporary file in the
+  destination folder is flushed and renamed over the destination, so an interrupted run never
+  leaves a truncated file; it gets the permissions ``open()`` would give (``0o666 & ~umask``).
+* JSON: :func:`to_json_text` writes standard JSON (RFC 8259): non-finite numbers become
+  ``null``, NumPy values numbers and lists, enums their values, other objects their text.
+  Every JSON file trackmpc writes goes through it.
+* Output folders: :class:`OutputFolder` keeps a manifest, ``.trackmpc-manifest.json``, of the
+  files trackmpc wrote into a folder; only those are trackmpc's to overwrite or resume from, and
+  any other existing file is never replaced (:class:`~trackmpc.errors.OutputExistsError`).
 """
 
 from __future__ import annotations

@@ -146,7 +146,7 @@ def read_mcap(
     -------
     RunLog
         One row per ``/trackmpc/cmd`` message, in log-time order; columns without a source
-        (truth in a field log) are NaN, and the metadata is the file's ``trackmpc.scenario.run``
+        (truth in a field log) are NaN, and the metadata is the file's ``trackmpc.run``
         record.
     """
     path = Path(path)

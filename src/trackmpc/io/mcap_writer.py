@@ -178,7 +178,7 @@ class McapLogWriter:
         self.steps += 1
 
     def close(self, metadata: dict[str, Any]) -> Path:
-        """Add the run metadata (the ``trackmpc.scenario.run`` record), finish the file, rename
+        """Add the run metadata (the ``trackmpc.run`` record), finish the file, rename
         it."""
         self._writer.add_metadata(
             METADATA_NAME,

@@ -1,36 +1,26 @@
 """RunLog: everything one closed-loop run produced, one row per control step.
 
-Columns (SI units; every column is a 1-D array of the run's length):
+Columns (:data:`COLUMNS`; SI units, each a 1-D array of the run's length; NaN where a value is
+undefined or a sensor gave nothing):
 
 * ``t_s`` - control instant (s).
 * truth: ``true_x_m, true_y_m, true_z_m, true_theta_rad`` (unwrapped), ``true_pitch_rad,
   true_roll_rad, true_vx_mps, true_vy_mps, true_omega_radps``, the actual track speeds
   ``true_v_sl_mps, true_v_sr_mps`` and the plant's realised ICR ``true_yl_m, true_yr_m,
-  true_xc_m`` (NaN where undefined).
+  true_xc_m``.
 * measurement: ``meas_t_s, meas_x_m, meas_y_m, meas_theta_rad, meas_pitch_rad, meas_roll_rad,
-  meas_v_sl_mps, meas_v_sr_mps`` (NaN where a sensor gave nothing), the receiver's fix quality
-  ``meas_fix_quality`` (str, a :class:`~trackmpc.interfaces.FixQuality` value) and its 1-sigma
-  estimate ``meas_position_sigma_m``.
-* reference at the same time (start + t): ``ref_t_s, ref_s_m, ref_x_m, ref_y_m, ref_z_m,
-  ref_theta_rad, ref_curvature_per_m, ref_speed_mps, ref_pitch_rad, ref_roll_rad``, and the
-  reference time the controller actually tracked, ``ctrl_ref_t_s`` (it differs after a re-sync).
+  meas_v_sl_mps, meas_v_sr_mps``, the fix quality ``meas_fix_quality`` (str, a
+  :class:`~trackmpc.interfaces.FixQuality` value) and its 1-sigma ``meas_position_sigma_m``.
+* reference at the same time: ``ref_t_s, ref_s_m, ref_x_m, ref_y_m, ref_z_m, ref_theta_rad,
+  ref_curvature_per_m, ref_speed_mps, ref_pitch_rad, ref_roll_rad``, and ``ctrl_ref_t_s``, the
+  reference time the controller actually tracked.
 * command: ``cmd_v_sl_mps, cmd_v_sr_mps``, ``status`` (str), ``faults`` (str, ``;``-joined),
   ``solve_ms, step_ms, iterations, slack, deadline_missed`` (bool).
 * estimate: ``k1 .. k6`` and the ICR in use ``est_yl_m, est_yr_m, est_xc_m``.
 
-``metadata`` is a JSON-serialisable dict: scenario name and its resolved specification
-(``spec``), controller variant and parameters, seed, package version, ``end_reason``
-(``"completed"`` or why the run stopped early, e.g. ``"implausible: ..."`` when the plausibility
-monitor of :mod:`trackmpc.sim.plausibility` ended it), ``warnings`` (that monitor's findings, a
-list of strings, empty for a plausible run) and the limits in force.
-
-Files: Parquet (pyarrow) or CSV for the table, plus ``<name>.json`` for the metadata; both written
-atomically (temporary file, then rename), so an interrupted run never leaves a truncated file.
-The metadata is standard JSON (:func:`trackmpc.io.files.to_json_text`, also in the Parquet schema
-under the key ``trackmpc``): a non-finite number is written as ``null`` -- except inside ``spec``,
-the scenario as its schema serialises it, where infinity is the string ``"Infinity"`` so that the
-specification validates again when the log is read back
-(:func:`trackmpc.analysis.replay.setup_from_log`).
+``metadata`` is a JSON-serialisable dict (the scenario and its resolved ``spec``, controller,
+seed, version, ``end_reason``, ``warnings``, limits).  Files: Parquet or CSV for the table plus
+``<name>.json`` for the metadata, both written atomically (:mod:`trackmpc.io.files`).
 """
 
 from __future__ import annotations

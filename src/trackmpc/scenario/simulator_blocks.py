@@ -1,39 +1,18 @@
 """The simulator blocks of the scenario schema: ``plant``, ``sensors``, ``actuators``.
 
 Each block is a strict pydantic model (an unknown key is an error) and a builder that turns it
-into the simulator's parameter dataclasses; ranges the dataclasses declare themselves are
-checked there (the error names the dataclass field), so they are written once.  Part of
-:mod:`trackmpc.scenario.spec`, which re-exports the models::
+into the simulator's parameter dataclasses; ranges the dataclasses declare themselves are checked
+there (the error names the dataclass field), so they are written once.  Part of
+:mod:`trackmpc.scenario.spec`, which re-exports the models.  For example::
 
-    plant:
-      model: kinematic | dynamic
-      soil: compacted_orchard         # dynamic plant: a soil preset
-      soil_variation: {sigma: 0.25, correlation_length_m: 3, seed: 5}   # dynamic: patchy soil
-      kernel: numpy                   # dynamic: or compiled (same equations, ~2x faster)
-      slip: {turning_shift_m: 0.12}   # kinematic plant: HiddenSlipLaw fields
-      patches: [{x_min_m: 0, x_max_m: 10, y_min_m: -5, y_max_m: 5, scale: 1.5}]
-    sensors:
-      noise: true                     # false: every noise source (white, correlated, float,
-                                      # baseline) is zero; latency and lever arm stay
-      position_sigma_m: 0.01          # white, per axis
-      heading_sigma_deg: 0.2          # white, unless antenna_baseline_m is given
-      correlated_sigma_m: 0.0         # Gauss-Markov RTK error, with correlated_tau_s
-      latency_s: 0.0                  # receiver latency; epoch_offset_s: epoch phase
-      antenna_baseline_m: null        # dual antenna: heading noise from baseline_sigma_m
-      canopy: {float_rate_per_m: 0.0, mean_float_s: 8, float_sigma_m: 0.15, zones: [...]}
-      faults: [{kind: gnss_dropout, t_start_s: 20, duration_s: 5}]
-    actuators:
-      model: first_order              # or dc_motor
-      time_constant_s: 0.15
-      transport_delay_s: 0.005
-      rated_torque_nm: null           # drive torque / power limits: the vehicle's by default
-      command_quantum_mps: 0.0        # drive imperfections (trackmpc.sim.actuators)
-      dead_band_mps: 0.0
-      gain_mismatch: [0.0, 0.0]
-      ripple_amplitude: 0.0
+    plant: {model: dynamic, soil: compacted_orchard, soil_variation: {sigma: 0.25}}
+    sensors: {position_sigma_m: 0.01, heading_sigma_deg: 0.2, latency_s: 0.05,
+              faults: [{kind: gnss_dropout, t_start_s: 20, duration_s: 5}]}
+    actuators: {model: first_order, time_constant_s: 0.15, transport_delay_s: 0.005}
 
-Defaults leave every disturbance off (``trackmpc.sim.sensors`` / ``actuators`` / ``soil`` give
-each one's source and the values a real vehicle would see).
+Defaults leave every disturbance off (:mod:`trackmpc.sim.sensors`, :mod:`trackmpc.sim.actuators`
+and :mod:`trackmpc.sim.soil` give each one's source and the values a real vehicle would see).
+Every key with its unit and range: ``trackmpc schema`` (``docs/scenario-reference.md``).
 """
 
 from __future__ import annotations

@@ -1,66 +1,24 @@
 """Scenario files: a validated YAML description of one closed-loop experiment.
 
 A scenario says what to drive (``reference``), where (``terrain``), with what (``payload``,
-``plant``, ``sensors``, ``actuators``) and how (``controller``).  It is validated once, at load
-time (pydantic): an unknown key, a wrong type or an out-of-range number is rejected with a
-message naming the field, the value and what is allowed.  Inner code trusts the result.
+``vehicle``, ``plant``, ``sensors``, ``actuators``) and how (``controller``).  It is validated
+once, at load time (pydantic): an unknown key, a wrong type or an out-of-range number is rejected
+with a message naming the field, the value and what is allowed; inner code trusts the result.
+Units are in the key names (``_m``, ``_s``, ``_kg``, ``_rad``, ``_mps``); positions are metres in
+the scenario's x-y frame, which ``site_azimuth_deg`` places in the global (east-north) frame::
 
-Schema (every key optional except where noted; units in the names).  The full reference --
-every key of every block with its type, default, unit and range -- is generated from the models:
-``trackmpc schema`` prints it, ``docs/scenario-reference.md`` holds a copy::
-
-    name: my-run                      # default for a file: its stem (my-run.yaml -> my-run)
-    description: free text
+    name: my-run
     extends: paper-sim                # a built-in name or a path; this file overrides it
-    duration_s: 120                   # default: the reference's duration + 3 s
-    seed: 7                           # noise and random terrain (numpy SeedSequence)
-    reference:
-      shape: orchard_rows             # or waypoints: [[x, y], [x, y, z], ...] (metres)
-      params: {n_rows: 3, row_length_m: 12, row_spacing_m: 3}
-      speed_mps: 0.4
-      smoothing: 0.0                  # spline smoothing of waypoints (m^2)
-      max_lateral_accel_mps2: null    # slow down in tight curves
-      origin_m: [0, 0]
-      heading_rad: 0
-    terrain: {kind: sinusoid, components: [[0.1, 8.0, .inf, 0.0]]}
-                                      # kinds: flat, plane, sinusoid, random, grid, iso8608,
-                                      # ruts, composite (trackmpc.terrain.terrain_from_spec)
-    payload: {mass_kg: 50, position_m: [0.0, 0.0, 0.45]}
-    vehicle: {gnss_antenna_m: [0, 0, 1.0]}   # VehicleParams fields of the true vehicle
-    controller_vehicle: {mass_kg: 220}       # what the controller is told, if it differs
-    plant: {model: dynamic, soil: compacted_orchard, soil_variation: {sigma: 0.25}}
-    sensors: {position_sigma_m: 0.01, heading_sigma_deg: 0.2, noise: true, latency_s: 0.05,
-              faults: [{kind: gnss_dropout, t_start_s: 20, duration_s: 5}]}
-    actuators: {model: first_order, time_constant_s: 0.15, transport_delay_s: 0.005}
-                                      # plant / sensors / actuators:
-                                      # trackmpc.scenario.simulator_blocks
-    controller:
-      variant: improved               # any controller of `trackmpc controllers`, or module:Class
-      params: {}                      # that controller's own parameters
-      limits: table2 | derived        # Table 2 values or Eqs. 23-25 from the vehicle
-      horizon_steps: 12               # ... and the other common settings (trackmpc schema)
-    start: {offset_m: [0, 0], heading_offset_rad: 0}
+    reference: {shape: orchard_rows, params: {n_rows: 3}, speed_mps: 0.4}
+    payload: {mass_kg: 50}
+    controller: {variant: improved, horizon_steps: 12}
 
-Merging with ``extends`` (and ``overrides``): mappings merge key by key, lists and scalars
-replace.  Blocks that come in kinds are replaced, not merged, when the child changes the kind:
-a ``terrain`` with another ``kind``, a ``plant`` with another ``model`` or an ``actuators``
-block with another ``model`` replaces the parent's block (the parent's parameters of the old
-kind would not fit); giving ``waypoints`` drops the base's ``shape``/``params``, giving another
-``shape`` drops its ``waypoints`` and ``params``; a ``controller`` with another ``variant``
-keeps the parent's common settings (limits, supervisor and NMPC keys) but not its ``params``.
-
-Errors: an unknown key is answered with the closest allowed one (``controller.Np`` -> "did you
-mean 'horizon_steps'?"; the paper's symbols Np, Nc, Q, R, S are known), a missing key by its
-name, a key given twice in one mapping is an error (:func:`trackmpc.scenario.specfile.parse_yaml`).
-
-This module holds the top-level :class:`Scenario`, loading and merging, and :func:`build`; the
-blocks' models and builders are in :mod:`trackmpc.scenario.course_blocks` (``reference``,
-``terrain``,
-``start``), :mod:`trackmpc.scenario.vehicle_blocks` (``payload``, ``vehicle``,
-``controller_vehicle``), :mod:`trackmpc.scenario.controller_block` (``controller``) and
-:mod:`trackmpc.scenario.simulator_blocks` (``plant``, ``sensors``, ``actuators``), and importable
-from
-here as well.
+``extends`` (and ``overrides``) merge mappings key by key; lists and scalars replace.  Every key
+with its type, default, unit and range: ``trackmpc schema`` (a copy is
+``docs/scenario-reference.md``).  This module holds :class:`Scenario`, :func:`load_scenario`,
+:func:`merge_specs` and :func:`build`; the blocks' models are in
+:mod:`~trackmpc.scenario.course_blocks`, :mod:`~trackmpc.scenario.vehicle_blocks`,
+:mod:`~trackmpc.scenario.controller_block` and :mod:`~trackmpc.scenario.simulator_blocks`.
 """
 
 from __future__ import annotations

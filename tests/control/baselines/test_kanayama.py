@@ -69,7 +69,7 @@ def test_on_the_reference_it_commands_the_feedforward():
         last_u=np.zeros(2),
         slip_k=np.zeros(6),
         dead_reckoning=False,
-        deadline_s=math.inf,
+        deadline_at_s=math.inf,
     )
     v, omega = ctrl.law.body_command(sit, r)
     assert v == pytest.approx(float(r.speed_mps), abs=1e-12)

@@ -35,7 +35,7 @@ def situation(law_, tau, offset=(0.0, 0.0, 0.0), last_u=None, plan=None, slip_k=
         last_u=np.asarray(last_u, dtype=float),
         slip_k=np.zeros(6) if slip_k is None else np.asarray(slip_k),
         dead_reckoning=False,
-        deadline_s=math.inf,
+        deadline_at_s=math.inf,
         shifted_plan=plan,
     )
 

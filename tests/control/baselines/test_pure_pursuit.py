@@ -28,7 +28,7 @@ def situation(pose, tau):
         last_u=np.zeros(2),
         slip_k=np.zeros(6),
         dead_reckoning=False,
-        deadline_s=math.inf,
+        deadline_at_s=math.inf,
     )
 
 

@@ -53,7 +53,7 @@ def test_on_the_path_it_commands_the_curvature_feedforward():
         last_u=np.zeros(2),
         slip_k=np.zeros(6),
         dead_reckoning=False,
-        deadline_s=math.inf,
+        deadline_at_s=math.inf,
     )
     v, omega = ctrl.law.body_command(sit, r)
     assert omega == pytest.approx(v / 2.0, rel=2e-3)
@@ -72,7 +72,7 @@ def test_heading_error_alone_turns_towards_the_path_heading():
         last_u=np.zeros(2),
         slip_k=np.zeros(6),
         dead_reckoning=False,
-        deadline_s=math.inf,
+        deadline_at_s=math.inf,
     )
     _, omega = ctrl.law.body_command(sit, r)
     assert omega == pytest.approx(-0.2, rel=1e-9)

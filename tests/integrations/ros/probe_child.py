@@ -1,4 +1,5 @@
-"""Child process for tests/integrations/ros/test_closed_loop.py: acts on the ROS graph at simulated times.
+"""Child process for tests/integrations/ros/test_closed_loop.py: acts on the ROS graph at
+simulated times.
 
 Usage: ``python probe_child.py PLAN_JSON``.  The plan is a list of actions, each run once the
 simulator's /clock (minus its T0) reaches ``at_s`` (omit ``at_s`` to run at once):

@@ -1,4 +1,5 @@
-"""Child process for tests/integrations/ros/test_env.py: a ROS 2 publisher or subscriber of std_msgs/String.
+"""Child process for tests/integrations/ros/test_env.py: a ROS 2 publisher or subscriber of
+std_msgs/String.
 
 Usage: ``python pubsub_child.py pub|sub TOPIC PAYLOAD TIMEOUT_S``.  The subscriber prints the
 first payload it receives and exits 0 (exit 3 on timeout); the publisher publishes PAYLOAD at

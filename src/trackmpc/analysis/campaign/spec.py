@@ -1,35 +1,24 @@
 """Campaign specs: the validated description of the runs of a campaign.
 
-A *campaign spec* (YAML, validated) names scenarios, a grid over scenario fields, controller
-variants and a number of noise seeds; :func:`trackmpc.analysis.campaign.expansion.expand` turns it
-into
-runs.
-
-Spec schema::
+A campaign spec (YAML) names scenarios, a grid over scenario fields, controller variants and a
+number of noise seeds; :func:`trackmpc.analysis.campaign.expansion.expand` turns it into runs::
 
     name: paper-question                  # required
     description: free text
-    scenarios: [field-50kg, my/scenario.yaml]   # built-in names or paths (relative paths are
-                                          # resolved against the campaign file's folder)
+    scenarios: [field-50kg, my/scenario.yaml]   # built-in names or paths (relative: to this file)
     grid:                                 # optional; dotted paths into the scenario's mappings
       payload.mass_kg: [0, 50, 100]
       plant.soil: [compacted_orchard, lete_sand]
     variants: [conventional, improved]    # any controllers of `trackmpc controllers`
     seeds: 20                             # or {count: 20, base: 12345} (base defaults to 0)
-    duration_s: 15                        # optional: shorter runs than the scenarios'
+    duration_s: 15                        # optional: shorter runs than the scenarios' (s)
     overrides: {sensors: {position_sigma_m: 0.02}}   # optional, merged into every run
     baseline: conventional                # optional: the reference variant of the statistics
-                                          # (default: conventional if listed, else the first)
 
-Grid keys are dotted paths into *mappings* only (``payload.mass_kg``, ``reference.params.n_rows``,
-``controller.horizon_steps``).  Lists inside scenarios are replaced wholesale when merging, so a
-path cannot index into one (``terrain.parts.1.amplitude_m`` is refused): give the whole list as the
-value of its key instead (``terrain.parts: [[...], [...]]``).  ``seed``, ``name``, ``extends`` and
-``controller.variant`` are set by the campaign and cannot be grid keys or overrides.
-
-A spec is loaded by :func:`load_campaign` (a built-in name, a YAML path or a mapping); every
-error is one :class:`~trackmpc.errors.CampaignError` naming the field, the value and what is
-allowed.
+Grid keys are dotted paths into mappings only (lists are replaced wholesale, so give a whole list
+as its key's value).  A spec is loaded by :func:`load_campaign` (a built-in name, a YAML path or
+a mapping); every error is one :class:`~trackmpc.errors.CampaignError` naming the field, the
+value and what is allowed.
 """
 
 from __future__ import annotations

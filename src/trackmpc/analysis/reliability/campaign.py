@@ -1,35 +1,18 @@
 """The fault campaign: every fault case of the study on every scenario, payload and seed.
 
-The runs come from a campaign spec (:mod:`trackmpc.analysis.campaign`; the built-in ``faults``: the
-five
-built-in scenarios x payload 0 / 100 kg x 10 seeds with the ``improved`` controller): its
-expansion gives each (scenario, grid point, seed, variant) its overrides and its seed, and the
-fault campaign multiplies that by the cases of
-:data:`~trackmpc.analysis.reliability.study.FAULT_CASES`
-and a fault-free run (case ``none``), all with the same seed -- so every faulted run has a paired
-fault-free one with the same sensor noise.
+The runs come from a campaign spec (:mod:`trackmpc.analysis.campaign`, by default the built-in
+``faults``): each (scenario, grid point, seed, variant) is multiplied by the cases of
+:data:`~trackmpc.analysis.reliability.cases.FAULT_CASES` and a fault-free case ``none``, all with
+the same seed, so every faulted run has a paired fault-free one with the same sensor noise.  Each
+fault starts ``fault_start_s`` into the run (by default 2 s before the scenario's first turn, at
+least 8 s) and the run lasts ``after_s`` (25 s) beyond it.
 
-Each fault starts ``fault_start_s`` into the run; by default 2 s before the scenario's first
-turn (the first reference sample with ``|kappa| > 0.1 /m``; at least 8 s, after the start
-transient), the hardest place to lose a sensor, and each run lasts ``after_s`` (25 s) beyond it.
-
-Per run (:func:`run_fault_task`) the row holds: ``violations`` (commands outside the amplitude
-or increment limit relative to the previous command,
-:func:`trackmpc.model.limits.command_violations`,
-stops included -- must be 0), ``nonfinite`` (non-finite commands, 0), ``stop_s`` (fault start to
-the first step at rest, NaN without a stop), ``recovered`` / ``recovery_s`` (tracking normally
-from some step on until the end after the fault cleared, and how long after;
-:func:`~trackmpc.analysis.reliability.study.recovery`), ``mean_cm`` / ``max_cm`` (the cross-track
-deviation of the true position from the path over the run), ``lost_s`` (time with the fault
-``tracking_lost``: cross-track or heading error out of bounds, see
-:mod:`trackmpc.control.supervisor.tracking_loss`) and ``delay_s`` (progress lost against the paired
-fault-free run).  :func:`summarise` aggregates per
-case; a case passes when no run violated a limit or commanded a non-finite value and every run
-whose sensors recover (finite fault window) recovered -- and, for a permanent fault, none did.
-
-Runs execute in this process, in local worker processes or on Dask, like campaign runs; outputs
-(:func:`write_fault_campaign`): ``fault_campaign.md`` (the table), ``fault_campaign.csv`` (the
-same numbers), ``fault_campaign_runs.csv`` (one row per run) and ``fault_campaign.png``.
+Per run (:func:`run_fault_task`) a row holds the limit violations and non-finite commands (both
+must be 0), the time to a stop (s), whether and how soon the run recovered (s), the mean and
+maximum cross-track deviation (cm), the time with tracking lost (s) and the delay against the
+paired fault-free run (s).  :func:`summarise` aggregates per case and decides pass or fail;
+:func:`write_fault_campaign` writes the Markdown table, two CSV files and the figure.  Runs
+execute in this process, in local worker processes or on Dask, like campaign runs.
 """
 
 from __future__ import annotations

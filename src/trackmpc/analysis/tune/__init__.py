@@ -1,11 +1,9 @@
 """Tuning without fooling ourselves: scenario sets, Optuna studies over any registered
 controller's parameters, presets.
 
-The protocol (docs/tuning.md): every choice of weights, gains and options is made on a set whose
-role is ``tune``; a choice is checked on ``validate``; ``test`` is reported, never used for a
-choice.  Baselines get the same procedure and trial budget as the NMPC.
-
-Typical use::
+The protocol (``docs/tuning.md``): every choice of weights, gains and options is made on a set
+whose role is ``tune``; a choice is checked on ``validate``; ``test`` is reported, never used for
+a choice.  Baselines get the same procedure and trial budget as the NMPC.  Typical use::
 
     from trackmpc.analysis.tune import StudySettings, load_preset, tune, validate
 
@@ -14,28 +12,9 @@ Typical use::
     result.best_choice, result.outputs["preset"]
     check = validate(load_preset("runs/improved/preset.yaml"), "validate")
 
-The package, one concept per module (every public name is importable from here):
-
-====================  ==============================================================================
-module                what it holds
-====================  ==============================================================================
-``sets``              scenario sets (:func:`load_set`, roles, seeds, the disjointness check)
-``dimensions``        the search-space model (:class:`Dimension`, :class:`SearchSpace`)
-``space``             search-space files (:func:`load_space`)
-``default_spaces``    the controllers' default search spaces (:func:`default_space`)
-``objective``         the objective: metric terms, per-entry normalisation, penalties
-``batch``             one controller on a whole set, as campaign runs (:func:`set_batch`)
-``settings``          how a study searches and runs (:class:`StudySettings`)
-``storage``           a study's Optuna storage, sampler, pruner and recorded settings
-``trials``            the runs of a study's trials (:class:`TrialReport`) and of a validation
-``study``             :func:`tune` (an Optuna study) and :func:`validate`
-``preset``            preset files (:func:`load_preset`, :func:`write_preset`)
-``compare``           several controllers on one set with paired tests (:func:`compare_on_set`)
-``comparison``        its result and win rule (:class:`SetComparison`)
-``compare_report``    its Markdown report and files (:func:`write_comparison`)
-``report``            the study's output files (:func:`write_outputs`) and validation reports
-====================  ==============================================================================
-
+One concept per module (``sets``, ``dimensions``, ``space``, ``default_spaces``, ``objective``,
+``batch``, ``settings``, ``storage``, ``trials``, ``study``, ``preset``, ``compare``,
+``comparison``, ``compare_report``, ``report``); every public name is importable from here.
 Optuna is an optional dependency (``pip install 'trackmpc[tune]'``); importing this package does
 not import it.
 """

@@ -1,35 +1,23 @@
 """Scenario sets: the declared scenarios x seeds on which controllers are tuned, validated and
 tested.
 
-Every choice of weights, gains and options is made on a set whose ``role`` is ``tune``; a choice
-is checked on a ``validate`` set; a ``test`` set is reported and never used for a choice
-(``trackmpc tune`` refuses to search on one).  A set file::
+Every choice of weights, gains and options is made on a set whose ``role`` is ``tune`` and
+checked on a ``validate`` set; a ``test`` set is reported and never used for a choice
+(``trackmpc tune`` refuses to search on one).  A set file (:func:`load_set`)::
 
     name: tune                          # required
     role: tune                          # tune | validate | test (required)
-    description: free text
     seeds: {count: 5, base: 1000}       # default of the entries; an int is a count (base 0)
-    duration_s: null                    # optional: shorter runs for every entry (s)
     entries:
       - scenario: orchard-uturns        # a built-in scenario or a path (relative: to this file)
-        label: rows-100kg-loam          # optional (default: the scenario); unique in the set
-        overrides:                      # optional, merged like ``extends``
-          payload: {mass_kg: 100.0}
-          plant: {soil: sandy_loam}
-        seeds: 3                        # optional, instead of the set's
+        label: rows-100kg               # optional (default: the scenario); unique in the set
+        overrides: {payload: {mass_kg: 100.0}}   # optional, merged like ``extends``
         weight: 1.0                     # optional: the entry's weight in the objective
 
-Seeds.  Seed i of an entry is the campaign's seed of scenario ``scenario`` (as written), no grid
-point and seed index i: :func:`trackmpc.analysis.campaign.derive_seed` ``(base, scenario, {}, i)``.
- A
-campaign over the same scenario and base therefore runs the same noise, and entries of one
-scenario with different overrides share their noise (common random numbers).  A study uses the
-first K seeds of every entry (``--seeds K``; at most the declared count).
-
-Identity.  Two runs are the same experiment when their resolved scenarios (``extends`` and
-overrides applied) agree in everything but the name, description, duration, controller and
-seed, and their seeds are equal: :func:`run_pairs` gives a set's ``(fingerprint, seed)`` pairs
-and :func:`check_disjoint` refuses a test set that shares one with the sets choices are made on.
+Seed i of an entry is the campaign seed :func:`trackmpc.analysis.campaign.derive_seed`
+``(base, scenario, {}, i)``, so entries of one scenario share their noise.  :func:`run_pairs`
+gives a set's ``(fingerprint, seed)`` pairs and :func:`check_disjoint` refuses a test set that
+shares one with the sets choices are made on.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
 """Search spaces: which controller parameters a study searches, over what ranges.
 
-A space is a list of :class:`Dimension` s (what Optuna samples: a float, an int or a choice) and
-the controller parameters each one sets (its ``targets``: a parameter, or one component of a
-vector parameter, ``q_weights.2``), plus parameters fixed for every trial.  One dimension may set
-several targets (``r_weights.0`` and ``r_weights.1``: a left/right-symmetric weight).  A space
-file::
+A space is a list of dimensions (:class:`Dimension`: what Optuna samples, a float, an int or a
+choice), each setting one or more controller parameters (its ``targets``: a parameter, or one
+component of a vector parameter, ``q_weights.2``), plus parameters ``fixed`` for every trial.
+A space file (:func:`load_space`)::
 
     controller: improved              # optional: the controller it is for (checked)
     dimensions:
@@ -16,16 +15,9 @@ file::
       q_weights.0: 50.0
       q_weights.1: 50.0
 
-``type`` is ``float`` (default), ``int`` or, when ``choices`` is given, a choice; ``targets``
-defaults to the dimension's name.  Every component of a vector parameter must be set (by a
-dimension or ``fixed``).  With a ``default`` on every dimension, the study's first trial is the
-controller as it ships.
-
-Defaults, when no file is given: :func:`default_space` (in
-:mod:`trackmpc.analysis.tune.default_spaces`).
-The model, :class:`Dimension` and :class:`SearchSpace`, is in
-:mod:`trackmpc.analysis.tune.dimensions`;
-all of them are importable from here.
+Every component of a vector parameter must be set (by a dimension or ``fixed``).  Without a file,
+:func:`default_space` gives the controller's default space.  :class:`Dimension` and
+:class:`SearchSpace` live in :mod:`trackmpc.analysis.tune.dimensions`; all are importable here.
 """
 
 from __future__ import annotations

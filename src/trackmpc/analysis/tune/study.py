@@ -2,31 +2,18 @@
 evaluation of a chosen controller on another set (:func:`validate`).
 
 A study (Optuna, minimising the :mod:`~trackmpc.analysis.tune.objective`) lives in a storage
-(SQLite by
-default: ``sqlite:///<out>/study.db``), so it is resumable -- running :func:`tune` again with the
-same storage and study name adds trials to it -- and inspectable (``optuna-dashboard
-sqlite:///<out>/study.db``).  Every trial is one batch of campaign runs
-(:mod:`~trackmpc.analysis.tune.batch`): the controller with the trial's parameters on every entry
-of the
-set x its first K seeds.  After each entry the trial reports the objective over the entries so
-far (the step is the entry's index) and the pruner (Optuna's MedianPruner) may stop it.
-
-Determinism.  The sampler is TPE (multivariate) seeded with ``SeedSequence(seed,
-spawn_key=(n,))`` where n is the number of trials already in the study, so a fresh study with
-the same settings proposes the same parameters trial after trial (the runs are seeded, their
-scores exact), and a resumed one does not repeat the proposals of its first session.  The first
-trial of a new study is the controller as it ships (when the space has a default for every
-dimension), so the result is never worse on the tune set than the defaults.
-
-Honesty.  A study records what it was made on (controller, set and its digest, seeds,
-objective, reference, search space, duration, version); resuming with any of them changed is
-refused.  A set whose role is ``test`` is refused: it is never used for a choice.
+(SQLite by default: ``sqlite:///<out>/study.db``), so it is resumable -- running :func:`tune` again
+with the same storage and study name adds trials -- and inspectable with ``optuna-dashboard``.
+Every trial is one batch of campaign runs (:mod:`~trackmpc.analysis.tune.batch`): the controller
+with the trial's parameters on every entry of the set x its first K seeds; Optuna's MedianPruner
+may stop it after any entry.  The sampler is a seeded TPE, so a study is reproducible.  A study
+records what it was made on and refuses to resume with any of it changed; a ``test`` set is
+refused.
 
 The parts: :mod:`~trackmpc.analysis.tune.settings` (:class:`StudySettings`),
-:mod:`~trackmpc.analysis.tune.storage` (the Optuna storage, sampler, pruner and the recorded
-settings) and
-:mod:`~trackmpc.analysis.tune.trials` (the runs of a trial and :class:`TrialReport`); every name of
-``__all__`` is importable from here.
+:mod:`~trackmpc.analysis.tune.storage` (the Optuna storage, sampler, pruner and recorded
+settings) and :mod:`~trackmpc.analysis.tune.trials` (the runs of a trial, :class:`TrialReport`);
+every name of ``__all__`` is importable from here.
 """
 
 from __future__ import annotations

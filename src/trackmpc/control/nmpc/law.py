@@ -241,7 +241,7 @@ class NmpcLaw:
             attitude=self._attitude_horizon(ref, situation.attitude),
             slip_k=k,
         )
-        budget = situation.deadline_s - self._clock()
+        budget = situation.deadline_at_s - self._clock()
         faults: list[str] = []
         guess = self._initial_guess(u_ff, situation.shifted_plan, situation.last_u)
         solution = self._solve(params, guess, budget, faults)

@@ -69,6 +69,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import cast
 
 import numpy as np
@@ -129,6 +130,23 @@ class _State:
     finished: bool = False  # end of path reached: hold zero until reset()
     notes: list[str] = field(default_factory=list)  # faults to report with the next command
     estimate: SlipEstimate | None = None
+
+
+@dataclass
+class _StepContext:
+    """One control step as it passes the stages (screen -> pose -> estimate -> law -> shape)."""
+
+    start_s: float  # the supervisor's clock when the step began (s)
+    deadline_at_s: float  # the clock time by which the step must be done (s)
+    tau_s: float  # the reference time this step tracks (s)
+    faults: list[str]  # what the step reports, in the order it happened
+    slip_k: np.ndarray = field(default_factory=lambda: np.zeros(6))  # k1..k6 of this step
+
+
+class _PathProgress(Enum):
+    TRACKING = "tracking"
+    REFERENCE_ENDED = "reference_ended"  # past the reference's end time, short of its end
+    FINISHED = "finished"  # at or past the last point: hold zero until reset()
 
 
 class SupervisedController:
@@ -365,15 +383,55 @@ class SupervisedController:
             self._clock_ref.tick()
         return command
 
-    # -- the step ---------------------------------------------------------------------------
+    # -- the step: screen -> pose -> estimate -> law -> shape -> command --------------------
     def _step(self, m: Measurement, start: float) -> Command:
         st, cfg = self._state, self.config
-        tau = self.reference_time_s
+        ctx = _StepContext(
+            start_s=start,
+            deadline_at_s=start + self._deadline,
+            tau_s=self.reference_time_s,
+            faults=st.notes,
+        )
+        st.notes = []
+        m, screen, predicted, dt = self._screen_stage(m, ctx)
+        fixed = screen.full_fix and isinstance(m, Measurement) and rtk_fixed(m)
+        pose = self._pose_stage(m, screen, predicted, fixed, ctx)
+        ctx.slip_k = self.slip_k  # the estimate of this step, held once from here on
+        if pose is None:
+            if st.finished:
+                return self._finish(ctx)
+            if st.pose is None:  # no pose yet (start-up): hold still, nothing to recover from
+                return self._stop(ctx, None)
+            ctx.faults.append("no_usable_pose")
+            return self._stop(ctx, "no_usable_pose")
+        path = self._path_progress(pose, ctx.tau_s)
+        if path is _PathProgress.FINISHED:
+            return self._finish(ctx)
+        lost = self._tracking.update(pose, ctx.tau_s, dt)
+        if lost:
+            ctx.faults.append("tracking_lost")
+            if cfg.tracking_loss_reaction is TrackingLossReaction.STOP:
+                return self._stop(ctx, "tracking_lost")
+        return self._track(
+            pose,
+            ctx,
+            dead_reckoning=not screen.full_fix,
+            lost=lost,
+            rtk_fixed=fixed,
+            reference_ended=path is _PathProgress.REFERENCE_ENDED,
+        )
+
+    def _screen_stage(
+        self, m: Measurement, ctx: _StepContext
+    ) -> tuple[Measurement, ScreenResult, np.ndarray | None, float]:
+        """The measurement at the body centre, screened against the dead-reckoned pose:
+        ``(measurement, screen result, predicted pose or None, time since the pose (s))``."""
+        st, cfg = self._state, self.config
         if cfg.lever_arm_compensation:
             m = antenna_to_centre(m, self.vehicle.gnss_antenna_m, st.pose, st.attitude)
         dt = prediction_dt(m, st.pose_t_s, self._period, cfg.screen.timestamp_jump_factor)
         predicted = None
-        if st.pose is not None:
+        if st.pose is not None:  # with the estimate of the last step
             predicted = self._dead_reckon(st.pose, st.last_u, self.slip_k, st.attitude, dt)
         screen = self._screen.screen(
             m if isinstance(m, Measurement) else EMPTY_MEASUREMENT,
@@ -385,20 +443,31 @@ class SupervisedController:
             st.pose_t_s = float(m.t_s)
         elif st.pose_t_s is not None:
             st.pose_t_s += dt
-        faults = st.notes + list(screen.faults)
-        st.notes = []
+        ctx.faults.extend(screen.faults)
         if not isinstance(m, Measurement):
-            faults.append("measurement_invalid")
+            ctx.faults.append("measurement_invalid")
         if "timestamp_resynced" in screen.faults and self._estimator is not None:
             self._estimator.restart()  # its window / last sample holds the old time base
         if screen.attitude is not None:
             st.attitude = screen.attitude
-        # an RTK-fixed full fix (the estimator's and the offset integral's gate), tested once
-        fixed = screen.full_fix and isinstance(m, Measurement) and rtk_fixed(m)
+        return m, screen, predicted, dt
+
+    def _pose_stage(
+        self,
+        m: Measurement,
+        screen: ScreenResult,
+        predicted: np.ndarray | None,
+        fixed: bool,
+        ctx: _StepContext,
+    ) -> np.ndarray | None:
+        """The pose this step tracks from: a full fix (which also feeds the estimator), else
+        the screened or dead-reckoned pose within the dead-reckoning limit; None when there
+        is no usable pose (the last estimate is kept in the state)."""
+        st, cfg = self._state, self.config
         if screen.full_fix:
             pose = cast(np.ndarray, screen.pose)  # a full fix has a pose
             st.time_without_fix_s = 0.0
-            self._update_estimator(m, screen, faults, fixed)
+            self._update_estimator(m, screen, ctx.faults, fixed)
         elif st.time_without_fix_s < cfg.dead_reckoning_limit_s and (
             screen.pose is not None or predicted is not None
         ):
@@ -408,23 +477,21 @@ class SupervisedController:
             st.pose = screen.pose if screen.pose is not None else predicted
             if st.pose is not None:
                 st.time_without_fix_s += self._period
-            if st.finished:
-                return self._finish(start, faults, tau)
-            if st.pose is None:  # no pose yet (start-up): hold still, nothing to recover from
-                return self._stop(start, faults, None, tau)
-            return self._stop(start, faults + ["no_usable_pose"], "no_usable_pose", tau)
+            return None
         st.pose = pose
-        if st.finished or (tau >= self.reference.end_time_s and self._at_end(pose)):
+        return pose
+
+    def _path_progress(self, pose: np.ndarray, tau: float) -> _PathProgress:
+        """Where the step is on the path -- the one place the end of path is decided: finished
+        (the reference has ended and the vehicle is at or past its last point; held until
+        reset), the reference ended (still approaching the last point), or tracking."""
+        st = self._state
+        if tau < self.reference.end_time_s and not st.finished:
+            return _PathProgress.TRACKING
+        if st.finished or self._at_end(pose):
             st.finished = True
-            return self._finish(start, faults, tau)
-        lost = self._tracking.update(pose, tau, dt)
-        if lost:
-            faults.append("tracking_lost")
-            if cfg.tracking_loss_reaction is TrackingLossReaction.STOP:
-                return self._stop(start, faults, "tracking_lost", tau)
-        return self._track(
-            pose, tau, start, faults, dead_reckoning=not screen.full_fix, lost=lost, rtk_fixed=fixed
-        )
+            return _PathProgress.FINISHED
+        return _PathProgress.REFERENCE_ENDED
 
     def _at_end(self, pose: np.ndarray) -> bool:
         """Within the end-of-path tolerance of the last path point, or past it."""
@@ -457,33 +524,33 @@ class SupervisedController:
     def _track(
         self,
         pose: np.ndarray,
-        tau: float,
-        start: float,
-        faults: list[str],
+        ctx: _StepContext,
         dead_reckoning: bool,
         lost: bool = False,
         rtk_fixed: bool = False,
+        reference_ended: bool = False,
     ) -> Command:
         st, cfg = self._state, self.config
         if cfg.delay_compensation_s > 0.0:
             pose = self._dead_reckon(
-                pose, st.last_u, self.slip_k, st.attitude, cfg.delay_compensation_s
+                pose, st.last_u, ctx.slip_k, st.attitude, cfg.delay_compensation_s
             )
         situation = Situation(
             pose=pose,
             attitude=st.attitude,
-            tau_s=tau + cfg.reference_advance_s,
+            tau_s=ctx.tau_s + cfg.reference_advance_s,
             last_u=st.last_u,
-            slip_k=self.slip_k,
+            slip_k=ctx.slip_k,
             dead_reckoning=dead_reckoning,
-            deadline_s=start + self._deadline,
+            deadline_at_s=ctx.deadline_at_s,
             shifted_plan=self._shifted_plan(),
             cross_track_m=self._tracking.last_cross_track_m,
             rtk_fixed=rtk_fixed,
         )
         out = self._law.compute(situation)
+        faults = ctx.faults
         faults.extend(out.faults)
-        missed = self._clock() - start > self._deadline
+        missed = self._clock() - ctx.start_s > self._deadline
         if out.u is not None and not missed:
             status = Status.DEAD_RECKONING if dead_reckoning else Status.OK
             good = out.plan if out.plan is not None else np.asarray(out.u, dtype=float)[None, :]
@@ -499,24 +566,18 @@ class SupervisedController:
                 faults.append("deadline_overrun")
             st.fallback_s += self._period
             if st.fallback_s > cfg.fallback_limit_s + 1e-9:
-                return self._stop(start, faults + ["fallback_limit"], "fallback_limit", tau, out)
+                faults.append("fallback_limit")
+                return self._stop(ctx, "fallback_limit", out)
             u, status = self._fallback(out.fallback, faults)
             plan = self._shifted_plan() if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
-        if tau >= self.reference.end_time_s and status is Status.OK:
+        if reference_ended and status is Status.OK:
             status = Status.END_OF_PATH
         if lost:
             status = Status.TRACKING_LOST if status is Status.OK else status
             if cfg.tracking_loss_reaction is TrackingLossReaction.SLOW_DOWN:
                 u = slow_down(u, cfg.tracking_loss_speed_mps)
         return self._command(
-            u,
-            status,
-            faults,
-            start,
-            out,
-            missed,
-            tau,
-            plan if plan is not None else np.zeros((0, 2)),
+            u, status, ctx, out, missed, plan if plan is not None else np.zeros((0, 2))
         )
 
     def _fallback(
@@ -530,30 +591,21 @@ class SupervisedController:
             return np.asarray(fallback, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
         return stop_command(self._state.last_u, self._limits), Status.STOPPING
 
-    def _stop(
-        self,
-        start: float,
-        faults: list[str],
-        reason: str | None,
-        tau: float,
-        out: LawOutput | None = None,
-    ) -> Command:
+    def _stop(self, ctx: _StepContext, reason: str | None, out: LawOutput | None = None) -> Command:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
         st = self._state
         st.stop_reason = reason
         st.plan.clear()
         u = stop_command(st.last_u, self._limits)
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
-        return self._command(u, status, faults, start, out, False, tau, np.zeros((0, 2)))
+        return self._command(u, status, ctx, out, False, np.zeros((0, 2)))
 
-    def _finish(self, start: float, faults: list[str], tau: float) -> Command:
+    def _finish(self, ctx: _StepContext) -> Command:
         """End of path: come to rest within the increment limit and stay there."""
         st = self._state
         st.plan.clear()
         u = stop_command(st.last_u, self._limits)
-        return self._command(
-            u, Status.END_OF_PATH, faults, start, None, False, tau, np.zeros((0, 2))
-        )
+        return self._command(u, Status.END_OF_PATH, ctx, None, False, np.zeros((0, 2)))
 
     def _emergency(self, start: float, fault: str) -> Command:
         """The step failed internally: one step of a controlled stop, nothing else trusted."""
@@ -576,31 +628,29 @@ class SupervisedController:
         self,
         u: np.ndarray,
         status: Status,
-        faults: list[str],
-        start: float,
+        ctx: _StepContext,
         out: LawOutput | None,
         missed: bool,
-        tau: float,
         plan: np.ndarray,
     ) -> Command:
         u = rate_limit(np.asarray(u, dtype=float), self._state.last_u, self._limits)
-        k = self.slip_k
+        k = ctx.slip_k
         v_sl, v_sr = float(u[0]), float(u[1])
         icr = self.slip_map.icr(k, v_sl, v_sr).as_array()
         return Command(
             v_sl_mps=v_sl,
             v_sr_mps=v_sr,
             status=status,
-            faults=tuple(faults),
+            faults=tuple(ctx.faults),
             solve_time_ms=out.solve_time_ms if out is not None else 0.0,
-            step_time_ms=1e3 * (self._clock() - start),
+            step_time_ms=1e3 * (self._clock() - ctx.start_s),
             iterations=out.iterations if out is not None else 0,
             slack=out.slack if out is not None else 0.0,
             predicted_poses=out.predicted_poses if out is not None else np.zeros((0, 3)),
             planned_inputs=plan,
             slip_k=k,
             icr=icr,
-            reference_time_s=tau,
+            reference_time_s=ctx.tau_s,
             deadline_missed=missed,
             slip_k_std=self.slip_k_std,
         )

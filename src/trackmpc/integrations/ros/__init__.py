@@ -1,25 +1,16 @@
 """ROS 2 integration (optional extra ``ros``): the node, the simulator node and their parts.
 
-* :mod:`trackmpc.integrations.ros.node` -- :class:`~trackmpc.integrations.ros.node.TrackingNode`,
-the lifecycle node
-  (``trackmpc ros-node``) that runs any registered controller at 10 Hz; its parts
-  :mod:`trackmpc.integrations.ros.node_state`, :mod:`trackmpc.integrations.ros.node_inputs`,
-  :mod:`trackmpc.integrations.ros.node_outputs` -- the runtime state, the subscriptions, the
-  publishers,
-  diagnostics and MCAP log;
-* :mod:`trackmpc.integrations.ros.sim_node` --
-:class:`~trackmpc.integrations.ros.sim_node.SimulatorNode`
-  (``trackmpc ros-sim``): a scenario's plant, sensors and actuators behind the same topics;
-* :mod:`trackmpc.integrations.ros.params` -- both nodes' parameters (declared with descriptions and
-ranges);
-* :mod:`trackmpc.integrations.ros.inputs`, :mod:`trackmpc.integrations.ros.convert`,
-:mod:`trackmpc.integrations.ros.control`,
-  :mod:`trackmpc.integrations.ros.records`, :mod:`trackmpc.integrations.ros.messages` -- inputs to
-  a Measurement,
+* :mod:`~trackmpc.integrations.ros.node` -- the lifecycle node
+  :class:`~trackmpc.integrations.ros.node.TrackingNode` (``trackmpc ros-node``) that runs any
+  registered controller at 10 Hz, with its parts ``node_state``, ``node_inputs`` and
+  ``node_outputs`` (the runtime state, the subscriptions, the publishers, diagnostics and MCAP log);
+* :mod:`~trackmpc.integrations.ros.sim_node` --
+  :class:`~trackmpc.integrations.ros.sim_node.SimulatorNode` (``trackmpc ros-sim``): a scenario's
+  plant, sensors and actuators behind the same topics;
+* :mod:`~trackmpc.integrations.ros.params` -- both nodes' parameters (with descriptions, ranges);
+* ``inputs``, ``convert``, ``control``, ``records``, ``messages`` -- inputs to a Measurement,
   conversions (WGS-84 datum, fix quality, Path to Reference), the controller set-up, log rows,
-  rclpy messages and QoS;
-* :mod:`trackmpc.integrations.ros.env` -- the process environment that keeps DDS traffic on this
-machine.
+  rclpy messages and QoS; ``env`` -- the process environment that keeps DDS traffic local.
 
 Only the modules that talk to ROS (``node`` and its ``node_*`` parts, ``sim_node``,
 ``messages``) import ``rclpy``; this package and the others import without it.  Everything here

@@ -1,50 +1,21 @@
 """The trackmpc ROS 2 node: a lifecycle node running any registered controller at 10 Hz.
 
-Lifecycle (``rclpy.lifecycle``, the standard ``<node>/change_state`` services):
+:class:`TrackingNode` follows the ``rclpy.lifecycle`` states: ``configure`` validates the
+parameters (:mod:`trackmpc.integrations.ros.params`) and builds the controller, subscriptions,
+publishers and control timer; while ``inactive`` every tick publishes a zero command, while
+``active`` every tick steps the controller; ``shutdown`` publishes a zero command and finishes
+the MCAP log.
 
-* ``configure`` reads and validates the parameters (:mod:`trackmpc.integrations.ros.params`),
-builds the
-  controller (:mod:`trackmpc.integrations.ros.control`), creates the subscriptions, publishers and
-  the
-  control timer; a bad parameter fails the transition with the reason in the log;
-* ``inactive``: every control tick publishes a zero command (and diagnostics);
-* ``activate``: every tick steps the controller; ``deactivate`` publishes a zero command at once
-  and the ticks go on publishing zeros;
-* ``cleanup`` destroys what configure made; ``shutdown`` (also on Ctrl-C / SIGTERM) publishes a
-  zero command, finishes the MCAP log and destroys everything.
+One control tick (period ``vehicle.control_period_s``, 100 ms, on the node's clock): the latest
+inputs become a :class:`~trackmpc.interfaces.Measurement` (a missing input is NaN), the
+controller steps within its deadline, a watchdog commands a controlled stop when an input has
+been missing for longer than ``watchdog_timeout_s``, the command passes
+:func:`trackmpc.model.limits.enforce` against the last one published, and the track speeds (m/s),
+twist, predicted path, reference window, diagnostics and MCAP log row are published.
 
-One control tick (timer of period ``vehicle.control_period_s``, 100 ms, on the node's clock:
-wall time, or simulated time with ``use_sim_time``):
-
-1. the latest inputs become a :class:`~trackmpc.interfaces.Measurement`
-   (:mod:`trackmpc.integrations.ros.inputs`); a missing input is NaN, and the controller's own
-   screen, dead
-   reckoning and controlled stop handle it;
-2. ``controller.step`` -- with the controller's own deadline accounting (``deadline_s``,
-   default the period; a missed deadline falls back to the shifted plan, and is counted in
-   the diagnostics);
-3. watchdog: if an input has been missing for longer than ``watchdog_timeout_s`` the node
-   commands a controlled stop itself (towards zero by at most one increment per tick,
-   :func:`trackmpc.control.supervisor.screen.stop_command`), whatever the controller answered;
-4. every published command passes the one shaping rule (:func:`trackmpc.model.limits.enforce`)
-   against the last published one, so a re-activation or a new reference never jumps by more
-   than one increment; in normal running this leaves the controller's command unchanged;
-5. publish the track speeds (``Float64MultiArray`` or two ``Float64``), the ``TwistStamped``, the
-   predicted path (``Command.predicted_poses``) and the reference window (``nav_msgs/Path``),
-   the diagnostics every ``diagnostics_period_s``, and the MCAP log row.
-
-Lock-step simulation (``input_sync_timeout_s`` > 0, with ``use_sim_time``): after a tick the
-node waits (up to that wall time) for a new message of every input, so each step uses the
-sensor data of its own instant, as the in-process loop does; every tick then answers with
-exactly one command (no extra zero at deactivate: the next answer is zero).
-
-The node is put together from its parts: :mod:`trackmpc.integrations.ros.node_state` (the runtime
-state that
-configure creates and cleanup resets), :mod:`trackmpc.integrations.ros.node_inputs` (the
-subscriptions and
-what their messages become) and :mod:`trackmpc.integrations.ros.node_outputs` (the publishers,
-diagnostics
-and MCAP log); this module holds the lifecycle, the parameter callback and the control tick.
+This module holds the lifecycle, the parameter callback and the control tick; the runtime state,
+the subscriptions and the publishers are in :mod:`~trackmpc.integrations.ros.node_state`,
+:mod:`~trackmpc.integrations.ros.node_inputs` and :mod:`~trackmpc.integrations.ros.node_outputs`.
 """
 
 from __future__ import annotations

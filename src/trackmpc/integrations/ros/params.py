@@ -1,17 +1,11 @@
 """The ROS 2 parameters of the trackmpc node and the simulator node, declared once.
 
 Each node's parameters are a validated dataclass (:class:`NodeParams`, :class:`SimParams`, and
-:class:`TopicParams` shared by both under the prefix ``topics.``); :func:`declare_parameters`
-turns its fields into ROS parameters with a ``ParameterDescriptor`` (description from the
-docstring, ``FloatingPointRange`` / ``IntegerRange`` from the field's declared bounds, the full
-rule as ``additional_constraints``) and :func:`read_parameters` / :func:`check_changes` validate
-the values through the dataclass, so a bad value is rejected with the project's usual message
-(``NodeParams.input_timeout_s = -1.0 is not allowed: it must be a finite number in (0, 10]``).
-
-At the ROS edge an optional string is ``""`` (off / not used) and an option is its value
-(``pose_source: navsatfix``).  Floats must be written with a decimal point in a parameter file
-(ROS parameters are typed: ``1`` is an integer).  A parameter file uses the standard ROS 2
-layout; ``/**`` applies to both nodes::
+:class:`TopicParams` shared by both under the prefix ``topics.``).  :func:`declare_parameters`
+turns the fields into ROS parameters with descriptions and ranges; :func:`read_parameters` and
+:func:`check_changes` validate values through the dataclass, so a bad value is rejected with the
+project's usual message.  A parameter file uses the standard ROS 2 layout (``/**`` applies to
+both nodes; floats need a decimal point; an optional string is ``""`` when off)::
 
     /**:
       ros__parameters:
@@ -22,9 +16,8 @@ layout; ``/**`` applies to both nodes::
         scenario: paper-sim
         pose_source: navsatfix
 
-The nodes read their parameters at ``configure``; changing one later is validated at once and
-takes effect at the next ``cleanup`` + ``configure`` (the simulator's ``sensors_enabled`` acts at
-the next tick).
+The nodes read their parameters at ``configure``; a later change is validated at once and takes
+effect at the next ``cleanup`` + ``configure``.
 """
 
 from __future__ import annotations

@@ -1,32 +1,16 @@
 """The simulator node: a scenario's plant, sensors and actuators behind the node's topics.
 
 :class:`SimulatorNode` wraps :class:`trackmpc.sim.world.SimulatedVehicle` (the same object the
-in-process loop runs) and, every control period of simulated time t_k = k Ts:
+in-process loop runs).  Every control period of simulated time t_k = k Ts it publishes
+``/clock`` = ``T0 + t_k`` (``T0`` = 1 s: ROS time 0 means "no clock yet") and the sensor
+messages stamped at that time (measured odometry, ``NavSatFix`` in WGS-84 at the datum, heading,
+IMU, encoder track speeds in m/s, and the truth), takes the node's command (in lock-step the next
+one, otherwise the latest) and drives the actuators and plant with it for one period.
 
-1. publishes ``/clock`` = ``T0 + t_k`` (``T0`` = 1 s: ROS time 0 means "no clock yet"), then
-   samples the sensors (the same noise stream as in process) and publishes them, stamped
-   ``T0 + t_k``: ``nav_msgs/Odometry`` (the measured pose, as a localisation stack would give
-   it, with roll and pitch), ``sensor_msgs/NavSatFix`` (the measured position in WGS-84 at
-   the datum; RTK status, accuracy as covariance), ``std_msgs/Float64`` heading,
-   ``sensor_msgs/Imu`` (roll, pitch and the heading as orientation), ``sensor_msgs/JointState``
-   (encoder track speeds) and the truth (``nav_msgs/Odometry``, simulation only);
-2. lock-step: waits for the node's command (the next message on the command topic, at most
-   ``lockstep_timeout_s`` of wall time, then the last command is held); without lock-step the
-   latest command is applied, as a motor drive would; optionally paced to wall time
-   (``realtime_factor``);
-3. drives the actuators and plant with it for one period.
-
-Before the first tick it waits for the lifecycle node ``wait_for_node`` to be active and for
-its endpoints to be matched (the command subscription, /clock and a sensor topic, then half a
-second for the others), so the node's first control step sees the first sample, as the
-in-process loop's does.  With ``sensors_enabled`` set false (a parameter, changeable at run
-time: ``ros2 param set /trackmpc_sim sensors_enabled false``) the sensor messages stop while
-the clock, plant and commands go on: the node's watchdog test.
-
-The run's log (truth, what the sensors published, the commands received) is the in-process
-RunLog's, so :func:`trackmpc.sim.metrics.compute_metrics` gives the same indicators, and it
-can be
-written as MCAP (the same topics as ``simulate --mcap``) and Parquet.
+The run's log is the in-process :class:`~trackmpc.io.runlog.RunLog`, so
+:func:`trackmpc.sim.metrics.compute_metrics` gives the same indicators; it can be written as MCAP
+(the topics of ``simulate --mcap``) and Parquet.  The ``sensors_enabled`` parameter stops the
+sensor messages at run time (the node's watchdog test).
 """
 
 from __future__ import annotations
