@@ -63,3 +63,18 @@ def test_a_removed_package_forwards_its_names_and_modules():
     with pytest.warns(DeprecationWarning):
         old = importlib.import_module("trackmpc.logs.prior")
     assert old is importlib.import_module("trackmpc.estimation.prior")
+
+
+def test_import_trackmpc_is_lazy_about_casadi_and_the_controllers():
+    import subprocess
+
+    code = (
+        "import sys, trackmpc, trackmpc.formatting, trackmpc.interfaces, trackmpc.errors\n"
+        "assert 'casadi' not in sys.modules, 'casadi imported'\n"
+        "assert 'trackmpc.control.nmpc.controller' not in sys.modules\n"
+        "from trackmpc import TrackingController, Measurement\n"
+        "assert 'casadi' in sys.modules and TrackingController.__name__ == 'TrackingController'\n"
+        "assert {'TrackingController', 'run', 'register'} <= set(dir(trackmpc))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
