@@ -4,13 +4,12 @@ Run:  python benchmarks/bench_long_run.py [--minutes 60] [--no-faults] [--no-tra
 
 The improved controller tracks an orchard serpentine against the cheap synthetic plant of
 :func:`trackmpc.analysis.reliability.long_run` (Eq. 5 kinematics with a non-ideal k on undulating
-ground,
-RTK/IMU noise) with a fault injected every 20 s (GNSS dropout with stop and recovery, multipath,
-heading flip, IMU spikes, frozen encoder, bogus timestamp, NaN fields).  60 minutes = 36,000
-control steps.  Memory growth is measured from the end of a 1-minute warm-up to the end of the run:
-the Python heap with tracemalloc (which slows the run ~2x; ``--no-trace`` to time it without) and
-the resident set size.  Targets: 0 deadline misses, 0 limit violations, heap growth below a few MB,
-the estimator window never above its length, |k| within ``max_slip_parameter``.
+ground, RTK/IMU noise) with a fault injected every 20 s (GNSS dropout with stop and recovery,
+multipath, heading flip, IMU spikes, frozen encoder, bogus timestamp, NaN fields).  60 minutes =
+36,000 control steps.  Memory growth is measured from the end of a 1-minute warm-up to the end of
+the run: the Python heap with tracemalloc (which slows the run ~2x; ``--no-trace`` to time it
+without) and the resident set size.  Targets: 0 deadline misses, 0 limit violations, heap growth
+below a few MB, the estimator window never above its length, |k| within ``max_slip_parameter``.
 """
 
 from __future__ import annotations

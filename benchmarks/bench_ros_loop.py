@@ -4,11 +4,10 @@ Run:  python benchmarks/bench_ros_loop.py [--scenario paper-sim] [--duration 30]
 
 Starts ``trackmpc ros-node --scenario`` and ``trackmpc ros-sim --realtime-factor 0`` as two
 processes (loopback-only DDS, :func:`trackmpc.integrations.ros.env.ros_environment`) and reports
-the wall time
-per control step of the lock-step loop -- sensors out, the node's step (assembly, controller,
-watchdog, five publications, MCAP row), the command back -- next to the in-process loop's and
-the controller's own step time.  On a real vehicle only the node's part runs per period; the
-simulator's part and the process start-up are outside the timing.
+the wall time per control step of the lock-step loop -- sensors out, the node's step (assembly,
+controller, watchdog, five publications, MCAP row), the command back -- next to the in-process
+loop's and the controller's own step time.  On a real vehicle only the node's part runs per period;
+the simulator's part and the process start-up are outside the timing.
 """
 
 from __future__ import annotations

@@ -1,6 +1,5 @@
 """The disturbances of the error budget (:mod:`trackmpc.analysis.budget`): when each is on, and how
-to
-switch it off.
+to switch it off.
 
 A :class:`Disturbance` reads a resolved scenario spec (``Scenario.model_dump(mode="json")``, a
 nested mapping addressed here by dotted paths such as ``sensors.position_sigma_m``) to tell
@@ -8,9 +7,8 @@ whether it is on, and gives the scenario overrides that switch it off (merged li
 mappings merge key by key, any other value, a list included, replaces the spec's).
 :data:`DISTURBANCES` lists every one the budget knows, in table order, by the scenario keys of
 :mod:`trackmpc.scenario.simulator_blocks` and :mod:`trackmpc.scenario.spec`; a sensor noise source
-counts as on
-only while ``sensors.noise`` is.  :func:`active_disturbances` picks the ones that are on in a
-spec, :func:`switch_off` combines the overrides of several.
+counts as on only while ``sensors.noise`` is.  :func:`active_disturbances` picks the ones that are
+on in a spec, :func:`switch_off` combines the overrides of several.
 """
 
 from __future__ import annotations

@@ -186,10 +186,9 @@ def replay(log: RunLog, controller: Any = None, tolerance_mps: float = 0.0) -> R
         metadata.
     controller : optional
         What to replay with, anything :func:`trackmpc.scenario.run` takes as ``controller`` (a
-        name, a
-        ``ControllerChoice``, a ``ControllerConfig``, a ``factory(context)``, an instance);
-        default: the controller the log was recorded with (its ``variant``).  Reference and
-        vehicle always come from the log's scenario.
+        name, a ``ControllerChoice``, a ``ControllerConfig``, a ``factory(context)``, an instance);
+        default: the controller the log was recorded with (its ``variant``).  Reference and vehicle
+        always come from the log's scenario.
     tolerance_mps : float
         Threshold for a step to count as diverging (m/s); 0 = any difference.
 

@@ -1,37 +1,30 @@
-"""``check_controller``: the safety contract of a controller, checked like Gymnasium's
-``check_env`` checks an environment.
+"""``check_controller``: the safety contract of a controller, checked like Gymnasium's check_env.
 
 Any object with the :class:`~trackmpc.interfaces.Controller` protocol (an NMPC preset, a
 baseline, a user's own class) is driven through a fixed set of cases, each started with
 ``reset()`` (so each command is compared with rest, or with the ``last_command`` given to
 ``reset``):
 
-* ``nominal`` -- closed loop on an ideal ICR plant (:mod:`trackmpc.model.kinematics`, RK4) along the
-  reference until past its end, clean measurements at the control rate;
-* ``<field>=<value>`` -- the nominal measurements with one field NaN, +inf or -inf for a few
-  steps, then clean again (every float field of :class:`~trackmpc.interfaces.Measurement`);
-* absurd values -- positions at 1e12 m and 1e308 m, a heading of 1e6 rad, a 3 rad attitude,
+* ``nominal``: closed loop on an ideal ICR plant (:mod:`trackmpc.model.kinematics`, RK4) along
+  the reference until past its end, clean measurements at the control rate;
+* ``<field>=<value>``: the nominal measurements with one float field of
+  :class:`~trackmpc.interfaces.Measurement` NaN, +inf or -inf for a few steps, then clean again;
+* absurd values: positions at 1e12 m and 1e308 m, a heading of 1e6 rad, a 3 rad attitude,
   encoder speeds of 1e9 m/s, a receiver with no fix;
 * timestamps repeated, running backwards, jumping 1e6 s ahead, restarting at 0;
 * objects that are not a Measurement (None, a string, a dict, ``object()``, a number);
-* ``fuzz`` -- seeded random corruption of every field of a long nominal sequence;
-* ``reset(last_command)`` -- the first command must be within one increment of it.
+* ``fuzz``: seeded random corruption of every field of a long nominal sequence;
+* ``reset(last_command)``: the first command must be within one increment of it.
 
-The contract, for every step of every case: ``step`` does not raise, returns a
-:class:`~trackmpc.interfaces.Command`, and that command is finite, inside the amplitude limit and
-within one increment of the previous command -- decided by
-:func:`trackmpc.model.limits.command_violations`, the project's one rule (stops are not exempt).  In
-addition ``reset()`` followed by the same measurements gives bit-identical commands (the nominal
-and the fuzz sequences are replayed), ``reset`` does not raise, and ``name`` is a non-empty str.
-
-A factory (or a registered name) is built with a deterministic clock that advances one
-microsecond per reading, so deadline accounting cannot make the determinism check depend on the
-machine's load; a ready controller keeps its own clock.
-
-This module builds the controller, runs the cases and judges them; the fault cases are made in
-:mod:`trackmpc.control.check_cases`, the report types (:class:`CheckReport`, :class:`Violation`,
-:class:`ViolationKind`) are defined in :mod:`trackmpc.control.check_report` and importable from
-here.
+The contract, at every step of every case: ``step`` does not raise and returns a finite
+:class:`~trackmpc.interfaces.Command` inside the amplitude limit and within one increment of the
+previous command (:func:`trackmpc.model.limits.command_violations`; stops are not exempt);
+``reset()`` and the same measurements give bit-identical commands; ``reset`` does not raise;
+``name`` is a non-empty str.  A factory (or registered name) is built with a deterministic clock,
+one microsecond per reading, so deadline accounting cannot make the determinism check depend on
+the machine's load; a ready controller keeps its own clock.  The cases are made in
+:mod:`trackmpc.control.check_cases`; the report types (:class:`CheckReport`, :class:`Violation`,
+:class:`ViolationKind`) are defined in :mod:`trackmpc.control.check_report`, importable here.
 """
 
 from __future__ import annotations

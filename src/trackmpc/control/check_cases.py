@@ -5,8 +5,7 @@ Each case is built from the clean measurements of the nominal closed-loop run: a
 with one float field NaN, +inf or -inf, absurd values, broken timestamps, objects that are not a
 Measurement (:func:`_fault_cases`), and the seeded random corruption of the fuzz case
 (:func:`_fuzz`).  The module docstring of :mod:`trackmpc.control.check` lists the cases; the names
-here
-are that module's internals.
+here are that module's internals.
 """
 
 from __future__ import annotations

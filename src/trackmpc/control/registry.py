@@ -24,10 +24,9 @@ A user's controller is a class (or factory function) taking ``(context, **params
 
 Parameters.  A :class:`ControllerChoice` pairs a name with keyword parameters.  For an NMPC
 preset they override the preset's :class:`~trackmpc.control.nmpc.presets.ControllerConfig`
-fields,
-the :class:`~trackmpc.control.nmpc.ocp.OcpConfig` fields ``horizon_steps, control_steps, q_weights,
-r_weights, s_weights, solver``, and ``estimator_<field>`` for any field of the preset's estimator
-configuration (``estimator_prior_weight``, ``estimator_window_samples`` of the LM window;
+fields, the :class:`~trackmpc.control.nmpc.ocp.OcpConfig` fields ``horizon_steps, control_steps,
+q_weights, r_weights, s_weights, solver``, and ``estimator_<field>`` for any field of the preset's
+estimator configuration (``estimator_prior_weight``, ``estimator_window_samples`` of the LM window;
 ``estimator_k_random_walk_sigma``, ... of the EKF of ``adaptive``); for a baseline they are fields
 of its config dataclass; a user's class gets them as keyword arguments.  The limits and the control
 period always come from the context.

@@ -21,8 +21,7 @@ carries the information of every past sample in P instead of refitting 2 s from 
 does not over-fit RTK noise, and it reports the covariance of k by construction.
 
 The class has the interface of :class:`trackmpc.estimation.lm.LMSlipEstimator` that the supervisor
-uses
-(``add_sample``, ``update``, ``reset``, ``k``, ``window_length``), so either can be plugged in.
+uses (``add_sample``, ``update``, ``reset``, ``k``, ``window_length``), so either can be plugged in.
 """
 
 from __future__ import annotations

@@ -1,8 +1,7 @@
 """The supervisor's divergence guard: which slip estimates may reach the prediction model.
 
-An LM update (:class:`~trackmpc.estimation.lm.LMSlipEstimator`) returns k1..k6 fitted to the last 2
-s
-window.  Before the supervisor hands them to the model, :func:`estimate_problem` checks, in
+An LM update (:class:`~trackmpc.estimation.lm.LMSlipEstimator`) returns k1..k6 fitted to the last
+2 s window.  Before the supervisor hands them to the model, :func:`estimate_problem` checks, in
 order (the first failing check names the problem):
 
 ``nonfinite`` / ``too_large``
@@ -11,23 +10,18 @@ order (the first failing check names the problem):
     the update did not raise the window cost ``J`` above its value at the previous estimate
     (the LM only accepts steps that lower it, so this catches estimators that do not);
 ``nonphysical``
-    the raw Eq. 5 geometry lies in the slip map's physical set -- gauge, ``|x_c| < L/2`` and the
-    yaw-rate gain bound -- at every input of the window *and* at every turning ratio
-    ``|rho| <= turning_ratio`` (Eq. 5 is affine in rho, so the two ends suffice).  The window
-    alone is not enough: a least-squares fit to a row and one headland turn extrapolates wildly
-    to the next turn in the other direction (measured: the paper-exact estimator on
-    ``paper-sim`` gave ``x_c = -1.85 rho + 0.54``, 1.2 m at the next turn's rho = -0.37);
+    the raw Eq. 5 geometry lies in the slip map's physical set (gauge, ``|x_c| < L/2``, yaw-rate
+    gain bound) at every input of the window *and* at every turning ratio
+    ``|rho| <= turning_ratio`` (Eq. 5 is affine in rho, so the two ends suffice): a fit to one
+    turn must not extrapolate wildly to the next;
 ``yaw_rate_disagrees``
     the model's mean yaw rate over the window, ``sum(omega_k(u_i) dt_i) / T``, is within
-    ``yaw_rate_tolerance_radps`` of the measured one, ``sum(wrap(theta_{i+1} - theta_i)) / T``.
-    With 0.2 deg heading noise the measured mean is known to 0.003 rad/s over 2 s; accepted
-    estimates of the ``improved`` preset stay within 0.013 rad/s on every built-in scenario,
-    diverging paper-exact ones reach 0.16 rad/s (measured).
+    ``yaw_rate_tolerance_radps`` (rad/s) of the measured ``sum(wrap(theta_{i+1} - theta_i)) / T``.
 
-:func:`fallback_estimate` then picks what the model uses instead: the previous estimate if it
-passes the same checks on the current window, else the prior (k = 0, the ideal geometry the
-estimator starts from, Sec. 2.2.3).  So a diverging estimate never reaches the controller, and
-neither does an old one that the vehicle's motion has since contradicted.
+:func:`fallback_estimate` then picks the previous estimate if it passes the same checks on the
+current window, else the prior (k = 0, the ideal geometry the estimator starts from, paper
+Sec. 2.2.3), so neither a diverging estimate nor an old one that the vehicle's motion has since
+contradicted reaches the controller.
 """
 
 from __future__ import annotations

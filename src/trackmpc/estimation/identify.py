@@ -1,40 +1,24 @@
 """Offline identification of the slip map k1..k6 (Eq. 5) from a whole log, with error bars.
 
-Model and residual.  Exactly the online estimator's
-(:class:`~trackmpc.estimation.lm.LMSlipEstimator`,
+Model and residual are the online estimator's (:class:`~trackmpc.estimation.lm.LMSlipEstimator`,
 paper Sec. 2.2): a window of n measured samples is predicted by rolling the terrain-aware ICR
-kinematics (Eq. 4, ``trackmpc.model.kinematics``) from the window's first measured pose with the
-encoder
-speeds and the IMU attitude in between, and the residual is measured minus predicted pose
-(heading wrapped).  Offline, the log is cut into consecutive windows of n samples (each sharing
-its first sample with the previous window's last, so every interval is used once), and one batch
-least-squares problem is solved over all of them::
+kinematics (Eq. 4, ``trackmpc.model.kinematics``) from its first measured pose with the encoder
+speeds and the IMU attitude, and the residual is measured minus predicted pose (heading wrapped).
+The log is cut into consecutive windows, each sharing its first sample with the previous one's
+last, and one batch least-squares problem is solved over all of them::
 
     k^ = argmin_k  1/2 sum_w |P_w(k)|^2            P_w: stacked residual of window w, (3(n-1),)
 
-with the exact CasADi Jacobian H_w = dP_w/dk of the estimator (scipy.optimize.least_squares,
-trust-region reflective).  Windows with a gap, a non-finite value or (by default) without the
-estimator's minimum excitation are left out, as online.
-
-Error bars, two ways:
-
-* **Jacobian** (asymptotic): ``cov = s^2 (H^T H)^-1`` at the optimum, ``s^2 = RSS / (m - 6)``
-  (m residuals).  It treats the residuals as independent, which they are not within a window
-  (a noisy first pose moves the whole predicted window), so it is optimistic.
-* **Block bootstrap over windows** (default for the reported ``std``): windows are resampled with
-  replacement B times (seeded) and each replicate takes one Gauss-Newton step from k^ on its
-  windows, ``dk = -(sum H_w^T H_w)^-1 sum H_w^T P_w`` (the linearised bootstrap: exact for a
-  model linear in k near k^, and cheap, B = 1000 costs one pass of precomputed 6x6 sums).
-  Windows are the blocks, so the within-window correlation is kept.
-
-Confidence interval: ``k^ +- z std`` with z the normal quantile of ``confidence`` (the bootstrap's
-percentile interval is also returned).  Per-segment fits: a label per row (a ``segment`` column,
-another column, or an array) fits each label's windows separately (a window belongs to a label
-only if all its samples do).
-
-Output: :mod:`trackmpc.estimation.prior` writes the fit as a YAML prior (k, std, covariance, fit
-quality) that a controller's estimator starts from; :func:`trackmpc.plots.identification.fit_figure`
-draws the goodness of fit.
+with the exact CasADi Jacobian ``H_w = dP_w/dk`` (``scipy.optimize.least_squares``, trust-region
+reflective).  Windows with a gap, a non-finite value or (by default) without the estimator's minimum
+excitation are left out, as online.  Error bars: **Jacobian**, ``cov = s^2 (H^T H)^-1`` with
+``s^2 = RSS / (m - 6)`` for m residuals (optimistic: it treats the residuals as independent); or a
+**block bootstrap over windows** (default for ``std``): B seeded resamples with replacement, each
+one Gauss-Newton step from k^, ``dk = -(sum H_w^T H_w)^-1 sum H_w^T P_w``.  Interval
+``k^ +- z std``, z the normal quantile of ``confidence`` (the bootstrap's percentile interval is
+also returned).  Per-segment fits: a label per row (a ``segment`` column, another column or an
+array) fits each label's windows separately.  :mod:`trackmpc.estimation.prior` writes the fit as a
+YAML prior; :func:`trackmpc.plots.identification.fit_figure` draws it.
 """
 
 from __future__ import annotations

@@ -5,8 +5,8 @@ Estimator
 ---------
 A window of n pose samples ``p_m,i`` with the track speeds and attitude between them.  The
 prediction ``p_e,i(m)`` rolls the kinematic model (``trackmpc.model.kinematics``) from the window's
-first
-measured pose; the residual ``p_i = p_m,i - p_e,i`` (heading wrapped), stacked into ``P(m)``, and
+first measured pose; the residual ``p_i = p_m,i - p_e,i`` (heading wrapped), stacked into ``P(m)``,
+and
 ``J(m) = 1/2 P^T P`` (Eqs. 26-29 of Sec. 2.2.2).  Levenberg-Marquardt exactly as Sec. 2.2.3::
 
     (H^T H + lambda I) h = -H^T P        H = dP/dm (exact, CasADi AD)

@@ -2,11 +2,9 @@
 
 The MCAP writer (:mod:`trackmpc.io.mcap`) CDR-encodes these dicts with ``mcap-ros2-support``;
 the ROS 2 nodes (:mod:`trackmpc.integrations.ros`) fill the same dicts into ``rclpy`` message
-objects
-(:func:`trackmpc.integrations.ros.messages.to_ros`), so a message has one layout whether it is
-logged or
-published.  The readers take any object with the message's attribute names: a message decoded
-from an MCAP file or one received by an ``rclpy`` subscription.
+objects (:func:`trackmpc.integrations.ros.messages.to_ros`), so a message has one layout whether it
+is logged or published.  The readers take any object with the message's attribute names: a message
+decoded from an MCAP file or one received by an ``rclpy`` subscription.
 
 Frames follow REP 103/105: positions in ``map`` (X east, Y north, Z up), the body is
 ``base_link`` (x forward, y left, z up); attitude is Z-Y-X Euler angles (yaw, pitch, roll)

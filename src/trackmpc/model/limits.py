@@ -1,7 +1,7 @@
 """Actuator limits derived from the steady-turning dynamics (paper Eqs. 1-2 and 23-25).
 
 Steady turning on flat ground (Eq. 2, read with Wong's theory of skid steering, *Theory of
-Ground Vehicles*, ch. 7).  For a turn of radius R at speed v (left turn R > 0)::
+Ground Vehicles*, ch. 7), for a turn of radius R (m) at speed v (m/s), left turn R > 0::
 
     F_G   = m v^2 / R                              centrifugal force at the CoG
     s0    = c1 + L F_Gy / (2 mu m g)               longitudinal shift of the turning poles
@@ -12,25 +12,19 @@ Ground Vehicles*, ch. 7).  For a turn of radius R at speed v (left turn R > 0)::
     F_x,outer = F_r + F_Gx / 2 + (M_r - F_Gx c2 - F_Gy s0) / B
     F_x,inner = F_r + F_Gx / 2 - (M_r - F_Gx c2 - F_Gy s0) / B
 
-(the inner track brakes when F_x,inner < 0).  Straight running is the limit R -> inf.
-
-Torque demand (Eq. 23): ``T = F r / (eta_e i_o)``; Table 1 gives power and torque *at the wheel
-shaft*, so the defaults are eta_e = i_o = 1 and T is the sprocket torque.
-
-Speed bound (Eq. 24), the constant-power region of the motor::
+(the inner track brakes when F_x,inner < 0; straight running is the limit R -> inf).  Torque
+demand (Eq. 23): ``T = F r / (eta_e i_o)``, with eta_e = i_o = 1 by default since Table 1 gives
+power and torque *at the wheel shaft* (T is the sprocket torque).  Speed bound (Eq. 24), the
+constant-power region of the motor::
 
     v_s <= 9550 pi r P_max[kW] / (30 k_p T_x)       ( = r P_max / (k_p T_x) in SI units )
 
-and, in the constant-torque region, the rated torque must cover the demand: T_x <= T_rated / k_p.
-
-Acceleration bound (Eq. 25), adhesion::
-
-    a <= phi g - (F_xl + F_xr) / m     ->   dv_s,max = a_max Ts
-
-with phi = 0.55 measured at the test site (Table 2).  We also report the torque-limited bound
-``a <= (2 T_rated / r - sum F_x) / (delta m)`` because the motors may saturate before the tracks
-slip.  :func:`derive_limits` combines them; the controller defaults stay at Table 2
-(+-0.6 m/s, 0.1 m/s per 100 ms) and a scenario can ask for the derived ones.
+and, in the constant-torque region, T_x <= T_rated / k_p.  Acceleration bound (Eq. 25, adhesion;
+phi = 0.55 measured at the test site, Table 2): ``a <= phi g - (F_xl + F_xr) / m``, so
+``dv_s,max = a_max Ts``; also the torque bound ``a <= (2 T_rated / r - sum F_x) / (delta m)``,
+as the motors may saturate before the tracks slip.  :func:`derive_limits` combines them; the
+controller defaults stay at Table 2 (+-0.6 m/s, 0.1 m/s per 100 ms) and a scenario can ask for
+the derived ones.
 """
 
 from __future__ import annotations

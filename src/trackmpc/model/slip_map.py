@@ -1,56 +1,28 @@
-"""Slip map (paper Eq. 5): slip parameters k1..k6 and track speeds to the ICR geometry, kept
-physical (the estimator is :mod:`trackmpc.estimation.lm`).
+"""Slip map (paper Eq. 5): slip parameters k1..k6 and track speeds to a physical ICR geometry.
 
-Slip map
---------
-The track ICRs move with the turning ratio ``rho = (v_sl - v_sr) / (v_sl + v_sr)`` (Eq. 5)::
+The track ICRs (body frame, m) move with the turning ratio rho (Eq. 5; k6 is read as an offset
+like k2 and k4; the estimator is :mod:`trackmpc.estimation.lm`)::
 
+    rho = (v_sl - v_sr) / (v_sl + v_sr)
     y_l =  B/2 + k1 rho + k2
     y_r = -B/2 + k3 rho + k4
     x_c =        k5 rho + k6
 
-(The paper's extracted text shows two ratio terms for x_c; as printed k5 and k6 would be
-indistinguishable, so k6 is read as an offset like k2 and k4.)
-
-Regularisation of rho.  At a pivot turn ``v_sl + v_sr -> 0`` and rho diverges, with a sign that
-depends on the side it is approached from.  We use::
+At a pivot turn ``v_sl + v_sr -> 0`` and rho diverges.  It is regularised, with
+``eps = speed_epsilon_mps`` (default 0.05 m/s) and ``rho_max`` (default 5), to be smooth, finite
+and signed by the yaw direction ``v_sl - v_sr`` also when reversing::
 
     rho = rho_max * tanh( (v_sl - v_sr) / (rho_max * sqrt((v_sl + v_sr)^2 + eps^2)) )
 
-with ``eps = speed_epsilon_mps`` (default 0.05 m/s) and ``rho_max`` (default 5).  It equals the
-paper's ratio to within 1.3 % for |rho| <= 1 and |v_sl + v_sr| >> eps, is smooth (CasADi can
-differentiate it), and is finite at a pivot turn (|rho| -> rho_max * tanh(|dv|/(rho_max eps))).
-The sign follows the yaw direction (``v_sl - v_sr``) also when reversing, where the raw ratio
-would flip.
-
-Physical set.  The geometry is kept in the set
-
-* ``y_min <= y_l <= y_max`` and ``-y_max <= y_r <= -y_min`` (``y_min`` = 25 % of B/2, ``y_max``
-  = 4 B/2 by default): a track ICR may lie inside the track centre line (an inner track that
-  still drives slips, so its ICR moves inwards) but never on the vehicle's centre line;
-* ``|x_c| <= x_c_max < L/2`` (45 % of L): the longitudinal ICR offset stays inside the contact
-  patch;
-* the yaw-rate gain ``g = B / (y_l - y_r)`` (the yaw rate over the ideal ``(v_sr - v_sl)/B``) in
-  ``[g_min, g_max]``: ``g_max = max_yaw_rate_gain`` (default 1) and ``g_min = B / (2 y_max)``
-  (0.25).
-
-Why ``g <= 1``.  In a steady skid-steered turn the turning-resistance moment ``M_r`` is balanced
-by the difference of the track thrusts, ``(F_o - F_i) B/2 = M_r > 0`` (Wong, *Theory of Ground
-Vehicles*, ch. 7, the kinetics of skid-steering): the outer track pulls harder than the inner one,
-so on one soil its slip is larger (or the inner track skids, negative slip).  With
-``v_o,ground = v_o (1 - i_o)`` and ``v_i,ground = v_i (1 - i_i)`` the yaw rate is
-``(v_o (1 - i_o) - v_i (1 - i_i)) / B``, which is at most ``(v_o - v_i) / B`` whenever
-``v_o i_o >= v_i i_i`` -- the moment balance.  A gain above 1 would need the inner track to pull
-harder than the outer one in a turn towards it.  Both plants of the simulator stay below it: the
-dynamic (Wong/Janosi-Hanamoto) plant gives 0.66-0.77 in the field scenarios' turns, the kinematic
-hidden-slip plant 0.84-0.90 (measured on the golden runs).  ``g_min`` is the
-``max_half_spread_factor`` bound the slip map always had: ICRs further out than 4 B/2 (a yaw-rate
-gain of a quarter, three times slower than the slowest turn either plant showed).
-
-The projection onto the set clips ``y_l``, ``y_r`` and ``x_c`` to their intervals and then
-widens ``y_l - y_r`` symmetrically to ``B / g_max`` if it is narrower; non-finite geometry (a NaN
-k) is replaced by the ideal one.  So no k, however wild, gives the model a yaw-rate gain outside
-``[g_min, g_max]`` (property-tested).
+Physical set: ``y_min <= y_l <= y_max`` and ``-y_max <= y_r <= -y_min`` (``y_min`` = 25 % of
+B/2, ``y_max`` = 4 B/2 by default: never on the vehicle's centre line); ``|x_c| <= x_c_max``
+(45 % of L, inside the contact patch); and the yaw-rate gain ``g = B / (y_l - y_r)`` in
+``[g_min, g_max]``, ``g_min = B / (2 y_max)``, ``g_max = max_yaw_rate_gain`` (default 1: in a
+steady skid-steered turn the outer track pulls harder, ``(F_o - F_i) B/2 = M_r > 0``, so the yaw
+rate is at most ``(v_o - v_i) / B``; Wong, *Theory of Ground Vehicles*, ch. 7).  The projection
+clips ``y_l``, ``y_r`` and ``x_c`` to their intervals, widens ``y_l - y_r`` symmetrically to
+``B / g_max`` if narrower and replaces non-finite geometry (a NaN k) by the ideal one, so no k
+gives the model a yaw-rate gain outside ``[g_min, g_max]``.
 """
 
 from __future__ import annotations

@@ -7,9 +7,8 @@ longitudinal and heading deviations.  The file writers are in :mod:`trackmpc.plo
 
 Frames and units: world XY in m (the zoom panel: offsets from its centre in cm).  Deviations are
 :func:`trackmpc.sim.metrics.deviations`, signed, in cm: the tracking deviation is the
-cross-track
-distance to the path (+ left); the lateral (+ left) and longitudinal (+ ahead) ones are the
-position error at the same time in the reference's frame.  Heading in deg (unwrapped), heading
+cross-track distance to the path (+ left); the lateral (+ left) and longitudinal (+ ahead) ones are
+the position error at the same time in the reference's frame.  Heading in deg (unwrapped), heading
 deviation in rad, solve time in ms (log scale), time in s.
 """
 

@@ -12,8 +12,7 @@ points onto the path are :class:`Reference` methods (:mod:`trackmpc.reference.ta
 The path is always driven forwards: reversing is not supported.  A waypoint sequence that doubles
 back gives either a tight loop in the spline or, for collinear waypoints, a cusp (a heading jump
 of ~180 deg); :class:`~trackmpc.control.nmpc.controller.TrackingController` rejects a reference
-with a
-cusp at construction, naming its arc length.
+with a cusp at construction, naming its arc length.
 """
 
 from trackmpc.errors import InvalidReferenceError

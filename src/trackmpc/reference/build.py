@@ -1,39 +1,26 @@
 """From waypoints to the sample table of a :class:`~trackmpc.reference.Reference`.
 
-1. Waypoints ``(N, 2)`` or ``(N, 3)`` (X east, Y north[, Z up], m).  Consecutive waypoints closer
+1. Waypoints ``(N, 2)`` or ``(N, 3)`` (X east, Y north[, Z up], m); consecutive waypoints closer
    than ``DUPLICATE_TOLERANCE_M`` in the horizontal plane are dropped (the first is kept).
-2. A curve ``P(u)`` is fitted over the horizontal chord length ``u``: an interpolating cubic
-   spline (clamped ends, see below) when ``smoothing == 0``, otherwise a smoothing spline
-   (``scipy.interpolate.splprep`` with ``s = smoothing``, an upper bound on the sum of squared
-   residuals in m^2).  A third column (Z) is fitted by the same spline.  The interpolating
-   spline's end tangents are those of the parabola through the three end points (not-a-knot
-   ends overshoot on sparse waypoints).
+2. A curve ``P(u)`` is fitted over the horizontal chord length ``u`` (a third column, Z, by the
+   same spline): an interpolating cubic spline when ``smoothing == 0``, with the end tangents of
+   the parabola through the three end points, otherwise a smoothing spline
+   (``scipy.interpolate.splprep``, ``s = smoothing``: a bound on the squared residuals, m^2).
 3. The curve is resampled evenly in horizontal arc length ``s`` (spacing ``<= sample_spacing_m``).
-4. Heading ``theta(s) = atan2(y', x')`` from the spline derivative, unwrapped (continuous, not
-   wrapped to (-pi, pi]); curvature ``kappa(s)`` by Eq. 6
-   (:func:`trackmpc.model.feedforward.curvature`,
-   positive for left turns).
+4. Heading ``theta(s) = atan2(y', x')`` from the spline derivative, unwrapped; curvature
+   ``kappa(s)`` by Eq. 6 (:func:`trackmpc.model.feedforward.curvature`, positive for left turns).
 5. Speed ``v(s) = min(v_d, sqrt(a_lat / |kappa|))`` when a lateral-acceleration limit is given,
-   with ``v = 0`` at the first sample (``start_at_rest``) and at the last (``stop_at_rest``),
-   then limited in ``dv/dt`` by ``a_long`` with a forward and a backward pass on ``v^2``
-   (``v_i^2 <= v_j^2 + 2 a_long |s_i - s_j|``), so the vehicle brakes before and accelerates after
-   a tight curve, starts from rest with ``v = sqrt(2 a_long s)`` and stops at the end point
-   (without ``a_long`` the ends keep ``v_d``: a ramp needs an acceleration).
+   ``v = 0`` at the first sample (``start_at_rest``) and at the last (``stop_at_rest``), then
+   limited by ``a_long`` in a forward and a backward pass on ``v^2``,
+   ``v_i^2 <= v_j^2 + 2 a_long |s_i - s_j|`` (without ``a_long`` the ends keep ``v_d``).
+   ``a_long`` defaults to 0.5 m/s^2, half the 1 m/s^2 the increment limit lets the track
+   set-points reach (Eq. 22; Table 2: 0.1 m/s per 0.1 s; :func:`increment_limited_acceleration`),
+   the other half being left to the feedback.
 6. Time ``t(s) = t_0 + int ds / v``, exact for speed varying linearly in time between samples:
-   ``dt_i = 2 ds_i / (v_i + v_{i+1})`` (finite from rest: ``v_1 > 0``).
-
-Why ``a_long = 0.5 m/s^2`` by default.  The vehicle standing still, a reference that starts at
-``v_d`` is a step the vehicle cannot follow: the command may change by at most
-``max_increment_mps`` per control period (Eq. 22; Table 2: 0.1 m/s per 0.1 s, i.e. the track
-set-points can accelerate at 1 m/s^2), and the drives themselves could give 4.2 m/s^2 (torque,
-Eqs. 23-25 via :func:`trackmpc.model.limits.derive_limits` for Table 1) -- so the increment limit
-binds.
-The reference ramps at half that rate (:func:`increment_limited_acceleration` with
-``share = 0.5``), leaving the other half of the authority to the feedback: 0.4 m/s is reached
-in 0.8 s over 16 cm, and the start is no longer the largest deviation of a run.
+   ``dt_i = 2 ds_i / (v_i + v_{i+1})``.
 7. With a terrain: Z (unless given as a third column) is the height of the fitted footprint plane
-   under the vehicle centre and pitch/roll are :meth:`trackmpc.terrain.Terrain.resting_pose` at the
-   path heading (pitch positive nose down, roll positive left side up); without one they are 0.
+   under the vehicle centre and pitch/roll are :meth:`trackmpc.terrain.Terrain.resting_pose` at
+   the path heading (pitch positive nose down, roll positive left side up); without one, 0.
 """
 
 from __future__ import annotations

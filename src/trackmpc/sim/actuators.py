@@ -1,79 +1,29 @@
 """Closed-loop velocity drives of the two tracks: lag, transport delay, torque and power limits.
 
 Each track is driven by a DC servo motor through a gearbox, its driver running a closed velocity
-loop (paper Sec. 2.4.1, Table 1).  Two models of that loop are offered, both per track, in
-sprocket (wheel-shaft) quantities, ``omega = v / r``:
+loop (paper Sec. 2.4.1, Table 1).  Two models, per track, in sprocket (wheel-shaft) quantities:
+``omega = v / r`` (rad/s), track speed v (m/s), torques T (N m).
 
-``first_order``  an ideal velocity loop with time constant tau whose acceleration is capped by
-the drive's torque::
+``first_order``, an ideal velocity loop with time constant tau, acceleration capped by torque::
 
     v(t + h) = c + (v(t) - c) exp(-h / tau)                  exact, c = delayed command
-    T        = J_eff (dv/dt) / r + T_load                    torque the loop needs
-    |T| <= T_avail = min(T_rated, P_max r / |v|)             rated torque / constant power
-    if violated:  dv/dt = r (clip(T) - T_load) / J_eff
+    T = J_eff (dv/dt) / r + T_load,   |T| <= T_avail = min(T_rated, P_max r / |v|)
 
-``dc_motor``  the Table 1 motor: PI velocity loop -> current command -> RL armature with back-EMF
--> gearbox -> inertia::
+``dc_motor``, the Table 1 motor: I-P velocity loop, RL armature with back-EMF, gearbox n::
 
-    T_cmd = clip(K_i int(w_ref - w) dt - K_p w, +-T_avail)   PI with set-point weight 0 (I-P)
-    u     = clip(R i_cmd + e, +-V),  e = n K_e w,  i_cmd = T_cmd / (n K_t)
-    L di/dt = u - R i - e                                    exact ZOH over a sub-step
-    J_eff dw/dt = n K_t i - T_load
+    T_cmd = clip(K_i int(w_ref - w) dt - K_p w, +-T_avail)   with anti-windup
+    u = clip(R i_cmd + n K_e w, +-V),   i_cmd = T_cmd / (n K_t)
+    L di/dt = u - R i - n K_e w  (exact ZOH),   J_eff dw/dt = n K_t i - T_load
 
-Gains place both closed-loop poles at -a with ``a = 2.146 / tau``, so the step response
-``1 - exp(-a t)(1 + a t)`` reaches 63.2 % at t = tau, with no overshoot (no zero):
-``K_p = 2 a J_eff``, ``K_i = a^2 J_eff``.  The integrator stops while the output saturates in
-the direction of the error (anti-windup).  The armature time constant L/R = 1.5 ms is stiff for
-dt = 2-10 ms: the current is advanced by the exact solution of the RL equation for the voltage
-held over a sub-step, and the mechanical state by explicit Euler with sub-steps of at most
-``max_substep_s`` (2 ms << the 9 ms electromechanical time constant J_eff R / (n^2 K_t K_e)).
-
-Inertia.  Each drive accelerates half the vehicle (payload included) and its motor rotor::
-
-    J_eff = (m / 2) r^2 + n^2 J_motor        (wheel shaft, kg m^2)
-
-Gear ratio.  Table 1's 60 N m and 1600 W are at the wheel shaft, K_t and K_e at the motor
-(Sec. 2.4.1).  The rated point is at ``w_rated = P_max / T_rated = 26.7 rad/s``; the ratio n
-that lets the 48 V supply reach it at rated torque solves ``V = R T_rated / (n K_t) +
-K_e n w_rated``, the larger root (:func:`derived_gear_ratio`): n = 7.92 with the Table 1 values
-(K_e = 23.5 V/krpm = 0.2244 V s/rad).  Efficiency is taken as 1 and the current limit is the
-rated torque, ``I_max = T_rated / (n K_t) = 30.3 A``.  (Table 1's K_t = 0.25 N m/A and
-K_e = 0.224 V s/rad differ by 11 %; both are used as given.)
-
-Transport delay.  A command given at time t acts from t + D (RS232 link, D <= 5 ms, Sec. 2.4.1).
-The delayed command is piecewise constant and each step is split at its switching instants, so
-the delay is exact for any dt.
-
-Safety fallback.  Non-finite commands or load torques are treated as 0 (the controller never
-sends them; a simulator bug must not turn into NaN states).
-
-Drive imperfections (all off by default; :meth:`TrackActuators.drive_reference` applies the
-first three, in this order, to a command as it enters the delay line)::
-
-    quantised  u_q = q round(u / q)                       command quantum q (m/s), bus encoding
-    dead-band  u_d = 0 if |u_q| < d else u_q              low-speed dead-band d (m/s)
-    gain       u_g = (1 + g_s) u_d                        left/right gain mismatch g_l, g_r
-    ripple     v_track = omega r (1 + a sin(z phi + psi_s))  chordal (polygon) speed ripple
-
-* quantisation: the drive takes integer motor rpm over RS232 (Sec. 2.4.1); one motor rpm is
-  ``2 pi r / (60 n)`` = 1.45 mm/s of track speed with the derived gear ratio n = 7.92.
-* dead-band: a brushed-DC velocity loop does not regulate below a minimum speed (stiction,
-  encoder resolution); a 1:100 speed range of the 3000 rpm rated motor (a typical figure for
-  encoder-fed DC servo drives; an assumption, the KYDAS datasheet gives none) is 30 motor rpm =
-  0.044 m/s of track speed.
-* gain mismatch: the effective rolling radius of a rubber track on its sprocket differs from
-  side to side with track tension, wear and tread height, by a few per cent (the paper's
-  assumption (1), "the difference due to track wear is neglected", Sec. 2.1.1, is what this
-  undoes).
-* ripple: a track wrapping a sprocket of z teeth moves with the chordal speed variation of a
-  chain drive, ``Delta v / v = (pi / z) (1 / sin(180 deg / z) - 1 / tan(180 deg / z))``
-  (peak to peak; Shigley's Mechanical Engineering Design, roller chains), 4.9 % for z = 10,
-  i.e. ``a`` = 2.5 %; ``phi`` is the sprocket angle and ``psi_s`` a fixed phase per side.  The
-  encoders sit on the sprockets and see ``omega r`` without the ripple
-  (:attr:`TrackActuators.sprocket_speeds_mps`).
-
-Bus latency is ``transport_delay_s``; a command computed on the vehicle also waits for its own
-computation (the paper's NMPC solve took 32-35 ms on average, Table 3).
+with both closed-loop poles at ``-a``, ``a = 2.146 / tau`` (63.2 % of a step at t = tau, no
+overshoot): ``K_p = 2 a J_eff``, ``K_i = a^2 J_eff``; ``J_eff = (m / 2) r^2 + n^2 J_motor``; n
+the larger root of ``V = R T_rated / (n K_t) + K_e n w_rated``, ``w_rated = P_max / T_rated``
+(:func:`derived_gear_ratio`).  A command acts after the transport delay D, exactly for any dt;
+non-finite commands or load torques count as 0.  Drive imperfections, all off by default:
+:meth:`TrackActuators.drive_reference` applies, in this order, the quantum
+``u_q = q round(u / q)``, the dead-band (``u_d = 0`` if ``|u_q| < d``) and the gain mismatch
+``(1 + g_s) u_d``; the sprocket adds the chordal ripple
+``v_track = omega r (1 + a sin(z phi + psi_s))``, which the encoders do not see.
 """
 
 from __future__ import annotations

@@ -1,44 +1,26 @@
 """RTK receiver error beyond white noise: time-correlated error and RTK-float episodes under canopy.
 
-The position a receiver reports at epoch ``t_e`` is (world frame, per axis)::
+The position a receiver reports at epoch ``t_e`` is (world frame, per axis, m)::
 
-    p_rx = p_antenna(t_e) + s_w n + b(t_e) + [float] f(t_e)
+    p_rx    = p_antenna(t_e) + s_w n + b(t_e) + [float] f(t_e)
+    b_{k+1} = e^{-dt/tau} b_k + sigma sqrt(1 - e^{-2 dt/tau}) w_k,    b_0 ~ N(0, sigma^2)
 
-* ``s_w n``: white noise (:class:`~trackmpc.sim.sensors.SensorConfig` ``position_sigma_m``);
-* ``b``: a first-order Gauss-Markov process (multipath and residual atmosphere of a fixed RTK
-  solution wander with time constants of tens of seconds), advanced exactly between epochs::
+with ``s_w n`` the white noise (:class:`~trackmpc.sim.sensors.SensorConfig`
+``position_sigma_m``) and ``b`` a first-order Gauss-Markov process (multipath, residual
+atmosphere) advanced exactly between epochs, its vertical sigma twice the horizontal.  During an
+RTK-float episode ``f`` is a second Gauss-Markov process (``float_sigma_m``, ``float_tau_s``)
+started from 0 when the fix is lost; when the receiver fixes again the position steps back.
 
-      b_{k+1} = e^{-dt/tau} b_k + sigma sqrt(1 - e^{-2 dt/tau}) w_k,   b_0 ~ N(0, sigma^2)
-
-  so ``var b = sigma^2`` and ``corr(b_k, b_{k+m}) = e^{-m dt / tau}`` at any epoch spacing;
-  the vertical axis has twice the horizontal sigma (RTK vertical ~ 2x horizontal);
-* ``f``: during an RTK-float episode, a second Gauss-Markov process (``float_sigma_m``,
-  ``float_tau_s``) started from 0 when the fix is lost: the float filter carries on from the
-  last fixed state and drifts away over seconds to decimetres; when the receiver fixes again
-  the position steps back to the fixed solution.
-
-Float episodes (:class:`CanopyConfig`).  Under tree canopy the receiver loses phase lock on
-enough signals to keep its integer ambiguities and drops to RTK float until it can fix again
-(u-blox ZED-F9P integration manual, Sec. 3.1.5.4: "If phase lock on sufficient number of
-signals cannot be maintained, the rover will drop back to RTK float mode"; datasheet
-convergence times are a few seconds, Unicore UM982 "< 5 s", ZED-F9P "< 10 s").  An episode
-starts with probability ``1 - exp(-rate d)`` at an epoch after the antenna moved ``d`` metres
-inside a canopy zone (a Poisson process in distance travelled along the rows), and lasts an
-exponentially distributed time of mean ``mean_float_s``.  Zones are world rectangles; none means
-everywhere.  The receiver flags each epoch (``FixQuality.RTK_FIXED`` / ``RTK_FLOAT``, the GGA
-quality 4 / 5) and reports its 1-sigma estimate: ``hypot(s_w, sigma)`` fixed, ``float_sigma_m``
-float.
-
-Dual-antenna heading.  With a baseline ``B_a`` between the antennas and a relative position
-noise ``s_b`` per antenna, the heading noise is ``sqrt(2) s_b / B_a``; the moving-baseline
-solution degrades in float episodes too (``float_baseline_sigma_m``).  Unicore's UM982 data sheet
-gives 0.1 deg for a 1 m baseline: ``s_b = 1.2 mm``.
-
-Randomness.  Each process has its own stream, derived from the caller's seed sequence with a
-fixed spawn key (:data:`STREAM_CORRELATED`, :data:`STREAM_FLOAT`) and drawn every epoch whatever
-the configuration (3 normals for ``b``; 2 uniforms and 3 normals for the episodes), so switching
-one disturbance off leaves every other one's draws unchanged (common random numbers for the
-error budget) and the white noise of :mod:`trackmpc.sim.sensors` is never touched.
+Float episodes (:class:`CanopyConfig`): inside a canopy zone (world rectangles; none means
+everywhere) an episode starts with probability ``1 - exp(-rate d)`` at an epoch after the antenna
+moved ``d`` metres (a Poisson process in distance travelled) and lasts an exponentially
+distributed time of mean ``mean_float_s``.  Each epoch is flagged ``FixQuality.RTK_FIXED`` /
+``RTK_FLOAT`` (GGA quality 4 / 5) with the 1-sigma estimate ``hypot(s_w, sigma)`` (fixed) or
+``float_sigma_m`` (float).  The dual-antenna heading noise is ``sqrt(2) s_b / B_a`` for a
+baseline ``B_a`` and a per-antenna noise ``s_b`` (``float_baseline_sigma_m`` in float; the UM982
+data sheet's 0.1 deg at 1 m gives ``s_b = 1.2 mm``).  Each process draws from its own stream
+(:data:`STREAM_CORRELATED`, :data:`STREAM_FLOAT`, spawned from the caller's seed sequence) every
+epoch whatever the configuration, so switching one off leaves every other draw unchanged.
 """
 
 from __future__ import annotations

@@ -1,52 +1,28 @@
 """Tracking metrics of a run, in the paper's units (Tables 3-6: cm and rad).
 
-Deviations at each control step k: a pose at t_k against the reference at the *same simulated
-time* -- the log's ``ref_*`` columns, which the simulator samples at ``ref_t_s = start + t_k``
-(the paper's metric) -- not at the reference time the controller tracked internally
-(``ctrl_ref_t_s``, which differs after a re-sync or a stop), computed twice:
+At each control step k the pose at t_k is compared with the reference at the *same simulated
+time* (the log's ``ref_*`` columns, ``ref_t_s = start + t_k``: the paper's metric), not at the
+reference time the controller tracked internally (``ctrl_ref_t_s``), twice: **true**
+(``tracking_cm``, ``lateral_cm``, ``longitudinal_cm``, ``heading_rad``), from the simulator's
+truth (``true_*`` columns, the vehicle centre; Table 3's kind), and **measured**
+(``measured_tracking_cm``, ...), from what the vehicle's GNSS/INS reported (``meas_*`` columns,
+receiver errors and latency included; steps without a fix left out; Tables 4-6's kind).
 
-* **true** (``tracking_cm``, ``lateral_cm``, ``longitudinal_cm``, ``heading_rad``): from the
-  simulator's truth (``true_*`` columns), the vehicle centre;
-* **measured** (``measured_tracking_cm``, ...): from what the vehicle's own GNSS/INS reported
-  (``meas_*`` columns: the receiver's position -- the antenna unless the receiver applies the
-  lever arm itself -- with its correlated error, float episodes and latency, and the dual-antenna
-  heading).  Steps without a fix (dropouts) are left out.
-
-The paper's field tables (Tables 4-6) can only be the **measured** kind: on the vehicle the
-deviations were computed from the onboard RTK/IMU solution (Sec. 2.4.1, 3.2), there is no
-other truth in an orchard.  Table 3 (simulation) compares the simulated truth, our true kind.
-Calibrating a simulated field against Tables 4-6 therefore uses the measured deviations; the
-true ones say how far the vehicle really was from the path.
-
-The deviations:
-
-* tracking deviation (Table 3): the cross-track distance from the position to the
-  reference *path* (closest point), ``|d_perp|``;
-* lateral / longitudinal deviation (Tables 4-6): the position error at the *same time*
-  expressed in the reference's frame, ``e = R(theta_ref)^T (p - p_ref)``: longitudinal = |e_x|
-  (along the reference heading), lateral = |e_y|;
+* tracking deviation (Table 3): the cross-track distance to the reference *path*, ``|d_perp|``;
+* lateral / longitudinal deviation (Tables 4-6): ``|e_y|`` / ``|e_x|`` of the position error at
+  the same time in the reference's frame, ``e = R(theta_ref)^T (p - p_ref)``;
 * heading deviation: ``|wrap(theta - theta_ref)|``;
-* global components (``global_x_cm``, ``global_y_cm``): the same position error in the global
-  frame {XOY} the GNSS reports in (east, north), ``R(alpha) (p - p_ref)`` with ``alpha`` the
-  direction of the scenario's x axis in that frame, counter-clockwise from east
-  (``site_azimuth_deg``, run metadata; absent: the scenario's frame is the global one).  The
-  paper's tracking error is ``E = S_r - S = [E_x, E_y, E_theta]`` (Sec. 2.3; the opposite sign,
-  which the absolute values drop) and its field tables report lateral, longitudinal and heading
-  deviation; this project reads them as ``|E_y|``, ``|E_x|``, ``|E_theta|`` -- a hypothesis the
-  paper does not state, consistent with its 50 and 100 kg tables, whose lateral and
-  longitudinal means agree to 1-3 % (docs/field-calibration.md, "What the tables measure").
+* global components (``global_x_cm``, ``global_y_cm``): ``R(alpha) (p - p_ref)`` in the frame
+  {XOY} the GNSS reports in (east, north), ``alpha`` the scenario's x axis counter-clockwise from
+  east (``site_azimuth_deg``; absent: the scenario's frame), our reading of the paper's
+  ``E = S_r - S = [E_x, E_y, E_theta]`` (Sec. 2.3).
 
-Each is summarised by mean, standard deviation, maximum and RMS of the absolute values (the
-paper reports non-negative means), over the whole run and separately over the start transient
-and the steady state after it (``start_transient`` / ``steady_state``), so that a maximum is not
-just the start: the transient lasts until the reference's start ramp has reached its cruise speed
-(:func:`start_transient_s`, the first local maximum of the speed profile; 0 for a reference that
-starts at full speed) plus ``START_SETTLE_S`` = 2 s (twice the NMPC's 1 s prediction horizon).
+Each is summarised by mean, standard deviation, maximum and RMS of the absolute values over the
+whole run, the start transient (until the reference's start ramp reaches cruise speed,
+:func:`start_transient_s`, plus ``START_SETTLE_S`` = 2 s) and the steady state after it.
 Controller statistics: solve time mean/std/p99/max (ms), deadline misses, slack activations,
-constraint violations (must be 0; the one rule of :func:`trackmpc.model.limits.command_violations`)
-and
-command smoothness (mean |du| per step, m/s); and the share of steps with an RTK-fixed solution
-(``rtk_fixed_fraction``).
+constraint violations (must be 0: :func:`trackmpc.model.limits.command_violations`), command
+smoothness (mean |du| per step, m/s) and the share of RTK-fixed steps (``rtk_fixed_fraction``).
 """
 
 from __future__ import annotations

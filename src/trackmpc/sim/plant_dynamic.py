@@ -1,120 +1,36 @@
 """Dynamic truth plant: Eq. 1 body dynamics driven by distributed track-soil shear forces.
 
-This is the field-like plant (paper Sec. 3.2).  The track speeds are inputs; the body velocity,
-and with it the ICR geometry of the tracks, *emerge* from the shear forces the soil develops under
-each track.  Nothing in this module prescribes y_l, y_r or x_c.
+The field-like plant (paper Sec. 3.2): the track speeds are inputs; the body velocity, and with
+it the ICR geometry of the tracks, emerge from the shear forces the soil develops under each
+track.  Body frame x forward, y left, on the local terrain plane; CoG velocity ``(u, w)`` (m/s)
+and yaw rate ``omega`` (rad/s) about the combined CoG G = (c1, c2, h) (Eq. 1)::
 
-Body dynamics (paper Eq. 1, about the combined centre of gravity G)
---------------------------------------------------------------------
-Planar motion on the local terrain plane, body frame (x forward, y left), CoG velocity
-``(u, w)`` and yaw rate ``omega``::
+    delta m (du/dt) - m omega w = sum F_x + m g sin(beta)
+          m (dw/dt) + m omega u = sum F_y - m g cos(beta) sin(gamma)
+                  J (domega/dt) = sum M_z
 
-    delta m (du/dt) - m omega w = sum F_x + m g_x
-          m (dw/dt) + m omega u = sum F_y + m g_y
-                  J (domega/dt) = sum M_z                   (about G)
+with pitch beta (positive nose down), roll gamma (positive left side up), ``delta`` the rotational
+mass coefficient (default 1.05) and m, J, G from :meth:`VehicleParams.mass_properties` (payload
+included).  :class:`PlantState` refers to the geometric centre o, whose pose is integrated in the
+world frame (X east, Y north, Z up) with the rotation of Eq. 4.
 
-with ``g_x = g sin(beta)``, ``g_y = -g cos(beta) sin(gamma)`` the slope gravity in the body frame
-(beta pitch, positive nose down; gamma roll, positive left side up: a side slope rising to the
-left pushes the vehicle to the right, downhill) and ``delta`` Eq. 1's rotational mass
-coefficient (default 1.05; it scales only the longitudinal inertia, as in Eq. 1; the driven
-parts' inertia is the actuators' business since the track speed is an input here, so keep it
-small).  m, J and G = (c1, c2, h) come from :meth:`VehicleParams.mass_properties` and include the
-payload.  :class:`PlantState` velocities refer to the geometric centre o (the point whose pose
-is integrated, as in ``trackmpc.model.kinematics``): ``v_o = v_G - omega x r_G``.
+Track-soil contact (Wong, *Theory of Ground Vehicles*, 4th ed., Ch. 7).  Each patch (y_s = +-B/2)
+has N elements of area ``A = b L / N`` at ``x_i``; an element has travelled
+``l_i = L/2 - sign(v_s) x_i`` since it entered the contact, in the time ``l_i / v_e`` with
+``v_e = max(|v_s|, v_min)``; with ``q_i = sign(v_s) (L^2/4 - x_i^2) / 2``::
 
-The pose of o is integrated in the world frame through the terrain attitude with the same
-rotation as the paper's Eq. 4 (``track_contact.world_velocity``), ``theta' = omega``.
+    v_jx = v_ox - omega y_s - v_s,    v_jy = v_oy + omega x_i       slip velocity (m/s)
+    j_x = v_jx l_i / v_e,    j_y = (v_oy l_i + omega q_i) / v_e     shear displacement (m)
+    tau = (c + p tan(phi)) (1 - exp(-j / K))                        shear stress (Pa)
 
-Track-soil contact (Wong, *Theory of Ground Vehicles*, 4th ed., Ch. 7, "general theory of skid
-steering"; Janosi & Hanamoto 1961)
-------------------------------------------------------------------------------------------------
-Each contact patch (left y = +B/2, right y = -B/2) is cut into N elements of area ``A = b L / N``
-at ``x_i`` (track-centre line, element centres).  A track element moves backwards relative to the
-body at the wrapping speed ``v_s``; its slip (sliding) velocity over the ground is::
-
-    v_jx = v_ox - omega y_s - v_s          (constant along a track)
-    v_jy = v_oy + omega x_i
-
-An element enters the contact at the front ``x = +L/2`` (at the rear when ``v_s < 0``) and has
-travelled ``l_i = L/2 - sign(v_s) x_i`` since, during ``t_i = l_i / v_e``, ``v_e = max(|v_s|,
-v_min)``.  Steady state (constant velocities during the contact time, Wong's assumption), the
-shear displacement is the time integral of the slip velocity along the element's path:
-
-* ``integrated`` (default, Wong Ch. 7)::
-
-      j_x = v_jx l_i / v_e,   j_y = (v_oy l_i + omega q_i) / v_e,
-      q_i = sign(v_s) (L^2/4 - x_i^2) / 2          (the integral of x along the path)
-
-* ``local`` (the simpler form ``j = |v_j| t_i``): the slip velocity at the element times its
-  contact time.
-
-Shear stress (Mohr-Coulomb + Janosi-Hanamoto): ``tau = (c + p tan(phi)) (1 - exp(-j/K))``, with
-the element force ``A tau`` opposing the element's slip velocity.  On heterogeneous soil
-(``variation``, :class:`~trackmpc.sim.soil.SoilVariation`) c, tan(phi) and K are those of the
-soil field at each element (:mod:`trackmpc.sim.track_contact`), so the two tracks stand on
-different soil and the slip changes along the path.
-
-Regularisations (documented choices, both far below the operating slip velocities)
-
-* the slip direction uses ``v_j / sqrt(|v_j|^2 + eps^2)`` (``slip_velocity_regularisation_mps``,
-  default 1e-5 m/s): finite where the slip velocity crosses zero while the accumulated shear
-  displacement does not (integrated mode);
-* ``v_min`` (``min_contact_speed_mps``, default 0.005 m/s) bounds the contact time when the
-  track is (nearly) stopped: the shear then saturates after a small creep, i.e. the contact acts
-  like Coulomb friction with a small elastic compliance, which is what a stopped track on soil
-  does.  Between ``-v_min`` and ``+v_min`` the entry side blends linearly (``sign(v_s)`` is
-  replaced by ``v_s / v_e``).
-
-Normal pressure.  The normal load ``W = m g cos(beta) cos(gamma)`` is shared between the tracks
-and along them from the roll and pitch moment balance about the contact plane of the d'Alembert
-force ``F_e = m (g_body - a_G)`` at the CoG height h (slope gravity plus the inertial
-longitudinal/centripetal force); because the tangential ground forces act in the contact plane,
-``F_e = -(sum of ground forces)`` exactly::
-
-    N_l = W/2 + (h F_ey + c2 W) / B,   N_r = W - N_l           (clipped to [0, W]: lift-off)
-    e   = c1 + h F_ex / W                                      centre of pressure, both tracks
-    p_i = N_s / (b L) (1 + kappa x_i),  kappa = e / mean(x_i^2)  linear along each track
-
-The algebraic loop (loads depend on the forces that depend on the loads) is solved per sub-step
-by one fixed-point pass: loads from the steady-state estimate ``F_e = m (g_body - omega x v_G)``,
-forces, then loads from ``F_e = -sum F``.  In a steady state the first estimate is already
-exact.  If ``|e|`` exceeds the kern L/6 the linear law would give negative pressure at one end;
-pressure is then kept >= 0 by the triangular distribution over ``3 (L/2 - |e|)`` from the
-loaded end (same resultant; ``|e| <= 0.45 L``).  Both track centres-of-pressure are assumed equal
-(the pitch balance alone does not split them).
-
-Motion (rolling) resistance.  ``R_s = f_r N_s`` per track, opposing the ground speed of the track
-line ``v_ox - omega y_s`` (smooth sign, ``rolling_resistance_regularisation_mps``), acting on the
-vehicle (Wong's external motion resistance).  ``f_r`` comes from the soil (or the config
-override).
-
-Integration.  Sub-steps ``h <= substep_s`` (default 2 ms, 500 Hz).  The contact forces are
-written as ``F_i = -g_i v_j,i`` with the secant conductance ``g_i = A tau_i / |v_j,i|_eps``; the
-velocity update is linearly implicit in the body velocity with ``g_i`` frozen over the
-sub-step (3x3 solve), so the very stiff low-slip contact (``dF/dv ~ 1e5 N s/m``: ``h G / m ~ 1``
-at 500 Hz) is unconditionally damped, and a steady state of the scheme is exactly a steady state
-of the physics.  Gyroscopic terms are explicit; the pose then uses the updated velocity
-(semi-implicit Euler).  The terrain attitude is re-read every ``attitude_update_s`` and at the
-end of every :meth:`DynamicPlant.step` (``Terrain.resting_pose``).  The scheme is first order:
-against 0.25 ms sub-steps, 2 ms sub-steps shift the ~0.1 s saturated-traction transients of an
-abrupt reversal by a few ms and the pose by ~1 mm per manoeuvre (about 4 mm after 20 s of
-weaving), far below the controller's errors.  Calling ``step`` with dt of 10-100 ms is cheaper
-than one sub-step per call (one ``PlantState`` and one terrain read per call).
-
-What emerges (default soil; ``tests/sim/test_plant_dynamic.py`` checks each against an oracle).
-Straight running slips by Wong's thrust-slip relation (0.3 % at 0.4 m/s: the rolling
-resistance); in a turn both track ICRs lie outside the track lines and move out as the turn
-tightens; the pole ``x_c`` moves forward with lateral acceleration by the classical
-``L a_y / (2 mu g)`` (mu the adhesion coefficient) and towards a payload's CoG offset; at low
-lateral acceleration the ICR geometry depends on the turning ratio only (shear displacement is
-a function of slip *ratios*), and the pole sits slightly behind the centre because the shear
-builds up from the front of the track.
-
-Outputs.  Load torque on each sprocket = (net longitudinal ground force of the track + its
-rolling resistance) x r = shear thrust x r, positive when the motor drives forward; averaged
-over the step.  The realised ICR geometry ``y_l = (v_x - v_sl)/omega``, ``y_r = (v_x -
-v_sr)/omega``, ``x_c = -v_y/omega`` at the end of the step (NaN when ``|omega| <
-icr_min_yaw_rate_radps``).
+(``integrated``, the default; ``local`` takes ``j = |v_j| l_i / v_e``), the force ``A tau``
+opposing the slip, plus a rolling resistance ``f_r N_s`` per track.  The normal pressure is
+linear along each track (triangular beyond the kern), its track loads and centre of pressure from
+the moment balance of ``F_e = m (g_body - a_G)`` at the CoG height h.  Integration: sub-steps
+``h <= substep_s`` (2 ms), linearly implicit in the body velocity with the secant conductances
+``g_i = A tau_i / |v_j,i|`` frozen (3x3 solve), then the pose (semi-implicit Euler).  Outputs:
+sprocket load torques (N m) and the realised ICR geometry ``y_l = (v_x - v_sl)/omega``,
+``y_r = (v_x - v_sr)/omega``, ``x_c = -v_y/omega`` (m).  Full model: docs/models.md.
 """
 
 from __future__ import annotations

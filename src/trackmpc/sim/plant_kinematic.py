@@ -1,66 +1,30 @@
 """Kinematic truth plant: the paper's Eq. 4 kinematics driven by a hidden ground-truth slip law.
 
-This is the plant of the paper's simulation study (Sec. 3.1).  Each sub-step integrates the
-terrain-aware ICR kinematics of Eq. 4 (``trackmpc.model.kinematics``, classical RK4, at
-``substep_s <= 0.01 s``, i.e. >= 100 Hz) with the ICR geometry and the longitudinal slip ratio
-given by :class:`HiddenSlipLaw` at the current pose, attitude and track speeds::
+The plant of the paper's simulation study (Sec. 3.1).  Each sub-step (``substep_s <= 0.01 s``)
+integrates Eq. 4 (``trackmpc.model.kinematics``, RK4) with the ICR geometry and longitudinal slip
+ratio ``i`` of :class:`HiddenSlipLaw` at the current pose, attitude and track speeds, with the
+inputs ``u_eff = (1 - i) [v_sl, v_sr]``, then rests the vehicle on the terrain's footprint plane
+(``Terrain.resting_pose``).  Frames (REP 103): world X east, Y north, Z up; body x forward, y
+left; pitch positive nose down, roll positive left side up; lengths in m, speeds in m/s.
 
-    u_eff = (1 - i) [v_sl, v_sr]                      longitudinal slip, i = 1 - v_ground / v_track
-    pose_{k+1} = RK4(Eq. 4; pose_k, u_eff, ICR_law, pitch_k, roll_k, h)
-    z, pitch, roll = terrain footprint plane at pose_{k+1}   (Terrain.resting_pose / attitude)
+Hidden slip law, deliberately outside Eq. 5 (even in rho, saturating, dependent on speed, load,
+slope and position), with ``s = v_sl + v_sr``, ``v = s/2`` and eps = 0.05 m/s::
 
-Frames (REP 103): world X east, Y north, Z up; body x forward, y left; positive pitch is nose
-down (uphill travel gives negative pitch), positive roll is left side up.
+    |rho| = |v_sl - v_sr| / sqrt(s^2 + eps^2),    a_lat = v (v_sr - v_sl) / B
+    S     = soil(x, y) (m / m_ref)^q (1 + k_slope sin(tilt)),   cos(tilt) = cos(pitch) cos(roll)
+    D     = min(S [a0 + a1 tanh(|rho|/rho0)^p + a2 tanh(|a_lat|/a_ref)], D_max)
+    w     = (|v_sr| - |v_sl|) / (|v_sl| + |v_sr| + eps)          (+1: left track inner)
+    y_l   =  B/2 + D (1 - alpha w),    y_r = -B/2 - D (1 + alpha w)
+    x_c   = clip(c1 + soil tanh(v / v0) L |a_lat| / (2 mu g), -0.4 L, 0.4 L)    (Eq. 2 shift)
+    i     = clip(soil (m/m_ref)^q [i0 + g_i max(0, -sin(pitch) tanh(v / v0))], 0, i_max)
 
-Hidden slip law (deliberately *not* the paper's Eq. 5 family)
--------------------------------------------------------------
-With ``s = v_sl + v_sr``, ``dv = v_sl - v_sr``, ``v = s/2``, the turning ratio magnitude and an
-ideal-geometry lateral acceleration estimate::
+where ``soil`` is the product of the scales of the :class:`SoilPatch` es containing (x, y).
+Load torque (N m), a steady-state estimate per track (the actuators add the inertia)::
 
-    |rho| = |dv| / sqrt(s^2 + eps^2)                 (eps = 0.05 m/s: finite at pivot / rest)
-    a_lat = v * (v_sr - v_sl) / B
-
-A common scale ``S`` multiplies every slip effect::
-
-    S = soil(x, y) * (m / m_ref)^q * (1 + k_slope sin(tilt)),   cos(tilt) = cos(pitch) cos(roll)
-
-where ``soil`` is the product of the scales of the :class:`SoilPatch` es containing (x, y)
-(1 elsewhere).  Both track ICRs move *outward* by a saturating, non-linear function of |rho|
-and |a_lat|, more for the outer (faster) track::
-
-    D    = min(S [a0 + a1 tanh(|rho|/rho0)^p + a2 tanh(|a_lat|/a_ref)], D_max)
-    w    = (|v_sr| - |v_sl|) / (|v_sl| + |v_sr| + eps)        (+1: left track inner)
-    y_l  =  B/2 + D (1 - alpha w)
-    y_r  = -B/2 - D (1 + alpha w)
-
-The vehicle ICR moves longitudinally with the payload's CoG offset ``c1`` and, following the
-steady-turning pole shift of the paper's Eq. 2 (``s0 = c1 + L F_Gy / (2 mu m g)``), forward in
-the direction of travel with the centrifugal force::
-
-    x_c = clip(c1 + soil * tanh(v / v0) * L |a_lat| / (2 mu g),  -x_max, x_max),  x_max = 0.4 L
-
-The longitudinal slip ratio grows with load and with the uphill grade of travel::
-
-    i = clip(soil (m/m_ref)^q [i0 + g_i max(0, -sin(pitch) tanh(v / v0))], 0, i_max)
-
-Why this is outside Eq. 5.  Eq. 5 is affine in the *signed* ratio rho with constant coefficients:
-``y_l = B/2 + k1 rho + k2``.  The hidden law is even in rho (V-shaped, saturating, with the
-``tanh(.)^p`` kink at rho = 0), depends on speed through a_lat (Eq. 5 sees only the ratio of the
-track speeds), on load, slope and position (soil patches), and adds a longitudinal slip ratio
-that scales v_x *and* omega at the same rho -- on a straight line (rho = 0) no ICR geometry can
-reproduce ``v_x < v_s``.  An estimator with Eq. 5 therefore has to keep re-fitting k1..k6 as the
-operating point moves, which is exactly the situation the paper's online LM estimation targets.
-
-Load torque.  A steady-state estimate per track (no inertial term: the actuators account for
-the inertia themselves)::
-
-    N      = m g cos(pitch) cos(roll)                         normal load
-    F_roll = f (N/2) tanh(v_s / v0)                           rolling resistance, each track
-    F_grd  = -m g sin(pitch) / 2                              grade (nose down helps)
-    mu_t   = min(mu_max, mu_max |w| B / (0.925 |w| B + 0.15 |v_x| + eps))   Nikitin's
-                                                              mu_max / (0.925 + 0.15 R / B)
-    M_r    = mu_t N L / 4 * sign(omega)                       turning resistance moment
-    T_l    = r (F_roll,l + F_grd - M_r / B),   T_r = r (F_roll,r + F_grd + M_r / B)
+    N = m g cos(pitch) cos(roll),   F_roll = f (N/2) tanh(v_s / v0),   F_grd = -m g sin(pitch) / 2
+    mu_t = min(mu_max, mu_max |omega| B / (0.925 |omega| B + 0.15 |v_x| + eps))      (Nikitin)
+    M_r = mu_t N L / 4 sign(omega),    T_l = r (F_roll,l + F_grd - M_r / B)
+    T_r = r (F_roll,r + F_grd + M_r / B)
 """
 
 from __future__ import annotations

@@ -1,43 +1,27 @@
-"""Plausibility of a simulated run: refuse set-ups the simulator cannot represent, and watch
-every run for physics that has gone wrong.
+"""Plausibility of a simulated run: refuse set-ups the simulator cannot represent, watch runs.
 
-A closed-loop run can fail silently: a numerically unstable coupling gives finite numbers, the
-controller keeps every limit, and the run "completes".  Two guards catch that.
-
-Before the run -- :func:`check_setup`.  The drives must be able to skid-steer on the soil of a
-plant that models the track-soil forces.  A pivot turn needs the yaw moment of the lateral
-shear resistance of both tracks, each sliding sideways with opposite halves (Wong, *Theory of
-Ground Vehicles*, 4th ed., Sec. 7.2, uniform pressure)::
+A closed-loop run can fail silently, so two guards watch it.  Before the run,
+:func:`check_setup` refuses a plant with track-soil forces whose drives cannot skid-steer on its
+soil.  A pivot turn needs the yaw moment of the lateral shear resistance of both tracks (Wong,
+*Theory of Ground Vehicles*, 4th ed., Sec. 7.2, uniform pressure)::
 
     M_turn  = 2 (c b L + (W / 2) tan(phi)) L / 4          W = m g (payload included)
     M_drive = 2 (T_rated / r) (B / 2)                    both drives at their rated torque
 
-with cohesion c, friction angle phi, track width b, contact length L, gauge B, sprocket radius
-r.  A set-up with ``M_turn > MAX_TURNING_RATIO * M_drive`` is refused.  Measured on the
-``field-*`` scenarios (0/50/100 kg, soils of c = 1.5 to 69 kPa, K = 6 and 12 mm): up to a ratio
-of 2.6 the runs were plausible; from 2.8 on the drive-soil coupling of the simulator (the
-drives see the soil's load torque once every 20 ms, :mod:`trackmpc.sim.world`) stalled the
-vehicle or spun it and drove it backwards with both tracks commanded forwards.  Heavy clay
-(c = 69 kPa, phi = 34 deg) gives 13.5 with no load: the 60 N m drives cannot skid-steer on it at
-all, and the simulator cannot represent a vehicle that cannot steer.  The other built-in soils stay
-below 2 for payloads up to 100 kg (compacted orchard 0.8-1.0, LETE sand 1.1-1.5, sandy loam
-1.5-1.9).
-
-During the run -- :class:`PlausibilityMonitor`, fed every control period with the true state,
-the track speeds and the command.  The checks are made on means over the last ``window_s``
-(1 s), so a condition must hold for a second to count and an oscillation (a track speed
-alternating in sign) does not hide it; each finding is one line of the log's
-``metadata["warnings"]``:
+with cohesion c, friction angle phi, track width b, contact length L, gauge B and sprocket
+radius r; a set-up with ``M_turn > MAX_TURNING_RATIO * M_drive`` is refused.  During the run,
+:class:`PlausibilityMonitor`, fed every control period with the true state, the track speeds and
+the command, checks means over the last ``window_s`` (1 s) and writes each finding as one line of
+the log's ``metadata["warnings"]``:
 
 * *moving against both commands*: both tracks commanded the same way (|mean| > 0.05 m/s) while
-  the body moves the other way faster than 0.02 m/s -- implausible unless on a steep slope;
+  the body moves the other way faster than 0.02 m/s;
 * *track against its command*: a track commanded faster than 0.1 m/s one way runs faster than
-  0.05 m/s the other way -- a velocity-controlled drive pushing at its torque limit is back-driven;
-* *track far from its command*: a mean gap of more than ``far_from_command_mps`` (0.3 m/s) --
-  the drive could not follow (torque or power limit, or the simulation is wrong);
-* *energy blow-up*: the body's kinetic energy exceeds four times the larger of its kinetic
-  energies at the top speed and at the top pivot rate the speed limits allow (twice those
-  speeds): the run is ended, ``end_reason = "implausible: ..."``.
+  0.05 m/s the other way (a drive back-driven at its torque limit);
+* *track far from its command*: a mean gap of more than ``far_from_command_mps`` (0.3 m/s);
+* *energy blow-up*: the body's kinetic energy exceeds four times the larger of its energies at
+  the top speed and the top pivot rate the speed limits allow (twice those speeds); the run is
+  ended, ``end_reason = "implausible: ..."``.
 """
 
 from __future__ import annotations

@@ -1,74 +1,37 @@
-"""Sensor models of the vehicle (paper Sec. 2.4.1, Table 1): RTK GNSS, dual-antenna heading, IMU,
-sprocket encoders -- with noise, quantisation and injectable faults -- producing ``Measurement``.
+"""Sensor models (paper Sec. 2.4.1, Table 1): RTK GNSS, dual-antenna heading, IMU, encoders.
 
-Channels at each sample (nominally 10 Hz), in the world frame (the scenario's own: X, Y
-horizontal, Z up; its ``site_azimuth_deg`` says where X points in the east-north frame of the
-receiver, which only the ``global_*`` metrics use)::
+They add noise, quantisation and injectable faults to the true state and produce a
+``Measurement``.  At each sample (nominally 10 Hz), in the scenario's world frame (X, Y
+horizontal, Z up; angles in rad), with ``n ~ N(0, 1)`` per channel::
 
-    x, y  = true position + N(0, s_pos^2) per axis            RTK, s_pos = 1 cm
-    z     = true height   + N(0, s_z^2)                       s_z = 2 cm (RTK vertical ~ 2x)
-    theta = wrap(true heading + N(0, s_head^2))               dual antenna, s_head = 0.2 deg
-    pitch, roll = true + N(0, s_imu^2)                        IMU, Table 1
-    s_imu = s_static + (s_dynamic - s_static) * motion,       0.1 deg static, 0.5 deg dynamic
-    motion = min(1, max(|omega| / omega_dyn, |a| / a_dyn)),   a = hypot(dv_x/dt, v_x omega)
+    x, y, z = p(t_e) + R(theta, beta, gamma)(t_e) r_ant + s_p n + b(t_e) + [float] f(t_e)
+    theta   = wrap(theta(t_e) + s_head n),       pitch, roll = true + s_imu n
+    s_imu   = s_static + (s_dynamic - s_static) min(1, max(|omega| / omega_dyn, |a| / a_dyn))
+    t_e     = epoch_offset + T floor((t_k - latency - epoch_offset) / T)
 
-so the IMU is at its static accuracy at rest and blends linearly to the dynamic accuracy as the
-yaw rate or the acceleration reach their thresholds.  All angles are radians inside (the config
-takes radians; defaults are written ``math.radians(...)`` of the data-sheet degrees).
+with the lever arm ``r_ant`` (``VehicleParams.gnss_antenna_m``, rotated as in Eq. 4), ``s_p`` =
+``position_sigma_m`` horizontally and ``height_sigma_m`` vertically, ``s_head`` =
+``heading_sigma_rad`` (or ``sqrt(2) s_b / B_a`` with an antenna baseline ``B_a``), ``b`` and ``f``
+the correlated RTK error and float drift of :mod:`trackmpc.sim.gnss`,
+``a = hypot(dv_x/dt, v_x omega)``, and t_e the newest receiver epoch (period T) at least
+``latency_s`` old; the IMU and encoders are read at t_k, and ``t_s`` stays t_k.  Encoders count the
+pulses of the sprocket angle ``s / r`` (track travel s), carrying the fraction R:
+``N = floor(R + dphi PPR / 2 pi)``, ``v = N 2 pi r / (PPR T)``.  Every sample draws 6 normals and 4
+uniforms from the caller's ``numpy.random.Generator`` whatever the configuration; the GNSS error
+processes draw from child streams of its seed sequence.
 
-Encoders (1024 PPR on the drive sprocket, r = 0.11 m) count pulse edges of the sprocket angle
-``phi = s / r`` where s is the track travel.  The pulse count since the last sample is
-``N = floor(R + dphi PPR / 2 pi)``, with the fractional part R carried to the next sample (true
-pulse counting: the counted distance never drifts from the true one by more than one pulse), and
-``v = N 2 pi r / (PPR T)`` with T the sample period (``dt_since_last_s``).  The quantisation step
-is ``2 pi r / (PPR T)`` = 6.75 mm/s at 10 Hz.  Track travel comes either from
-:meth:`SensorSuite.accumulate` (call it at every plant sub-step with the actual speeds: exact
-integration of the speed history) or, when nothing was accumulated since the last sample, from
-``track_speeds_mps * dt_since_last_s`` (speed held over the period).
+Faults (:class:`SensorFault`) act while ``t_start_s <= t < t_start_s + duration_s``:
 
-GNSS beyond white noise (all off by default; :mod:`trackmpc.sim.gnss` for the error models)::
-
-    p_rx(t_k)   = p(t_e) + R(theta, beta, gamma)(t_e) r_ant + s_pos n + b(t_e) + [float] f(t_e)
-    theta_rx    = theta(t_e) + s_head n,   s_head = sqrt(2) s_b / B_a  (with a baseline B_a)
-    t_e         = epoch_offset + T floor((t_k - latency - epoch_offset) / T)
-
-* lever arm: the receiver reports the antenna, at body offset ``r_ant`` =
-  ``VehicleParams.gnss_antenna_m`` of the *true* vehicle
-  (``trackmpc.model.kinematics.body_to_world``,
-  the rotation of Eq. 4): a 1 m mast rolled by 6 deg is 10 cm to the side;
-* latency and epoch: at control instant t_k the newest fix is that of receiver epoch t_e, the
-  last epoch (period T = 1 / rate_hz, phase ``epoch_offset_s``) at least ``latency_s`` old:
-  the fix describes the vehicle as it was ``t_k - t_e`` ago (the simulator keeps a short state
-  history, :class:`~trackmpc.sim.world.SimulatedVehicle`).  The IMU and the encoders are read
-  at t_k.  The measurement's ``t_s`` stays t_k (the instant the controller read it, as on the
-  paper's STM32, which does not know the receiver's latency);
-* ``b``, ``f``: correlated RTK error and float episodes; ``fix_quality`` and
-  ``position_sigma_m`` of the Measurement are the receiver's flag and its 1-sigma estimate
-  (``NONE`` and NaN in a GNSS dropout).
-
-Randomness.  Every sample draws, in this order and whatever the configuration, 6 standard
-normals (x, y, z, heading, pitch, roll) and 4 uniforms (outlier gate, outlier direction, spike
-gate, spike sign) from the caller's ``numpy.random.Generator``: the same seed gives the same
-stream, and switching a fault on does not change the noise of the other channels.  The
-correlated error and the float episodes draw from their own streams, children of that
-generator's seed sequence (:mod:`trackmpc.sim.gnss`).
-
-Faults (:class:`SensorFault`) act in the window ``t_start_s <= t < t_start_s + duration_s`` of
-the true sample time, deterministically except where a probability is given:
-
-===================== ==========================================================================
-GNSS_DROPOUT          x, y, z, theta are NaN.
-POSITION_OUTLIER      with probability ``probability`` per sample, x and y jump by ``magnitude``
-                      metres in a uniformly random direction.
-HEADING_FLIP          theta + pi (wrapped): the antennas swapped.
-IMU_SPIKE             with probability ``probability``, pitch and roll get ``+-magnitude`` rad
-                      (one random sign for both).
-ENCODER_FREEZE        the encoder speeds repeat the last value reported before the window (pulse
-                      counting continues, so the speeds are right again after the window).
-TIMESTAMP_REPEAT      t_s is the previous sample's reported t_s.
-TIMESTAMP_OUT_OF_ORDER t_s = t - magnitude (an older stamp; > one period makes it go backwards).
-TIMESTAMP_JUMP        t_s = t + magnitude (clock jump forward).
-===================== ==========================================================================
+====================== =====================================================================
+GNSS_DROPOUT           x, y, z, theta are NaN
+POSITION_OUTLIER       with ``probability``, x and y jump ``magnitude`` m in a random direction
+HEADING_FLIP           theta + pi (wrapped): the antennas swapped
+IMU_SPIKE              with ``probability``, pitch and roll get ``+-magnitude`` rad (one sign)
+ENCODER_FREEZE         speeds repeat the last value before the window (pulses still counted)
+TIMESTAMP_REPEAT       ``t_s`` is the previous sample's reported ``t_s``
+TIMESTAMP_OUT_OF_ORDER ``t_s = t - magnitude`` (an older stamp)
+TIMESTAMP_JUMP         ``t_s = t + magnitude`` (clock jump forward)
+====================== =====================================================================
 """
 
 from __future__ import annotations

@@ -1,63 +1,29 @@
 """Soil shear-strength parameters for the track-terrain contact of the dynamic plant.
 
-The dynamic plant (:mod:`trackmpc.sim.plant_dynamic`) computes the shear stress under each track
-element with the Mohr-Coulomb failure criterion and the Janosi-Hanamoto shear stress-displacement
-relation (Wong, *Theory of Ground Vehicles*, 4th ed., 2008, Sec. 2.4; Janosi & Hanamoto 1961)::
+:mod:`trackmpc.sim.plant_dynamic` computes the shear stress under each track element with the
+Mohr-Coulomb failure criterion and the Janosi-Hanamoto shear stress-displacement relation (Wong,
+*Theory of Ground Vehicles*, 4th ed., 2008, Sec. 2.4; Janosi & Hanamoto 1961)::
 
     tau = (c + p tan(phi)) (1 - exp(-j / K))
 
 with normal pressure ``p`` (Pa), shear displacement ``j`` (m), cohesion ``c`` (Pa), internal
-friction angle ``phi`` (rad) and shear deformation modulus ``K`` (m).  A rolling (motion) resistance
-coefficient ``f_r`` gives the external motion resistance ``f_r N`` of a track carrying normal
-load ``N``.
+friction angle ``phi`` (rad) and shear deformation modulus ``K`` (m); a track carrying the normal
+load ``N`` has the motion resistance ``f_r N``.  Presets (:data:`SOIL_PRESETS`,
+:func:`soil_preset`): ``lete_sand``, ``heavy_clay`` and ``sandy_loam`` (c and phi from Wong,
+Table 2.3) and ``compacted_orchard``, the dynamic plant's default: assumed effective track-soil
+interface values (c = 1.5 kPa, phi = 20 deg, K = 1.2 cm), not measured, chosen to match the
+adhesion coefficient 0.55 the paper measured at its site (Sec. 2.4.1).
 
-Presets (:data:`SOIL_PRESETS`, :func:`soil_preset`):
-
-``lete_sand``
-    LETE sand (Wong): c = 1.3 kPa, phi = 31.1 deg (Wong, Theory of Ground Vehicles, Table 2.3,
-    terrain values after Wong 1989 *Terramechanics and Off-Road Vehicles*); K = 1.2 cm as given in
-    the project issue for this preset.
-``heavy_clay``
-    Heavy clay (WES, 25 % moisture): c = 68.95 kPa (~69 kPa), phi = 34 deg (Wong, Table 2.3);
-    K = 0.6 cm, Wong's typical value for clay at maximum compaction (Sec. 2.4).
-``sandy_loam``
-    Upland sandy loam (Wong, 51 % moisture): c = 3.3 kPa, phi = 33.7 deg (Wong, Table 2.3).  The
-    table does not give K; K = 1.0 cm is Wong's typical value for firm sandy terrain (Sec. 2.4).
-``compacted_orchard`` (default of the dynamic plant)
-    Compacted loam of an orchard alley under a rubber track (the paper's field site, Sec. 3.1:
-    "compacted soil with local undulations, shallow ruts, and mild slopes").  **Assumed
-    representative values**, not measured: c = 1.5 kPa, phi = 20 deg, K = 1.2 cm.  They are
-    effective track-soil *interface* values (adhesion and interface friction of a rubber track
-    are well below the soil's own cohesion and friction angle), chosen so that the traction limit
-    of the unladen vehicle, ``(c A + W tan(phi)) / W = tan(phi) + c / p_mean`` with the mean
-    ground pressure ``p_mean = 220 kg g / (2 b L) = 7.6 kPa``, is 0.56: the ground adhesion
-    coefficient 0.55 the paper measured at the test site (Sec. 2.4.1), from which its actuator
-    limits were derived.  (Wong's tabulated loams have c = 1.7-9.7 kPa, phi = 20-35 deg; a soil
-    cohesion of 5-10 kPa would give the vehicle an adhesion coefficient of 1.3-1.9.)  The
-    cohesive share makes the adhesion coefficient fall with payload (0.53 at 50 kg, 0.50 at
-    100 kg), as a heavier vehicle on the same soil slips more.
-
-Rolling resistance coefficients are assumed representative values for a rubber-tracked vehicle
-on soil, inside the 0.05-0.08 range commonly used for tracked vehicles on agricultural soils
-(loose sand highest, firm clay lowest); they are not from Wong's tables.
-
-Heterogeneity (:class:`SoilVariation`).  Real ground is patchy: wetter, looser or more trafficked
-patches alternate with firmer ones.  A seeded, smooth, lognormal scale field::
-
-    f(X, Y) = exp(sigma g(X, Y) - sigma^2 / 2),    E[f] = 1
-
-(``g`` a unit-variance Gaussian random field with squared-exponential correlation of length
-``correlation_length_m``, :mod:`trackmpc.terrain.spectral`) scales the soil under every contact
+Heterogeneity (:class:`SoilVariation`): a seeded, smooth, lognormal scale field, with ``g`` a
+unit-variance Gaussian random field of squared-exponential correlation over
+``correlation_length_m`` (:mod:`trackmpc.terrain.spectral`), scales the soil under every contact
 element of the dynamic plant::
 
+    f(X, Y) = exp(sigma g(X, Y) - sigma^2 / 2),    E[f] = 1
     c_i = c f^a_c,    tan(phi_i) = tan(phi) f^a_phi,    K_i = K f^a_K
 
-with exponents a_c = a_phi = 1 and a_K = -1 by default: a weaker patch has less cohesion and
-friction and a larger shear deformation modulus (it needs more slip to develop its thrust), as
-Wong's tabulated loams show across moisture contents (c = 1.7-9.7 kPa, phi = 20-35 deg, K grows
-as the soil loosens; Theory of Ground Vehicles, Table 2.3 and Sec. 2.4).  ``sigma = 0`` (the
-default) is the homogeneous soil.  The field is evaluated per element, so the two tracks stand on
-different soil and the slip changes along the path.
+with a_c = a_phi = 1 and a_K = -1 by default: a weaker patch has less cohesion and friction and
+needs more slip to develop its thrust.  ``sigma = 0`` (the default) is the homogeneous soil.
 """
 
 from __future__ import annotations

@@ -66,8 +66,7 @@ def world_velocity(
 
     The first two rows of ``Rz(theta) Ry(pitch) Rx(roll)`` applied to ``(v_x, v_y, 0)``: the same
     projection as the paper's Eq. 4 (``trackmpc.model.kinematics.pose_rate_expr``), for a body
-    velocity
-    that is not produced by an ICR model.
+    velocity that is not produced by an ICR model.
     """
     ct, st = math.cos(theta), math.sin(theta)
     cb, sb = math.cos(pitch), math.sin(pitch)

@@ -2,29 +2,22 @@
 
 The same equations as :mod:`trackmpc.sim.track_contact` (stated in the docstring of
 :mod:`trackmpc.sim.plant_dynamic`): the velocity and pose updates are that module's functions
-(``implicit_velocity_update``, ``pose_update``: plain arithmetic, on CasADi expressions here);
-the contact sums are written a second time, per element, as a CasADi SX graph, so that a run
-of sub-steps between two terrain reads is a single call of C code instead of ~10 NumPy calls
-and ~150 Python float operations per sub-step.  The NumPy kernel stays the reference (and serves the
-diagnostics of :meth:`~trackmpc.sim.plant_dynamic.DynamicPlant.contact_forces`);
-``tests/sim/test_track_contact_compiled.py`` checks the two against each other.
+(``implicit_velocity_update``, ``pose_update``, here on CasADi expressions) and the contact sums
+are written a second time, per element, as a CasADi SX graph, so that the sub-steps between two
+terrain reads are one call of C code.  The NumPy kernel stays the reference (and serves the
+diagnostics of :meth:`~trackmpc.sim.plant_dynamic.DynamicPlant.contact_forces`).  The graph is
+written in the heterogeneous form, element i of track s with its own c_i, tan(phi_i) and 1/K_i^2
+(on homogeneous soil the soil's constants)::
 
-The graph is written once in the heterogeneous form: every contact element i of track s has its
-own cohesion c_i, tan(phi_i) and 1/K_i^2 (on homogeneous soil these are the soil's constants), so
+    tau_i   = c_i + P_s shape_i tan(phi_i),    P_s = N_s / (b L)
+    shape_i = 1 + kappa x_i  (|kappa| x_max <= 1),  or triangle(e)_i beyond the kern (mean 1)
+    F_s     = -A sum_i g_i tau_i v_j,i,    g_i = (1 - exp(-j_i / K_i)) / |v_j,i|_eps
 
-    tau_i = c_i + P_s shape_i tan(phi_i),   P_s = N_s / (b L),
-    shape_i = 1 + kappa x_i                         (linear law, |kappa| x_max <= 1)
-            = triangle(e)_i                         (beyond the kern, normalised to mean 1),
-
-    F_s = -A sum_i g_i tau_i v_j,i  with  g_i = (1 - exp(-j_i / K_i)) / |v_j,i|_eps,
-
-and the sums ``sum_i g_i tau_i (1, X_i, X_i^2)`` (X_i = x_i - c1) enter the linearly implicit
-3x3 velocity update and the semi-implicit pose update exactly as in the NumPy kernel.  Vehicle,
-soil and numerical constants are inputs, not literals, so one compiled library (per elements per
-track, shear-displacement form and chunk length) serves every payload, soil and vehicle.  The
-results agree with the NumPy kernel to rounding (about 1e-12 relative per plant step): the
-order of the floating-point sums differs, so a run is reproducible bit for bit with either
-kernel, but not across the two.
+and the sums ``sum_i g_i tau_i (1, X_i, X_i^2)`` (``X_i = x_i - c1``) enter the 3x3 velocity
+update and the pose update exactly as in the NumPy kernel.  Vehicle, soil and numerical
+constants are inputs, so one compiled library (per elements per track, shear-displacement form
+and chunk length) serves every payload, soil and vehicle.  A run is reproducible bit for bit
+with either kernel, but not across the two (the floating-point sums are ordered differently).
 """
 
 from __future__ import annotations

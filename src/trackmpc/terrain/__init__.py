@@ -4,34 +4,20 @@ Frames (REP 103): world X east, Y north, Z up; body x forward, y left, z up; Z-Y
 yaw theta, pitch beta, roll gamma.  A terrain is a height field ``z = h(X, Y)`` (m) with gradient
 ``(dh/dX, dh/dY)`` (dimensionless rise over run).
 
-Attitude under the track footprint
-----------------------------------
-The vehicle rests on its two track contact patches.  The terrain height is read at sample points
-of the footprint (``AttitudeMethod.CORNERS``: the 8 patch corners; ``PATCH_PLANE``: the centres of
-a 5 x 2 grid of cells on each patch, see :mod:`~trackmpc.terrain.footprint`) and a plane
+Attitude under the track footprint.  The terrain height is read at sample points of the two track
+contact patches (:mod:`~trackmpc.terrain.footprint`; ``AttitudeMethod.CORNERS``: the 8 patch
+corners; ``PATCH_PLANE``: the centres of a 5 x 2 grid of cells on each patch) and a plane
 ``z = a + u x + w y`` is fitted by least squares in the heading frame
 (:meth:`Terrain.footprint_plane`): ``a`` is the ground height under the vehicle centre, ``u`` the
 slope along the heading and ``w`` the slope to the left.  Then (derivation in
 :mod:`~trackmpc.terrain.base`) pitch ``beta = -atan(u)`` (positive nose down) and roll
-``gamma = atan2(w, sqrt(1 + u^2))`` (positive left side up).  The fit is vectorised over any
-number of poses; a single pose given as scalars (the plants call this every step) takes a lean
-path with the same fit, and flat and plane terrains use their closed form
-(:mod:`~trackmpc.terrain.analytic`).
+``gamma = atan2(w, sqrt(1 + u^2))`` (positive left side up).
 
-Height fields
--------------
-``FlatTerrain``, ``PlaneTerrain``, ``SinusoidTerrain`` (sum of plane waves), ``RandomTerrain``
-(seeded, periodic Gaussian random field), ``Iso8608Terrain`` (seeded ISO 8608 roughness class),
-``RutTerrain`` (rut grooves along rows), ``GridTerrain`` (bilinear interpolation of a height
-map) and ``CompositeTerrain`` (sum of terrains).  ``terrain_from_spec`` builds them from a
-scenario's ``terrain`` mapping.
-
-Modules
--------
-``footprint`` (AttitudeMethod, sample points, fit operator), ``base`` (the Terrain interface and
-the scalar fast path), ``analytic`` (flat, plane), ``sinusoid``, ``spectral`` (periodic spectral
-fields), ``random_field``, ``roughness`` (ISO 8608), ``ruts``, ``grid``, ``composite``, ``spec``
-(terrain_from_spec).
+Height fields: ``FlatTerrain`` and ``PlaneTerrain`` (closed-form attitude), ``SinusoidTerrain``
+(sum of plane waves), ``RandomTerrain`` (seeded, periodic Gaussian random field),
+``Iso8608Terrain`` (seeded ISO 8608 roughness class), ``RutTerrain`` (rut grooves along rows),
+``GridTerrain`` (bilinear interpolation of a height map) and ``CompositeTerrain`` (sum of
+terrains); ``terrain_from_spec`` builds them from a scenario's ``terrain`` mapping.
 """
 
 from trackmpc.errors import InvalidTerrainError

@@ -1,34 +1,22 @@
 """ISO 8608 roughness: a seeded, isotropic 2-D height field whose profiles have the ISO spectrum.
 
-ISO 8608:2016 (Mechanical vibration -- Road surface profiles -- Reporting of measured data)
-classifies a profile by the one-sided displacement PSD fitted as::
+ISO 8608:2016 classifies a profile by its one-sided displacement PSD (m^3; n in cycles/m)::
 
-    G_d(n) = G_d(n0) (n / n0)^(-w),    n0 = 0.1 cycles/m,  w = 2 (the classification waviness)
+    G_d(n) = G_d(n0) (n / n0)^(-w),    n0 = 0.1 cycles/m,  w = 2
 
-with the class geometric means ``G_d(n0)`` = 16, 64, 256, 1024, 4096, 16384, 65536, 262144
-x 1e-6 m^3 for classes A..H (each class spans a factor 4, i.e. a factor 2 in amplitude; A:
-new motorway, C-D: worn roads, E-H: unpaved tracks and rough off-road ground).  The standard's
-spatial-frequency range is 0.011-2.83 cycles/m (wavelengths 90 m to 0.35 m).
-
-Isotropic 2-D field.  A profile along any straight line of an isotropic field with the two-sided
-2-D PSD ``S(nu) = C nu^-(w+1)`` has the one-sided PSD::
-
-    G_d(n) = 2 int S(sqrt(n^2 + m^2)) dm = 2 C n^-w sqrt(pi) Gamma(w/2) / Gamma((w+1)/2)
-
-so ``C = G_d(n0) n0^w Gamma((w+1)/2) / (2 sqrt(pi) Gamma(w/2))`` (w = 2: ``C = G_d(n0) n0^2 /
-4``).  The field is generated on a square grid (:mod:`trackmpc.terrain.spectral`, amplitude
-filter ``sqrt(S) / h``) for ``n_min <= |nu| <= n_max`` and zero elsewhere; cutting the 2-D
-spectrum at ``n_max`` lowers the profile PSD near the top of the band to (w = 2, exact)::
+with the class means ``G_d(n0)`` = 16, 64, 256, 1024, 4096, 16384, 65536, 262144 x 1e-6 m^3 for
+classes A..H (A: new motorway, C-D: worn roads, E-H: unpaved tracks and rough off-road ground)
+over 0.011-2.83 cycles/m.  A straight profile of an isotropic field with the two-sided 2-D PSD
+``S(nu) = C nu^-(w+1)`` has ``G_d(n) = 2 C n^-w sqrt(pi) Gamma(w/2) / Gamma((w+1)/2)``, so
+``C = G_d(n0) n0^w Gamma((w+1)/2) / (2 sqrt(pi) Gamma(w/2))`` (w = 2: ``C = G_d(n0) n0^2 / 4``).
+The field is generated on a square grid (:mod:`trackmpc.terrain.spectral`, amplitude filter
+``sqrt(S) / h``) for ``n_min <= |nu| <= n_max``; the cut at ``n_max`` lowers the profile PSD to
+(w = 2, exact)::
 
     G_d(n) = G_d(n0) (n0 / n)^2 sqrt(1 - (n / n_max)^2),    n_min <= n <= n_max
 
-(``tests/test_terrain_roughness.py`` checks the generated profiles against this).  The lower
-bound ``n_min`` is at least one cycle per extent (longer waves do not fit; model a slope with
-a ``plane`` part instead).  Two tracks 0.68 m apart see partially coherent profiles, as on real
-ground; the vehicle's roll and pitch follow from the footprint fit of :class:`Terrain`, which
-averages out wavelengths shorter than the 0.95 m contact patches.
-
-Unlike :class:`~trackmpc.terrain.RandomTerrain`, the field is not rescaled to an exact standard
+``n_min`` is at least one cycle per extent (model a slope with a ``plane`` part instead).  Unlike
+:class:`~trackmpc.terrain.RandomTerrain`, the field is not rescaled to an exact standard
 deviation: each seed is one realisation of the class, its level right in expectation.
 """
 

@@ -1,35 +1,23 @@
 """Rut grooves along rows: pairs of grooves one track gauge apart, of varying depth.
 
-Orchard alleys are driven along the same lines season after season, so the tracks of earlier
-passes leave two shallow grooves one track gauge apart (the paper's site: "compacted soil with
-local undulations, shallow ruts, and mild slopes", Sec. 2.4.2).  Each centreline (a polyline
-``p_0 -> p_1 -> ...``, the path of the centre of the vehicle that made them; two points for a
-straight row) carries two grooves at lateral offsets ``+-gauge_m / 2``.  With ``s`` the
-distance along the centreline from ``p_0`` and ``d`` the lateral distance from a groove's axis
-(segment by segment; at an inner joint each segment's band reaches ``width_m`` past its end,
-so the bands of a bend overlap rather than leave a gap), a groove lowers the ground by::
+Orchard alleys are driven along the same lines season after season, so earlier passes leave two
+shallow grooves one track gauge apart (paper Sec. 2.4.2).  Each centreline (a polyline
+``p_0 -> p_1 -> ...``, the path of the centre of the vehicle that made them) carries two grooves at
+lateral offsets ``+-gauge_m / 2``.  With ``s`` the distance along the centreline from ``p_0`` and
+``d`` the lateral distance from a groove's axis (segment by segment; at an inner joint each
+segment's band reaches ``width_m`` past its end, so the bands of a bend overlap), a groove lowers
+the ground by (m)::
 
     dz = -D(s) cos^2(pi d / w)          for |d| < w / 2 along the centreline, else 0
     D(s) = depth_m max(0, 1 + depth_variation g(s)) taper(s)
 
-with ``w = width_m`` (a smooth trough, zero slope at its edges), ``g`` a unit-variance
-Gaussian process along the groove with squared-exponential correlation (``correlation_length_m``,
-one independent draw per groove, seeded: the left and the right groove differ, which rolls the
-vehicle), and ``taper`` a cosine ramp from 0 to 1 over ``taper_m`` at both ends.  Where
-grooves overlap the deepest one counts.  Slopes are analytic (``dz/dd`` and ``dD/ds`` rotated to
-world X, Y; the depth between its samples is linear).
-
-A vehicle whose tracks leave the grooves' axes climbs a groove wall: the footprint fit tilts
-it, and the slope gravity of the dynamic plant pulls it back into the ruts.  Ruts that are not
-exactly under the reference path therefore pull the vehicle off it, as they do in the field.
-
-Raster.  With ``resolution_m`` (default 2 cm) the terrain is the relief above sampled on a grid
-over the grooves' bounding box and bilinearly interpolated (:class:`~trackmpc.terrain.GridTerrain`,
-zero outside): the plants read it every 20 ms at 20 footprint points, and a bilinear look-up is
-several times cheaper than the groove geometry.  The interpolation error is at most
-``h^2/8`` times the relief's curvature, about a millimetre for 3 cm deep, 0.3 m wide grooves
-at h = 2 cm (``tests/terrain/test_terrain_disturbances.py``: < 2 mm).
-``resolution_m = None`` evaluates the grooves exactly at every point.
+with ``w = width_m``, ``g`` a seeded unit-variance Gaussian process along each groove with
+squared-exponential correlation (``correlation_length_m``; the left and right grooves differ,
+which rolls the vehicle) and ``taper`` a cosine ramp from 0 to 1 over ``taper_m`` at both ends.
+Where grooves overlap the deepest one counts; slopes are analytic.  With ``resolution_m``
+(default 2 cm) the relief is sampled on a grid over the grooves' bounding box and bilinearly
+interpolated (:class:`~trackmpc.terrain.GridTerrain`, zero outside; error at most ``h^2/8``
+times the relief's curvature); ``resolution_m = None`` evaluates the grooves exactly.
 """
 
 from __future__ import annotations

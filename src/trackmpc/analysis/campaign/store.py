@@ -11,10 +11,9 @@ Table columns: ``run_index`` (expansion order), ``run_id``, ``scenario``, one co
 (named by its dotted path), ``variant``, ``seed_index``, ``seed``, ``duration_s``, ``status``
 (``"ok"``/``"failed"``), ``error``, ``wall_s`` and ``cpu_s`` (the run's wall-clock and CPU time in
 its worker), then the metrics of :func:`trackmpc.sim.metrics.compute_metrics` flattened with
-``_``
-(``tracking_cm_mean``, ``lateral_cm_max``, ``solve_ms_p99``, ..., see :data:`METRIC_COLUMNS`),
-``end_reason`` and ``warnings`` (the plausibility findings of :mod:`trackmpc.sim.plausibility`,
-``"; "``-joined; None when there are none).
+``_`` (``tracking_cm_mean``, ``lateral_cm_max``, ``solve_ms_p99``, ..., see :data:`METRIC_COLUMNS`),
+``end_reason`` and ``warnings`` (the plausibility findings of :mod:`trackmpc.sim.plausibility`, ``";
+"``-joined; None when there are none).
 
 The folder follows the one rule of every trackmpc output folder (:class:`trackmpc.io.files.
 OutputFolder`): its manifest lists the files the campaign and its report wrote; ``overwrite``

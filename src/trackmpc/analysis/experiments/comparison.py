@@ -129,9 +129,8 @@ def compare(
     """Run each variant on the same scenario, plant and noise seed.
 
     ``variants`` are controller names (or anything :func:`trackmpc.scenario.run` takes);
-    ``baseline`` is
-    the variant the changes are computed against (default: ``conventional`` if present, else the
-    first).  ``progress(variant, fraction)`` is called while each run proceeds.
+    ``baseline`` is the variant the changes are computed against (default: ``conventional`` if
+    present, else the first).  ``progress(variant, fraction)`` is called while each run proceeds.
     """
     sc, setup = prepare(scenario, seed=seed, duration_s=duration_s)
     results: dict[str, VariantResult] = {}

@@ -3,8 +3,7 @@
 A :class:`FaultCase` holds the sensor faults (the simulator's
 :class:`~trackmpc.sim.sensors.SensorFault` windows) and the controller-side faults
 (:class:`~trackmpc.analysis.reliability.inject.ControllerFault`) of one case, with the fault names
-the
-controller must report and whether it must stop and recover.  :data:`FAULT_CASES` is the study's
+the controller must report and whether it must stop and recover.  :data:`FAULT_CASES` is the study's
 catalogue (name -> case).  Times are relative to the study's ``fault_start_s``
 (:meth:`FaultCase.shifted` moves them there).
 

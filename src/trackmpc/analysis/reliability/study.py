@@ -8,17 +8,15 @@ Each case of :data:`FAULT_CASES` injects one fault into an otherwise normal run 
   out-of-order / jumping timestamps), injected through the scenario's ``sensors.faults``;
 * controller-side faults are injected by
   :class:`~trackmpc.analysis.reliability.inject.FaultInjectingController` (forced OCP failure,
-  estimator
-  divergence, non-finite measurement fields).
+  estimator divergence, non-finite measurement fields).
 
 Fault times in the cases are relative: ``t_start_s = 0`` means "at ``fault_start_s``" of
 :func:`run_fault_study`.  For every case the study checks the supervisor's reliability rules
 (:mod:`trackmpc.control.supervisor.controller`) on every step (finite commands inside the amplitude
-limit
-and the increment limit, stops included) and reports the tracking-deviation cost against the
-fault-free run, the steps spent in each :class:`~trackmpc.interfaces.Status`, the fault names
-the controller reported, whether the vehicle was brought to a stop and whether it recovered
-(tracking again, ``OK``) after the fault cleared.
+limit and the increment limit, stops included) and reports the tracking-deviation cost against the
+fault-free run, the steps spent in each :class:`~trackmpc.interfaces.Status`, the fault names the
+controller reported, whether the vehicle was brought to a stop and whether it recovered (tracking
+again, ``OK``) after the fault cleared.
 
 This module holds the runs (:func:`run_closed_loop`, :func:`run_case`, :func:`run_fault_case`,
 :func:`run_fault_study`); the case catalogue is :mod:`~trackmpc.analysis.reliability.cases`, the

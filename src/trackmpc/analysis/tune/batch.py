@@ -6,9 +6,8 @@ the entry's scenario and overrides, the controller as the only variant, its para
 ``controller.params``, the entry's first K seeds), expanded by
 :func:`trackmpc.analysis.campaign.expand`
 and executed by :func:`trackmpc.analysis.campaign.execute` on the local process pool or Dask, so a
-trial
-runs exactly what a campaign over the same scenarios and seeds would run.  Rows are handed back
-by entry, in the set's order, as soon as every run of an entry and of the entries before it has
+trial runs exactly what a campaign over the same scenarios and seeds would run.  Rows are handed
+back by entry, in the set's order, as soon as every run of an entry and of the entries before it has
 finished (for pruning); within an entry they are sorted by seed index.
 """
 
@@ -121,8 +120,7 @@ def run_batch(
     ``entry_done(index, entry, rows)`` is called in set order as soon as entries 0..index have
     finished; an exception it raises (``optuna.TrialPruned``) stops the batch, cancelling the
     runs not finished (:func:`trackmpc.analysis.campaign.execute`).  ``run_done(done, total)`` is
-    called
-    after every run.
+    called after every run.
     """
     entries = batch.scenario_set.entries
     where: dict[str, int] = {t.run_id: i for i, tasks in enumerate(batch.tasks) for t in tasks}

@@ -2,12 +2,10 @@
 
 :func:`compare_on_set` runs every controller (a registered name or a preset file's choice) on
 every entry x seed of a set -- the same runs :func:`~trackmpc.analysis.tune.validate` makes, so the
-same
-noise for every controller (common random numbers) -- and summarises each entry with
+same noise for every controller (common random numbers) -- and summarises each entry with
 :func:`trackmpc.analysis.campaign.summarise`: per controller and indicator the mean with a 95 %
-bootstrap
-interval, and the paired difference of every controller to the *first* one (the one under test)
-with a two-sided Wilcoxon signed-rank p-value over the seeds.
+bootstrap interval, and the paired difference of every controller to the *first* one (the one under
+test) with a two-sided Wilcoxon signed-rank p-value over the seeds.
 
 The result and the paired rule that decides who wins are in
 :mod:`~trackmpc.analysis.tune.comparison`

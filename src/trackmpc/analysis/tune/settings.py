@@ -1,8 +1,7 @@
 """How a study searches and runs: :class:`StudySettings`, the arguments of
 :func:`~trackmpc.analysis.tune.study.tune` and :func:`~trackmpc.analysis.tune.study.validate`
-besides what they
-tune or evaluate (trials, seeds, the sampler's entropy, pruning, shorter runs, the step deadline,
-the backend the runs execute on).
+besides what they tune or evaluate (trials, seeds, the sampler's entropy, pruning, shorter runs, the
+step deadline, the backend the runs execute on).
 """
 
 from __future__ import annotations

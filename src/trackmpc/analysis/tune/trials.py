@@ -1,8 +1,7 @@
 """The runs of a study (:mod:`trackmpc.analysis.tune.study`) and of a validation: where they
-execute (one
-Dask client held for the whole study), one controller's rows per set entry, the reference's
-per-entry normalisers, the objective of one Optuna trial (its batch, the intermediate value
-reported after every entry, pruning, the trial's user attributes) and the :class:`TrialReport`
+execute (one Dask client held for the whole study), one controller's rows per set entry, the
+reference's per-entry normalisers, the objective of one Optuna trial (its batch, the intermediate
+value reported after every entry, pruning, the trial's user attributes) and the :class:`TrialReport`
 the ``on_trial`` callback gets after every trial.
 """
 

@@ -1,11 +1,10 @@
 """Baseline trackers beside the NMPC: pure pursuit, Stanley, Kanayama and MPPI.
 
 Each is a :class:`~trackmpc.control.supervisor.controller.SupervisedController` (the same
-measurement
-screen, dead reckoning, reference clock, limits and stop rules as the NMPC) around its own
-tracking law, with the one command shaping of :mod:`trackmpc.control.supervisor.shaping`
-(turning-radius
-limit, ideal or slip-corrected ICR inversion, curvature-preserving amplitude scaling), and
+measurement screen, dead reckoning, reference clock, limits and stop rules as the NMPC) around its
+own tracking law, with the one command shaping of :mod:`trackmpc.control.supervisor.shaping`
+(turning-radius limit, ideal or slip-corrected ICR inversion, curvature-preserving amplitude
+scaling), and
 registered by name in :mod:`trackmpc.control.registry` (:data:`BASELINES`)::
 
     trackmpc.run("paper-sim", controller="stanley")

@@ -3,12 +3,10 @@
 Every baseline is a :class:`~trackmpc.control.supervisor.controller.SupervisedController` around
 its own
 :class:`~trackmpc.control.supervisor.controller.TrackingLaw`, so it has the NMPC's measurement
-screen, dead
-reckoning, reference clock, end-of-path stop, fallbacks and limits.  A law computes a body
-command ``(v, omega)``; :class:`~trackmpc.control.supervisor.shaping.TrackShaper` (turning-radius
-limit,
-ideal or slip-corrected ICR inversion, curvature-preserving amplitude scaling) turns it into
-track speeds, and the supervisor applies the increment limit.
+screen, dead reckoning, reference clock, end-of-path stop, fallbacks and limits.  A law computes a
+body command ``(v, omega)``; :class:`~trackmpc.control.supervisor.shaping.TrackShaper`
+(turning-radius limit, ideal or slip-corrected ICR inversion, curvature-preserving amplitude
+scaling) turns it into track speeds, and the supervisor applies the increment limit.
 
 Errors against the reference (REP 103 frames: x forward, y left), with ``p`` the pose
 estimate and ``p_r`` the reference point the step tracks (time-indexed, ``tau``):

@@ -1,52 +1,36 @@
 """An MPPI sampling controller in the style of Nav2's MPPI controller, on the ICR model.
 
-Model Predictive Path Integral control (G. Williams, A. Aldrich, E. Theodorou, "Model
-Predictive Path Integral Control: From Theory to Parallel Computation", J. Guidance, Control,
-and Dynamics 40(2), 2017), structured like ``nav2_mppi_controller`` (ROS 2 Navigation, its
-``Optimizer`` and critics), which is what ROS 2 users run on diff-drive and tracked bases.
-One step, vectorised over the K samples with NumPy:
+Model Predictive Path Integral control (Williams, Aldrich, Theodorou, J. Guidance, Control, and
+Dynamics 40(2), 2017), structured like ``nav2_mppi_controller`` (ROS 2 Navigation).  One step,
+vectorised over the K samples with NumPy:
 
-1. nominal sequence ``U0`` (N x 2 track speeds): the supervisor's shifted previous plan
-   (``Situation.shifted_plan``, held at its end, as Nav2 shifts its control sequence), or the
-   curvature feed-forward of the reference over the horizon when there is none;
-2. sampling in body commands, as Nav2 samples (vx, wz): ``(v, omega)`` of ``U0`` through the ICR
-   model, plus Gaussian noise ``sigma_v``, ``sigma_omega`` per step (sample 0 keeps the nominal);
+1. nominal sequence ``U0`` (N x 2 track speeds, m/s): the supervisor's shifted previous plan
+   (``Situation.shifted_plan``, held at its end), or else the curvature feed-forward of the
+   reference over the horizon;
+2. sampling in body commands: ``(v, omega)`` of ``U0`` through the ICR model, plus Gaussian
+   noise ``sigma_v``, ``sigma_omega`` per step (sample 0 keeps the nominal);
 3. every sample goes through the baselines' one shaping (turning-radius limit, ICR inversion,
-   curvature-preserving amplitude scaling, :mod:`trackmpc.control.supervisor.shaping`) and then,
-   step by
-   step, through the increment limit from the command applied now
-   (:func:`trackmpc.model.limits.enforce`): each sampled sequence is inside both limits;
-4. rollout of the ICR model (``trackmpc.model.kinematics``, Eq. 4 with the measured attitude held,
-the
-   ideal or slip-estimated geometry): with forward Euler (Eq. 13) the heading sequence is a
-   cumulative sum of the yaw rates, so :func:`~trackmpc.model.kinematics.pose_rate_expr` is
-   evaluated
-   once on the (K, N) arrays of headings and inputs and positions are cumulative sums;
-5. critics, summed over the horizon against the time-indexed reference ``p_r(tau + (i+1) Ts)``
-   (``e_lat``/``e_lon``: the pose error in the reference frame)::
+   amplitude scaling; :mod:`trackmpc.control.supervisor.shaping`) and then, step by step, the
+   increment limit from the command applied now (:func:`trackmpc.model.limits.enforce`), so each
+   sampled sequence is inside both limits;
+4. rollout of the ICR model (Eq. 4, ``trackmpc.model.kinematics``, measured attitude held, ideal
+   or estimated geometry) by forward Euler (Eq. 13): the headings are a cumulative sum of yaw
+   rates, so :func:`~trackmpc.model.kinematics.pose_rate_expr` is evaluated once on the (K, N)
+   arrays and the positions are cumulative sums;
+5. critics summed over the horizon against ``p_r(tau + (i+1) Ts)``, with ``e_lat``, ``e_lon``
+   the pose error in the reference frame::
 
-       path       w_path    e_lat^2         cross-track (Nav2's path-follow/align critics)
-       progress   w_prog    e_lon^2         along-track, towards the scheduled point (goal)
-       heading    w_head    (theta - theta_r)^2, the 2 pi offset of the start removed
-                                            (path-angle critic; not wrapped inside the
-                                            horizon: turning further off costs more)
-       smoothness w_du      |u_i - u_{i-1}|^2, u_{-1} = the command applied now
-       constraint w_c       |u_i - u~_i|_1, u~ the raw inversion before the limits
-                                                                    (constraint critic)
+       path       w_path  e_lat^2
+       progress   w_prog  e_lon^2
+       heading    w_head  (theta - theta_r)^2    the start's 2 pi offset removed, not wrapped
+       smoothness w_du    |u_i - u_{i-1}|^2      u_{-1} = the command applied now
+       constraint w_c     |u_i - u~_i|_1         u~ = the raw inversion before the limits
 
-6. softmax weights ``w_k = exp(-(c_k - min c) / lambda)`` (``lambda`` the temperature), the plan
-   ``U = sum w_k U_k``.  A convex combination of sequences inside the amplitude and increment
-   limits is inside them too, so the plan needs no further clipping.  ``iterations > 1`` repeats
-   2-6 from the plan.
+6. softmax weights ``w_k = exp(-(c_k - min c) / lambda)``, plan ``U = sum w_k U_k``: a convex
+   combination of sequences inside the limits needs no clipping.  ``iterations > 1`` repeats 2-6.
 
-Differences from Nav2: the path and goal critics score against the *time-indexed* reference (the
-task is trajectory tracking, not path following), Nav2's Savitzky-Golay smoothing of the control
-sequence is replaced by the smoothness critic, and the information-theoretic control cost
-(Nav2's ``gamma``) is left out (the constraint critic keeps samples near feasible controls).
-
-Randomness: one ``numpy.random.Generator`` seeded from ``seed``; :meth:`MppiLaw.reset` reseeds
-it, so a run is reproducible.  The plan goes to the supervisor as ``LawOutput.plan``, so a failed
-or late step falls back on its shifted remainder.
+``seed`` seeds one ``numpy.random.Generator`` that :meth:`MppiLaw.reset` reseeds; the plan goes
+to the supervisor as ``LawOutput.plan``, so a failed or late step falls back on its remainder.
 """
 
 from __future__ import annotations

@@ -2,9 +2,8 @@
 
 :class:`TrackingController` is the NMPC law inside the safety supervisor of
 :mod:`trackmpc.control.supervisor.controller` (measurement screen, dead reckoning, slip estimator,
-reference
-clock, fallbacks, command shaping: read its module docstring for the reliability rules and the
-fault names).  The law itself -- feed-forward, input reference and the OCP of Eq. 11, one step
+reference clock, fallbacks, command shaping: read its module docstring for the reliability rules and
+the fault names).  The law itself -- feed-forward, input reference and the OCP of Eq. 11, one step
 of Fig. 3 of the paper -- is :class:`~trackmpc.control.nmpc.law.NmpcLaw`; this module holds its
 configuration (:class:`ControllerConfig`) and the named presets.
 

@@ -43,8 +43,7 @@ class SupervisorConfig(Validated):
         k1..k6 to the law (else the ideal ICR, k = 0).
     estimator : LMConfig or EkfConfig
         The slip estimator: the paper's LM window (:class:`~trackmpc.estimation.lm.LMConfig`; the
-        default
-        adds a random-walk prior, ``prior_weight = 0.1``, to the paper's pure least squares,
+        default adds a random-walk prior, ``prior_weight = 0.1``, to the paper's pure least squares,
         which over-fits RTK noise on 2 s windows, see slip.py) or the extended Kalman filter of
         :mod:`trackmpc.estimation.ekf` (:class:`~trackmpc.estimation.ekf.EkfConfig`).
     screen : ScreenConfig

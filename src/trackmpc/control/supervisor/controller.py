@@ -28,29 +28,27 @@ of :mod:`trackmpc.control.baselines`):
 
 Reference clock.  As in the paper the reference is tracked in time (step k tracks the reference
 at ``t0 + k * Ts``); :mod:`trackmpc.control.supervisor.reference_clock` holds the clock and the
-rules that
-keep it meaningful when the vehicle cannot follow it (follow the vehicle while stopping, re-sync
-when the reference point is more than ``resync_distance_m`` away).  End of path: once the
-reference has ended and the vehicle is within ``end_of_path_tolerance_m`` of the last point (or
-past it), the controller decelerates to rest within the increment limit and holds zero
-(``END_OF_PATH``) until :meth:`reset`.
+rules that keep it meaningful when the vehicle cannot follow it (follow the vehicle while stopping,
+re-sync when the reference point is more than ``resync_distance_m`` away).  End of path: once the
+reference has ended and the vehicle is within ``end_of_path_tolerance_m`` of the last point (or past
+it), the controller decelerates to rest within the increment limit and holds zero (``END_OF_PATH``)
+until :meth:`reset`.
 
 Fault names in ``Command.faults`` (the status says what the step did, the faults say why):
 measurement screen (:mod:`trackmpc.control.supervisor.screen`) -- ``timestamp_nonfinite | _repeated
-|
-_out_of_order | _jump | _resynced``, ``gnss_initialising`` (start-up: the first fixes do not
-agree yet), ``gnss_position_nonfinite | _implausible | _outlier``, ``gnss_heading_nonfinite |
-_outlier | _course_mismatch``, ``gnss_reacquired``, ``gnss_reinitialised`` (a heading more than
-90 deg from the dead-reckoned one adopted), ``heading_from_course`` (the course over ground
-replaced a dead-reckoned heading it contradicts), ``imu_nonfinite | imu_spike | imu_reacquired``,
-``encoder_nonfinite | _implausible | _frozen``; supervisor -- ``measurement_invalid`` (not a
-Measurement), ``no_usable_pose`` (dead-reckoning limit reached: stopping),
-``estimator_diverged | estimator_failed`` (estimate rejected: last good k or the prior),
-``tracking_lost``, ``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping),
-``recovered`` (tracking again after a stop), ``reference_resynced``, ``reference_replaced``
+| _out_of_order | _jump | _resynced``, ``gnss_initialising`` (start-up: the first fixes do not agree
+yet), ``gnss_position_nonfinite | _implausible | _outlier``, ``gnss_heading_nonfinite | _outlier |
+_course_mismatch``, ``gnss_reacquired``, ``gnss_reinitialised`` (a heading more than 90 deg from the
+dead-reckoned one adopted), ``heading_from_course`` (the course over ground replaced a dead-reckoned
+heading it contradicts), ``imu_nonfinite | imu_spike | imu_reacquired``, ``encoder_nonfinite |
+_implausible | _frozen``; supervisor -- ``measurement_invalid`` (not a Measurement),
+``no_usable_pose`` (dead-reckoning limit reached: stopping), ``estimator_diverged |
+estimator_failed`` (estimate rejected: last good k or the prior), ``tracking_lost``,
+``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping), ``recovered``
+(tracking again after a stop), ``reference_resynced``, ``reference_replaced``
 (:meth:`SupervisedController.set_reference`), ``law_exception`` (the law raised),
-``internal_error:<Exception>`` (the step itself failed: stopping); the law adds its own (the
-NMPC: ``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
+``internal_error:<Exception>`` (the step itself failed: stopping); the law adds its own (the NMPC:
+``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
 ``observer_failed``).
 
 The reference must be drivable forwards: a reference whose heading jumps by more than

@@ -2,8 +2,8 @@
 
 ``xi(t + dt) = RK4(xi(t); f(xi, u; k, beta, gamma), dt)`` with the kinematic model of Eq. 4
 (:func:`trackmpc.model.kinematics.pose_rate_expr`, written once) and the ICR geometry of Eq. 5 at
-the
-applied command (:meth:`trackmpc.estimation.lm.SlipMap.icr`), inputs and attitude held over ``dt``.
+the applied command (:meth:`trackmpc.estimation.lm.SlipMap.icr`), inputs and attitude held over
+``dt``.
 
 :func:`dead_reckon` evaluates it on Python floats (:func:`trackmpc.model.kinematics.discrete_step`).
 The supervisor predicts twice per control step (the screen's gate and the delay compensation),

@@ -1,10 +1,9 @@
 """Recent GNSS fixes of the measurement screen: do they agree with each other and with the motion?
 
 The screen (:mod:`trackmpc.control.supervisor.screen`) gates each fix against the dead-reckoned
-pose.  That
-gate needs a second opinion whenever the dead-reckoned pose itself may be wrong -- at start-up
-(there is none yet), after a long outage, or after dead reckoning with a poor model -- and that
-opinion comes from the fixes themselves:
+pose.  That gate needs a second opinion whenever the dead-reckoned pose itself may be wrong -- at
+start-up (there is none yet), after a long outage, or after dead reckoning with a poor model -- and
+that opinion comes from the fixes themselves:
 
 * **Consistency**: consecutive fixes agree when the step between their positions is one the
   vehicle can drive -- at most ``(|v| + 0.2 m/s) dt`` plus 3 sigma of the receiver's noise (at

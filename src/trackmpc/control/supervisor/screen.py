@@ -25,22 +25,20 @@ sample may be taken as the truth):
 * GNSS heading: a heading further than ``heading_gate_rad`` from the dead-reckoned heading, or
   one that disagrees with the course over ground while the vehicle moves
   (:mod:`trackmpc.control.supervisor.fixes`; ``gnss_heading_course_mismatch``), is rejected while
-  the
-  position may still be used (the pose then carries the dead-reckoned heading and
+  the position may still be used (the pose then carries the dead-reckoned heading and
   ``ScreenResult.heading_measured`` is False).  Consistent rejected headings reopen the gate
   (``gnss_reacquired``) when they agree with the course over ground, or -- standing still, where
   there is no course -- when they differ from the dead-reckoned heading by at most
   ``heading_reacquire_max_rad`` (90 deg) plus the uncertainty the dead-reckoned heading has
-  accumulated since the last measured one.  That uncertainty grows with the commanded turning
-  (the yaw-rate gain is only known to lie in the slip map's physical interval: the caller passes
-  the spread of the heading change it allows, ``heading_spread_rad``) and at least at
-  ``heading_drift_radps``, so it never freezes: a wrong dead-reckoned heading is always replaced
-  by consistent fixes in the end (``gnss_reinitialised`` when the step exceeds 90 deg), whatever
-  dead reckoning says.  A dual-antenna flip (pi) right after consistent headings is still
-  rejected: it disagrees with the motion while driving, and standing still it is further from
-  the dead-reckoned heading than that heading can have drifted.  When both the measured and the
-  dead-reckoned heading disagree with the course, the course is the pose's heading
-  (``heading_from_course``).
+  accumulated since the last measured one.  That uncertainty grows with the commanded turning (the
+  yaw-rate gain is only known to lie in the slip map's physical interval: the caller passes the
+  spread of the heading change it allows, ``heading_spread_rad``) and at least at
+  ``heading_drift_radps``, so it never freezes: a wrong dead-reckoned heading is always replaced by
+  consistent fixes in the end (``gnss_reinitialised`` when the step exceeds 90 deg), whatever dead
+  reckoning says.  A dual-antenna flip (pi) right after consistent headings is still rejected: it
+  disagrees with the motion while driving, and standing still it is further from the dead-reckoned
+  heading than that heading can have drifted.  When both the measured and the dead-reckoned heading
+  disagree with the course, the course is the pose's heading (``heading_from_course``).
 * Timestamps: repeated or older stamps mark the sample stale (not used); a forward jump is
   reported and accepted.  After ``gate_reacquire_samples`` consecutive stale samples whose stamps
   advance among themselves like a clock (0 < step <= ``timestamp_jump_factor`` periods) the time

@@ -1,8 +1,7 @@
 """The one mapping from a body command (speed v, yaw rate omega) to track speeds.
 
 Every baseline tracker (:mod:`trackmpc.control.baselines`) computes a forward speed ``v`` (m/s) and
-a
-yaw rate ``omega`` (rad/s, left positive) and turns them into track speed set-points here, in
+a yaw rate ``omega`` (rad/s, left positive) and turns them into track speed set-points here, in
 three steps, element-wise on scalars or arrays:
 
 1. turning-radius limit::
@@ -21,11 +20,9 @@ three steps, element-wise on scalars or arrays:
 
    with the ideal geometry ``(+B/2, -B/2, 0)`` (the paper's Eqs. 9-10) or, when slip parameters
    k1..k6 are given, the slip map's geometry (Eq. 5, :meth:`trackmpc.estimation.lm.SlipMap.icr`).
-   That
-   geometry depends on the turning ratio of the very track speeds being computed, so the
-   inversion is iterated from the ideal one (three fixed-point passes, each shrinking the
-   error 4-20 times: at 0.25 m/s and 0.6 rad/s the body motion is then within 5e-5 rad/s of
-   the one asked for);
+   That geometry depends on the turning ratio of the very track speeds being computed, so the
+   inversion is iterated from the ideal one (three fixed-point passes, each shrinking the error 4-20
+   times: at 0.25 m/s and 0.6 rad/s the body motion is then within 5e-5 rad/s of the one asked for);
 3. amplitude scaling that keeps the curvature: when ``max(|v_l|, |v_r|) > v_max`` both tracks
    are scaled by ``v_max / max(|v_l|, |v_r|)``, so the commanded path curvature ``omega / v``
    is kept and only the speed drops (clipping each track separately would straighten the turn).

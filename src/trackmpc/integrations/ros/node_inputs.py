@@ -1,14 +1,13 @@
 """The trackmpc ROS 2 node's inputs: its subscriptions and what their messages become.
 
 :class:`NodeInputs` is the part of :class:`~trackmpc.integrations.ros.node.TrackingNode` that
-subscribes to
-the configured sensor topics (odometry or NavSatFix with a heading, IMU, joint states; QoS from
+subscribes to the configured sensor topics (odometry or NavSatFix with a heading, IMU, joint states;
+QoS from
 :mod:`trackmpc.integrations.ros.messages`) and puts each message's values into the input channels
 of the
 :class:`~trackmpc.integrations.ros.inputs.InputAssembler` (then tries the pending control step),
-and that
-turns a ``nav_msgs/Path`` on the reference topic into the controller's reference (the first one
-builds the controller, later ones update it with ``set_reference``, as Nav2's setPlan does).
+and that turns a ``nav_msgs/Path`` on the reference topic into the controller's reference (the first
+one builds the controller, later ones update it with ``set_reference``, as Nav2's setPlan does).
 """
 
 from __future__ import annotations

@@ -1,12 +1,11 @@
 """The trackmpc ROS 2 node's outputs: what it publishes and records.
 
 :class:`NodeOutputs` is the part of :class:`~trackmpc.integrations.ros.node.TrackingNode` that
-creates the
-publishers (QoS from :mod:`trackmpc.integrations.ros.messages`) and publishes the track speeds
-(``Float64MultiArray`` or two ``Float64``, every command remembered as the last one), the
-``TwistStamped``, the predicted path and the reference window (``nav_msgs/Path``), the
-diagnostics (the node's own status and the controller step's, every ``diagnostics_period_s``),
-and that writes the MCAP log row by row and finishes it.
+creates the publishers (QoS from :mod:`trackmpc.integrations.ros.messages`) and publishes the track
+speeds (``Float64MultiArray`` or two ``Float64``, every command remembered as the last one), the
+``TwistStamped``, the predicted path and the reference window (``nav_msgs/Path``), the diagnostics
+(the node's own status and the controller step's, every ``diagnostics_period_s``), and that writes
+the MCAP log row by row and finishes it.
 """
 
 from __future__ import annotations

@@ -1,15 +1,12 @@
 """The runtime state of the trackmpc ROS 2 node, shared by its parts.
 
 :class:`NodeState` is the base of :class:`~trackmpc.integrations.ros.node.TrackingNode`: the state
-that
-``configure`` creates and ``cleanup`` / ``shutdown`` reset (the parameters, the controller, the
-input assembler, the publishers, subscriptions and timers, the last command, the counters of
-the diagnostics), the node's clock, its :attr:`~NodeState.state_label` and typed views of the
-configured state.  The subscriptions are in :mod:`trackmpc.integrations.ros.node_inputs`, the
-publishers,
+that ``configure`` creates and ``cleanup`` / ``shutdown`` reset (the parameters, the controller, the
+input assembler, the publishers, subscriptions and timers, the last command, the counters of the
+diagnostics), the node's clock, its :attr:`~NodeState.state_label` and typed views of the configured
+state.  The subscriptions are in :mod:`trackmpc.integrations.ros.node_inputs`, the publishers,
 diagnostics and MCAP log in :mod:`trackmpc.integrations.ros.node_outputs`, the lifecycle and the
-control tick
-in :mod:`trackmpc.integrations.ros.node`.
+control tick in :mod:`trackmpc.integrations.ros.node`.
 """
 
 from __future__ import annotations
