@@ -1,35 +1,29 @@
 """Controller registry: a name -> a controller built for one vehicle and one reference.
 
-Every command (``simulate``, ``compare``, ``ablate``, ``campaign``, ``faults``, ``bench``,
-``tune``) and the ROS node build their controller here, so a name means the same controller
-everywhere.  Names, in the order they are looked up:
+Every command and the ROS node build their controller here, so a name means the same controller
+everywhere. Names, in the order they are looked up:
 
-* the NMPC presets of :data:`trackmpc.control.nmpc.presets.PRESETS` (``conventional``,
-  ``improved``, ``improved-paper-lm``, ``improved-plus``, ``feedforward-only``, ``adaptive``);
-* the baselines of :mod:`trackmpc.control.baselines` (``pure-pursuit``, ``stanley``, ``kanayama``,
-  ``mppi``);
+* the NMPC presets of :data:`trackmpc.control.nmpc.presets.PRESETS`;
+* the baselines of :mod:`trackmpc.control.baselines`;
 * the names registered in this process with :func:`register` (``trackmpc.register``);
-* entry points in the group ``trackmpc.controllers`` of any installed distribution
-  (``my-tracker = my_package.module:MyTracker``);
+* entry points in the group ``trackmpc.controllers`` of any installed distribution;
 * a ``module:Class`` (or ``module:function``) string, imported on demand.
 
-An unknown name is an error that suggests the closest known names.  A preset file written by
-``trackmpc tune`` is accepted wherever a name is by the commands and :func:`trackmpc.run`
-(:mod:`trackmpc.scenario.preset` reads it into a :class:`ControllerChoice`).
+An unknown name is an error that suggests the closest known names. A preset file written by
+``trackmpc tune`` is accepted wherever a name is (:mod:`trackmpc.scenario.preset`).
 
 A user's controller is a class (or factory function) taking ``(context, **params)``, or with a
 ``from_context(context, **params)`` classmethod, where ``context`` is a
 :class:`ControllerContext`, and returning an object with ``name``, ``reset()`` and
 ``step(Measurement) -> Command`` (:class:`trackmpc.interfaces.Controller`).
 
-Parameters.  A :class:`ControllerChoice` pairs a name with keyword parameters.  For an NMPC
-preset they override the preset's :class:`~trackmpc.control.nmpc.presets.ControllerConfig`
-fields, the :class:`~trackmpc.control.nmpc.ocp.OcpConfig` fields ``horizon_steps, control_steps,
-q_weights, r_weights, s_weights, solver``, and ``estimator_<field>`` for any field of the preset's
-estimator configuration (``estimator_prior_weight``, ``estimator_window_samples`` of the LM window;
-``estimator_k_random_walk_sigma``, ... of the EKF of ``adaptive``); for a baseline they are fields
-of its config dataclass; a user's class gets them as keyword arguments.  The limits and the control
-period always come from the context.
+Parameters: a :class:`ControllerChoice` pairs a name with keyword parameters. For an NMPC preset
+they override fields of its :class:`~trackmpc.control.nmpc.presets.ControllerConfig`, some of its
+:class:`~trackmpc.control.nmpc.ocp.OcpConfig` and, as ``estimator_<field>``, of its estimator
+configuration; for a baseline, fields of its config dataclass; a user's class gets them as keyword
+arguments. The limits and the control period always come from the context.
+
+The names of each kind and the parameters in full: docs/controller-notes.md.
 """
 
 from __future__ import annotations

@@ -16,6 +16,13 @@ registered by name in :mod:`trackmpc.control.registry` (:data:`BASELINES`)::
 ``kanayama``       :class:`KanayamaController` -- Kanayama et al. 1990 with feed-forward
 ``mppi``           :class:`MppiController` -- MPPI (Williams et al. 2017) in Nav2's structure
 =================  =========================================================================
+
+Default gains of pure pursuit, Stanley and Kanayama: the grid search of
+``benchmarks/tune_baselines_grid.py`` on ``paper-sim`` with the noise seeds 101-103 only (never
+the scenario's own seed, 1, on which comparisons are reported): score = mean over the seeds of
+``lateral_cm.mean + longitudinal_cm.mean + 100 heading_rad.mean``, a run with a constraint
+violation or without reaching the end of the path disqualifying; rounds extend a grid past an
+edge on which the best lay.  Each config's docstring gives its grid.
 """
 
 from __future__ import annotations

@@ -1,15 +1,15 @@
 """What the baseline trackers share: their config base, the controller base and the errors.
 
 Every baseline is a :class:`~trackmpc.control.supervisor.controller.SupervisedController` around
-its own
-:class:`~trackmpc.control.supervisor.controller.TrackingLaw`, so it has the NMPC's measurement
-screen, dead reckoning, reference clock, end-of-path stop, fallbacks and limits.  A law computes a
-body command ``(v, omega)``; :class:`~trackmpc.control.supervisor.shaping.TrackShaper`
-(turning-radius limit, ideal or slip-corrected ICR inversion, curvature-preserving amplitude
-scaling) turns it into track speeds, and the supervisor applies the increment limit.
+its own :class:`~trackmpc.control.supervisor.controller.TrackingLaw`, so it has the NMPC's
+measurement screen, dead reckoning, reference clock, end-of-path stop, fallbacks and limits. A law
+computes a body command ``(v, omega)`` (m/s, rad/s);
+:class:`~trackmpc.control.supervisor.shaping.TrackShaper` (turning-radius limit, ideal or
+slip-corrected ICR inversion, curvature-preserving amplitude scaling) turns it into track speeds,
+and the supervisor applies the increment limit.
 
-Errors against the reference (REP 103 frames: x forward, y left), with ``p`` the pose
-estimate and ``p_r`` the reference point the step tracks (time-indexed, ``tau``):
+Errors against the reference (REP 103 frames: x forward, y left), with ``p`` the pose estimate
+and ``p_r`` the reference point the step tracks (time-indexed, ``tau``):
 
 * along-track lag ``e_along = cos(theta_r) (x_r - x) + sin(theta_r) (y_r - y)``: how far the
   vehicle is behind the reference point along the reference heading (m, > 0 behind);
@@ -23,8 +23,7 @@ The along-track speed loop of pure pursuit and Stanley keeps them on the schedul
 
     v = clip(v_r + k_along e_along, 0, v_max)
 
-(textbook pure pursuit and Stanley run at the reference speed and fall 0.3-2.4 m behind the
-time-indexed reference on the built-in scenarios).
+Why textbook pure pursuit and Stanley need it: docs/controller-notes.md.
 """
 
 from __future__ import annotations

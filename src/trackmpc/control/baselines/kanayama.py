@@ -37,11 +37,7 @@ __all__ = ["KanayamaConfig", "KanayamaController", "KanayamaLaw"]
 class KanayamaConfig(BaselineConfig):
     """Kanayama et al. (1990) tracking law with feed-forward (module docstring).
 
-    Default gains: the grid search of ``benchmarks/tune_baselines_grid.py`` on ``paper-sim``
-    with the noise seeds 101-103 only (never the scenario's own seed, 1, on which comparisons
-    are reported): score = mean over the seeds of ``lateral_cm.mean + longitudinal_cm.mean +
-    100 heading_rad.mean``, a run with a constraint violation or without reaching the end of
-    the path disqualifying; rounds extend a grid past an edge on which the best lay.
+    Default gains: the grid search of :mod:`trackmpc.control.baselines` (its docstring).
     Grid (50 combinations): ``k_x_per_s in {0.5, 1, 2, 3}`` x ``k_y_per_m2 in {4, 10, 25}`` x
     ``k_theta_per_m in {2, 4, 8}``; round 2 ``k_x_per_s in {3, 4, 6}`` x ``k_y_per_m2 in
     {10, 25}`` x ``k_theta_per_m in {8, 12}``; round 3 ``k_y_per_m2 in {6, 10}`` x

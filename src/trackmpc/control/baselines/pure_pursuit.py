@@ -52,11 +52,7 @@ class Lookahead(str, Enum):
 class PurePursuitConfig(BaselineConfig):
     """Pure pursuit with an along-track speed loop (Coulter 1992; module docstring).
 
-    Default gains: the grid search of ``benchmarks/tune_baselines_grid.py`` on ``paper-sim``
-    with the noise seeds 101-103 only (never the scenario's own seed, 1, on which comparisons
-    are reported): score = mean over the seeds of ``lateral_cm.mean + longitudinal_cm.mean +
-    100 heading_rad.mean``, a run with a constraint violation or without reaching the end of
-    the path disqualifying; rounds extend a grid past an edge on which the best lay.
+    Default gains: the grid search of :mod:`trackmpc.control.baselines` (its docstring).
     Grid (55 combinations): fixed lookahead ``lookahead_m in {0.2, 0.3, 0.5, 0.8}`` x
     ``k_along_per_s in {0.3, 0.6, 1.0, 1.5}``, speed-proportional ``lookahead_m in {0.2, 0.3,
     0.5}`` x ``lookahead_time_s in {0.5, 1.0, 1.5}`` x ``k_along_per_s in {0.6, 1.0, 1.5}``;

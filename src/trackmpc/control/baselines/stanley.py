@@ -45,11 +45,7 @@ __all__ = ["StanleyConfig", "StanleyController", "StanleyLaw"]
 class StanleyConfig(BaselineConfig):
     """Stanley's law as a yaw-rate command (Hoffmann et al. 2007; module docstring).
 
-    Default gains: the grid search of ``benchmarks/tune_baselines_grid.py`` on ``paper-sim``
-    with the noise seeds 101-103 only (never the scenario's own seed, 1, on which comparisons
-    are reported): score = mean over the seeds of ``lateral_cm.mean + longitudinal_cm.mean +
-    100 heading_rad.mean``, a run with a constraint violation or without reaching the end of
-    the path disqualifying; rounds extend a grid past an edge on which the best lay.
+    Default gains: the grid search of :mod:`trackmpc.control.baselines` (its docstring).
     Grid (92 combinations): ``k_heading_per_s in {1, 2, 3}`` x ``k_cross_per_s in {0.5, 1, 2,
     4}`` x ``softening_speed_mps in {0.05, 0.2}`` x ``k_along_per_s in {0.6, 1.0, 1.5}``;
     round 2 ``k_heading_per_s in {3, 4, 5}`` x ``k_along_per_s in {1.5, 2, 3}`` (k_cross 1,

@@ -2,15 +2,10 @@
 
 :class:`TrackingController` is the NMPC law inside the safety supervisor of
 :mod:`trackmpc.control.supervisor.controller` (measurement screen, dead reckoning, slip estimator,
-reference clock, fallbacks, command shaping: read its module docstring for the reliability rules and
-the fault names).  The law itself -- feed-forward, input reference and the OCP of Eq. 11, one step
-of Fig. 3 of the paper -- is :class:`~trackmpc.control.nmpc.law.NmpcLaw`; this module holds its
-configuration (:class:`ControllerConfig`) and the named presets.
-
-Variants.  ``conventional``: planar model (Eq. 3), ideal ICR, u_ref = 0, no estimator, warm
-start from the shifted previous solution.  ``improved``: terrain-aware model (Eq. 4) with the
-measured roll/pitch, the LM slip estimate, the curvature feed-forward as u_ref and as the
-initial guess.  Every feature can be switched on its own for ablations.
+reference clock, fallbacks, command shaping; the reliability rules are in its docstring, the
+fault names in docs/controller-notes.md).  The law itself -- feed-forward, input reference and the
+OCP of Eq. 11, one step of Fig. 3 of the paper -- is :class:`~trackmpc.control.nmpc.law.NmpcLaw`;
+its configuration and the named variants are :mod:`~trackmpc.control.nmpc.presets`.
 """
 
 from __future__ import annotations

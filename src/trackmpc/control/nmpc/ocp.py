@@ -11,32 +11,18 @@ Problem (single shooting over the inputs; the model of Eq. 13 is eliminated)::
           |u_{k+i}| <= v_max                                      (Eq. 21, hard)
           |u_{k+i} - u_{k+i-1}| <= dv_max + eps,  eps >= 0         (Eq. 22, softened)
 
-with u_{k-1} the last applied command, heading errors wrapped, Np = 12, Nc = 3, Ts = 0.1 s,
-Q = diag(50, 50, 10), R = diag(2, 2), S = diag(5, 5) (Table 2).
+with xi = (x, y, theta) the pose (m, m, rad), u = (v_l, v_r) the track speeds (m/s), u_{k-1} the
+last applied command, heading errors wrapped; by default Np = 12, Nc = 3, Ts = 0.1 s,
+Q = diag(50, 50, 10), R = diag(2, 2), S = diag(5, 5) (Table 2). The linear slack term rho_1 eps
+(beyond the paper) makes the penalty exact: eps = 0 whenever the hard problem is feasible.
 
-Slack.  The paper's quadratic penalty rho eps^2 alone is not exact: with an active increment
-constraint it always leaves eps = lambda / (2 rho) > 0.  The added linear term rho_1 eps makes the
-penalty exact (Fletcher): for rho_1 larger than the constraint's multiplier, eps = 0 whenever the
-hard problem is feasible, and eps > 0 only when it is not (for example when the last applied
-command lies outside the amplitude limits by more than one increment).
+Everything that changes from step to step (pose, last command, reference, input reference,
+roll/pitch, k1..k6 of Eq. 5) is a parameter of one compiled problem shared by every controller
+variant. Solvers: :class:`SolverKind`. Settings: :mod:`trackmpc.control.nmpc.config`; the CasADi
+graphs: :mod:`trackmpc.control.nmpc.problem`; this module solves it (:class:`TrackingOcp`).
 
-Parameterisation.  Everything that changes from step to step is a parameter of one compiled
-problem: the measured pose, the last command, the reference poses, the input reference, the
-roll/pitch over the horizon and the six slip parameters k1..k6 of Eq. 5 (the ICR geometry inside
-the model is the slip map of the current estimate, evaluated at each predicted input).  Planar
-prediction is the same problem with zero attitude, and the ideal ICR is k = 0, so every controller
-variant shares one solver; nothing is rebuilt at run time.
-
-Solvers (:class:`SolverKind`).  ``gauss_newton`` (default): an SQP with the Gauss-Newton Hessian
-of the least-squares cost, whose QPs are solved by DAQP through CasADi's ``conic`` interface and
-whose iterates stay feasible (the constraints are linear), with a backtracking line search on the
-cost.  ``rti``: one such iteration per step (real-time iteration).  ``sqp``: CasADi's
-``sqpmethod`` with an exact Hessian and a choice of QP solver.  ``ipopt``: the reference
-interior-point solver.  All evaluate through preallocated buffers (:mod:`trackmpc.fastfn`) and
-the residual functions are JIT-compiled when a C compiler exists.
-
-Modules.  The settings are :mod:`trackmpc.control.nmpc.config`, the CasADi graphs of the problem
-:mod:`trackmpc.control.nmpc.problem`; this module solves it (:class:`TrackingOcp`).
+Why the slack needs its linear term, the parameterisation and the solvers in detail:
+docs/controller-notes.md.
 """
 
 from __future__ import annotations
@@ -146,7 +132,6 @@ class TrackingOcp:
         self._clock = clock if clock is not None else time.perf_counter
         self.slip_map = slip_map if slip_map is not None else SlipMap()
         self._layout = Layout(self.config.horizon_steps, self.config.control_steps)
-        self._slices = self._layout.slices()
         fns = compiled_functions(self.config, self.slip_map)
         self._iteration = FastFunction(fns["iteration"])
         self._evaluate = FastFunction(fns["evaluate"])

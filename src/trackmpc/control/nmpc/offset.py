@@ -1,30 +1,27 @@
 """Offset-free tracking: an integral of the cross-track error that shifts the path laterally.
 
-Beyond the paper.  The NMPC of Eq. 11 has no integral action, so a lateral disturbance that the
+Beyond the paper. The NMPC of Eq. 11 has no integral action, so a lateral disturbance that the
 kinematic model does not contain leaves a steady cross-track offset: gravity pulling the vehicle
 down a cross-slope (Eq. 5's x_c only describes the slip of a turn), tracks settling into ruts
-beside the path, a left/right drive mismatch.  Measured on the tune set: the `adaptive` preset
-without this sat 3-6 cm to one side of the path for whole rows (docs/tuning.md).
-
-The classic remedy of offset-free MPC is a disturbance state estimated from the tracking error.
-Here it is the lateral offset ``s`` (m, left positive) by which the reference poses of the OCP
-are moved along the path's left normal ``n = (-sin theta_ref, cos theta_ref)``::
+beside the path, a left/right drive mismatch. As in offset-free MPC, a disturbance state is
+estimated from the tracking error: the lateral offset ``s`` (m, left positive) by which the
+reference poses of the OCP are moved along the path's left normal
+``n = (-sin theta_ref, cos theta_ref)``::
 
     s_{k+1} = clip(s_k - k_i * Ts * e_y,k,  -s_max, s_max)
 
-with ``e_y`` the signed cross-track error of the measured pose (left positive).  A steady
-``e_y < 0`` (vehicle right of the path) moves the target left until the vehicle sits on the
-path.  The integral only runs on RTK-fixed fixes (a float fix's decimetres would be integrated
-as offset) and only while ``|e_y|`` is below ``integrate_below_m`` (a start, a catch-up or a
-lost path is a transient, not a bias); it holds its value otherwise and is cleared by
-:meth:`reset`.  The time constant is ``1 / k_i``; ``k_i = 0`` switches it off (the paper).
+with ``e_y`` the signed cross-track error of the measured pose (m, left positive), so a steady
+``e_y < 0`` moves the target left. It integrates only RTK-fixed fixes while ``|e_y|`` is below
+``integrate_below_m``, holds its value otherwise and is cleared by :meth:`reset`. The time
+constant is ``1 / k_i`` (s); ``k_i = 0`` switches it off (the paper).
 
-Frame (:class:`OffsetFrame`).  ``path`` (the default): ``s`` is a scalar along the path's left
+Frame (:class:`OffsetFrame`). ``path`` (the default): ``s`` is a scalar along the path's left
 normal, so it keeps its sign relative to the driving direction -- right for a vehicle-fixed bias
-(a drive mismatch), wrong after a U-turn for a world-fixed one (a cross-slope pushes the other
-way on the next row).  ``world``: the integral is a world-frame vector ``o`` with
-``o_{k+1} = o_k - k_i Ts e_y n_k`` (clipped to ``|o| <= s_max``) and the applied shift is its
-component ``s = o . n`` along the current normal, which flips with the driving direction.
+(a drive mismatch), wrong after a U-turn for a world-fixed one (a cross-slope). ``world``: the
+integral is a world-frame vector ``o`` with ``o_{k+1} = o_k - k_i Ts e_y n_k`` (clipped to
+``|o| <= s_max``) and the applied shift is ``s = o . n``, which flips with the driving direction.
+
+Why the integral is gated, and what it was measured to remove: docs/controller-notes.md.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
-"""The slip-aware feed-forward along the horizon in two compiled calls (a per-step fast path of
-:class:`~trackmpc.control.nmpc.law.NmpcLaw` for ``input_reference: curvature_slip_aware``).
+"""The slip-aware feed-forward along the horizon in two compiled calls.
 
-At the M = Np + 1 horizon samples, with desired speed v_d and curvature kappa, the law needs
+A per-step fast path of :class:`~trackmpc.control.nmpc.law.NmpcLaw` for the input reference
+``curvature_slip_aware``. At the M = Np + 1 horizon samples, with desired speed v_d (m/s) and
+curvature kappa (1/m), the law needs
 
 * the paper's feed-forward ``ff = clip(v_d - y_ideal * v_d kappa)`` (Eqs. 7-10, ideal geometry
   y = +-B/2), shape (M, 2);
@@ -14,19 +15,12 @@ At the M = Np + 1 horizon samples, with desired speed v_d and curvature kappa, t
   (:func:`trackmpc.model.kinematics.body_velocity`), whose ``atan2(v_y, |v_x|)`` is the crab angle
   (:meth:`NmpcLaw.crab_angle`).
 
-In NumPy these are some thirty small array operations; here they are two compiled CasADi calls,
-``tanh`` and ``arctan2`` evaluated by NumPy between and after them.  That split is deliberate:
-NumPy's vectorised ``tanh`` and ``arctan2`` round differently from the C library on x86-64 with
-AVX-512 (for a quarter to a half of the arguments of ``tanh``, depending on their spread, and
-5-8 % of those of ``arctan2``), and this path must give the NumPy path's numbers bit for bit,
-so that recorded runs do not change.  Every other operation is IEEE-exact (+, -, *, /, sqrt,
-min, max), written in the NumPy path's order, and compiled without FMA contraction
-(:mod:`trackmpc.fastfn`); the tests compare both paths bit for bit.
-
-Inputs the compiled clips would treat differently from NumPy's -- a non-finite speed, curvature
-or geometry (C's ``fmin``/``fmax`` drop a NaN that NumPy propagates) -- make
-:meth:`SlipHorizon.__call__` return None, and the law takes the NumPy path, which maps a NaN
-geometry to the ideal one.
+It must give the NumPy path's numbers bit for bit, so ``tanh`` and ``arctan2`` (which NumPy
+rounds differently from the C library) are evaluated by NumPy between and after the two CasADi
+calls; everything else is IEEE-exact, in the NumPy path's order, without FMA contraction
+(:mod:`trackmpc.fastfn`). A non-finite speed, curvature or geometry makes
+:meth:`SlipHorizon.__call__` return None, and the law takes the NumPy path (C's ``fmin``/``fmax``
+drop a NaN that NumPy propagates). The details: docs/controller-notes.md.
 """
 
 from __future__ import annotations

@@ -1,63 +1,30 @@
 """The part of every tracking controller that is not the tracking law: the safety supervisor.
 
 A :class:`SupervisedController` turns one :class:`~trackmpc.interfaces.Measurement` into one
-:class:`~trackmpc.interfaces.Command` every control period.  It owns everything a controller on a
-vehicle must do whatever its law (the NMPC of :mod:`trackmpc.control.nmpc.controller`, or a baseline
-of :mod:`trackmpc.control.baselines`):
+:class:`~trackmpc.interfaces.Command` every control period around a :class:`TrackingLaw` (the
+NMPC of :mod:`trackmpc.control.nmpc.controller` or a baseline of :mod:`trackmpc.control.baselines`):
 
-1. screen the measurement (:mod:`trackmpc.control.supervisor.screen`); a missing or rejected pose is
-   replaced by dead reckoning with the slip-corrected model over the time between the
-   measurements' timestamps (the control period when a stamp is stale, non-finite or jumps; a
-   rejected heading alone by the dead-reckoned heading at the measured position), for at most
-   ``dead_reckoning_limit_s``, then the vehicle is brought to a controlled stop.  Consistent
-   fixes re-initialise a wrong pose estimate whatever dead reckoning says, so no sensor fault
-   locks the controller out once the sensors are healthy again (the screen's docstring);
-2. feed the GNSS/IMU/encoder sample to the Levenberg-Marquardt slip estimator (Sec. 2.2) when
-   ``slip_estimation`` is on, and hand its k1..k6 to the law -- with ``estimator_guard`` only
-   estimates that pass :mod:`trackmpc.estimation.guard`, else the last good one or the
-   prior;
-3. keep the reference clock (below), detect the end of the path and supervise the tracking
-   (:mod:`trackmpc.control.supervisor.tracking_loss`: cross-track or heading error beyond
-   ``tracking_loss_*`` bounds for ``tracking_loss_time_s`` is ``TRACKING_LOST``, with the
-   configured reaction);
-4. ask the :class:`TrackingLaw` for track speeds; when it fails or overruns the deadline use the
-   shifted previous plan, else the law's fallback (the feed-forward), else stop -- and stop in any
-   case once the controller has run open loop on these fallbacks for ``fallback_limit_s``;
-5. shape the command into the amplitude and increment limits and report everything.  Every
-   command, stops included, is inside both limits relative to the previous command.
+1. screen the measurement (:mod:`trackmpc.control.supervisor.screen`); a missing or rejected pose
+   is replaced by dead reckoning with the slip-corrected model for at most
+   ``dead_reckoning_limit_s``, then the vehicle is brought to a controlled stop;
+2. with ``slip_estimation``, feed the sample to the Levenberg-Marquardt slip estimator (Sec. 2.2)
+   and hand its k1..k6 to the law (``estimator_guard``: only those that pass
+   :mod:`trackmpc.estimation.guard`);
+3. keep the reference clock, detect the end of the path and supervise the tracking
+   (:mod:`trackmpc.control.supervisor.tracking_loss`);
+4. ask the law for track speeds; when it fails or overruns the deadline, use the shifted previous
+   plan, else the law's fallback, else stop (and stop after ``fallback_limit_s`` open loop);
+5. shape every command, stops included, into the amplitude (Eq. 21) and increment (Eq. 22)
+   limits relative to the previous command, and report everything.
 
-Reference clock.  As in the paper the reference is tracked in time (step k tracks the reference
-at ``t0 + k * Ts``); :mod:`trackmpc.control.supervisor.reference_clock` holds the clock and the
-rules that keep it meaningful when the vehicle cannot follow it (follow the vehicle while stopping,
-re-sync when the reference point is more than ``resync_distance_m`` away).  End of path: once the
-reference has ended and the vehicle is within ``end_of_path_tolerance_m`` of the last point (or past
-it), the controller decelerates to rest within the increment limit and holds zero (``END_OF_PATH``)
-until :meth:`reset`.
+Reference clock: as in the paper, step k tracks the reference at ``t0 + k * Ts`` (s);
+:mod:`trackmpc.control.supervisor.reference_clock` follows the vehicle while it stops and re-syncs
+when the reference point is more than ``resync_distance_m`` away. At the end of the path the
+controller decelerates to rest and holds zero (``END_OF_PATH``) until :meth:`reset`. A reference
+that reverses is rejected at construction. Durations come from the ``clock`` given at
+construction (default :func:`time.perf_counter`).
 
-Fault names in ``Command.faults`` (the status says what the step did, the faults say why):
-measurement screen (:mod:`trackmpc.control.supervisor.screen`) -- ``timestamp_nonfinite | _repeated
-| _out_of_order | _jump | _resynced``, ``gnss_initialising`` (start-up: the first fixes do not agree
-yet), ``gnss_position_nonfinite | _implausible | _outlier``, ``gnss_heading_nonfinite | _outlier |
-_course_mismatch``, ``gnss_reacquired``, ``gnss_reinitialised`` (a heading more than 90 deg from the
-dead-reckoned one adopted), ``heading_from_course`` (the course over ground replaced a dead-reckoned
-heading it contradicts), ``imu_nonfinite | imu_spike | imu_reacquired``, ``encoder_nonfinite |
-_implausible | _frozen``; supervisor -- ``measurement_invalid`` (not a Measurement),
-``no_usable_pose`` (dead-reckoning limit reached: stopping), ``estimator_diverged |
-estimator_failed`` (estimate rejected: last good k or the prior), ``tracking_lost``,
-``deadline_overrun``, ``fallback_limit`` (open-loop limit reached: stopping), ``recovered``
-(tracking again after a stop), ``reference_resynced``, ``reference_replaced``
-(:meth:`SupervisedController.set_reference`), ``law_exception`` (the law raised),
-``internal_error:<Exception>`` (the step itself failed: stopping); the law adds its own (the NMPC:
-``solver_exception | solver_nonfinite | solver_not_converged | solver_<status>``,
-``observer_failed``).
-
-The reference must be drivable forwards: a reference whose heading jumps by more than
-``max_reference_heading_step_rad`` between consecutive samples (a cusp: the path reverses) is
-rejected at construction, because the controllers only drive forwards.
-
-Time.  Every duration the supervisor measures (deadline, step time) comes from the ``clock``
-given at construction (default :func:`time.perf_counter`), so tests can run it on a fake clock
-and a loaded machine cannot make them fail.
+The fault names and their meanings, and each step in full: docs/controller-notes.md.
 """
 
 from __future__ import annotations

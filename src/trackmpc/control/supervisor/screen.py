@@ -1,52 +1,28 @@
 """Measurement screening, dead reckoning and safe command shaping for the tracking controller.
 
 On the vehicle ``TrackingController.step`` must never raise for sensor data and must always
-return a finite command inside the amplitude limits (Eq. 21) and the increment limits (Eq. 22)
-(the supervisor's reliability rules).  This module holds the pieces that make that true:
+return a finite command inside the amplitude limits (Eq. 21) and the increment limits (Eq. 22).
+This module holds the pieces that make that true:
 
 * :class:`MeasurementScreen` checks each :class:`~trackmpc.interfaces.Measurement` field by field
-  (finite values, timestamps that advance, GNSS innovation gates against the dead-reckoned pose,
-  IMU plausibility, frozen encoders) and says which parts are usable and which faults it saw;
+  (finite values, advancing timestamps, GNSS innovation gates against the dead-reckoned pose, IMU
+  plausibility, frozen encoders) and says which parts are usable and which faults it saw;
 * :func:`dead_reckon` predicts the pose over one control period with the (slip-corrected)
   kinematic model and the command that was applied;
 * :func:`rate_limit` brings any command inside both limits relative to the last applied command;
 * :func:`stop_command` decelerates towards standstill within the increment limit.
 
-Gates and how they reopen (no fault may lock the controller out for good, and no single bad
-sample may be taken as the truth):
+Gates: no fault may lock the controller out for good, and no single bad sample is taken as the
+truth. A GNSS position (m) or heading (rad) outside its gate around the dead-reckoned pose, a stale
+timestamp or an IMU spike is rejected until ``gate_reacquire_samples`` consecutive rejected samples
+agree with each other. At start-up the first fix is used only once ``initial_fix_samples``
+consecutive fixes agree. A rejected heading leaves the position usable with the dead-reckoned
+heading (``ScreenResult.heading_measured`` False). Consistent headings must also agree with the
+course over ground or, standing still, lie within ``heading_reacquire_max_rad`` of the
+dead-reckoned heading plus its uncertainty, which grows with the commanded turning
+(``heading_spread_rad``) and at least at ``heading_drift_radps``.
 
-* GNSS position: a fix further than ``position_gate_m`` from the dead-reckoned pose is rejected;
-  after ``gate_reacquire_samples`` consecutive rejected fixes that agree with each other the gate
-  reopens (the vehicle really is there, for example after a long dropout).  A position outside
-  ``max_position_m`` is implausible and never used.
-* Start-up: without a dead-reckoned pose (the first fixes, or after :meth:`reset`) there is no
-  gate, so the first fix is used only once ``initial_fix_samples`` consecutive fixes agree with
-  each other in position and heading (``gnss_initialising`` until then).
-* GNSS heading: a heading further than ``heading_gate_rad`` from the dead-reckoned heading, or
-  one that disagrees with the course over ground while the vehicle moves
-  (:mod:`trackmpc.control.supervisor.fixes`; ``gnss_heading_course_mismatch``), is rejected while
-  the position may still be used (the pose then carries the dead-reckoned heading and
-  ``ScreenResult.heading_measured`` is False).  Consistent rejected headings reopen the gate
-  (``gnss_reacquired``) when they agree with the course over ground, or -- standing still, where
-  there is no course -- when they differ from the dead-reckoned heading by at most
-  ``heading_reacquire_max_rad`` (90 deg) plus the uncertainty the dead-reckoned heading has
-  accumulated since the last measured one.  That uncertainty grows with the commanded turning (the
-  yaw-rate gain is only known to lie in the slip map's physical interval: the caller passes the
-  spread of the heading change it allows, ``heading_spread_rad``) and at least at
-  ``heading_drift_radps``, so it never freezes: a wrong dead-reckoned heading is always replaced by
-  consistent fixes in the end (``gnss_reinitialised`` when the step exceeds 90 deg), whatever dead
-  reckoning says.  A dual-antenna flip (pi) right after consistent headings is still rejected: it
-  disagrees with the motion while driving, and standing still it is further from the dead-reckoned
-  heading than that heading can have drifted.  When both the measured and the dead-reckoned heading
-  disagree with the course, the course is the pose's heading (``heading_from_course``).
-* Timestamps: repeated or older stamps mark the sample stale (not used); a forward jump is
-  reported and accepted.  After ``gate_reacquire_samples`` consecutive stale samples whose stamps
-  advance among themselves like a clock (0 < step <= ``timestamp_jump_factor`` periods) the time
-  base is re-synchronised (``timestamp_resynced``), so one bogus far-future stamp or a clock reset
-  costs half a second of dead reckoning, not the rest of the run.
-* IMU: an attitude above ``max_attitude_rad`` is implausible; a jump larger than
-  ``max_attitude_jump_rad`` from the last accepted attitude is a spike; consecutive spikes that
-  agree with each other are re-accepted after ``gate_reacquire_samples`` samples.
+Each gate in full, with its fault names and their meanings: docs/controller-notes.md.
 """
 
 from __future__ import annotations
@@ -236,12 +212,6 @@ class MeasurementScreen:
         self._encoder_history.clear()
         self._fixes.clear()
         self._heading_uncertainty = 0.0
-
-    @property
-    def heading_uncertainty_rad(self) -> float:
-        """How far the dead-reckoned heading may have drifted since the last measured heading
-        (rad; module docstring)."""
-        return self._heading_uncertainty
 
     def screen(
         self,

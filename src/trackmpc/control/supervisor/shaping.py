@@ -1,34 +1,26 @@
 """The one mapping from a body command (speed v, yaw rate omega) to track speeds.
 
-Every baseline tracker (:mod:`trackmpc.control.baselines`) computes a forward speed ``v`` (m/s) and
-a yaw rate ``omega`` (rad/s, left positive) and turns them into track speed set-points here, in
-three steps, element-wise on scalars or arrays:
+Every baseline tracker (:mod:`trackmpc.control.baselines`) computes a forward speed ``v`` (m/s)
+and a yaw rate ``omega`` (rad/s, left positive) and turns them into track speed set-points (m/s)
+here, in three steps, element-wise on scalars or arrays:
 
-1. turning-radius limit::
-
-       |omega| <= max(|v|, v_floor) / R_min
-
-   so no law asks for a turn tighter than ``R_min`` (at standstill, a pivot no faster than
-   ``v_floor / R_min``).  The default ``R_min`` comes from the vehicle (:func:`min_turn_radius_m`):
-   the smallest radius at which the drives' rated torque covers the steady-turn demand of
-   Eqs. 2 and 23 (:func:`trackmpc.model.limits.derive_limits`), and never below ``B/2``, the turn in
-   which the inner track stands still: tighter turns run the inner track backwards, and
-   Nikitin's turning resistance (Eq. 2) grows without bound towards a pivot;
-2. ICR inversion (:func:`trackmpc.model.kinematics.track_speeds_for`)::
-
-       v_l = v - y_l omega,      v_r = v - y_r omega
-
-   with the ideal geometry ``(+B/2, -B/2, 0)`` (the paper's Eqs. 9-10) or, when slip parameters
-   k1..k6 are given, the slip map's geometry (Eq. 5, :meth:`trackmpc.estimation.lm.SlipMap.icr`).
-   That geometry depends on the turning ratio of the very track speeds being computed, so the
-   inversion is iterated from the ideal one (three fixed-point passes, each shrinking the error 4-20
-   times: at 0.25 m/s and 0.6 rad/s the body motion is then within 5e-5 rad/s of the one asked for);
-3. amplitude scaling that keeps the curvature: when ``max(|v_l|, |v_r|) > v_max`` both tracks
-   are scaled by ``v_max / max(|v_l|, |v_r|)``, so the commanded path curvature ``omega / v``
-   is kept and only the speed drops (clipping each track separately would straighten the turn).
+1. turning-radius limit ``|omega| <= max(|v|, v_floor) / R_min``, so no law asks for a turn
+   tighter than ``R_min`` (m; at standstill, a pivot no faster than ``v_floor / R_min``). The
+   default ``R_min`` (:func:`min_turn_radius_m`) is the smallest radius at which the drives'
+   rated torque covers the steady-turn demand of Eqs. 2 and 23
+   (:func:`trackmpc.model.limits.derive_limits`), and never below ``B/2``;
+2. ICR inversion (:func:`trackmpc.model.kinematics.track_speeds_for`)
+   ``v_l = v - y_l omega``, ``v_r = v - y_r omega``, with the ideal geometry ``(+B/2, -B/2, 0)``
+   (Eqs. 9-10) or, given slip parameters k1..k6, the slip map's geometry (Eq. 5,
+   :meth:`trackmpc.estimation.lm.SlipMap.icr`). That geometry depends on the turning ratio of the
+   very track speeds being computed, so the inversion is iterated from the ideal one (three
+   fixed-point passes);
+3. amplitude scaling that keeps the curvature: when ``max(|v_l|, |v_r|) > v_max`` both tracks are
+   scaled by ``v_max / max(|v_l|, |v_r|)``, so ``omega / v`` is kept and only the speed drops.
 
 The increment limit (Eq. 22) is not applied here: the supervisor applies it to every
-controller's command (:func:`trackmpc.model.limits.enforce`).
+controller's command (:func:`trackmpc.model.limits.enforce`). Why the ``B/2`` floor, how fast the
+inversion converges and why the scaling keeps the curvature: docs/controller-notes.md.
 """
 
 from __future__ import annotations
