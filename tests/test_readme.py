@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -64,6 +65,7 @@ SHORTER: dict[tuple[str, ...], list[str] | str] = {
     ("trackmpc", "budget"): ["--duration", "3", "--seeds", "1", "--quiet"],
     ("trackmpc", "calibration"): ["--seeds", "1", "--set", "duration_s=3", "--quiet"],
     ("trackmpc", "faults"): ["--quiet"],
+    ("trackmpc", "identify"): ["--bootstrap", "0"],  # the example log is copied in (workdir)
 }
 #: Commands too long for the test suite even shortened (none yet).
 LONG: set[tuple[str, ...]] = set()
@@ -97,6 +99,7 @@ def _rule(argv: list[str]) -> tuple[tuple[str, ...], list[str] | str]:
 def workdir(tmp_path_factory):
     """The folder every block runs in, with the README's scenario files written into it."""
     folder = tmp_path_factory.mktemp("readme")
+    shutil.copy(ROOT / "tests" / "data" / "vehicle_log.csv", folder)  # "Bring your own log"
     for text in blocks("yaml"):
         data = yaml.safe_load(text)
         (folder / f"{data['name']}.yaml").write_text(text)

@@ -41,14 +41,70 @@ def write_run_mcap(log: Any, path: str) -> Path:
     return write_mcap(log, path)
 
 
-def _load(path: str) -> Any:
+def _load(path: str, columns: list[str] | None = None) -> Any:
+    """A run log: trackmpc's own (.mcap, .parquet, .csv) or a vehicle's CSV / Parquet with the
+    minimal columns (trackmpc.io.vehicle_log), mapped with ``--column NAME=SOURCE``."""
     from trackmpc.io.mcap import load_log
+    from trackmpc.io.vehicle_log import is_run_log, read_vehicle_log
 
     if not Path(path).is_file():
         raise CliError(f"log {path} is not allowed: no such file")
     if path.endswith(".mcap"):
         require_extra("mcap", MCAP_MODULES, f"reading the MCAP log {path}")
-    return load_log(path)
+        return load_log(path)
+    if not path.endswith((".csv", ".parquet")):
+        raise CliError(f"log {path} is not allowed: give a .mcap, .parquet or .csv file")
+    mapping = _column_map(columns or [])
+    if is_run_log(path) and not mapping:
+        return load_log(path)
+    return read_vehicle_log(path, mapping)
+
+
+def _column_map(items: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, source = item.partition("=")
+        if not sep or not name.strip() or not source.strip():
+            raise CliError(f"--column {item!r} is not allowed: write NAME=SOURCE, e.g. t_s=stamp")
+        out[name.strip()] = source.strip()
+    return out
+
+
+def _vehicle(args: argparse.Namespace, log: Any) -> tuple[Any, str | None]:
+    """The Eq. 5 map of the vehicle: --vehicle FILE, --gauge-m B, the log's scenario, or Table 1
+    (with a note saying so)."""
+    import yaml
+
+    from trackmpc.model.slip_map import SlipMap
+    from trackmpc.model.vehicle import VehicleParams
+
+    if args.vehicle and args.gauge_m is not None:
+        raise CliError("--vehicle and --gauge-m are not allowed together: give one of them")
+    if args.vehicle:
+        try:
+            fields = yaml.safe_load(Path(args.vehicle).read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise CliError(f"--vehicle {args.vehicle} is not allowed: {exc}") from None
+        if not isinstance(fields, dict):
+            raise CliError(
+                f"--vehicle {args.vehicle} is not allowed: it must be a YAML mapping of "
+                "VehicleParams fields, e.g. {track_gauge_m: 0.55, contact_length_m: 0.8}"
+            )
+        vehicle = VehicleParams(**{k: v for k, v in fields.items() if k != "payload"})
+        return (
+            SlipMap(track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m),
+            None,
+        )
+    if args.gauge_m is not None:
+        if not (math.isfinite(args.gauge_m) and args.gauge_m > 0):
+            raise CliError(f"--gauge-m {args.gauge_m} is not allowed: it must be > 0 m")
+        return SlipMap(track_gauge_m=args.gauge_m), None
+    if isinstance(log.metadata.get("spec"), dict):
+        return _slip_map(log), None
+    return SlipMap(), (
+        "no --gauge-m or --vehicle: the Table 1 vehicle is assumed (track gauge 0.68 m, "
+        "contact length 0.95 m)"
+    )
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -111,11 +167,18 @@ def _slip_map(log: Any) -> Any:
 def cmd_identify(args: argparse.Namespace) -> int:
     import yaml
 
-    from trackmpc.estimation.identify import ErrorBars, IdentifyConfig, identify_slip
+    from trackmpc.estimation.identify import (
+        ErrorBars,
+        IdentifyConfig,
+        held_out_prediction,
+        identify_slip,
+        split_log,
+    )
     from trackmpc.estimation.prior import prior_to_yaml
     from trackmpc.plots.identification import fit_figure
 
-    log = _load(args.log)
+    log = _load(args.log, args.column)
+    slip_map, vehicle_note = _vehicle(args, log)
     for path in (args.out, args.plot):  # a clash with a user's file is refused before the fit
         if path:
             claim_file(path)
@@ -127,28 +190,72 @@ def cmd_identify(args: argparse.Namespace) -> int:
         seed=args.seed,
         error_bars=bars,
     )
-    result = identify_slip(log, config, _slip_map(log), labels=args.labels)
+    notes = list(log.metadata.get("notes") or ()) + ([vehicle_note] if vehicle_note else [])
+    fit_log, held_out = log, None
+    if args.test_fraction is not None:
+        if not 0.0 < args.test_fraction < 1.0:
+            raise CliError(
+                f"--test-fraction {args.test_fraction} is not allowed: it must be in (0, 1)"
+            )
+        fit_log, held_out = split_log(log, args.test_fraction)
+    result = identify_slip(fit_log, config, slip_map, labels=args.labels)
+    prediction = None if held_out is None else held_out_prediction(fit_log, held_out, result)
     text = prior_to_yaml(result, args.out)
     if args.plot:
-        fit_figure(result, log).savefig(args.plot, dpi=120)
+        fit_figure(result, fit_log).savefig(args.plot, dpi=120)
+    rows = _parameter_rows(result)
     if args.json:
-        print(to_json_text(yaml.safe_load(text)))
+        doc = yaml.safe_load(text)
+        doc.update(
+            parameters=rows,
+            condition_number=result.condition_number,
+            test_prediction=prediction,
+            notes=notes,
+        )
+        print(to_json_text(doc))
         return 0
     from rich.table import Table
 
     fit = result.overall
     table = Table(title=f"slip map k1..k6 (Eq. 5) from {fit.windows} windows of {args.log}")
-    for col in ("parameter", "k (m)", "std (m)", f"{100 * config.confidence:g} % interval"):
+    for col in ("parameter", "k (m)", f"{100 * config.confidence:g} % interval", "identified"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
-    for i in range(6):
+    for row in rows:
+        low, high = row["ci95"]
         table.add_row(
-            f"k{i + 1}",
-            fmt(fit.k[i], 4),
-            fmt(fit.std[i], 4),
-            f"[{fmt(fit.ci_low[i], 4)}, {fmt(fit.ci_high[i], 4)}]",
+            row["name"],
+            fmt(row["value"], 4),
+            f"[{fmt(low, 4)}, {fmt(high, 4)}]",
+            "yes" if row["identified"] else "no: held at 0",
         )
     console = get_console(stderr=False)
+    for note in notes:
+        get_console(stderr=True).print(f"note: {note}", soft_wrap=True)
     console.print(table)
+    if not result.identified.all():
+        console.print(
+            "parameters the data do not determine (interval wider than +-"
+            f"{fmt(config.identifiable_ci_m, 2)} m; condition number "
+            f"{fmt(result.condition_number, 0)}) are held at the prior 0; the interval shown "
+            "is the fit with every parameter free",
+            soft_wrap=True,
+        )
+    if prediction is not None:
+        ptable = Table(title=f"open-loop prediction on the held-out last {args.test_fraction:g}")
+        for col in ("model", "horizon (s)", "median (cm)", "p90 (cm)", "windows"):
+            ptable.add_column(col, justify="left" if col == "model" else "right")
+        for r in prediction:
+            label = r["model"]
+            if "multiplier" in r:
+                label += f" ({fmt(r['multiplier'], 3)} B)"
+            ptable.add_row(
+                label,
+                fmt(r["horizon_s"], 1),
+                fmt(r["p50_cm"], 2),
+                fmt(r["p90_cm"], 2),
+                str(r["windows"]),
+            )
+        console.print(ptable)
     console.print(
         f"RMS position residual {fmt(100 * fit.rms_position_m, 2)} cm (ideal geometry "
         f"{fmt(100 * fit.ideal_rms_position_m, 2)} cm), heading "
@@ -165,6 +272,25 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.plot:
         console.print(f"goodness-of-fit figure written to {args.plot}")
     return 0
+
+
+def _parameter_rows(result: Any) -> list[dict[str, Any]]:
+    """``{name, value, ci95, identified}`` per parameter: the value used (held at 0 when not
+    identified) and the interval of the fit that decided (the free fit for a held one)."""
+    free = result.unconstrained if result.unconstrained is not None else result.overall
+    rows = []
+    for i in range(6):
+        used = result.identified[i]
+        source = result.overall if used else free
+        rows.append(
+            {
+                "name": f"k{i + 1}",
+                "value": float(result.overall.k[i]),
+                "ci95": [float(source.ci_low[i]), float(source.ci_high[i])],
+                "identified": bool(used),
+            }
+        )
+    return rows
 
 
 def register(sub: Any) -> None:
@@ -189,7 +315,21 @@ def register(sub: Any) -> None:
         help="offline fit of the slip map k1..k6 from a log, with "
         "confidence intervals, as a YAML prior",
     )
-    c.add_argument("log", metavar="LOG", help=".mcap, .parquet or .csv run log")
+    c.add_argument(
+        "log",
+        metavar="LOG",
+        help="trackmpc's .mcap, .parquet or .csv run log, or a vehicle's CSV / Parquet with at "
+        "least t_s, x_m, y_m, v_sl_mps, v_sr_mps",
+    )
+    c.add_argument(
+        "--column",
+        action="append",
+        metavar="NAME=SOURCE",
+        help="read column NAME (t_s, x_m, y_m, v_sl_mps, v_sr_mps, theta_rad, pitch_rad, "
+        "roll_rad, fix_quality, u_sl_mps, u_sr_mps) from the file's column SOURCE (repeatable)",
+    )
+    c.add_argument("--gauge-m", type=float, help="the vehicle's track gauge B (m)")
+    c.add_argument("--vehicle", help="YAML mapping of VehicleParams fields of the vehicle")
     c.add_argument("--out", help="write the YAML slip prior here")
     c.add_argument("--plot", help="write the goodness-of-fit figure here (.png, .pdf, .svg)")
     c.add_argument(
@@ -207,5 +347,11 @@ def register(sub: Any) -> None:
         help="confidence level of the intervals (default 0.95)",
     )
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    c.add_argument(
+        "--test-fraction",
+        type=float,
+        help="fit on the first part of the log and report the open-loop prediction error on "
+        "this last fraction (ideal model, one width multiplier, the fit)",
+    )
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=cmd_identify)

@@ -27,7 +27,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from scipy import optimize, stats
@@ -52,9 +52,14 @@ __all__ = [
     "IdentifyConfig",
     "SlipFit",
     "batch_residual",
+    "fit_width_multiplier",
     "fit_windows",
     "identify_slip",
     "log_windows",
+    "prediction_errors_cm",
+    "split_log",
+    "held_out_prediction",
+    "width_multiplier_k",
     "window_increments",
 ]
 
@@ -90,6 +95,11 @@ class IdentifyConfig(Validated):
         Seed of the bootstrap's resampling.
     min_windows : int
         Fewest usable windows a fit needs.
+    identifiable_ci_m : float
+        A parameter whose confidence interval is wider than +- this (m) is not identified by
+        the data: it is held at the prior, 0, and the others are fitted again.  0.1 m is about
+        a third of B/2 on Table 1's vehicle: an ICR offset the estimate cannot pin down within
+        that changes the predicted turning by more than the tracking tolerates.
     """
 
     window_samples: int = param(50, Integer(3, 10_000))
@@ -99,6 +109,7 @@ class IdentifyConfig(Validated):
     confidence: float = param(0.95, Real(0.0, 1.0, low_open=True, high_open=True))
     seed: int = param(0, Integer(0))
     min_windows: int = param(3, Integer(1))
+    identifiable_ci_m: float = param(0.1, Real(0.0, low_open=True))
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -162,6 +173,12 @@ class Identification:
     config: IdentifyConfig = field(default_factory=IdentifyConfig)
     slip_map: SlipMap = field(default_factory=SlipMap)
     source: dict[str, Any] = field(default_factory=dict)
+    #: (6,) bool: the parameters the data determine; the others are held at the prior, 0.
+    identified: np.ndarray = field(default_factory=lambda: np.ones(N_PARAMS, dtype=bool))
+    #: The fit with every parameter free (its intervals are why some were not identified).
+    unconstrained: SlipFit | None = None
+    #: Condition number of the fit's normal matrix with every parameter free.
+    condition_number: float = math.nan
 
 
 # -- windows -----------------------------------------------------------------------------------
@@ -265,7 +282,7 @@ def _bootstrap(
     """Linearised block-bootstrap replicates of k (module docstring), shape (B, 6)."""
     rng = np.random.default_rng(np.random.SeedSequence(config.seed))
     n_win = normal.shape[0]
-    out = np.empty((config.bootstrap_samples, N_PARAMS))
+    out = np.empty((config.bootstrap_samples, k_hat.size))
     for b in range(config.bootstrap_samples):
         counts = np.bincount(rng.integers(0, n_win, n_win), minlength=n_win).astype(float)
         a = np.tensordot(counts, normal, axes=1)
@@ -279,8 +296,10 @@ def fit_windows(
     windows: Sequence[WindowData],
     config: IdentifyConfig,
     k0: np.ndarray | None = None,
+    held: np.ndarray | None = None,
 ) -> SlipFit:
-    """Batch least squares of k1..k6 over ``windows`` with error bars (module docstring)."""
+    """Batch least squares of k1..k6 over ``windows`` with error bars (module docstring);
+    ``held`` (6,) bool holds those parameters at ``k0`` (default 0) with zero error bars."""
     if len(windows) < config.min_windows:
         raise InvalidParameterError(
             f"identify: {len(windows)} usable windows is not allowed: at least "
@@ -288,29 +307,39 @@ def fit_windows(
             "require_excitation = false)"
         )
 
-    def fun(k: np.ndarray) -> np.ndarray:
-        return batch_residual(estimator, windows, k)
-
-    def jac(k: np.ndarray) -> np.ndarray:
-        return np.vstack(_stacked(estimator, windows, k)[1])
-
     start = np.zeros(N_PARAMS) if k0 is None else np.asarray(k0, dtype=float)
+    free = np.ones(N_PARAMS, dtype=bool) if held is None else ~np.asarray(held, dtype=bool)
+
+    def full(kf: np.ndarray) -> np.ndarray:
+        k = start.copy()
+        k[free] = kf
+        return k
+
+    def fun(kf: np.ndarray) -> np.ndarray:
+        return batch_residual(estimator, windows, full(kf))
+
+    def jac(kf: np.ndarray) -> np.ndarray:
+        return np.vstack(_stacked(estimator, windows, full(kf))[1])[:, free]
+
     result = optimize.least_squares(
-        fun, start, jac=jac, method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12
+        fun, start[free], jac=jac, method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12
     )
-    k_hat = result.x
+    k_hat = full(result.x)
     residuals, jacobians = _stacked(estimator, windows, k_hat)
+    jacobians = [h[:, free] for h in jacobians]
     r = np.concatenate(residuals)
     m = r.size
-    s2 = float(r @ r) / max(m - N_PARAMS, 1)
+    n_free = int(free.sum())
+    s2 = float(r @ r) / max(m - n_free, 1)
     normal = np.array([h.T @ h for h in jacobians])
     gradient = np.array([h.T @ p for h, p in zip(jacobians, residuals)])
-    cov_jac = s2 * np.linalg.pinv(normal.sum(axis=0))
+    cov_jac = _embed(s2 * np.linalg.pinv(normal.sum(axis=0)), free)
     jac_std = np.sqrt(np.diag(cov_jac))
     if config.bootstrap_samples > 0:
-        reps = _bootstrap(normal, gradient, k_hat, config)
+        reps = np.tile(k_hat, (config.bootstrap_samples, 1))
+        reps[:, free] = _bootstrap(normal, gradient, k_hat[free], config)
         cov_boot = np.cov(reps, rowvar=False)
-        boot_std = np.sqrt(np.diag(cov_boot))
+        boot_std = np.sqrt(np.maximum(np.diag(cov_boot), 0.0))
         alpha = 0.5 * (1.0 - config.confidence)
         boot_interval = np.quantile(reps, [alpha, 1.0 - alpha], axis=0)
     else:
@@ -322,7 +351,7 @@ def fit_windows(
     std = boot_std if use_boot else jac_std
     z = float(stats.norm.ppf(0.5 + 0.5 * config.confidence))
     rms_pos, rms_head = _rms(r)
-    ideal_pos, ideal_head = _rms(fun(np.zeros(N_PARAMS)))
+    ideal_pos, ideal_head = _rms(batch_residual(estimator, windows, np.zeros(N_PARAMS)))
     return SlipFit(
         k=k_hat,
         std=std,
@@ -340,6 +369,12 @@ def fit_windows(
         ideal_rms_heading_rad=ideal_head,
         converged=bool(result.success),
     )
+
+
+def _embed(cov: np.ndarray, free: np.ndarray) -> np.ndarray:
+    out = np.zeros((N_PARAMS, N_PARAMS))
+    out[np.ix_(free, free)] = cov
+    return out
 
 
 def _labels(log: RunLog, labels: str | Sequence[Any] | np.ndarray | None) -> np.ndarray | None:
@@ -390,20 +425,42 @@ def identify_slip(
     estimator = LMSlipEstimator(slip_map, LMConfig(window_samples=config.window_samples))
     values = _labels(log, labels)
     windows = log_windows(log, config.window_samples, estimator, values, config.require_excitation)
-    overall = fit_windows(estimator, [w for w, _ in windows], config)
+    data = [w for w, _ in windows]
+    unconstrained = fit_windows(estimator, data, config)
+    overall, held = unconstrained, np.zeros(N_PARAMS, dtype=bool)
+    while True:  # backward elimination: hold the least determined parameter, fit the rest again
+        half = np.where(held, 0.0, 0.5 * (overall.ci_high - overall.ci_low))
+        half = np.where(np.isfinite(half), half, np.inf)
+        worst = int(np.argmax(half))
+        if half[worst] <= config.identifiable_ci_m:
+            break
+        held[worst] = True
+        overall = fit_windows(estimator, data, config, None, held)
+        if held.all():
+            break
+    identified = ~held
+    normal = sum((h.T @ h for h in _stacked(estimator, data, unconstrained.k)[1]), np.zeros((6, 6)))
     segments = {}
     if values is not None:
         for label in dict.fromkeys(values):
             own = [w for w, lab in windows if lab == label]
             if len(own) >= config.min_windows:
-                segments[str(label)] = fit_windows(estimator, own, config, overall.k)
+                start = overall.k if identified.all() else np.where(held, 0.0, overall.k)
+                segments[str(label)] = fit_windows(estimator, own, config, start, held)
     source: dict[str, Any] = {
         k: log.metadata[k]
         for k in ("scenario", "variant", "seed", "plant", "payload_kg")
         if k in log.metadata
     }
     return Identification(
-        overall=overall, segments=segments, config=config, slip_map=slip_map, source=source
+        overall=overall,
+        segments=segments,
+        config=config,
+        slip_map=slip_map,
+        source=source,
+        identified=identified,
+        unconstrained=unconstrained,
+        condition_number=float(np.linalg.cond(normal)),
     )
 
 
@@ -425,3 +482,93 @@ def window_increments(
             dx, dy = end[0] - data.poses[0, 0], end[1] - data.poses[0, 1]
             out.append([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(end[2] - th0))])
     return np.array(measured), np.array(predicted)
+
+
+# -- prediction on held-out data -----------------------------------------------------------------
+def split_log(log: RunLog, test_fraction: float) -> tuple[RunLog, RunLog]:
+    """The first ``1 - test_fraction`` of a log's rows (for the fit) and the rest (held out)."""
+    if not 0.0 < test_fraction < 1.0:
+        raise InvalidParameterError(
+            f"identify.test_fraction = {test_fraction} is not allowed: it must be in (0, 1)"
+        )
+    cut = int(round(len(log) * (1.0 - test_fraction)))
+    head = RunLog({k: v[:cut] for k, v in log.columns.items()}, dict(log.metadata))
+    tail = RunLog({k: v[cut:] for k, v in log.columns.items()}, dict(log.metadata))
+    return head, tail
+
+
+def width_multiplier_k(multiplier: float, slip_map: SlipMap) -> np.ndarray:
+    """The k of an effective track width ``multiplier * B`` (``y_l = -y_r = multiplier B/2``,
+    ``x_c = 0``): the ROS ``wheel_separation_multiplier`` model, in Eq. 5's terms."""
+    offset = 0.5 * (multiplier - 1.0) * slip_map.track_gauge_m
+    return np.array([0.0, offset, 0.0, -offset, 0.0, 0.0])
+
+
+def prediction_errors_cm(
+    log: RunLog, slip_map: SlipMap, k: np.ndarray, horizon_s: float, stride: int = 2
+) -> np.ndarray:
+    """Open-loop position error (cm) after ``horizon_s``: from every ``stride``-th sample, the
+    pose predicted from the measured track speeds and attitude (the shared kinematic model)
+    against the measured pose ``horizon_s`` later; windows with a gap or a missing value are
+    left out."""
+    samples = _samples(log)
+    t = log["meas_t_s"]
+    period = float(np.nanmedian(np.diff(t))) if len(t) > 1 else math.nan
+    if not math.isfinite(period) or period <= 0.0:
+        return np.zeros(0)
+    n = int(round(horizon_s / period))
+    out = []
+    for i in range(0, len(samples) - n, stride):
+        seg = samples[i : i + n + 1]
+        if any(s is None for s in seg):
+            continue
+        window = WindowData.from_samples(cast(list[SlipSample], seg))
+        if np.any(window.dt_s > 1.5 * period):
+            continue
+        end = predict_window(slip_map, k, window)[-1]
+        out.append(100.0 * math.hypot(end[0] - window.poses[-1, 0], end[1] - window.poses[-1, 1]))
+    return np.asarray(out)
+
+
+def fit_width_multiplier(log: RunLog, slip_map: SlipMap, horizon_s: float = 1.2) -> float:
+    """The effective-width multiplier that best predicts the log ``horizon_s`` ahead (least
+    squares of the position errors, bounded to [0.5, 3])."""
+
+    def cost(m: float) -> float:
+        err = prediction_errors_cm(log, slip_map, width_multiplier_k(m, slip_map), horizon_s, 5)
+        return float(np.sum(err**2)) if err.size else 0.0
+
+    return float(optimize.minimize_scalar(cost, bounds=(0.5, 3.0), method="bounded").x)
+
+
+def held_out_prediction(
+    train: RunLog,
+    test: RunLog,
+    result: Identification,
+    horizons_s: Sequence[float] = (1.2, 5.0),
+) -> list[dict[str, Any]]:
+    """Held-out open-loop prediction errors of the ideal model, one fitted width multiplier and
+    the identified k: rows ``{model, horizon_s, p50_cm, p90_cm, windows}`` (``multiplier`` on
+    the width-multiplier rows)."""
+    slip_map = result.slip_map
+    multiplier = fit_width_multiplier(train, slip_map)
+    models = {
+        "ideal": np.zeros(N_PARAMS),
+        "width_multiplier": width_multiplier_k(multiplier, slip_map),
+        "fitted": result.overall.k,
+    }
+    rows: list[dict[str, Any]] = []
+    for horizon in horizons_s:
+        for name, k in models.items():
+            err = prediction_errors_cm(test, slip_map, k, horizon)
+            row: dict[str, Any] = {
+                "model": name,
+                "horizon_s": float(horizon),
+                "p50_cm": float(np.median(err)) if err.size else math.nan,
+                "p90_cm": float(np.quantile(err, 0.9)) if err.size else math.nan,
+                "windows": int(err.size),
+            }
+            if name == "width_multiplier":
+                row["multiplier"] = multiplier
+            rows.append(row)
+    return rows
