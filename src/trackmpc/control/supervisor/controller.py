@@ -209,6 +209,7 @@ class SupervisedController:
                 "LawOutput, reset()) or a function of the supervisor returning one is needed"
             )
         self._law: TrackingLaw = cast(TrackingLaw, built)
+        self._speed_limit: float | None = None
 
     @property
     def law(self) -> TrackingLaw:
@@ -306,6 +307,25 @@ class SupervisedController:
         st.plan = PlanMemory()
         st.fallback_s = 0.0
         st.notes.append("reference_replaced")
+
+    def set_speed_limit(self, speed_mps: float | None) -> None:
+        """Cap the track speeds at ``speed_mps`` (m/s) from the next step on, like Nav2's
+        speed limit; None lifts it.  Both tracks are scaled by one factor, so the turn the law
+        asked for is kept; the change reaches the command within the increment limit.  The
+        limit holds across :meth:`reset` and :meth:`set_reference`."""
+        if speed_mps is not None and not (
+            isinstance(speed_mps, (int, float)) and math.isfinite(speed_mps) and speed_mps > 0
+        ):
+            raise InvalidParameterError(
+                f"speed limit = {speed_mps!r} is not allowed: it must be a speed > 0 m/s, or "
+                "None to lift it"
+            )
+        self._speed_limit = None if speed_mps is None else float(speed_mps)
+
+    @property
+    def speed_limit_mps(self) -> float | None:
+        """The runtime speed limit on the track speeds (m/s), None without one."""
+        return self._speed_limit
 
     @property
     def estimator(self) -> SlipEstimator | None:
@@ -598,7 +618,12 @@ class SupervisedController:
         missed: bool,
         plan: np.ndarray,
     ) -> Command:
-        u = rate_limit(np.asarray(u, dtype=float), self._state.last_u, self._limits)
+        u = np.asarray(u, dtype=float)
+        if self._speed_limit is not None:  # one factor on both tracks keeps the curvature
+            top = float(np.max(np.abs(u)))
+            if top > self._speed_limit:
+                u = u * (self._speed_limit / top)
+        u = rate_limit(u, self._state.last_u, self._limits)
         k = ctx.slip_k
         v_sl, v_sr = float(u[0]), float(u[1])
         icr = self.slip_map.icr(k, v_sl, v_sr).as_array()

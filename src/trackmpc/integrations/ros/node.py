@@ -100,8 +100,10 @@ class TrackingNode(NodeInputs, NodeOutputs):
             self.params = read_parameters(self, NodeParams)
             self.topics = read_parameters(self, TopicParams, _TOPICS)
             self.control = node_control(self.params)
+            self._speed_limit_mps = self.params.speed_limit_mps or None
             if self.control.reference is not None:
                 self.controller = self.control.build()
+                self._apply_speed_limit()
         except Exception as exc:  # any failure fails the transition, with why
             self.configure_error = str(exc).strip().splitlines()[0]
             self.get_logger().error(f"configure failed: {self.configure_error}")

@@ -58,6 +58,8 @@ class NodeInputs(NodeState):
             subs.append(("sensor_msgs/msg/Imu", t.imu, self._on_imu, qos))
         if t.joint_states is not None:
             subs.append(("sensor_msgs/msg/JointState", t.joint_states, self._on_joints, qos))
+        if t.speed_limit is not None:
+            subs.append(("std_msgs/msg/Float64", t.speed_limit, self._on_speed_limit, qos))
         if p.reference_topic is not None:
             subs.append(
                 (
@@ -131,6 +133,16 @@ class NodeInputs(NodeState):
             msgs.stamp_ns(msg),
         )
 
+    def _on_speed_limit(self, msg: Any) -> None:
+        value = float(msg.data)
+        if not math.isfinite(value):
+            self.get_logger().error(f"speed limit {value} rejected: it must be a finite m/s")
+            return
+        self._speed_limit_mps = value if value > 0.0 else None
+        self._apply_speed_limit()
+        shown = "lifted" if self._speed_limit_mps is None else f"{value:g} m/s"
+        self.get_logger().info(f"speed limit {shown}")
+
     def _on_path(self, msg: Any) -> None:
         n = len(msg.poses)
         positions, orientations, stamps = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, int)
@@ -144,6 +156,7 @@ class NodeInputs(NodeState):
             )
             if self.controller is None:  # the first path: the controller is built for it
                 self.controller = self._node_control.build(reference, self._last_u)
+                self._apply_speed_limit()
             else:  # a path update keeps the estimate, the command and the start-up state
                 self.controller.set_reference(reference)
         except ValueError as exc:  # InvalidParameterError and the reference's own checks

@@ -56,8 +56,22 @@ class NodeState(LifecycleNode):
             "references": 0,
         }
         self._callback_ms = 0.0
+        self._speed_limit_mps: float | None = None  # the runtime limit (param, then topic)
         self._waiting = "not configured"
         self._watchdog = False
+
+    def _apply_speed_limit(self) -> None:
+        """Give the controller the runtime speed limit (one without set_speed_limit: logged)."""
+        if self.controller is None:
+            return
+        setter = getattr(self.controller, "set_speed_limit", None)
+        if setter is None:
+            if self._speed_limit_mps is not None:
+                self.get_logger().warning(
+                    f"controller {self.controller.name} takes no speed limit: ignored"
+                )
+            return
+        setter(self._speed_limit_mps)
 
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)

@@ -24,6 +24,7 @@
       left_command: /trackmpc/cmd/left
       right_command: /trackmpc/cmd/right
       twist: /cmd_vel               # geometry_msgs/TwistStamped for a differential base ("" = off)
+      speed_limit: /trackmpc/speed_limit   # std_msgs/Float64 in: runtime speed limit (m/s, <= 0 lifts)
       predicted_path: /trackmpc/predicted_path
       reference_path: /trackmpc/reference_path
       diagnostics: /diagnostics
@@ -40,6 +41,7 @@ trackmpc_node:
     controller_params: "{deadline_s: 0.08}"
     reference_topic: /trackmpc/plan # nav_msgs/Path (stamped poses are followed in time)
     reference_speed_mps: 0.4        # for a Path without stamps
+    speed_limit_mps: 0.0            # runtime limit on the track speeds from the start (0 = none)
     reference_transient_local: true # also receive a path latched before the node started
     reference_file: ""              # or a CSV of x, y[, z] waypoints in the map frame
     slip_prior: ""                  # a prior from `trackmpc identify LOG --out prior.yaml`

@@ -145,6 +145,9 @@ class TopicParams(Validated):
         ``array`` or ``per_track``.
     twist : str
         geometry_msgs/TwistStamped out for differential-drive bases ("" = off).
+    speed_limit : str
+        std_msgs/Float64 in: a runtime limit on the track speeds (m/s), as Nav2's speed limit;
+        a value <= 0 lifts it ("" = no such topic).
     predicted_path : str
         nav_msgs/Path out: the controller's predicted poses, every control step.
     reference_path : str
@@ -178,6 +181,7 @@ class TopicParams(Validated):
     right_command: str = _topic("/trackmpc/cmd/right")
     command_type: CommandType = param(CommandType.ARRAY, Choice(CommandType))
     twist: str | None = _topic("/cmd_vel", optional=True)
+    speed_limit: str | None = _topic("/trackmpc/speed_limit", optional=True)
     predicted_path: str = _topic("/trackmpc/predicted_path")
     reference_path: str = _topic("/trackmpc/reference_path")
     diagnostics: str = _topic("/diagnostics")
@@ -209,6 +213,9 @@ class NodeParams(Validated):
         nav_msgs/Path in: the reference; each new path replaces the current one ("" = none).
     reference_speed_mps : float
         Speed along a reference without timing (waypoints, or a Path whose poses are not stamped).
+    speed_limit_mps : float
+        Runtime limit on the track speeds (m/s) from the start (0 = none); the speed_limit topic
+        changes it while the node runs.
     reference_transient_local : bool
         Subscribe to the reference Path with transient-local durability (latched: a path
         published before the node started is received; the publisher must offer it too).
@@ -250,6 +257,7 @@ class NodeParams(Validated):
     reference_file: str | None = param(None, Maybe(Text(), _OFF))
     reference_topic: str | None = _topic(None, optional=True)
     reference_speed_mps: float = param(0.4, Real(0.0, 3.0, low_open=True))
+    speed_limit_mps: float = param(0.0, Real(0.0, 10.0))
     reference_transient_local: bool = param(False, FLAG)
     controller: str | None = param(None, Maybe(Text(), "the scenario's"))
     controller_params: str | None = param(None, Maybe(Text(), "none"))
