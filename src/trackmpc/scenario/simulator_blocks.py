@@ -127,6 +127,7 @@ class SensorsSpec(_Strict):
     imu_static_sigma_deg: float = Field(0.1, ge=0, le=90)  # imu_static_sigma_rad, in degrees
     imu_dynamic_sigma_deg: float = Field(0.5, ge=0, le=90)  # imu_dynamic_sigma_rad, in degrees
     encoder_ppr: int = from_field(SensorConfig, "encoder_ppr")
+    encoder_scale: float = from_field(SensorConfig, "encoder_scale")
     faults: list[FaultSpec] = Field(default_factory=list)
     correlated_sigma_m: float = from_field(SensorConfig, "correlated_sigma_m")
     correlated_tau_s: float = from_field(SensorConfig, "correlated_tau_s")
@@ -224,6 +225,7 @@ def build_sensors(spec: SensorsSpec) -> SensorConfig:
             imu_static_sigma_rad=scale * math.radians(spec.imu_static_sigma_deg),
             imu_dynamic_sigma_rad=scale * math.radians(spec.imu_dynamic_sigma_deg),
             encoder_ppr=spec.encoder_ppr,
+            encoder_scale=spec.encoder_scale,
             faults=faults,
             correlated_sigma_m=scale * spec.correlated_sigma_m,
             correlated_tau_s=spec.correlated_tau_s,

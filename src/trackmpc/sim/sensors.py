@@ -136,6 +136,9 @@ class SensorConfig(Validated):
         Yaw rate and acceleration at which the IMU reaches its dynamic accuracy; assumptions.
     encoder_ppr : int
         Encoder pulses per sprocket revolution; Table 1: 1024 PPR.
+    encoder_scale : float
+        Encoder reading per true track speed, in [0.5, 1.5]: 1.04 reads 4 % fast (an effective
+        sprocket radius that differs from the nominal one, wear, track pitch); 1 = exact.
     faults : tuple of SensorFault
         Injected faults.
     correlated_sigma_m, correlated_tau_s : float
@@ -169,6 +172,7 @@ class SensorConfig(Validated):
     imu_dynamic_yaw_rate_radps: float = param(0.2, POSITIVE)
     imu_dynamic_accel_mps2: float = param(0.5, POSITIVE)
     encoder_ppr: int = param(1024, POSITIVE_INT)  # Table 1: encoder resolution 1024 PPR
+    encoder_scale: float = param(1.0, Real(0.5, 1.5))
     faults: tuple[SensorFault, ...] = param(
         (), Vector(InstanceOf(SensorFault, example=_example_fault))
     )
@@ -411,6 +415,8 @@ class SensorSuite:
         self._travel = np.zeros(2)
         self._accumulated_s = 0.0
         ppr, r = self.config.encoder_ppr, self.vehicle.sprocket_radius_m
+        if self.config.encoder_scale != 1.0:  # a scale error counts pulses of a wrong radius
+            travel = travel * self.config.encoder_scale
         pulses_float = self._remainder + np.nan_to_num(travel) / r * ppr / (2.0 * math.pi)
         counted = np.floor(pulses_float)
         self._remainder = pulses_float - counted
