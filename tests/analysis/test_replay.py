@@ -42,7 +42,14 @@ def _assert_identical(report, log):
 
 
 def test_same_controller_and_seed_replays_exactly(recorded):
-    _assert_identical(replay(recorded), recorded)
+    report = replay(recorded)
+    _assert_identical(report, recorded)
+    # the replayed estimator's k(t): the recorded k columns, and one row a second in the summary
+    recorded_k = np.stack([recorded[f"k{i}"] for i in range(1, 7)], axis=1)
+    assert np.array_equal(report.k, recorded_k) and np.any(report.k != 0.0)
+    rows = report.summary()["k_m"]
+    assert len(rows) == -(-len(recorded) // 10) and rows[1][0] == pytest.approx(1.0)
+    assert rows[-1][1:] == [float(v) for v in recorded_k[10 * (len(rows) - 1)]]
 
 
 def test_replay_from_parquet(recorded, tmp_path):

@@ -112,6 +112,9 @@ class ReplayReport:
         replayed - recorded (m/s).
     k_difference : ndarray, shape (N, 6)
         Slip parameters in use, replayed - recorded (m).
+    k : ndarray, shape (N, 6)
+        The replayed controller's slip parameters k1..k6 in use at each step (m): what its
+        estimator made of the log.
     recorded_status, replayed_status : ndarray of str, shape (N,)
     tolerance_mps : float
         A step diverges when ``|difference|`` exceeds this in either track.
@@ -130,6 +133,7 @@ class ReplayReport:
     replayed: np.ndarray
     difference: np.ndarray
     k_difference: np.ndarray
+    k: np.ndarray
     recorded_status: np.ndarray
     replayed_status: np.ndarray
     tolerance_mps: float
@@ -166,6 +170,11 @@ class ReplayReport:
                 np.max(np.abs(self.k_difference)) if self.k_difference.size else 0
             ),
             "notes": list(self.notes),
+            # the replayed estimate over time, one row a second: [t_s, k1..k6]
+            "k_m": [
+                [float(self.t_s[i]), *(float(v) for v in self.k[i])]
+                for i in range(0, self.t_s.size, 10)
+            ],
         }
         for j, track in enumerate(("left", "right")):
             out[f"{track}_mps"] = {
@@ -221,7 +230,8 @@ def _report(
     replayed = np.array([c.u for c in commands]).reshape(-1, 2)
     difference = replayed - recorded
     k_recorded = np.stack([log[f"k{i}"] for i in range(1, 7)], axis=1)
-    k_difference = np.array([c.slip_k for c in commands]).reshape(-1, 6) - k_recorded
+    k_replayed = np.array([c.slip_k for c in commands]).reshape(-1, 6)
+    k_difference = k_replayed - k_recorded
     diverging = np.flatnonzero(np.any(np.abs(difference) > tolerance, axis=1))
     missed = np.asarray(log["deadline_missed"], dtype=bool) | np.array(
         [c.deadline_missed for c in commands], dtype=bool
@@ -232,6 +242,7 @@ def _report(
         replayed=replayed,
         difference=difference,
         k_difference=k_difference,
+        k=k_replayed,
         recorded_status=np.asarray(log["status"], dtype=object),
         replayed_status=np.array([c.status.value for c in commands], dtype=object),
         tolerance_mps=tolerance,
