@@ -41,12 +41,23 @@ def write_run_mcap(log: Any, path: str) -> Path:
     return write_mcap(log, path)
 
 
-def _load(path: str, columns: list[str] | None = None) -> Any:
-    """A run log: trackmpc's own (.mcap, .parquet, .csv) or a vehicle's CSV / Parquet with the
-    minimal columns (trackmpc.io.vehicle_log), mapped with ``--column NAME=SOURCE``."""
+def _load(path: str, columns: list[str] | None = None, topics: str | None = None) -> Any:
+    """A run log: trackmpc's own (.mcap, .parquet, .csv), a vehicle's CSV / Parquet with the
+    minimal columns (trackmpc.io.vehicle_log), mapped with ``--column NAME=SOURCE``, or a
+    vehicle's ROS 2 bag (a rosbag2 folder, .db3 or .mcap) with a topic map ``--topics``."""
     from trackmpc.io.mcap import load_log
     from trackmpc.io.vehicle_log import is_run_log, read_vehicle_log
 
+    bag = Path(path).is_dir() or path.endswith(".db3") or (topics is not None)
+    if bag:
+        if not Path(path).exists():
+            raise CliError(f"bag {path} is not allowed: no such file or folder")
+        if topics is not None and not Path(topics).is_file():
+            raise CliError(f"--topics {topics} is not allowed: no such file")
+        require_extra("bags", ("rosbags", "pymap3d"), f"reading the ROS 2 bag {path}")
+        from trackmpc.integrations.ros.bag_log import read_bag
+
+        return read_bag(path, topics)
     if not Path(path).is_file():
         raise CliError(f"log {path} is not allowed: no such file")
     if path.endswith(".mcap"):
@@ -177,7 +188,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from trackmpc.estimation.prior import prior_to_yaml
     from trackmpc.plots.identification import fit_figure
 
-    log = _load(args.log, args.column)
+    log = _load(args.log, args.column, args.topics)
     slip_map, vehicle_note = _vehicle(args, log)
     for path in (args.out, args.plot):  # a clash with a user's file is refused before the fit
         if path:
@@ -318,8 +329,9 @@ def register(sub: Any) -> None:
     c.add_argument(
         "log",
         metavar="LOG",
-        help="trackmpc's .mcap, .parquet or .csv run log, or a vehicle's CSV / Parquet with at "
-        "least t_s, x_m, y_m, v_sl_mps, v_sr_mps",
+        help="trackmpc's .mcap, .parquet or .csv run log, a vehicle's CSV / Parquet with at "
+        "least t_s, x_m, y_m, v_sl_mps, v_sr_mps, or a ROS 2 bag (folder, .db3, .mcap) with "
+        "--topics",
     )
     c.add_argument(
         "--column",
@@ -327,6 +339,12 @@ def register(sub: Any) -> None:
         metavar="NAME=SOURCE",
         help="read column NAME (t_s, x_m, y_m, v_sl_mps, v_sr_mps, theta_rad, pitch_rad, "
         "roll_rad, fix_quality, u_sl_mps, u_sr_mps) from the file's column SOURCE (repeatable)",
+    )
+    c.add_argument(
+        "--topics",
+        metavar="MAP",
+        help="topic map YAML of a ROS 2 bag (pose_source, heading_source, attitude_source, "
+        "topics: fix, imu, joint_states, ... as the ros-node parameters); LOG is then the bag",
     )
     c.add_argument("--gauge-m", type=float, help="the vehicle's track gauge B (m)")
     c.add_argument("--vehicle", help="YAML mapping of VehicleParams fields of the vehicle")

@@ -33,6 +33,7 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "is_run_log",
     "read_vehicle_log",
+    "vehicle_log_from_arrays",
 ]
 
 REQUIRED_COLUMNS = ("t_s", "x_m", "y_m", "v_sl_mps", "v_sr_mps")
@@ -151,12 +152,33 @@ def read_vehicle_log(
         for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS
         if name != "fix_quality" and source[name] in raw
     }
-    t = data["t_s"]
+    meta = {"source": "vehicle log", "file": str(path), "columns": source}
+    return vehicle_log_from_arrays(
+        data,
+        raw.get(source["fix_quality"]),
+        meta,
+        period_s,
+        f"log {path}: column {source['t_s']!r}",
+    )
+
+
+def vehicle_log_from_arrays(
+    data: Mapping[str, np.ndarray],
+    fix_quality: list[Any] | None,
+    metadata: Mapping[str, Any],
+    period_s: float = 0.1,
+    time_label: str = "t_s",
+) -> RunLog:
+    """A run log on the ``period_s`` grid from arrays of the module docstring's names (the
+    samples of ``t_s``, s); ``fix_quality`` one value per sample or None (RTK fixed)."""
+    path = str(metadata.get("file", "the log"))
+    data = dict(data)
+    t = np.asarray(data["t_s"], dtype=float)
     if t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
         bad = int(np.argmax(~np.isfinite(t) | np.r_[False, np.diff(t) <= 0.0])) + 1
         raise InvalidParameterError(
-            f"log {path}: column {source['t_s']!r} (t_s) row {bad} is not allowed: times must "
-            "be finite and strictly increasing, with at least two rows"
+            f"{time_label} (t_s) row {bad} is not allowed: times must be finite and strictly "
+            "increasing, with at least two rows"
         )
     grid = t[0] + period_s * np.arange(int(math.floor((t[-1] - t[0]) / period_s + 1e-9)) + 1)
     notes: list[str] = []
@@ -183,24 +205,13 @@ def read_vehicle_log(
         if name not in out:
             out[name] = np.zeros(grid.size)
             notes.append(f"no {name[5:]} column: level ground assumed (0 rad)")
-    quality = _fix_quality(path, raw.get(source["fix_quality"]), t, grid, notes)
+    quality = _fix_quality(path, fix_quality, t, grid, notes)
     if abs(np.median(np.diff(t)) - period_s) > 1e-6:
         notes.append(
             f"resampled from {1.0 / float(np.median(np.diff(t))):.3g} Hz to the "
             f"{1.0 / period_s:g} Hz control rate"
         )
-    return _as_run_log(
-        grid,
-        out,
-        quality,
-        {
-            "source": "vehicle log",
-            "file": str(path),
-            "columns": source,
-            "period_s": period_s,
-            "notes": notes,
-        },
-    )
+    return _as_run_log(grid, out, quality, {**metadata, "period_s": period_s, "notes": notes})
 
 
 def _unwrap_finite(values: np.ndarray) -> np.ndarray:
@@ -234,7 +245,7 @@ def _course(x: np.ndarray, y: np.ndarray, half: int) -> np.ndarray:
 
 
 def _fix_quality(
-    path: Path, values: list[Any] | None, t: np.ndarray, grid: np.ndarray, notes: list[str]
+    path: str, values: list[Any] | None, t: np.ndarray, grid: np.ndarray, notes: list[str]
 ) -> np.ndarray:
     if values is None:
         notes.append("no fix_quality column: every fix counted as RTK fixed")
