@@ -17,14 +17,16 @@ from trackmpc.model.slip_map import SlipMap
 K_WIDE = width_multiplier_k(1.4, SlipMap())  # [0, 0.136, 0, -0.136, 0, 0]
 
 
-def _vehicle_csv(path, seconds=240.0):
+def _vehicle_csv(path, seconds=240.0, encoder_gain=1.0):
+    """The vehicle's log; ``encoder_gain`` > 1: its encoders say more than the ground did."""
     log = eq5_log(K_WIDE, duration_s=seconds, seed=7)
     cols = ["meas_t_s", "meas_x_m", "meas_y_m", "meas_v_sl_mps", "meas_v_sr_mps"]
+    gain = [1.0, 1.0, 1.0, encoder_gain, encoder_gain]
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["time", "e", "n", "enc_l", "enc_r"])
         for i in range(len(log)):
-            w.writerow([repr(float(log[c][i])) for c in cols])
+            w.writerow([repr(float(log[c][i]) * g) for c, g in zip(cols, gain)])
     return path
 
 
@@ -48,7 +50,7 @@ def test_five_columns_identify_end_to_end_with_a_held_out_test(tmp_path, capsys)
     ctrl = build_controller("adaptive", ControllerContext(vehicle=VehicleParams(), reference=ref))
     assert apply_prior(ctrl, load_prior(prior))
     rows = {r["name"]: r for r in out["parameters"]}
-    assert set(rows) == {f"k{i}" for i in range(1, 7)}
+    assert set(rows) == {f"k{i}" for i in range(1, 7)} | {"speed_scale"}
     k = np.array([rows[f"k{i}"]["value"] for i in range(1, 7)])
     assert all(r["value"] == 0.0 for r in rows.values() if not r["identified"])
     assert rows["k2"]["identified"] and rows["k4"]["identified"] and np.all(np.abs(k) < 0.3)
@@ -85,3 +87,24 @@ def test_a_missing_column_is_one_line_and_exit_2(tmp_path, capsys):
     assert "--gauge-m -1.0 is not allowed" in capsys.readouterr().err
     assert main(["identify", str(path), *ARGS, "--test-fraction", "1.5"]) == 2
     assert "--test-fraction 1.5 is not allowed" in capsys.readouterr().err
+
+
+def test_a_vehicle_that_covers_3_5_percent_less_than_its_encoders_say(tmp_path, capsys):
+    """The longitudinal slip of the issue's real log: 3.5 % less distance than the wheel speeds
+    said, with a 1.4x effective width. The speed scale s is found, and on held-out data the fit
+    beats the ideal model and ties or beats one width multiplier (which has no scale)."""
+    path = _vehicle_csv(tmp_path / "slipping.csv", encoder_gain=1.0 / 0.965)
+    argv = ["identify", str(path), *ARGS, "--gauge-m", "0.68", "--test-fraction", "0.3"]
+    assert main([*argv, "--bootstrap", "0", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = {r["name"]: r for r in out["parameters"]}
+    scale = rows["speed_scale"]
+    low, high = scale["ci95"]
+    assert scale["identified"] and low <= scale["value"] <= high
+    assert abs(scale["value"] - 0.965) < 0.005  # half a percent of a 3.5 % effect
+    pred = {(r["model"], r["horizon_s"]): r for r in out["test_prediction"]}
+    for horizon in (1.2, 5.0):
+        fitted, ideal = pred[("fitted", horizon)], pred[("ideal", horizon)]
+        width = pred[("width_multiplier", horizon)]
+        assert fitted["p50_cm"] < ideal["p50_cm"] and fitted["p50_cm"] <= 1.1 * width["p50_cm"]
+    assert pred[("fitted", 5.0)]["p50_cm"] < 0.8 * pred[("width_multiplier", 5.0)]["p50_cm"]

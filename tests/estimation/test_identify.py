@@ -62,7 +62,8 @@ def test_noisy_logs_recover_k_within_the_stated_error_bars(noisy_logs):
 
 def test_optimum_and_jacobian_match_scipy_with_finite_differences(noisy_logs):
     log = noisy_logs[0]
-    config = IdentifyConfig(bootstrap_samples=0, error_bars=ErrorBars.JACOBIAN)
+    # the k fit alone (the speed scale is a profile over this fit)
+    config = IdentifyConfig(bootstrap_samples=0, error_bars=ErrorBars.JACOBIAN, speed_scale=False)
     fit = identify_slip(log, config).overall
     estimator = LMSlipEstimator(SlipMap(), LMConfig(window_samples=config.window_samples))
     windows = [w for w, _ in log_windows(log, config.window_samples, estimator)]
@@ -78,6 +79,16 @@ def test_optimum_and_jacobian_match_scipy_with_finite_differences(noisy_logs):
     s2 = r @ r / (r.size - 6)
     cov = s2 * np.linalg.inv(oracle.jac.T @ oracle.jac)
     np.testing.assert_allclose(fit.jacobian_std, np.sqrt(np.diag(cov)), rtol=1e-3)
+
+
+def test_exact_encoders_give_a_speed_scale_of_one(noisy_logs):
+    """Within half a percent (the resolution asked of it: a few percent of longitudinal slip).
+    The profile interval is narrower than that (0.3 %): like the Jacobian error bars it does not
+    see the noise of each window's first pose, which the residual takes as exact."""
+    config = IdentifyConfig(bootstrap_samples=0, error_bars="jacobian")
+    for log in noisy_logs[:2]:
+        result = identify_slip(log, config)
+        assert abs(result.speed_scale - 1.0) < 0.005
 
 
 def test_segments_are_fitted_separately():

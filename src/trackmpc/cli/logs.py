@@ -200,6 +200,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         confidence=args.confidence,
         seed=args.seed,
         error_bars=bars,
+        speed_scale=not args.no_speed_scale,
     )
     notes = list(log.metadata.get("notes") or ()) + ([vehicle_note] if vehicle_note else [])
     fit_log, held_out = log, None
@@ -229,7 +230,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     fit = result.overall
     table = Table(title=f"slip map k1..k6 (Eq. 5) from {fit.windows} windows of {args.log}")
-    for col in ("parameter", "k (m)", f"{100 * config.confidence:g} % interval", "identified"):
+    for col in ("parameter", "value", f"{100 * config.confidence:g} % interval", "identified"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
     for row in rows:
         low, high = row["ci95"]
@@ -301,6 +302,16 @@ def _parameter_rows(result: Any) -> list[dict[str, Any]]:
                 "identified": bool(used),
             }
         )
+    if result.config.speed_scale:
+        low, high = result.speed_scale_ci
+        rows.append(
+            {
+                "name": "speed_scale",
+                "value": float(result.speed_scale),
+                "ci95": [float(low), float(high)],
+                "identified": bool(math.isfinite(high - low)),
+            }
+        )
     return rows
 
 
@@ -365,6 +376,11 @@ def register(sub: Any) -> None:
         help="confidence level of the intervals (default 0.95)",
     )
     c.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    c.add_argument(
+        "--no-speed-scale",
+        action="store_true",
+        help="fit k1..k6 only (the paper's model), not the effective speed scale of the tracks",
+    )
     c.add_argument(
         "--test-fraction",
         type=float,

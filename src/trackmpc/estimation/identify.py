@@ -23,6 +23,7 @@ YAML prior; :func:`trackmpc.plots.identification.fit_figure` draws it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -57,6 +58,7 @@ __all__ = [
     "identify_slip",
     "log_windows",
     "prediction_errors_cm",
+    "scaled_window",
     "split_log",
     "held_out_prediction",
     "width_multiplier_k",
@@ -95,6 +97,11 @@ class IdentifyConfig(Validated):
         Seed of the bootstrap's resampling.
     min_windows : int
         Fewest usable windows a fit needs.
+    speed_scale : bool
+        Fit, beside k1..k6, the effective speed scale s of the tracks (the ground moves the
+        vehicle by s times what the encoders say: a few percent of longitudinal slip, which Eq. 5
+        cannot represent; 1 = the paper's model), by minimising the fit's cost over s in
+        [0.8, 1.25] (a profile: k is fitted again at each s).
     identifiable_ci_m : float
         A parameter whose confidence interval is wider than +- this (m) is not identified by
         the data: it is held at the prior, 0, and the others are fitted again.  0.1 m is about
@@ -109,6 +116,7 @@ class IdentifyConfig(Validated):
     confidence: float = param(0.95, Real(0.0, 1.0, low_open=True, high_open=True))
     seed: int = param(0, Integer(0))
     min_windows: int = param(3, Integer(1))
+    speed_scale: bool = param(True, Flag())
     identifiable_ci_m: float = param(0.1, Real(0.0, low_open=True))
 
     def __post_init__(self) -> None:
@@ -179,6 +187,9 @@ class Identification:
     unconstrained: SlipFit | None = None
     #: Condition number of the fit's normal matrix with every parameter free.
     condition_number: float = math.nan
+    #: The effective speed scale s (1 = Eq. 5 alone) and its interval at the confidence level.
+    speed_scale: float = 1.0
+    speed_scale_ci: tuple[float, float] = (1.0, 1.0)
 
 
 # -- windows -----------------------------------------------------------------------------------
@@ -425,6 +436,10 @@ def identify_slip(
     estimator = LMSlipEstimator(slip_map, LMConfig(window_samples=config.window_samples))
     values = _labels(log, labels)
     windows = log_windows(log, config.window_samples, estimator, values, config.require_excitation)
+    scale, scale_ci = 1.0, (1.0, 1.0)
+    if config.speed_scale:
+        scale, scale_ci = _fit_speed_scale(estimator, [w for w, _ in windows], config)
+        windows = [(scaled_window(w, scale), label) for w, label in windows]
     data = [w for w, _ in windows]
     unconstrained = fit_windows(estimator, data, config)
     overall, held = unconstrained, np.zeros(N_PARAMS, dtype=bool)
@@ -461,7 +476,43 @@ def identify_slip(
         identified=identified,
         unconstrained=unconstrained,
         condition_number=float(np.linalg.cond(normal)),
+        speed_scale=scale,
+        speed_scale_ci=scale_ci,
     )
+
+
+def scaled_window(window: WindowData, scale: float) -> WindowData:
+    """The window with its track speeds scaled by the effective speed scale ``scale``: the one
+    kinematic model (Eqs. 4-5) driven by what the ground made of the measured speeds."""
+    if scale == 1.0:
+        return window
+    return dataclasses.replace(window, inputs=window.inputs * scale)
+
+
+def _fit_speed_scale(
+    estimator: LMSlipEstimator, windows: Sequence[WindowData], config: IdentifyConfig
+) -> tuple[float, tuple[float, float]]:
+    """The speed scale that minimises the fit's cost (k fitted at each s) and its interval from
+    the curvature of that profile, ``var(s) = 2 sigma^2 / J''(s)``."""
+    quick = dataclasses.replace(config, bootstrap_samples=0, error_bars=ErrorBars.JACOBIAN)
+
+    def cost(s: float) -> float:
+        scaled = [scaled_window(w, s) for w in windows]
+        k = fit_windows(estimator, scaled, quick).k
+        r = batch_residual(estimator, scaled, k)
+        return float(r @ r)
+
+    best = optimize.minimize_scalar(
+        cost, bounds=(0.8, 1.25), method="bounded", options={"xatol": 1e-5}
+    )
+    s = float(best.x)
+    h = 1e-3
+    curvature = (cost(s + h) - 2.0 * float(best.fun) + cost(s - h)) / h**2
+    m = sum(3 * (w.n - 1) for w in windows)
+    sigma2 = float(best.fun) / max(m - N_PARAMS - 1, 1)
+    z = float(stats.norm.ppf(0.5 + 0.5 * config.confidence))
+    std = math.sqrt(2.0 * sigma2 / curvature) if curvature > 0 else math.inf
+    return s, (s - z * std, s + z * std)
 
 
 # -- the goodness-of-fit figure ------------------------------------------------------------
@@ -505,7 +556,12 @@ def width_multiplier_k(multiplier: float, slip_map: SlipMap) -> np.ndarray:
 
 
 def prediction_errors_cm(
-    log: RunLog, slip_map: SlipMap, k: np.ndarray, horizon_s: float, stride: int = 2
+    log: RunLog,
+    slip_map: SlipMap,
+    k: np.ndarray,
+    horizon_s: float,
+    stride: int = 2,
+    speed_scale: float = 1.0,
 ) -> np.ndarray:
     """Open-loop position error (cm) after ``horizon_s``: from every ``stride``-th sample, the
     pose predicted from the measured track speeds and attitude (the shared kinematic model)
@@ -525,6 +581,7 @@ def prediction_errors_cm(
         window = WindowData.from_samples(cast(list[SlipSample], seg))
         if np.any(window.dt_s > 1.5 * period):
             continue
+        window = scaled_window(window, speed_scale)
         end = predict_window(slip_map, k, window)[-1]
         out.append(100.0 * math.hypot(end[0] - window.poses[-1, 0], end[1] - window.poses[-1, 1]))
     return np.asarray(out)
@@ -553,14 +610,14 @@ def held_out_prediction(
     slip_map = result.slip_map
     multiplier = fit_width_multiplier(train, slip_map)
     models = {
-        "ideal": np.zeros(N_PARAMS),
-        "width_multiplier": width_multiplier_k(multiplier, slip_map),
-        "fitted": result.overall.k,
+        "ideal": (np.zeros(N_PARAMS), 1.0),
+        "width_multiplier": (width_multiplier_k(multiplier, slip_map), 1.0),
+        "fitted": (result.overall.k, result.speed_scale),
     }
     rows: list[dict[str, Any]] = []
     for horizon in horizons_s:
-        for name, k in models.items():
-            err = prediction_errors_cm(test, slip_map, k, horizon)
+        for name, (k, scale) in models.items():
+            err = prediction_errors_cm(test, slip_map, k, horizon, speed_scale=scale)
             row: dict[str, Any] = {
                 "model": name,
                 "horizon_s": float(horizon),

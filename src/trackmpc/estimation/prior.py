@@ -58,6 +58,8 @@ def prior_to_yaml(result: Identification, path: str | Path | None = None) -> str
         "format": PRIOR_FORMAT,
         "k": [float(v) for v in result.overall.k],
         "std": [float(v) for v in result.overall.std],
+        # the effective speed scale (1 = Eq. 5 alone); the online estimators do not use it yet
+        "speed_scale": float(result.speed_scale),
         "confidence": cfg.confidence,
         "error_bars": cfg.error_bars.value,
         "window_samples": cfg.window_samples,
