@@ -11,7 +11,7 @@ import numpy as np
 
 from eq5_plant import eq5_log
 from trackmpc.cli import main
-from trackmpc.estimation.identify import width_multiplier_k
+from trackmpc.estimation.validation import width_multiplier_k
 from trackmpc.model.slip_map import SlipMap
 
 K_WIDE = width_multiplier_k(1.4, SlipMap())  # [0, 0.136, 0, -0.136, 0, 0]

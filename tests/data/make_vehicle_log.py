@@ -16,7 +16,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from eq5_plant import eq5_log  # noqa: E402
-from trackmpc.estimation.identify import width_multiplier_k  # noqa: E402
+from trackmpc.estimation.validation import width_multiplier_k  # noqa: E402
 from trackmpc.model.slip_map import SlipMap  # noqa: E402
 
 

@@ -178,14 +178,9 @@ def _slip_map(log: Any) -> Any:
 def cmd_identify(args: argparse.Namespace) -> int:
     import yaml
 
-    from trackmpc.estimation.identify import (
-        ErrorBars,
-        IdentifyConfig,
-        held_out_prediction,
-        identify_slip,
-        split_log,
-    )
+    from trackmpc.estimation.identify import ErrorBars, IdentifyConfig, identify_slip
     from trackmpc.estimation.prior import prior_to_yaml
+    from trackmpc.estimation.validation import held_out_prediction, split_log
     from trackmpc.plots.identification import fit_figure
 
     log = _load(args.log, args.column, args.topics)

@@ -12,7 +12,7 @@ import pytest
 from eq5_plant import eq5_log
 from trackmpc.cli import main
 from trackmpc.errors import InvalidParameterError
-from trackmpc.estimation.identify import width_multiplier_k
+from trackmpc.estimation.validation import width_multiplier_k
 from trackmpc.io.ros_frames import quaternion_from_euler
 from trackmpc.model.slip_map import SlipMap
 
