@@ -87,6 +87,11 @@ def test_a_missing_column_is_one_line_and_exit_2(tmp_path, capsys):
     assert "--gauge-m -1.0 is not allowed" in capsys.readouterr().err
     assert main(["identify", str(path), *ARGS, "--test-fraction", "1.5"]) == 2
     assert "--test-fraction 1.5 is not allowed" in capsys.readouterr().err
+    vehicle = tmp_path / "vehicle.yaml"
+    vehicle.write_text("{track_gauge: 0.6}\n")  # not a VehicleParams field
+    assert main(["identify", str(path), *ARGS, "--vehicle", str(vehicle)]) == 2
+    err = capsys.readouterr().err
+    assert "--vehicle" in err and "track_gauge" in err and err.count("\n") == 1
 
 
 def test_a_vehicle_that_covers_3_5_percent_less_than_its_encoders_say(tmp_path, capsys):

@@ -101,7 +101,10 @@ def _vehicle(args: argparse.Namespace, log: Any) -> tuple[Any, str | None]:
                 f"--vehicle {args.vehicle} is not allowed: it must be a YAML mapping of "
                 "VehicleParams fields, e.g. {track_gauge_m: 0.55, contact_length_m: 0.8}"
             )
-        vehicle = VehicleParams(**{k: v for k, v in fields.items() if k != "payload"})
+        try:
+            vehicle = VehicleParams(**{k: v for k, v in fields.items() if k != "payload"})
+        except TypeError as exc:  # an unknown key: one line, as for every bad input
+            raise CliError(f"--vehicle {args.vehicle} is not allowed: {exc}") from None
         return (
             SlipMap(track_gauge_m=vehicle.track_gauge_m, contact_length_m=vehicle.contact_length_m),
             None,

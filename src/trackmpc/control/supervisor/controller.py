@@ -7,8 +7,8 @@ NMPC of :mod:`trackmpc.control.nmpc.controller` or a baseline of :mod:`trackmpc.
 1. screen the measurement (:mod:`trackmpc.control.supervisor.screen`); a missing or rejected pose
    is replaced by dead reckoning with the slip-corrected model for at most
    ``dead_reckoning_limit_s``, then the vehicle is brought to a controlled stop;
-2. with ``slip_estimation``, feed the sample to the Levenberg-Marquardt slip estimator (Sec. 2.2)
-   and hand its k1..k6 to the law (``estimator_guard``: only those that pass
+2. with ``slip_estimation``, feed the sample to the slip estimator (the paper's LM window,
+   Sec. 2.2, or the EKF) and hand its k1..k6 to the law (``estimator_guard``: only those that pass
    :mod:`trackmpc.estimation.guard`);
 3. keep the reference clock, detect the end of the path and supervise the tracking
    (:mod:`trackmpc.control.supervisor.tracking_loss`);
