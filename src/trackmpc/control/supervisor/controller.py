@@ -183,24 +183,10 @@ class SupervisedController:
             estimator = build_estimator(self.slip_map, config.estimator)
         self._estimator = estimator if config.slip_estimation else None
         self._screen = MeasurementScreen(config.screen, self._period, limits.max_speed_mps)
-        self._tracking = TrackingLossMonitor(
-            reference,
-            config.tracking_loss_cross_track_m,
-            config.tracking_loss_heading_rad,
-            config.tracking_loss_time_s,
-            config.resync_window_m,
-        )
-        self._guard_ratio = (
-            config.guard_turning_ratio
-            if config.guard_turning_ratio is not None
-            else path_turning_ratio(reference.curvature_per_m, vehicle.track_gauge_m)
-        )
+        self._follow(reference)
         self._limits = limits
         self._deadline = config.deadline_s if config.deadline_s is not None else self._period
         self._clock: Clock = clock if clock is not None else time.perf_counter
-        self._clock_ref = ReferenceClock(
-            reference, self._period, config.resync_distance_m, config.resync_window_m
-        )
         self._state = self._new_state()
         built = law(self) if callable(law) and not hasattr(law, "compute") else law
         if not callable(getattr(built, "compute", None)):
@@ -286,6 +272,16 @@ class SupervisedController:
                 f"the tracking law {type(self._law).__name__} takes no new path: give it a "
                 "set_reference(reference) method (or a 'reference' attribute)"
             )
+        self._follow(reference)
+        st = self._state
+        st.finished = False
+        st.plan = PlanMemory()
+        st.fallback_s = 0.0
+        st.notes.append("reference_replaced")
+
+    def _follow(self, reference: Reference) -> None:
+        """What depends on the path: the tracking-loss monitor, the guard's turning ratio (unless
+        configured) and the reference clock -- at construction and for every new path."""
         cfg = self.config
         self.reference = reference
         self._tracking = TrackingLossMonitor(
@@ -295,18 +291,14 @@ class SupervisedController:
             cfg.tracking_loss_time_s,
             cfg.resync_window_m,
         )
-        if cfg.guard_turning_ratio is None:
-            self._guard_ratio = path_turning_ratio(
-                reference.curvature_per_m, self.vehicle.track_gauge_m
-            )
+        self._guard_ratio = (
+            cfg.guard_turning_ratio
+            if cfg.guard_turning_ratio is not None
+            else path_turning_ratio(reference.curvature_per_m, self.vehicle.track_gauge_m)
+        )
         self._clock_ref = ReferenceClock(
             reference, self._period, cfg.resync_distance_m, cfg.resync_window_m
         )
-        st = self._state
-        st.finished = False
-        st.plan = PlanMemory()
-        st.fallback_s = 0.0
-        st.notes.append("reference_replaced")
 
     def set_speed_limit(self, speed_mps: float | None) -> None:
         """Cap the track speeds at ``speed_mps`` (m/s) from the next step on, like Nav2's
