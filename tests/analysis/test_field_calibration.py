@@ -81,7 +81,8 @@ def test_the_ledger_gives_every_receiver_level_of_the_field_a_source():
     assert all(lv.basis for lv in book.levels) and len(book.levels) == len(FIELD_LEVELS)
     # values are the scenario's own, read from it (not restated)
     rates = {lv.scenario: lv.value for lv in book.levels if lv.key.endswith("float_rate_per_m")}
-    assert rates == {"field-noload": "0.041", "orchard-uturns": "0.09"}
+    assert rates == {"field-noload": "0.041"}
+    assert all(lv.kind != "fitted" for lv in book.levels)
     assert {c.quantity for c in book.checks} == {
         "lateral std / mean",
         "lateral max cm",

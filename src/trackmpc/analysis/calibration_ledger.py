@@ -107,13 +107,6 @@ FIELD_LEVELS: tuple[LedgerLevel, ...] = (
         "no source found (u-blox F9H: the heading is valid only when RTK fixed)",
     ),
     LedgerLevel(
-        key="sensors.canopy.float_rate_per_m",
-        kind="fitted",
-        basis="the tune and validate sets' receiver, kept from the earlier calibration (fitted "
-        "to the paper's tables) until the presets are tuned again",
-        scenario="orchard-uturns",
-    ),
-    LedgerLevel(
         key="vehicle.gnss_antenna_m",
         kind="chosen",
         basis="a mast about 1 m above the contact plane (no measurement of the paper's vehicle)",

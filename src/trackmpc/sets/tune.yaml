@@ -1,16 +1,22 @@
 name: tune
 role: tune
 description: >-
-  Every choice of weights, gains and options is made here: orchard rows with U-turns, slaloms and
-  keyhole headland turns at 0/50/100 kg, compacted orchard soil and (on a gentle slalom) loose
-  sand, the field's mild slope and a 4 % one, dynamic and kinematic plants.
+  Every choice of weights, gains and options is made here: orchard rows with U-turns (1.2 and
+  1.75 m radius), slaloms and keyhole headland turns at 0/50/100 kg, compacted orchard soil and
+  (on a gentle slalom) loose sand, the field's mild slope and a 4 % one, dynamic and kinematic
+  plants; the field's sourced receiver (RTK-float episodes under canopy) and, on one entry and
+  the kinematic one, precise RTK-fixed GNSS.
 # Seed i of an entry: trackmpc.analysis.campaign.derive_seed(1000, scenario, {}, i).
 # Only paths the vehicle can follow are here: on the dynamic plant's Wong soils (lete_sand,
 # sandy_loam, heavy_clay) no controller turns tighter than a few metres (docs/tuning.md).
 seeds: {count: 5, base: 1000}
 entries:
   - scenario: orchard-uturns
-    label: rows-0kg
+    label: rows-0kg-open-sky
+    overrides:
+      # precise GNSS: RTK fixed throughout (no canopy over these rows) and tighter 1.2 m U-turns
+      reference: {params: {row_spacing_m: 2.4}}
+      sensors: {canopy: {float_rate_per_m: 0.0}}
   - scenario: orchard-uturns
     label: rows-100kg
     overrides:

@@ -169,3 +169,25 @@ def test_set_files_resolve_relative_scenarios_and_reject_bad_entries(tmp_path):
         load_set({"name": "x", "role": "train", "entries": [{"scenario": "slalom-trees"}]})
     with pytest.raises(TuneError, match="more than once"):
         load_set({"name": "x", "role": "tune", "entries": [{"scenario": "slalom-trees"}] * 2})
+
+
+def test_choices_are_made_with_the_fields_sourced_receiver_and_with_precise_gnss(sets):
+    """Every tune and validate entry on the dynamic plant has the field's receiver
+    (field-noload's canopy model, docs/gnss-model.md) or open sky: no receiver model that was
+    fitted to the paper's tables; and the tune set has both noisy and precise GNSS."""
+    from trackmpc.scenario.spec import load_scenario
+
+    field = load_scenario("field-noload").sensors.canopy.model_dump()
+    levels = {k: v for k, v in field.items() if k not in ("float_rate_per_m", "zones")}
+    rates: dict[str, set[float]] = {"tune": set(), "validate": set()}
+    for name, rate_set in rates.items():
+        for entry in sets[name].entries:
+            spec = entry.scenario_spec()
+            if spec.plant.model != "dynamic":
+                continue
+            canopy = spec.sensors.canopy.model_dump()
+            rate = canopy["float_rate_per_m"]
+            assert rate in (0.0, field["float_rate_per_m"]), entry.name
+            assert rate == 0.0 or {k: canopy[k] for k in levels} == levels, entry.name
+            rate_set.add(rate)
+    assert rates["tune"] == {0.0, field["float_rate_per_m"]}

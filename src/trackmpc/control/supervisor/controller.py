@@ -33,7 +33,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 from typing import cast
 
@@ -42,7 +42,14 @@ import numpy as np
 from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
 from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.control.supervisor.dead_reckoning import DeadReckoner
-from trackmpc.control.supervisor.delay import CommandHistory, DelaySource, SpeedHistory, fix_age_s
+from trackmpc.control.supervisor.delay import (
+    CommandHistory,
+    DelaySource,
+    SpeedHistory,
+    advance_fix,
+    at_fix_epoch,
+    fix_age_s,
+)
 from trackmpc.control.supervisor.estimate import build_estimator, estimator_sample, guarded_update
 from trackmpc.control.supervisor.plan_memory import PlanMemory
 from trackmpc.control.supervisor.pose_input import (
@@ -66,7 +73,7 @@ from trackmpc.control.supervisor.tracking_loss import (
 )
 from trackmpc.errors import InvalidParameterError
 from trackmpc.estimation.guard import path_turning_ratio
-from trackmpc.estimation.lm import SlipEstimate, SlipEstimator, SlipSample
+from trackmpc.estimation.lm import SlipEstimate, SlipEstimator
 from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.model.limits import InputLimits
 from trackmpc.model.slip_map import SlipMap
@@ -363,7 +370,7 @@ class SupervisedController:
             command = self._emergency(start, f"internal_error:{type(exc).__name__}")
         self._state.last_u = command.u
         self._state.step_index += 1
-        if self._state.pose_t_s is not None:
+        if self._state.pose_t_s is not None and self.config.delay_source is DelaySource.MEASURED:
             self._state.history.record(self._state.pose_t_s, command.u)
         try:
             st = self._state
@@ -506,7 +513,7 @@ class SupervisedController:
             return
         sample = estimator_sample(m, screen, self.config.estimator_fix_only, rtk_fixed)
         if sample is not None and self.config.delay_source is DelaySource.MEASURED:
-            sample = self._at_fix_epoch(sample, m)
+            sample = at_fix_epoch(sample, self._state.speeds, fix_age_s(m))
         if sample is None:
             return
         estimate, fault = guarded_update(
@@ -517,35 +524,24 @@ class SupervisedController:
         if estimate is not None:
             self._state.estimate = estimate
 
-    def _at_fix_epoch(self, sample: SlipSample, m: Measurement) -> SlipSample | None:
-        """The estimator's sample at the fix's epoch: its time and the encoder speeds of that
-        moment (the pose and attitude are the fix's); None while the speeds of the epoch are
-        not known yet.  Without a usable epoch time the sample is kept as it is."""
-        speeds = self._state.speeds
-        speeds.record(sample.t_s, sample.track_speeds)
-        age = fix_age_s(m)
-        if age is None:
-            return sample
-        at_epoch = speeds.at(sample.t_s - age)
-        if at_epoch is None:
-            return None
-        return replace(sample, t_s=sample.t_s - age, track_speeds=at_epoch)
-
     def _shifted_plan(self) -> np.ndarray | None:
         """The last good plan advanced to the current step (held at its end), or None."""
         return self._state.plan.shifted(self._state.step_index)
 
     def _predict_measured_delay(self, pose: np.ndarray, ctx: _StepContext) -> np.ndarray:
-        """``pose`` (the fix, ``fix_age_s`` old) advanced to when this step's command acts, over
-        the commands in force since (:mod:`trackmpc.control.supervisor.delay`)."""
-        st, drive_delay = self._state, self.config.delay_compensation_s
+        """``pose`` (the fix, ``fix_age_s`` old) advanced to when this step's command acts
+        (:func:`trackmpc.control.supervisor.delay.advance_fix`)."""
+        st = self._state
         if st.pose_t_s is None:
             return pose
-        t_now = st.pose_t_s
         age = st.fix_age_s if st.fix_age_s is not None else self.config.assumed_fix_age_s
-        for u, dt in st.history.pieces(t_now - age, t_now + drive_delay, drive_delay, st.last_u):
-            pose = self._dead_reckon(pose, u, ctx.slip_k, st.attitude, dt, ctx.speed_scale)
-        return pose
+
+        def motion(p: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+            return self._dead_reckon(p, u, ctx.slip_k, st.attitude, dt, ctx.speed_scale)
+
+        return advance_fix(
+            pose, st.history, st.pose_t_s, age, self.config.delay_compensation_s, st.last_u, motion
+        )
 
     def _track(
         self,

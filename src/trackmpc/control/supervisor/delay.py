@@ -24,13 +24,24 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
+from dataclasses import replace
 from enum import Enum
 
 import numpy as np
 
+from trackmpc.estimation.lm import SlipSample
 from trackmpc.interfaces import Measurement
 
-__all__ = ["MAX_FIX_AGE_S", "CommandHistory", "DelaySource", "SpeedHistory", "fix_age_s"]
+__all__ = [
+    "MAX_FIX_AGE_S",
+    "CommandHistory",
+    "DelaySource",
+    "SpeedHistory",
+    "advance_fix",
+    "at_fix_epoch",
+    "fix_age_s",
+]
 
 #: Oldest fix age accepted from a timestamp (s); an older one is taken for a clock error.
 MAX_FIX_AGE_S = 1.0
@@ -148,3 +159,50 @@ class CommandHistory:
         if t_to_s > t:
             pieces.append((acting, t_to_s - t))
         return pieces
+
+
+def advance_fix(
+    pose: np.ndarray,
+    history: CommandHistory,
+    t_now_s: float,
+    age_s: float,
+    drive_delay_s: float,
+    current_u: np.ndarray,
+    motion: Callable[[np.ndarray, np.ndarray, float], np.ndarray],
+) -> np.ndarray:
+    """The pose of a fix ``age_s`` old at step time ``t_now_s``, advanced to when this step's
+    command acts (``t_now_s + drive_delay_s``) over the commands in force since (module
+    docstring).
+
+    Parameters
+    ----------
+    pose : ndarray, shape (3,)
+        ``[x_m, y_m, theta_rad]`` at the fix's epoch.
+    history : CommandHistory
+        The commands issued, with their step times.
+    t_now_s, age_s, drive_delay_s : float
+        The step time, the fix's age and the drives' transport delay (s).
+    current_u : ndarray, shape (2,)
+        The command in force (m/s), used when the history is empty.
+    motion : callable ``(pose, u, dt_s) -> pose``
+        The motion over one piece (the slip-corrected dead reckoning).
+    """
+    for u, dt in history.pieces(t_now_s - age_s, t_now_s + drive_delay_s, drive_delay_s, current_u):
+        pose = motion(pose, u, dt)
+    return pose
+
+
+def at_fix_epoch(
+    sample: SlipSample, speeds: SpeedHistory, age_s: float | None
+) -> SlipSample | None:
+    """The estimator's sample at its fix's epoch: the epoch time and the encoder speeds of
+    that moment (the pose and attitude are the fix's); None while those speeds are not known
+    yet.  The sample's own speeds are recorded first; without a usable age (``None``) the
+    sample is kept as it is."""
+    speeds.record(sample.t_s, sample.track_speeds)
+    if age_s is None:
+        return sample
+    at_epoch = speeds.at(sample.t_s - age_s)
+    if at_epoch is None:
+        return None
+    return replace(sample, t_s=sample.t_s - age_s, track_speeds=at_epoch)
