@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from functools import partial
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -37,6 +37,26 @@ _POSITIVE = Real(0.0, low_open=True)
 _LIMIT = Maybe(_POSITIVE, "no limit")
 #: check(name, value, constraint) of a from_waypoints argument
 _arg = partial(check, "Reference.from_waypoints", error=InvalidReferenceError)
+
+
+class _Column:
+    """One column of a :class:`Reference`'s sample table, read-only (a view, shape (M,))."""
+
+    def __init__(self, name: str, doc: str) -> None:
+        self._index = COLUMNS.index(name)
+        self.__doc__ = doc
+
+    @overload
+    def __get__(self, obj: None, owner: type) -> _Column: ...
+    @overload
+    def __get__(self, obj: Reference, owner: type) -> np.ndarray: ...
+    def __get__(self, obj: Reference | None, owner: type) -> _Column | np.ndarray:
+        if obj is None:
+            return self
+        return obj._table[:, self._index]
+
+    def __set__(self, obj: Reference, value: Any) -> None:
+        raise AttributeError("a Reference's columns are read-only")
 
 
 class Reference:
@@ -207,53 +227,21 @@ class Reference:
 
     # ------------------------------------------------------------------ properties
 
-    def _col(self, k: int) -> np.ndarray:
-        return self._table[:, k]
-
-    @property
-    def t_s(self) -> np.ndarray:
-        """Time of each sample (s), shape (M,)."""
-        return self._col(0)
-
-    @property
-    def s_m(self) -> np.ndarray:
-        """Arc length of each sample (m), shape (M,)."""
-        return self._col(1)
+    t_s = _Column("t_s", "Time of each sample (s), shape (M,).")
+    s_m = _Column("s_m", "Arc length of each sample (m), shape (M,).")
+    z_m = _Column("z_m", "Height of each sample (m), shape (M,).")
+    theta_rad = _Column("theta_rad", "Unwrapped heading of each sample (rad), shape (M,).")
+    curvature_per_m = _Column(
+        "curvature_per_m", "Curvature of each sample (1/m, left positive), shape (M,)."
+    )
+    speed_mps = _Column("speed_mps", "Speed profile (m/s), shape (M,).")
+    pitch_rad = _Column("pitch_rad", "Terrain pitch preview (rad), shape (M,).")
+    roll_rad = _Column("roll_rad", "Terrain roll preview (rad), shape (M,).")
 
     @property
     def points(self) -> np.ndarray:
         """Horizontal path points (m), shape (M, 2)."""
         return self._table[:, 2:4]
-
-    @property
-    def z_m(self) -> np.ndarray:
-        """Height of each sample (m), shape (M,)."""
-        return self._col(4)
-
-    @property
-    def theta_rad(self) -> np.ndarray:
-        """Unwrapped heading of each sample (rad), shape (M,)."""
-        return self._col(5)
-
-    @property
-    def curvature_per_m(self) -> np.ndarray:
-        """Curvature of each sample (1/m, left positive), shape (M,)."""
-        return self._col(6)
-
-    @property
-    def speed_mps(self) -> np.ndarray:
-        """Speed profile (m/s), shape (M,)."""
-        return self._col(7)
-
-    @property
-    def pitch_rad(self) -> np.ndarray:
-        """Terrain pitch preview (rad), shape (M,)."""
-        return self._col(8)
-
-    @property
-    def roll_rad(self) -> np.ndarray:
-        """Terrain roll preview (rad), shape (M,)."""
-        return self._col(9)
 
     @property
     def length_m(self) -> float:

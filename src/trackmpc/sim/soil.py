@@ -111,38 +111,21 @@ class SoilParams(Validated):
 
 
 _PRESETS: dict[str, SoilParams] = {
-    # Wong, Theory of Ground Vehicles, Table 2.3 (c, phi); K from the project issue.
-    "lete_sand": SoilParams(
-        cohesion_pa=1.3e3,
-        friction_angle_rad=math.radians(31.1),
-        shear_deformation_modulus_m=0.012,
-        rolling_resistance_coefficient=0.08,
-        name="lete_sand",
-    ),
-    # Wong, Table 2.3, heavy clay (WES) 25 % moisture; K: Wong Sec. 2.4, clay at max compaction.
-    "heavy_clay": SoilParams(
-        cohesion_pa=68.95e3,
-        friction_angle_rad=math.radians(34.0),
-        shear_deformation_modulus_m=0.006,
-        rolling_resistance_coefficient=0.05,
-        name="heavy_clay",
-    ),
-    # Wong, Table 2.3, Upland sandy loam (Wong) 51 % moisture; K: Wong Sec. 2.4, firm sandy terrain.
-    "sandy_loam": SoilParams(
-        cohesion_pa=3.3e3,
-        friction_angle_rad=math.radians(33.7),
-        shear_deformation_modulus_m=0.010,
-        rolling_resistance_coefficient=0.07,
-        name="sandy_loam",
-    ),
-    # Assumed representative compacted orchard-alley loam (see module docstring).
-    "compacted_orchard": SoilParams(
-        cohesion_pa=1.5e3,
-        friction_angle_rad=math.radians(20.0),
-        shear_deformation_modulus_m=0.012,
-        rolling_resistance_coefficient=0.06,
-        name="compacted_orchard",
-    ),
+    name: SoilParams(
+        cohesion_pa=c_pa,
+        friction_angle_rad=math.radians(phi_deg),
+        shear_deformation_modulus_m=k_m,
+        rolling_resistance_coefficient=f_r,
+        name=name,
+    )
+    for name, c_pa, phi_deg, k_m, f_r in (
+        # c (Pa), phi (deg): Wong, Theory of Ground Vehicles, Table 2.3; K (m) as noted
+        ("lete_sand", 1.3e3, 31.1, 0.012, 0.08),  # K from the project issue
+        ("heavy_clay", 68.95e3, 34.0, 0.006, 0.05),  # WES, 25 % moisture; K: Wong Sec. 2.4
+        ("sandy_loam", 3.3e3, 33.7, 0.010, 0.07),  # Upland (Wong) 51 %; K: firm sandy terrain
+        # assumed representative compacted orchard-alley loam (module docstring)
+        ("compacted_orchard", 1.5e3, 20.0, 0.012, 0.06),
+    )
 }
 
 #: Read-only mapping of preset name -> :class:`SoilParams`.

@@ -33,15 +33,7 @@ import numpy as np
 from trackmpc.estimation.lm import SlipSample
 from trackmpc.interfaces import Measurement
 
-__all__ = [
-    "MAX_FIX_AGE_S",
-    "CommandHistory",
-    "DelaySource",
-    "SpeedHistory",
-    "advance_fix",
-    "at_fix_epoch",
-    "fix_age_s",
-]
+__all__ = ["MAX_FIX_AGE_S", "CommandHistory", "DelaySource", "SpeedHistory", "fix_age_s"]
 
 #: Oldest fix age accepted from a timestamp (s); an older one is taken for a clock error.
 MAX_FIX_AGE_S = 1.0
