@@ -77,7 +77,8 @@ def straight_measurements(n, speed=0.4, fix=FixQuality.RTK_FIXED):
 def test_the_preset_is_registered_and_passes_the_controller_check():
     cfg = PRESETS["adaptive"]
     assert cfg.name == "adaptive" and isinstance(cfg.estimator, EkfConfig)
-    assert cfg.lever_arm_compensation and cfg.estimator_fix_only and cfg.delay_compensation_s > 0
+    assert cfg.lever_arm_compensation and cfg.estimator_fix_only
+    assert cfg.delay_source is DelaySource.MEASURED  # each fix advanced over its own age
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     controller = TrackingController(VEH, cfg, ref, clock=FakeClock())
     assert isinstance(controller.estimator, EkfSlipEstimator)
@@ -159,21 +160,23 @@ def test_the_ekf_reports_the_standard_deviation_of_k_and_the_lm_does_not():
 
 
 def test_the_adaptive_preset_learns_the_slip_and_tracks_an_eq5_plant():
-    """Closed loop on the Eq. 5 plant with known k: the EKF's k reproduces the plant's ICR at
-    the circle's inputs and the tracking error settles at millimetres."""
+    """Closed loop on the noise-free Eq. 5 plant with known k: with the filter's documented
+    noise levels the EKF's k reproduces the plant's ICR at the circle's inputs to millimetres;
+    with the preset's tuned ones (a faster random walk and more pose noise, chosen for noisy
+    GNSS: the ICR then wanders by about 2 cm) the tracking error still settles at
+    millimetres."""
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
-    ctrl = TrackingController(
-        VEH,
-        adaptive_config(delay_source=DelaySource.ASSUMED, delay_compensation_s=0.0),
-        ref,
-        clock=FakeClock(),
-    )
-    out = run_closed_loop(ctrl, k_true=K_PLANT, steps=300)
-    u = out["u"][-1]
-    est = ctrl.slip_map.icr(ctrl.slip_k, u[0], u[1]).as_array()
-    true = ctrl.slip_map.icr(K_PLANT, u[0], u[1]).as_array()
-    np.testing.assert_allclose(est, true, atol=0.01)
-    assert float(np.mean(out["cte"][-100:])) < 0.005
+    no_delay = {"delay_source": DelaySource.ASSUMED, "delay_compensation_s": 0.0}
+    for estimator in (EkfConfig(), None):
+        extra = {} if estimator is None else {"estimator": estimator}
+        ctrl = TrackingController(VEH, adaptive_config(**no_delay, **extra), ref, clock=FakeClock())
+        out = run_closed_loop(ctrl, k_true=K_PLANT, steps=300)
+        assert float(np.mean(out["cte"][-100:])) < 0.005
+        if estimator is not None:
+            u = out["u"][-1]
+            est = ctrl.slip_map.icr(ctrl.slip_k, u[0], u[1]).as_array()
+            true = ctrl.slip_map.icr(K_PLANT, u[0], u[1]).as_array()
+            np.testing.assert_allclose(est, true, atol=0.01)
 
 
 def test_estimator_shortcuts_follow_the_preset_estimator():
@@ -222,8 +225,8 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
 def test_the_shipped_preset_is_the_tune_studys_best_trial():
     """docs/tuning/adaptive/preset.yaml is what `trackmpc tune adaptive` wrote; the preset in
     the code must be exactly that trial (README: the study reproduces the preset) with the one
-    choices made after it (docs/tuning.md): the measured delay instead of the assumed one, the
-    heading weight while RTK fixed and no side-slip compensation."""
+    choice made after it (docs/tuning.md, "Measured delay"): each fix's measured age instead of
+    the assumed delay, which stays as the age used until a fix with an epoch time arrives."""
     from pathlib import Path
 
     from trackmpc.analysis.tune import load_preset
@@ -232,15 +235,12 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
     choice = load_preset(path)
     assert choice.name == "adaptive"
     trial = nmpc_config("adaptive", choice.params)
-    assert trial.delay_source is DelaySource.ASSUMED
-    assert trial.ocp.q_weights_rtk_fixed is None and trial.sideslip_compensation
+    assert trial.delay_source is DelaySource.ASSUMED and trial.delay_compensation_s > 0.0
     measured = replace(
         trial,
         delay_source=DelaySource.MEASURED,
-        delay_compensation_s=0.037,
-        assumed_fix_age_s=0.03,
-        ocp=replace(trial.ocp, q_weights_rtk_fixed=(50.0, 50.0, 30.0)),
-        sideslip_compensation=False,
+        delay_compensation_s=0.0,
+        assumed_fix_age_s=trial.delay_compensation_s,
     )
     assert measured == PRESETS["adaptive"]
 

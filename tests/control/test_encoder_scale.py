@@ -11,6 +11,7 @@ from fakeclock import FakeClock
 from trackmpc.control.nmpc.controller import TrackingController
 from trackmpc.control.registry import nmpc_config
 from trackmpc.control.supervisor.estimate import build_estimator
+from trackmpc.estimation.ekf import EkfConfig
 from trackmpc.model.slip_map import SlipMap
 from trackmpc.scenario.run import run
 from trackmpc.sim.sensors import SensorConfig
@@ -93,7 +94,13 @@ def test_with_estimate_speed_scale_the_ekf_learns_the_encoders_scale_error():
         controllers = []
 
         def factory(context, controllers=controllers):
-            params = {"estimator_estimate_speed_scale": True}
+            # the filter's documented noise levels (as tests/control/test_speed_scale.py):
+            # the preset's tuned pose noise learns the scale more slowly than 60 s allow
+            params = {
+                "estimator_estimate_speed_scale": True,
+                "estimator_k_random_walk_sigma": EkfConfig().k_random_walk_sigma,
+                "estimator_pose_process_sigma": EkfConfig().pose_process_sigma,
+            }
             config = nmpc_config("adaptive", params, context.limits, context.period_s)
             ctrl = TrackingController(
                 context.vehicle, config, context.reference, clock=context.clock

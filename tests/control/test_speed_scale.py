@@ -14,6 +14,7 @@ from fakeclock import FakeClock
 from trackmpc.control.nmpc.controller import TrackingController
 from trackmpc.control.nmpc.presets import adaptive_config
 from trackmpc.control.supervisor.delay import DelaySource
+from trackmpc.estimation.ekf import EkfConfig
 from trackmpc.model.vehicle import VehicleParams
 from trackmpc.reference import Reference
 
@@ -34,7 +35,11 @@ def _along_track_m(reference, out):
 @pytest.fixture(scope="module")
 def runs():
     reference = Reference.from_shape("circle", 0.4, radius_m=4.0, laps=2.0)
-    plain = adaptive_config(delay_source=DelaySource.ASSUMED, delay_compensation_s=0.0)
+    # the filter's documented noise levels: the preset's tuned ones (more pose noise, for
+    # noisy GNSS) learn the same scale more slowly than this noise-free plant's 40 s allow
+    plain = adaptive_config(
+        delay_source=DelaySource.ASSUMED, delay_compensation_s=0.0, estimator=EkfConfig()
+    )
     scaled = replace(plain, estimator=replace(plain.estimator, estimate_speed_scale=True))
     out = {}
     for name, config in (("plain", plain), ("scaled", scaled)):

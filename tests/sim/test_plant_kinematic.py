@@ -49,9 +49,9 @@ def law_icr(
     x: float = 0.0,
     y: float = 0.0,
 ) -> np.ndarray:
-    return law.icr(
+    return law.evaluate(
         v_sl, v_sr, pitch_rad=pitch, roll_rad=roll, x_m=x, y_m=y, vehicle=vehicle
-    ).as_array()
+    ).icr.as_array()
 
 
 # ---------------------------------------------------------------- ideal plant = the kinematics

@@ -2,23 +2,20 @@
 # Python: trackmpc.run(scenario, controller=trackmpc.analysis.tune.load_preset(PATH));
 # a scenario: paste the controller block (or pass it as overrides).
 name: adaptive-tuned
-description: adaptive tuned by trackmpc tune on set tune (trial 14 of study adaptive@tune)
+description: adaptive tuned by trackmpc tune on set tune (trial 21 of study adaptive@tune)
 controller:
   variant: adaptive
   params:
-    horizon_steps: 19
-    estimator_k_random_walk_sigma: 0.021676134307601933
-    estimator_pose_process_sigma: 0.013134294394503945
-    delay_compensation_s: 0.06708017565385271
-    # the study's trial as it ran, written out where the built-in adaptive changed after it
-    # (docs/tuning.md): assumed delay, one set of weights, side-slip compensation on
+    horizon_steps: 8
+    estimator_k_random_walk_sigma: 0.013120133374421548
+    estimator_pose_process_sigma: 0.057767160788607656
+    delay_compensation_s: 0.06295498906290321
     delay_source: assumed
-    q_weights_rtk_fixed: null
-    sideslip_compensation: true
-    offset_integral_gain_per_s: 0.06267750487330472
-    q_weights: [50.0, 50.0, 97.9402601285109]
-    r_weights: [0.8468970398074924, 0.8468970398074924]
-    s_weights: [8.375435362765046, 8.375435362765046]
-tuned: {study: adaptive@tune, storage: 'sqlite:///docs/tuning/adaptive/study.db', trial: 14, value: 1.357945968051099,
-  objective: lateral_cm.mean + heading_rad.mean, reference: conventional, set: tune, set_digest: b0b7d9c505007e55,
+    offset_integral_gain_per_s: 0.01939935318078031
+    q_weights: [50.0, 50.0, 56.78649116895186]
+    q_weights_rtk_fixed: [50.0, 50.0, 4.203888027606501]
+    r_weights: [0.1476518921019117, 0.1476518921019117]
+    s_weights: [5.8921892712406345, 5.8921892712406345]
+tuned: {study: adaptive@tune, storage: 'sqlite:///docs/tuning/adaptive/study.db', trial: 21, value: 1.2156981474927322,
+  objective: lateral_cm.mean + heading_rad.mean, reference: conventional, set: tune, set_digest: 58bfafcc5dae77ae,
   seeds: 2, duration_s: null, trials: 24, trackmpc: 0.1.0}

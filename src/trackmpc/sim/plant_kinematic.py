@@ -245,30 +245,6 @@ class HiddenSlipLaw(Validated):
         ratio = soil * load * (self.slip_ratio_base + self.slip_ratio_grade_gain * uphill)
         return SlipCondition(icr=icr, slip_ratio=min(max(ratio, 0.0), self.max_slip_ratio))
 
-    def icr(
-        self,
-        v_sl: float,
-        v_sr: float,
-        *,
-        pitch_rad: float,
-        roll_rad: float,
-        x_m: float,
-        y_m: float,
-        vehicle: VehicleParams,
-        mass: MassProperties | None = None,
-    ) -> ICR:
-        """Only the ICR geometry of :meth:`evaluate`."""
-        return self.evaluate(
-            v_sl,
-            v_sr,
-            pitch_rad=pitch_rad,
-            roll_rad=roll_rad,
-            x_m=x_m,
-            y_m=y_m,
-            vehicle=vehicle,
-            mass=mass,
-        ).icr
-
     def _slope_factor(self, pitch_rad: float, roll_rad: float) -> float:
         cos_tilt = math.cos(pitch_rad) * math.cos(roll_rad)
         return 1.0 + self.slope_gain * math.sqrt(max(0.0, 1.0 - cos_tilt * cos_tilt))

@@ -176,7 +176,7 @@ def _nmpc_space(config: Any) -> SearchSpace:
                     default=float(est.prior_weight),
                 )
             )
-    if config.delay_compensation_s > 0:
+    if config.delay_compensation_s > 0 or config.delay_source is DelaySource.MEASURED:
         dims += _delay_compensation(config)
     if config.offset_integral_gain_per_s > 0:
         dims.append(

@@ -158,34 +158,31 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
       preview of roll/pitch over the horizon (the side-slip-compensated reference heading of
       ``improved-plus`` is off: it stopped earning its place once the weights were scheduled);
     * GNSS lever-arm compensation with the measured heading, roll and pitch;
-    * weights scheduled on the fix quality: a heading weight of 30 while the receiver reports
-      RTK fixed, the study's 97.9 otherwise (the heading-heavy weights that suit decimetre
-      float errors cut corners and can stall the drives when the position is good);
+    * weights scheduled on the fix quality: one heading weight while the receiver reports RTK
+      fixed, another under float and worse (the heading-heavy weights that suit decimetre float
+      errors cut corners when the position is good);
     * measured delay compensation: each fix is advanced over its own age (its epoch time)
-      and the drives' transport delay with the commands in force since (a Smith predictor),
-      and the estimator is fed the fix with the encoder speeds of its epoch
-      (:mod:`trackmpc.control.supervisor.delay`);
+      with the commands in force since (a Smith predictor), and the estimator is fed the fix
+      with the encoder speeds of its epoch (:mod:`trackmpc.control.supervisor.delay`);
     * offset-free tracking: the integral of the RTK-fixed cross-track error shifts the
       reference laterally (:mod:`trackmpc.control.nmpc.offset`);
     * a Gauss-Newton stopping tolerance matched to what the drives can execute.
 
-    The weights and the estimator's noise levels are the tune-set study's
+    The weights, the horizon and the estimator's noise levels are the tune-set study's
     (``trackmpc tune adaptive``; docs/tuning.md); the measured delay was chosen after it, on the
-    tune set, by the rule every tuned controller was given, and the RTK-fixed heading weight
-    on the tune set (docs/tuning.md).
+    tune set, by the rule every tuned controller was given (docs/tuning.md).
     """
-    # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 14 of adaptive@tune:
+    # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 21 of adaptive@tune:
     # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
     # the conventional NMPC, search space docs/tuning/adaptive/space.yaml); the test
     # tests/control/test_adaptive.py checks the two agree.
     ocp = OcpConfig(
-        horizon_steps=19,
-        q_weights=(50.0, 50.0, 97.9402601285109),
-        r_weights=(0.8468970398074924, 0.8468970398074924),
-        s_weights=(8.375435362765046, 8.375435362765046),
-        # chosen after the study (docs/tuning.md, "Weights on fix quality"): the heading weight
-        # while the fix is RTK fixed; the study's 97.9 under RTK float and worse
-        q_weights_rtk_fixed=(50.0, 50.0, 30.0),
+        horizon_steps=8,
+        q_weights=(50.0, 50.0, 56.78649116895186),
+        r_weights=(0.1476518921019117, 0.1476518921019117),
+        s_weights=(5.8921892712406345, 5.8921892712406345),
+        # the heading weight while the fix is RTK fixed (the study's, like the others)
+        q_weights_rtk_fixed=(50.0, 50.0, 4.203888027606501),
         # Gauss-Newton stops once a step changes no track speed by more than
         # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
         # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives
@@ -196,21 +193,20 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
         name="adaptive",
         input_reference=InputReference.CURVATURE_SLIP_AWARE,
         attitude=AttitudeSource.PREVIEW,
-        # off since the fix-quality schedule: without it the tune set's lateral -1 %, heading
-        # -5 %, and the validate set agrees (docs/tuning.md, "Ablation")
+        # off since the fix-quality schedule (docs/tuning.md, "Ablation")
         sideslip_compensation=False,
         lever_arm_compensation=True,
         estimator_fix_only=True,
         estimator=EkfConfig(
-            k_random_walk_sigma=0.021676134307601933, pose_process_sigma=0.013134294394503945
+            k_random_walk_sigma=0.013120133374421548, pose_process_sigma=0.057767160788607656
         ),
-        # the study's 67 ms assumed delay replaced by the measured fix age plus the drives'
-        # 37 ms (Sec. 2.4.1: RS232 <= 5 ms + Table 3's 32 ms solve); 30 ms = the study's 67 ms
-        # less those, the age used until a fix with an epoch time arrives
+        # the study's 63 ms assumed delay replaced by each fix's measured age and no further
+        # drive delay (docs/tuning.md, "Measured delay"); 63 ms is the age used until a fix
+        # with an epoch time arrives, so a vehicle without one gets the study's total
         delay_source=DelaySource.MEASURED,
-        delay_compensation_s=0.037,
-        assumed_fix_age_s=0.03,
-        offset_integral_gain_per_s=0.06267750487330472,
+        delay_compensation_s=0.0,
+        assumed_fix_age_s=0.06295498906290321,
+        offset_integral_gain_per_s=0.01939935318078031,
         ocp=ocp,
     )
     return ControllerConfig(**{**base, **overrides})
