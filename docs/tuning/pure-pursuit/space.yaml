@@ -32,5 +32,12 @@ dimensions:
     log: false
     type: float
     default: 0.0
+  delay_source:
+    targets:
+    - delay_source
+    choices:
+    - assumed
+    - measured
+    default: assumed
 fixed:
   lever_arm_compensation: true
