@@ -21,6 +21,7 @@ from trackmpc import (
 )
 from trackmpc.analysis.tune.default_spaces import default_space
 from trackmpc.control.law import LawOutput
+from trackmpc.control.nmpc.config import ErrorFrame
 from trackmpc.control.nmpc.presets import PRESETS, adaptive_config
 from trackmpc.control.registry import nmpc_config
 from trackmpc.control.supervisor.config import SupervisorConfig
@@ -213,6 +214,7 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
         "estimator_pose_process_sigma",
         "delay_compensation_s",
         "q_heading_rtk_fixed",
+        "q_along",
     } <= names
     assert "estimator_window_samples" not in names
     params = space.params(space.defaults())
@@ -236,11 +238,19 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
     assert choice.name == "adaptive"
     trial = nmpc_config("adaptive", choice.params)
     assert trial.delay_source is DelaySource.ASSUMED and trial.delay_compensation_s > 0.0
+    q, q_fixed = trial.ocp.q_weights, trial.ocp.q_weights_rtk_fixed
+    assert trial.ocp.error_frame is ErrorFrame.WORLD and q[0] == q[1] and q_fixed is not None
     measured = replace(
         trial,
         delay_source=DelaySource.MEASURED,
         delay_compensation_s=0.0,
         assumed_fix_age_s=trial.delay_compensation_s,
+        ocp=replace(
+            trial.ocp,
+            error_frame=ErrorFrame.PATH,
+            q_weights=(2.0, q[1], q[2]),
+            q_weights_rtk_fixed=(2.0, q_fixed[1], q_fixed[2]),
+        ),
     )
     assert measured == PRESETS["adaptive"]
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from trackmpc.control.nmpc.config import OcpConfig, SolverKind
+from trackmpc.control.nmpc.config import ErrorFrame, OcpConfig, SolverKind
 from trackmpc.control.nmpc.ocp import OcpParameters, TrackingOcp
 from trackmpc.model.limits import InputLimits
 
@@ -52,14 +52,23 @@ def test_casadi_sqpmethod_agrees_too(ocp):
 
 
 @pytest.mark.parametrize(
-    ("speed_scale", "q_weights"), [(1.0, None), (0.95, None), (1.0, (20.0, 5.0, 80.0))]
+    ("speed_scale", "q_weights", "frame"),
+    [
+        (1.0, None, ErrorFrame.WORLD),
+        (0.95, None, ErrorFrame.WORLD),
+        (1.0, (20.0, 5.0, 80.0), ErrorFrame.WORLD),
+        (1.0, (20.0, 5.0, 80.0), ErrorFrame.PATH),
+    ],
 )
-def test_cost_matches_an_independent_numpy_evaluation(ocp, speed_scale, q_weights):
-    """... also with this step's own diag(Q) (scheduled weights) instead of the config's."""
+def test_cost_matches_an_independent_numpy_evaluation(ocp, speed_scale, q_weights, frame):
+    """... also with this step's own diag(Q) (scheduled weights) instead of the config's, and
+    with the position error along / across the reference heading (``error_frame = path``)."""
     from dataclasses import replace
 
     from trackmpc.model.kinematics import body_velocity
 
+    if frame is ErrorFrame.PATH:
+        ocp = TrackingOcp(OcpConfig(max_iterations=200, error_frame=frame))
     rng = np.random.default_rng(3)
     params, guess = random_problem(rng)
     params = replace(params, speed_scale=speed_scale, q_weights=q_weights)
@@ -86,6 +95,10 @@ def test_cost_matches_an_independent_numpy_evaluation(ocp, speed_scale, q_weight
         pose = pose + 0.1 * np.array([xd, yd, om])
         e = pose - params.reference_poses[i]
         e[2] = np.arctan2(np.sin(e[2]), np.cos(e[2]))
+        if frame is ErrorFrame.PATH:
+            th_r = params.reference_poses[i][2]
+            along = np.cos(th_r) * e[0] + np.sin(th_r) * e[1]
+            e[:2] = along, -np.sin(th_r) * e[0] + np.cos(th_r) * e[1]
         cost += np.dot(q, e**2)
     for i in range(NC):
         cost += np.dot(c.r_weights, (sol.inputs[i] - params.input_reference[i]) ** 2)

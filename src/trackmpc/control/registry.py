@@ -69,6 +69,7 @@ _OCP_KEYS = (
     "control_steps",
     "q_weights",
     "q_weights_rtk_fixed",
+    "error_frame",
     "r_weights",
     "s_weights",
     "solver",

@@ -5,9 +5,11 @@ with.
 * NMPC presets: the heading weight of Q, the input weight R and the increment weight S
   (Eq. 11; log-uniform over a decade either side of Table 2's values; the left/right components
   tied, the position components of Q fixed at Table 2's value: the cost is invariant to a common
-  scale of Q, R and S apart from the slack terms, so one weight is held), the prediction horizon
-  Np (6..25 steps) and, for presets with the LM estimator, its window (10..60 samples) and, when
-  the preset has one, the weight of its random-walk prior (log-uniform 1e-3..10); for presets
+  scale of Q, R and S apart from the slack terms, so one weight is held; with the position error
+  in the path frame the along-track weight is searched too, the across-track one held), the
+  prediction horizon Np (6..25 steps) and, for presets with the LM estimator, its window
+  (10..60 samples) and, when the preset has one, the weight of its random-walk prior
+  (log-uniform 1e-3..10); for presets
   with the EKF (``adaptive``), its random walk of k and its pose process noise (a decade either
   side), for presets with delay compensation, the compensated delay (0..0.25 s) and whether
   the fix's age is assumed or measured, and for presets with offset-free tracking its integral
@@ -30,6 +32,7 @@ from typing import Any
 
 from trackmpc._validate import Integer, Real, constraint_of
 from trackmpc.analysis.tune.dimensions import Dimension, DimensionKind, SearchSpace
+from trackmpc.control.nmpc.config import ErrorFrame
 from trackmpc.control.supervisor.delay import DelaySource
 from trackmpc.errors import TuneError
 from trackmpc.estimation.ekf import EkfConfig
@@ -108,13 +111,20 @@ def _nmpc_space(config: Any) -> SearchSpace:
     q = tuple(float(v) for v in ocp.q_weights)
     fixed: dict[str, Any] = {"q_weights.0": q[0], "q_weights.1": q[1]}
     dims: list[Dimension] = []
+    schedule = ocp.q_weights_rtk_fixed is not None
+    if ocp.error_frame is ErrorFrame.PATH and q[0] > 0:  # the lag weight, the contour one held
+        targets = ["q_weights.0"] + (["q_weights_rtk_fixed.0"] if schedule else [])
+        dims.append(_log_decade("q_along", targets, q[0]))
+        del fixed["q_weights.0"]
     if q[2] > 0:
         dims.append(_log_decade("q_heading", ["q_weights.2"], q[2]))
     else:
         fixed["q_weights.2"] = q[2]
     if ocp.q_weights_rtk_fixed is not None:  # the fix-quality schedule: its heading weight
         q_fixed = tuple(float(v) for v in ocp.q_weights_rtk_fixed)
-        fixed.update({"q_weights_rtk_fixed.0": q_fixed[0], "q_weights_rtk_fixed.1": q_fixed[1]})
+        fixed["q_weights_rtk_fixed.1"] = q_fixed[1]
+        if "q_weights.0" in fixed:
+            fixed["q_weights_rtk_fixed.0"] = q_fixed[0]
         if q_fixed[2] > 0:
             dims.append(_log_decade("q_heading_rtk_fixed", ["q_weights_rtk_fixed.2"], q_fixed[2]))
         else:

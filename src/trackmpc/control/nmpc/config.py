@@ -23,7 +23,14 @@ from trackmpc.fastfn import JitMode
 from trackmpc.model.kinematics import Integrator
 from trackmpc.model.limits import InputLimits
 
-__all__ = ["OcpConfig", "QpSolver", "SolverKind"]
+__all__ = ["ErrorFrame", "OcpConfig", "QpSolver", "SolverKind"]
+
+
+class ErrorFrame(str, Enum):
+    """The frame of the position error that ``q_weights[0:2]`` weigh."""
+
+    WORLD = "world"  # x, y (Eq. 11 as the paper writes it)
+    PATH = "path"  # along and across the reference heading (lag and contour error)
 
 
 class SolverKind(str, Enum):
@@ -58,6 +65,12 @@ class OcpConfig(Validated):
         Ts = 0.1 s (Table 2).
     q_weights : tuple of float
         diag(Q): weights of the x, y and heading errors, each >= 0; (50, 50, 10) (Table 2).
+        With ``error_frame = path`` the first two weigh the errors along and across the
+        reference heading instead.
+    error_frame : ErrorFrame
+        Beyond the paper: ``world`` (the paper's x, y) or ``path`` (the position error rotated
+        into the reference heading of each predicted step, so that lag and contour error are
+        weighted apart; equal weights give the same cost either way).
     q_weights_rtk_fixed : tuple of float or None
         Beyond the paper: diag(Q) for the steps whose fix is RTK fixed, ``q_weights`` for the
         others (weights scheduled on what the receiver says of its position); None =
@@ -90,6 +103,7 @@ class OcpConfig(Validated):
     control_steps: int = param(3, POSITIVE_INT)  # Table 2: Nc
     period_s: float = param(0.1, POSITIVE)  # Table 2: Ts
     q_weights: tuple[float, float, float] = param((50.0, 50.0, 10.0), Vector(NON_NEGATIVE, 3))
+    error_frame: ErrorFrame = param(ErrorFrame.WORLD, Choice(ErrorFrame))
     q_weights_rtk_fixed: tuple[float, float, float] | None = param(
         None, Maybe(Vector(NON_NEGATIVE, 3), "q_weights at every step")
     )

@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from trackmpc._validate import FLAG, NON_NEGATIVE, POSITIVE, Choice, InstanceOf, Text, param
-from trackmpc.control.nmpc.config import OcpConfig
+from trackmpc.control.nmpc.config import ErrorFrame, OcpConfig
 from trackmpc.control.nmpc.offset import OffsetFrame
 from trackmpc.control.nmpc.options import (
     AttitudeSource,
@@ -158,6 +158,8 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
       preview of roll/pitch over the horizon (the side-slip-compensated reference heading of
       ``improved-plus`` is off: it stopped earning its place once the weights were scheduled);
     * GNSS lever-arm compensation with the measured heading, roll and pitch;
+    * the position error weighted along and across the reference heading apart (a light lag
+      weight, the contour error weighted as the paper weighs x and y);
     * weights scheduled on the fix quality: one heading weight while the receiver reports RTK
       fixed, another under float and worse (the heading-heavy weights that suit decimetre float
       errors cut corners when the position is good);
@@ -170,7 +172,8 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
 
     The weights, the horizon and the estimator's noise levels are the tune-set study's
     (``trackmpc tune adaptive``; docs/tuning.md); the measured delay was chosen after it, on the
-    tune set, by the rule every tuned controller was given (docs/tuning.md).
+    tune set, by the rule every tuned controller was given, and the lag weight on the tune set
+    (docs/tuning.md).
     """
     # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 21 of adaptive@tune:
     # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
@@ -178,11 +181,15 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
     # tests/control/test_adaptive.py checks the two agree.
     ocp = OcpConfig(
         horizon_steps=8,
-        q_weights=(50.0, 50.0, 56.78649116895186),
+        # chosen after the study, on the tune set (docs/tuning.md, "Lag and contour"): the
+        # position error along / across the reference heading, the lag weighted 2 against the
+        # contour's 50 (the study's 50 / 50 in x, y is the same cost as 50 / 50 here)
+        error_frame=ErrorFrame.PATH,
+        q_weights=(2.0, 50.0, 56.78649116895186),
         r_weights=(0.1476518921019117, 0.1476518921019117),
         s_weights=(5.8921892712406345, 5.8921892712406345),
         # the heading weight while the fix is RTK fixed (the study's, like the others)
-        q_weights_rtk_fixed=(50.0, 50.0, 4.203888027606501),
+        q_weights_rtk_fixed=(2.0, 50.0, 4.203888027606501),
         # Gauss-Newton stops once a step changes no track speed by more than
         # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
         # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from trackmpc.control.nmpc.config import OcpConfig, QpSolver
+from trackmpc.control.nmpc.config import ErrorFrame, OcpConfig, QpSolver
 from trackmpc.estimation.lm import N_PARAMS
 from trackmpc.fastfn import compile_function
 from trackmpc.model.kinematics import wrap_angle
@@ -100,7 +100,11 @@ def symbolic_problem(
             pose, u_i, k, config.period_s, att[0, i], att[1, i], config.integrator, scale
         )
         poses.append(pose)
-        err = ca.vertcat(pose[0] - ref[0, i], pose[1] - ref[1, i], wrap_angle(pose[2] - ref[2, i]))
+        dx, dy = pose[0] - ref[0, i], pose[1] - ref[1, i]
+        if config.error_frame is ErrorFrame.PATH:  # along, across the reference heading
+            c, s = ca.cos(ref[2, i]), ca.sin(ref[2, i])
+            dx, dy = c * dx + s * dy, c * dy - s * dx
+        err = ca.vertcat(dx, dy, wrap_angle(pose[2] - ref[2, i]))
         residuals.append(sq_q * err)
     previous = u_prev
     for i in range(nc):
