@@ -111,9 +111,12 @@ def _nmpc_space(config: Any) -> SearchSpace:
     q = tuple(float(v) for v in ocp.q_weights)
     fixed: dict[str, Any] = {"q_weights.0": q[0], "q_weights.1": q[1]}
     dims: list[Dimension] = []
-    schedule = ocp.q_weights_rtk_fixed is not None
-    if ocp.error_frame is ErrorFrame.PATH and q[0] > 0:  # the lag weight, the contour one held
-        targets = ["q_weights.0"] + (["q_weights_rtk_fixed.0"] if schedule else [])
+    # in the path frame the lag weight is searched (with its RTK-fixed twin), the contour held
+    search_lag = ocp.error_frame is ErrorFrame.PATH and q[0] > 0
+    if search_lag:
+        targets = ["q_weights.0"]
+        if ocp.q_weights_rtk_fixed is not None:
+            targets.append("q_weights_rtk_fixed.0")
         dims.append(_log_decade("q_along", targets, q[0]))
         del fixed["q_weights.0"]
     if q[2] > 0:
@@ -123,7 +126,7 @@ def _nmpc_space(config: Any) -> SearchSpace:
     if ocp.q_weights_rtk_fixed is not None:  # the fix-quality schedule: its heading weight
         q_fixed = tuple(float(v) for v in ocp.q_weights_rtk_fixed)
         fixed["q_weights_rtk_fixed.1"] = q_fixed[1]
-        if "q_weights.0" in fixed:
+        if not search_lag:
             fixed["q_weights_rtk_fixed.0"] = q_fixed[0]
         if q_fixed[2] > 0:
             dims.append(_log_decade("q_heading_rtk_fixed", ["q_weights_rtk_fixed.2"], q_fixed[2]))
