@@ -224,6 +224,18 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
     assert cfg.ocp.q_weights_rtk_fixed == PRESETS["adaptive"].ocp.q_weights_rtk_fixed
 
 
+def test_the_tune_space_searches_the_far_lag_weight_and_its_ramp_when_set():
+    base = PRESETS["adaptive"]
+    cfg = replace(base, ocp=replace(base.ocp, lag_weight_far=40.0, lag_far_m=0.08))
+    space = default_space("adaptive", "nmpc", cfg)
+    dims = {d.name: d for d in space.dimensions}
+    assert (dims["lag_weight_far"].low, dims["lag_weight_far"].high) == pytest.approx((4.0, 400.0))
+    assert (dims["lag_far_m"].low, dims["lag_far_m"].high) == (0.02, 0.5)
+    back = nmpc_config("adaptive", space.params(space.defaults()))
+    assert (back.ocp.lag_weight_far, back.ocp.lag_far_m) == (40.0, 0.08)
+    assert "lag_far_m" not in {d.name for d in default_space("adaptive", "nmpc", base).dimensions}
+
+
 def test_the_shipped_preset_is_the_tune_studys_best_trial():
     """docs/tuning/adaptive/preset.yaml is what `trackmpc tune adaptive` wrote; the preset in
     the code must be exactly that trial (README: the study reproduces the preset) with the one
@@ -414,3 +426,69 @@ def test_the_law_solves_with_the_rtk_fixed_weights_only_on_a_fixed_step(rtk_fixe
     assert ctrl.law.ocp.pack(seen[-1])[-11:-8].tolist() == (
         [50.0, 50.0, 30.0] if rtk_fixed else list(cfg.ocp.q_weights)
     )
+
+
+# ------------------------------------------------------------------ lag weight when far behind
+
+
+@pytest.mark.parametrize(
+    ("lag_m", "expected_lag_weight"),
+    # lag_far_m = 0.1: the scheduled weight (2) up to 0.1 m, linear to 50 at 0.2 m, 50 beyond;
+    # ahead of the reference point counts like behind
+    [(0.0, None), (-0.09, None), (-0.15, 26.0), (0.15, 26.0), (-0.2, 50.0), (-0.6, 50.0)],
+)
+def test_the_lag_weight_ramps_to_the_far_weight_with_the_distance_along_the_path(
+    lag_m, expected_lag_weight
+):
+    """lag_weight_far replaces the lag weight (q_weights[0] in the path frame) once the pose is
+    more than lag_far_m along the reference heading from the tracked point; the contour and
+    heading weights stay the step's (here the RTK-fixed ones)."""
+    from trackmpc.control.law import Situation
+    from trackmpc.control.nmpc.config import OcpConfig
+
+    seen = []
+    ocp = OcpConfig(
+        error_frame=ErrorFrame.PATH,
+        q_weights=(2.0, 50.0, 60.0),
+        q_weights_rtk_fixed=(2.0, 50.0, 4.0),
+        lag_weight_far=50.0,
+        lag_far_m=0.1,
+    )
+    ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
+    ctrl = TrackingController(
+        VEH,
+        ControllerConfig(ocp=ocp),
+        ref,
+        clock=FakeClock(),
+        solve_observer=lambda p, g, s: seen.append(p),
+    )
+    r = ref.sample(2.0)
+    th = float(r.theta_rad)
+    # displaced along the reference heading by lag_m and 3 cm across it (the across part must
+    # not count)
+    x = float(r.x_m) + lag_m * math.cos(th) - 0.03 * math.sin(th)
+    y = float(r.y_m) + lag_m * math.sin(th) + 0.03 * math.cos(th)
+    situation = Situation(
+        pose=np.array([x, y, th]),
+        attitude=np.zeros(2),
+        tau_s=2.0,
+        last_u=np.array([0.4, 0.4]),
+        slip_k=np.zeros(6),
+        dead_reckoning=False,
+        deadline_at_s=math.inf,
+        rtk_fixed=True,
+    )
+    ctrl.law.compute(situation)
+    q = seen[-1].q_weights
+    if expected_lag_weight is None:
+        assert q == (2.0, 50.0, 4.0)
+    else:
+        assert q[1:] == (50.0, 4.0)
+        assert q[0] == pytest.approx(expected_lag_weight, abs=1e-9)
+
+
+def test_a_far_lag_weight_needs_the_path_frame():
+    from trackmpc.control.nmpc.config import OcpConfig
+
+    with pytest.raises(InvalidParameterError, match="lag_weight_far"):
+        OcpConfig(lag_weight_far=50.0)

@@ -70,6 +70,8 @@ _OCP_KEYS = (
     "q_weights",
     "q_weights_rtk_fixed",
     "error_frame",
+    "lag_weight_far",
+    "lag_far_m",
     "r_weights",
     "s_weights",
     "solver",

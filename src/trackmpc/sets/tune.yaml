@@ -2,8 +2,9 @@ name: tune
 role: tune
 description: >-
   Every choice of weights, gains and options is made here: orchard rows with U-turns (1.2 and
-  1.75 m radius), slaloms and keyhole headland turns at 0/50/100 kg, compacted orchard soil and
-  (on a gentle slalom) loose sand, the field's mild slope and a 4 % one, dynamic and kinematic
+  1.75 m radius), slaloms and keyhole headland turns at 0/50/100 kg, compacted orchard soil (and,
+  on the 100 kg rows, the same soil 15 % stronger: the drives saturate in the U-turns) and (on a
+  gentle slalom) loose sand, the field's mild slope and a 4 % one, dynamic and kinematic
   plants; the field's sourced receiver (RTK-float episodes under canopy) and, on one entry and
   the kinematic one, precise RTK-fixed GNSS.
 # Seed i of an entry: trackmpc.analysis.campaign.derive_seed(1000, scenario, {}, i).
@@ -21,6 +22,14 @@ entries:
     label: rows-100kg
     overrides:
       payload: {mass_kg: 100.0, position_m: [0.1, 0.0, 0.45]}
+  - scenario: orchard-uturns
+    label: rows-100kg-firm-soil
+    overrides:
+      # the soil uniformly 15 % stronger (c and tan(phi) x 1.15, K / 1.15; inside the loams of
+      # Wong, Theory of Ground Vehicles, Table 2.3): the outer drive reaches its torque limit in
+      # the U-turns and the vehicle falls behind its reference
+      payload: {mass_kg: 100.0, position_m: [0.1, 0.0, 0.45]}
+      plant: {soil_strength: 1.15}
   - scenario: slalom-trees
     label: slalom-50kg
     overrides:

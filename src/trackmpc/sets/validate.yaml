@@ -2,7 +2,7 @@ name: validate
 role: validate
 description: >-
   Checks a choice made on the tune set: the tune set's path families with other geometry, 25 and
-  75 kg, other seeds.  Not for choosing weights (that is the tune set's job).
+  75 kg, a stronger soil on another path family, other seeds.  Not for choosing weights (that is the tune set's job).
 seeds: {count: 5, base: 2000}
 entries:
   - scenario: orchard-uturns
@@ -21,6 +21,12 @@ entries:
     overrides:
       reference: {params: {row_spacing_m: 2.4, turn_radius_m: 1.6}}
       payload: {mass_kg: 75.0, position_m: [0.05, 0.0, 0.45]}
+  - scenario: keyhole-headland
+    label: keyhole-75kg-firm-soil
+    overrides:
+      # the soil uniformly 20 % stronger (inside Wong, Theory of Ground Vehicles, Table 2.3)
+      payload: {mass_kg: 75.0, position_m: [0.05, 0.0, 0.45]}
+      plant: {soil_strength: 1.2}
   - scenario: keyhole-undulating
     label: keyhole-kinematic-25kg
     overrides:

@@ -6,7 +6,8 @@ with.
   (Eq. 11; log-uniform over a decade either side of Table 2's values; the left/right components
   tied, the position components of Q fixed at Table 2's value: the cost is invariant to a common
   scale of Q, R and S apart from the slack terms, so one weight is held; with the position error
-  in the path frame the along-track weight is searched too, the across-track one held), the
+  in the path frame the along-track weight is searched too, the across-track one held, and with
+  a far-lag weight that weight (a decade either side) and where its ramp starts, 0.02..0.5 m), the
   prediction horizon Np (6..25 steps) and, for presets with the LM estimator, its window
   (10..60 samples) and, when the preset has one, the weight of its random-walk prior
   (log-uniform 1e-3..10); for presets
@@ -63,19 +64,21 @@ def _log_decade(
     )
 
 
+def _span(
+    name: str, kind: DimensionKind, low: float, high: float, default: float, log: bool = False
+) -> Dimension:
+    """A dimension over ``[low, high]`` setting the parameter of its own name."""
+    return Dimension(
+        name=name, kind=kind, low=low, high=high, log=log, targets=(name,), default=default
+    )
+
+
 def _delay_compensation(config: Any) -> list[Dimension]:
     """The supervisor's compensated delay (0..0.25 s) and where the fix's age comes from
     (assumed or measured: with ``measured`` the delay is the drives' part alone), searched the
     same way for the NMPC presets that have them and for the baselines (module docstring)."""
     return [
-        Dimension(
-            name="delay_compensation_s",
-            kind=DimensionKind.FLOAT,
-            low=0.0,
-            high=0.25,
-            targets=("delay_compensation_s",),
-            default=float(config.delay_compensation_s),
-        ),
+        _span("delay_compensation_s", DimensionKind.FLOAT, 0.0, 0.25, config.delay_compensation_s),
         Dimension(
             name="delay_source",
             kind=DimensionKind.CHOICE,
@@ -119,6 +122,10 @@ def _nmpc_space(config: Any) -> SearchSpace:
             targets.append("q_weights_rtk_fixed.0")
         dims.append(_log_decade("q_along", targets, q[0]))
         del fixed["q_weights.0"]
+    if ocp.lag_weight_far is not None:  # the lag weight far behind and where its ramp starts
+        if ocp.lag_weight_far > 0:
+            dims.append(_log_decade("lag_weight_far", ["lag_weight_far"], ocp.lag_weight_far))
+        dims.append(_span("lag_far_m", DimensionKind.FLOAT, 0.02, 0.5, ocp.lag_far_m, log=True))
     if q[2] > 0:
         dims.append(_log_decade("q_heading", ["q_weights.2"], q[2]))
     else:
@@ -140,14 +147,7 @@ def _nmpc_space(config: Any) -> SearchSpace:
         dims += d
         fixed.update(f)
     dims.append(
-        Dimension(
-            name="horizon_steps",
-            kind=DimensionKind.INT,
-            low=max(6, ocp.control_steps),
-            high=25,
-            targets=("horizon_steps",),
-            default=int(ocp.horizon_steps),
-        )
+        _span("horizon_steps", DimensionKind.INT, max(6, ocp.control_steps), 25, ocp.horizon_steps)
     )
     if config.slip_estimation and isinstance(config.estimator, EkfConfig):
         est = config.estimator
@@ -168,39 +168,30 @@ def _nmpc_space(config: Any) -> SearchSpace:
     elif config.slip_estimation:
         est = config.estimator
         dims.append(
-            Dimension(
-                name="estimator_window_samples",
-                kind=DimensionKind.INT,
-                low=10,
-                high=60,
-                targets=("estimator_window_samples",),
-                default=int(est.window_samples),
-            )
+            _span("estimator_window_samples", DimensionKind.INT, 10, 60, est.window_samples)
         )
         if est.prior_weight > 0:
             dims.append(
-                Dimension(
-                    name="estimator_prior_weight",
-                    kind=DimensionKind.FLOAT,
-                    low=1e-3,
-                    high=10.0,
+                _span(
+                    "estimator_prior_weight",
+                    DimensionKind.FLOAT,
+                    1e-3,
+                    10.0,
+                    est.prior_weight,
                     log=True,
-                    targets=("estimator_prior_weight",),
-                    default=float(est.prior_weight),
                 )
             )
     if config.delay_compensation_s > 0 or config.delay_source is DelaySource.MEASURED:
         dims += _delay_compensation(config)
     if config.offset_integral_gain_per_s > 0:
         dims.append(
-            Dimension(
-                name="offset_integral_gain_per_s",
-                kind=DimensionKind.FLOAT,
-                low=0.01,
-                high=1.0,
+            _span(
+                "offset_integral_gain_per_s",
+                DimensionKind.FLOAT,
+                0.01,
+                1.0,
+                config.offset_integral_gain_per_s,
                 log=True,
-                targets=("offset_integral_gain_per_s",),
-                default=float(config.offset_integral_gain_per_s),
             )
         )
     return SearchSpace(tuple(dims), fixed)
@@ -238,16 +229,7 @@ def _generic_space(name: str, config: Any) -> SearchSpace:
         ):
             lo = max(int(low) if low is not None else 1, value // 2 or 1)
             hi = min(int(high), 2 * value) if high is not None else 2 * value
-            dims.append(
-                Dimension(
-                    name=f.name,
-                    kind=DimensionKind.INT,
-                    low=lo,
-                    high=hi,
-                    targets=(f.name,),
-                    default=value,
-                )
-            )
+            dims.append(_span(f.name, DimensionKind.INT, lo, hi, value))
     if not dims:
         raise TuneError(
             f"controller {name!r} has no numeric parameter to search by default: "

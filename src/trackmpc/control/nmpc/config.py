@@ -75,6 +75,14 @@ class OcpConfig(Validated):
         Beyond the paper: diag(Q) for the steps whose fix is RTK fixed, ``q_weights`` for the
         others (weights scheduled on what the receiver says of its position); None =
         ``q_weights`` at every step.
+    lag_weight_far : float or None
+        Beyond the paper, with ``error_frame = path``: the lag weight once the vehicle is
+        ``2 lag_far_m`` or more along the path from its reference point (ramped linearly from
+        the scheduled lag weight at ``lag_far_m``); None = the lag weight alone.  A light lag
+        weight suits centimetre errors; a vehicle held back by its drives must not give up
+        progress for heading.
+    lag_far_m : float
+        Where the ramp to ``lag_weight_far`` starts (m), > 0.
     r_weights : tuple of float
         diag(R): weights of the track speeds against their reference, each >= 0; (2, 2)
         (Table 2).
@@ -107,6 +115,8 @@ class OcpConfig(Validated):
     q_weights_rtk_fixed: tuple[float, float, float] | None = param(
         None, Maybe(Vector(NON_NEGATIVE, 3), "q_weights at every step")
     )
+    lag_weight_far: float | None = param(None, Maybe(NON_NEGATIVE, "the lag weight alone"))
+    lag_far_m: float = param(0.1, POSITIVE)
     r_weights: tuple[float, float] = param((2.0, 2.0), Vector(NON_NEGATIVE, 2))  # Table 2
     s_weights: tuple[float, float] = param((5.0, 5.0), Vector(NON_NEGATIVE, 2))  # Table 2
     limits: InputLimits = param(constraint=InstanceOf(InputLimits), factory=InputLimits)
@@ -123,6 +133,8 @@ class OcpConfig(Validated):
         super().__post_init__()
         if self.control_steps > self.horizon_steps:
             self._reject("control_steps", f"<= horizon_steps = {self.horizon_steps}")
+        if self.lag_weight_far is not None and self.error_frame is not ErrorFrame.PATH:
+            self._reject("lag_weight_far", "None unless error_frame is 'path'")
 
     @property
     def n_decision(self) -> int:

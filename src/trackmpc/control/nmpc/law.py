@@ -22,12 +22,14 @@ inside the supervisor) is :class:`~trackmpc.control.nmpc.controller.TrackingCont
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from trackmpc.control.law import Clock, LawOutput, Situation
+from trackmpc.control.nmpc.config import OcpConfig
 from trackmpc.control.nmpc.ocp import OcpParameters, OcpSolution, TrackingOcp
 from trackmpc.control.nmpc.offset import LateralOffsetIntegrator, shift_laterally
 from trackmpc.control.nmpc.options import (
@@ -42,7 +44,7 @@ from trackmpc.model.feedforward import feedforward_speeds
 from trackmpc.model.kinematics import ICR, body_velocity
 from trackmpc.model.slip_map import SlipMap
 from trackmpc.model.vehicle import VehicleParams
-from trackmpc.reference import Reference
+from trackmpc.reference import Reference, ReferenceSample
 
 __all__ = [
     "NmpcLaw",
@@ -244,7 +246,7 @@ class NmpcLaw:
             attitude=self._attitude_horizon(ref, situation.attitude),
             slip_k=k,
             speed_scale=scale,
-            q_weights=cfg.ocp.q_weights_rtk_fixed if situation.rtk_fixed else None,
+            q_weights=_scheduled_q(cfg.ocp, situation, ref),
         )
         budget = situation.deadline_at_s - self._clock()
         faults: list[str] = []
@@ -287,3 +289,25 @@ class NmpcLaw:
         elif not solution.success:
             faults.append(f"solver_{solution.status.replace(' ', '_')}")
         return solution
+
+
+def _scheduled_q(
+    ocp: OcpConfig, situation: Situation, ref: ReferenceSample
+) -> tuple[float, float, float] | None:
+    """diag(Q) of this step (None = the configuration's): the fix-quality schedule, then the lag
+    weight ramped to ``lag_weight_far`` with the distance along the path to the reference point
+    (:class:`~trackmpc.control.nmpc.config.OcpConfig`)."""
+    q = ocp.q_weights_rtk_fixed if situation.rtk_fixed else None
+    if ocp.lag_weight_far is None:
+        return q
+    base = ocp.q_weights if q is None else q
+    theta = float(ref.theta_rad[0])
+    pose = situation.pose
+    lag_m = abs(
+        math.cos(theta) * (float(pose[0]) - float(ref.x_m[0]))
+        + math.sin(theta) * (float(pose[1]) - float(ref.y_m[0]))
+    )
+    ramp = min(max(lag_m / ocp.lag_far_m - 1.0, 0.0), 1.0)
+    if ramp == 0.0:
+        return q
+    return (base[0] + ramp * (ocp.lag_weight_far - base[0]), base[1], base[2])
