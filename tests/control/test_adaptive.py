@@ -262,6 +262,8 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
             error_frame=ErrorFrame.PATH,
             q_weights=(2.0, q[1], q[2]),
             q_weights_rtk_fixed=(2.0, q_fixed[1], q_fixed[2]),
+            lag_weight_far=20.0,
+            lag_far_m=0.05,
         ),
     )
     assert measured == PRESETS["adaptive"]

@@ -159,7 +159,9 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
       ``improved-plus`` is off: it stopped earning its place once the weights were scheduled);
     * GNSS lever-arm compensation with the measured heading, roll and pitch;
     * the position error weighted along and across the reference heading apart (a light lag
-      weight, the contour error weighted as the paper weighs x and y);
+      weight, the contour error weighted as the paper weighs x and y), the lag weight raised
+      once the vehicle is more than 5 cm along the path from its reference point (held back by
+      its drives, it must not give up progress for heading);
     * weights scheduled on the fix quality: one heading weight while the receiver reports RTK
       fixed, another under float and worse (the heading-heavy weights that suit decimetre float
       errors cut corners when the position is good);
@@ -172,7 +174,7 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
 
     The weights, the horizon and the estimator's noise levels are the tune-set study's
     (``trackmpc tune adaptive``; docs/tuning.md); the measured delay was chosen after it, on the
-    tune set, by the rule every tuned controller was given, and the lag weight on the tune set
+    tune set, by the rule every tuned controller was given, and the lag weights on the tune set
     (docs/tuning.md).
     """
     # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 21 of adaptive@tune:
@@ -190,6 +192,10 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
         s_weights=(5.8921892712406345, 5.8921892712406345),
         # the heading weight while the fix is RTK fixed (the study's, like the others)
         q_weights_rtk_fixed=(2.0, 50.0, 4.203888027606501),
+        # chosen after the study, on the tune set (docs/tuning.md, "Far behind"): the lag
+        # weight ramped from 2 at 5 cm along the path to 20 at 10 cm and beyond
+        lag_weight_far=20.0,
+        lag_far_m=0.05,
         # Gauss-Newton stops once a step changes no track speed by more than
         # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
         # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives
