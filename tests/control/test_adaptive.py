@@ -215,6 +215,8 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
         "delay_compensation_s",
         "q_heading_rtk_fixed",
         "q_along",
+        "lag_weight_far",
+        "lag_far_m",
     } <= names
     assert "estimator_window_samples" not in names
     params = space.params(space.defaults())
@@ -233,7 +235,8 @@ def test_the_tune_space_searches_the_far_lag_weight_and_its_ramp_when_set():
     assert (dims["lag_far_m"].low, dims["lag_far_m"].high) == (0.02, 0.5)
     back = nmpc_config("adaptive", space.params(space.defaults()))
     assert (back.ocp.lag_weight_far, back.ocp.lag_far_m) == (40.0, 0.08)
-    assert "lag_far_m" not in {d.name for d in default_space("adaptive", "nmpc", base).dimensions}
+    plain = replace(base, ocp=replace(base.ocp, lag_weight_far=None))
+    assert "lag_far_m" not in {d.name for d in default_space("adaptive", "nmpc", plain).dimensions}
 
 
 def test_the_shipped_preset_is_the_tune_studys_best_trial():

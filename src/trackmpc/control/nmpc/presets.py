@@ -239,6 +239,7 @@ PRESET_DESCRIPTIONS: dict[str, str] = {
     "heading",
     "feedforward-only": "conventional + the curvature feed-forward (no estimator, planar)",
     "adaptive": "recommended: improved + slip-aware feed-forward and terrain preview, the EKF "
-    "slip estimator (RTK-fixed samples only), weights scheduled on the fix quality, GNSS "
-    "lever-arm and measured delay compensation, offset-free (integral) lateral tracking",
+    "slip estimator (RTK-fixed samples only), weights scheduled on the fix quality, lag and "
+    "contour weighted apart (more lag weight when behind), GNSS lever-arm and measured delay "
+    "compensation, offset-free (integral) lateral tracking",
 }

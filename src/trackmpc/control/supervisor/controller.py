@@ -33,8 +33,6 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from enum import Enum
 from typing import cast
 
 import numpy as np
@@ -43,9 +41,7 @@ from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
 from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.control.supervisor.dead_reckoning import DeadReckoner
 from trackmpc.control.supervisor.delay import (
-    CommandHistory,
     DelaySource,
-    SpeedHistory,
     advance_fix,
     at_fix_epoch,
     fix_age_s,
@@ -66,6 +62,12 @@ from trackmpc.control.supervisor.screen import (
     rate_limit,
     stop_command,
 )
+from trackmpc.control.supervisor.step_state import (
+    PathProgress,
+    StepContext,
+    SupervisorState,
+    path_progress,
+)
 from trackmpc.control.supervisor.tracking_loss import (
     TrackingLossMonitor,
     TrackingLossReaction,
@@ -73,7 +75,7 @@ from trackmpc.control.supervisor.tracking_loss import (
 )
 from trackmpc.errors import InvalidParameterError
 from trackmpc.estimation.guard import path_turning_ratio
-from trackmpc.estimation.lm import SlipEstimate, SlipEstimator
+from trackmpc.estimation.lm import SlipEstimator
 from trackmpc.interfaces import Command, Measurement, Status
 from trackmpc.model.limits import InputLimits
 from trackmpc.model.slip_map import SlipMap
@@ -85,45 +87,6 @@ __all__ = [
 ]
 
 _LOG = logging.getLogger(__name__)
-
-
-@dataclass
-class _State:
-    """Mutable state of the supervisor between steps."""
-
-    step_index: int = 0
-    last_u: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    plan: PlanMemory = field(default_factory=PlanMemory)  # the last good plan
-    pose: np.ndarray | None = None  # last pose estimate (measured or dead-reckoned)
-    attitude: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    time_without_fix_s: float = 0.0
-    pose_t_s: float | None = None  # measurement time the pose estimate refers to (s)
-    fallback_s: float = 0.0  # time on fallbacks since the last usable law output
-    stop_reason: str | None = None  # why a controlled stop is in progress (None: tracking)
-    finished: bool = False  # end of path reached: hold zero until reset()
-    notes: list[str] = field(default_factory=list)  # faults to report with the next command
-    estimate: SlipEstimate | None = None
-    history: CommandHistory = field(default_factory=CommandHistory)  # commands and step times
-    speeds: SpeedHistory = field(default_factory=SpeedHistory)  # encoder readings (delay.py)
-    fix_age_s: float | None = None  # age of the last fix with a usable epoch time (s; delay.py)
-
-
-@dataclass
-class _StepContext:
-    """One control step as it passes the stages (screen -> pose -> estimate -> law -> shape)."""
-
-    start_s: float  # the supervisor's clock when the step began (s)
-    deadline_at_s: float  # the clock time by which the step must be done (s)
-    tau_s: float  # the reference time this step tracks (s)
-    faults: list[str]  # what the step reports, in the order it happened
-    slip_k: np.ndarray = field(default_factory=lambda: np.zeros(6))  # k1..k6 of this step
-    speed_scale: float = 1.0  # the tracks' effective speed scale s of this step
-
-
-class _PathProgress(Enum):
-    TRACKING = "tracking"
-    REFERENCE_ENDED = "reference_ended"  # past the reference's end time, short of its end
-    FINISHED = "finished"  # at or past the last point: hold zero until reset()
 
 
 class SupervisedController:
@@ -229,8 +192,8 @@ class SupervisedController:
         """Control period (s)."""
         return self._period
 
-    def _new_state(self) -> _State:
-        return _State()
+    def _new_state(self) -> SupervisorState:
+        return SupervisorState()
 
     # -- public ---------------------------------------------------------------------------
     def reset(self, last_command: np.ndarray | None = None) -> None:
@@ -384,7 +347,7 @@ class SupervisedController:
     # -- the step: screen -> pose -> estimate -> law -> shape -> command --------------------
     def _step(self, m: Measurement, start: float) -> Command:
         st, cfg = self._state, self.config
-        ctx = _StepContext(
+        ctx = StepContext(
             start_s=start,
             deadline_at_s=start + self._deadline,
             tau_s=self.reference_time_s,
@@ -407,8 +370,8 @@ class SupervisedController:
                 return self._stop(ctx, None)
             ctx.faults.append("no_usable_pose")
             return self._stop(ctx, "no_usable_pose")
-        path = self._path_progress(pose, ctx.tau_s)
-        if path is _PathProgress.FINISHED:
+        path = path_progress(st, self.reference, pose, ctx.tau_s, cfg.end_of_path_tolerance_m)
+        if path is PathProgress.FINISHED:
             return self._finish(ctx)
         lost = self._tracking.update(pose, ctx.tau_s, dt)
         if lost:
@@ -421,11 +384,11 @@ class SupervisedController:
             dead_reckoning=not screen.full_fix,
             lost=lost,
             rtk_fixed=fixed,
-            reference_ended=path is _PathProgress.REFERENCE_ENDED,
+            reference_ended=path is PathProgress.REFERENCE_ENDED,
         )
 
     def _screen_stage(
-        self, m: Measurement, ctx: _StepContext
+        self, m: Measurement, ctx: StepContext
     ) -> tuple[Measurement, ScreenResult, np.ndarray | None, float]:
         """The measurement at the body centre, screened against the dead-reckoned pose:
         ``(measurement, screen result, predicted pose or None, time since the pose (s))``."""
@@ -463,7 +426,7 @@ class SupervisedController:
         screen: ScreenResult,
         predicted: np.ndarray | None,
         fixed: bool,
-        ctx: _StepContext,
+        ctx: StepContext,
     ) -> np.ndarray | None:
         """The pose this step tracks from: a full fix (which also feeds the estimator), else
         the screened or dead-reckoned pose within the dead-reckoning limit; None when there
@@ -485,26 +448,6 @@ class SupervisedController:
             return None
         st.pose = pose
         return pose
-
-    def _path_progress(self, pose: np.ndarray, tau: float) -> _PathProgress:
-        """Where the step is on the path -- the one place the end of path is decided: finished
-        (the reference has ended and the vehicle is at or past its last point; held until
-        reset), the reference ended (still approaching the last point), or tracking."""
-        st = self._state
-        if tau < self.reference.end_time_s and not st.finished:
-            return _PathProgress.TRACKING
-        if st.finished or self._at_end(pose):
-            st.finished = True
-            return _PathProgress.FINISHED
-        return _PathProgress.REFERENCE_ENDED
-
-    def _at_end(self, pose: np.ndarray) -> bool:
-        """Within the end-of-path tolerance of the last path point, or past it."""
-        end = self.reference.sample(self.reference.end_time_s)
-        dx, dy = pose[0] - float(end.x_m), pose[1] - float(end.y_m)
-        th = float(end.theta_rad)
-        along = math.cos(th) * dx + math.sin(th) * dy
-        return math.hypot(dx, dy) <= self.config.end_of_path_tolerance_m or along >= 0.0
 
     def _update_estimator(
         self, m: Measurement, screen: ScreenResult, faults: list[str], rtk_fixed: bool
@@ -528,7 +471,7 @@ class SupervisedController:
         """The last good plan advanced to the current step (held at its end), or None."""
         return self._state.plan.shifted(self._state.step_index)
 
-    def _predict_measured_delay(self, pose: np.ndarray, ctx: _StepContext) -> np.ndarray:
+    def _predict_measured_delay(self, pose: np.ndarray, ctx: StepContext) -> np.ndarray:
         """``pose`` (the fix, ``fix_age_s`` old) advanced to when this step's command acts
         (:func:`trackmpc.control.supervisor.delay.advance_fix`)."""
         st = self._state
@@ -546,7 +489,7 @@ class SupervisedController:
     def _track(
         self,
         pose: np.ndarray,
-        ctx: _StepContext,
+        ctx: StepContext,
         dead_reckoning: bool,
         lost: bool = False,
         rtk_fixed: bool = False,
@@ -616,7 +559,7 @@ class SupervisedController:
             return np.asarray(fallback, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
         return stop_command(self._state.last_u, self._limits), Status.STOPPING
 
-    def _stop(self, ctx: _StepContext, reason: str | None, out: LawOutput | None = None) -> Command:
+    def _stop(self, ctx: StepContext, reason: str | None, out: LawOutput | None = None) -> Command:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
         st = self._state
         st.stop_reason = reason
@@ -625,7 +568,7 @@ class SupervisedController:
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
         return self._command(u, status, ctx, out, False, np.zeros((0, 2)))
 
-    def _finish(self, ctx: _StepContext) -> Command:
+    def _finish(self, ctx: StepContext) -> Command:
         """End of path: come to rest within the increment limit and stay there."""
         st = self._state
         st.plan.clear()
@@ -653,7 +596,7 @@ class SupervisedController:
         self,
         u: np.ndarray,
         status: Status,
-        ctx: _StepContext,
+        ctx: StepContext,
         out: LawOutput | None,
         missed: bool,
         plan: np.ndarray,
