@@ -187,32 +187,23 @@ def campaign_report(
         (df["status"] == "ok") & df["end_reason"].notna() & (df["end_reason"] != "completed")
     ]
     flagged = df[df["warnings"].notna()] if "warnings" in df else df.iloc[:0]
-    if n_failed:
-        fails = df[df["status"] != "ok"]
-        lines += [
-            "## Failed runs",
-            "",
-            _runs_table(fails, grid, "error", 200),
-            "",
-        ]
-    if len(early):
-        lines += [
-            "## Runs that ended early",
-            "",
-            _runs_table(early, grid, "end_reason", 200),
-            "",
-        ]
-    if len(flagged):
-        lines += [
-            "## Runs with plausibility warnings",
-            "",
+    sections = (
+        ("Failed runs", None, df[df["status"] != "ok"], "error", 200),
+        ("Runs that ended early", None, early, "end_reason", 200),
+        (
+            "Runs with plausibility warnings",
             "The simulation watched these runs and found motion worth a look "
             "(`trackmpc.sim.plausibility`: drives that could not follow their command, or "
             "physics gone wrong).",
-            "",
-            _runs_table(flagged, grid, "warnings", 300),
-            "",
-        ]
+            flagged,
+            "warnings",
+            300,
+        ),
+    )
+    for title, intro, runs, column, width in sections:
+        if len(runs):
+            lines += [f"## {title}", "", *([intro, ""] if intro else [])]
+            lines += [_runs_table(runs, grid, column, width), ""]
     method = (
         f"Mean over seeds with a 95 % percentile-bootstrap interval ({n_boot} resamples, "
         f"seed {seed}); Δ = variant − `{baseline}` paired on the seed (same noise), with "

@@ -182,6 +182,14 @@ def _check_overrides(mapping: Mapping[str, Any], prefix: str = "") -> None:
             )
 
 
+def _listed_once(value: list[str], what: str) -> list[str]:
+    """``value`` unchanged, or ValueError naming the entries listed more than once."""
+    dup = sorted({v for v in value if value.count(v) > 1})
+    if dup:
+        raise ValueError(f"{what} {dup} are listed more than once")
+    return value
+
+
 class CampaignSpec(StrictModel):
     """A validated campaign (see the module docstring for the schema)."""
 
@@ -208,10 +216,7 @@ class CampaignSpec(StrictModel):
     def _unique_scenarios(cls, value: list[str]) -> list[str]:
         if any(not s.strip() for s in value):
             raise ValueError("scenario entries must be built-in names or paths, not empty")
-        dup = sorted({s for s in value if value.count(s) > 1})
-        if dup:
-            raise ValueError(f"scenarios {dup} are listed more than once")
-        return value
+        return _listed_once(value, "scenarios")
 
     @field_validator("variants")
     @classmethod
@@ -222,10 +227,7 @@ class CampaignSpec(StrictModel):
                 f"variant(s) {', '.join(map(repr, unknown))} not known: choose from "
                 f"{', '.join(controller_names())} or give module:Class"
             )
-        dup = sorted({v for v in value if value.count(v) > 1})
-        if dup:
-            raise ValueError(f"variants {dup} are listed more than once")
-        return value
+        return _listed_once(value, "variants")
 
     @field_validator("grid")
     @classmethod

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from trackmpc.analysis.tune.batch import run_batch, set_batch
+from trackmpc.analysis.tune.batch import Batch, run_batch, set_batch
 from trackmpc.analysis.tune.dimensions import SearchSpace
 from trackmpc.analysis.tune.objective import Objective
 from trackmpc.analysis.tune.sets import ScenarioSet, SetEntry
@@ -52,6 +52,23 @@ def _backend(settings: StudySettings) -> Iterator[Any]:
         yield client
 
 
+def _batch(
+    scenario_set: ScenarioSet,
+    controller: str,
+    params: Mapping[str, Any] | None,
+    settings: StudySettings,
+) -> Batch:
+    """The runs of ``controller`` with ``params`` on the set, as the study's settings ask."""
+    return set_batch(
+        scenario_set,
+        controller,
+        params,
+        seeds=settings.seeds,
+        duration_s=settings.duration_s,
+        deadline_s=settings.deadline_s,
+    )
+
+
 def _rows_by_entry(
     scenario_set: ScenarioSet,
     controller: str,
@@ -60,14 +77,7 @@ def _rows_by_entry(
     scheduler: Any,
     on_run: Callable[[int, int], None] | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    batch = set_batch(
-        scenario_set,
-        controller,
-        params,
-        seeds=settings.seeds,
-        duration_s=settings.duration_s,
-        deadline_s=settings.deadline_s,
-    )
+    batch = _batch(scenario_set, controller, params, settings)
     rows = run_batch(
         batch,
         backend=settings.backend,
@@ -128,14 +138,7 @@ def _trial_function(
                     f"pruned after entry {index + 1} of {len(sset.entries)} ({entry.name})"
                 )
 
-        batch = set_batch(
-            sset,
-            controller,
-            params,
-            seeds=settings.seeds,
-            duration_s=settings.duration_s,
-            deadline_s=settings.deadline_s,
-        )
+        batch = _batch(sset, controller, params, settings)
         run_batch(
             batch,
             backend=settings.backend,
