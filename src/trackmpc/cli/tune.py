@@ -119,6 +119,11 @@ def _run_study(args: argparse.Namespace) -> int:
         raise CliError("give the CONTROLLER to tune (or --validate PRESET, or --list-sets)")
     check_variants((args.controller,))
     from trackmpc.analysis.tune.report import STUDY_FILES
+    from trackmpc.scenario.preset import is_preset_path, load_preset
+
+    # a preset file: a study of its controller around the preset, starting from it
+    preset = is_preset_path(args.controller)
+    controller = load_preset(args.controller) if preset else args.controller
     from trackmpc.io.files import OutputFolder
 
     # a study folder resumes (running again adds trials); a clash with a user's file is
@@ -129,7 +134,7 @@ def _run_study(args: argparse.Namespace) -> int:
     _quiet_optuna(args.verbose)
     with progress(not args.quiet, "trial") as update:
         result = tune(
-            args.controller,
+            controller,
             args.set,
             storage=args.storage,
             out_dir=args.out,
@@ -379,7 +384,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "controller",
         metavar="CONTROLLER",
         nargs="?",
-        help="any registered controller (or module:Class)",
+        help="any registered controller, module:Class, or a preset file (a study around it)",
     )
     c.add_argument(
         "--set",

@@ -124,10 +124,15 @@ def context_for(setup: SimulationSetup, clock: Clock | None = None) -> Controlle
     )
 
 
-def controller_config(setup: SimulationSetup, name: str | None = None) -> Any:
-    """The configuration dataclass controller ``name`` (default: the scenario's) runs with on
+def controller_config(setup: SimulationSetup, name: str | ControllerChoice | None = None) -> Any:
+    """The configuration dataclass controller ``name`` (default: the scenario's; a
+    :class:`ControllerChoice` adds its parameters to the scenario's settings) runs with on
     ``setup`` -- for example to modify it and pass it back as ``controller=``."""
-    choice = setup.controller if name is None else setup.choice_for(name)
+    if isinstance(name, ControllerChoice):
+        base = setup.choice_for(name.name)
+        choice = ControllerChoice(name=name.name, params={**base.params, **name.params})
+    else:
+        choice = setup.controller if name is None else setup.choice_for(name)
     entry = resolve(choice.name)
     if entry.config is None:
         raise InvalidParameterError(f"controller {choice.name!r} has no configuration object")

@@ -8,6 +8,7 @@ import shlex
 
 import optuna
 import pytest
+import yaml
 
 import trackmpc
 from trackmpc.analysis.tune import (
@@ -164,6 +165,40 @@ def test_a_preset_runs_and_validation_reproduces_its_trial(tiny_set_file, tmp_pa
     assert check.entry_scores == pytest.approx(
         study.best_trial.user_attrs["entry_scores"], rel=1e-12
     )
+
+
+def test_a_study_of_a_preset_file_starts_from_it_and_keeps_what_it_does_not_search(
+    tiny_set_file, tmp_path
+):
+    """`trackmpc tune PRESET.yaml`: the preset's controller, the default space centred on the
+    preset's values, the first trial the preset itself, and the preset's parameters that no
+    dimension searches fixed at their values."""
+    first = tmp_path / "first"
+    tune("kanayama", tiny_set_file, out_dir=first, settings=QUICK)
+    preset = load_preset(first / "preset.yaml")
+    source = tmp_path / "start.yaml"
+    doc = yaml.safe_load((first / "preset.yaml").read_text())
+    # one setting the default space does not search: kept as the preset has it
+    doc["controller"]["params"]["dead_reckoning_limit_s"] = 2.5
+    source.write_text(yaml.safe_dump(doc))
+    assert main(
+        ["tune", str(source), "--set", str(tiny_set_file), "--trials", "1", "--seeds", "1",
+         "--duration", "1", "--out", str(tmp_path / "second"), "--quiet"]
+    ) == 0  # fmt: skip
+    study = optuna.load_study(
+        study_name=f"kanayama@{load_set(tiny_set_file).name}",
+        storage=f"sqlite:///{tmp_path / 'second' / 'study.db'}",
+    )
+    (trial,) = study.trials
+    params = trial.user_attrs["params"]
+    assert params["dead_reckoning_limit_s"] == 2.5
+    for key, value in preset.params.items():
+        same = (
+            params[key] == value
+            if isinstance(value, str | bool)
+            else math.isclose(params[key], value, rel_tol=1e-12)
+        )
+        assert same, key
 
 
 def test_a_test_set_is_never_tuned_on(tmp_path):

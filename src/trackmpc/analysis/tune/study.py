@@ -101,25 +101,37 @@ def _as_objective(objective: Objective | str | None) -> Objective:
 
 
 def space_for(
-    controller: str, scenario_set: ScenarioSet, space: SearchSpace | str | Path | None = None
+    controller: str | ControllerChoice,
+    scenario_set: ScenarioSet,
+    space: SearchSpace | str | Path | None = None,
 ) -> SearchSpace:
     """The search space of a study: ``space`` (a space or a file) or the controller's default,
-    derived from the configuration it runs with on the set's first entry."""
+    derived from the configuration it runs with on the set's first entry.  For a
+    :class:`ControllerChoice` (a preset) the default space is centred on its parameters, and
+    those no dimension searches are fixed at the preset's values."""
+    choice = controller if isinstance(controller, ControllerChoice) else None
+    name = controller.name if isinstance(controller, ControllerChoice) else controller
     if isinstance(space, SearchSpace):
         return space
     if space is not None:
-        return load_space(space, controller)
+        return load_space(space, name)
     from trackmpc.scenario.run import controller_config, prepare
 
-    entry = resolve(controller)
+    entry = resolve(name)
     first = scenario_set.entries[0]
     _, setup = prepare(first.source, overrides=first.overrides)
     config = controller_config(setup, controller) if entry.config is not None else None
-    return default_space(controller, entry.kind, config)
+    sp = default_space(name, entry.kind, config)
+    if choice is None or not choice.params:
+        return sp
+    set_by_space = {t.split(".")[0] for d in sp.dimensions for t in d.targets}
+    set_by_space |= {t.split(".")[0] for t in sp.fixed}
+    kept = {k: v for k, v in choice.params.items() if k not in set_by_space}
+    return SearchSpace(sp.dimensions, {**kept, **sp.fixed})
 
 
 def tune(
-    controller: str,
+    controller: str | ControllerChoice,
     scenario_set: ScenarioSet | str | Path,
     *,
     storage: str | None = None,
@@ -136,9 +148,10 @@ def tune(
 
     Parameters
     ----------
-    controller : str
+    controller : str or ControllerChoice
         Any registered controller (``trackmpc.control.registry.controller_names()``) or
-        module:Class.
+        module:Class; or a choice with parameters (a preset, :func:`load_preset`): the study
+        then searches around the preset and starts from it.
     scenario_set : ScenarioSet, or a built-in name or path for :func:`load_set`
         Its role must be ``tune`` or ``validate`` (a ``test`` set is refused).
     storage : str, optional
@@ -176,9 +189,11 @@ def tune(
             f"set {sset.name!r} has role {sset.role.value!r}: it is reported, never used for a "
             "choice; tune on a set with role 'tune'"
         )
+    sp = space_for(controller, sset, space)
+    if isinstance(controller, ControllerChoice):  # a preset: its controller, centred on it
+        controller = controller.name
     resolve(controller)
     obj = _as_objective(objective)
-    sp = space_for(controller, sset, space)
     name = study_name or f"{controller}@{sset.name}"
     recorded = {
         "controller": controller,
