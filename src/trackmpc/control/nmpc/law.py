@@ -9,7 +9,10 @@ One step of :class:`NmpcLaw`, given the supervisor's pose estimate and k1..k6:
 2. optionally shift the reference laterally by the offset integral
    (:mod:`trackmpc.control.nmpc.offset`) and turn its heading by the crab angle atan2(v_y, v_x) of
    the estimated geometry (side-slip compensation);
-3. solve the OCP of Eq. 11 (:mod:`trackmpc.control.nmpc.ocp`) within the step's deadline; a solution
+3. choose diag(Q) of the step: the RTK-fixed weights while the fix is RTK fixed and, with
+   ``lag_weight_far``, the lag weight ramped up with the pose's distance along the reference
+   heading from its reference point ``e_along = cos(theta_r) (x - x_r) + sin(theta_r) (y - y_r)``;
+4. solve the OCP of Eq. 11 (:mod:`trackmpc.control.nmpc.ocp`) within the step's deadline; a solution
    that converged, or stopped on the iteration cap (feasible and better than its start: the
    real-time iteration practice), is used; anything else is a failure for the supervisor, with
    the feed-forward as the fallback.
