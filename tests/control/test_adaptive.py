@@ -399,26 +399,18 @@ def test_reference_advance_hands_the_law_a_later_reference_time():
 # ------------------------------------------------------------------ weights on fix quality
 
 
-@pytest.mark.parametrize("rtk_fixed", [True, False])
-def test_the_law_solves_with_the_rtk_fixed_weights_only_on_a_fixed_step(rtk_fixed):
-    """q_weights_rtk_fixed reaches the OCP exactly on the steps whose fix is RTK fixed; the
-    other steps keep q_weights (the OCP's cost with a step's own Q: test_ocp.py)."""
-    import math
-
+def _law_parameters(cfg, ref, pose, tau_s, rtk_fixed):
+    """The OCP parameters of one law step of ``cfg`` from ``pose`` at reference time ``tau_s``."""
     from trackmpc.control.law import Situation
-    from trackmpc.control.nmpc.config import OcpConfig
 
     seen = []
-    cfg = ControllerConfig(ocp=OcpConfig(q_weights_rtk_fixed=(50.0, 50.0, 30.0)))
-    ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     ctrl = TrackingController(
         VEH, cfg, ref, clock=FakeClock(), solve_observer=lambda p, g, s: seen.append(p)
     )
-    r = ref.sample(1.0)
     situation = Situation(
-        pose=np.array([float(r.x_m), float(r.y_m) + 0.05, float(r.theta_rad)]),
+        pose=np.asarray(pose, dtype=float),
         attitude=np.zeros(2),
-        tau_s=1.0,
+        tau_s=tau_s,
         last_u=np.array([0.4, 0.4]),
         slip_k=np.zeros(6),
         dead_reckoning=False,
@@ -426,9 +418,24 @@ def test_the_law_solves_with_the_rtk_fixed_weights_only_on_a_fixed_step(rtk_fixe
         rtk_fixed=rtk_fixed,
     )
     ctrl.law.compute(situation)
-    assert seen[-1].q_weights == ((50.0, 50.0, 30.0) if rtk_fixed else None)
+    return ctrl, seen[-1]
+
+
+@pytest.mark.parametrize("rtk_fixed", [True, False])
+def test_the_law_solves_with_the_rtk_fixed_weights_only_on_a_fixed_step(rtk_fixed):
+    """q_weights_rtk_fixed reaches the OCP exactly on the steps whose fix is RTK fixed; the
+    other steps keep q_weights (the OCP's cost with a step's own Q: test_ocp.py)."""
+
+    from trackmpc.control.nmpc.config import OcpConfig
+
+    cfg = ControllerConfig(ocp=OcpConfig(q_weights_rtk_fixed=(50.0, 50.0, 30.0)))
+    ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
+    r = ref.sample(1.0)
+    pose = [float(r.x_m), float(r.y_m) + 0.05, float(r.theta_rad)]
+    ctrl, params = _law_parameters(cfg, ref, pose, 1.0, rtk_fixed)
+    assert params.q_weights == ((50.0, 50.0, 30.0) if rtk_fixed else None)
     # the flat vector ends with diag(Q), R, S, the two slack weights and the two limits
-    assert ctrl.law.ocp.pack(seen[-1])[-11:-8].tolist() == (
+    assert ctrl.law.ocp.pack(params)[-11:-8].tolist() == (
         [50.0, 50.0, 30.0] if rtk_fixed else list(cfg.ocp.q_weights)
     )
 
@@ -448,10 +455,8 @@ def test_the_lag_weight_ramps_to_the_far_weight_with_the_distance_along_the_path
     """lag_weight_far replaces the lag weight (q_weights[0] in the path frame) once the pose is
     more than lag_far_m along the reference heading from the tracked point; the contour and
     heading weights stay the step's (here the RTK-fixed ones)."""
-    from trackmpc.control.law import Situation
     from trackmpc.control.nmpc.config import OcpConfig
 
-    seen = []
     ocp = OcpConfig(
         error_frame=ErrorFrame.PATH,
         q_weights=(2.0, 50.0, 60.0),
@@ -460,31 +465,14 @@ def test_the_lag_weight_ramps_to_the_far_weight_with_the_distance_along_the_path
         lag_far_m=0.1,
     )
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
-    ctrl = TrackingController(
-        VEH,
-        ControllerConfig(ocp=ocp),
-        ref,
-        clock=FakeClock(),
-        solve_observer=lambda p, g, s: seen.append(p),
-    )
     r = ref.sample(2.0)
     th = float(r.theta_rad)
     # displaced along the reference heading by lag_m and 3 cm across it (the across part must
     # not count)
     x = float(r.x_m) + lag_m * math.cos(th) - 0.03 * math.sin(th)
     y = float(r.y_m) + lag_m * math.sin(th) + 0.03 * math.cos(th)
-    situation = Situation(
-        pose=np.array([x, y, th]),
-        attitude=np.zeros(2),
-        tau_s=2.0,
-        last_u=np.array([0.4, 0.4]),
-        slip_k=np.zeros(6),
-        dead_reckoning=False,
-        deadline_at_s=math.inf,
-        rtk_fixed=True,
-    )
-    ctrl.law.compute(situation)
-    q = seen[-1].q_weights
+    _, params = _law_parameters(ControllerConfig(ocp=ocp), ref, [x, y, th], 2.0, True)
+    q = params.q_weights
     if expected_lag_weight is None:
         assert q == (2.0, 50.0, 4.0)
     else:
