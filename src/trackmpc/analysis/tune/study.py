@@ -108,20 +108,21 @@ def space_for(
     """The search space of a study: ``space`` (a space or a file) or the controller's default,
     derived from the configuration it runs with on the set's first entry.  For a
     :class:`ControllerChoice` (a preset) the default space is centred on its parameters, and
-    those no dimension searches are fixed at the preset's values."""
+    (with any space) those no dimension or fixed value sets are fixed at the preset's values."""
     choice = controller if isinstance(controller, ControllerChoice) else None
     name = controller.name if isinstance(controller, ControllerChoice) else controller
     if isinstance(space, SearchSpace):
-        return space
-    if space is not None:
-        return load_space(space, name)
-    from trackmpc.scenario.run import controller_config, prepare
+        sp = space
+    elif space is not None:
+        sp = load_space(space, name)
+    else:
+        from trackmpc.scenario.run import controller_config, prepare
 
-    entry = resolve(name)
-    first = scenario_set.entries[0]
-    _, setup = prepare(first.source, overrides=first.overrides)
-    config = controller_config(setup, controller) if entry.config is not None else None
-    sp = default_space(name, entry.kind, config)
+        entry = resolve(name)
+        first = scenario_set.entries[0]
+        _, setup = prepare(first.source, overrides=first.overrides)
+        config = controller_config(setup, controller) if entry.config is not None else None
+        sp = default_space(name, entry.kind, config)
     if choice is None or not choice.params:
         return sp
     set_by_space = {t.split(".")[0] for d in sp.dimensions for t in d.targets}
