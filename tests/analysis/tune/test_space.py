@@ -62,6 +62,36 @@ def test_the_space_of_a_study_is_the_one_the_controller_runs_with_on_the_set():
     assert space.to_dict() == default_space("improved", "nmpc", PRESETS["improved"]).to_dict()
 
 
+def test_a_presets_unsearched_parameters_stay_fixed_with_a_given_space_too():
+    from trackmpc.analysis.tune.dimensions import Dimension
+    from trackmpc.control.registry import ControllerChoice
+
+    given = SearchSpace(
+        (
+            Dimension(
+                name="k_x_per_s",
+                kind=DimensionKind.FLOAT,
+                low=0.1,
+                high=2.0,
+                targets=("k_x_per_s",),
+                default=0.5,
+            ),
+        ),
+        {"k_y_per_m2": 20.0},
+    )
+    preset = ControllerChoice(
+        name="kanayama",
+        params={"k_x_per_s": 0.7, "k_y_per_m2": 30.0, "dead_reckoning_limit_s": 2.5},
+    )
+    space = space_for(preset, load_set("tune"), given)
+    # what the space searches or fixes wins; the rest is the preset's
+    assert space.params({"k_x_per_s": 1.0}) == {
+        "k_x_per_s": 1.0,
+        "k_y_per_m2": 20.0,
+        "dead_reckoning_limit_s": 2.5,
+    }
+
+
 @dataclass(frozen=True, kw_only=True)
 class _GainsConfig(SupervisorConfig):
     lookahead_m: float = param(1.5, Real(0.3, 3.0))
