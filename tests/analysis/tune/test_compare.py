@@ -237,6 +237,31 @@ def test_outcomes_are_mirrored_when_the_first_controller_changes(comparison):
     assert "## At a glance" in comparison_markdown(comparison)
 
 
+def test_the_glance_bolds_the_lowest_mean_of_each_row_whoever_has_it(comparison):
+    from trackmpc.analysis.tune import comparison_from_runs
+
+    mirror = comparison_from_runs(
+        comparison.runs, comparison.choices[::-1], comparison.labels[::-1], comparison.scenario_set
+    )
+    firsts = set()
+    for c in (comparison, mirror):  # the lowest mean is the first controller's in one of them
+        text = comparison_markdown(c)
+        glance = text[text.index("## At a glance") :]
+        for ind, head in (
+            ("lateral_cm_mean", "| lateral (cm) |"),
+            ("heading_rad_mean", "| heading"),
+        ):
+            means = {label: c.indicator_mean("paper-2s", label, ind) for label in c.labels}
+            best = min(means, key=means.get)
+            firsts.add(best == c.labels[0])
+            table = glance[glance.index(head) :]
+            row = next(line for line in table.splitlines() if line.startswith("| paper-2s |"))
+            cells = [cell.strip() for cell in row.strip("|").split("|")][1:]
+            bold = [label for label, cell in zip(c.labels, cells, strict=True) if "**" in cell]
+            assert bold == [best]
+    assert firsts == {True, False}
+
+
 def test_smallest_p_value_is_the_exact_tests_closed_form():
     from trackmpc.analysis.tune.comparison import smallest_p_value
 

@@ -117,14 +117,15 @@ _MARK = {"better": "▼", "worse": "▲", "tie": "="}
 
 def _glance(c: SetComparison) -> list[str]:
     """Means of the verdict indicators, every other controller marked against the first:
-    ▼ the first is better, ▲ worse, = no significant difference (:meth:`SetComparison.outcome`)."""
+    ▼ the first is better, ▲ worse, = no significant difference (:meth:`SetComparison.outcome`);
+    the lowest mean of each row in bold, whichever controller has it."""
     first = c.labels[0]
     lines = [
         "## At a glance",
         "",
-        f"Means over the seeds; ▼ = `{first}` significantly better than that controller, "
-        "▲ = significantly worse, = no significant difference (the win rule above, both "
-        "ways).",
+        f"Means over the seeds, the lowest of each row in bold; ▼ = `{first}` significantly "
+        "better than that controller, ▲ = significantly worse, = no significant difference "
+        "(the win rule above, both ways).",
         "",
     ]
     for ind, digits, head in (
@@ -133,15 +134,16 @@ def _glance(c: SetComparison) -> list[str]:
     ):
         lines += ["| " + " | ".join([head, *c.labels]) + " |", "|---|" + "---:|" * len(c.labels)]
         for entry in c.scenario_set.entries:
+            means = [c.indicator_mean(entry.name, label, ind) for label in c.labels]
+            lowest = min((m for m in means if math.isfinite(m)), default=math.nan)
             cells = [entry.name]
-            for label in c.labels:
-                mean = c.indicator_mean(entry.name, label, ind)
+            for label, mean in zip(c.labels, means, strict=True):
                 text = f"{mean:.{digits}f}" if math.isfinite(mean) else "–"
-                cells.append(
-                    f"**{text}**"
-                    if label == first
-                    else f"{text} {_MARK[c.outcome(ind, entry.name, label)]}"
-                )
+                if mean == lowest:
+                    text = f"**{text}**"
+                if label != first:
+                    text = f"{text} {_MARK[c.outcome(ind, entry.name, label)]}"
+                cells.append(text)
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return lines
