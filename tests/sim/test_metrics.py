@@ -179,3 +179,29 @@ def test_global_components_rotate_the_site_frame_into_the_global_one(line):
     for bad in (float("nan"), "north", None, True):
         log.metadata["site_azimuth_deg"] = bad
         assert np.isnan(compute_metrics(log, line).global_y_cm.mean), bad
+
+
+def test_turns_straights_and_rtk_float_are_reported_apart(line):
+    """Steps where the reference's curvature is at least TURN_CURVATURE_PER_M are in a turn
+    (the threshold itself counts as one), the others on the straights; the RTK-float part is
+    the steps whose measured fix is float (a step without a fix is neither)."""
+    from trackmpc.sim.metrics import TURN_CURVATURE_PER_M
+
+    lateral = np.array([0.01, 0.03, 0.05, 0.02, 0.04, 0.06])
+    log = straight_log(lateral, np.zeros(6))
+    k = TURN_CURVATURE_PER_M
+    log.columns["ref_curvature_per_m"] = np.array([0.0, k, -2 * k, 0.99 * k, -0.5, 0.0])
+    log.columns["meas_fix_quality"] = np.array(
+        ["rtk_fixed", "rtk_float", "rtk_float", "none", "rtk_fixed", "rtk_float"], dtype=object
+    )
+    m = compute_metrics(log, line, transient_s=0.0)
+    assert m.turns.lateral_cm.mean == pytest.approx(np.mean([3.0, 5.0, 4.0]))
+    assert m.straights.lateral_cm.mean == pytest.approx(np.mean([1.0, 2.0, 6.0]))
+    assert m.rtk_float.lateral_cm.mean == pytest.approx(np.mean([3.0, 5.0, 6.0]))
+    assert m.lateral_cm.mean == pytest.approx(100 * lateral.mean())
+    flat = m.to_dict()
+    assert flat["turns"]["lateral_cm"]["max"] == pytest.approx(5.0)
+    straight = compute_metrics(straight_log(lateral, np.zeros(6)), line)
+    assert np.isnan(straight.turns.lateral_cm.mean) and np.isnan(
+        straight.rtk_float.heading_rad.mean
+    )

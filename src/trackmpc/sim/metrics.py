@@ -19,7 +19,10 @@ receiver errors and latency included; steps without a fix left out; Tables 4-6's
 
 Each is summarised by mean, standard deviation, maximum and RMS of the absolute values over the
 whole run, the start transient (until the reference's start ramp reaches cruise speed,
-:func:`start_transient_s`, plus ``START_SETTLE_S`` = 2 s) and the steady state after it.
+:func:`start_transient_s`, plus ``START_SETTLE_S`` = 2 s) and the steady state after it, and --
+to show *where* a difference between controllers comes from -- over the steps in a turn (the
+reference's curvature at the same time ``|kappa| >= TURN_CURVATURE_PER_M``), on the straights
+(the other steps) and with an RTK-float fix (the measured fix quality of the step).
 Controller statistics: solve time mean/std/p99/max (ms), deadline misses, slack activations,
 constraint violations (must be 0: :func:`trackmpc.model.limits.command_violations`), command
 smoothness (mean |du| per step, m/s) and the share of RTK-fixed steps (``rtk_fixed_fraction``).
@@ -45,6 +48,7 @@ __all__ = [
     "PhaseStats",
     "RunMetrics",
     "Stats",
+    "TURN_CURVATURE_PER_M",
     "compute_metrics",
     "deviations",
     "global_components",
@@ -59,6 +63,10 @@ _LOG = logging.getLogger(__name__)
 SLACK_TOL = 1e-9
 #: Settling time added to the reference's start ramp for the start transient (s).
 START_SETTLE_S = 2.0
+#: A step is in a turn where the reference's curvature is at least this (1/m): radii up to 5 m,
+#: every headland turn, corner and slalom arc of the built-in paths; the gentle s-curve of the
+#: field rows (radii of tens of metres) counts as straight.
+TURN_CURVATURE_PER_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -187,7 +195,9 @@ class RunMetrics:
     ``tracking_cm`` .. ``heading_rad`` are the true deviations (Table 3's kind);
     ``measured_*`` the deviations the vehicle's GNSS/INS measured (Tables 4-6's kind);
     ``global_x_cm`` / ``global_y_cm`` (and their ``measured_`` kind) the components of the
-    position error in the global frame, our reading of the paper's E_x / E_y (module docstring).
+    position error in the global frame, our reading of the paper's E_x / E_y (module docstring);
+    ``start_transient`` / ``steady_state``, ``turns`` / ``straights`` and ``rtk_float`` the
+    true deviations over those steps (NaN statistics where a run has none).
     """
 
     tracking_cm: Stats
@@ -214,6 +224,9 @@ class RunMetrics:
     global_y_cm: Stats = NAN_STATS
     measured_global_x_cm: Stats = NAN_STATS
     measured_global_y_cm: Stats = NAN_STATS
+    turns: PhaseStats | None = None
+    straights: PhaseStats | None = None
+    rtk_float: PhaseStats | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (JSON-ready)."""
@@ -262,7 +275,9 @@ def compute_metrics(
     transient = start_transient_s(reference) if transient_s is None else float(transient_s)
     start = keep & (t - float(t[0]) < transient) if len(t) else keep
     violations, smooth = _violations(log)
-    fixed = np.asarray(log["meas_fix_quality"][keep]) == FixQuality.RTK_FIXED.value
+    quality = np.asarray(log["meas_fix_quality"])
+    fixed = quality[keep] == FixQuality.RTK_FIXED.value
+    turning = np.abs(np.asarray(log["ref_curvature_per_m"], dtype=float)) >= TURN_CURVATURE_PER_M
     return RunMetrics(
         tracking_cm=whole.tracking_cm,
         lateral_cm=whole.lateral_cm,
@@ -288,4 +303,7 @@ def compute_metrics(
         global_y_cm=Stats.of(dev.global_y_m[keep], 100.0),
         measured_global_x_cm=Stats.of(meas.global_x_m[keep], 100.0),
         measured_global_y_cm=Stats.of(meas.global_y_m[keep], 100.0),
+        turns=PhaseStats.of(dev, keep & turning),
+        straights=PhaseStats.of(dev, keep & ~turning),
+        rtk_float=PhaseStats.of(dev, keep & (quality == FixQuality.RTK_FLOAT.value)),
     )

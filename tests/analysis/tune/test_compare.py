@@ -354,3 +354,34 @@ def test_an_interrupted_cli_comparison_keeps_what_finished_and_resumes(six_set, 
     assert "comparison.md exists and trackmpc did not write it" in capsys.readouterr().err
     assert (mine / "comparison.md").read_text() == "my comparison"
     assert not (mine / "runs.csv").exists()  # refused before any run
+
+
+def test_where_the_lateral_deviation_is_comes_from_the_runs_part_columns(comparison):
+    """The part table's cells are the means of the runs' part columns (set here to known values),
+    the row's lowest in bold; a part no run has is left out, and runs without part columns (made
+    before they existed) give no section."""
+    from trackmpc.analysis.tune import comparison_from_runs
+
+    runs = comparison.runs.copy()
+    poor = runs["variant"] == "poor"
+    runs["turns_lateral_cm_mean"] = np.where(poor, 3.0, 1.0) + 0.1 * runs["seed_index"]
+    runs["straights_lateral_cm_mean"] = np.where(poor, 0.5, 0.7)
+    runs["rtk_float_lateral_cm_mean"] = np.nan  # no float fix in any run
+    c = comparison_from_runs(runs, comparison.choices, comparison.labels, comparison.scenario_set)
+    text = comparison_markdown(c)
+    where = text[text.index("## Where the lateral deviation is") :]
+    where = where[: where.index("## Verdict")]
+    rows = {
+        line.split("|")[2].strip(): [cell.strip() for cell in line.strip("|").split("|")][2:]
+        for line in where.splitlines()
+        if line.startswith("| paper-2s |")
+    }
+    assert set(rows) == {"turns", "straights"}
+    assert rows["turns"][0] == "**1.25**" and rows["turns"][1].startswith("3.25 ")
+    assert rows["straights"][0] == "0.70" and rows["straights"][1].startswith("**0.50**")
+    assert c.run_mean("paper-2s", "conventional", "turns_lateral_cm_mean") == pytest.approx(1.25)
+    bare = runs.drop(columns=[c for c in runs.columns if c.startswith(("turns_", "straights_"))])
+    bare = bare.drop(columns=[c for c in bare.columns if c.startswith("rtk_float_")])
+    old = comparison_from_runs(bare, comparison.choices, comparison.labels, c.scenario_set)
+    assert "## Where the lateral deviation is" not in comparison_markdown(old)
+    assert np.isnan(old.run_mean("paper-2s", "poor", "turns_lateral_cm_mean"))

@@ -1,6 +1,7 @@
 """The report of a comparison (:class:`~trackmpc.analysis.tune.comparison.SetComparison`): Markdown
-tables per indicator, "At a glance" (the README's headline table), the verdict, the incidents
-(:func:`comparison_markdown`), and the files a comparison writes (:func:`write_comparison`).
+tables per indicator, "At a glance" (the README's headline table), where the lateral deviation
+is (turns, straights, RTK float), the verdict, the incidents (:func:`comparison_markdown`), and
+the files a comparison writes (:func:`write_comparison`).
 """
 
 from __future__ import annotations
@@ -8,8 +9,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from trackmpc.analysis.tune.comparison import VERDICT_INDICATORS, SetComparison
+from trackmpc.analysis.tune.comparison import PART_INDICATORS, VERDICT_INDICATORS, SetComparison
 from trackmpc.io.files import OutputFolder
+from trackmpc.sim.metrics import TURN_CURVATURE_PER_M
 
 __all__ = ["COMPARISON_FILES", "comparison_markdown", "write_comparison"]
 
@@ -73,6 +75,7 @@ def comparison_markdown(c: SetComparison) -> str:
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     lines += _glance(c)
+    lines += _where(c)
     v = c.verdict()
     lines += [
         "## Verdict",
@@ -147,6 +150,42 @@ def _glance(c: SetComparison) -> list[str]:
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return lines
+
+
+def _where(c: SetComparison) -> list[str]:
+    """The lateral deviation's mean in the turns, on the straights and with an RTK-float fix,
+    marked as "At a glance" (the paired rule on that part's per-run mean); nothing when the runs
+    have no such columns (runs made before they existed)."""
+    if not any(col in c.runs.columns for col in PART_INDICATORS.values()):
+        return []
+    first = c.labels[0]
+    lines = [
+        "## Where the lateral deviation is",
+        "",
+        "Lateral deviation (cm, true), mean over the seeds of each run's mean over the steps in "
+        "a turn (the reference's curvature at least "
+        f"{TURN_CURVATURE_PER_M:g} 1/m), on the straights (the other steps) and with an "
+        f"RTK-float fix; marks and bold as above (– : no such steps).",
+        "",
+        "| " + " | ".join(["entry", "part", *c.labels]) + " |",
+        "|---|---|" + "---:|" * len(c.labels),
+    ]
+    for entry in c.scenario_set.entries:
+        for part, col in PART_INDICATORS.items():
+            means = [c.run_mean(entry.name, label, col) for label in c.labels]
+            if not any(math.isfinite(m) for m in means):
+                continue
+            lowest = min(m for m in means if math.isfinite(m))
+            cells = [entry.name, part]
+            for label, mean in zip(c.labels, means, strict=True):
+                text = f"{mean:.2f}" if math.isfinite(mean) else "–"
+                if mean == lowest:
+                    text = f"**{text}**"
+                if label != first and math.isfinite(mean):
+                    text = f"{text} {_MARK[c.outcome(col, entry.name, label)]}"
+                cells.append(text)
+            lines.append("| " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 #: The files of a comparison, by kind.

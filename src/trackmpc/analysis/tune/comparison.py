@@ -22,7 +22,13 @@ from trackmpc.analysis.campaign.stats import paired_wilcoxon
 from trackmpc.analysis.tune.sets import ScenarioSet
 from trackmpc.control.registry import ControllerChoice
 
-__all__ = ["INDICATORS", "VERDICT_INDICATORS", "SetComparison", "smallest_p_value"]
+__all__ = [
+    "INDICATORS",
+    "PART_INDICATORS",
+    "VERDICT_INDICATORS",
+    "SetComparison",
+    "smallest_p_value",
+]
 
 #: Indicators of the comparison (RunMetrics columns): the paper's two, then the controller's.
 INDICATORS: tuple[str, ...] = (
@@ -34,6 +40,13 @@ INDICATORS: tuple[str, ...] = (
 )
 #: The indicators a win is decided on.
 VERDICT_INDICATORS: tuple[str, ...] = ("lateral_cm_mean", "heading_rad_mean")
+#: Where the lateral deviation is: its mean over the steps in a turn, on the straights and with
+#: an RTK-float fix (:class:`~trackmpc.sim.metrics.RunMetrics`), part name -> column.
+PART_INDICATORS: dict[str, str] = {
+    "turns": "turns_lateral_cm_mean",
+    "straights": "straights_lateral_cm_mean",
+    "RTK float": "rtk_float_lateral_cm_mean",
+}
 
 
 def smallest_p_value(pairs: int) -> float:
@@ -93,6 +106,18 @@ class SetComparison:
         )
         out = frame.groupby("variant", sort=False).sum().reindex(list(self.labels))
         return out.reset_index()
+
+    def run_mean(self, entry: str, variant: str, column: str) -> float:
+        """The mean of a run column over the entry's runs of one controller that finished
+        (status ok) and have a finite value; NaN when there are none (or the column is not in
+        the runs: a comparison resumed from runs made before the column existed)."""
+        r = self.runs
+        if column not in r.columns:
+            return math.nan
+        mine = r[(r["entry"] == entry) & (r["variant"] == variant) & (r["status"] == "ok")]
+        values = pd.to_numeric(mine[column], errors="coerce").to_numpy(dtype=float)
+        values = values[np.isfinite(values)]
+        return float(values.mean()) if values.size else math.nan
 
     def _paired(self, indicator: str, entry: str, other: str) -> np.ndarray | None:
         """``other - first`` over the seeds both completed; None when a run of the first did
