@@ -10,6 +10,12 @@ entries:
     overrides:
       reference: {params: {n_rows: 4, row_length_m: 7.0, row_spacing_m: 3.0}}
       payload: {mass_kg: 75.0}
+  - scenario: orchard-uturns
+    label: rows4-25kg-tight-turns
+    overrides:
+      # 1 m-radius headland turns joined by a 1 m leg
+      reference: {params: {n_rows: 4, row_length_m: 7.0, row_spacing_m: 3.0, turn_radius_m: 1.0}}
+      payload: {mass_kg: 25.0}
   - scenario: slalom-trees
     label: slalom-wide-25kg-sand
     overrides:
