@@ -76,7 +76,7 @@ def test_a_path_that_starts_far_away_is_taken_like_a_new_start():
 def test_a_bad_new_path_is_refused_and_the_old_one_kept():
     first = Reference.from_shape("straight", 0.4, length_m=12.0)
     controller = _build("improved", first)
-    with pytest.raises(InvalidParameterError, match="a Reference is needed"):
+    with pytest.raises(InvalidParameterError, match="reference = .* it must be a Reference"):
         controller.set_reference("straight")
     cusp = Reference.from_waypoints([[0.0, 0.0], [5.0, 0.0], [2.0, 0.0]], 0.4)
     with pytest.raises(InvalidReferenceError, match="cusp"):

@@ -37,6 +37,7 @@ from typing import cast
 
 import numpy as np
 
+from trackmpc._validate import InstanceOf, check
 from trackmpc.control.law import Clock, LawOutput, Situation, TrackingLaw
 from trackmpc.control.supervisor.config import SupervisorConfig
 from trackmpc.control.supervisor.dead_reckoning import DeadReckoner
@@ -47,7 +48,7 @@ from trackmpc.control.supervisor.delay import (
     fix_age_s,
 )
 from trackmpc.control.supervisor.estimate import build_estimator, estimator_sample, guarded_update
-from trackmpc.control.supervisor.plan_memory import PlanMemory
+from trackmpc.control.supervisor.plan_memory import PlanMemory, fallback_input
 from trackmpc.control.supervisor.pose_input import (
     EMPTY_MEASUREMENT,
     antenna_to_centre,
@@ -59,7 +60,6 @@ from trackmpc.control.supervisor.reference_clock import ReferenceClock, check_dr
 from trackmpc.control.supervisor.screen import (
     MeasurementScreen,
     ScreenResult,
-    rate_limit,
     stop_command,
 )
 from trackmpc.control.supervisor.step_state import (
@@ -67,6 +67,7 @@ from trackmpc.control.supervisor.step_state import (
     StepContext,
     SupervisorState,
     path_progress,
+    shaped_command,
 )
 from trackmpc.control.supervisor.tracking_loss import (
     TrackingLossMonitor,
@@ -87,6 +88,8 @@ __all__ = [
 ]
 
 _LOG = logging.getLogger(__name__)
+
+_OWNER = "SupervisedController"
 
 
 class SupervisedController:
@@ -128,18 +131,9 @@ class SupervisedController:
         estimator: SlipEstimator | None = None,
         clock: Clock | None = None,
     ) -> None:
-        if not isinstance(vehicle, VehicleParams):
-            raise InvalidParameterError(
-                f"vehicle = {vehicle!r} is not allowed: it must be a VehicleParams"
-            )
-        if not isinstance(reference, Reference):
-            raise InvalidParameterError(
-                f"reference = {reference!r} is not allowed: a Reference is needed"
-            )
-        if not isinstance(config, SupervisorConfig):
-            raise InvalidParameterError(
-                f"config = {config!r} is not allowed: it must be a {SupervisorConfig.__name__}"
-            )
+        check(_OWNER, "vehicle", vehicle, InstanceOf(VehicleParams))
+        check(_OWNER, "reference", reference, InstanceOf(Reference))
+        check(_OWNER, "config", config, InstanceOf(SupervisorConfig))
         if abs(period_s - vehicle.control_period_s) > 1e-12:
             raise InvalidParameterError(
                 f"{type(config).__name__} period_s = {period_s} is not allowed: it must equal "
@@ -232,10 +226,7 @@ class SupervisedController:
         InvalidReferenceError
             For a path that reverses (a cusp), as at construction.
         """
-        if not isinstance(reference, Reference):
-            raise InvalidParameterError(
-                f"reference = {reference!r} is not allowed: a Reference is needed"
-            )
+        check(_OWNER, "reference", reference, InstanceOf(Reference))
         check_drivable_forwards(reference, self.config.max_reference_heading_step_rad)
         law_update = getattr(self._law, "set_reference", None)
         if law_update is not None:
@@ -471,19 +462,22 @@ class SupervisedController:
         """The last good plan advanced to the current step (held at its end), or None."""
         return self._state.plan.shifted(self._state.step_index)
 
-    def _predict_measured_delay(self, pose: np.ndarray, ctx: StepContext) -> np.ndarray:
-        """``pose`` (the fix, ``fix_age_s`` old) advanced to when this step's command acts
-        (:func:`trackmpc.control.supervisor.delay.advance_fix`)."""
-        st = self._state
-        if st.pose_t_s is None:
-            return pose
-        age = st.fix_age_s if st.fix_age_s is not None else self.config.assumed_fix_age_s
+    def _law_pose(self, pose: np.ndarray, ctx: StepContext) -> np.ndarray:
+        """``pose`` advanced to when this step's command acts: over the fix's measured age
+        (:func:`trackmpc.control.supervisor.delay.advance_fix`) or the assumed delay."""
+        st, cfg = self._state, self.config
 
         def motion(p: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
             return self._dead_reckon(p, u, ctx.slip_k, st.attitude, dt, ctx.speed_scale)
 
+        if cfg.delay_source is not DelaySource.MEASURED:
+            comp = cfg.delay_compensation_s
+            return motion(pose, st.last_u, comp) if comp > 0.0 else pose
+        if st.pose_t_s is None:
+            return pose
+        age = st.fix_age_s if st.fix_age_s is not None else cfg.assumed_fix_age_s
         return advance_fix(
-            pose, st.history, st.pose_t_s, age, self.config.delay_compensation_s, st.last_u, motion
+            pose, st.history, st.pose_t_s, age, cfg.delay_compensation_s, st.last_u, motion
         )
 
     def _track(
@@ -496,14 +490,8 @@ class SupervisedController:
         reference_ended: bool = False,
     ) -> Command:
         st, cfg = self._state, self.config
-        if cfg.delay_source is DelaySource.MEASURED:
-            pose = self._predict_measured_delay(pose, ctx)
-        elif cfg.delay_compensation_s > 0.0:
-            pose = self._dead_reckon(
-                pose, st.last_u, ctx.slip_k, st.attitude, cfg.delay_compensation_s, ctx.speed_scale
-            )
         situation = Situation(
-            pose=pose,
+            pose=self._law_pose(pose, ctx),
             attitude=st.attitude,
             tau_s=ctx.tau_s + cfg.reference_advance_s,
             last_u=st.last_u,
@@ -536,7 +524,9 @@ class SupervisedController:
             if st.fallback_s > cfg.fallback_limit_s + 1e-9:
                 faults.append("fallback_limit")
                 return self._stop(ctx, "fallback_limit", out)
-            u, status = self._fallback(out.fallback, faults)
+            u, status = fallback_input(
+                self._shifted_plan(), out.fallback, missed, st.last_u, self._limits
+            )
             plan = self._shifted_plan() if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
         if reference_ended and status is Status.OK:
             status = Status.END_OF_PATH
@@ -547,17 +537,6 @@ class SupervisedController:
         return self._command(
             u, status, ctx, out, missed, plan if plan is not None else np.zeros((0, 2))
         )
-
-    def _fallback(
-        self, fallback: np.ndarray | None, faults: list[str]
-    ) -> tuple[np.ndarray, Status]:
-        shifted = self._shifted_plan()
-        missed = "deadline_overrun" in faults
-        if shifted is not None:
-            return shifted[0], (Status.SOLVER_SLOW_PLAN if missed else Status.SOLVER_FAILED_PLAN)
-        if fallback is not None and np.all(np.isfinite(fallback)):
-            return np.asarray(fallback, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
-        return stop_command(self._state.last_u, self._limits), Status.STOPPING
 
     def _stop(self, ctx: StepContext, reason: str | None, out: LawOutput | None = None) -> Command:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
@@ -601,30 +580,17 @@ class SupervisedController:
         missed: bool,
         plan: np.ndarray,
     ) -> Command:
-        u = np.asarray(u, dtype=float)
-        if self._speed_limit is not None:  # one factor on both tracks keeps the curvature
-            top = float(np.max(np.abs(u)))
-            if top > self._speed_limit:
-                u = u * (self._speed_limit / top)
-        u = rate_limit(u, self._state.last_u, self._limits)
-        k = ctx.slip_k
-        v_sl, v_sr = float(u[0]), float(u[1])
-        icr = self.slip_map.icr(k, v_sl, v_sr).as_array()
-        return Command(
-            v_sl_mps=v_sl,
-            v_sr_mps=v_sr,
-            status=status,
-            faults=tuple(ctx.faults),
-            solve_time_ms=out.solve_time_ms if out is not None else 0.0,
-            step_time_ms=1e3 * (self._clock() - ctx.start_s),
-            iterations=out.iterations if out is not None else 0,
-            slack=out.slack if out is not None else 0.0,
-            predicted_poses=out.predicted_poses if out is not None else np.zeros((0, 3)),
-            planned_inputs=plan,
-            slip_k=k,
-            icr=icr,
-            reference_time_s=ctx.tau_s,
-            deadline_missed=missed,
+        return shaped_command(
+            u,
+            status,
+            ctx,
+            out,
+            missed=missed,
+            plan=plan,
+            last_u=self._state.last_u,
+            limits=self._limits,
+            speed_limit_mps=self._speed_limit,
+            slip_map=self.slip_map,
             slip_k_std=self.slip_k_std,
-            speed_scale=ctx.speed_scale,
+            clock=self._clock,
         )

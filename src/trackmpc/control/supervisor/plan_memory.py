@@ -10,7 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["PlanMemory"]
+from trackmpc.control.supervisor.screen import stop_command
+from trackmpc.interfaces import Status
+from trackmpc.model.limits import InputLimits
+
+__all__ = ["PlanMemory", "fallback_input"]
 
 
 class PlanMemory:
@@ -39,3 +43,20 @@ class PlanMemory:
             return None
         idx = np.minimum(np.arange(age, age + n), n - 1)
         return self._plan[idx]
+
+
+def fallback_input(
+    shifted_plan: np.ndarray | None,
+    feedforward: np.ndarray | None,
+    missed: bool,
+    last_u: np.ndarray,
+    limits: InputLimits,
+) -> tuple[np.ndarray, Status]:
+    """The input of a step whose law failed or overran (``missed``), in the order of the module
+    docstring: the shifted plan's first row, else a finite feed-forward, else one step of a
+    controlled stop from ``last_u``; with the status that says which (m/s, shape (2,))."""
+    if shifted_plan is not None:
+        return shifted_plan[0], (Status.SOLVER_SLOW_PLAN if missed else Status.SOLVER_FAILED_PLAN)
+    if feedforward is not None and np.all(np.isfinite(feedforward)):
+        return np.asarray(feedforward, dtype=float), Status.SOLVER_FAILED_FEEDFORWARD
+    return stop_command(last_u, limits), Status.STOPPING

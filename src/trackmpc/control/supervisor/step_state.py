@@ -4,7 +4,9 @@
 pose estimate and its time, the fallback and stop bookkeeping, the delay histories);
 :class:`StepContext` is one step as it passes the stages (screen -> pose -> estimate -> law ->
 shape -> command), with the slip estimate held once for the whole step; :func:`path_progress` is
-the one place the end of the path is decided.
+the one place the end of the path is decided; :func:`shaped_command` the one place a step's
+input becomes its command (the runtime speed limit, the amplitude and increment limits, the
+report).
 """
 
 from __future__ import annotations
@@ -15,12 +17,17 @@ from enum import Enum
 
 import numpy as np
 
+from trackmpc.control.law import Clock, LawOutput
 from trackmpc.control.supervisor.delay import CommandHistory, SpeedHistory
 from trackmpc.control.supervisor.plan_memory import PlanMemory
+from trackmpc.control.supervisor.screen import rate_limit
 from trackmpc.estimation.lm import SlipEstimate
+from trackmpc.interfaces import Command, Status
+from trackmpc.model.limits import InputLimits
+from trackmpc.model.slip_map import SlipMap
 from trackmpc.reference import Reference
 
-__all__ = ["PathProgress", "StepContext", "SupervisorState", "path_progress"]
+__all__ = ["PathProgress", "StepContext", "SupervisorState", "path_progress", "shaped_command"]
 
 
 @dataclass
@@ -87,3 +94,50 @@ def _at_end(reference: Reference, pose: np.ndarray, tolerance_m: float) -> bool:
     th = float(end.theta_rad)
     along = math.cos(th) * dx + math.sin(th) * dy
     return math.hypot(dx, dy) <= tolerance_m or along >= 0.0
+
+
+def shaped_command(
+    u: np.ndarray,
+    status: Status,
+    ctx: StepContext,
+    out: LawOutput | None,
+    *,
+    missed: bool,
+    plan: np.ndarray,
+    last_u: np.ndarray,
+    limits: InputLimits,
+    speed_limit_mps: float | None,
+    slip_map: SlipMap,
+    slip_k_std: np.ndarray,
+    clock: Clock,
+) -> Command:
+    """The command of a step: ``u`` (m/s, shape (2,)) scaled under the runtime speed limit (one
+    factor on both tracks keeps the curvature), rate-limited from ``last_u`` within ``limits``
+    (Eqs. 21-22), with the step's report (the law's output ``out``, the plan ``plan``, shape
+    (N, 2), the ICR of the slip estimate in use, the step time by ``clock``)."""
+    u = np.asarray(u, dtype=float)
+    if speed_limit_mps is not None:
+        top = float(np.max(np.abs(u)))
+        if top > speed_limit_mps:
+            u = u * (speed_limit_mps / top)
+    u = rate_limit(u, last_u, limits)
+    k = ctx.slip_k
+    v_sl, v_sr = float(u[0]), float(u[1])
+    return Command(
+        v_sl_mps=v_sl,
+        v_sr_mps=v_sr,
+        status=status,
+        faults=tuple(ctx.faults),
+        solve_time_ms=out.solve_time_ms if out is not None else 0.0,
+        step_time_ms=1e3 * (clock() - ctx.start_s),
+        iterations=out.iterations if out is not None else 0,
+        slack=out.slack if out is not None else 0.0,
+        predicted_poses=out.predicted_poses if out is not None else np.zeros((0, 3)),
+        planned_inputs=plan,
+        slip_k=k,
+        icr=slip_map.icr(k, v_sl, v_sr).as_array(),
+        reference_time_s=ctx.tau_s,
+        deadline_missed=missed,
+        slip_k_std=slip_k_std,
+        speed_scale=ctx.speed_scale,
+    )
