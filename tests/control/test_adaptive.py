@@ -214,6 +214,7 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
         "estimator_pose_process_sigma",
         "delay_compensation_s",
         "q_heading_rtk_fixed",
+        "q_contour_rtk_fixed",
         "q_along",
         "lag_weight_far",
         "lag_far_m",
@@ -224,6 +225,35 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
     assert cfg.estimator == PRESETS["adaptive"].estimator
     assert cfg.delay_compensation_s == PRESETS["adaptive"].delay_compensation_s
     assert cfg.ocp.q_weights_rtk_fixed == PRESETS["adaptive"].ocp.q_weights_rtk_fixed
+
+
+def test_the_tune_space_searches_the_rtk_fixed_contour_weight_only_where_it_is_its_own():
+    """A schedule whose contour (world: x and y) weight differs from the float one searches it
+    over a decade either side; one that shares it holds it, so the two move apart only where a
+    configuration already has them apart."""
+    base = PRESETS["adaptive"]
+    dims = {d.name: d for d in default_space("adaptive", "nmpc", base).dimensions}
+    contour = dims["q_contour_rtk_fixed"]
+    assert (contour.low, contour.high) == pytest.approx((30.0, 3000.0))
+    q = base.ocp.q_weights
+    shared = replace(base, ocp=replace(base.ocp, q_weights_rtk_fixed=(q[0], q[1], 4.0)))
+    space = default_space("adaptive", "nmpc", shared)
+    assert "q_contour_rtk_fixed" not in {d.name for d in space.dimensions}
+    back = nmpc_config("adaptive", space.params(space.defaults()))
+    assert back.ocp.q_weights_rtk_fixed == (q[0], q[1], 4.0)
+    world = replace(
+        base,
+        ocp=replace(
+            base.ocp,
+            error_frame=ErrorFrame.WORLD,
+            lag_weight_far=None,
+            q_weights=(50.0, 50.0, 56.0),
+            q_weights_rtk_fixed=(300.0, 300.0, 60.0),
+        ),
+    )
+    space = default_space("adaptive", "nmpc", world)
+    params = space.params({**space.defaults(), "q_contour_rtk_fixed": 120.0})
+    assert nmpc_config("adaptive", params).ocp.q_weights_rtk_fixed == (120.0, 120.0, 60.0)
 
 
 def test_the_tune_space_searches_the_far_lag_weight_and_its_ramp_when_set():
@@ -241,9 +271,11 @@ def test_the_tune_space_searches_the_far_lag_weight_and_its_ramp_when_set():
 
 def test_the_shipped_preset_is_the_tune_studys_best_trial():
     """docs/tuning/adaptive/preset.yaml is what `trackmpc tune adaptive` wrote; the preset in
-    the code must be exactly that trial (README: the study reproduces the preset) with the one
-    choice made after it (docs/tuning.md, "Measured delay"): each fix's measured age instead of
-    the assumed delay, which stays as the age used until a fix with an epoch time arrives."""
+    the code must be exactly that trial (README: the study reproduces the preset) with the
+    choices made after it (docs/tuning.md): each fix's measured age instead of the assumed
+    delay, which stays as the age used until a fix with an epoch time arrives ("Measured
+    delay"), the lag weights ("Lag and contour", "Far behind") and the RTK-fixed position and
+    heading weights the study did not search ("RTK-fixed weights")."""
     from pathlib import Path
 
     from trackmpc.analysis.tune import load_preset
@@ -255,6 +287,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
     assert trial.delay_source is DelaySource.ASSUMED and trial.delay_compensation_s > 0.0
     q, q_fixed = trial.ocp.q_weights, trial.ocp.q_weights_rtk_fixed
     assert trial.ocp.error_frame is ErrorFrame.WORLD and q[0] == q[1] and q_fixed is not None
+    assert q_fixed[:2] == q[:2]  # the study searched the RTK-fixed heading weight alone
     measured = replace(
         trial,
         delay_source=DelaySource.MEASURED,
@@ -264,7 +297,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
             trial.ocp,
             error_frame=ErrorFrame.PATH,
             q_weights=(2.0, q[1], q[2]),
-            q_weights_rtk_fixed=(2.0, q_fixed[1], q_fixed[2]),
+            q_weights_rtk_fixed=(2.0, 300.0, 60.0),
             lag_weight_far=20.0,
             lag_far_m=0.05,
         ),

@@ -132,9 +132,18 @@ def _nmpc_space(config: Any) -> SearchSpace:
         fixed["q_weights.2"] = q[2]
     if ocp.q_weights_rtk_fixed is not None:  # the fix-quality schedule: its heading weight
         q_fixed = tuple(float(v) for v in ocp.q_weights_rtk_fixed)
-        fixed["q_weights_rtk_fixed.1"] = q_fixed[1]
+        # and its contour weight (the y weight in the world frame, with x when they are equal)
+        # once it differs from the float one; else both held at the configuration's
+        position = ["q_weights_rtk_fixed.1"]
         if not search_lag:
-            fixed["q_weights_rtk_fixed.0"] = q_fixed[0]
+            if ocp.error_frame is ErrorFrame.WORLD and q_fixed[0] == q_fixed[1]:
+                position.insert(0, "q_weights_rtk_fixed.0")
+            else:
+                fixed["q_weights_rtk_fixed.0"] = q_fixed[0]
+        if q_fixed[1] > 0 and q_fixed[1] != q[1]:
+            dims.append(_log_decade("q_contour_rtk_fixed", position, q_fixed[1]))
+        else:
+            fixed.update({t: q_fixed[int(t[-1])] for t in position})
         if q_fixed[2] > 0:
             dims.append(_log_decade("q_heading_rtk_fixed", ["q_weights_rtk_fixed.2"], q_fixed[2]))
         else:

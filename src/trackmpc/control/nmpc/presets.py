@@ -162,9 +162,10 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
       weight, the contour error weighted as the paper weighs x and y), the lag weight raised
       once the vehicle is more than 5 cm along the path from its reference point (held back by
       its drives, it must not give up progress for heading);
-    * weights scheduled on the fix quality: one heading weight while the receiver reports RTK
-      fixed, another under float and worse (the heading-heavy weights that suit decimetre float
-      errors cut corners when the position is good);
+    * weights scheduled on the fix quality: contour and heading weights six times higher
+      (relative to the input weights) while the receiver reports RTK fixed than under float and
+      worse, where the heading-heavy weights that suit decimetre float errors hold the position
+      loosely;
     * measured delay compensation: each fix is advanced over its own age (its epoch time)
       with the commands in force since (a Smith predictor), and the estimator is fed the fix
       with the encoder speeds of its epoch (:mod:`trackmpc.control.supervisor.delay`);
@@ -174,8 +175,8 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
 
     The weights, the horizon and the estimator's noise levels are the tune-set study's
     (``trackmpc tune adaptive``; docs/tuning.md); the measured delay was chosen after it, on the
-    tune set, by the rule every tuned controller was given, and the lag weights on the tune set
-    (docs/tuning.md).
+    tune set, by the rule every tuned controller was given, and the lag weights and the
+    RTK-fixed weights on the tune set (docs/tuning.md).
     """
     # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 21 of adaptive@tune:
     # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
@@ -190,8 +191,11 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
         q_weights=(2.0, 50.0, 56.78649116895186),
         r_weights=(0.1476518921019117, 0.1476518921019117),
         s_weights=(5.8921892712406345, 5.8921892712406345),
-        # the heading weight while the fix is RTK fixed (the study's, like the others)
-        q_weights_rtk_fixed=(2.0, 50.0, 4.203888027606501),
+        # the weights while the fix is RTK fixed: the study searched only the heading weight
+        # (4.2, with the float position weights); chosen after it, on the tune set
+        # (docs/tuning.md, "RTK-fixed weights"): contour 300 and heading 60, a good fix trusted
+        # six times as much as a float one
+        q_weights_rtk_fixed=(2.0, 300.0, 60.0),
         # chosen after the study, on the tune set (docs/tuning.md, "Far behind"): the lag
         # weight ramped from 2 at 5 cm along the path to 20 at 10 cm and beyond
         lag_weight_far=20.0,
