@@ -534,9 +534,7 @@ class SupervisedController:
             status = Status.TRACKING_LOST if status is Status.OK else status
             if cfg.tracking_loss_reaction is TrackingLossReaction.SLOW_DOWN:
                 u = slow_down(u, cfg.tracking_loss_speed_mps)
-        return self._command(
-            u, status, ctx, out, missed, plan if plan is not None else np.zeros((0, 2))
-        )
+        return self._command(u, status, ctx, out, missed=missed, plan=plan)
 
     def _stop(self, ctx: StepContext, reason: str | None, out: LawOutput | None = None) -> Command:
         """One step of a controlled stop (decelerate within the increment limit, then hold 0)."""
@@ -545,14 +543,14 @@ class SupervisedController:
         st.plan.clear()
         u = stop_command(st.last_u, self._limits)
         status = Status.STOPPED if np.all(u == 0.0) else Status.STOPPING
-        return self._command(u, status, ctx, out, False, np.zeros((0, 2)))
+        return self._command(u, status, ctx, out)
 
     def _finish(self, ctx: StepContext) -> Command:
         """End of path: come to rest within the increment limit and stay there."""
         st = self._state
         st.plan.clear()
         u = stop_command(st.last_u, self._limits)
-        return self._command(u, Status.END_OF_PATH, ctx, None, False, np.zeros((0, 2)))
+        return self._command(u, Status.END_OF_PATH, ctx)
 
     def _emergency(self, start: float, fault: str) -> Command:
         """The step failed internally: one step of a controlled stop, nothing else trusted."""
@@ -576,17 +574,20 @@ class SupervisedController:
         u: np.ndarray,
         status: Status,
         ctx: StepContext,
-        out: LawOutput | None,
-        missed: bool,
-        plan: np.ndarray,
+        out: LawOutput | None = None,
+        *,
+        missed: bool = False,
+        plan: np.ndarray | None = None,
     ) -> Command:
+        """:func:`shaped_command` with this supervisor's limits, speed limit and slip map (no
+        plan: an empty one, shape (0, 2))."""
         return shaped_command(
             u,
             status,
             ctx,
             out,
             missed=missed,
-            plan=plan,
+            plan=plan if plan is not None else np.zeros((0, 2)),
             last_u=self._state.last_u,
             limits=self._limits,
             speed_limit_mps=self._speed_limit,
