@@ -138,18 +138,34 @@ def _glance(c: SetComparison) -> list[str]:
         lines += ["| " + " | ".join([head, *c.labels]) + " |", "|---|" + "---:|" * len(c.labels)]
         for entry in c.scenario_set.entries:
             means = [c.indicator_mean(entry.name, label, ind) for label in c.labels]
-            lowest = min((m for m in means if math.isfinite(m)), default=math.nan)
-            cells = [entry.name]
-            for label, mean in zip(c.labels, means, strict=True):
-                text = f"{mean:.{digits}f}" if math.isfinite(mean) else "–"
-                if mean == lowest:
-                    text = f"**{text}**"
-                if label != first:
-                    text = f"{text} {_MARK[c.outcome(ind, entry.name, label)]}"
-                cells.append(text)
-            lines.append("| " + " | ".join(cells) + " |")
+            cells = _marked_cells(c, entry.name, ind, means, digits, mark_missing=True)
+            lines.append("| " + " | ".join([entry.name, *cells]) + " |")
         lines.append("")
     return lines
+
+
+def _marked_cells(
+    c: SetComparison,
+    entry: str,
+    indicator: str,
+    means: list[float],
+    digits: int,
+    *,
+    mark_missing: bool,
+) -> list[str]:
+    """One cell per controller: its mean (– when not finite), the row's lowest in bold, every
+    other controller's marked against the first by the paired rule on ``indicator`` (a missing
+    mean marked too only with ``mark_missing``)."""
+    lowest = min((m for m in means if math.isfinite(m)), default=math.nan)
+    cells = []
+    for label, mean in zip(c.labels, means, strict=True):
+        text = f"{mean:.{digits}f}" if math.isfinite(mean) else "–"
+        if mean == lowest:
+            text = f"**{text}**"
+        if label != c.labels[0] and (mark_missing or math.isfinite(mean)):
+            text = f"{text} {_MARK[c.outcome(indicator, entry, label)]}"
+        cells.append(text)
+    return cells
 
 
 def _where(c: SetComparison) -> list[str]:
@@ -158,7 +174,6 @@ def _where(c: SetComparison) -> list[str]:
     have no such columns (runs made before they existed)."""
     if not any(col in c.runs.columns for col in PART_INDICATORS.values()):
         return []
-    first = c.labels[0]
     lines = [
         "## Where the lateral deviation is",
         "",
@@ -175,16 +190,8 @@ def _where(c: SetComparison) -> list[str]:
             means = [c.run_mean(entry.name, label, col) for label in c.labels]
             if not any(math.isfinite(m) for m in means):
                 continue
-            lowest = min(m for m in means if math.isfinite(m))
-            cells = [entry.name, part]
-            for label, mean in zip(c.labels, means, strict=True):
-                text = f"{mean:.2f}" if math.isfinite(mean) else "–"
-                if mean == lowest:
-                    text = f"**{text}**"
-                if label != first and math.isfinite(mean):
-                    text = f"{text} {_MARK[c.outcome(col, entry.name, label)]}"
-                cells.append(text)
-            lines.append("| " + " | ".join(cells) + " |")
+            cells = _marked_cells(c, entry.name, col, means, 2, mark_missing=False)
+            lines.append("| " + " | ".join([entry.name, part, *cells]) + " |")
     return [*lines, ""]
 
 

@@ -524,10 +524,9 @@ class SupervisedController:
             if st.fallback_s > cfg.fallback_limit_s + 1e-9:
                 faults.append("fallback_limit")
                 return self._stop(ctx, "fallback_limit", out)
-            u, status = fallback_input(
-                self._shifted_plan(), out.fallback, missed, st.last_u, self._limits
-            )
-            plan = self._shifted_plan() if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
+            shifted = self._shifted_plan()
+            u, status = fallback_input(shifted, out.fallback, missed, st.last_u, self._limits)
+            plan = shifted if status is not Status.SOLVER_FAILED_FEEDFORWARD else None
         if reference_ended and status is Status.OK:
             status = Status.END_OF_PATH
         if lost:
