@@ -67,6 +67,7 @@ _REQUIRED_EXAMPLES = {
 _CROSS_FIELD_REJECTIONS = {
     ("OcpConfig", "horizon_steps"): "must be <= horizon_steps",
     ("OcpConfig", "lag_weight_far"): "must be None unless error_frame is 'path'",
+    ("OcpConfig", "lag_weight_saturated"): "must be None unless lag_weight_far is set",
     ("IdentifyConfig", "bootstrap_samples"): "when bootstrap_samples = 0",
     ("WorldRectangle", "x_min_m"): "must be > x_min_m",
     ("WorldRectangle", "y_min_m"): "must be > y_min_m",

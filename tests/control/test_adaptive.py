@@ -218,6 +218,7 @@ def test_the_tune_space_of_adaptive_searches_the_filter_and_the_delay():
         "q_along",
         "lag_weight_far",
         "lag_far_m",
+        "lag_weight_saturated",
     } <= names
     assert "estimator_window_samples" not in names
     params = space.params(space.defaults())
@@ -247,6 +248,7 @@ def test_the_tune_space_searches_the_rtk_fixed_contour_weight_only_where_it_is_i
             base.ocp,
             error_frame=ErrorFrame.WORLD,
             lag_weight_far=None,
+            lag_weight_saturated=None,
             q_weights=(50.0, 50.0, 56.0),
             q_weights_rtk_fixed=(300.0, 300.0, 60.0),
         ),
@@ -258,14 +260,23 @@ def test_the_tune_space_searches_the_rtk_fixed_contour_weight_only_where_it_is_i
 
 def test_the_tune_space_searches_the_far_lag_weight_and_its_ramp_when_set():
     base = PRESETS["adaptive"]
-    cfg = replace(base, ocp=replace(base.ocp, lag_weight_far=40.0, lag_far_m=0.08))
+    cfg = replace(
+        base,
+        ocp=replace(base.ocp, lag_weight_far=40.0, lag_far_m=0.08, lag_weight_saturated=None),
+    )
     space = default_space("adaptive", "nmpc", cfg)
     dims = {d.name: d for d in space.dimensions}
     assert (dims["lag_weight_far"].low, dims["lag_weight_far"].high) == pytest.approx((4.0, 400.0))
     assert (dims["lag_far_m"].low, dims["lag_far_m"].high) == (0.02, 0.5)
     back = nmpc_config("adaptive", space.params(space.defaults()))
     assert (back.ocp.lag_weight_far, back.ocp.lag_far_m) == (40.0, 0.08)
-    plain = replace(base, ocp=replace(base.ocp, lag_weight_far=None))
+    assert "lag_weight_saturated" not in dims  # None: the one far weight
+    twin = replace(base, ocp=replace(base.ocp, lag_weight_far=40.0, lag_weight_saturated=90.0))
+    dims = {d.name: d for d in default_space("adaptive", "nmpc", twin).dimensions}
+    assert (dims["lag_weight_saturated"].low, dims["lag_weight_saturated"].high) == (
+        pytest.approx((9.0, 900.0))
+    )
+    plain = replace(base, ocp=replace(base.ocp, lag_weight_far=None, lag_weight_saturated=None))
     assert "lag_far_m" not in {d.name for d in default_space("adaptive", "nmpc", plain).dimensions}
 
 
@@ -274,8 +285,8 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
     the code must be exactly that trial (README: the study reproduces the preset) with the
     choices made after it (docs/tuning.md): each fix's measured age instead of the assumed
     delay, which stays as the age used until a fix with an epoch time arrives ("Measured
-    delay"), the lag weights ("Lag and contour", "Far behind") and the RTK-fixed position and
-    heading weights the study did not search ("RTK-fixed weights")."""
+    delay"), the lag weights ("Lag and contour", "Far behind", "Saturated drives") and the
+    RTK-fixed position and heading weights the study did not search ("RTK-fixed weights")."""
     from pathlib import Path
 
     from trackmpc.analysis.tune import load_preset
@@ -300,6 +311,7 @@ def test_the_shipped_preset_is_the_tune_studys_best_trial():
             q_weights_rtk_fixed=(2.0, 300.0, 60.0),
             lag_weight_far=20.0,
             lag_far_m=0.05,
+            lag_weight_saturated=300.0,
         ),
     )
     assert measured == PRESETS["adaptive"]
@@ -511,6 +523,60 @@ def test_the_lag_weight_ramps_to_the_far_weight_with_the_distance_along_the_path
     else:
         assert q[1:] == (50.0, 4.0)
         assert q[0] == pytest.approx(expected_lag_weight, abs=1e-9)
+
+
+@pytest.mark.parametrize(("gap_mps", "saturated"), [(0.4, True), (0.2, False), (-0.4, False)])
+def test_the_far_lag_weight_has_a_saturated_twin(gap_mps, saturated):
+    """lag_weight_saturated is the far weight once the encoders have trailed the command by more
+    than saturation_gap_mps (0.3 m/s) over the window (0.5 s = 5 steps); a smaller gap, or a
+    drive faster than its command, keeps lag_weight_far.  20 cm behind is past the ramp's end,
+    so the lag weight is the far weight itself."""
+    from trackmpc.control.law import Situation
+    from trackmpc.control.nmpc.config import OcpConfig
+
+    ocp = OcpConfig(
+        error_frame=ErrorFrame.PATH,
+        q_weights=(2.0, 50.0, 56.0),
+        q_weights_rtk_fixed=(2.0, 300.0, 60.0),
+        lag_weight_far=20.0,
+        lag_weight_saturated=300.0,
+        lag_far_m=0.05,
+    )
+    ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
+    r = ref.sample(2.0)
+    th = float(r.theta_rad)
+    pose = np.array([float(r.x_m) - 0.2 * math.cos(th), float(r.y_m) - 0.2 * math.sin(th), th])
+    seen = []
+    ctrl = TrackingController(
+        VEH,
+        ControllerConfig(ocp=ocp),
+        ref,
+        clock=FakeClock(),
+        solve_observer=lambda p, g, s: seen.append(p),
+    )
+    last_u = np.array([0.5, 0.3])
+    for _ in range(5):
+        ctrl.law.compute(
+            Situation(
+                pose=pose,
+                attitude=np.zeros(2),
+                tau_s=2.0,
+                last_u=last_u,
+                slip_k=np.zeros(6),
+                dead_reckoning=False,
+                deadline_at_s=math.inf,
+                rtk_fixed=True,
+                encoder_mps=last_u - np.array([gap_mps, 0.0]),
+            )
+        )
+        if len(seen) == 4:  # the window not yet full: never saturated
+            assert seen[-1].q_weights == pytest.approx((20.0, 300.0, 60.0))
+    far = 300.0 if saturated else 20.0
+    assert seen[-1].q_weights == pytest.approx((far, 300.0, 60.0))
+    ctrl.law.reset()
+    assert not ctrl.law.drives.saturated
+    with pytest.raises(InvalidParameterError, match="lag_weight_saturated"):
+        OcpConfig(error_frame=ErrorFrame.PATH, lag_weight_saturated=50.0)
 
 
 def test_a_far_lag_weight_needs_the_path_frame():

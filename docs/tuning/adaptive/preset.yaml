@@ -5,12 +5,14 @@ name: adaptive-tuned
 description: adaptive tuned by trackmpc tune on set tune (trial 21 of study adaptive@tune)
 controller:
   variant: adaptive
-  # the frame of the position error as the study ran it, without the far-lag weight that
-  # needs the path frame (the built-in adaptive has the path frame with a lag weight of 2..20
-  # since, docs/tuning.md, "Lag and contour" and "Far behind")
+  # the frame of the position error as the study ran it, without the far-lag weights that
+  # need the path frame (the built-in adaptive has the path frame with a lag weight of 2..20,
+  # 300 with saturated drives, since: docs/tuning.md, "Lag and contour", "Far behind" and
+  # "Saturated drives")
   params:
     error_frame: world
     lag_weight_far: null
+    lag_weight_saturated: null
     horizon_steps: 8
     estimator_k_random_walk_sigma: 0.013120133374421548
     estimator_pose_process_sigma: 0.057767160788607656

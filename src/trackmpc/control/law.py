@@ -55,6 +55,8 @@ class Situation:
     rtk_fixed : bool
         The pose comes from an RTK-fixed GNSS solution of this step (not dead reckoning, not a
         float or single-point fix).
+    encoder_mps : ndarray, shape (2,)
+        The track speeds the encoders read at this step (m/s, left, right), NaN when unknown.
     """
 
     pose: np.ndarray
@@ -68,6 +70,7 @@ class Situation:
     cross_track_m: float = math.nan
     rtk_fixed: bool = False
     speed_scale: float = 1.0
+    encoder_mps: np.ndarray = field(default_factory=lambda: np.full(2, math.nan))
 
     @property
     def deadline_s(self) -> float:

@@ -71,6 +71,7 @@ _OCP_KEYS = (
     "q_weights_rtk_fixed",
     "error_frame",
     "lag_weight_far",
+    "lag_weight_saturated",
     "lag_far_m",
     "r_weights",
     "s_weights",

@@ -4,7 +4,7 @@ description: >-
   Every choice of weights, gains and options is made here: orchard rows with U-turns (1.2 and
   1.75 m radius) and with sub-metre headland turns (0.9 m quarter circles joined by a leg),
   slaloms and keyhole headland turns at 0/50/100 kg, compacted orchard soil (and, on the 100 kg
-  rows, the same soil 15 % stronger) and (on a gentle slalom) loose sand, the field's mild slope
+  rows, the same soil 15 % stronger, once with a hard patch in a headland turn) and (on a gentle slalom) loose sand, the field's mild slope
   and a 4 % one, dynamic and kinematic plants; the field's sourced receiver (RTK-float episodes
   under canopy) and, on one entry and the kinematic one, precise RTK-fixed GNSS.
 # Seed i of an entry: trackmpc.analysis.campaign.derive_seed(1000, scenario, {}, i).
@@ -30,6 +30,15 @@ entries:
       # the U-turns and the vehicle falls behind its reference
       payload: {mass_kg: 100.0, position_m: [0.1, 0.0, 0.45]}
       plant: {soil_strength: 1.15}
+  - scenario: orchard-uturns
+    label: rows-100kg-hard-patch
+    overrides:
+      # the firm soil with another realisation of the field's +-25 % soil patches (the sourced
+      # field model, docs/field-calibration.md), one that puts a hard patch in a headland turn:
+      # the outer drive saturates for seconds (every controller measured falls behind; drives
+      # that cannot follow are what the saturation response is chosen on)
+      payload: {mass_kg: 100.0, position_m: [0.1, 0.0, 0.45]}
+      plant: {soil_strength: 1.15, soil_variation: {seed: 103}}
   - scenario: orchard-uturns
     label: rows-50kg-tight-turns
     overrides:

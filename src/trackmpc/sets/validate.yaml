@@ -2,7 +2,8 @@ name: validate
 role: validate
 description: >-
   Checks a choice made on the tune set: the tune set's path families with other geometry, 25 and
-  75 kg, a stronger soil on another path family, other seeds.  Not for choosing weights (that is the tune set's job).
+  75 kg, a stronger soil on another path family (once with a hard patch in the turn), other
+  seeds.  Not for choosing weights (that is the tune set's job).
 seeds: {count: 5, base: 2000}
 entries:
   - scenario: orchard-uturns
@@ -33,6 +34,14 @@ entries:
       # the soil uniformly 20 % stronger (inside Wong, Theory of Ground Vehicles, Table 2.3)
       payload: {mass_kg: 75.0, position_m: [0.05, 0.0, 0.45]}
       plant: {soil_strength: 1.2}
+  - scenario: keyhole-headland
+    label: keyhole-75kg-hard-patch
+    overrides:
+      # the firm soil with another realisation of the +-25 % soil patches, one with a hard
+      # patch in the keyhole turn (checks the saturation response chosen on the tune set's
+      # rows-100kg-hard-patch on another path family)
+      payload: {mass_kg: 75.0, position_m: [0.05, 0.0, 0.45]}
+      plant: {soil_strength: 1.2, soil_variation: {seed: 202}}
   - scenario: keyhole-undulating
     label: keyhole-kinematic-25kg
     overrides:

@@ -125,6 +125,10 @@ def _nmpc_space(config: Any) -> SearchSpace:
     if ocp.lag_weight_far is not None:  # the lag weight far behind and where its ramp starts
         if ocp.lag_weight_far > 0:
             dims.append(_log_decade("lag_weight_far", ["lag_weight_far"], ocp.lag_weight_far))
+        far_sat = ocp.lag_weight_saturated
+        if far_sat is not None and far_sat > 0 and far_sat != ocp.lag_weight_far:
+            # its twin while the drives saturate, searched only where it is its own
+            dims.append(_log_decade("lag_weight_saturated", ["lag_weight_saturated"], far_sat))
         dims.append(_span("lag_far_m", DimensionKind.FLOAT, 0.02, 0.5, ocp.lag_far_m, log=True))
     if q[2] > 0:
         dims.append(_log_decade("q_heading", ["q_weights.2"], q[2]))

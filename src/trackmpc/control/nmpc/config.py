@@ -81,6 +81,11 @@ class OcpConfig(Validated):
         the scheduled lag weight at ``lag_far_m``); None = the lag weight alone.  A light lag
         weight suits centimetre errors; a vehicle held back by its drives must not give up
         progress for heading.
+    lag_weight_saturated : float or None
+        Beyond the paper: ``lag_weight_far`` while a drive cannot follow its command (the law's
+        drive-saturation flag, :mod:`trackmpc.control.nmpc.drive_following`): held back by
+        its drives in a turn, a vehicle whose contour and heading weights outweigh the lag
+        tightens the turn, which needs more torque still; None = ``lag_weight_far``.
     lag_far_m : float
         Where the ramp to ``lag_weight_far`` starts (m), > 0.
     r_weights : tuple of float
@@ -116,6 +121,9 @@ class OcpConfig(Validated):
         None, Maybe(Vector(NON_NEGATIVE, 3), "q_weights at every step")
     )
     lag_weight_far: float | None = param(None, Maybe(NON_NEGATIVE, "the lag weight alone"))
+    lag_weight_saturated: float | None = param(
+        None, Maybe(NON_NEGATIVE, "lag_weight_far with the drives saturated")
+    )
     lag_far_m: float = param(0.1, POSITIVE)
     r_weights: tuple[float, float] = param((2.0, 2.0), Vector(NON_NEGATIVE, 2))  # Table 2
     s_weights: tuple[float, float] = param((5.0, 5.0), Vector(NON_NEGATIVE, 2))  # Table 2
@@ -135,6 +143,8 @@ class OcpConfig(Validated):
             self._reject("control_steps", f"<= horizon_steps = {self.horizon_steps}")
         if self.lag_weight_far is not None and self.error_frame is not ErrorFrame.PATH:
             self._reject("lag_weight_far", "None unless error_frame is 'path'")
+        if self.lag_weight_saturated is not None and self.lag_weight_far is None:
+            self._reject("lag_weight_saturated", "None unless lag_weight_far is set")
 
     @property
     def n_decision(self) -> int:

@@ -33,6 +33,7 @@ import numpy as np
 
 from trackmpc.control.law import Clock, LawOutput, Situation
 from trackmpc.control.nmpc.config import OcpConfig
+from trackmpc.control.nmpc.drive_following import DriveFollowing
 from trackmpc.control.nmpc.ocp import OcpParameters, OcpSolution, TrackingOcp
 from trackmpc.control.nmpc.offset import LateralOffsetIntegrator, shift_laterally
 from trackmpc.control.nmpc.options import (
@@ -126,10 +127,15 @@ class NmpcLaw:
             2.0 * config.offset_limit_m,
             config.offset_frame,
         )
+        self.drives = DriveFollowing(
+            config.saturation_gap_mps, max(1, round(config.saturation_window_s / config.period_s))
+        )
 
     def reset(self) -> None:
-        """Forget the lateral offset (the warm start is the supervisor's shifted plan)."""
+        """Forget the lateral offset and the drive-saturation window (the warm start is the
+        supervisor's shifted plan)."""
         self.offset.reset()
+        self.drives.reset()
 
     def set_reference(self, reference: Reference) -> None:
         """Track ``reference`` from the next step on; the lateral offset integral, an estimate
@@ -232,6 +238,7 @@ class NmpcLaw:
         # the initial guess / fallback: the input reference unless that is zero
         u_ff = ff[: cfg.ocp.control_steps] if cfg.input_reference is InputReference.ZERO else u_ref
         heading = ref.theta_rad[1:]
+        saturated = self.drives.update(situation.last_u, situation.encoder_mps)
         shift = self.offset.update(
             situation.cross_track_m, situation.rtk_fixed, cfg.period_s, float(ref.theta_rad[0])
         )
@@ -249,7 +256,7 @@ class NmpcLaw:
             attitude=self._attitude_horizon(ref, situation.attitude),
             slip_k=k,
             speed_scale=scale,
-            q_weights=_scheduled_q(cfg.ocp, situation, ref),
+            q_weights=_scheduled_q(cfg.ocp, situation, ref, saturated),
         )
         budget = situation.deadline_at_s - self._clock()
         faults: list[str] = []
@@ -295,14 +302,18 @@ class NmpcLaw:
 
 
 def _scheduled_q(
-    ocp: OcpConfig, situation: Situation, ref: ReferenceSample
+    ocp: OcpConfig, situation: Situation, ref: ReferenceSample, saturated: bool = False
 ) -> tuple[float, float, float] | None:
     """diag(Q) of this step (None = the configuration's): the fix-quality schedule, then the lag
-    weight ramped to ``lag_weight_far`` with the distance along the path to the reference point
+    weight ramped to ``lag_weight_far`` (``lag_weight_saturated`` while the drives are
+    ``saturated``) with the distance along the path to the reference point
     (:class:`~trackmpc.control.nmpc.config.OcpConfig`)."""
     q = ocp.q_weights_rtk_fixed if situation.rtk_fixed else None
-    if ocp.lag_weight_far is None:
+    far = ocp.lag_weight_far
+    if far is None:
         return q
+    if saturated and ocp.lag_weight_saturated is not None:
+        far = ocp.lag_weight_saturated
     base = ocp.q_weights if q is None else q
     theta = float(ref.theta_rad[0])
     pose = situation.pose
@@ -313,4 +324,4 @@ def _scheduled_q(
     ramp = min(max(lag_m / ocp.lag_far_m - 1.0, 0.0), 1.0)
     if ramp == 0.0:
         return q
-    return (base[0] + ramp * (ocp.lag_weight_far - base[0]), base[1], base[2])
+    return (base[0] + ramp * (far - base[0]), base[1], base[2])

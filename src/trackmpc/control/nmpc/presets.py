@@ -69,6 +69,13 @@ class ControllerConfig(SupervisorConfig):
     offset_frame : OffsetFrame
         ``path`` (default) or ``world``: the frame the offset integral is kept in
         (:mod:`trackmpc.control.nmpc.offset`).
+    saturation_gap_mps : float
+        Beyond the paper: the mean gap between a track's command and its encoder speed (m/s)
+        above which the drives count as saturated (:mod:`trackmpc.control.nmpc.drive_following`;
+        what the law does then: ``OcpConfig.lag_weight_saturated``); 0.3 m/s, the plausibility
+        monitor's "could not follow" (:mod:`trackmpc.sim.plausibility`).
+    saturation_window_s : float
+        The time the gap is averaged over (s), at least one control period.
 
     The estimator (``LMConfig`` or ``EkfConfig``), the measurement screen and the supervisor's
     limits and reactions are :class:`~trackmpc.control.supervisor.config.SupervisorConfig`'s.
@@ -85,6 +92,8 @@ class ControllerConfig(SupervisorConfig):
     offset_integral_gain_per_s: float = param(0.0, NON_NEGATIVE)
     offset_limit_m: float = param(0.15, POSITIVE)
     offset_frame: OffsetFrame = param(OffsetFrame.PATH, Choice(OffsetFrame))
+    saturation_gap_mps: float = param(0.3, POSITIVE)
+    saturation_window_s: float = param(0.5, POSITIVE)
 
     @classmethod
     def conventional(cls, **overrides: Any) -> ControllerConfig:
@@ -161,7 +170,9 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
     * the position error weighted along and across the reference heading apart (a light lag
       weight, the contour error weighted as the paper weighs x and y), the lag weight raised
       once the vehicle is more than 5 cm along the path from its reference point (held back by
-      its drives, it must not give up progress for heading);
+      its drives, it must not give up progress for heading), and raised to the RTK-fixed
+      contour weight while a drive cannot follow its command
+      (:mod:`trackmpc.control.nmpc.drive_following`);
     * weights scheduled on the fix quality: contour and heading weights six times higher
       (relative to the input weights) while the receiver reports RTK fixed than under float and
       worse, where the heading-heavy weights that suit decimetre float errors hold the position
@@ -176,7 +187,7 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
     The weights, the horizon and the estimator's noise levels are the tune-set study's
     (``trackmpc tune adaptive``; docs/tuning.md); the measured delay was chosen after it, on the
     tune set, by the rule every tuned controller was given, and the lag weights and the
-    RTK-fixed weights on the tune set (docs/tuning.md).
+    RTK-fixed weights and the saturated-drive lag weight on the tune set (docs/tuning.md).
     """
     # The study's best trial (docs/tuning/adaptive/preset.yaml, trial 21 of adaptive@tune:
     # 24 trials on the tune set, 2 seeds per entry, objective lateral + heading normalised by
@@ -200,6 +211,10 @@ def adaptive_config(**overrides: Any) -> ControllerConfig:
         # weight ramped from 2 at 5 cm along the path to 20 at 10 cm and beyond
         lag_weight_far=20.0,
         lag_far_m=0.05,
+        # chosen on the tune set (docs/tuning.md, "Saturated drives"): while a drive trails
+        # its command by more than 0.3 m/s over 0.5 s, the far lag weighted as the RTK-fixed
+        # contour, so that a vehicle held back in a turn keeps going instead of tightening it
+        lag_weight_saturated=300.0,
         # Gauss-Newton stops once a step changes no track speed by more than
         # 0.1 mm/s, 15x below the drives' command quantum (1.45 mm/s,
         # docs/field-calibration.md): the paper's 1e-9 m/s buys nothing the drives

@@ -346,6 +346,8 @@ class SupervisedController:
         )
         st.notes = []
         m, screen, predicted, dt = self._screen_stage(m, ctx)
+        if isinstance(m, Measurement):
+            ctx.encoder_mps = np.array([m.v_sl_mps, m.v_sr_mps], dtype=float)
         fixed = screen.full_fix and isinstance(m, Measurement) and rtk_fixed(m)
         if screen.full_fix and cfg.delay_source is DelaySource.MEASURED:
             age = fix_age_s(m)
@@ -502,6 +504,7 @@ class SupervisedController:
             shifted_plan=self._shifted_plan(),
             cross_track_m=self._tracking.last_cross_track_m,
             rtk_fixed=rtk_fixed,
+            encoder_mps=ctx.encoder_mps,
         )
         out = self._law.compute(situation)
         faults = ctx.faults

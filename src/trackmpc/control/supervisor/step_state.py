@@ -61,6 +61,7 @@ class StepContext:
     faults: list[str]  # what the step reports, in the order it happened
     slip_k: np.ndarray = field(default_factory=lambda: np.zeros(6))  # k1..k6 of this step
     speed_scale: float = 1.0  # the tracks' effective speed scale s of this step
+    encoder_mps: np.ndarray = field(default_factory=lambda: np.full(2, math.nan))  # read now
 
 
 class PathProgress(Enum):
