@@ -13,6 +13,7 @@ counts as following.  Steps without a finite encoder reading leave the flag as i
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -34,7 +35,8 @@ class DriveFollowing:
 
     def __init__(self, gap_mps: float, window_steps: int) -> None:
         self._gap_mps = float(gap_mps)
-        self._gaps: deque[np.ndarray] = deque(maxlen=int(window_steps))
+        self._left: deque[float] = deque(maxlen=int(window_steps))
+        self._right: deque[float] = deque(maxlen=int(window_steps))
         self._saturated = False
 
     @property
@@ -44,17 +46,24 @@ class DriveFollowing:
 
     def reset(self) -> None:
         """Forget the window."""
-        self._gaps.clear()
+        self._left.clear()
+        self._right.clear()
         self._saturated = False
 
     def update(self, command: np.ndarray, encoder_mps: np.ndarray) -> bool:
         """Add one step: the command applied since the last step and the encoder speeds read
         now, shape (2,) each (m/s).  Returns :attr:`saturated`."""
-        u = np.asarray(command, dtype=float).reshape(2)
-        v = np.asarray(encoder_mps, dtype=float).reshape(2)
-        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(u))):
+        # plain floats: this runs every control step, and five-element means need no NumPy
+        u_l, u_r = float(command[0]), float(command[1])
+        v_l, v_r = float(encoder_mps[0]), float(encoder_mps[1])
+        if not all(math.isfinite(x) for x in (u_l, u_r, v_l, v_r)):
             return self._saturated
-        self._gaps.append(np.abs(u) - np.abs(v))
-        full = len(self._gaps) == self._gaps.maxlen
-        self._saturated = bool(full and np.max(np.mean(self._gaps, axis=0)) > self._gap_mps)
+        self._left.append(abs(u_l) - abs(v_l))
+        self._right.append(abs(u_r) - abs(v_r))
+        n = len(self._left)
+        if n < (self._left.maxlen or 1):
+            self._saturated = False
+        else:
+            gap = self._gap_mps
+            self._saturated = sum(self._left) / n > gap or sum(self._right) / n > gap
         return self._saturated

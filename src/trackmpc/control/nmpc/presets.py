@@ -75,7 +75,7 @@ class ControllerConfig(SupervisorConfig):
         what the law does then: ``OcpConfig.lag_weight_saturated``); 0.3 m/s, the plausibility
         monitor's "could not follow" (:mod:`trackmpc.sim.plausibility`).
     saturation_window_s : float
-        The time the gap is averaged over (s), at least one control period.
+        The time the gap is averaged over (s; rounded to whole control periods, at least one).
 
     The estimator (``LMConfig`` or ``EkfConfig``), the measurement screen and the supervisor's
     limits and reactions are :class:`~trackmpc.control.supervisor.config.SupervisorConfig`'s.
