@@ -444,8 +444,10 @@ def test_reference_advance_hands_the_law_a_later_reference_time():
 # ------------------------------------------------------------------ weights on fix quality
 
 
-def _law_parameters(cfg, ref, pose, tau_s, rtk_fixed):
-    """The OCP parameters of one law step of ``cfg`` from ``pose`` at reference time ``tau_s``."""
+def _law_parameters(cfg, ref, pose, tau_s, rtk_fixed, steps=1, encoder_mps=None):
+    """The OCP parameters of the last of ``steps`` law steps of ``cfg`` from ``pose`` at
+    reference time ``tau_s`` (the command 0.4 m/s per track, the encoders reading
+    ``encoder_mps``, unknown by default)."""
     from trackmpc.control.law import Situation
 
     seen = []
@@ -461,8 +463,10 @@ def _law_parameters(cfg, ref, pose, tau_s, rtk_fixed):
         dead_reckoning=False,
         deadline_at_s=math.inf,
         rtk_fixed=rtk_fixed,
+        encoder_mps=np.full(2, math.nan) if encoder_mps is None else np.asarray(encoder_mps),
     )
-    ctrl.law.compute(situation)
+    for _ in range(steps):
+        ctrl.law.compute(situation)
     return ctrl, seen[-1]
 
 
@@ -528,10 +532,9 @@ def test_the_lag_weight_ramps_to_the_far_weight_with_the_distance_along_the_path
 @pytest.mark.parametrize(("gap_mps", "saturated"), [(0.4, True), (0.2, False), (-0.4, False)])
 def test_the_far_lag_weight_has_a_saturated_twin(gap_mps, saturated):
     """lag_weight_saturated is the far weight once the encoders have trailed the command by more
-    than saturation_gap_mps (0.3 m/s) over the window (0.5 s = 5 steps); a smaller gap, or a
-    drive faster than its command, keeps lag_weight_far.  20 cm behind is past the ramp's end,
-    so the lag weight is the far weight itself."""
-    from trackmpc.control.law import Situation
+    than saturation_gap_mps (0.3 m/s) over the window (0.5 s = 5 steps); a smaller gap, a drive
+    faster than its command, or a window not yet full keeps lag_weight_far.  20 cm behind is
+    past the ramp's end, so the lag weight is the far weight itself."""
     from trackmpc.control.nmpc.config import OcpConfig
 
     ocp = OcpConfig(
@@ -542,37 +545,16 @@ def test_the_far_lag_weight_has_a_saturated_twin(gap_mps, saturated):
         lag_weight_saturated=300.0,
         lag_far_m=0.05,
     )
+    cfg = ControllerConfig(ocp=ocp)
     ref = Reference.from_shape("circle", 0.4, radius_m=3.0, laps=1.0)
     r = ref.sample(2.0)
     th = float(r.theta_rad)
-    pose = np.array([float(r.x_m) - 0.2 * math.cos(th), float(r.y_m) - 0.2 * math.sin(th), th])
-    seen = []
-    ctrl = TrackingController(
-        VEH,
-        ControllerConfig(ocp=ocp),
-        ref,
-        clock=FakeClock(),
-        solve_observer=lambda p, g, s: seen.append(p),
-    )
-    last_u = np.array([0.5, 0.3])
-    for _ in range(5):
-        ctrl.law.compute(
-            Situation(
-                pose=pose,
-                attitude=np.zeros(2),
-                tau_s=2.0,
-                last_u=last_u,
-                slip_k=np.zeros(6),
-                dead_reckoning=False,
-                deadline_at_s=math.inf,
-                rtk_fixed=True,
-                encoder_mps=last_u - np.array([gap_mps, 0.0]),
-            )
-        )
-        if len(seen) == 4:  # the window not yet full: never saturated
-            assert seen[-1].q_weights == pytest.approx((20.0, 300.0, 60.0))
-    far = 300.0 if saturated else 20.0
-    assert seen[-1].q_weights == pytest.approx((far, 300.0, 60.0))
+    pose = [float(r.x_m) - 0.2 * math.cos(th), float(r.y_m) - 0.2 * math.sin(th), th]
+    encoders = [0.4 - gap_mps, 0.4]
+    _, params = _law_parameters(cfg, ref, pose, 2.0, True, steps=4, encoder_mps=encoders)
+    assert params.q_weights == pytest.approx((20.0, 300.0, 60.0))
+    ctrl, params = _law_parameters(cfg, ref, pose, 2.0, True, steps=5, encoder_mps=encoders)
+    assert params.q_weights == pytest.approx((300.0 if saturated else 20.0, 300.0, 60.0))
     ctrl.law.reset()
     assert not ctrl.law.drives.saturated
     with pytest.raises(InvalidParameterError, match="lag_weight_saturated"):
